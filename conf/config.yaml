@@ -1,0 +1,46 @@
+# drcc_torch: the paper's experiment by default (experiment=paper). See README "Configuration".
+defaults:
+  - system: single_link_arm
+  - topology: paper
+  - leader: paper
+  - uncertainty: paper
+  - critic: quadratic
+  - cost: paper
+  - learning: normalized_gradient
+  - excitation: none
+  - integrator: rk4
+  - _self_
+  - experiment: paper
+
+seed: 0
+device: cpu
+torch_threads: 1        # one thread: the tensors of one run are small; parallel jobs do not oversubscribe
+progress: true
+resume: null
+
+batch:
+  size: 1
+
+sim:
+  t_final: 20.0
+  dt: 0.005
+  log_every: 10
+  divergence_bound: 1.0e6
+  compile: false
+  dtype: float64
+
+metrics:
+  settle_time: 10.0
+
+init:
+  weights: 1.0          # scalar, list of length p, or (N, p) nested list
+  state: null           # an (N, n) or (B, N, n) list, or a range [low, high] drawn per element
+
+hydra:
+  run:
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.override_dirname}
+  job:
+    chdir: false

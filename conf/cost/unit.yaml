@@ -1,0 +1,6 @@
+_target_: drcc_torch.cost.Cost.from_spec
+Q: 1.0
+R_self: 1.0
+R_neighbor: 1.0
+state_dim: ???
+input_dim: ???

@@ -1,0 +1,3 @@
+# Regulation to the origin.
+_target_: drcc_torch.leaders.OriginLeader
+state_dim: ???

@@ -1,0 +1,3 @@
+# (31) with a consistent second component (the exact derivative of the first), DESIGN §7.2.
+_target_: drcc_torch.leaders.PaperLeader
+variant: consistent

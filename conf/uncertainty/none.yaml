@@ -1,0 +1,1 @@
+_target_: drcc_torch.uncertainty.NoUncertainty

@@ -1,0 +1,104 @@
+"""The paper's quadratic critic ``V̂ = Wᵀσ(E)`` (18) for any state dimension ``n``.
+
+Basis order (DESIGN §4): all squares ``E_k²`` in order, then the cross terms ``E_k E_l`` (``k < l``) in
+lexicographic order; for ``n = 2`` exactly ``[E1², E2², E1E2]``. ``V̂ = Eᵀ P E`` with ``P_kk = W_k`` and
+``P_kl = P_lk = W_kl / 2``, so ``∇V̂ = 2 P E`` (19).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+
+from drcc_torch.critics.base import Critic
+from drcc_torch.errors import ConfigError
+
+__all__ = ["QuadraticCritic"]
+
+
+class QuadraticCritic(Critic):
+    """Quadratic basis over an ``n``-dimensional error; ``p = n (n + 1) / 2`` weights.
+
+    Args:
+        state_dim: ``n``.
+        init_weights: initial weights, a scalar (every weight), a list of length ``p`` (every agent) or a
+            ``(N, p)`` nested list (one row per agent).
+    """
+
+    linear_in_params = True
+
+    def __init__(self, state_dim: int, init_weights: float | Sequence = 1.0) -> None:
+        super().__init__()
+        if int(state_dim) < 1:
+            raise ConfigError("critic.state_dim", f"must be a positive integer, got {state_dim!r}")
+        n = self.state_dim = int(state_dim)
+        self.num_params = n + n * (n - 1) // 2
+        rows, cols = torch.triu_indices(n, n, offset=1)
+        self.register_buffer("_rows", rows, persistent=False)
+        self.register_buffer("_cols", cols, persistent=False)
+        self.init_weights = init_weights
+
+    def basis_names(self) -> list[str]:
+        """Human-readable names of ``σ``, in order (``E1^2``, …, ``E1E2``, …)."""
+        sq = [f"E{k + 1}^2" for k in range(self.state_dim)]
+        cross = [f"E{k + 1}E{l + 1}" for k, l in zip(self._rows.tolist(), self._cols.tolist())]
+        return sq + cross
+
+    def initial_params(self, batch_size: int, num_agents: int) -> torch.Tensor:
+        w = _weights_table(self.init_weights, num_agents, self.num_params)
+        return w.expand(batch_size, num_agents, self.num_params).clone()
+
+    def features(self, error: torch.Tensor) -> torch.Tensor:
+        """``σ(E)``: ``(..., n) -> (..., p)``."""
+        cross = error[..., self._rows] * error[..., self._cols]
+        return torch.cat((error**2, cross), dim=-1)
+
+    def value(self, error: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
+        return (self.features(error) * params).sum(-1)
+
+    def matrix(self, params: torch.Tensor) -> torch.Tensor:
+        """The symmetric ``P`` with ``V̂ = Eᵀ P E``: ``(..., p) -> (..., n, n)``."""
+        n = self.state_dim
+        P = torch.diag_embed(params[..., :n])
+        half = 0.5 * params[..., n:]
+        P = P.index_put((..., self._rows, self._cols), half) if n > 1 else P
+        P = P.index_put((..., self._cols, self._rows), half) if n > 1 else P
+        return P
+
+    def grad(self, error: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
+        n = self.state_dim
+        g = 2.0 * params[..., :n] * error
+        if n > 1:
+            w = params[..., n:]
+            g = g.index_add(-1, self._rows, w * error[..., self._cols])
+            g = g.index_add(-1, self._cols, w * error[..., self._rows])
+        return g
+
+    def feature_jvp(self, error: torch.Tensor, error_rate: torch.Tensor) -> torch.Tensor:
+        r, c = self._rows, self._cols
+        cross = error[..., r] * error_rate[..., c] + error[..., c] * error_rate[..., r]
+        return torch.cat((2.0 * error * error_rate, cross), dim=-1)
+
+
+def _weights_table(value: float | Sequence, num_agents: int, num_params: int) -> torch.Tensor:
+    """Reads ``init.weights``: a scalar, a length-``p`` list or an ``(N, p)`` nested list -> ``(N, p)``."""
+    try:
+        w = torch.as_tensor(value, dtype=torch.float64)
+    except (TypeError, ValueError, RuntimeError) as exc:
+        raise ConfigError("init.weights", f"expected a number or a list of numbers, got {value!r}") from exc
+    if w.ndim == 0:
+        w = w.expand(num_agents, num_params)
+    elif w.ndim == 1:
+        if w.shape[0] != num_params:
+            raise ConfigError(
+                "init.weights", f"a flat list must have one weight per basis function ({num_params}), got {w.shape[0]}"
+            )
+        w = w.expand(num_agents, num_params)
+    elif w.shape != (num_agents, num_params):
+        raise ConfigError(
+            "init.weights", f"a nested list must have shape ({num_agents}, {num_params}), got {tuple(w.shape)}"
+        )
+    if not torch.isfinite(w).all():
+        raise ConfigError("init.weights", "weights must be finite")
+    return w

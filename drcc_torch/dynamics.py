@@ -1,0 +1,191 @@
+"""One evaluation of the closed-loop vector field (DESIGN §3): plant, policy (21), residual (22), law (23).
+
+The joint state is ``y = (x, θ, z, q)``: follower states ``(B, N, n)``, critic parameters ``(B, N, p)``,
+the leader's own state ``(B, k)`` and two running integrals ``q = (∫‖E_i‖dt, ∫‖u_i‖²dt)`` of shape
+``(B, N, 2)`` for the metrics, so that every quantity advances with the same scheme.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import torch
+
+from drcc_torch.cost import Cost
+from drcc_torch.critics.base import Critic
+from drcc_torch.errors import ConfigError
+from drcc_torch.excitation import Excitation
+from drcc_torch.graph import Topology
+from drcc_torch.leaders import Leader
+from drcc_torch.learning import NormalizedGradient
+from drcc_torch.systems import System
+from drcc_torch.uncertainty import Uncertainty, gamma
+
+__all__ = ["ClosedLoop", "Signals"]
+
+
+class Signals(NamedTuple):
+    """What one evaluation computed, for recording: all detached."""
+
+    x0: torch.Tensor  # (B, n)
+    error: torch.Tensor  # (B, N, n)
+    u: torch.Tensor  # (B, N, m)
+    residual: torch.Tensor  # (B, N)
+    uncertainty: torch.Tensor  # ‖Π_i(x_i)‖, (B, N)
+    bound: torch.Tensor  # Π̄_i(x_i), (B, N)
+
+
+def _quad(v: torch.Tensor, M: torch.Tensor) -> torch.Tensor:
+    """``vᵀ M v`` over the last axis."""
+    return ((v @ M) * v).sum(-1)
+
+
+def _apply(G: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """``G v`` for ``G (..., n, m)``, ``v (..., m)``."""
+    return (G * v[..., None, :]).sum(-1)
+
+
+class ClosedLoop:
+    """The vector field ``f(t, y)`` of the joint plant–critic system, for all ``B × N`` at once."""
+
+    def __init__(
+        self,
+        system: System,
+        topology: Topology,
+        leader: Leader,
+        critic: Critic,
+        cost: Cost,
+        learning: NormalizedGradient,
+        uncertainty: Uncertainty,
+        excitation: Excitation,
+        dtype: torch.dtype = torch.float64,
+        device: torch.device | str = "cpu",
+    ) -> None:
+        n, m = system.state_dim, system.input_dim
+        if leader.state_dim != n:
+            raise ConfigError("leader", f"leader state has dimension {leader.state_dim}, the system {n}")
+        if critic.state_dim != n:
+            raise ConfigError("critic", f"critic is built for n = {critic.state_dim}, the system has n = {n}")
+        if learning.regressor == "analytic" and not critic.linear_in_params:
+            raise ConfigError(
+                "learning.regressor", f"'analytic' needs a linear-in-parameter critic; use 'autograd' for {type(critic).__name__}"
+            )
+        kw = {"dtype": dtype, "device": device}
+        self.system = system.to(**kw)
+        self.leader = leader.to(**kw)
+        self.critic = critic.to(**kw)
+        self.uncertainty = uncertainty.to(**kw)
+        self.excitation = excitation.to(**kw)
+        self.topology = topology
+        self.learning = learning
+        g = topology.tensors(**kw)
+        self.adjacency = g["adjacency"]
+        self.pinning = g["pinning"]
+        self.lc = g["degree"] + g["pinning"]  # d_i + c_i = l_ii + c_i
+        self.neighbor_mask = g["neighbor_mask"]
+        self.num_neighbors = g["num_neighbors"]
+        self.Q = cost.Q.to(**kw)
+        self.R_self = cost.R_self.to(**kw)
+        self.R_neighbor = cost.R_neighbor.to(**kw)
+        self.R_inv = torch.linalg.inv(self.R_self)
+        self.input_bound = torch.as_tensor(system.input_bound).to(**kw)
+        self.dtype, self.device = dtype, torch.device(device)
+        self.state_dim, self.input_dim = n, m
+        self.num_agents = topology.num_agents
+        self.evaluations = 0
+
+    # -- pieces ---------------------------------------------------------------------------------------
+    def error(self, x: torch.Tensor, x0: torch.Tensor) -> torch.Tensor:
+        """(3)."""
+        return Topology.consensus_error(x, x0, self.adjacency, self.pinning)
+
+    def policy(self, error: torch.Tensor, params: torch.Tensor, G: torch.Tensor) -> torch.Tensor:
+        """(21): ``u_i = −(d_i + c_i)/2 · R⁻¹ G_iᵀ ∇V̂_i``; ``(B, N, m)``."""
+        return self._policy(error, params, G)[0]
+
+    def _policy(self, error: torch.Tensor, params: torch.Tensor, G: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        grad_v = self.critic.grad(error, params)
+        gtv = (G * grad_v[..., :, None]).sum(-2)
+        return -0.5 * self.lc[:, None] * (gtv @ self.R_inv.T), grad_v
+
+    def _residual(
+        self,
+        error: torch.Tensor,
+        params: torch.Tensor,
+        F: torch.Tensor,
+        G: torch.Tensor,
+        x0_rate: torch.Tensor,
+        gam: torch.Tensor | None,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Residual (22), control (21) and nominal error rate (6); neighbours' controls enter detached."""
+        u, grad_v = self._policy(error, params, G)
+        u_nb = u.detach()
+        own_rate = F + _apply(G, u)
+        nb_rate = F + _apply(G, u_nb)
+        error_rate = (
+            self.lc[:, None] * own_rate
+            - torch.matmul(self.adjacency, nb_rate)
+            - self.pinning[:, None] * x0_rate[:, None, :]
+        )
+        residual = (
+            _quad(error, self.Q)
+            + _quad(u, self.R_self)
+            + _quad(u_nb, self.R_neighbor) @ self.neighbor_mask.T
+            + (grad_v * error_rate).sum(-1)
+        )
+        if gam is not None:
+            residual = residual + gam
+        return residual, u, error_rate
+
+    def learning_terms(
+        self,
+        error: torch.Tensor,
+        params: torch.Tensor,
+        F: torch.Tensor,
+        G: torch.Tensor,
+        x0_rate: torch.Tensor,
+        gam: torch.Tensor | None,
+        mode: str,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``(e, u, Φ)``: residual (22), control (21), regressor of (23) by ``analytic`` or ``autograd``."""
+        if mode == "autograd":
+            with torch.enable_grad():
+                theta = params.detach().requires_grad_(True)
+                residual, u, _ = self._residual(error, theta, F, G, x0_rate, gam)
+                (regressor,) = torch.autograd.grad(residual.sum(), theta)
+            return residual.detach(), u.detach(), regressor
+        residual, u, error_rate = self._residual(error, params, F, G, x0_rate, gam)
+        return residual, u, self.critic.feature_jvp(error, error_rate)
+
+    # -- the vector field -----------------------------------------------------------------------------
+    def __call__(self, t: torch.Tensor, y: tuple[torch.Tensor, ...]) -> tuple[tuple[torch.Tensor, ...], Signals]:
+        x, params, z, _ = y
+        self.evaluations += 1
+        x0, x0_rate, z_rate = self.leader.evaluate(t, z)
+        error = self.error(x, x0)
+        F = self.system.drift(x)
+        G = self.system.input_matrix(x)
+        pi = self.uncertainty(x)
+        bound = self.uncertainty.bound(x)
+        gam = None
+        if self.learning.include_gamma:
+            gam = gamma(bound**2, self.input_bound, self.lc, self.adjacency, self.num_neighbors)
+
+        residual, u, regressor = self.learning_terms(error, params, F, G, x0_rate, gam, self.learning.regressor)
+        params_rate = self.learning.param_rate(residual, regressor)
+
+        probe = self.excitation(t)
+        x_rate = F + _apply(G, u + probe + pi)  # the real plant (1): Π and the probe enter here only
+        q_rate = torch.stack(
+            (torch.linalg.vector_norm(error, dim=-1), (u * u).sum(-1)), dim=-1
+        )
+        signals = Signals(x0, error, u, residual, torch.linalg.vector_norm(pi, dim=-1).expand_as(bound), bound)
+        return (x_rate, params_rate, z_rate, q_rate), signals
+
+    def regressor(self, t: torch.Tensor, y: tuple[torch.Tensor, ...], mode: str) -> torch.Tensor:
+        """``Φ`` at the joint state ``y`` by ``mode`` (``analytic`` | ``autograd``); for tests and tools."""
+        x, params, z, _ = y
+        x0, x0_rate, _ = self.leader.evaluate(t, z)
+        error = self.error(x, x0)
+        F, G = self.system.drift(x), self.system.input_matrix(x)
+        return self.learning_terms(error, params, F, G, x0_rate, None, mode)[2]

@@ -1,0 +1,50 @@
+"""Probing noise added to the plant input for persistence of excitation (DESIGN §4, §8)."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+__all__ = ["Excitation", "NoExcitation", "SumOfSinusoids"]
+
+
+class Excitation(nn.Module):
+    """``probe(t) -> scalar`` added to every input of every follower while ``t < t_end``."""
+
+    def forward(self, t: torch.Tensor) -> torch.Tensor:
+        raise NotImplementedError
+
+
+class NoExcitation(Excitation):
+    """No probing."""
+
+    active = False
+
+    def forward(self, t: torch.Tensor) -> torch.Tensor:
+        return torch.zeros((), dtype=torch.float64)
+
+
+class SumOfSinusoids(Excitation):
+    """``amplitude · n(t)`` for ``t < t_end`` with the Vamvoudakis–Lewis signal (DESIGN §8)
+
+    ``n(t) = sin²t cos t + sin²2t cos 0.1t + sin²(−1.2t) cos 0.5t + sin⁵t``.
+    """
+
+    active = True
+
+    def __init__(self, amplitude: float = 1.0, t_end: float = math.inf) -> None:
+        super().__init__()
+        self.amplitude = float(amplitude)
+        self.t_end = float(t_end)
+
+    def forward(self, t: torch.Tensor) -> torch.Tensor:
+        t = torch.as_tensor(t)
+        s = (
+            torch.sin(t) ** 2 * torch.cos(t)
+            + torch.sin(2 * t) ** 2 * torch.cos(0.1 * t)
+            + torch.sin(-1.2 * t) ** 2 * torch.cos(0.5 * t)
+            + torch.sin(t) ** 5
+        )
+        return torch.where(t < self.t_end, self.amplitude * s, torch.zeros_like(s))

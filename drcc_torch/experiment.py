@@ -1,0 +1,103 @@
+"""An experiment: the built components, their initial conditions and the run settings, in plain objects."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+
+from drcc_torch.dynamics import ClosedLoop, Signals
+from drcc_torch.errors import ConfigError
+from drcc_torch.integrators import Integrator
+from drcc_torch.matrices import is_number
+from drcc_torch.trainer import Rollout, SimSettings, simulate
+
+__all__ = ["Experiment", "initial_states"]
+
+
+def initial_states(
+    spec: Any, batch_size: int, num_agents: int, state_dim: int, generator: torch.Generator
+) -> torch.Tensor:
+    """Reads ``init.state`` into ``(B, N, n)`` float64.
+
+    ``spec`` is an explicit ``(N, n)`` list (every element starts there), a ``(B, N, n)`` list, or a range:
+    a mapping ``{low, high}`` (scalars or length-``n`` lists) or a flat pair ``[low, high]`` (handy on the
+    command line, where a list cannot be overridden by a mapping) — a uniform draw per element and follower.
+    """
+    key = "init.state"
+    if spec is None:
+        raise ConfigError(key, "is not set: give an (N, n) list of initial states or a range [low, high]")
+    if isinstance(spec, (list, tuple)) and len(spec) == 2 and all(is_number(v) for v in spec):
+        spec = {"low": spec[0], "high": spec[1]}
+    if isinstance(spec, dict):
+        if set(spec) != {"low", "high"}:
+            raise ConfigError(key, f"a range needs exactly the keys low and high, got {sorted(spec)}")
+        try:
+            low = torch.as_tensor(np.asarray(spec["low"], dtype=np.float64)).expand(state_dim)
+            high = torch.as_tensor(np.asarray(spec["high"], dtype=np.float64)).expand(state_dim)
+        except (TypeError, ValueError, RuntimeError):
+            raise ConfigError(key, f"low and high must be numbers or lists of {state_dim} numbers, got {spec}") from None
+        if not bool((high >= low).all()):
+            raise ConfigError(key, f"needs high >= low, got low={spec['low']}, high={spec['high']}")
+        r = torch.rand(batch_size, num_agents, state_dim, generator=generator, dtype=torch.float64)
+        return low + (high - low) * r
+    try:
+        arr = np.asarray(spec, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigError(key, f"expected a (N, n) list of numbers or {{low, high}}, got {spec!r}") from None
+    if arr.shape == (num_agents, state_dim):
+        arr = np.broadcast_to(arr, (batch_size, num_agents, state_dim))
+    if arr.shape != (batch_size, num_agents, state_dim):
+        raise ConfigError(
+            key, f"must have shape ({num_agents}, {state_dim}) or ({batch_size}, {num_agents}, {state_dim}), got {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(key, "entries must be finite")
+    return torch.as_tensor(arr.copy())
+
+
+@dataclass
+class Experiment:
+    """Everything one run needs. ``run()`` always starts again from the initial conditions.
+
+    Attributes:
+        field: the closed-loop vector field (DESIGN §3).
+        x_init: follower initial states ``(B, N, n)``; params_init: critic parameters ``(B, N, p)``.
+        config: the resolved configuration it was built from (saved with the results), if any.
+    """
+
+    field: ClosedLoop
+    x_init: torch.Tensor
+    params_init: torch.Tensor
+    integrator: Integrator
+    settings: SimSettings
+    config: dict = field(default_factory=dict)
+
+    @property
+    def batch_size(self) -> int:
+        return int(self.x_init.shape[0])
+
+    def initial_state(self) -> tuple[torch.Tensor, ...]:
+        """``(x, θ, z, q)`` at ``t = 0``."""
+        f = self.field
+        kw = {"dtype": f.dtype, "device": f.device}
+        B, N = self.x_init.shape[:2]
+        return (
+            self.x_init.to(**kw).clone(),
+            self.params_init.to(**kw).clone(),
+            f.leader.init_state(B, **kw),
+            torch.zeros(B, N, 2, **kw),
+        )
+
+    def run(self, on_log: Callable[[int, float, Signals, torch.Tensor], None] | None = None) -> Rollout:
+        return simulate(self.field, self.initial_state(), self.integrator, self.settings, on_log=on_log)
+
+    def with_initial_states(self, x_init: torch.Tensor | Sequence) -> "Experiment":
+        """A copy that starts from other follower states (``(B, N, n)``), keeping everything else."""
+        x = torch.as_tensor(x_init, dtype=torch.float64)
+        B = x.shape[0]
+        params = self.params_init[:1].expand(B, *self.params_init.shape[1:]).clone()
+        return Experiment(self.field, x, params, self.integrator, self.settings, self.config)

@@ -1,0 +1,135 @@
+"""Communication topology: adjacency, pinning gains and the quantities derived from them (Sec. II-A).
+
+The graph is directed and weighted (DESIGN §7.8): ``a_ij > 0`` means follower ``i`` receives the state of
+follower ``j``. ``degree[i] = Σ_j a_ij`` is the in-degree ``d_i``, ``L = D − A`` the Laplacian, and the
+local neighbourhood consensus error (3) is ``E_i = Σ_j a_ij (x_i − x_j) + c_i (x_i − x_0)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+
+from drcc_torch.errors import ConfigError
+
+__all__ = ["Topology"]
+
+
+def _as_matrix(value: object, key: str) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(key, f"expected a nested list of numbers, got {value!r}") from exc
+    return arr
+
+
+class Topology:
+    """A leader–follower graph with ``N`` followers.
+
+    Args:
+        adjacency: ``(N, N)`` weights ``a_ij ≥ 0`` with ``a_ii = 0``.
+        pinning: ``(N,)`` pinning gains ``c_i ≥ 0`` (leader → follower ``i``).
+
+    Raises:
+        ConfigError: for a non-square or negative adjacency, a self loop, a pinning vector of the wrong
+            length or with negative entries, or a follower with no directed path from the leader.
+    """
+
+    def __init__(self, adjacency: Sequence[Sequence[float]], pinning: Sequence[float]) -> None:
+        a = _as_matrix(adjacency, "topology.adjacency")
+        if a.ndim != 2 or a.shape[0] != a.shape[1]:
+            raise ConfigError("topology.adjacency", f"must be a square (N, N) matrix, got shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ConfigError("topology.adjacency", "entries must be finite numbers")
+        if np.any(a < 0):
+            i, j = np.argwhere(a < 0)[0]
+            raise ConfigError("topology.adjacency", f"weights must be non-negative; a[{i}][{j}] = {a[i, j]}")
+        if np.any(np.diag(a) != 0):
+            i = int(np.flatnonzero(np.diag(a))[0])
+            raise ConfigError("topology.adjacency", f"self loop at follower {i}: a[{i}][{i}] must be 0")
+        c = np.atleast_1d(_as_matrix(pinning, "topology.pinning"))
+        if c.shape != (a.shape[0],):
+            raise ConfigError(
+                "topology.pinning", f"must have one gain per follower ({a.shape[0]}), got shape {c.shape}"
+            )
+        if not np.all(np.isfinite(c)) or np.any(c < 0):
+            raise ConfigError("topology.pinning", f"gains must be finite and non-negative, got {c.tolist()}")
+        self.adjacency_np = a
+        self.pinning_np = c
+        unreachable = self._unreachable()
+        if unreachable:
+            raise ConfigError(
+                "topology",
+                f"followers {unreachable} have no directed path from the leader "
+                "(pin one of them, or connect them to a pinned follower)",
+            )
+
+    def _unreachable(self) -> list[int]:
+        """Followers not reached from the leader; information flows ``j → i`` when ``a_ij > 0``."""
+        n = self.num_agents
+        reached = set(np.flatnonzero(self.pinning_np > 0).tolist())
+        frontier = list(reached)
+        while frontier:
+            j = frontier.pop()
+            for i in np.flatnonzero(self.adjacency_np[:, j] > 0).tolist():
+                if i not in reached:
+                    reached.add(i)
+                    frontier.append(i)
+        return [i for i in range(n) if i not in reached]
+
+    @property
+    def num_agents(self) -> int:
+        return int(self.adjacency_np.shape[0])
+
+    @property
+    def degree_np(self) -> np.ndarray:
+        """In-degrees ``d_i = Σ_j a_ij``."""
+        return self.adjacency_np.sum(axis=1)
+
+    @property
+    def laplacian_np(self) -> np.ndarray:
+        """``L = D − A``."""
+        return np.diag(self.degree_np) - self.adjacency_np
+
+    @property
+    def neighbors(self) -> list[list[int]]:
+        """``N_i = {j : a_ij > 0}``."""
+        return [np.flatnonzero(row > 0).tolist() for row in self.adjacency_np]
+
+    @property
+    def num_neighbors_np(self) -> np.ndarray:
+        """``|N_i|``."""
+        return (self.adjacency_np > 0).sum(axis=1).astype(np.float64)
+
+    def tensors(self, dtype: torch.dtype = torch.float64, device: str | torch.device = "cpu") -> dict:
+        """The graph quantities as tensors: adjacency, pinning, degree, neighbor mask, neighbor count."""
+
+        def t(arr: np.ndarray) -> torch.Tensor:
+            return torch.as_tensor(arr, dtype=dtype, device=device)
+
+        return {
+            "adjacency": t(self.adjacency_np),
+            "pinning": t(self.pinning_np),
+            "degree": t(self.degree_np),
+            "neighbor_mask": t((self.adjacency_np > 0).astype(np.float64)),
+            "num_neighbors": t(self.num_neighbors_np),
+        }
+
+    @staticmethod
+    def consensus_error(
+        x: torch.Tensor, x0: torch.Tensor, adjacency: torch.Tensor, pinning: torch.Tensor
+    ) -> torch.Tensor:
+        """Local neighbourhood consensus error (3): ``E = (D + C) x − A x − C x0``.
+
+        Args:
+            x: follower states ``(B, N, n)``; x0: leader state ``(B, n)``.
+        Returns:
+            ``(B, N, n)``.
+        """
+        lc = adjacency.sum(dim=1) + pinning
+        return lc[:, None] * x - torch.matmul(adjacency, x) - pinning[:, None] * x0[:, None, :]
+
+    def __repr__(self) -> str:
+        return f"Topology(N={self.num_agents}, degree={self.degree_np.tolist()}, pinning={self.pinning_np.tolist()})"

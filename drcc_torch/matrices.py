@@ -1,0 +1,59 @@
+"""Reading matrix-valued settings: a scalar (times identity), a flat list (diagonal) or a nested list."""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+import torch
+
+from drcc_torch.errors import ConfigError
+
+__all__ = ["as_matrix", "require_positive_definite"]
+
+
+def as_matrix(value: object, key: str, dim: int | None = None) -> torch.Tensor:
+    """``value`` as a float64 matrix.
+
+    Args:
+        value: a number (``value · I_dim``), a flat list (``diag(value)``) or a nested list (full matrix).
+        key: the config key, named in errors.
+        dim: the required size of a square matrix; ``None`` accepts any shape (a scalar then needs it).
+    Raises:
+        ConfigError: for non-numbers, non-finite entries or a wrong shape.
+    """
+    if isinstance(value, bool) or isinstance(value, str):
+        raise ConfigError(key, f"expected a number or a list of numbers, got {value!r}")
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigError(key, f"expected a number or a (nested) list of numbers, got {value!r}") from None
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(key, "entries must be finite numbers")
+    if arr.ndim == 0:
+        if dim is None:
+            raise ConfigError(key, "a scalar needs a known dimension; give a nested list")
+        arr = float(arr) * np.eye(dim)
+    elif arr.ndim == 1:
+        arr = np.diag(arr)
+    elif arr.ndim > 2:
+        raise ConfigError(key, f"expected at most a 2-D matrix, got shape {arr.shape}")
+    if dim is not None and arr.shape != (dim, dim):
+        raise ConfigError(key, f"must be {dim}x{dim}, got shape {arr.shape}")
+    return torch.as_tensor(arr)
+
+
+def require_positive_definite(matrix: torch.Tensor, key: str) -> torch.Tensor:
+    """Checks that ``matrix`` is symmetric positive definite; returns it."""
+    m = matrix.detach().cpu().numpy()
+    if m.shape[0] != m.shape[1] or not np.allclose(m, m.T, rtol=1e-10, atol=1e-12):
+        raise ConfigError(key, "must be a symmetric matrix")
+    eig = np.linalg.eigvalsh(m)
+    if eig.min() <= 0:
+        raise ConfigError(key, f"must be positive definite; smallest eigenvalue is {eig.min():.4g}")
+    return matrix
+
+
+def is_number(value: object) -> bool:
+    """A real number that is not a bool."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)

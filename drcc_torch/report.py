@@ -1,0 +1,47 @@
+"""The table ``train.py`` prints at the end: learned weights beside the known optimum, tracking errors."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+
+from drcc_torch.trainer import Rollout
+
+__all__ = ["summary_table"]
+
+
+def _fmt(values: Sequence[float]) -> str:
+    return "[" + ", ".join(f"{v:8.4f}" for v in values) + "]"
+
+
+def summary_table(
+    rollout: Rollout, basis: Sequence[str] | None = None, optimum: Sequence[float] | None = None, max_rows: int = 8
+) -> str:
+    """One row per follower of batch element 0 (and the batch statistics when ``B > 1``)."""
+    lines = []
+    if basis:
+        lines.append("basis: " + ", ".join(basis))
+    w = rollout.final_params[0].cpu()
+    track = rollout.metrics["tracking_error_final"].cpu()
+    settle = rollout.metrics["tracking_error_max_after_settle"].cpu()
+    head = f"{'agent':>5}  {'learned weights':<{max(20, 10 * w.shape[-1])}}"
+    if optimum is not None:
+        head += f"  {'optimum':<{max(10, 10 * len(optimum))}}  {'max|err|':>9}"
+    head += f"  {'‖x_i−x0‖ final':>15}  {'max after settle':>16}"
+    lines.append(head)
+    for i in range(min(w.shape[0], max_rows)):
+        row = f"{i + 1:>5}  {_fmt(w[i].tolist()):<{max(20, 10 * w.shape[-1])}}"
+        if optimum is not None:
+            err = (w[i] - torch.as_tensor(optimum, dtype=w.dtype)).abs().max().item()
+            row += f"  {_fmt(optimum):<{max(10, 10 * len(optimum))}}  {err:9.2e}"
+        row += f"  {track[0, i].item():15.4e}  {settle[0, i].item():16.4e}"
+        lines.append(row)
+    if rollout.batch_size > 1:
+        ok = ~rollout.diverged.cpu()
+        t = track[ok]
+        lines.append(
+            f"batch of {rollout.batch_size}: {int((~ok).sum())} diverged; final tracking error over the rest: "
+            f"mean {t.mean().item() if t.numel() else float('nan'):.3e}, max {t.max().item() if t.numel() else float('nan'):.3e}"
+        )
+    return "\n".join(lines)

@@ -1,0 +1,163 @@
+"""Control-affine follower models ``ẋ = F(x) + G(x)(u + Π(x))`` (1) (DESIGN §4).
+
+A system is an ``nn.Module`` with ``state_dim`` (``n``), ``input_dim`` (``m``), ``input_bound`` (``Ḡ`` of
+Assumption 2, a scalar or one value per agent), ``drift(x) -> (..., n)`` and ``input_matrix(x) ->
+(..., n, m)`` for any leading batch dimensions. Parameters given per agent have shape ``(N,)`` and then
+``x`` must carry the agent axis just before the state axis: ``(..., N, n)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+from torch import nn
+
+from drcc_torch.errors import ConfigError
+
+__all__ = ["System", "SingleLinkArm", "VL2010", "LinearSystem"]
+
+Scalar = float | Sequence[float]
+
+
+class System(nn.Module):
+    """Base class of control-affine follower models."""
+
+    state_dim: int
+    input_dim: int
+
+    @property
+    def input_bound(self) -> torch.Tensor:
+        """``Ḡ ≥ ‖G(x)‖`` for all ``x`` (Assumption 2): a scalar or ``(N,)`` tensor."""
+        raise NotImplementedError
+
+    def drift(self, x: torch.Tensor) -> torch.Tensor:
+        """``F(x)``: ``(..., n) -> (..., n)``."""
+        raise NotImplementedError
+
+    def input_matrix(self, x: torch.Tensor) -> torch.Tensor:
+        """``G(x)``: ``(..., n) -> (..., n, m)``."""
+        raise NotImplementedError
+
+
+def _param(value: Scalar, key: str) -> torch.Tensor:
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(key, f"expected a number or a list of numbers (one per agent), got {value!r}") from exc
+    if arr.ndim > 1 or not np.all(np.isfinite(arr)):
+        raise ConfigError(key, f"expected a finite number or a flat list (one per agent), got {value!r}")
+    return torch.as_tensor(arr)
+
+
+class SingleLinkArm(System):
+    """The paper's single-link robot arm in its state-space form (Sec. IV, DESIGN §7.6).
+
+    ``ẋ1 = x2``, ``ẋ2 = −gravity sin x1 − damping x2 + gain (u + d)``. The paper's numbers are
+    ``gravity = 4.905``, ``damping = 0.2``, ``gain = 0.1``. Each may be a list with one value per agent.
+    :meth:`from_physical` builds it from (30) with the constants of Table I instead.
+    """
+
+    state_dim = 2
+    input_dim = 1
+
+    def __init__(self, gravity: Scalar = 4.905, damping: Scalar = 0.2, gain: Scalar = 0.1) -> None:
+        super().__init__()
+        self.register_buffer("gravity", _param(gravity, "system.gravity"))
+        self.register_buffer("damping", _param(damping, "system.damping"))
+        self.register_buffer("gain", _param(gain, "system.gain"))
+
+    @classmethod
+    def from_physical(
+        cls, G: float = 10.0, M: float = 10.0, h: float = 0.5, g: float = 9.8, D: float = 2.0
+    ) -> "SingleLinkArm":
+        """(30) as printed, divided by the inertia: ``q̈ = (Mgh/G) sin q − (D/G) q̇ + (u + d)/G``.
+
+        With Table I this is ``gravity = −4.9`` (the printed ``+4.9 sin q``, DESIGN §7.6), not the
+        state-space form's ``4.905`` that the paper simulates and that is the default.
+        """
+        return cls(gravity=-M * g * h / G, damping=D / G, gain=1.0 / G)
+
+    @property
+    def input_bound(self) -> torch.Tensor:
+        return self.gain.abs()
+
+    def drift(self, x: torch.Tensor) -> torch.Tensor:
+        x1, x2 = x[..., 0], x[..., 1]
+        return torch.stack((x2, -self.gravity * torch.sin(x1) - self.damping * x2), dim=-1)
+
+    def input_matrix(self, x: torch.Tensor) -> torch.Tensor:
+        g = (self.gain * torch.ones_like(x[..., 0]))
+        return torch.stack((torch.zeros_like(g), g), dim=-1)[..., None]
+
+
+class VL2010(System):
+    """Vamvoudakis & Lewis (2010) benchmark with known ``V* = 0.5 x1² + x2²`` (DESIGN §8).
+
+    ``ẋ1 = −x1 + x2``, ``ẋ2 = −0.5 x1 − 0.5 x2 (1 − (cos 2x1 + 2)²) + (cos 2x1 + 2) u``; ``Ḡ = 3``.
+    """
+
+    state_dim = 2
+    input_dim = 1
+
+    @property
+    def input_bound(self) -> torch.Tensor:
+        return torch.tensor(3.0, dtype=torch.float64)
+
+    def drift(self, x: torch.Tensor) -> torch.Tensor:
+        x1, x2 = x[..., 0], x[..., 1]
+        c = torch.cos(2 * x1) + 2
+        return torch.stack((-x1 + x2, -0.5 * x1 - 0.5 * x2 * (1 - c**2)), dim=-1)
+
+    def input_matrix(self, x: torch.Tensor) -> torch.Tensor:
+        c = torch.cos(2 * x[..., 0]) + 2
+        return torch.stack((torch.zeros_like(c), c), dim=-1)[..., None]
+
+    @staticmethod
+    def optimal_weights() -> list[float]:
+        """``V*`` in the quadratic basis ``[E1², E2², E1E2]``."""
+        return [0.5, 1.0, 0.0]
+
+
+class LinearSystem(System):
+    """``ẋ = A x + B u``; ``Ḡ = ‖B‖₂``.
+
+    Args:
+        A: ``(n, n)``; B: ``(n, m)`` (a flat list is read as one input column).
+    """
+
+    def __init__(self, A: Sequence[Sequence[float]], B: Sequence[Sequence[float]] | Sequence[float]) -> None:
+        super().__init__()
+        a = _matrix(A, "system.A")
+        b = _matrix(B, "system.B")
+        if b.ndim == 1:
+            b = b[:, None]
+        if a.ndim != 2 or a.shape[0] != a.shape[1]:
+            raise ConfigError("system.A", f"must be a square (n, n) matrix, got shape {tuple(a.shape)}")
+        if b.ndim != 2 or b.shape[0] != a.shape[0]:
+            raise ConfigError("system.B", f"must be ({a.shape[0]}, m) to match system.A, got shape {tuple(b.shape)}")
+        self.state_dim = int(a.shape[0])
+        self.input_dim = int(b.shape[1])
+        self.register_buffer("A", a)
+        self.register_buffer("B", b)
+
+    @property
+    def input_bound(self) -> torch.Tensor:
+        return torch.linalg.matrix_norm(self.B, ord=2)
+
+    def drift(self, x: torch.Tensor) -> torch.Tensor:
+        return x @ self.A.T
+
+    def input_matrix(self, x: torch.Tensor) -> torch.Tensor:
+        return self.B.expand(*x.shape[:-1], *self.B.shape)
+
+
+def _matrix(value: object, key: str) -> torch.Tensor:
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(key, f"expected a nested list of numbers, got {value!r}") from exc
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(key, "entries must be finite numbers")
+    return torch.as_tensor(arr)
