@@ -174,7 +174,7 @@ class ClosedLoop:
         residual, u, regressor = self.learning_terms(error, params, F, G, x0_rate, gam, self.learning.regressor)
         params_rate = self.learning.param_rate(residual, regressor)
 
-        probe = self.excitation(t)
+        probe = self.excitation.value(float(t))
         x_rate = F + _apply(G, u + probe + pi)  # the real plant (1): Π and the probe enter here only
         q_rate = torch.stack(
             (torch.linalg.vector_norm(error, dim=-1), (u * u).sum(-1)), dim=-1

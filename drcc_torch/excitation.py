@@ -11,9 +11,15 @@ __all__ = ["Excitation", "NoExcitation", "SumOfSinusoids"]
 
 
 class Excitation(nn.Module):
-    """``probe(t) -> scalar`` added to every input of every follower while ``t < t_end``."""
+    """``probe(t) -> scalar`` added to every input of every follower while ``t < t_end``.
 
-    def forward(self, t: torch.Tensor) -> torch.Tensor:
+    ``value(t)`` gives the same as a Python number (the integrator's hot path uses it).
+    """
+
+    def forward(self, t: torch.Tensor | float) -> torch.Tensor:
+        return torch.tensor(self.value(float(t)), dtype=torch.float64)
+
+    def value(self, t: float) -> float:
         raise NotImplementedError
 
 
@@ -22,8 +28,11 @@ class NoExcitation(Excitation):
 
     active = False
 
-    def forward(self, t: torch.Tensor) -> torch.Tensor:
+    def forward(self, t: torch.Tensor | float) -> torch.Tensor:
         return torch.zeros((), dtype=torch.float64)
+
+    def value(self, t: float) -> float:
+        return 0.0
 
 
 class SumOfSinusoids(Excitation):
@@ -39,12 +48,17 @@ class SumOfSinusoids(Excitation):
         self.amplitude = float(amplitude)
         self.t_end = float(t_end)
 
-    def forward(self, t: torch.Tensor) -> torch.Tensor:
-        t = torch.as_tensor(t)
+    def forward(self, t: torch.Tensor | float) -> torch.Tensor:
+        return torch.tensor(self.value(float(t)), dtype=torch.float64)
+
+    def value(self, t: float) -> float:
+        """The probe at time ``t`` as a number."""
+        if t >= self.t_end:
+            return 0.0
         s = (
-            torch.sin(t) ** 2 * torch.cos(t)
-            + torch.sin(2 * t) ** 2 * torch.cos(0.1 * t)
-            + torch.sin(-1.2 * t) ** 2 * torch.cos(0.5 * t)
-            + torch.sin(t) ** 5
+            math.sin(t) ** 2 * math.cos(t)
+            + math.sin(2 * t) ** 2 * math.cos(0.1 * t)
+            + math.sin(-1.2 * t) ** 2 * math.cos(0.5 * t)
+            + math.sin(t) ** 5
         )
-        return torch.where(t < self.t_end, self.amplitude * s, torch.zeros_like(s))
+        return self.amplitude * s

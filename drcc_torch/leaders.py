@@ -7,6 +7,7 @@ also offer ``state(t)`` and ``rate(t)``; ``rate`` is always the exact time deriv
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -62,20 +63,22 @@ class PaperLeader(Leader):
         self.variant = variant
         self._s = 1.0 if variant == "consistent" else -1.0
 
+    def _values(self, t: float) -> tuple[list[float], list[float]]:
+        s2, c2, sh, ch = math.sin(2 * t), math.cos(2 * t), math.sin(0.5 * t), math.cos(0.5 * t)
+        state = [s2 - ch, 2 * c2 + self._s * 0.5 * sh]
+        rate = [2 * c2 + 0.5 * sh, -4 * s2 + self._s * 0.25 * ch]
+        return state, rate
+
     def state(self, t: torch.Tensor | float) -> torch.Tensor:
-        t = torch.as_tensor(t, dtype=torch.float64)
-        return torch.stack(
-            (torch.sin(2 * t) - torch.cos(0.5 * t), 2 * torch.cos(2 * t) + self._s * 0.5 * torch.sin(0.5 * t))
-        )
+        return torch.tensor(self._values(float(t))[0], dtype=torch.float64)
 
     def rate(self, t: torch.Tensor | float) -> torch.Tensor:
-        t = torch.as_tensor(t, dtype=torch.float64)
-        return torch.stack(
-            (
-                2 * torch.cos(2 * t) + 0.5 * torch.sin(0.5 * t),
-                -4 * torch.sin(2 * t) + self._s * 0.25 * torch.cos(0.5 * t),
-            )
-        )
+        return torch.tensor(self._values(float(t))[1], dtype=torch.float64)
+
+    def evaluate(self, t: torch.Tensor, z: torch.Tensor):  # noqa: D102 - one small host-to-device copy
+        state, rate = self._values(float(t))
+        both = torch.tensor([state, rate], dtype=z.dtype, device=z.device)
+        return both[0].expand(z.shape[0], 2), both[1].expand(z.shape[0], 2), z
 
 
 class OriginLeader(Leader):

@@ -86,16 +86,12 @@ class Rollout:
 
 
 def _element_ok(y: tuple[torch.Tensor, ...], bound: float) -> torch.Tensor:
-    """Per batch element: every entry finite and every agent's state and parameter norm ``≤ bound``."""
-    x, params = y[0], y[1]
-    ok = torch.ones(x.shape[0], dtype=torch.bool, device=x.device)
-    for v in (x, params):
-        flat = v.reshape(v.shape[0], v.shape[1], -1)
-        ok &= torch.isfinite(flat).all(-1).all(-1)
-        ok &= (torch.linalg.vector_norm(flat, dim=-1) <= bound).all(-1)
-    for v in y[2:]:
-        ok &= torch.isfinite(v.reshape(v.shape[0], -1)).all(-1)
-    return ok
+    """Per batch element: every state and parameter entry finite with ``|·| ≤ bound`` (∞-norm).
+
+    NaN fails the comparison, so one reduction per tensor catches non-finite values too.
+    """
+    ok = y[0].abs().flatten(1).amax(1) <= bound
+    return ok & (y[1].abs().flatten(1).amax(1) <= bound)
 
 
 def simulate(
@@ -131,6 +127,7 @@ def simulate(
     active = torch.ones(B, dtype=torch.bool, device=x.device)
     diverged_at = torch.full((B,), math.nan, **kw)
     log_i = 0
+    frozen = False
 
     def record(k: int, t: float, y: tuple[torch.Tensor, ...], s: Signals) -> None:
         nonlocal log_i
@@ -159,9 +156,12 @@ def simulate(
             if bool(newly.any()):
                 diverged_at[newly] = t + dt
                 active = ok
-            y = tuple(
-                torch.where(active.view(-1, *([1] * (vn.ndim - 1))), vn, vo) for vn, vo in zip(y_new, y)
-            )
+                frozen = True
+            if frozen:  # keep a diverged element at its last good state
+                y_new = tuple(
+                    torch.where(active.view(-1, *([1] * (vn.ndim - 1))), vn, vo) for vn, vo in zip(y_new, y)
+                )
+            y = y_new
         t_end = t0 + steps * dt
         _, s = field_(torch.tensor(t_end, **kw), y)
         record(steps, t_end, y, s)

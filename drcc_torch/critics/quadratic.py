@@ -61,9 +61,11 @@ class QuadraticCritic(Critic):
         """The symmetric ``P`` with ``V̂ = Eᵀ P E``: ``(..., p) -> (..., n, n)``."""
         n = self.state_dim
         P = torch.diag_embed(params[..., :n])
-        half = 0.5 * params[..., n:]
-        P = P.index_put((..., self._rows, self._cols), half) if n > 1 else P
-        P = P.index_put((..., self._cols, self._rows), half) if n > 1 else P
+        if n > 1:
+            half = 0.5 * params[..., n:]
+            P = P.clone()
+            P[..., self._rows, self._cols] = half
+            P[..., self._cols, self._rows] = half
         return P
 
     def grad(self, error: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
