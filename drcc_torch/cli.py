@@ -29,7 +29,10 @@ def run_training(cfg: DictConfig, out_dir: Path) -> dict:
         experiment = build_experiment(cfg)
     except ConfigError as exc:
         fail(exc)
-    bar = ProgressBar(experiment.settings.num_steps * experiment.settings.dt, enabled=bool(cfg.get("progress", True)))
+    progress = cfg.get("progress", True)
+    if not isinstance(progress, bool):
+        fail(ConfigError("progress", f"must be true or false, got {progress!r}"))
+    bar = ProgressBar(experiment.settings.num_steps * experiment.settings.dt, enabled=progress)
     rollout = experiment.run(on_log=bar)
     bar.close()
     paths = write_run(out_dir, experiment, rollout)

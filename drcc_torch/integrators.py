@@ -68,7 +68,6 @@ INTEGRATORS: dict[str, type[Integrator]] = {"euler": Euler, "rk4": RK4}
 
 def make_integrator(name: str) -> Integrator:
     """The integrator registered under ``name`` (``rk4`` or ``euler``)."""
-    try:
-        return INTEGRATORS[name]()
-    except KeyError:
-        raise ConfigError("integrator.name", f"unknown integrator {name!r}; choose one of {sorted(INTEGRATORS)}") from None
+    if not isinstance(name, str) or name not in INTEGRATORS:
+        raise ConfigError("integrator.name", f"unknown integrator {name!r}; choose one of {sorted(INTEGRATORS)}")
+    return INTEGRATORS[name]()

@@ -29,6 +29,8 @@ CASES = [
     ("batch.size=0", "batch.size"),
     ("init.state=[[1,2]]", "init.state"),
     ("learning.regressor=foo", "learning.regressor"),
+    ("integrator.name=[1,2]", "integrator.name"),
+    ("progress=abc", "progress"),
 ]
 
 
@@ -38,9 +40,9 @@ def test_bad_override_fails_cleanly(override: str, key: str, tmp_path: Path) -> 
         sys.executable,
         "scripts/train.py",
         "sim.t_final=0.05",
-        override,
         f"hydra.run.dir={tmp_path}",
         "progress=false",
+        override,  # last, so that it wins over the defaults above
     ]
     proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=120)
     combined = proc.stdout + proc.stderr
