@@ -46,14 +46,18 @@ def _row(label: str, rollout: Rollout, idx: slice | None = None) -> str:
     return f"| {label} | {share} | {err.median():.3f} | {err.max():.3f} |"
 
 
+# Sec. IV's converged weights, read in the basis order [E1², E1E2, E2²] that makes them positive definite
+# (DESIGN §7.1) and reordered to ours, [E1², E2², E1E2].
+REPORTED = torch.tensor([[27.32, 67.09, 5.73], [48.94, 55.55, 48.54], [16.40, 64.21, 47.03]], dtype=torch.float64)
+
+
 def weight_scale_table(states: int, alpha: float, scales: list[float]) -> list[str]:
-    exp = build_experiment(_cfg([f"batch.size={states * len(scales)}", "init.state=[-1.0,1.0]", f"learning.alpha={alpha}"]))
-    p = exp.params_init.shape[-1]
-    exp.params_init = torch.cat(
-        [torch.full((states, exp.x_init.shape[1], p), s, dtype=torch.float64) for s in scales]
-    )
+    inits = [torch.full_like(REPORTED, s) for s in scales] + [REPORTED]
+    labels = [f"{s:g}" for s in scales] + ["reported W1–W3"]
+    exp = build_experiment(_cfg([f"batch.size={states * len(inits)}", "init.state=[-1.0,1.0]", f"learning.alpha={alpha}"]))
+    exp.params_init = torch.cat([w.expand(states, -1, -1) for w in inits])
     r = exp.run()
-    return [_row(f"{s:g}", r, slice(i * states, (i + 1) * states)) for i, s in enumerate(scales)]
+    return [_row(label, r, slice(i * states, (i + 1) * states)) for i, label in enumerate(labels)]
 
 
 def main() -> None:
@@ -84,7 +88,8 @@ def main() -> None:
     ref = runs[0.00125].final_params
     for dt, r in runs.items():
         diff = (r.final_params - ref).abs().max().item()
-        lines.append(f"| {dt:g} | {int(r.diverged.sum())}/1 | {_after(r, 10.0).max():.4f} | {diff:.3g} |")
+        err = "–" if r.diverged.any() else f"{_after(r, 10.0).max():.4f}"
+        lines.append(f"| {dt:g} | {int(r.diverged.sum())}/1 | {err} | {diff:.3g} |")
     lines.append("")
     lines += ["## Horizon (defaults otherwise)", "", "| sim.t_final | diverged | max error t ≥ 10 s | final weights of follower 1 |", "|---|---|---|---|"]
     for tf in (30.0, 60.0, 120.0):
