@@ -9,6 +9,7 @@ defaults:
   - learning: normalized_gradient
   - excitation: none
   - integrator: rk4
+  - logger: tensorboard
   - _self_
   - experiment: paper
 
@@ -44,3 +45,9 @@ hydra:
     subdir: ${hydra.job.override_dirname}
   job:
     chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [progress, logger, torch_threads, hydra.sweep.dir, hydra.run.dir]
+    env_set:          # each job, also under joblib and submitit, uses one BLAS/OpenMP thread
+      OMP_NUM_THREADS: "1"
+      MKL_NUM_THREADS: "1"

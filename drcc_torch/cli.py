@@ -1,19 +1,25 @@
-"""What ``scripts/train.py`` does with a composed config: build, run, write, report, exit cleanly on bad input."""
+"""What ``scripts/train.py`` does with a composed config: build, run, log, write, report; clean exits on bad input."""
 
 from __future__ import annotations
 
 import sys
 from pathlib import Path
 
+import matplotlib.pyplot as plt
+import torch
 from omegaconf import DictConfig
 
 from drcc_torch.config import apply_runtime, build_experiment
 from drcc_torch.errors import ConfigError
-from drcc_torch.io import write_run
+from drcc_torch.experiment import Experiment
+from drcc_torch.io import read_checkpoint, read_trajectory, run_state_from_checkpoint, write_run
+from drcc_torch.logger import NullLogger, TensorBoardLogger
+from drcc_torch.plots import paper_figures
 from drcc_torch.progress import ProgressBar
 from drcc_torch.report import summary_table
+from drcc_torch.trainer import Rollout, RunState
 
-__all__ = ["run_training", "fail"]
+__all__ = ["run_training", "fail", "final_metrics", "parse_overrides"]
 
 
 def fail(error: ConfigError) -> None:
@@ -22,32 +28,116 @@ def fail(error: ConfigError) -> None:
     sys.exit(2)
 
 
-def run_training(cfg: DictConfig, out_dir: Path) -> dict:
-    """Builds the experiment of ``cfg``, runs it, writes DESIGN §6's files to ``out_dir`` and prints the table."""
+def parse_overrides(overrides: list[str]) -> dict[str, object]:
+    """``["seed=1", "critic=mlp"] -> {"seed": 1, "critic": "mlp"}`` (numbers where they parse)."""
+    out: dict[str, object] = {}
+    for item in overrides:
+        key, _, value = item.lstrip("+~").partition("=")
+        for cast in (int, float):
+            try:
+                out[key] = cast(value)
+                break
+            except ValueError:
+                continue
+        else:
+            out[key] = value
+    return out
+
+
+def final_metrics(rollout: Rollout) -> dict[str, float]:
+    """Scalar summaries for hparams and sweeps: each metric's mean over batch and agents, plus the share diverged."""
+    out = {f"final/{k}": float(v.double().mean()) for k, v in rollout.metrics.items()}
+    out["final/tracking_error_max_after_settle_worst"] = float(rollout.metrics["tracking_error_max_after_settle"].max())
+    out["final/diverged_fraction"] = float(rollout.diverged.double().mean())
+    return out
+
+
+def _logger(cfg: DictConfig, out_dir: Path, experiment: Experiment):
+    name = cfg.get("logger", {}).get("name", "none") if cfg.get("logger") is not None else "none"
+    if name == "none":
+        return NullLogger()
+    if name != "tensorboard":
+        raise ConfigError("logger.name", f"must be 'tensorboard' or 'none', got {name!r}")
+    critic = experiment.field.critic
+    basis = critic.basis_names() if hasattr(critic, "basis_names") else None
+    return TensorBoardLogger(out_dir / "tensorboard", basis, cfg.logger.get("max_elements", 4), cfg.logger.get("every", 1))
+
+
+def _resume_point(cfg: DictConfig, experiment: Experiment) -> tuple[RunState | None, dict | None]:
+    resume = cfg.get("resume")
+    if resume is None:
+        return None, None
+    try:
+        ckpt = read_checkpoint(resume)
+    except FileNotFoundError as exc:
+        raise ConfigError("resume", str(exc)) from None
+    f = experiment.field
+    start = run_state_from_checkpoint(ckpt, f.device, f.dtype)
+    x, params = start.y[0], start.y[1]
+    if x.shape != experiment.x_init.shape or params.shape != experiment.params_init.shape:
+        raise ConfigError("resume", f"checkpoint shapes {tuple(x.shape)}, {tuple(params.shape)} do not match this config")
+    if abs(float(ckpt["dt"]) - experiment.settings.dt) > 1e-15:
+        raise ConfigError("resume", f"sim.dt must stay {ckpt['dt']} to continue the run, got {experiment.settings.dt}")
+    return start, read_trajectory(resume)
+
+
+def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = None) -> dict:
+    """Builds the experiment of ``cfg``, runs it (or continues ``resume``), writes DESIGN §6's files to
+    ``out_dir``, logs to TensorBoard and prints the table."""
     try:
         apply_runtime(cfg)
         experiment = build_experiment(cfg)
+        start, previous = _resume_point(cfg, experiment)
+        progress = cfg.get("progress", True)
+        if not isinstance(progress, bool):
+            raise ConfigError("progress", f"must be true or false, got {progress!r}")
+        logger = _logger(cfg, out_dir, experiment)
     except ConfigError as exc:
         fail(exc)
-    progress = cfg.get("progress", True)
-    if not isinstance(progress, bool):
-        fail(ConfigError("progress", f"must be true or false, got {progress!r}"))
     bar = ProgressBar(experiment.settings.num_steps * experiment.settings.dt, enabled=progress)
-    rollout = experiment.run(on_log=bar)
+
+    def on_log(k: int, t: float, y: tuple, s) -> None:
+        bar(k, t, y, s)
+        logger(k, t, y, s)
+
+    rollout = experiment.run(on_log=on_log, start=start)
     bar.close()
-    paths = write_run(out_dir, experiment, rollout)
+    paths = write_run(out_dir, experiment, rollout, previous=previous)
+
     critic = experiment.field.critic
+    basis = critic.basis_names() if hasattr(critic, "basis_names") else None
+    traj = read_trajectory(out_dir)
+    figures = paper_figures(traj, batch=0, basis=basis)
+    fig_dir = out_dir / "figures"
+    fig_dir.mkdir(exist_ok=True)
+    for name, fig in figures.items():
+        fig.savefig(fig_dir / f"{name}.png", dpi=110)
+    logger.figures(figures, experiment.settings.num_steps)
+    for fig in figures.values():
+        plt.close(fig)
+    logger.hparams(parse_overrides(overrides or []), final_metrics(rollout))
+    logger.close()
+
     system = experiment.field.system
     optimum = None
     if hasattr(system, "optimal_weights") and getattr(critic, "linear_in_params", False):
         w = system.optimal_weights()
         optimum = w if len(w) == critic.num_params else None
-    basis = critic.basis_names() if hasattr(critic, "basis_names") else None
     print(summary_table(rollout, basis=basis, optimum=optimum))
     if bool(rollout.diverged.any()):
         bad = rollout.diverged.nonzero().flatten().tolist()
         when = [round(float(rollout.diverged_at[b]), 4) for b in bad]
         print(f"WARNING: batch elements {bad} diverged (at t = {when}) and were frozen there", file=sys.stderr)
     s = rollout.stats
-    print(f"{s['steps']} steps in {s['wall_time_s']:.2f} s; results in {paths['results'].parent}")
-    return {"rollout": rollout, "paths": paths}
+    print(f"{s['steps']} steps in {s['wall_time_s']:.2f} s; results in {out_dir}")
+    return {"rollout": rollout, "paths": paths, "experiment": experiment}
+
+
+def frozen_rollout(experiment: Experiment, params: torch.Tensor) -> Rollout:
+    """Runs the learned policy with learning off: ``params`` ``(N, p)`` for every batch element."""
+    experiment.params_init = params.to(experiment.params_init).expand_as(experiment.params_init).clone()
+    experiment.field.learn = False
+    try:
+        return experiment.run()
+    finally:
+        experiment.field.learn = True

@@ -111,9 +111,8 @@ def build_experiment(cfg: DictConfig) -> Experiment:
         divergence_bound=_number(cfg, "sim.divergence_bound"),
         settle_time=_number(cfg, "metrics.settle_time"),
     )
-    for key, off in (("sim.compile", False), ("resume", None)):
-        if _get(cfg, key) != off:
-            raise ConfigError(key, f"is not supported in this version; leave it at {off!r}")
+    if _get(cfg, "sim.compile") is not False:
+        raise ConfigError("sim.compile", "is not supported in this version; leave it at false")
     batch_size = _integer(cfg, "batch.size")
     seed = _integer(cfg, "seed", minimum=0)
 

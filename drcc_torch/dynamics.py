@@ -93,6 +93,7 @@ class ClosedLoop:
         self.state_dim, self.input_dim = n, m
         self.num_agents = topology.num_agents
         self.evaluations = 0
+        self.learn = True  # False: evaluate the policy with frozen critic parameters
 
     # -- pieces ---------------------------------------------------------------------------------------
     def error(self, x: torch.Tensor, x0: torch.Tensor) -> torch.Tensor:
@@ -171,8 +172,12 @@ class ClosedLoop:
         if self.learning.include_gamma:
             gam = gamma(bound**2, self.input_bound, self.lc, self.adjacency, self.num_neighbors)
 
-        residual, u, regressor = self.learning_terms(error, params, F, G, x0_rate, gam, self.learning.regressor)
-        params_rate = self.learning.param_rate(residual, regressor)
+        if self.learn:
+            residual, u, regressor = self.learning_terms(error, params, F, G, x0_rate, gam, self.learning.regressor)
+            params_rate = self.learning.param_rate(residual, regressor)
+        else:  # frozen evaluation: the learned policy, no update
+            residual, u, _ = self._residual(error, params, F, G, x0_rate, gam)
+            params_rate = torch.zeros_like(params)
 
         probe = self.excitation.value(float(t))
         x_rate = F + _apply(G, u + probe + pi)  # the real plant (1): Π and the probe enter here only

@@ -13,7 +13,7 @@ from drcc_torch.dynamics import ClosedLoop, Signals
 from drcc_torch.errors import ConfigError
 from drcc_torch.integrators import Integrator
 from drcc_torch.matrices import is_number
-from drcc_torch.trainer import Rollout, SimSettings, simulate
+from drcc_torch.trainer import Rollout, RunState, SimSettings, simulate
 
 __all__ = ["Experiment", "initial_states"]
 
@@ -92,8 +92,14 @@ class Experiment:
             torch.zeros(B, N, 2, **kw),
         )
 
-    def run(self, on_log: Callable[[int, float, Signals, torch.Tensor], None] | None = None) -> Rollout:
-        return simulate(self.field, self.initial_state(), self.integrator, self.settings, on_log=on_log)
+    def run(
+        self,
+        on_log: Callable[[int, float, tuple[torch.Tensor, ...], Signals], None] | None = None,
+        start: RunState | None = None,
+    ) -> Rollout:
+        """Runs to ``settings.t_final`` from the initial conditions, or from ``start`` (a checkpoint)."""
+        start = start if start is not None else RunState.initial(self.initial_state())
+        return simulate(self.field, start, self.integrator, self.settings, on_log=on_log)
 
     def with_initial_states(self, x_init: torch.Tensor | Sequence) -> "Experiment":
         """A copy that starts from other follower states (``(B, N, n)``), keeping everything else."""

@@ -3,49 +3,83 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from drcc_torch.experiment import Experiment
-from drcc_torch.trainer import Rollout
+from drcc_torch.trainer import TRAJECTORY_KEYS, Rollout, RunState
 
-__all__ = ["results_dict", "write_run"]
+__all__ = ["results_dict", "write_run", "read_checkpoint", "read_trajectory", "CHECKPOINT_VERSION"]
+
+CHECKPOINT_VERSION = 1
 
 
 def results_dict(rollout: Rollout) -> dict:
-    """The content of ``results.json``."""
+    """The content of ``results.json``: deterministic for a fixed config and seed (no timings)."""
     return {
         "batch_size": rollout.batch_size,
         "num_agents": rollout.num_agents,
         "t_final": float(rollout.t[-1]),
         "critic_params": rollout.final_params.cpu().tolist(),
         "diverged": rollout.diverged.cpu().tolist(),
-        "diverged_at": [None if np.isnan(v) else v for v in rollout.diverged_at.cpu().tolist()],
+        "diverged_at": [None if math.isnan(v) else v for v in rollout.diverged_at.cpu().tolist()],
         "metrics": {k: v.cpu().tolist() for k, v in rollout.metrics.items()},
-        "stats": rollout.stats,
     }
 
 
-def write_run(out_dir: str | Path, experiment: Experiment, rollout: Rollout) -> dict[str, Path]:
-    """Writes the three files of DESIGN §6 to ``out_dir``; returns their paths."""
+def write_run(out_dir: str | Path, experiment: Experiment, rollout: Rollout, previous: dict | None = None) -> dict[str, Path]:
+    """Writes DESIGN §6's files (and ``stats.json``, the timings) to ``out_dir``; returns their paths.
+
+    Args:
+        previous: the trajectory of the run this one continues (``resume``); it is prepended.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = {"results": out / "results.json", "trajectory": out / "trajectory.npz", "checkpoint": out / "checkpoint.pt"}
+    paths = {name: out / f for name, f in (
+        ("results", "results.json"), ("trajectory", "trajectory.npz"), ("checkpoint", "checkpoint.pt"), ("stats", "stats.json"),
+    )}
     paths["results"].write_text(json.dumps(results_dict(rollout), indent=1))
-    np.savez_compressed(paths["trajectory"], **{k: v.cpu().numpy() for k, v in rollout.trajectory().items()})
+    paths["stats"].write_text(json.dumps(rollout.stats, indent=1))
+    traj = {k: v.cpu().numpy() for k, v in rollout.trajectory().items()}
+    if previous is not None:
+        # the previous run's last point is the resume time: off the log grid, or recorded again by this run
+        keep = previous["t"] < previous["t"][-1] - 1e-12
+        traj = {k: np.concatenate((previous[k][keep], traj[k])) for k in TRAJECTORY_KEYS}
+    np.savez_compressed(paths["trajectory"], **traj)
     critic = experiment.field.critic
     torch.save(
         {
+            "version": CHECKPOINT_VERSION,
             "config": experiment.config,
             "critic_class": f"{type(critic).__module__}.{type(critic).__qualname__}",
             "critic_state": critic.state_dict(),
             "params": rollout.final_params.cpu(),
             "state": rollout.final_state.cpu(),
             "t": float(rollout.t[-1]),
-            "diverged": rollout.diverged.cpu(),
+            "dt": experiment.settings.dt,
+            "run_state": {k: ([v.cpu() for v in val] if k == "y" else (val.cpu() if torch.is_tensor(val) else val))
+                          for k, val in rollout.final.to_dict().items()},
         },
         paths["checkpoint"],
     )
     return paths
+
+
+def read_checkpoint(run_dir: str | Path) -> dict:
+    """Loads ``checkpoint.pt`` of a run folder (CPU tensors)."""
+    path = Path(run_dir) / "checkpoint.pt"
+    if not path.is_file():
+        raise FileNotFoundError(f"{run_dir}: no checkpoint.pt (is this a drcc_torch run folder?)")
+    return torch.load(path, map_location="cpu", weights_only=False)
+
+
+def read_trajectory(run_dir: str | Path) -> dict[str, np.ndarray]:
+    with np.load(Path(run_dir) / "trajectory.npz") as f:
+        return {k: f[k] for k in f.files}
+
+
+def run_state_from_checkpoint(ckpt: dict, device: torch.device | str, dtype: torch.dtype) -> RunState:
+    return RunState.from_dict(ckpt["run_state"], device=device, dtype=dtype)

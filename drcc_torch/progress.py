@@ -6,6 +6,10 @@ import sys
 import time
 from typing import TextIO
 
+import torch
+
+from drcc_torch.dynamics import Signals
+
 __all__ = ["ProgressBar"]
 
 
@@ -20,13 +24,14 @@ class ProgressBar:
         self._last = 0.0
         self._start = time.perf_counter()
 
-    def __call__(self, index: int, t: float, signals: object, worst: object) -> None:
+    def __call__(self, step: int, t: float, y: tuple, signals: Signals) -> None:
         if not self.enabled:
             return
         now = time.perf_counter()
         if now - self._last < self.interval and t < self.t_final:
             return
         self._last = now
+        worst = float(torch.linalg.vector_norm(signals.error, dim=-1).amax())
         frac = min(1.0, t / self.t_final) if self.t_final > 0 else 1.0
         bar = "#" * int(30 * frac)
         self.stream.write(

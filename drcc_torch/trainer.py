@@ -19,7 +19,7 @@ from drcc_torch.dynamics import ClosedLoop, Signals
 from drcc_torch.errors import ConfigError
 from drcc_torch.integrators import Integrator
 
-__all__ = ["Rollout", "SimSettings", "simulate"]
+__all__ = ["Rollout", "RunState", "SimSettings", "simulate", "TRAJECTORY_KEYS"]
 
 
 @dataclass
@@ -55,6 +55,43 @@ class SimSettings:
 
 
 @dataclass
+class RunState:
+    """Everything a run needs to continue exactly (a checkpoint): the integrator step it has reached,
+    the joint state ``y = (x, θ, z, q)``, the running metrics and the divergence flags."""
+
+    step: int
+    y: tuple[torch.Tensor, ...]
+    track_max: torch.Tensor
+    violations: torch.Tensor
+    excess_max: torch.Tensor
+    active: torch.Tensor
+    diverged_at: torch.Tensor
+
+    @classmethod
+    def initial(cls, y0: tuple[torch.Tensor, ...]) -> "RunState":
+        x = y0[0]
+        B, N = x.shape[:2]
+        zeros = x.new_zeros(B, N)
+        return cls(
+            0, tuple(v.clone() for v in y0), zeros, zeros.clone(), zeros.clone(),
+            torch.ones(B, dtype=torch.bool, device=x.device), torch.full((B,), math.nan, dtype=x.dtype, device=x.device),
+        )
+
+    def to_dict(self) -> dict:
+        return {k: (list(v) if k == "y" else v) for k, v in self.__dict__.items()}
+
+    @classmethod
+    def from_dict(cls, d: dict, device: torch.device | str = "cpu", dtype: torch.dtype | None = None) -> "RunState":
+        def mv(v: torch.Tensor) -> torch.Tensor:
+            return v.to(device=device, dtype=dtype if (dtype is not None and v.is_floating_point()) else v.dtype)
+
+        return cls(
+            int(d["step"]), tuple(mv(v) for v in d["y"]),
+            *(mv(d[k]) for k in ("track_max", "violations", "excess_max", "active", "diverged_at")),
+        )
+
+
+@dataclass
 class Rollout:
     """The result of one run. Trajectory tensors have the time axis first: ``(T, B, ...)``."""
 
@@ -65,12 +102,26 @@ class Rollout:
     u: torch.Tensor
     params: torch.Tensor
     residual: torch.Tensor
-    final_state: torch.Tensor
-    final_params: torch.Tensor
-    diverged: torch.Tensor
-    diverged_at: torch.Tensor
+    uncertainty: torch.Tensor
+    final: RunState
     metrics: dict[str, torch.Tensor]
     stats: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def final_state(self) -> torch.Tensor:
+        return self.final.y[0]
+
+    @property
+    def final_params(self) -> torch.Tensor:
+        return self.final.y[1]
+
+    @property
+    def diverged(self) -> torch.Tensor:
+        return ~self.final.active
+
+    @property
+    def diverged_at(self) -> torch.Tensor:
+        return self.final.diverged_at
 
     @property
     def batch_size(self) -> int:
@@ -82,7 +133,10 @@ class Rollout:
 
     def trajectory(self) -> dict[str, torch.Tensor]:
         """The recorded arrays of ``trajectory.npz``."""
-        return {k: getattr(self, k) for k in ("t", "x", "x0", "error", "u", "params", "residual")}
+        return {k: getattr(self, k) for k in TRAJECTORY_KEYS}
+
+
+TRAJECTORY_KEYS = ("t", "x", "x0", "error", "u", "params", "residual", "uncertainty")
 
 
 def _element_ok(y: tuple[torch.Tensor, ...], bound: float) -> torch.Tensor:
@@ -96,54 +150,60 @@ def _element_ok(y: tuple[torch.Tensor, ...], bound: float) -> torch.Tensor:
 
 def simulate(
     field_: ClosedLoop,
-    y0: tuple[torch.Tensor, ...],
+    start: RunState,
     integrator: Integrator,
     settings: SimSettings,
-    t0: float = 0.0,
-    on_log: Callable[[int, float, Signals, torch.Tensor], None] | None = None,
+    on_log: Callable[[int, float, tuple[torch.Tensor, ...], Signals], None] | None = None,
 ) -> Rollout:
-    """Runs the closed loop from ``y0 = (x, θ, z, q)`` at ``t0`` to ``t0 + num_steps·dt``.
+    """Runs the closed loop from ``start`` (integrator step ``start.step``) to step ``settings.num_steps``.
+
+    Time is ``t = k·dt`` at step ``k``, so a run continued from a checkpoint sees the same times as an
+    uninterrupted one. Recorded: every step with ``k % log_every == 0`` and the last.
 
     Args:
-        on_log: called at every recorded step with ``(index, t, signals, worst consensus error)``.
+        on_log: called at every recorded step with ``(k, t, y, signals)``.
     """
     steps, dt, every = settings.num_steps, float(settings.dt), settings.log_every
-    x, params = y0[0], y0[1]
-    B = x.shape[0]
-    num_logs = steps // every + 1 + (1 if steps % every else 0)
+    k0 = start.step
+    if k0 > steps:
+        raise ConfigError("sim.t_final", f"the run to continue is already at t = {k0 * dt:g}, beyond {steps * dt:g}")
+    y = tuple(v.clone() for v in start.y)
+    x, params = y[0], y[1]
+    B, N = x.shape[:2]
+    num_logs = len(range(-(-k0 // every) * every, steps, every)) + 1
     kw = {"dtype": x.dtype, "device": x.device}
     t_buf = torch.empty(num_logs, **kw)
     buf = {
         "x": x.new_empty(num_logs, *x.shape),
         "x0": x.new_empty(num_logs, B, field_.state_dim),
         "error": x.new_empty(num_logs, *x.shape),
-        "u": x.new_empty(num_logs, B, field_.num_agents, field_.input_dim),
+        "u": x.new_empty(num_logs, B, N, field_.input_dim),
         "params": x.new_empty(num_logs, *params.shape),
-        "residual": x.new_empty(num_logs, B, field_.num_agents),
+        "residual": x.new_empty(num_logs, B, N),
+        "uncertainty": x.new_empty(num_logs, B, N),
     }
-    track_max = x.new_zeros(B, field_.num_agents)
-    violations = x.new_zeros(B, field_.num_agents)
-    excess_max = x.new_zeros(B, field_.num_agents)
-    active = torch.ones(B, dtype=torch.bool, device=x.device)
-    diverged_at = torch.full((B,), math.nan, **kw)
+    track_max, violations, excess_max = start.track_max.clone(), start.violations.clone(), start.excess_max.clone()
+    active, diverged_at = start.active.clone(), start.diverged_at.clone()
+    frozen = not bool(active.all())
     log_i = 0
-    frozen = False
 
     def record(k: int, t: float, y: tuple[torch.Tensor, ...], s: Signals) -> None:
         nonlocal log_i
         t_buf[log_i] = t
-        for name, value in (("x", y[0]), ("x0", s.x0), ("error", s.error), ("u", s.u), ("params", y[1]), ("residual", s.residual)):
+        for name, value in (
+            ("x", y[0]), ("x0", s.x0), ("error", s.error), ("u", s.u), ("params", y[1]),
+            ("residual", s.residual), ("uncertainty", s.uncertainty),
+        ):
             buf[name][log_i] = value
         if on_log is not None:
-            on_log(log_i, t, s, torch.linalg.vector_norm(s.error, dim=-1).amax())
+            on_log(k, t, y, s)
         log_i += 1
 
-    y = tuple(v.clone() for v in y0)
     evals0 = field_.evaluations
     wall0 = time.perf_counter()
     with torch.no_grad():
-        for k in range(steps):
-            t = t0 + k * dt
+        for k in range(k0, steps):
+            t = k * dt
             y_new, s = integrator.step(field_, torch.tensor(t, **kw), y, dt)
             if k % every == 0:
                 record(k, t, y, s)
@@ -162,36 +222,33 @@ def simulate(
                     torch.where(active.view(-1, *([1] * (vn.ndim - 1))), vn, vo) for vn, vo in zip(y_new, y)
                 )
             y = y_new
-        t_end = t0 + steps * dt
+        t_end = steps * dt
         _, s = field_(torch.tensor(t_end, **kw), y)
         record(steps, t_end, y, s)
         if t_end >= settings.settle_time - 1e-12:
             track_max = torch.maximum(track_max, torch.linalg.vector_norm(y[0] - s.x0[:, None, :], dim=-1))
     wall = time.perf_counter() - wall0
 
-    tracking_final = torch.linalg.vector_norm(y[0] - s.x0[:, None, :], dim=-1)
+    final = RunState(steps, y, track_max, violations, excess_max, active, diverged_at)
     metrics = {
-        "tracking_error_final": tracking_final,
+        "tracking_error_final": torch.linalg.vector_norm(y[0] - s.x0[:, None, :], dim=-1),
         "consensus_error_final": torch.linalg.vector_norm(s.error, dim=-1),
         "tracking_error_max_after_settle": track_max,
         "iae": y[3][..., 0],
         "control_energy": y[3][..., 1],
         "hjb_residual_final": s.residual,
-        "bound_violation_rate": violations / steps,
+        "bound_violation_rate": violations / max(steps, 1),
         "bound_excess_max": excess_max,
     }
     return Rollout(
         t=t_buf[:log_i],
         **{name: b[:log_i] for name, b in buf.items()},
-        final_state=y[0],
-        final_params=y[1],
-        diverged=~active,
-        diverged_at=diverged_at,
+        final=final,
         metrics=metrics,
         stats={
-            "steps": steps,
+            "steps": steps - k0,
             "evaluations": field_.evaluations - evals0,
             "wall_time_s": wall,
-            "agent_steps_per_s": B * field_.num_agents * steps / max(wall, 1e-12),
+            "agent_steps_per_s": B * N * (steps - k0) / max(wall, 1e-12),
         },
     )

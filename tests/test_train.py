@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import textwrap
 from pathlib import Path
 
@@ -12,25 +10,12 @@ import numpy as np
 import pytest
 import torch
 
-from conftest import ROOT, make_cfg
+from conftest import make_cfg, train
 
 METRICS = (
     "tracking_error_final", "consensus_error_final", "tracking_error_max_after_settle",
     "iae", "control_energy", "hjb_residual_final",
 )
-
-
-def train(tmp_path: Path, *overrides: str, cwd: Path = ROOT, extra: list[str] | None = None) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, str(ROOT / "scripts" / "train.py"), *(extra or []), f"hydra.run.dir={tmp_path}", "progress=false", *overrides]
-    return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=600)
-
-
-@pytest.fixture(scope="module")
-def paper_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("paper")
-    proc = train(out)
-    assert proc.returncode == 0, proc.stderr
-    return out, proc
 
 
 def test_paper_default_tracks_within_bound(paper_run):

@@ -1,0 +1,123 @@
+"""The Python API (DESIGN §6): ``compose`` an experiment from the package's configs, ``load_run`` a result.
+
+    import drcc_torch
+    exp = drcc_torch.compose(["experiment=vl2010", "sim.t_final=40"])
+    rollout = exp.run()                       # the same run as `python scripts/train.py ...`
+    run = drcc_torch.load_run("outputs/2026-12-14/12-00-00")
+    run.value(E, agent=0)                     # the learned V̂_1 at errors E (..., n)
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import torch
+from hydra import compose as hydra_compose
+from hydra import initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from omegaconf import DictConfig, OmegaConf
+
+from drcc_torch.config import apply_runtime, build_experiment
+from drcc_torch.experiment import Experiment
+from drcc_torch.io import read_checkpoint
+
+__all__ = ["compose", "compose_config", "config_dir", "load_run", "LoadedRun", "run_overrides"]
+
+
+def config_dir() -> Path:
+    """The package's ``conf/`` (override with the ``DRCC_CONF`` environment variable)."""
+    env = os.environ.get("DRCC_CONF")
+    path = Path(env) if env else Path(__file__).resolve().parent.parent / "conf"
+    if not (path / "config.yaml").is_file():
+        raise FileNotFoundError(f"no config.yaml in {path}; set DRCC_CONF to the drcc_torch conf/ folder")
+    return path
+
+
+def compose_config(overrides: list[str] | None = None, extra_config_dirs: list[str] | None = None) -> DictConfig:
+    """The config ``scripts/train.py`` would see with ``overrides`` (Hydra's compose API)."""
+    ov = list(overrides or [])
+    if extra_config_dirs:
+        ov.append("hydra.searchpath=[" + ",".join(f"file://{Path(d).resolve()}" for d in extra_config_dirs) + "]")
+    if GlobalHydra.instance().is_initialized():
+        return hydra_compose("config", overrides=ov)
+    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
+        return hydra_compose("config", overrides=ov)
+
+
+def compose(overrides: list[str] | None = None, extra_config_dirs: list[str] | None = None) -> Experiment:
+    """Builds the experiment of ``overrides`` on the package's configs; sets torch's threads and seed as
+    ``train.py`` does. ``Experiment.run()`` then gives the same numbers as the command line."""
+    cfg = compose_config(overrides, extra_config_dirs)
+    apply_runtime(cfg)
+    return build_experiment(cfg)
+
+
+def run_overrides(run_dir: str | Path) -> tuple[list[str], list[str]]:
+    """The command-line overrides a run was made with and any extra config folders (``--config-dir``)."""
+    hydra_dir = Path(run_dir) / ".hydra"
+    overrides = OmegaConf.to_container(OmegaConf.load(hydra_dir / "overrides.yaml")) if (hydra_dir / "overrides.yaml").is_file() else []
+    dirs: list[str] = []
+    if (hydra_dir / "hydra.yaml").is_file():
+        h = OmegaConf.load(hydra_dir / "hydra.yaml")
+        for src in OmegaConf.select(h, "hydra.runtime.config_sources", default=[]) or []:
+            if src.get("provider") == "command-line" and str(src.get("path", "")).startswith("file://"):
+                dirs.append(str(src["path"])[len("file://"):])
+    return [o for o in overrides if not o.startswith("resume=")], dirs
+
+
+class LoadedRun:
+    """A finished run: its rebuilt experiment, learned parameters and results.
+
+    Attributes:
+        experiment: built from the resolved config saved in ``checkpoint.pt``.
+        params: final critic parameters ``(B, N, p)``.
+        results: ``results.json`` as a dict.
+    """
+
+    def __init__(self, run_dir: str | Path) -> None:
+        self.run_dir = Path(run_dir)
+        ckpt = read_checkpoint(self.run_dir)
+        self.checkpoint = ckpt
+        self.experiment = build_experiment(OmegaConf.create(ckpt["config"]))
+        self.experiment.field.critic.load_state_dict(ckpt["critic_state"], strict=False)
+        field = self.experiment.field
+        self.params = ckpt["params"].to(dtype=field.dtype, device=field.device)
+        results = self.run_dir / "results.json"
+        self.results = json.loads(results.read_text()) if results.is_file() else {}
+
+    @property
+    def critic(self):
+        return self.experiment.field.critic
+
+    def _theta(self, agent: int, batch: int, like: torch.Tensor) -> torch.Tensor:
+        B, N = self.params.shape[:2]
+        if not (0 <= agent < N) or not (-B <= batch < B):
+            raise IndexError(f"agent must be in [0, {N}) and batch in [0, {B}), got agent={agent}, batch={batch}")
+        return self.params[batch, agent].expand(*like.shape[:-1], self.params.shape[-1])
+
+    def value(self, E: torch.Tensor, agent: int = 0, batch: int = 0) -> torch.Tensor:
+        """The learned ``V̂_i(E)`` (18) of follower ``agent`` (0-based) in batch element ``batch``: ``(..., n) -> (...)``."""
+        E = torch.as_tensor(E, dtype=self.params.dtype, device=self.params.device)
+        return self.critic.value(E, self._theta(agent, batch, E))
+
+    def grad(self, E: torch.Tensor, agent: int = 0, batch: int = 0) -> torch.Tensor:
+        """``∇V̂_i(E)`` (19): ``(..., n)``."""
+        E = torch.as_tensor(E, dtype=self.params.dtype, device=self.params.device)
+        return self.critic.grad(E, self._theta(agent, batch, E))
+
+    def control(self, E: torch.Tensor, x: torch.Tensor, agent: int = 0, batch: int = 0) -> torch.Tensor:
+        """The learned policy (21) ``u_i = −(d_i + c_i)/2 · R⁻¹ G_i(x)ᵀ ∇V̂_i(E)`` at errors ``E`` and states
+        ``x`` of follower ``agent`` (both ``(..., n)``): ``(..., m)``."""
+        f = self.experiment.field
+        x = torch.as_tensor(x, dtype=self.params.dtype, device=self.params.device)
+        # evaluate on all agents' slots so that per-agent system constants line up, then pick ``agent``
+        G = f.system.input_matrix(x[..., None, :].expand(*x.shape[:-1], f.num_agents, x.shape[-1]))[..., agent, :, :]
+        gtv = (G * self.grad(E, agent, batch)[..., :, None]).sum(-2)
+        return -0.5 * f.lc[agent] * (gtv @ f.R_inv.T)
+
+
+def load_run(run_dir: str | Path) -> LoadedRun:
+    """Loads a run folder written by ``scripts/train.py``."""
+    return LoadedRun(run_dir)

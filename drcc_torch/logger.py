@@ -1,0 +1,113 @@
+"""TensorBoard logging of a run: per-follower scalars while it runs, figures and hparams at the end.
+
+Tags (cleanrl-style groups): ``consensus/agent{i}`` (‖E_i‖), ``tracking/agent{i}`` (‖x_i − x0‖),
+``critic/agent{i}/{basis}`` (every weight), ``control/agent{i}`` (``u_i``; ``/u{j}`` when ``m > 1``),
+``hjb/agent{i}`` (residual (22)). With ``B > 1`` each tag gets a ``/mean`` over the batch plus
+``/b{k}`` for the first ``max_elements`` elements. The global step is the integrator step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import torch
+from torch.utils.tensorboard import SummaryWriter
+from torch.utils.tensorboard.summary import hparams as hparams_summary
+
+from drcc_torch.dynamics import Signals
+from drcc_torch.errors import ConfigError
+
+__all__ = ["TensorBoardLogger", "NullLogger"]
+
+
+class NullLogger:
+    """``logger=none``: does nothing."""
+
+    def __call__(self, step: int, t: float, y: tuple, signals: Signals) -> None:
+        return None
+
+    def figures(self, figures: dict, step: int) -> None:
+        return None
+
+    def hparams(self, hparams: dict, metrics: dict) -> None:
+        return None
+
+    def close(self) -> None:
+        return None
+
+
+class TensorBoardLogger:
+    """Writes to ``log_dir``; call it as the run's ``on_log`` callback.
+
+    Args:
+        log_dir: the event-file folder (``<run>/tensorboard``).
+        basis: names of the critic's parameters (``critic/agent{i}/{name}``); ``None`` gives ``w{k}``.
+        max_elements: single batch elements logged besides the batch mean when ``B > 1``.
+        every: log every ``every``-th recorded point (1: each ``sim.log_every`` steps).
+    """
+
+    def __init__(self, log_dir: str | Path, basis: Sequence[str] | None = None, max_elements: int = 4, every: int = 1) -> None:
+        if isinstance(max_elements, bool) or not isinstance(max_elements, int) or max_elements < 0:
+            raise ConfigError("logger.max_elements", f"must be a non-negative integer, got {max_elements!r}")
+        if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+            raise ConfigError("logger.every", f"must be a positive integer, got {every!r}")
+        self.writer = SummaryWriter(log_dir=str(log_dir))
+        self.basis = list(basis) if basis else None
+        self.max_elements = max_elements
+        self.every = every
+        self._calls = 0
+
+    def _columns(self, B: int) -> list[str]:
+        if B == 1:
+            return [""]
+        return ["/mean"] + [f"/b{k}" for k in range(min(B, self.max_elements))]
+
+    def __call__(self, step: int, t: float, y: tuple, signals: Signals) -> None:
+        self._calls += 1
+        if (self._calls - 1) % self.every:
+            return
+        x, params = y[0], y[1]
+        B, N = x.shape[:2]
+        groups = {
+            "consensus": torch.linalg.vector_norm(signals.error, dim=-1)[..., None],
+            "tracking": torch.linalg.vector_norm(x - signals.x0[:, None, :], dim=-1)[..., None],
+            "critic": params,
+            "control": signals.u,
+            "hjb": signals.residual[..., None],
+        }
+        cols = self._columns(B)
+        k = len(cols) - 1 if B > 1 else 0
+        for group, v in groups.items():  # v: (B, N, c)
+            rows = v if B == 1 else torch.cat((v.mean(0, keepdim=True), v[:k]), 0)
+            values = rows.cpu().tolist()
+            c = v.shape[-1]
+            for col, per_col in zip(cols, values):
+                for i in range(N):
+                    for j in range(c):
+                        self.writer.add_scalar(f"{group}/agent{i + 1}{self._suffix(group, j, c)}{col}", per_col[i][j], step)
+
+    def _suffix(self, group: str, j: int, c: int) -> str:
+        if group == "critic":
+            return "/" + (self.basis[j] if self.basis and len(self.basis) == c else f"w{j + 1}")
+        if group == "control" and c > 1:
+            return f"/u{j + 1}"
+        return ""
+
+    def figures(self, figures: dict, step: int) -> None:
+        for name, fig in figures.items():
+            self.writer.add_figure(f"figures/{name}", fig, global_step=step, close=False)
+
+    def hparams(self, hparams: dict, metrics: dict) -> None:
+        """Writes the HPARAMS entry into this run's own event file (not a sub-run, unlike ``add_hparams``)."""
+        clean = {k: (v if isinstance(v, (int, float, str, bool)) else str(v)) for k, v in hparams.items()}
+        exp, ssi, sei = hparams_summary(clean, metrics)
+        fw = self.writer._get_file_writer()
+        for summary in (exp, ssi, sei):
+            fw.add_summary(summary)
+        for k, v in metrics.items():
+            self.writer.add_scalar(k, v)
+
+    def close(self) -> None:
+        self.writer.flush()
+        self.writer.close()

@@ -1,0 +1,114 @@
+"""Figures equivalent to the paper's Figs. 2–6, drawn from a recorded trajectory (one batch element)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+__all__ = ["paper_figures"]
+
+
+def _np(traj: dict, key: str, b: int) -> np.ndarray:
+    v = traj[key]
+    v = v.detach().cpu().numpy() if hasattr(v, "detach") else np.asarray(v)
+    return v if key == "t" else v[:, b]
+
+
+def _agents(ax, t, values, label, style="-"):
+    for i in range(values.shape[1]):
+        ax.plot(t, values[:, i], style, lw=1.2, label=f"{label} {i + 1}")
+
+
+def fig_tracking(t, x, x0, title="Trajectories tracking (Fig. 2)") -> Figure:
+    n = x.shape[-1]
+    fig, axes = plt.subplots(n, 1, figsize=(7, 2.2 * n + 0.6), sharex=True, squeeze=False)
+    for k, ax in enumerate(axes[:, 0]):
+        _agents(ax, t, x[..., k], "follower")
+        ax.plot(t, x0[:, k], "k--", lw=1.5, label="leader")
+        ax.set_ylabel(f"$x_{{i,{k + 1}}}$")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(loc="upper right", fontsize=8, ncol=4)
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def fig_consensus(t, error) -> Figure:
+    n = error.shape[-1]
+    fig, axes = plt.subplots(n, 1, figsize=(7, 2.2 * n + 0.6), sharex=True, squeeze=False)
+    for k, ax in enumerate(axes[:, 0]):
+        _agents(ax, t, error[..., k], "follower")
+        ax.set_ylabel(f"$E_{{i,{k + 1}}}$")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(loc="upper right", fontsize=8, ncol=3)
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle("Local neighbourhood consensus errors (3) (Fig. 3)")
+    fig.tight_layout()
+    return fig
+
+
+def fig_weights(t, params, basis: Sequence[str] | None = None) -> Figure:
+    N, p = params.shape[1], params.shape[2]
+    fig, axes = plt.subplots(N, 1, figsize=(7, 2.0 * N + 0.6), sharex=True, squeeze=False)
+    names = list(basis) if basis and len(basis) == p else [f"w{k + 1}" for k in range(p)]
+    for i, ax in enumerate(axes[:, 0]):
+        for k in range(min(p, 12)):
+            ax.plot(t, params[:, i, k], lw=1.2, label=names[k])
+        ax.set_ylabel(f"$\\hat W_{{{i + 1}c}}$")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=7, ncol=min(p, 6))
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle("Critic weights, law (23) (Fig. 4)")
+    fig.tight_layout()
+    return fig
+
+
+def fig_control(t, u) -> Figure:
+    m = u.shape[-1]
+    fig, axes = plt.subplots(m, 1, figsize=(7, 2.4 * m + 0.6), sharex=True, squeeze=False)
+    for j, ax in enumerate(axes[:, 0]):
+        _agents(ax, t, u[..., j], "follower")
+        ax.set_ylabel(f"$u_{{i,{j + 1}}}$" if m > 1 else "$u_i$")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(loc="upper right", fontsize=8, ncol=3)
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle("Control inputs (21) (Fig. 5)")
+    fig.tight_layout()
+    return fig
+
+
+def fig_uncertainty_tracking(t, x, x0, uncertainty) -> Figure:
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5.0), sharex=True)
+    err = np.linalg.norm(x - x0[:, None, :], axis=-1)
+    _agents(ax1, t, err, "follower")
+    ax1.set_yscale("log")
+    ax1.set_ylabel("$\\|x_i - x_0\\|$")
+    ax1.grid(alpha=0.3, which="both")
+    ax1.legend(loc="upper right", fontsize=8, ncol=3)
+    _agents(ax2, t, uncertainty, "follower")
+    ax2.set_ylabel("$\\|\\Pi_i(x_i)\\|$")
+    ax2.set_xlabel("t [s]")
+    ax2.grid(alpha=0.3)
+    fig.suptitle("Tracking under the matched uncertainty (Fig. 6)")
+    fig.tight_layout()
+    return fig
+
+
+def paper_figures(traj: dict, batch: int = 0, basis: Sequence[str] | None = None) -> dict[str, Figure]:
+    """The five figures for batch element ``batch`` of a trajectory dict (tensors or arrays, time first)."""
+    t = _np(traj, "t", batch)
+    x, x0 = _np(traj, "x", batch), _np(traj, "x0", batch)
+    return {
+        "fig2_tracking": fig_tracking(t, x, x0),
+        "fig3_consensus_errors": fig_consensus(t, _np(traj, "error", batch)),
+        "fig4_critic_weights": fig_weights(t, _np(traj, "params", batch), basis),
+        "fig5_control_inputs": fig_control(t, _np(traj, "u", batch)),
+        "fig6_tracking_uncertainty": fig_uncertainty_tracking(t, x, x0, _np(traj, "uncertainty", batch)),
+    }

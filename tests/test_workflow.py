@@ -1,0 +1,151 @@
+"""Research workflow: multirun with TensorBoard and hparams, summarize, load_run, resume, determinism,
+divergence handling and frozen evaluation."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+import drcc_torch
+from conftest import ROOT, train
+
+SHORT = ["sim.t_final=1", "init.state=[-1,1]"]
+
+
+@pytest.fixture(scope="module")
+def joblib_sweep(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep")
+    proc = train(out, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "seed=0,1", *SHORT, multirun=True)
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def _jobs(sweep):
+    return sorted(p.parent for p in sweep.rglob("results.json"))
+
+
+def test_joblib_multirun_writes_runs_with_tensorboard_and_hparams(joblib_sweep):
+    jobs = _jobs(joblib_sweep)
+    assert [j.name for j in jobs] == ["init.state=[-1,1],seed=0,sim.t_final=1", "init.state=[-1,1],seed=1,sim.t_final=1"]
+    finals = []
+    for job in jobs:
+        res = json.loads((job / "results.json").read_text())
+        finals.append(res["critic_params"])
+        ea = EventAccumulator(str(job / "tensorboard"))
+        ea.Reload()
+        tags = ea.Tags()["scalars"]
+        assert {"consensus/agent1", "consensus/agent3", "critic/agent1/E1^2", "critic/agent3/E1E2", "hjb/agent2"} <= set(tags)
+        steps = [e.step for e in ea.Scalars("consensus/agent1")]
+        assert steps[0] == 0 and steps[-1] == 200  # every sim.log_every = 10 steps to the last
+        w_last = ea.Scalars("critic/agent2/E2^2")[-1].value
+        assert w_last == pytest.approx(res["critic_params"][0][1][1], rel=1e-6)
+        assert "_hparams_/experiment" in ea.PluginTagToContent("hparams")
+        hp = ea.Scalars("final/tracking_error_final")[-1].value
+        assert hp == pytest.approx(np.mean(res["metrics"]["tracking_error_final"]), rel=1e-6)
+        assert len(list((job / "figures").glob("*.png"))) == 5
+    assert finals[0] != finals[1]  # the seeds drew different initial states
+
+
+def test_summarize_writes_one_row_per_job(joblib_sweep):
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "summarize.py"), str(joblib_sweep)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    with (joblib_sweep / "summary.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 2
+    assert sorted(r["overrides"] for r in rows) == ["seed=0 sim.t_final=1 init.state=[-1,1]", "seed=1 sim.t_final=1 init.state=[-1,1]"]
+    for row, job in zip(sorted(rows, key=lambda r: r["job"]), _jobs(joblib_sweep)):
+        res = json.loads((job / "results.json").read_text())
+        assert float(row["tracking_error_final"]) == pytest.approx(np.mean(res["metrics"]["tracking_error_final"]))
+        assert row["diverged"] == "0"
+    assert "seed=0" in proc.stdout and "seed=1" in proc.stdout
+
+
+@pytest.mark.slow
+def test_submitit_local_sweep_completes(tmp_path):
+    proc = train(tmp_path, "hydra/launcher=submitit_local", "seed=0,1", *SHORT, multirun=True)
+    assert proc.returncode == 0, proc.stderr
+    assert len(_jobs(tmp_path)) == 2
+
+
+def test_load_run_value_matches_results_params(paper_run):
+    out, _ = paper_run
+    run = drcc_torch.load_run(out)
+    res = json.loads((out / "results.json").read_text())
+    E = torch.randn(5, 7, 2, dtype=torch.float64)
+    for agent in range(3):
+        w = torch.tensor(res["critic_params"][0][agent], dtype=torch.float64)
+        expected = w[0] * E[..., 0] ** 2 + w[1] * E[..., 1] ** 2 + w[2] * E[..., 0] * E[..., 1]  # [E1², E2², E1E2]
+        torch.testing.assert_close(run.value(E, agent=agent), expected, rtol=1e-12, atol=1e-12)
+    # the learned policy (21) for follower 1: u = −(d+c)/2 R⁻¹ Gᵀ ∇V, with d+c = 1.2, R = 0.01, G = [0, 0.1]
+    x = torch.randn(4, 2, dtype=torch.float64)
+    w = torch.tensor(res["critic_params"][0][0], dtype=torch.float64)
+    dv2 = 2 * w[1] * E[0, :4, 1] + w[2] * E[0, :4, 0]
+    torch.testing.assert_close(run.control(E[0, :4], x, agent=0)[..., 0], -0.6 * 100 * 0.1 * dv2)
+
+
+def test_compose_run_equals_command_line(paper_run):
+    out, _ = paper_run
+    res = json.loads((out / "results.json").read_text())
+    r = drcc_torch.compose(["sim.t_final=30"]).run()  # the default run, through the Python API
+    np.testing.assert_allclose(r.final_params.numpy(), res["critic_params"], rtol=0, atol=1e-12)
+
+
+def test_resume_equals_uninterrupted_run(tmp_path):
+    full, first, resumed = tmp_path / "full", tmp_path / "first", tmp_path / "resumed"
+    common = ["experiment=vl2010", "sim.dt=0.02", "logger=none"]
+    assert train(full, *common, "sim.t_final=6").returncode == 0
+    assert train(first, *common, "sim.t_final=2.5").returncode == 0
+    proc = train(resumed, f"resume={first}", "sim.t_final=6")
+    assert proc.returncode == 0, proc.stderr
+    a = json.loads((full / "results.json").read_text())
+    b = json.loads((resumed / "results.json").read_text())
+    np.testing.assert_allclose(b["critic_params"], a["critic_params"], rtol=0, atol=1e-9)
+    for key, value in a["metrics"].items():
+        np.testing.assert_allclose(b["metrics"][key], value, rtol=0, atol=1e-9, err_msg=key)
+    ta, tb = np.load(full / "trajectory.npz"), np.load(resumed / "trajectory.npz")
+    np.testing.assert_allclose(tb["t"], ta["t"], atol=1e-12)
+    np.testing.assert_allclose(tb["x"], ta["x"], atol=1e-9)
+
+
+def test_same_seed_same_results(tmp_path):
+    args = ["sim.t_final=1", "batch.size=4", "init.state=[-1,1]", "seed=7", "logger=none"]
+    assert train(tmp_path / "a", *args).returncode == 0
+    assert train(tmp_path / "b", *args).returncode == 0
+    assert (tmp_path / "a" / "results.json").read_bytes() == (tmp_path / "b" / "results.json").read_bytes()
+    assert train(tmp_path / "c", *args[:-2], "seed=8", "logger=none").returncode == 0
+    assert (tmp_path / "c" / "results.json").read_bytes() != (tmp_path / "a" / "results.json").read_bytes()
+
+
+def test_huge_alpha_diverges_flagged_and_run_completes(tmp_path):
+    proc = train(tmp_path, "sim.t_final=2", "learning.alpha=1e6", "batch.size=2", "init.state=[-1,1]")
+    assert proc.returncode == 0, proc.stderr
+    res = json.loads((tmp_path / "results.json").read_text())
+    assert res["diverged"] == [True, True]
+    assert all(t is not None and 0 < t <= 2 for t in res["diverged_at"])
+    assert "WARNING: batch elements [0, 1] diverged" in proc.stderr
+    for name in ("trajectory.npz", "checkpoint.pt", "tensorboard", "figures/fig2_tracking.png"):
+        assert (tmp_path / name).exists(), name
+
+
+def test_evaluate_paper_run_batch_256(paper_run):
+    out, _ = paper_run
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "evaluate.py"), f"run_dir={out}", "batch.size=256", "init.state=[-1,1]", "sim.t_final=10"],
+        capture_output=True, text=True, cwd=ROOT,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "on 256 elements x 3 followers" in proc.stdout
+    ev = json.loads((out / "evaluation.json").read_text())["statistics"]
+    for key in ("tracking_error_final", "iae", "control_energy"):
+        s = ev[key]
+        assert 0 <= s["mean"] <= s["p95"] <= s["max"]
+        assert f"{s['mean']:12.4e}" in proc.stdout
+    assert ev["diverged"] == {"count": 0, "of": 256}
+    assert ev["tracking_error_final"]["max"] < 0.5
