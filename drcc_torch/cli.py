@@ -60,7 +60,11 @@ def _logger(cfg: DictConfig, out_dir: Path, experiment: Experiment):
         raise ConfigError("logger.name", f"must be 'tensorboard' or 'none', got {name!r}")
     critic = experiment.field.critic
     basis = critic.basis_names() if hasattr(critic, "basis_names") else None
-    return TensorBoardLogger(out_dir / "tensorboard", basis, cfg.logger.get("max_elements", 4), cfg.logger.get("every", 1))
+    s = experiment.settings
+    return TensorBoardLogger(
+        out_dir / "tensorboard", basis, cfg.logger.get("max_elements", 4), cfg.logger.get("every", 1),
+        t_final=s.num_steps * s.dt,
+    )
 
 
 def _resume_point(cfg: DictConfig, experiment: Experiment) -> tuple[RunState | None, dict | None]:

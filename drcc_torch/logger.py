@@ -44,10 +44,14 @@ class TensorBoardLogger:
         log_dir: the event-file folder (``<run>/tensorboard``).
         basis: names of the critic's parameters (``critic/agent{i}/{name}``); ``None`` gives ``w{k}``.
         max_elements: single batch elements logged besides the batch mean when ``B > 1``.
-        every: log every ``every``-th recorded point (1: each ``sim.log_every`` steps).
+        every: log every ``every``-th recorded point (1: each ``sim.log_every`` steps) and the last one.
+        t_final: the run's end time, whose point is always logged.
     """
 
-    def __init__(self, log_dir: str | Path, basis: Sequence[str] | None = None, max_elements: int = 4, every: int = 1) -> None:
+    def __init__(
+        self, log_dir: str | Path, basis: Sequence[str] | None = None, max_elements: int = 4, every: int = 1,
+        t_final: float = float("inf"),
+    ) -> None:
         if isinstance(max_elements, bool) or not isinstance(max_elements, int) or max_elements < 0:
             raise ConfigError("logger.max_elements", f"must be a non-negative integer, got {max_elements!r}")
         if isinstance(every, bool) or not isinstance(every, int) or every < 1:
@@ -56,6 +60,7 @@ class TensorBoardLogger:
         self.basis = list(basis) if basis else None
         self.max_elements = max_elements
         self.every = every
+        self.t_final = t_final
         self._calls = 0
 
     def _columns(self, B: int) -> list[str]:
@@ -65,7 +70,7 @@ class TensorBoardLogger:
 
     def __call__(self, step: int, t: float, y: tuple, signals: Signals) -> None:
         self._calls += 1
-        if (self._calls - 1) % self.every:
+        if (self._calls - 1) % self.every and t < self.t_final - 1e-9:  # the last point is always logged
             return
         x, params = y[0], y[1]
         B, N = x.shape[:2]

@@ -1,5 +1,5 @@
-# Scalars every `every`-th recorded point (each sim.log_every steps); with batch.size > 1 the batch mean
+# Scalars every `every`-th recorded point (every = 5: each 5 x sim.log_every steps, 0.25 s of the paper run); with batch.size > 1 the batch mean
 # plus the first max_elements elements. Figures and hparams at the end.
 name: tensorboard
 max_elements: 4
-every: 1
+every: 5
