@@ -27,8 +27,9 @@ sim:
   dt: 0.005
   log_every: 10
   divergence_bound: 1.0e6
-  compile: false
-  dtype: float64
+  compile: false        # torch.compile each integrator step: ~30 s to compile, then ~5x faster (docs/performance.md)
+  dtype: float64        # or float32
+  sparse: auto          # neighbour sums by edge lists (true) or dense matmul (false); auto: sparse from 64 followers
 
 metrics:
   settle_time: 10.0

@@ -125,8 +125,9 @@ def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = N
     system = experiment.field.system
     optimum = None
     if hasattr(system, "optimal_weights") and getattr(critic, "linear_in_params", False):
-        w = system.optimal_weights()
-        optimum = w if len(w) == critic.num_params else None
+        w = list(system.optimal_weights())
+        # a polynomial critic extends the quadratic basis: V*'s higher-degree weights are 0
+        optimum = w + [0.0] * (critic.num_params - len(w)) if critic.num_params >= len(w) else None
     print(summary_table(rollout, basis=basis, optimum=optimum))
     if bool(rollout.diverged.any()):
         bad = rollout.diverged.nonzero().flatten().tolist()

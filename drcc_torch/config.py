@@ -110,9 +110,8 @@ def build_experiment(cfg: DictConfig) -> Experiment:
         log_every=_integer(cfg, "sim.log_every"),
         divergence_bound=_number(cfg, "sim.divergence_bound"),
         settle_time=_number(cfg, "metrics.settle_time"),
+        compile=_get(cfg, "sim.compile"),
     )
-    if _get(cfg, "sim.compile") is not False:
-        raise ConfigError("sim.compile", "is not supported in this version; leave it at false")
     batch_size = _integer(cfg, "batch.size")
     seed = _integer(cfg, "seed", minimum=0)
 
@@ -142,7 +141,8 @@ def build_experiment(cfg: DictConfig) -> Experiment:
     integrator = make_integrator(_get(cfg, "integrator.name"))
 
     field = ClosedLoop(
-        system, topology, leader, critic, cost, learning, uncertainty, excitation, dtype=DTYPES[dtype_name], device=device
+        system, topology, leader, critic, cost, learning, uncertainty, excitation, dtype=DTYPES[dtype_name], device=device,
+        sparse=_get(cfg, "sim.sparse"),
     )
     generator = torch.Generator().manual_seed(seed)
     x_init = initial_states(_get(cfg, "init.state"), batch_size, N, n, generator)

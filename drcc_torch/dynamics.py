@@ -15,13 +15,15 @@ from drcc_torch.cost import Cost
 from drcc_torch.critics.base import Critic
 from drcc_torch.errors import ConfigError
 from drcc_torch.excitation import Excitation
-from drcc_torch.graph import Topology
+from drcc_torch.graph import NeighborSum, Topology
 from drcc_torch.leaders import Leader
 from drcc_torch.learning import NormalizedGradient
 from drcc_torch.systems import System
 from drcc_torch.uncertainty import Uncertainty, gamma
 
-__all__ = ["ClosedLoop", "Signals"]
+__all__ = ["ClosedLoop", "Signals", "SPARSE_FROM"]
+
+SPARSE_FROM = 64  # sparse="auto": edge lists from this many followers on (and at most 10 % density)
 
 
 class Signals(NamedTuple):
@@ -60,13 +62,17 @@ class ClosedLoop:
         excitation: Excitation,
         dtype: torch.dtype = torch.float64,
         device: torch.device | str = "cpu",
+        sparse: bool | str = "auto",
     ) -> None:
         n, m = system.state_dim, system.input_dim
         if leader.state_dim != n:
             raise ConfigError("leader", f"leader state has dimension {leader.state_dim}, the system {n}")
         if critic.state_dim != n:
             raise ConfigError("critic", f"critic is built for n = {critic.state_dim}, the system has n = {n}")
-        if learning.regressor == "analytic" and not critic.linear_in_params:
+        self.regressor_mode = learning.regressor
+        if self.regressor_mode == "auto":
+            self.regressor_mode = "analytic" if critic.linear_in_params else "autograd"
+        if self.regressor_mode == "analytic" and not critic.linear_in_params:
             raise ConfigError(
                 "learning.regressor", f"'analytic' needs a linear-in-parameter critic; use 'autograd' for {type(critic).__name__}"
             )
@@ -84,6 +90,14 @@ class ClosedLoop:
         self.lc = g["degree"] + g["pinning"]  # d_i + c_i = l_ii + c_i
         self.neighbor_mask = g["neighbor_mask"]
         self.num_neighbors = g["num_neighbors"]
+        if sparse == "auto":
+            sparse = topology.num_agents >= SPARSE_FROM and topology.num_edges <= 0.1 * topology.num_agents**2
+        if not isinstance(sparse, bool):
+            raise ConfigError("sim.sparse", f"must be auto, true or false, got {sparse!r}")
+        self.sparse = sparse
+        self.mix = NeighborSum(self.adjacency, sparse)  # Σ_j a_ij v_j
+        self.mix_mask = NeighborSum(self.neighbor_mask, sparse)  # Σ_{j∈N_i} v_j
+        self.mix_sq = NeighborSum(self.adjacency**2, sparse)  # Σ_j a_ij² v_j
         self.Q = cost.Q.to(**kw)
         self.R_self = cost.R_self.to(**kw)
         self.R_neighbor = cost.R_neighbor.to(**kw)
@@ -92,13 +106,12 @@ class ClosedLoop:
         self.dtype, self.device = dtype, torch.device(device)
         self.state_dim, self.input_dim = n, m
         self.num_agents = topology.num_agents
-        self.evaluations = 0
         self.learn = True  # False: evaluate the policy with frozen critic parameters
 
     # -- pieces ---------------------------------------------------------------------------------------
     def error(self, x: torch.Tensor, x0: torch.Tensor) -> torch.Tensor:
-        """(3)."""
-        return Topology.consensus_error(x, x0, self.adjacency, self.pinning)
+        """(3): ``E = (D + C) x − A x − C x0``."""
+        return self.lc[:, None] * x - self.mix(x) - self.pinning[:, None] * x0[:, None, :]
 
     def policy(self, error: torch.Tensor, params: torch.Tensor, G: torch.Tensor) -> torch.Tensor:
         """(21): ``u_i = −(d_i + c_i)/2 · R⁻¹ G_iᵀ ∇V̂_i``; ``(B, N, m)``."""
@@ -125,13 +138,13 @@ class ClosedLoop:
         nb_rate = F + _apply(G, u_nb)
         error_rate = (
             self.lc[:, None] * own_rate
-            - torch.matmul(self.adjacency, nb_rate)
+            - self.mix(nb_rate)
             - self.pinning[:, None] * x0_rate[:, None, :]
         )
         residual = (
             _quad(error, self.Q)
             + _quad(u, self.R_self)
-            + _quad(u_nb, self.R_neighbor) @ self.neighbor_mask.T
+            + self.mix_mask(_quad(u_nb, self.R_neighbor))
             + (grad_v * error_rate).sum(-1)
         )
         if gam is not None:
@@ -161,7 +174,6 @@ class ClosedLoop:
     # -- the vector field -----------------------------------------------------------------------------
     def __call__(self, t: torch.Tensor, y: tuple[torch.Tensor, ...]) -> tuple[tuple[torch.Tensor, ...], Signals]:
         x, params, z, _ = y
-        self.evaluations += 1
         x0, x0_rate, z_rate = self.leader.evaluate(t, z)
         error = self.error(x, x0)
         F = self.system.drift(x)
@@ -170,16 +182,16 @@ class ClosedLoop:
         bound = self.uncertainty.bound(x)
         gam = None
         if self.learning.include_gamma:
-            gam = gamma(bound**2, self.input_bound, self.lc, self.adjacency, self.num_neighbors)
+            gam = gamma(bound**2, self.input_bound, self.lc, self.mix_sq, self.num_neighbors)
 
         if self.learn:
-            residual, u, regressor = self.learning_terms(error, params, F, G, x0_rate, gam, self.learning.regressor)
+            residual, u, regressor = self.learning_terms(error, params, F, G, x0_rate, gam, self.regressor_mode)
             params_rate = self.learning.param_rate(residual, regressor)
         else:  # frozen evaluation: the learned policy, no update
             residual, u, _ = self._residual(error, params, F, G, x0_rate, gam)
             params_rate = torch.zeros_like(params)
 
-        probe = self.excitation.value(float(t))
+        probe = self.excitation.value(t)
         x_rate = F + _apply(G, u + probe + pi)  # the real plant (1): Π and the probe enter here only
         q_rate = torch.stack(
             (torch.linalg.vector_norm(error, dim=-1), (u * u).sum(-1)), dim=-1

@@ -19,7 +19,7 @@ class Excitation(nn.Module):
     def forward(self, t: torch.Tensor | float) -> torch.Tensor:
         return torch.tensor(self.value(float(t)), dtype=torch.float64)
 
-    def value(self, t: float) -> float:
+    def value(self, t: float | torch.Tensor) -> float | torch.Tensor:
         raise NotImplementedError
 
 
@@ -31,7 +31,7 @@ class NoExcitation(Excitation):
     def forward(self, t: torch.Tensor | float) -> torch.Tensor:
         return torch.zeros((), dtype=torch.float64)
 
-    def value(self, t: float) -> float:
+    def value(self, t: float | torch.Tensor) -> float:
         return 0.0
 
 
@@ -51,14 +51,10 @@ class SumOfSinusoids(Excitation):
     def forward(self, t: torch.Tensor | float) -> torch.Tensor:
         return torch.tensor(self.value(float(t)), dtype=torch.float64)
 
-    def value(self, t: float) -> float:
-        """The probe at time ``t`` as a number."""
-        if t >= self.t_end:
-            return 0.0
-        s = (
-            math.sin(t) ** 2 * math.cos(t)
-            + math.sin(2 * t) ** 2 * math.cos(0.1 * t)
-            + math.sin(-1.2 * t) ** 2 * math.cos(0.5 * t)
-            + math.sin(t) ** 5
-        )
-        return self.amplitude * s
+    def value(self, t: float | torch.Tensor) -> float | torch.Tensor:
+        """The probe at time ``t``: a number for a number, a 0-d tensor for a tensor (compiled graphs)."""
+        sin, cos = (torch.sin, torch.cos) if torch.is_tensor(t) else (math.sin, math.cos)
+        s = sin(t) ** 2 * cos(t) + sin(2 * t) ** 2 * cos(0.1 * t) + sin(-1.2 * t) ** 2 * cos(0.5 * t) + sin(t) ** 5
+        if torch.is_tensor(t):
+            return torch.where(t < self.t_end, self.amplitude * s, torch.zeros_like(s))
+        return self.amplitude * s if t < self.t_end else 0.0

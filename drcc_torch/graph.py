@@ -14,7 +14,7 @@ import torch
 
 from drcc_torch.errors import ConfigError
 
-__all__ = ["Topology"]
+__all__ = ["Topology", "NeighborSum"]
 
 
 def _as_matrix(value: object, key: str) -> np.ndarray:
@@ -117,6 +117,41 @@ class Topology:
             "num_neighbors": t(self.num_neighbors_np),
         }
 
+    @classmethod
+    def ring(cls, num_agents: int, weight: float = 1.0, pinned: Sequence[int] = (0,)) -> "Topology":
+        """A directed ring: follower ``i`` hears follower ``i − 1``; the followers in ``pinned`` hear the leader."""
+        a = np.zeros((num_agents, num_agents))
+        idx = np.arange(num_agents)
+        a[idx, (idx - 1) % num_agents] = weight
+        if num_agents == 1:
+            a[:] = 0.0
+        c = np.zeros(num_agents)
+        c[list(pinned)] = 1.0
+        return cls(a.tolist(), c.tolist())
+
+    @classmethod
+    def random_bounded(cls, num_agents: int, max_in_degree: int = 3, seed: int = 0, pinned_share: float = 0.1) -> "Topology":
+        """A random directed graph: each follower hears ``1..max_in_degree`` random others (weights in
+        ``[0.2, 1]``), the ring edge ``i − 1 → i`` among them so that every follower is reached; a share of
+        the followers is pinned."""
+        rng = np.random.default_rng(seed)
+        a = np.zeros((num_agents, num_agents))
+        for i in range(num_agents):
+            if num_agents == 1:
+                break
+            a[i, (i - 1) % num_agents] = rng.uniform(0.2, 1.0)
+            others = rng.choice([j for j in range(num_agents) if j != i], size=min(max_in_degree, num_agents - 1), replace=False)
+            for j in others[: int(rng.integers(0, max_in_degree))]:
+                if (a[i] > 0).sum() < max_in_degree:
+                    a[i, j] = rng.uniform(0.2, 1.0)
+        c = np.zeros(num_agents)
+        c[rng.choice(num_agents, size=max(1, int(pinned_share * num_agents)), replace=False)] = 1.0
+        return cls(a.tolist(), c.tolist())
+
+    @property
+    def num_edges(self) -> int:
+        return int((self.adjacency_np > 0).sum())
+
     @staticmethod
     def consensus_error(
         x: torch.Tensor, x0: torch.Tensor, adjacency: torch.Tensor, pinning: torch.Tensor
@@ -133,3 +168,25 @@ class Topology:
 
     def __repr__(self) -> str:
         return f"Topology(N={self.num_agents}, degree={self.degree_np.tolist()}, pinning={self.pinning_np.tolist()})"
+
+
+class NeighborSum:
+    """``v ↦ Σ_j w_ij v_j`` along the agent axis (dim 1) of ``v (B, N, ...)``, for weights ``w (N, N)``.
+
+    ``sparse=False``: one dense matmul, ``O(N²)``. ``sparse=True``: a gather over the edge list and an
+    ``index_add``, ``O(edges)`` — the choice for large sparse graphs.
+    """
+
+    def __init__(self, weights: torch.Tensor, sparse: bool) -> None:
+        self.sparse = bool(sparse)
+        if self.sparse:
+            dst, src = torch.nonzero(weights, as_tuple=True)
+            self.dst, self.src, self.w = dst, src, weights[dst, src]
+        else:
+            self.weights = weights
+
+    def __call__(self, v: torch.Tensor) -> torch.Tensor:
+        if not self.sparse:
+            return torch.matmul(self.weights, v) if v.ndim > 2 else v @ self.weights.T
+        contrib = v[:, self.src] * self.w.view(-1, *([1] * (v.ndim - 2)))
+        return torch.zeros_like(v).index_add_(1, self.dst, contrib)

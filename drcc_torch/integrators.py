@@ -30,6 +30,7 @@ class Integrator:
 
     order: int
     name: str
+    stages: int  # vector-field evaluations per step
 
     def step(self, f: VectorField, t: torch.Tensor, y: State, dt: float) -> tuple[State, Any]:
         raise NotImplementedError
@@ -40,6 +41,7 @@ class Euler(Integrator):
 
     order = 1
     name = "euler"
+    stages = 1
 
     def step(self, f: VectorField, t: torch.Tensor, y: State, dt: float) -> tuple[State, Any]:
         k1, aux = f(t, y)
@@ -51,6 +53,7 @@ class RK4(Integrator):
 
     order = 4
     name = "rk4"
+    stages = 4
 
     def step(self, f: VectorField, t: torch.Tensor, y: State, dt: float) -> tuple[State, Any]:
         h = 0.5 * dt

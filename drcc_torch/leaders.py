@@ -63,8 +63,10 @@ class PaperLeader(Leader):
         self.variant = variant
         self._s = 1.0 if variant == "consistent" else -1.0
 
-    def _values(self, t: float) -> tuple[list[float], list[float]]:
-        s2, c2, sh, ch = math.sin(2 * t), math.cos(2 * t), math.sin(0.5 * t), math.cos(0.5 * t)
+    def _values(self, t: float | torch.Tensor) -> tuple[list, list]:
+        """(31) and its derivative; ``t`` a number (eager runs) or a 0-d tensor (compiled graphs)."""
+        sin, cos = (torch.sin, torch.cos) if torch.is_tensor(t) else (math.sin, math.cos)
+        s2, c2, sh, ch = sin(2 * t), cos(2 * t), sin(0.5 * t), cos(0.5 * t)
         state = [s2 - ch, 2 * c2 + self._s * 0.5 * sh]
         rate = [2 * c2 + 0.5 * sh, -4 * s2 + self._s * 0.25 * ch]
         return state, rate
@@ -75,9 +77,12 @@ class PaperLeader(Leader):
     def rate(self, t: torch.Tensor | float) -> torch.Tensor:
         return torch.tensor(self._values(float(t))[1], dtype=torch.float64)
 
-    def evaluate(self, t: torch.Tensor, z: torch.Tensor):  # noqa: D102 - one small host-to-device copy
-        state, rate = self._values(float(t))
-        both = torch.tensor([state, rate], dtype=z.dtype, device=z.device)
+    def evaluate(self, t: torch.Tensor | float, z: torch.Tensor):  # noqa: D102
+        state, rate = self._values(t)
+        if torch.is_tensor(t):
+            both = torch.stack([torch.stack(state), torch.stack(rate)]).to(z.dtype)
+        else:  # one small host-to-device copy instead of a dozen 0-d operations
+            both = torch.tensor([state, rate], dtype=z.dtype, device=z.device)
         return both[0].expand(z.shape[0], 2), both[1].expand(z.shape[0], 2), z
 
 

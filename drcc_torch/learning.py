@@ -9,7 +9,7 @@ from drcc_torch.matrices import is_number
 
 __all__ = ["NormalizedGradient", "REGRESSORS"]
 
-REGRESSORS = ("analytic", "autograd")
+REGRESSORS = ("auto", "analytic", "autograd")
 
 
 class NormalizedGradient:
@@ -19,11 +19,12 @@ class NormalizedGradient:
         alpha: the learning rate ``α_c > 0`` (the paper uses 1).
         include_gamma: add ``Γ_i`` to the residual (22) — the robust problem the value function
             describes (DESIGN §7.4); ``False`` is (22) as printed.
-        regressor: ``analytic`` (``Φ = ∇σ(E) Ė``, linear-in-parameter critics only) or ``autograd``
-            (``∂e_i/∂θ_i`` by one backward pass with the neighbours' controls detached).
+        regressor: ``analytic`` (``Φ = ∇σ(E) Ė``, linear-in-parameter critics only), ``autograd``
+            (``∂e_i/∂θ_i`` by one backward pass with the neighbours' controls detached) or ``auto``
+            (analytic where the critic has it, else autograd).
     """
 
-    def __init__(self, alpha: float = 1.0, include_gamma: bool = True, regressor: str = "analytic") -> None:
+    def __init__(self, alpha: float = 1.0, include_gamma: bool = True, regressor: str = "auto") -> None:
         if not is_number(alpha) or not alpha > 0:
             raise ConfigError("learning.alpha", f"must be a positive number, got {alpha!r}")
         if not isinstance(include_gamma, bool):

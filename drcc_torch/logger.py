@@ -1,7 +1,7 @@
 """TensorBoard logging of a run: per-follower scalars while it runs, figures and hparams at the end.
 
 Tags (cleanrl-style groups): ``consensus/agent{i}`` (‖E_i‖), ``tracking/agent{i}`` (‖x_i − x0‖),
-``critic/agent{i}/{basis}`` (every weight), ``control/agent{i}`` (``u_i``; ``/u{j}`` when ``m > 1``),
+``critic/agent{i}/{basis}`` (every weight; ``/norm`` for critics of more than 32), ``control/agent{i}`` (``u_i``; ``/u{j}`` when ``m > 1``),
 ``hjb/agent{i}`` (residual (22)). With ``B > 1`` each tag gets a ``/mean`` over the batch plus
 ``/b{k}`` for the first ``max_elements`` elements. The global step is the integrator step.
 """
@@ -18,7 +18,9 @@ from torch.utils.tensorboard.summary import hparams as hparams_summary
 from drcc_torch.dynamics import Signals
 from drcc_torch.errors import ConfigError
 
-__all__ = ["TensorBoardLogger", "NullLogger"]
+__all__ = ["TensorBoardLogger", "NullLogger", "MAX_WEIGHTS"]
+
+MAX_WEIGHTS = 32  # critics with more parameters log ``critic/agent{i}/norm`` instead of every weight
 
 
 class NullLogger:
@@ -77,7 +79,8 @@ class TensorBoardLogger:
         groups = {
             "consensus": torch.linalg.vector_norm(signals.error, dim=-1)[..., None],
             "tracking": torch.linalg.vector_norm(x - signals.x0[:, None, :], dim=-1)[..., None],
-            "critic": params,
+            # every weight of a small critic; a network's parameter norm (hundreds of weights would swamp the log)
+            "critic": params if params.shape[-1] <= MAX_WEIGHTS else torch.linalg.vector_norm(params, dim=-1, keepdim=True),
             "control": signals.u,
             "hjb": signals.residual[..., None],
         }
@@ -93,6 +96,8 @@ class TensorBoardLogger:
                         self.writer.add_scalar(f"{group}/agent{i + 1}{self._suffix(group, j, c)}{col}", per_col[i][j], step)
 
     def _suffix(self, group: str, j: int, c: int) -> str:
+        if group == "critic" and c == 1 and (not self.basis or len(self.basis) != 1):
+            return "/norm"
         if group == "critic":
             return "/" + (self.basis[j] if self.basis and len(self.basis) == c else f"w{j + 1}")
         if group == "control" and c > 1:

@@ -11,8 +11,9 @@ from drcc_torch.trainer import Rollout
 __all__ = ["summary_table"]
 
 
-def _fmt(values: Sequence[float]) -> str:
-    return "[" + ", ".join(f"{v:8.4f}" for v in values) + "]"
+def _fmt(values: Sequence[float], limit: int = 8) -> str:
+    shown = ", ".join(f"{v:8.4f}" for v in values[:limit])
+    return "[" + shown + (f", … ({len(values)} in all)" if len(values) > limit else "") + "]"
 
 
 def summary_table(
@@ -23,15 +24,16 @@ def summary_table(
     if basis:
         lines.append("basis: " + ", ".join(basis))
     w = rollout.final_params[0].cpu()
+    wide = min(w.shape[-1], 8) + (2 if w.shape[-1] > 8 else 0)
     track = rollout.metrics["tracking_error_final"].cpu()
     settle = rollout.metrics["tracking_error_max_after_settle"].cpu()
-    head = f"{'agent':>5}  {'learned weights':<{max(20, 10 * w.shape[-1])}}"
+    head = f"{'agent':>5}  {'learned weights':<{max(20, 10 * wide)}}"
     if optimum is not None:
         head += f"  {'optimum':<{max(10, 10 * len(optimum))}}  {'max|err|':>9}"
     head += f"  {'‖x_i−x0‖ final':>15}  {'max after settle':>16}"
     lines.append(head)
     for i in range(min(w.shape[0], max_rows)):
-        row = f"{i + 1:>5}  {_fmt(w[i].tolist()):<{max(20, 10 * w.shape[-1])}}"
+        row = f"{i + 1:>5}  {_fmt(w[i].tolist()):<{max(20, 10 * wide)}}"
         if optimum is not None:
             err = (w[i] - torch.as_tensor(optimum, dtype=w.dtype)).abs().max().item()
             row += f"  {_fmt(optimum):<{max(10, 10 * len(optimum))}}  {err:9.2e}"

@@ -18,6 +18,7 @@ import torch
 from drcc_torch.dynamics import ClosedLoop, Signals
 from drcc_torch.errors import ConfigError
 from drcc_torch.integrators import Integrator
+from drcc_torch.stepper import Carry, Stepper
 
 __all__ = ["Rollout", "RunState", "SimSettings", "simulate", "TRAJECTORY_KEYS"]
 
@@ -31,6 +32,7 @@ class SimSettings:
     log_every: int = 10
     divergence_bound: float = 1e6
     settle_time: float = 10.0
+    compile: bool = False
 
     def __post_init__(self) -> None:
         for key, value in (("sim.t_final", self.t_final), ("sim.dt", self.dt)):
@@ -45,6 +47,8 @@ class SimSettings:
         b = self.divergence_bound
         if isinstance(b, bool) or not isinstance(b, (int, float)) or not b > 0:
             raise ConfigError("sim.divergence_bound", f"must be a positive number, got {b!r}")
+        if not isinstance(self.compile, bool):
+            raise ConfigError("sim.compile", f"must be true or false, got {self.compile!r}")
         s = self.settle_time
         if isinstance(s, bool) or not isinstance(s, (int, float)) or not math.isfinite(s) or s < 0:
             raise ConfigError("metrics.settle_time", f"must be a non-negative number, got {s!r}")
@@ -139,15 +143,6 @@ class Rollout:
 TRAJECTORY_KEYS = ("t", "x", "x0", "error", "u", "params", "residual", "uncertainty")
 
 
-def _element_ok(y: tuple[torch.Tensor, ...], bound: float) -> torch.Tensor:
-    """Per batch element: every state and parameter entry finite with ``|·| ≤ bound`` (∞-norm).
-
-    NaN fails the comparison, so one reduction per tensor catches non-finite values too.
-    """
-    ok = y[0].abs().flatten(1).amax(1) <= bound
-    return ok & (y[1].abs().flatten(1).amax(1) <= bound)
-
-
 def simulate(
     field_: ClosedLoop,
     start: RunState,
@@ -158,7 +153,9 @@ def simulate(
     """Runs the closed loop from ``start`` (integrator step ``start.step``) to step ``settings.num_steps``.
 
     Time is ``t = k·dt`` at step ``k``, so a run continued from a checkpoint sees the same times as an
-    uninterrupted one. Recorded: every step with ``k % log_every == 0`` and the last.
+    uninterrupted one. The steps between two recorded points form one chunk of the
+    :class:`~drcc_torch.stepper.Stepper` (compiled with ``settings.compile``). Recorded: every step with
+    ``k % log_every == 0`` and the last.
 
     Args:
         on_log: called at every recorded step with ``(k, t, y, signals)``.
@@ -167,8 +164,10 @@ def simulate(
     k0 = start.step
     if k0 > steps:
         raise ConfigError("sim.t_final", f"the run to continue is already at t = {k0 * dt:g}, beyond {steps * dt:g}")
-    y = tuple(v.clone() for v in start.y)
-    x, params = y[0], y[1]
+    stepper = Stepper(field_, integrator, dt, settings.divergence_bound, settings.settle_time, settings.compile)
+    c = Carry(tuple(v.clone() for v in start.y), start.track_max.clone(), start.violations.clone(),
+              start.excess_max.clone(), start.active.clone(), start.diverged_at.clone())
+    x, params = c.y[0], c.y[1]
     B, N = x.shape[:2]
     num_logs = len(range(-(-k0 // every) * every, steps, every)) + 1
     kw = {"dtype": x.dtype, "device": x.device}
@@ -182,9 +181,6 @@ def simulate(
         "residual": x.new_empty(num_logs, B, N),
         "uncertainty": x.new_empty(num_logs, B, N),
     }
-    track_max, violations, excess_max = start.track_max.clone(), start.violations.clone(), start.excess_max.clone()
-    active, diverged_at = start.active.clone(), start.diverged_at.clone()
-    frozen = not bool(active.all())
     log_i = 0
 
     def record(k: int, t: float, y: tuple[torch.Tensor, ...], s: Signals) -> None:
@@ -199,46 +195,35 @@ def simulate(
             on_log(k, t, y, s)
         log_i += 1
 
-    evals0 = field_.evaluations
     wall0 = time.perf_counter()
     with torch.no_grad():
-        for k in range(k0, steps):
-            t = k * dt
-            y_new, s = integrator.step(field_, torch.tensor(t, **kw), y, dt)
+        k = k0
+        while k < steps:
+            n = min(every - k % every, steps - k)  # up to the next recorded step
+            y_start = c.y
+            c, s = stepper.chunk(k, c, n, every)
             if k % every == 0:
-                record(k, t, y, s)
-            if t >= settings.settle_time - 1e-12:
-                track_max = torch.maximum(track_max, torch.linalg.vector_norm(y[0] - s.x0[:, None, :], dim=-1))
-            violations += (s.uncertainty > s.bound).to(x.dtype)
-            excess_max = torch.maximum(excess_max, s.uncertainty - s.bound)
-            ok = _element_ok(y_new, settings.divergence_bound) & active
-            newly = active & ~ok
-            if bool(newly.any()):
-                diverged_at[newly] = t + dt
-                active = ok
-                frozen = True
-            if frozen:  # keep a diverged element at its last good state
-                y_new = tuple(
-                    torch.where(active.view(-1, *([1] * (vn.ndim - 1))), vn, vo) for vn, vo in zip(y_new, y)
-                )
-            y = y_new
+                record(k, k * dt, y_start, s)
+            k += n
         t_end = steps * dt
-        _, s = field_(torch.tensor(t_end, **kw), y)
-        record(steps, t_end, y, s)
+        _, s = field_(t_end, c.y)
+        record(steps, t_end, c.y, s)
         if t_end >= settings.settle_time - 1e-12:
-            track_max = torch.maximum(track_max, torch.linalg.vector_norm(y[0] - s.x0[:, None, :], dim=-1))
+            track = torch.linalg.vector_norm(c.y[0] - s.x0[:, None, :], dim=-1)
+            c = c._replace(track_max=torch.maximum(c.track_max, track))
     wall = time.perf_counter() - wall0
 
-    final = RunState(steps, y, track_max, violations, excess_max, active, diverged_at)
+    y = c.y
+    final = RunState(steps, y, c.track_max, c.violations, c.excess_max, c.active, c.diverged_at)
     metrics = {
         "tracking_error_final": torch.linalg.vector_norm(y[0] - s.x0[:, None, :], dim=-1),
         "consensus_error_final": torch.linalg.vector_norm(s.error, dim=-1),
-        "tracking_error_max_after_settle": track_max,
+        "tracking_error_max_after_settle": c.track_max,
         "iae": y[3][..., 0],
         "control_energy": y[3][..., 1],
         "hjb_residual_final": s.residual,
-        "bound_violation_rate": violations / max(steps, 1),
-        "bound_excess_max": excess_max,
+        "bound_violation_rate": c.violations / max(steps, 1),
+        "bound_excess_max": c.excess_max,
     }
     return Rollout(
         t=t_buf[:log_i],
@@ -247,7 +232,7 @@ def simulate(
         metrics=metrics,
         stats={
             "steps": steps - k0,
-            "evaluations": field_.evaluations - evals0,
+            "evaluations": (steps - k0) * integrator.stages + 1,
             "wall_time_s": wall,
             "agent_steps_per_s": B * N * (steps - k0) / max(wall, 1e-12),
         },

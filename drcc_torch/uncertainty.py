@@ -6,6 +6,8 @@ It enters the real plant (1) only; the learner sees it through ``Γ_i`` alone.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 from torch import nn
 
@@ -58,18 +60,21 @@ def gamma(
     bound_sq: torch.Tensor,
     input_bound: torch.Tensor,
     lc: torch.Tensor,
-    adjacency: torch.Tensor,
+    adjacency: torch.Tensor | Callable[[torch.Tensor], torch.Tensor],
     num_neighbors: torch.Tensor,
 ) -> torch.Tensor:
     """``Γ_i = ½ Ḡ_i² (d_i + c_i)² Π̄_i² + ½ |N_i| Σ_{j∈N_i} a_ij² Ḡ_j² Π̄_j²`` (DESIGN §7.5).
 
     Args:
         bound_sq: ``Π̄_i²(x_i)``, ``(B, N)``; input_bound: ``Ḡ``, scalar or ``(N,)``; lc: ``d_i + c_i``,
-        ``(N,)``; adjacency: ``(N, N)``; num_neighbors: ``|N_i|``, ``(N,)``.
+        ``(N,)``; adjacency: ``(N, N)``, or a callable ``v ↦ Σ_j a_ij² v_j`` (a sparse
+        :class:`~drcc_torch.graph.NeighborSum` of the squared weights); num_neighbors: ``|N_i|``, ``(N,)``.
     Returns:
         ``(B, N)``.
     """
     g2 = input_bound**2
     own = 0.5 * g2 * lc**2 * bound_sq
-    others = 0.5 * num_neighbors * ((g2 * bound_sq) @ (adjacency**2).T)
+    v = g2 * bound_sq
+    mixed = adjacency(v) if callable(adjacency) else v @ (adjacency**2).T
+    others = 0.5 * num_neighbors * mixed
     return own + others

@@ -1,0 +1,12 @@
+# One MLP phi_i per follower, V(E) = ||phi(E) - phi(0)||^2 + eps ||E||^2 (positive definite);
+# learning.regressor=auto uses autograd.
+# n = 2 with these defaults: p = 2*16+16 + 16*16+16 + 8*16 = 448 weights per follower.
+_target_: drcc_torch.critics.MLPCritic
+state_dim: ???
+structure: mlp_pd
+hidden: [16, 16]
+output_dim: 8
+eps: 0.1
+activation: tanh      # tanh | sigmoid | softplus | silu
+init_scale: 1.0       # times the Glorot-uniform bound; biases start at zero
+seed: ${seed}         # follower i's initial network is drawn from (seed, i)

@@ -1,0 +1,232 @@
+"""Throughput of the DRCC hot path against a plain vectorised numpy implementation run in the same process.
+
+    python scripts/benchmark.py [--quick] [--compile] [--threads 1] [--out docs/performance.md]
+
+Reports agent-steps per second (batch × followers × integrator steps / wall time) for the paper
+scenario at several batch sizes and for large sparse graphs, each beside the numpy baseline's rate and
+as a ratio to it, plus the cost of TensorBoard logging at defaults. The numpy baseline (below) codes the
+same equations (3), (21), (22), (23), Γ and RK4 directly; the script first checks that both give the
+same weights. Timings are medians of repeated runs; the table in docs/performance.md is written by
+this script.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+import drcc_torch
+from drcc_torch.graph import Topology
+from drcc_torch.logger import TensorBoardLogger
+from drcc_torch.trainer import SimSettings
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+# ---------------------------------------------------------------------------------------------- baseline
+class NumpyDRCC:
+    """The paper scenario (arm, leader (31), d = 5 sin x1 cos x2, quadratic critic, Γ, law (23)) in numpy."""
+
+    def __init__(self, adjacency: np.ndarray, pinning: np.ndarray, alpha: float = 1.0) -> None:
+        self.A = adjacency
+        self.c = pinning
+        self.lc = adjacency.sum(1) + pinning
+        self.mask = (adjacency > 0).astype(float)
+        self.nn = self.mask.sum(1)
+        self.A2 = adjacency**2
+        self.alpha = alpha
+        self.Q, self.R, self.Rn, self.gain = 10.0, 0.01, 0.05, 0.1
+
+    def field(self, t: float, x: np.ndarray, W: np.ndarray):
+        s2, c2, sh, ch = np.sin(2 * t), np.cos(2 * t), np.sin(0.5 * t), np.cos(0.5 * t)
+        x0 = np.array([s2 - ch, 2 * c2 + 0.5 * sh])
+        x0r = np.array([2 * c2 + 0.5 * sh, -4 * s2 + 0.25 * ch])
+        E = self.lc[:, None] * x - self.A @ x - self.c[:, None] * x0
+        e1, e2 = E[..., 0], E[..., 1]
+        dv2 = 2 * W[..., 1] * e2 + W[..., 2] * e1
+        dv1 = 2 * W[..., 0] * e1 + W[..., 2] * e2
+        u = -0.5 * self.lc * (self.gain * dv2) / self.R
+        F = np.stack((x[..., 1], -4.905 * np.sin(x[..., 0]) - 0.2 * x[..., 1]), -1)
+        rate = F.copy()
+        rate[..., 1] += self.gain * u
+        Ed = self.lc[:, None] * rate - self.A @ rate - self.c[:, None] * x0r
+        pb2 = (x**2).sum(-1)
+        gam = 0.5 * self.gain**2 * self.lc**2 * pb2 + 0.5 * self.nn * ((self.gain**2 * pb2) @ self.A2.T)
+        e = self.Q * (E**2).sum(-1) + self.R * u**2 + (self.Rn * u**2) @ self.mask.T + dv1 * Ed[..., 0] + dv2 * Ed[..., 1] + gam
+        phi = np.stack((2 * e1 * Ed[..., 0], 2 * e2 * Ed[..., 1], e1 * Ed[..., 1] + e2 * Ed[..., 0]), -1)
+        Wd = (-self.alpha * e / (1 + (phi**2).sum(-1)) ** 2)[..., None] * phi
+        d = 5 * np.sin(x[..., 0]) * np.cos(x[..., 1])
+        xd = F.copy()
+        xd[..., 1] += self.gain * (u + d)
+        return xd, Wd
+
+    def run(self, x: np.ndarray, W: np.ndarray, steps: int, dt: float):
+        for k in range(steps):
+            t = k * dt
+            k1 = self.field(t, x, W)
+            k2 = self.field(t + dt / 2, x + dt / 2 * k1[0], W + dt / 2 * k1[1])
+            k3 = self.field(t + dt / 2, x + dt / 2 * k2[0], W + dt / 2 * k2[1])
+            k4 = self.field(t + dt, x + dt * k3[0], W + dt * k3[1])
+            x = x + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+            W = W + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        return x, W
+
+
+# ------------------------------------------------------------------------------------------------ ours
+def _experiment(batch: int, topology: Topology | None = None, compile_: bool = False, sparse: str = "auto", dt: float = 0.005):
+    exp = drcc_torch.compose([
+        f"batch.size={batch}", "init.state=[-1,1]", f"sim.dt={dt}", "logger=none", "progress=false",
+        f"sim.compile={'true' if compile_ else 'false'}", f"sim.sparse={sparse}",
+    ])
+    if topology is not None:
+        from drcc_torch.dynamics import ClosedLoop
+
+        f = exp.field
+        exp.field = ClosedLoop(f.system, topology, f.leader, f.critic, _cost(f), f.learning, f.uncertainty, f.excitation,
+                               dtype=f.dtype, sparse=sparse if sparse == "auto" else sparse == "true")
+        N = topology.num_agents
+        gen = torch.Generator().manual_seed(0)
+        exp.x_init = torch.rand(batch, N, 2, generator=gen, dtype=torch.float64) * 2 - 1
+        exp.params_init = torch.full((batch, N, 3), 10.0, dtype=torch.float64)  # keeps large in-degrees stable at dt = 0.005
+    return exp
+
+
+def _cost(field):
+    from drcc_torch.cost import Cost
+
+    return Cost(field.Q, field.R_self, field.R_neighbor)
+
+
+def _time_ours(exp, steps: int, repeats: int) -> float:
+    exp.settings = SimSettings(t_final=steps * exp.settings.dt, dt=exp.settings.dt, log_every=max(steps, 1),
+                               settle_time=0.0, compile=exp.settings.compile)
+    exp.run()  # warm-up (and compilation)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        exp.run()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def _time_numpy(exp, steps: int, repeats: int) -> float:
+    topo = exp.field.topology
+    base = NumpyDRCC(topo.adjacency_np, topo.pinning_np)
+    x, W = exp.x_init.numpy(), exp.params_init.numpy()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        base.run(x, W, steps, exp.settings.dt)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def check_same_equations() -> float:
+    exp = _experiment(4)
+    exp.settings = SimSettings(t_final=0.5, dt=0.005, log_every=1000, settle_time=0.0)
+    r = exp.run()
+    base = NumpyDRCC(exp.field.topology.adjacency_np, exp.field.topology.pinning_np)
+    _, W = base.run(exp.x_init.numpy(), exp.params_init.numpy(), 100, 0.005)
+    diff = float(np.abs(W - r.final_params.numpy()).max())
+    if diff > 1e-8:
+        raise SystemExit(f"numpy baseline and drcc_torch disagree by {diff:g}: the benchmark compares different equations")
+    return diff
+
+
+def logging_overhead(repeats: int, steps: int) -> tuple[float, float]:
+    exp = _experiment(1)
+    exp.settings = SimSettings(t_final=steps * 0.005, dt=0.005, log_every=10, settle_time=10.0)
+    plain, logged = [], []
+    exp.run()
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        exp.run()
+        plain.append(time.perf_counter() - t0)
+        with tempfile.TemporaryDirectory() as d:
+            lg = TensorBoardLogger(d, exp.field.critic.basis_names(), 4, 5, t_final=steps * 0.005)
+            t0 = time.perf_counter()
+            exp.run(on_log=lg)
+            lg.close()
+            logged.append(time.perf_counter() - t0)
+    return statistics.median(plain), statistics.median(logged)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer steps and repeats (a smoke test)")
+    ap.add_argument("--compile", action="store_true", help="also time sim.compile=true (about 30 s of compilation per shape)")
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "performance.md")
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    reps = 1 if args.quick else 3
+    diff = check_same_equations()
+    rows = []
+
+    def add(label: str, exp, steps: int, agents_steps: int) -> None:
+        ours = _time_ours(exp, steps, reps)
+        ref = _time_numpy(exp, steps, reps)
+        rows.append((label, agents_steps / ours, agents_steps / ref, ref / ours))
+        print(f"{label:<48} {agents_steps / ours:12.4g} {agents_steps / ref:12.4g} {ref / ours:8.2f}", flush=True)
+
+    print(f"{'case':<48} {'ours [a-s/s]':>12} {'numpy':>12} {'ratio':>8}")
+    for B, steps in ((1, 200), (64, 200), (1024, 50), (16384, 10)):
+        steps = max(5, steps // (10 if args.quick else 1))
+        add(f"paper, B = {B}, eager", _experiment(B), steps, B * 3 * steps)
+        if args.compile:
+            add(f"paper, B = {B}, sim.compile", _experiment(B, compile_=True), steps, B * 3 * steps)
+    steps = 200 if not args.quick else 20
+    add("paper, B = 1, dt = 1e-3 (20 s run's rate)", _experiment(1, dt=1e-3), steps, 3 * steps)
+    per_step = {}
+    for N in (3, 100, 1000):
+        for name, topo in (("ring", Topology.ring(N)), ("random, in-degree ≤ 3", Topology.random_bounded(N, 3, seed=1))):
+            for sparse in ("false", "true"):
+                s = max(10, 100 // (10 if args.quick else 1))
+                exp = _experiment(1, topo, sparse=sparse)
+                add(f"N = {N} {name}, {'sparse' if sparse == 'true' else 'dense'}", exp, s, N * s)
+                per_step[(N, name, sparse)] = N / rows[-1][1]
+    plain, logged = logging_overhead(reps, 600 if not args.quick else 60)
+    overhead = logged / plain - 1
+
+    lines = [
+        "# Performance",
+        "",
+        "Generated by `python scripts/benchmark.py` — do not edit by hand. *agent-steps/s* = batch × followers ×",
+        "RK4 steps / wall time (median of repeats, after a warm-up run). The baseline is a plain vectorised numpy",
+        "implementation of the same equations, in `scripts/benchmark.py`, run in the same process; *ratio* = our",
+        f"rate / the baseline's. Both agree on the learned weights to {diff:.1e} after 100 steps.",
+        "",
+        f"Machine: {platform.machine()}, {os.cpu_count()} cores ({platform.processor() or 'cpu'}), torch {torch.__version__},"
+        f" numpy {np.__version__}, {args.threads} torch thread(s), float64.",
+        "",
+        "| case | ours (agent-steps/s) | numpy baseline | ratio |",
+        "|---|---|---|---|",
+    ]
+    lines += [f"| {label} | {a:.3g} | {b:.3g} | {r:.2f} |" for label, a, b, r in rows]
+    ring = {sp: per_step[(1000, "ring", sp)] / per_step[(100, "ring", sp)] for sp in ("false", "true")}
+    lines += [
+        "",
+        f"Cost per step, ring N = 1000 over N = 100 (10× the edges): dense {ring['false']:.2f}×, sparse {ring['true']:.2f}×.",
+        f"TensorBoard logging at defaults (every 5th recorded point): {100 * overhead:.1f} % of the paper run's time "
+        f"({plain:.2f} s without, {logged:.2f} s with, {600 if not args.quick else 60} steps).",
+        "",
+        "GPU: not measured — no GPU machine was lent to the session that wrote this file; `device=cuda` runs the",
+        "same code (all tensors are created on the configured device).",
+        "",
+    ]
+    if not args.quick:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text("\n".join(lines))
+    print("\n".join(lines[-6:]))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,62 @@
+"""The hot path's variants give the same numbers: compiled vs eager, sparse vs dense, float32 vs float64."""
+
+from __future__ import annotations
+
+import torch
+
+from conftest import make_cfg
+from drcc_torch.config import build_experiment
+from drcc_torch.dynamics import ClosedLoop
+from drcc_torch.graph import Topology
+
+
+def _run(overrides):
+    return build_experiment(make_cfg(["sim.t_final=0.5", "batch.size=3", "init.state=[-1,1]", *overrides])).run()
+
+
+def test_compiled_equals_eager():
+    eager = _run(["sim.compile=false"])
+    compiled = _run(["sim.compile=true"])
+    for name in ("x", "params", "u", "residual"):
+        torch.testing.assert_close(compiled.trajectory()[name], eager.trajectory()[name], rtol=0, atol=1e-10)
+    for key, value in eager.metrics.items():
+        torch.testing.assert_close(compiled.metrics[key], value, rtol=0, atol=1e-10, msg=key)
+
+
+def test_sparse_equals_dense_on_a_random_graph():
+    topo = Topology.random_bounded(40, 3, seed=2)
+    assert topo.num_edges < 40 * 4
+    exp = build_experiment(make_cfg(["sim.t_final=0.5", "batch.size=2"] + ["init.state=[-1,1]"]))
+    f = exp.field
+    from drcc_torch.cost import Cost
+
+    results = []
+    for sparse in (False, True):
+        exp.field = ClosedLoop(f.system, topo, f.leader, f.critic, Cost(f.Q, f.R_self, f.R_neighbor), f.learning,
+                               f.uncertainty, f.excitation, sparse=sparse)
+        assert exp.field.sparse is sparse
+        gen = torch.Generator().manual_seed(0)
+        exp.x_init = torch.rand(2, 40, 2, generator=gen, dtype=torch.float64) * 2 - 1
+        exp.params_init = torch.full((2, 40, 3), 100.0, dtype=torch.float64)
+        results.append(exp.run())
+    dense, sparse = results
+    for name in ("x", "params", "error", "residual"):
+        torch.testing.assert_close(sparse.trajectory()[name], dense.trajectory()[name], rtol=1e-9, atol=1e-9)
+
+
+def test_auto_sparsity_choice():
+    assert build_experiment(make_cfg([])).field.sparse is False  # 3 followers: dense
+    exp = build_experiment(make_cfg(["sim.t_final=0.1"]))
+    f = exp.field
+    from drcc_torch.cost import Cost
+
+    big = ClosedLoop(f.system, Topology.ring(200), f.leader, f.critic, Cost(f.Q, f.R_self, f.R_neighbor), f.learning,
+                     f.uncertainty, f.excitation)
+    assert big.sparse is True
+
+
+def test_float32_tracks_float64():
+    a = _run(["sim.dtype=float64"])
+    b = _run(["sim.dtype=float32"])
+    assert b.params.dtype == torch.float32
+    torch.testing.assert_close(b.params.double(), a.params, rtol=0, atol=5e-3)
