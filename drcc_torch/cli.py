@@ -141,8 +141,8 @@ def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = N
 def frozen_rollout(experiment: Experiment, params: torch.Tensor) -> Rollout:
     """Runs the learned policy with learning off: ``params`` ``(N, p)`` for every batch element."""
     experiment.params_init = params.to(experiment.params_init).expand_as(experiment.params_init).clone()
-    experiment.field.learn = False
+    experiment.field.frozen = True
     try:
         return experiment.run()
     finally:
-        experiment.field.learn = True
+        experiment.field.frozen = False

@@ -25,7 +25,7 @@ from drcc_torch.experiment import Experiment, initial_states
 from drcc_torch.graph import Topology
 from drcc_torch.integrators import make_integrator
 from drcc_torch.leaders import Leader
-from drcc_torch.learning import NormalizedGradient
+from drcc_torch.learning import LearningLaw
 from drcc_torch.matrices import is_number
 from drcc_torch.systems import System
 from drcc_torch.trainer import SimSettings
@@ -134,7 +134,7 @@ def build_experiment(cfg: DictConfig) -> Experiment:
     if not isinstance(cost, Cost):
         raise ConfigError("cost", f"_target_ must build a drcc_torch.cost.Cost, got {type(cost).__name__}")
     learning = _instantiate(cfg, "learning", known)
-    if not isinstance(learning, NormalizedGradient):
+    if not isinstance(learning, LearningLaw):
         raise ConfigError("learning", f"unsupported learning law {type(learning).__name__}")
     uncertainty = _instantiate(cfg, "uncertainty", known)
     excitation = _instantiate(cfg, "excitation", known)

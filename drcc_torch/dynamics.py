@@ -17,7 +17,7 @@ from drcc_torch.errors import ConfigError
 from drcc_torch.excitation import Excitation
 from drcc_torch.graph import NeighborSum, Topology
 from drcc_torch.leaders import Leader
-from drcc_torch.learning import NormalizedGradient
+from drcc_torch.learning import LearningLaw
 from drcc_torch.systems import System
 from drcc_torch.uncertainty import Uncertainty, gamma
 
@@ -57,7 +57,7 @@ class ClosedLoop:
         leader: Leader,
         critic: Critic,
         cost: Cost,
-        learning: NormalizedGradient,
+        learning: LearningLaw,
         uncertainty: Uncertainty,
         excitation: Excitation,
         dtype: torch.dtype = torch.float64,
@@ -106,7 +106,7 @@ class ClosedLoop:
         self.dtype, self.device = dtype, torch.device(device)
         self.state_dim, self.input_dim = n, m
         self.num_agents = topology.num_agents
-        self.learn = True  # False: evaluate the policy with frozen critic parameters
+        self.frozen = False  # True: evaluate the policy with the critic parameters held fixed
 
     # -- pieces ---------------------------------------------------------------------------------------
     def error(self, x: torch.Tensor, x0: torch.Tensor) -> torch.Tensor:
@@ -184,10 +184,10 @@ class ClosedLoop:
         if self.learning.include_gamma:
             gam = gamma(bound**2, self.input_bound, self.lc, self.mix_sq, self.num_neighbors)
 
-        if self.learn:
+        if not (self.frozen or self.learning.discrete):
             residual, u, regressor = self.learning_terms(error, params, F, G, x0_rate, gam, self.regressor_mode)
             params_rate = self.learning.param_rate(residual, regressor)
-        else:  # frozen evaluation: the learned policy, no update
+        else:  # frozen evaluation, or a discrete law (its update is applied between steps): θ̇ = 0
             residual, u, _ = self._residual(error, params, F, G, x0_rate, gam)
             params_rate = torch.zeros_like(params)
 
@@ -198,6 +198,18 @@ class ClosedLoop:
         )
         signals = Signals(x0, error, u, residual, torch.linalg.vector_norm(pi, dim=-1).expand_as(bound), bound)
         return (x_rate, params_rate, z_rate, q_rate), signals
+
+    def residual_gradient(self, t: float | torch.Tensor, y: tuple[torch.Tensor, ...]) -> torch.Tensor:
+        """``∂(½ e_i²)/∂θ_i = e_i Φ_i`` at the joint state ``y`` (the discrete laws' gradient), ``(B, N, p)``."""
+        x, params, z, _ = y
+        x0, x0_rate, _ = self.leader.evaluate(t, z)
+        error = self.error(x, x0)
+        F, G = self.system.drift(x), self.system.input_matrix(x)
+        gam = None
+        if self.learning.include_gamma:
+            gam = gamma(self.uncertainty.bound(x) ** 2, self.input_bound, self.lc, self.mix_sq, self.num_neighbors)
+        residual, _, regressor = self.learning_terms(error, params, F, G, x0_rate, gam, self.regressor_mode)
+        return residual[..., None] * regressor
 
     def regressor(self, t: torch.Tensor, y: tuple[torch.Tensor, ...], mode: str) -> torch.Tensor:
         """``Φ`` at the joint state ``y`` by ``mode`` (``analytic`` | ``autograd``); for tests and tools."""

@@ -98,7 +98,10 @@ class Experiment:
         start: RunState | None = None,
     ) -> Rollout:
         """Runs to ``settings.t_final`` from the initial conditions, or from ``start`` (a checkpoint)."""
-        start = start if start is not None else RunState.initial(self.initial_state())
+        if start is None:
+            y0 = self.initial_state()
+            law = self.field.learning
+            start = RunState.initial(y0, law.init_state(y0[1]) if law.discrete else ())
         return simulate(self.field, start, self.integrator, self.settings, on_log=on_log)
 
     def with_initial_states(self, x_init: torch.Tensor | Sequence) -> "Experiment":

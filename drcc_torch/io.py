@@ -60,7 +60,7 @@ def write_run(out_dir: str | Path, experiment: Experiment, rollout: Rollout, pre
             "state": rollout.final_state.cpu(),
             "t": float(rollout.t[-1]),
             "dt": experiment.settings.dt,
-            "run_state": {k: ([v.cpu() for v in val] if k == "y" else (val.cpu() if torch.is_tensor(val) else val))
+            "run_state": {k: ([v.cpu() for v in val] if k in ("y", "opt") else (val.cpu() if torch.is_tensor(val) else val))
                           for k, val in rollout.final.to_dict().items()},
         },
         paths["checkpoint"],

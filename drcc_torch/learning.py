@@ -7,12 +7,29 @@ import torch
 from drcc_torch.errors import ConfigError
 from drcc_torch.matrices import is_number
 
-__all__ = ["NormalizedGradient", "REGRESSORS"]
+__all__ = ["LearningLaw", "NormalizedGradient", "Adam", "REGRESSORS"]
 
 REGRESSORS = ("auto", "analytic", "autograd")
 
 
-class NormalizedGradient:
+class LearningLaw:
+    """Base of the learning laws. Continuous laws (``discrete = False``) give ``θ̇`` to the integrator;
+    discrete ones update ``θ`` between integrator steps from the gradient ``e_i Φ_i`` of ``½ e_i²``."""
+
+    discrete: bool = False
+    include_gamma: bool = True
+    regressor: str = "auto"
+
+    def _common(self, include_gamma: bool, regressor: str) -> None:
+        if not isinstance(include_gamma, bool):
+            raise ConfigError("learning.include_gamma", f"must be true or false, got {include_gamma!r}")
+        if regressor not in REGRESSORS:
+            raise ConfigError("learning.regressor", f"must be one of {REGRESSORS}, got {regressor!r}")
+        self.include_gamma = include_gamma
+        self.regressor = regressor
+
+
+class NormalizedGradient(LearningLaw):
     """``θ̇_i = −α e_i Φ_i / (1 + Φ_iᵀ Φ_i)²`` (23).
 
     Args:
@@ -27,15 +44,58 @@ class NormalizedGradient:
     def __init__(self, alpha: float = 1.0, include_gamma: bool = True, regressor: str = "auto") -> None:
         if not is_number(alpha) or not alpha > 0:
             raise ConfigError("learning.alpha", f"must be a positive number, got {alpha!r}")
-        if not isinstance(include_gamma, bool):
-            raise ConfigError("learning.include_gamma", f"must be true or false, got {include_gamma!r}")
-        if regressor not in REGRESSORS:
-            raise ConfigError("learning.regressor", f"must be one of {REGRESSORS}, got {regressor!r}")
+        self._common(include_gamma, regressor)
         self.alpha = float(alpha)
-        self.include_gamma = include_gamma
-        self.regressor = regressor
 
     def param_rate(self, residual: torch.Tensor, regressor: torch.Tensor) -> torch.Tensor:
         """``(B, N), (B, N, p) -> (B, N, p)``."""
         norm = 1.0 + (regressor * regressor).sum(-1)
         return (-self.alpha * residual / norm**2)[..., None] * regressor
+
+
+class Adam(LearningLaw):
+    """``learning=adam``: one Adam step on ``½ e_i²`` per integrator step, the plant integrated with the
+    critic held fixed over the step. Elementwise, so every ``(b, i)`` has its own moments; the update is
+    ``torch.optim.Adam``'s (no weight decay, no amsgrad), written functionally so that it runs inside the
+    compiled step and its moments live in the run's checkpoint.
+
+    Args:
+        lr: step size; betas: moment decay rates; eps: denominator offset.
+    """
+
+    discrete = True
+
+    def __init__(
+        self, lr: float = 1e-3, betas: tuple[float, float] = (0.9, 0.999), eps: float = 1e-8,
+        include_gamma: bool = True, regressor: str = "auto", alpha: float | None = None,
+    ) -> None:
+        # ``alpha`` belongs to (23); accepted and unused so that experiments that set learning.alpha
+        # (experiment=vl2010) still compose with learning=adam
+        if not is_number(lr) or not lr > 0:
+            raise ConfigError("learning.lr", f"must be a positive number, got {lr!r}")
+        try:
+            b1, b2 = (float(b) for b in betas)
+        except (TypeError, ValueError):
+            raise ConfigError("learning.betas", f"must be two numbers in [0, 1), got {betas!r}") from None
+        if not (0 <= b1 < 1 and 0 <= b2 < 1):
+            raise ConfigError("learning.betas", f"must be two numbers in [0, 1), got {betas!r}")
+        if not is_number(eps) or not eps > 0:
+            raise ConfigError("learning.eps", f"must be a positive number, got {eps!r}")
+        self._common(include_gamma, regressor)
+        self.lr, self.betas, self.eps = float(lr), (b1, b2), float(eps)
+
+    def init_state(self, params: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """``(m, v, count)``: first and second moments and the number of updates so far."""
+        return (torch.zeros_like(params), torch.zeros_like(params), params.new_zeros(()))
+
+    def update(
+        self, params: torch.Tensor, grad: torch.Tensor, state: tuple[torch.Tensor, ...]
+    ) -> tuple[torch.Tensor, tuple[torch.Tensor, ...]]:
+        m, v, count = state
+        b1, b2 = self.betas
+        count = count + 1
+        m = b1 * m + (1 - b1) * grad
+        v = b2 * v + (1 - b2) * grad * grad
+        m_hat = m / (1 - b1**count)
+        v_hat = v / (1 - b2**count)
+        return params - self.lr * m_hat / (v_hat.sqrt() + self.eps), (m, v, count)

@@ -27,6 +27,7 @@ class Carry(NamedTuple):
     excess_max: torch.Tensor  # max of ‖Π_i‖ − Π̄_i, (B, N)
     active: torch.Tensor  # (B,) bool: not diverged
     diverged_at: torch.Tensor  # (B,), NaN while active
+    opt: tuple[torch.Tensor, ...] = ()  # a discrete learning law's state (Adam's moments); () for (23)
 
 
 class Stepper:
@@ -54,6 +55,11 @@ class Stepper:
     def step(self, t: float | torch.Tensor, c: Carry) -> tuple[Carry, Signals]:
         """One step from time ``t`` (a number, or a 0-d tensor inside a compiled graph)."""
         y_new, s = self.integrator.step(self.field, t, c.y, self.dt)
+        opt = c.opt
+        law = self.field.learning
+        if law.discrete and not self.field.frozen:  # e.g. Adam: θ was held over the step; update it now
+            params, opt = law.update(c.y[1], self.field.residual_gradient(t, c.y), c.opt)
+            y_new = (y_new[0], params, *y_new[2:])
         x = c.y[0]
         after = t >= self.settle - 1e-12
         track = torch.linalg.vector_norm(x - s.x0[:, None, :], dim=-1)
@@ -66,7 +72,7 @@ class Stepper:
         active = c.active & ok
         diverged_at = torch.where(newly, torch.full_like(c.diverged_at, 0.0) + (t + self.dt), c.diverged_at)
         y = tuple(torch.where(active.view(-1, *([1] * (vn.ndim - 1))), vn, vo) for vn, vo in zip(y_new, c.y))
-        return Carry(y, track_max, violations, excess_max, active, diverged_at), s
+        return Carry(y, track_max, violations, excess_max, active, diverged_at, opt), s
 
     def _chunk(self, k: int | torch.Tensor, c: Carry, n: int) -> tuple[Carry, Signals]:
         c, first = self.step(k * self.dt, c)

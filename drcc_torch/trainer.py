@@ -70,19 +70,21 @@ class RunState:
     excess_max: torch.Tensor
     active: torch.Tensor
     diverged_at: torch.Tensor
+    opt: tuple[torch.Tensor, ...] = ()
 
     @classmethod
-    def initial(cls, y0: tuple[torch.Tensor, ...]) -> "RunState":
+    def initial(cls, y0: tuple[torch.Tensor, ...], opt: tuple[torch.Tensor, ...] = ()) -> "RunState":
         x = y0[0]
         B, N = x.shape[:2]
         zeros = x.new_zeros(B, N)
         return cls(
             0, tuple(v.clone() for v in y0), zeros, zeros.clone(), zeros.clone(),
             torch.ones(B, dtype=torch.bool, device=x.device), torch.full((B,), math.nan, dtype=x.dtype, device=x.device),
+            tuple(opt),
         )
 
     def to_dict(self) -> dict:
-        return {k: (list(v) if k == "y" else v) for k, v in self.__dict__.items()}
+        return {k: (list(v) if k in ("y", "opt") else v) for k, v in self.__dict__.items()}
 
     @classmethod
     def from_dict(cls, d: dict, device: torch.device | str = "cpu", dtype: torch.dtype | None = None) -> "RunState":
@@ -92,6 +94,7 @@ class RunState:
         return cls(
             int(d["step"]), tuple(mv(v) for v in d["y"]),
             *(mv(d[k]) for k in ("track_max", "violations", "excess_max", "active", "diverged_at")),
+            tuple(mv(v) for v in d.get("opt", ())),
         )
 
 
@@ -166,7 +169,7 @@ def simulate(
         raise ConfigError("sim.t_final", f"the run to continue is already at t = {k0 * dt:g}, beyond {steps * dt:g}")
     stepper = Stepper(field_, integrator, dt, settings.divergence_bound, settings.settle_time, settings.compile)
     c = Carry(tuple(v.clone() for v in start.y), start.track_max.clone(), start.violations.clone(),
-              start.excess_max.clone(), start.active.clone(), start.diverged_at.clone())
+              start.excess_max.clone(), start.active.clone(), start.diverged_at.clone(), tuple(start.opt))
     x, params = c.y[0], c.y[1]
     B, N = x.shape[:2]
     num_logs = len(range(-(-k0 // every) * every, steps, every)) + 1
@@ -214,7 +217,7 @@ def simulate(
     wall = time.perf_counter() - wall0
 
     y = c.y
-    final = RunState(steps, y, c.track_max, c.violations, c.excess_max, c.active, c.diverged_at)
+    final = RunState(steps, y, c.track_max, c.violations, c.excess_max, c.active, c.diverged_at, c.opt)
     metrics = {
         "tracking_error_final": torch.linalg.vector_norm(y[0] - s.x0[:, None, :], dim=-1),
         "consensus_error_final": torch.linalg.vector_norm(s.error, dim=-1),

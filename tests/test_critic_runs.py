@@ -1,0 +1,73 @@
+"""Critics in full runs: a user's critic by _target_, the MLP batched, polynomial and MLP on VL2010."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+
+import numpy as np
+import pytest
+import torch
+
+import drcc_torch
+from conftest import make_cfg, train
+from drcc_torch.config import build_experiment
+
+USER_CRITIC = """
+import torch
+from drcc_torch.critics import Critic
+
+class DiagonalCritic(Critic):
+    '''V = sum_k w_k E_k^2: a quadratic critic without cross terms.'''
+    linear_in_params = True
+
+    def __init__(self, state_dim, init_weights=1.0):
+        super().__init__()
+        self.state_dim = state_dim
+        self.num_params = state_dim
+        self.init_weights = float(init_weights)
+
+    def initial_params(self, batch_size, num_agents):
+        return torch.full((batch_size, num_agents, self.num_params), self.init_weights, dtype=torch.float64)
+
+    def value(self, error, params):
+        return (params * error**2).sum(-1)
+
+    def grad(self, error, params):
+        return 2 * params * error
+
+    def feature_jvp(self, error, error_rate):
+        return 2 * error * error_rate
+"""
+
+
+def test_user_critic_by_target_learns_vl2010(tmp_path, monkeypatch):
+    work = tmp_path / "work"
+    (work / "conf" / "critic").mkdir(parents=True)
+    (work / "my_critics.py").write_text(textwrap.dedent(USER_CRITIC))
+    (work / "conf" / "critic" / "diagonal.yaml").write_text(
+        "_target_: my_critics.DiagonalCritic\nstate_dim: ???\ninit_weights: ${init.weights}\n"
+    )
+    out = tmp_path / "out"
+    proc = train(out, "experiment=vl2010", "critic=diagonal", "sim.t_final=40", "sim.dt=0.02", cwd=work,
+                 extra=["--config-dir", str(work / "conf")])
+    assert proc.returncode == 0, proc.stderr
+    w = np.array(json.loads((out / "results.json").read_text())["critic_params"][0][0])
+    np.testing.assert_allclose(w, [0.5, 1.0], atol=0.02)  # V* = 0.5 x1² + x2² has no cross term
+    monkeypatch.syspath_prepend(str(work))  # the user's module must be importable to load the run back
+    run = drcc_torch.load_run(out)
+    E = torch.tensor([[0.3, -0.2]], dtype=torch.float64)
+    assert float(run.value(E)) == pytest.approx(w[0] * 0.09 + w[1] * 0.04)
+
+
+def test_mlp_batch_of_64_equals_runs_of_one():
+    exp = build_experiment(make_cfg(["experiment=vl2010", "critic=mlp", "batch.size=64", "init.state=[-1,1]",
+                                     "sim.t_final=0.2", "sim.dt=0.02"]))
+    assert exp.params_init.shape == (64, 1, 336)
+    together = exp.run()
+    assert not together.diverged.any()
+    assert (together.params[-1] - together.params[0]).abs().max() > 1e-6  # it learned something
+    for b in range(64):
+        single = exp.with_initial_states(exp.x_init[b : b + 1]).run()
+        torch.testing.assert_close(single.params[:, 0], together.params[:, b], rtol=0, atol=1e-12)
+        torch.testing.assert_close(single.x[:, 0], together.x[:, b], rtol=0, atol=1e-12)
