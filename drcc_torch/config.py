@@ -59,8 +59,16 @@ def _integer(cfg: DictConfig, key: str, minimum: int = 1) -> int:
     return value
 
 
-def _instantiate(cfg: DictConfig, key: str, known: dict[str, Any] | None = None) -> Any:
-    """``instantiate(cfg[key])`` with ``???`` sizes filled from ``known``; errors name ``key``."""
+def _instantiate(cfg: DictConfig, key: str, known: dict[str, Any] | None = None, expect: type | None = None) -> Any:
+    """``instantiate(cfg[key])`` with ``???`` sizes filled from ``known``; errors name ``key``; the result
+    must be an instance of ``expect`` when given."""
+    obj = _build(cfg, key, known)
+    if expect is not None and not isinstance(obj, expect):
+        raise ConfigError(key, f"_target_ must build a {expect.__module__}.{expect.__name__}, got {type(obj).__name__}")
+    return obj
+
+
+def _build(cfg: DictConfig, key: str, known: dict[str, Any] | None) -> Any:
     node = OmegaConf.select(cfg, key)
     if node is None or "_target_" not in node:
         raise ConfigError(key, "needs a _target_ naming the class to build")
@@ -115,27 +123,15 @@ def build_experiment(cfg: DictConfig) -> Experiment:
     batch_size = _integer(cfg, "batch.size")
     seed = _integer(cfg, "seed", minimum=0)
 
-    system = _instantiate(cfg, "system")
-    if not isinstance(system, System):
-        raise ConfigError("system", f"_target_ must build a drcc_torch.systems.System, got {type(system).__name__}")
+    system = _instantiate(cfg, "system", expect=System)
     n, m = system.state_dim, system.input_dim
-    topology = _instantiate(cfg, "topology")
-    if not isinstance(topology, Topology):
-        raise ConfigError("topology", f"_target_ must build a drcc_torch.graph.Topology, got {type(topology).__name__}")
+    topology = _instantiate(cfg, "topology", expect=Topology)
     N = topology.num_agents
     known = {"state_dim": n, "input_dim": m, "num_agents": N}
-    leader = _instantiate(cfg, "leader", known)
-    if not isinstance(leader, Leader):
-        raise ConfigError("leader", f"_target_ must build a drcc_torch.leaders.Leader, got {type(leader).__name__}")
-    critic = _instantiate(cfg, "critic", known)
-    if not isinstance(critic, Critic):
-        raise ConfigError("critic", f"_target_ must build a drcc_torch.critics.Critic, got {type(critic).__name__}")
-    cost = _instantiate(cfg, "cost", known)
-    if not isinstance(cost, Cost):
-        raise ConfigError("cost", f"_target_ must build a drcc_torch.cost.Cost, got {type(cost).__name__}")
-    learning = _instantiate(cfg, "learning", known)
-    if not isinstance(learning, LearningLaw):
-        raise ConfigError("learning", f"unsupported learning law {type(learning).__name__}")
+    leader = _instantiate(cfg, "leader", known, Leader)
+    critic = _instantiate(cfg, "critic", known, Critic)
+    cost = _instantiate(cfg, "cost", known, Cost)
+    learning = _instantiate(cfg, "learning", known, LearningLaw)
     uncertainty = _instantiate(cfg, "uncertainty", known)
     excitation = _instantiate(cfg, "excitation", known)
     integrator = make_integrator(_get(cfg, "integrator.name"))

@@ -199,12 +199,15 @@ class ClosedLoop:
         signals = Signals(x0, error, u, residual, torch.linalg.vector_norm(pi, dim=-1).expand_as(bound), bound)
         return (x_rate, params_rate, z_rate, q_rate), signals
 
-    def residual_gradient(self, t: float | torch.Tensor, y: tuple[torch.Tensor, ...]) -> torch.Tensor:
-        """``∂(½ e_i²)/∂θ_i = e_i Φ_i`` at the joint state ``y`` (the discrete laws' gradient), ``(B, N, p)``."""
+    def _at(self, t: float | torch.Tensor, y: tuple[torch.Tensor, ...]) -> tuple:
+        """``(error, params, F, G, x0_rate, x)`` at time ``t`` and joint state ``y``."""
         x, params, z, _ = y
         x0, x0_rate, _ = self.leader.evaluate(t, z)
-        error = self.error(x, x0)
-        F, G = self.system.drift(x), self.system.input_matrix(x)
+        return self.error(x, x0), params, self.system.drift(x), self.system.input_matrix(x), x0_rate, x
+
+    def residual_gradient(self, t: float | torch.Tensor, y: tuple[torch.Tensor, ...]) -> torch.Tensor:
+        """``∂(½ e_i²)/∂θ_i = e_i Φ_i`` at the joint state ``y`` (the discrete laws' gradient), ``(B, N, p)``."""
+        error, params, F, G, x0_rate, x = self._at(t, y)
         gam = None
         if self.learning.include_gamma:
             gam = gamma(self.uncertainty.bound(x) ** 2, self.input_bound, self.lc, self.mix_sq, self.num_neighbors)
@@ -213,8 +216,5 @@ class ClosedLoop:
 
     def regressor(self, t: torch.Tensor, y: tuple[torch.Tensor, ...], mode: str) -> torch.Tensor:
         """``Φ`` at the joint state ``y`` by ``mode`` (``analytic`` | ``autograd``); for tests and tools."""
-        x, params, z, _ = y
-        x0, x0_rate, _ = self.leader.evaluate(t, z)
-        error = self.error(x, x0)
-        F, G = self.system.drift(x), self.system.input_matrix(x)
+        error, params, F, G, x0_rate, _ = self._at(t, y)
         return self.learning_terms(error, params, F, G, x0_rate, None, mode)[2]

@@ -1,9 +1,8 @@
-"""The hot path: ``n`` integrator steps of the joint system as one pure tensor function (DESIGN §3).
+"""The hot path: ``n`` integrator steps of the joint system as pure tensor functions (DESIGN §3).
 
 A step advances ``y = (x, θ, z, q)`` with the integrator, updates the running metrics, and masks
-diverged batch elements, all with tensor operations (no host synchronisation), so that a chunk of
-steps can be handed to ``torch.compile`` as one graph (``sim.compile``) and gives the same numbers
-eagerly.
+diverged batch elements, all with tensor operations (no host synchronisation), so that a step can be handed
+to ``torch.compile`` as one graph (``sim.compile``) and gives the same numbers eagerly.
 """
 
 from __future__ import annotations
@@ -31,13 +30,15 @@ class Carry(NamedTuple):
 
 
 class Stepper:
-    """``chunk(k, carry, n) -> (carry, signals at step k)`` for ``n`` consecutive steps from step ``k``.
+    """``chunk(k, carry, n) -> (carry, signals at step k)``: ``n`` consecutive steps from step ``k``.
 
     Args:
         field: the closed-loop vector field; integrator: the fixed-step scheme; dt: the step;
         divergence_bound: the ∞-norm bound on states and weights; settle_time: start of the
         ``tracking_error_max_after_settle`` window.
-        compile: wrap full chunks in ``torch.compile`` (time as a tensor, one graph of ``n`` steps).
+        compile: run each step as one ``torch.compile`` graph (time enters as a 0-d tensor). Compiling a
+            whole chunk of steps as one graph was measured: about 10× the compile time (about 4 minutes
+            for 10 RK4 steps) for under 2× the speed, so the graph is one step.
     """
 
     def __init__(
@@ -80,7 +81,7 @@ class Stepper:
             c, _ = self.step((k + j) * self.dt, c)
         return c, first
 
-    def chunk(self, k: int, c: Carry, n: int, full: int) -> tuple[Carry, Signals]:
+    def chunk(self, k: int, c: Carry, n: int) -> tuple[Carry, Signals]:
         """``n`` steps from step ``k``; with ``compile``, each step is one compiled graph."""
         if not self.compile:
             return self._chunk(k, c, n)

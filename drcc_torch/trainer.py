@@ -204,7 +204,7 @@ def simulate(
         while k < steps:
             n = min(every - k % every, steps - k)  # up to the next recorded step
             y_start = c.y
-            c, s = stepper.chunk(k, c, n, every)
+            c, s = stepper.chunk(k, c, n)
             if k % every == 0:
                 record(k, k * dt, y_start, s)
             k += n

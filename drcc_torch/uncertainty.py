@@ -11,7 +11,9 @@ from collections.abc import Callable
 import torch
 from torch import nn
 
-__all__ = ["Uncertainty", "PaperUncertainty", "NoUncertainty", "gamma"]
+from drcc_torch.errors import ConfigError
+
+__all__ = ["Uncertainty", "PaperUncertainty", "NoUncertainty", "RandomSinusoidalUncertainty", "gamma"]
 
 
 class Uncertainty(nn.Module):
@@ -30,9 +32,17 @@ class PaperUncertainty(Uncertainty):
     (DESIGN §7.7); ``bound_scale = 5`` satisfies it. ``scale`` multiplies the uncertainty only.
     """
 
-    def __init__(self, scale: float = 1.0, bound_scale: float = 1.0) -> None:
+    def __init__(self, scale: float | list[float] = 1.0, bound_scale: float = 1.0) -> None:
         super().__init__()
-        self.scale = float(scale)
+        if isinstance(scale, (int, float)) and not isinstance(scale, bool):
+            self.scale = float(scale)
+        else:  # one scale per batch element, for x of shape (B, N, n)
+            try:
+                self.register_buffer("scale", torch.as_tensor(scale, dtype=torch.float64).reshape(-1, 1))
+            except (TypeError, ValueError, RuntimeError):
+                raise ConfigError("uncertainty.scale", f"must be a number or a list (one per batch element), got {scale!r}") from None
+        if isinstance(bound_scale, bool) or not isinstance(bound_scale, (int, float)):
+            raise ConfigError("uncertainty.bound_scale", f"must be a number, got {bound_scale!r}")
         self.bound_scale = float(bound_scale)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -78,3 +88,28 @@ def gamma(
     mixed = adjacency(v) if callable(adjacency) else v @ (adjacency**2).T
     others = 0.5 * num_neighbors * mixed
     return own + others
+
+
+class RandomSinusoidalUncertainty(Uncertainty):
+    """Random matched uncertainties within the paper's bound: ``Π_i(x) = ρ_bi ‖x‖ sin(ω_biᵀ x + φ_bi)``.
+
+    ``ρ ∈ [0, 1]``, ``ω ∈ [−3, 3]ⁿ`` and ``φ ∈ [0, 2π)`` are drawn per batch element and follower from
+    ``seed``, so ``|Π_i| ≤ Π̄_i = bound_scale·‖x‖`` holds whenever ``bound_scale ≥ 1`` (Assumption 1 with
+    the paper's bound). Needs ``x`` of shape ``(B, N, n)`` with the sizes given here.
+    """
+
+    def __init__(self, batch_size: int, num_agents: int, state_dim: int = 2, seed: int = 0, bound_scale: float = 1.0) -> None:
+        super().__init__()
+        gen = torch.Generator().manual_seed(int(seed))
+        shape = (int(batch_size), int(num_agents))
+        self.register_buffer("rho", torch.rand(*shape, generator=gen, dtype=torch.float64))
+        self.register_buffer("omega", (torch.rand(*shape, int(state_dim), generator=gen, dtype=torch.float64) * 2 - 1) * 3)
+        self.register_buffer("phase", torch.rand(*shape, generator=gen, dtype=torch.float64) * 2 * torch.pi)
+        self.bound_scale = float(bound_scale)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        norm = torch.linalg.vector_norm(x, dim=-1)
+        return (self.rho * norm * torch.sin((self.omega * x).sum(-1) + self.phase))[..., None]
+
+    def bound(self, x: torch.Tensor) -> torch.Tensor:
+        return self.bound_scale * torch.linalg.vector_norm(x, dim=-1)

@@ -159,6 +159,16 @@ def logging_overhead(repeats: int, steps: int) -> tuple[float, float]:
     return statistics.median(plain), statistics.median(logged)
 
 
+def api_repeat_cost(steps: int) -> tuple[float, float]:
+    """Wall time of the first and of a second ``compose([...]).run()``: no hidden set-up inside ``run``."""
+    exp = drcc_torch.compose(["logger=none", "progress=false", f"sim.t_final={steps * 0.005}"])
+    t0 = time.perf_counter()
+    exp.run()
+    t1 = time.perf_counter()
+    exp.run()
+    return t1 - t0, time.perf_counter() - t1
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer steps and repeats (a smoke test)")
@@ -195,6 +205,7 @@ def main() -> None:
                 per_step[(N, name, sparse)] = N / rows[-1][1]
     plain, logged = logging_overhead(reps, 600 if not args.quick else 60)
     overhead = logged / plain - 1
+    api_first, api_second = api_repeat_cost(600 if not args.quick else 60)
 
     lines = [
         "# Performance",
@@ -217,6 +228,8 @@ def main() -> None:
         f"Cost per step, ring N = 1000 over N = 100 (10× the edges): dense {ring['false']:.2f}×, sparse {ring['true']:.2f}×.",
         f"TensorBoard logging at defaults (every 5th recorded point): {100 * overhead:.1f} % of the paper run's time "
         f"({plain:.2f} s without, {logged:.2f} s with, {600 if not args.quick else 60} steps).",
+        f"`drcc_torch.compose([...]).run()`: first call {api_first:.2f} s, second {api_second:.2f} s for the same run "
+        "(`scripts/train.py` runs exactly this `run`; building happens in `compose`).",
         "",
         "GPU: not measured — no GPU machine was lent to the session that wrote this file; `device=cuda` runs the",
         "same code (all tensors are created on the configured device).",

@@ -1,0 +1,29 @@
+"""scripts/reproduce_paper.py --quick writes the report, its figures and a claims table with numbers."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+
+from conftest import ROOT
+
+
+def test_reproduce_quick(tmp_path):
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "reproduce_paper.py"), "--out", str(tmp_path), "--quick"],
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr
+    report = (tmp_path / "REPORT.md").read_text()
+    pngs = sorted(p.name for p in tmp_path.glob("*.png"))
+    assert len(pngs) >= 5
+    for name in ("fig2_tracking", "fig3_consensus_errors", "fig4_critic_weights", "fig5_control_inputs", "fig6_tracking_uncertainty"):
+        assert f"{name}.png" in pngs and f"]({name}.png)" in report
+    claims = report.split("## Claims of Section IV")[1].split("##")[0]
+    rows = [r for r in claims.splitlines() if r.startswith("| W")]
+    assert len(rows) == 3
+    for row in rows:  # reported and measured weights, three numbers each
+        assert len(re.findall(r"-?\d+\.\d\d", row)) == 6
+    assert re.search(r"max ‖x_i − x0‖: \d", claims)
+    for section in ("## Errata", "## Sensitivity", "## Robustness", "## Theorem 1 monitor"):
+        assert section in report
+    assert (tmp_path / "sweep" / "summary.csv").read_text().count("\n") == 1 + 3  # header + one row per job
