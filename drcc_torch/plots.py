@@ -25,13 +25,15 @@ def _agents(ax, t, values, label, style="-"):
         ax.plot(t, values[:, i], style, lw=1.2, label=f"{label} {i + 1}")
 
 
-def fig_tracking(t, x, x0, title="Trajectories tracking (Fig. 2)") -> Figure:
-    n = x.shape[-1]
-    fig, axes = plt.subplots(n, 1, figsize=(7, 2.2 * n + 0.6), sharex=True, squeeze=False)
-    for k, ax in enumerate(axes[:, 0]):
-        _agents(ax, t, x[..., k], "follower")
-        ax.plot(t, x0[:, k], "k--", lw=1.5, label="leader")
-        ax.set_ylabel(f"$x_{{i,{k + 1}}}$")
+def _per_component(t, values, ylabel, title, reference=None) -> Figure:
+    """One panel per component of ``values (T, N, k)``, one line per follower (plus ``reference (T, k)``)."""
+    k = values.shape[-1]
+    fig, axes = plt.subplots(k, 1, figsize=(7, 2.2 * k + 0.6), sharex=True, squeeze=False)
+    for j, ax in enumerate(axes[:, 0]):
+        _agents(ax, t, values[..., j], "follower")
+        if reference is not None:
+            ax.plot(t, reference[:, j], "k--", lw=1.5, label="leader")
+        ax.set_ylabel(ylabel(j, k))
         ax.grid(alpha=0.3)
     axes[0, 0].legend(loc="upper right", fontsize=8, ncol=4)
     axes[-1, 0].set_xlabel("t [s]")
@@ -40,18 +42,16 @@ def fig_tracking(t, x, x0, title="Trajectories tracking (Fig. 2)") -> Figure:
     return fig
 
 
+def fig_tracking(t, x, x0, title="Trajectories tracking (Fig. 2)") -> Figure:
+    return _per_component(t, x, lambda j, k: f"$x_{{i,{j + 1}}}$", title, reference=x0)
+
+
 def fig_consensus(t, error) -> Figure:
-    n = error.shape[-1]
-    fig, axes = plt.subplots(n, 1, figsize=(7, 2.2 * n + 0.6), sharex=True, squeeze=False)
-    for k, ax in enumerate(axes[:, 0]):
-        _agents(ax, t, error[..., k], "follower")
-        ax.set_ylabel(f"$E_{{i,{k + 1}}}$")
-        ax.grid(alpha=0.3)
-    axes[0, 0].legend(loc="upper right", fontsize=8, ncol=3)
-    axes[-1, 0].set_xlabel("t [s]")
-    fig.suptitle("Local neighbourhood consensus errors (3) (Fig. 3)")
-    fig.tight_layout()
-    return fig
+    return _per_component(t, error, lambda j, k: f"$E_{{i,{j + 1}}}$", "Local neighbourhood consensus errors (3) (Fig. 3)")
+
+
+def fig_control(t, u) -> Figure:
+    return _per_component(t, u, lambda j, k: f"$u_{{i,{j + 1}}}$" if k > 1 else "$u_i$", "Control inputs (21) (Fig. 5)")
 
 
 def fig_weights(t, params, basis: Sequence[str] | None = None) -> Figure:
@@ -66,20 +66,6 @@ def fig_weights(t, params, basis: Sequence[str] | None = None) -> Figure:
         ax.legend(loc="upper right", fontsize=7, ncol=min(p, 6))
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle("Critic weights, law (23) (Fig. 4)")
-    fig.tight_layout()
-    return fig
-
-
-def fig_control(t, u) -> Figure:
-    m = u.shape[-1]
-    fig, axes = plt.subplots(m, 1, figsize=(7, 2.4 * m + 0.6), sharex=True, squeeze=False)
-    for j, ax in enumerate(axes[:, 0]):
-        _agents(ax, t, u[..., j], "follower")
-        ax.set_ylabel(f"$u_{{i,{j + 1}}}$" if m > 1 else "$u_i$")
-        ax.grid(alpha=0.3)
-    axes[0, 0].legend(loc="upper right", fontsize=8, ncol=3)
-    axes[-1, 0].set_xlabel("t [s]")
-    fig.suptitle("Control inputs (21) (Fig. 5)")
     fig.tight_layout()
     return fig
 

@@ -99,7 +99,7 @@ def main() -> None:
         "# Reproduction of the paper's simulation (Sec. IV)",
         "",
         f"Written by `python scripts/reproduce_paper.py --out {out}{' --quick' if args.quick else ''}`; every number below comes",
-        f"from that run. Defaults of `experiment=paper` (docs/defaults.md): initial weights 100, α = 1, RK4 with",
+        "from that run. Defaults of `experiment=paper` (docs/defaults.md): initial weights 100, α = 1, RK4 with",
         f"dt = 0.005, horizon {T:g} s, uncertainty `d = 5 sin x1 cos x2` on unless said otherwise.",
         "",
         "## Claims of Section IV",
