@@ -90,11 +90,14 @@ def test_load_run_value_matches_results_params(paper_run):
     torch.testing.assert_close(run.control(E[0, :4], x, agent=0)[..., 0], -0.6 * 100 * 0.1 * dv2)
 
 
-def test_compose_run_equals_command_line(paper_run):
-    out, _ = paper_run
-    res = json.loads((out / "results.json").read_text())
-    r = drcc_torch.compose(["sim.t_final=30"]).run()  # the default run, through the Python API
+def test_compose_run_equals_command_line(tmp_path):
+    args = ["sim.t_final=3", "batch.size=2", "init.state=[-1,1]"]
+    assert train(tmp_path, *args, "logger=none").returncode == 0
+    res = json.loads((tmp_path / "results.json").read_text())
+    r = drcc_torch.compose(args).run()  # the same run through the Python API
     np.testing.assert_allclose(r.final_params.numpy(), res["critic_params"], rtol=0, atol=1e-12)
+    for key, value in res["metrics"].items():
+        np.testing.assert_allclose(r.metrics[key].numpy(), value, rtol=0, atol=1e-12, err_msg=key)
 
 
 def test_resume_equals_uninterrupted_run(tmp_path):
