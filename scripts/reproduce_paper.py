@@ -163,36 +163,44 @@ def main() -> None:
     scales = ["1", "5", "10", "30", "50", "100"] if not args.quick else ["10", "100"]
     reported = "[" + ",".join("[" + ",".join(f"{v}" for v in row) + "]" for row in REPORTED_OURS) + "]"
     alphas = ["0.1", "1", "10"] if not args.quick else ["1"]
-    sweep_B = 8 if not args.quick else 2
-    sweep_T = 20.0 if not args.quick else T
+    sweep_B = 4 if not args.quick else 2
+    sweep_T = 15.0 if not args.quick else T
+    seeds = ["0", "1"] if not args.quick else ["0"]
     cmd = [
         sys.executable, str(ROOT / "scripts" / "train.py"), "-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
         f"hydra.sweep.dir={sweep_dir}", f"init.weights={','.join(scales + [reported])}", f"learning.alpha={','.join(alphas)}",
-        f"batch.size={sweep_B}", "init.state=[-1,1]", "seed=0", "logger=none", "progress=false",
+        f"batch.size={sweep_B}", "init.state=[-1,1]", f"seed={','.join(seeds)}", "logger=none", "progress=false",
         f"sim.t_final={sweep_T}", f"metrics.settle_time={settle}",
     ]
     subprocess.run(cmd, check=True, capture_output=True, text=True, cwd=ROOT)
     rows = collect(sweep_dir)
     write_csv(rows, sweep_dir / "summary.csv")
-    table: dict[tuple[str, str], tuple[float, float]] = {}
-    for r in rows:
+    pooled: dict[tuple[str, str], list] = {}
+    for r in rows:  # pool the seeds of each (initial weights, alpha)
         kv = dict(o.split("=", 1) for o in r["overrides"].split())
         w = "reported" if kv["init.weights"].startswith("[") else kv["init.weights"]
         res = json.loads((sweep_dir / r["job"] / "results.json").read_text())
         div = np.asarray(res["diverged"])
         settle_err = np.asarray(res["metrics"]["tracking_error_max_after_settle"]).max(-1)
+        pooled.setdefault((w, kv["learning.alpha"]), []).append((div, settle_err))
+    table: dict[tuple[str, str], tuple[float, float, float]] = {}
+    for key, parts in pooled.items():
+        div = np.concatenate([p[0] for p in parts])
+        settle_err = np.concatenate([p[1] for p in parts])
         ok = (~div) & (settle_err < 10.0)  # stable: not diverged and still near the leader
         tracked = (ok & (settle_err < 0.3)).mean()
-        table[(w, kv["learning.alpha"])] = (float(ok.mean()), float(np.median(settle_err[ok])) if ok.any() else np.nan, float(tracked))
+        table[key] = (float(ok.mean()), float(np.median(settle_err[ok])) if ok.any() else np.nan, float(tracked))
     labels = scales + ["reported"]
     md += [
         "",
         "## Sensitivity of law (23): initial weights × learning rate",
         "",
-        f"A Hydra multirun (`{sweep_dir.name}/`, `summary.csv` there) of {len(labels) * len(alphas)} jobs of {sweep_T:g} s, each a batch of {sweep_B} random",
-        "initial states in [-1, 1]² (seed 0). *stable*: share of runs that neither diverged nor strayed more than 10",
+        f"A Hydra multirun (`{sweep_dir.name}/`, `summary.csv` there) of {len(labels) * len(alphas) * len(seeds)} jobs of {sweep_T:g} s:",
+        f"initial weights × α × seeds {', '.join(seeds)}, each job a batch of {sweep_B} random initial states in [-1, 1]² drawn",
+        f"from its seed ({sweep_B * len(seeds)} runs per cell). *stable*: share of runs that neither diverged nor strayed more than 10",
         "from the leader after the settle time; *error*: median over the stable runs of the worst follower's max",
-        "tracking error after the settle time; *< 0.3*: share of all runs that stayed within 0.3 of the leader.",
+        "tracking error after the settle time (∞: no stable run); *< 0.3*: share of all runs that stayed within 0.3",
+        "of the leader.",
         "",
         "| init.weights | " + " | ".join(f"α = {a}: stable, error, < 0.3" for a in alphas) + " |",
         "|---|" + "---|" * len(alphas),

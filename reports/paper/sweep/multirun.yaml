@@ -128,17 +128,17 @@ hydra:
     task:
     - init.weights=1,5,10,30,50,100,[[27.32,67.09,5.73],[48.94,55.55,48.54],[16.4,64.21,47.03]]
     - learning.alpha=0.1,1,10
-    - batch.size=8
+    - batch.size=4
     - init.state=[-1,1]
-    - seed=0
+    - seed=0,1
     - logger=none
     - progress=false
-    - sim.t_final=20.0
+    - sim.t_final=15.0
     - metrics.settle_time=10.0
   job:
     name: train
     chdir: false
-    override_dirname: batch.size=8,init.state=[-1,1],init.weights=1,5,10,30,50,100,[[27.32,67.09,5.73],[48.94,55.55,48.54],[16.4,64.21,47.03]],learning.alpha=0.1,1,10,metrics.settle_time=10.0,seed=0,sim.t_final=20.0
+    override_dirname: batch.size=4,init.state=[-1,1],init.weights=1,5,10,30,50,100,[[27.32,67.09,5.73],[48.94,55.55,48.54],[16.4,64.21,47.03]],learning.alpha=0.1,1,10,metrics.settle_time=10.0,seed=0,1,sim.t_final=15.0
     id: ???
     num: ???
     config_name: config
@@ -249,9 +249,9 @@ torch_threads: 1
 progress: false
 resume: null
 batch:
-  size: 8
+  size: 4
 sim:
-  t_final: 20.0
+  t_final: 15.0
   dt: 0.005
   log_every: 10
   divergence_bound: 1000000.0
