@@ -1,9 +1,0 @@
-- init.weights=1
-- learning.alpha=1
-- batch.size=4
-- init.state=[-1,1]
-- seed=0
-- logger=none
-- progress=False
-- sim.t_final=15.0
-- metrics.settle_time=10.0

@@ -1,9 +1,0 @@
-- init.weights=[[27.32,67.09,5.73],[48.94,55.55,48.54],[16.4,64.21,47.03]]
-- learning.alpha=1
-- batch.size=4
-- init.state=[-1,1]
-- seed=0
-- logger=none
-- progress=False
-- sim.t_final=15.0
-- metrics.settle_time=10.0
