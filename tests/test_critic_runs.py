@@ -71,3 +71,18 @@ def test_mlp_batch_of_64_equals_runs_of_one():
         single = exp.with_initial_states(exp.x_init[b : b + 1]).run()
         torch.testing.assert_close(single.params[:, 0], together.params[:, b], rtol=0, atol=1e-12)
         torch.testing.assert_close(single.x[:, 0], together.x[:, b], rtol=0, atol=1e-12)
+
+
+POLY_VL2010 = [
+    "experiment=vl2010", "critic=polynomial", "critic.degree=4", "init.state=[[0.3,0.3]]",
+    "excitation.amplitude=1.5", "learning.alpha=20", "sim.t_final=600", "excitation.t_end=580",
+]
+
+
+@pytest.mark.slow
+def test_polynomial_degree4_learns_vstar_on_vl2010():
+    """About 5 minutes: the quartic directions are weakly excited, so the probe runs long and a little larger."""
+    r = build_experiment(make_cfg(POLY_VL2010)).run()
+    w = r.final_params[0, 0].numpy()
+    np.testing.assert_allclose(w[:3], [0.5, 1.0, 0.0], atol=0.02)
+    assert np.abs(w[3:]).max() < 0.02
