@@ -180,9 +180,7 @@ class ClosedLoop:
         G = self.system.input_matrix(x)
         pi = self.uncertainty(x)
         bound = self.uncertainty.bound(x)
-        gam = None
-        if self.learning.include_gamma:
-            gam = gamma(bound**2, self.input_bound, self.lc, self.mix_sq, self.num_neighbors)
+        gam = self._gamma(bound)
 
         if not (self.frozen or self.learning.discrete):
             residual, u, regressor = self.learning_terms(error, params, F, G, x0_rate, gam, self.regressor_mode)
@@ -199,6 +197,12 @@ class ClosedLoop:
         signals = Signals(x0, error, u, residual, torch.linalg.vector_norm(pi, dim=-1).expand_as(bound), bound)
         return (x_rate, params_rate, z_rate, q_rate), signals
 
+    def _gamma(self, bound: torch.Tensor) -> torch.Tensor | None:
+        """``Γ_i`` from the bounds ``Π̄_i(x_i)`` when the residual carries it (``include_gamma``), else ``None``."""
+        if not self.learning.include_gamma:
+            return None
+        return gamma(bound**2, self.input_bound, self.lc, self.mix_sq, self.num_neighbors)
+
     def _at(self, t: float | torch.Tensor, y: tuple[torch.Tensor, ...]) -> tuple:
         """``(error, params, F, G, x0_rate, x)`` at time ``t`` and joint state ``y``."""
         x, params, z, _ = y
@@ -208,10 +212,9 @@ class ClosedLoop:
     def residual_gradient(self, t: float | torch.Tensor, y: tuple[torch.Tensor, ...]) -> torch.Tensor:
         """``∂(½ e_i²)/∂θ_i = e_i Φ_i`` at the joint state ``y`` (the discrete laws' gradient), ``(B, N, p)``."""
         error, params, F, G, x0_rate, x = self._at(t, y)
-        gam = None
-        if self.learning.include_gamma:
-            gam = gamma(self.uncertainty.bound(x) ** 2, self.input_bound, self.lc, self.mix_sq, self.num_neighbors)
-        residual, _, regressor = self.learning_terms(error, params, F, G, x0_rate, gam, self.regressor_mode)
+        residual, _, regressor = self.learning_terms(
+            error, params, F, G, x0_rate, self._gamma(self.uncertainty.bound(x)), self.regressor_mode
+        )
         return residual[..., None] * regressor
 
     def regressor(self, t: torch.Tensor, y: tuple[torch.Tensor, ...], mode: str) -> torch.Tensor:
