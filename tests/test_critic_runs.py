@@ -86,3 +86,29 @@ def test_polynomial_degree4_learns_vstar_on_vl2010():
     w = r.final_params[0, 0].numpy()
     np.testing.assert_allclose(w[:3], [0.5, 1.0, 0.0], atol=0.02)
     assert np.abs(w[3:]).max() < 0.02
+
+
+def _relative_rms_on_grid(value, vstar, points: int = 41) -> float:
+    g = torch.linspace(-1.0, 1.0, points, dtype=torch.float64)
+    E = torch.cartesian_prod(g, g)
+    err = value(E) - vstar(E)
+    return float(err.pow(2).mean().sqrt() / vstar(E).pow(2).mean().sqrt())
+
+
+@pytest.mark.slow
+def test_mlp_pd_learns_vstar_on_vl2010(tmp_path):
+    """About 3 minutes: the experiment's own defaults (law (23), α = 10, 80 s probe, 150 s). Seed 1, because
+    seed 0's initial network happens to be within 10 % of V* already; seed 1's starts 93 % off."""
+    overrides = ["experiment=vl2010", "critic=mlp_pd", "seed=1"]
+    proc = train(tmp_path, *overrides, "logger=none")
+    assert proc.returncode == 0, proc.stderr
+    run = drcc_torch.load_run(tmp_path)
+    vstar = lambda E: 0.5 * E[:, 0] ** 2 + E[:, 1] ** 2  # noqa: E731
+    assert _relative_rms_on_grid(run.value, vstar) < 0.15
+    # the start is no answer already: V̂ at t = 0 is off by more than half
+    exp = build_experiment(make_cfg(overrides))
+    theta0 = exp.params_init[0, 0]
+    assert _relative_rms_on_grid(lambda E: exp.field.critic.value(E, theta0.expand(len(E), -1)), vstar) > 0.5
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert results["metrics"]["tracking_error_final"][0][0] < 1e-6  # the closed loop reached the origin
+    assert results["diverged"] == [False]

@@ -6,7 +6,7 @@ state_dim: ???
 structure: mlp_pd
 hidden: [16, 16]
 output_dim: 8
-eps: 0.1
+eps: 0.25            # floor eps||E||^2 under V and the policy's fallback where tanh saturates (docs/defaults.md)
 activation: tanh      # tanh | sigmoid | softplus | silu
 init_scale: 1.0       # times the Glorot-uniform bound; biases start at zero
 seed: ${seed}         # follower i's initial network is drawn from (seed, i)

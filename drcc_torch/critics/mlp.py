@@ -89,7 +89,10 @@ class MLPCritic(Critic):
         activation: one of :data:`ACTIVATIONS` (``tanh``, ``sigmoid``, ``softplus``, ``silu``).
         structure: ``"mlp"`` or ``"mlp_pd"``.
         output_dim: width of ``φ``'s output for ``mlp_pd`` (``mlp`` always has one output).
-        eps: the ``eps ‖E‖²`` term of ``mlp_pd`` (``≥ 0``; ``> 0`` for a positive-definite ``V̂``).
+        eps: the ``eps ‖E‖²`` term of ``mlp_pd`` (``≥ 0``; ``> 0`` for a positive-definite ``V̂``). It is
+            also what the policy (21) falls back to where the saturating network is flat (states the run
+            has not visited), so it should not exceed the true value's smallest curvature and should be
+            large enough to stabilise the plant there: 0.25 learns VL2010's ``V*`` (0.1 diverges).
         init_scale: factor on the Glorot-uniform bound ``√(6 / (fan_in + fan_out))`` of every weight
             (biases start at zero).
         seed: follower ``i``'s initial network is drawn from a generator seeded by ``(seed, i)``: the same
@@ -105,7 +108,7 @@ class MLPCritic(Critic):
         activation: str = "tanh",
         structure: str = "mlp",
         output_dim: int = 8,
-        eps: float = 0.1,
+        eps: float = 0.25,
         init_scale: float = 1.0,
         seed: int = 0,
     ) -> None:
