@@ -22,6 +22,7 @@ from omegaconf import DictConfig, OmegaConf
 from drcc_torch.config import apply_runtime, build_experiment
 from drcc_torch.experiment import Experiment
 from drcc_torch.io import read_checkpoint
+from drcc_torch.matrices import matvec
 
 __all__ = ["compose", "compose_config", "config_dir", "load_run", "LoadedRun", "run_overrides"]
 
@@ -115,7 +116,7 @@ class LoadedRun:
         # evaluate on all agents' slots so that per-agent system constants line up, then pick ``agent``
         G = f.system.input_matrix(x[..., None, :].expand(*x.shape[:-1], f.num_agents, x.shape[-1]))[..., agent, :, :]
         gtv = (G * self.grad(E, agent, batch)[..., :, None]).sum(-2)
-        return -0.5 * f.lc[agent] * (gtv @ f.R_inv.T)
+        return -0.5 * f.lc[agent] * matvec(f.R_inv, gtv)
 
 
 def load_run(run_dir: str | Path) -> LoadedRun:

@@ -18,6 +18,7 @@ from drcc_torch.excitation import Excitation
 from drcc_torch.graph import NeighborSum, Topology
 from drcc_torch.leaders import Leader
 from drcc_torch.learning import LearningLaw
+from drcc_torch.matrices import matvec, quad
 from drcc_torch.systems import System
 from drcc_torch.uncertainty import Uncertainty, gamma
 
@@ -35,11 +36,6 @@ class Signals(NamedTuple):
     residual: torch.Tensor  # (B, N)
     uncertainty: torch.Tensor  # ‖Π_i(x_i)‖, (B, N)
     bound: torch.Tensor  # Π̄_i(x_i), (B, N)
-
-
-def _quad(v: torch.Tensor, M: torch.Tensor) -> torch.Tensor:
-    """``vᵀ M v`` over the last axis."""
-    return ((v @ M) * v).sum(-1)
 
 
 def _apply(G: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
@@ -120,7 +116,7 @@ class ClosedLoop:
     def _policy(self, error: torch.Tensor, params: torch.Tensor, G: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         grad_v = self.critic.grad(error, params)
         gtv = (G * grad_v[..., :, None]).sum(-2)
-        return -0.5 * self.lc[:, None] * (gtv @ self.R_inv.T), grad_v
+        return -0.5 * self.lc[:, None] * matvec(self.R_inv, gtv), grad_v
 
     def _residual(
         self,
@@ -142,9 +138,9 @@ class ClosedLoop:
             - self.pinning[:, None] * x0_rate[:, None, :]
         )
         residual = (
-            _quad(error, self.Q)
-            + _quad(u, self.R_self)
-            + self.mix_mask(_quad(u_nb, self.R_neighbor))
+            quad(error, self.Q)
+            + quad(u, self.R_self)
+            + self.mix_mask(quad(u_nb, self.R_neighbor))
             + (grad_v * error_rate).sum(-1)
         )
         if gam is not None:

@@ -13,6 +13,7 @@ import numpy as np
 import torch
 
 from drcc_torch.errors import ConfigError
+from drcc_torch.matrices import SMALL
 
 __all__ = ["Topology", "NeighborSum"]
 
@@ -173,7 +174,7 @@ class Topology:
 class NeighborSum:
     """``v ↦ Σ_j w_ij v_j`` along the agent axis (dim 1) of ``v (B, N, ...)``, for weights ``w (N, N)``.
 
-    ``sparse=False``: one dense matmul, ``O(N²)``. ``sparse=True``: a gather over the edge list and an
+    ``sparse=False``: dense, ``O(N²)`` (a broadcast sum up to ``matrices.SMALL`` followers, else a matmul). ``sparse=True``: a gather over the edge list and an
     ``index_add``, ``O(edges)`` — the choice for large sparse graphs.
     """
 
@@ -187,6 +188,9 @@ class NeighborSum:
 
     def __call__(self, v: torch.Tensor) -> torch.Tensor:
         if not self.sparse:
-            return torch.matmul(self.weights, v) if v.ndim > 2 else v @ self.weights.T
+            w = self.weights
+            if w.shape[0] <= SMALL:  # broadcast and sum: fuses in a compiled graph (see matrices.SMALL)
+                return (w.view(*w.shape, *([1] * (v.ndim - 2))) * v[:, None]).sum(2)
+            return torch.matmul(w, v) if v.ndim > 2 else v @ w.mT
         contrib = v[:, self.src] * self.w.view(-1, *([1] * (v.ndim - 2)))
         return torch.zeros_like(v).index_add_(1, self.dst, contrib)

@@ -15,6 +15,7 @@ import torch
 from torch import nn
 
 from drcc_torch.errors import ConfigError
+from drcc_torch.matrices import matvec
 
 __all__ = ["Leader", "PaperLeader", "OriginLeader", "LinearLeader"]
 
@@ -134,7 +135,7 @@ class LinearLeader(Leader):
         return self.S @ self.state(t)
 
     def evaluate(self, t: torch.Tensor, z: torch.Tensor):  # noqa: D102
-        rate = z @ self.S.T
+        rate = matvec(self.S, z)
         return z, rate, rate
 
 

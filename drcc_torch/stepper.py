@@ -10,11 +10,24 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import torch
+from torch._higher_order_ops.while_loop import while_loop
+from torch.utils._pytree import tree_flatten, tree_unflatten
 
 from drcc_torch.dynamics import ClosedLoop, Signals
+from drcc_torch.errors import ConfigError
 from drcc_torch.integrators import Integrator
 
-__all__ = ["Carry", "Stepper"]
+__all__ = ["Carry", "Stepper", "check_compilable"]
+
+
+def check_compilable(field: ClosedLoop) -> None:
+    """Raises :class:`ConfigError` (``sim.compile``) for a vector field the compiled path cannot run."""
+    if field.regressor_mode == "autograd":
+        raise ConfigError(
+            "sim.compile",
+            f"the autograd regressor of {type(field.critic).__name__} (torch.autograd.grad inside the step) cannot "
+            "be compiled; set sim.compile=false, or use a critic with an analytic regressor (linear_in_params)",
+        )
 
 
 class Carry(NamedTuple):
@@ -36,21 +49,27 @@ class Stepper:
         field: the closed-loop vector field; integrator: the fixed-step scheme; dt: the step;
         divergence_bound: the ∞-norm bound on states and weights; settle_time: start of the
         ``tracking_error_max_after_settle`` window.
-        compile: run each step as one ``torch.compile`` graph (time enters as a 0-d tensor). Compiling a
-            whole chunk of steps as one graph was measured: about 10× the compile time (about 4 minutes
-            for 10 RK4 steps) for under 2× the speed, so the graph is one step.
+        compile: run each chunk as one ``torch.compile`` graph: the signals at the chunk's first step
+            (one extra evaluation of the vector field, for the recorder) and a ``while_loop`` over its
+            steps, with the step count and the step index as 0-d tensors, so one compilation serves every
+            chunk length and the loop runs inside the generated code (no guard check and no Python per
+            step). ``cpp_wrapper``: the generated code's driver is C++ as well (docs/performance.md has
+            both). An unrolled chunk was measured before: about 4 minutes to compile 10 RK4 steps.
     """
 
     def __init__(
         self, field: ClosedLoop, integrator: Integrator, dt: float, divergence_bound: float, settle_time: float,
-        compile: bool = False,
+        compile: bool = False, cpp_wrapper: bool = True,
     ) -> None:
         self.field = field
         self.integrator = integrator
         self.dt = float(dt)
         self.bound = float(divergence_bound)
         self.settle = float(settle_time)
+        if compile:
+            check_compilable(field)
         self.compile = compile
+        self.cpp_wrapper = cpp_wrapper
         self._compiled = None
 
     def step(self, t: float | torch.Tensor, c: Carry) -> tuple[Carry, Signals]:
@@ -81,17 +100,33 @@ class Stepper:
             c, _ = self.step((k + j) * self.dt, c)
         return c, first
 
+    def _loop(self, k: torch.Tensor, n: torch.Tensor, c: Carry) -> tuple[Carry, Signals]:
+        """The compiled chunk: signals at step ``k``, then steps ``k .. k + n − 1`` in a ``while_loop``."""
+        dtype = c.y[0].dtype
+        _, first = self.field(k.to(dtype) * self.dt, c.y)
+        leaves, spec = tree_flatten(c)
+
+        def cond(j, left, *flat):
+            return left > 0
+
+        def body(j, left, *flat):
+            carry, _ = self.step(j.to(dtype) * self.dt, tree_unflatten(list(flat), spec))
+            return (j + 1, left - 1, *tree_flatten(carry)[0])
+
+        out = while_loop(cond, body, (k.clone(), n.clone(), *leaves))
+        return tree_unflatten(list(out[2:]), spec), first
+
     def chunk(self, k: int, c: Carry, n: int) -> tuple[Carry, Signals]:
-        """``n`` steps from step ``k``; with ``compile``, each step is one compiled graph."""
+        """``n`` steps from step ``k``; with ``compile``, the whole chunk is one compiled graph."""
         if not self.compile:
             return self._chunk(k, c, n)
         if self._compiled is None:
-            self._compiled = torch.compile(self.step, dynamic=False, fullgraph=True)
-        ts = torch.arange(k, k + n, dtype=c.y[0].dtype, device=c.y[0].device) * self.dt
-        c, first = self._compiled(ts[0], c)
-        for j in range(1, n):
-            c, _ = self._compiled(ts[j], c)
-        return c, first
+            options = {"cpp_wrapper": True} if self.cpp_wrapper else None
+            self._compiled = torch.compile(self._loop, dynamic=False, fullgraph=True, options=options)
+        device = c.y[0].device
+        kt = torch.tensor(k, dtype=torch.int64, device=device)
+        nt = torch.tensor(n, dtype=torch.int64, device=device)
+        return self._compiled(kt, nt, c)
 
     @property
     def evaluations_per_step(self) -> int:

@@ -15,6 +15,7 @@ import torch
 from torch import nn
 
 from drcc_torch.errors import ConfigError
+from drcc_torch.matrices import matvec
 
 __all__ = ["System", "SingleLinkArm", "VL2010", "LinearSystem"]
 
@@ -147,7 +148,7 @@ class LinearSystem(System):
         return torch.linalg.matrix_norm(self.B, ord=2)
 
     def drift(self, x: torch.Tensor) -> torch.Tensor:
-        return x @ self.A.T
+        return matvec(self.A, x)
 
     def input_matrix(self, x: torch.Tensor) -> torch.Tensor:
         return self.B.expand(*x.shape[:-1], *self.B.shape)

@@ -35,8 +35,9 @@ class QuadraticCritic(Critic):
         n = self.state_dim = int(state_dim)
         self.num_params = n + n * (n - 1) // 2
         rows, cols = torch.triu_indices(n, n, offset=1)
-        self.register_buffer("_rows", rows, persistent=False)
-        self.register_buffer("_cols", cols, persistent=False)
+        # own storage each (triu_indices returns two views of one tensor; compiled loops reject aliased inputs)
+        self.register_buffer("_rows", rows.clone(), persistent=False)
+        self.register_buffer("_cols", cols.clone(), persistent=False)
         self.init_weights = init_weights
 
     def basis_names(self) -> list[str]:
