@@ -172,6 +172,32 @@ def api_repeat_cost(steps: int) -> tuple[float, float]:
     return t1 - t0, time.perf_counter() - t1
 
 
+def _targets(rows: list[tuple], ring_sparse: float, overhead: float) -> list[str]:
+    """The performance issue's targets against this run's figures (the best variant of each case)."""
+    rate = {label: r for label, r, _, _, _ in rows}
+    ratio = {label: q for label, _, _, q, _ in rows}
+    big = max(r for label, r in rate.items() if label.startswith("paper, B = 16384"))
+    small_label = max((label for label in ratio if label.startswith("paper, B = 1, dt = 1e-3")), key=ratio.get)
+    small = ratio[small_label]
+
+    def verdict(ok: bool) -> str:
+        return "**met**" if ok else "**not met**"
+
+    return [
+        "Targets (figures of this run):",
+        "",
+        f"- B = 16384, ≥ 1e7 agent-steps/s: {big:.3g} — {verdict(big >= 1e7)}. The compiled step is one fused C++",
+        "  kernel, but its loops run over batch × agents with the vectorised inner loop over the state axis",
+        "  (n = 2, p = 3): the public `(B, N, n)` layout puts the batch outermost, and the generated code follows",
+        "  it. 1e7 on two cores is about 8 GFLOP/s of useful float64 work (≈ 800 flops per RK4 agent-step),",
+        "  which needs loops vectorised over the batch — a batch-innermost internal layout, or a GPU.",
+        f"- B = 1, dt = 1e-3, ≥ 3× the numpy baseline: {small:.2f}× ({small_label.split(', ')[-1]}) — {verdict(small >= 3)}.",
+        f"- Ring N = 1000 vs N = 100, cost per step ≤ 10× (the edges' ratio): {ring_sparse:.2f}× sparse — "
+        f"{verdict(ring_sparse <= 10)}.",
+        f"- Logging at defaults < 10 % of a run: {100 * overhead:.1f} % — {verdict(overhead < 0.10)}.",
+    ]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer steps and repeats (a smoke test)")
@@ -222,7 +248,7 @@ def main() -> None:
         "baseline is a plain vectorised numpy implementation of the same equations, in `scripts/benchmark.py`, run",
         f"in the same process; *ratio* = our rate / the baseline's. Both agree on the learned weights to {diff:.1e}",
         "after 100 steps. *first run* = how much longer the first run took than the others (with `sim.compile`:",
-        "the compilation, paid once per process and shape).",
+        "the compilation, paid once per process and shape, less when torch's on-disk compile cache has the graph).",
         "",
         f"Machine: {platform.machine()}, {os.cpu_count()} cores ({platform.processor() or 'cpu'}), torch {torch.__version__},"
         f" numpy {np.__version__}, {args.threads} torch thread(s), float64.",
@@ -232,7 +258,7 @@ def main() -> None:
     ]
     lines += [f"| {label} | {a:.3g} | {b:.3g} | {r:.2f} | {f:.1f} |" for label, a, b, r, f in rows]
     ring = {sp: per_step[(1000, "ring", sp)] / per_step[(100, "ring", sp)] for sp in ("false", "true")}
-    lines += [
+    tail = [
         "",
         f"Cost per step, ring N = 1000 over N = 100 (10× the edges): dense {ring['false']:.2f}×, sparse {ring['true']:.2f}×.",
         f"TensorBoard logging at defaults (every 5th recorded point): {100 * overhead:.1f} % of the paper run's time "
@@ -240,14 +266,17 @@ def main() -> None:
         f"`drcc_torch.compose([...]).run()`: first call {api_first:.2f} s, second {api_second:.2f} s for the same run "
         "(`scripts/train.py` runs exactly this `run`; building happens in `compose`).",
         "",
+        *_targets(rows, ring["true"], overhead),
+        "",
         "GPU: not measured — no GPU machine was lent to the session that wrote this file; `device=cuda` runs the",
         "same code (all tensors are created on the configured device).",
         "",
     ]
+    lines += tail
     if not args.quick:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text("\n".join(lines))
-    print("\n".join(lines[-6:]))
+    print("\n".join(tail))
 
 
 if __name__ == "__main__":
