@@ -27,7 +27,6 @@ from drcc_torch.integrators import make_integrator
 from drcc_torch.leaders import Leader
 from drcc_torch.learning import LearningLaw
 from drcc_torch.matrices import is_number
-from drcc_torch.stepper import check_compilable
 from drcc_torch.systems import System
 from drcc_torch.trainer import SimSettings
 
@@ -141,8 +140,6 @@ def build_experiment(cfg: DictConfig) -> Experiment:
         system, topology, leader, critic, cost, learning, uncertainty, excitation, dtype=DTYPES[dtype_name], device=device,
         sparse=_get(cfg, "sim.sparse"),
     )
-    if settings.compile:
-        check_compilable(field)
     generator = torch.Generator().manual_seed(seed)
     x_init = initial_states(_get(cfg, "init.state"), batch_size, N, n, generator)
     params_init = critic.initial_params(batch_size, N)

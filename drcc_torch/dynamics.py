@@ -158,6 +158,16 @@ class ClosedLoop:
         mode: str,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``(e, u, Φ)``: residual (22), control (21), regressor of (23) by ``analytic`` or ``autograd``."""
+        if mode == "autograd" and torch.compiler.is_compiling():
+            # inside sim.compile's graph: torch.func.vjp, which compiles (torch.autograd.grad does not);
+            # the same numbers as the eager branch below, which is about a third faster run eagerly
+            def residual_of(theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+                residual, u, _ = self._residual(error, theta, F, G, x0_rate, gam)
+                return residual, u.detach()
+
+            residual, pullback, u = torch.func.vjp(residual_of, params, has_aux=True)
+            (regressor,) = pullback(torch.ones_like(residual))
+            return residual, u, regressor
         if mode == "autograd":
             with torch.enable_grad():
                 theta = params.detach().requires_grad_(True)

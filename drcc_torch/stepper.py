@@ -14,20 +14,9 @@ from torch._higher_order_ops.while_loop import while_loop
 from torch.utils._pytree import tree_flatten, tree_unflatten
 
 from drcc_torch.dynamics import ClosedLoop, Signals
-from drcc_torch.errors import ConfigError
 from drcc_torch.integrators import Integrator
 
-__all__ = ["Carry", "Stepper", "check_compilable"]
-
-
-def check_compilable(field: ClosedLoop) -> None:
-    """Raises :class:`ConfigError` (``sim.compile``) for a vector field the compiled path cannot run."""
-    if field.regressor_mode == "autograd":
-        raise ConfigError(
-            "sim.compile",
-            f"the autograd regressor of {type(field.critic).__name__} (torch.autograd.grad inside the step) cannot "
-            "be compiled; set sim.compile=false, or use a critic with an analytic regressor (linear_in_params)",
-        )
+__all__ = ["Carry", "Stepper"]
 
 
 class Carry(NamedTuple):
@@ -66,8 +55,6 @@ class Stepper:
         self.dt = float(dt)
         self.bound = float(divergence_bound)
         self.settle = float(settle_time)
-        if compile:
-            check_compilable(field)
         self.compile = compile
         self.cpp_wrapper = cpp_wrapper
         self._compiled = None

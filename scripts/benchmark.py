@@ -198,6 +198,17 @@ def _targets(rows: list[tuple], ring_sparse: float, overhead: float) -> list[str
     ]
 
 
+def mlp_step_times(steps: int, compile_: bool) -> tuple[float, float | None]:
+    """ms per step of ``experiment=vl2010 critic=mlp_pd`` at B = 1, eager and (with ``compile_``) compiled."""
+    out = []
+    for flag in (False, True) if compile_ else (False,):
+        exp = drcc_torch.compose(["experiment=vl2010", "critic=mlp_pd", "logger=none", "progress=false",
+                                  f"sim.compile={'true' if flag else 'false'}"])
+        wall, _ = _time_ours(exp, steps, 1)
+        out.append(1e3 * wall / steps)
+    return out[0], (out[1] if compile_ else None)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer steps and repeats (a smoke test)")
@@ -239,6 +250,7 @@ def main() -> None:
     plain, logged = logging_overhead(reps, 600 if not args.quick else 60)
     overhead = logged / plain - 1
     api_first, api_second = api_repeat_cost(600 if not args.quick else 60)
+    mlp_eager, mlp_compiled = mlp_step_times(200 if not args.quick else 20, args.compile)
 
     lines = [
         "# Performance",
@@ -265,6 +277,9 @@ def main() -> None:
         f"({plain:.2f} s without, {logged:.2f} s with, {600 if not args.quick else 60} steps).",
         f"`drcc_torch.compose([...]).run()`: first call {api_first:.2f} s, second {api_second:.2f} s for the same run "
         "(`scripts/train.py` runs exactly this `run`; building happens in `compose`).",
+        f"Network critic (`experiment=vl2010 critic=mlp_pd`, 448 weights, autograd regressor, B = 1): {mlp_eager:.2f} ms"
+        " per RK4 step eager" + (f", {mlp_compiled:.2f} ms with `sim.compile` ({mlp_eager / mlp_compiled:.0f}×)."
+                                 if mlp_compiled else " (run with --compile for the compiled figure)."),
         "",
         *_targets(rows, ring["true"], overhead),
         "",

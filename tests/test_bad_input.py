@@ -31,7 +31,6 @@ CASES = [
     ("learning.regressor=foo", "learning.regressor"),
     ("integrator.name=[1,2]", "integrator.name"),
     ("progress=abc", "progress"),
-    ("critic=mlp sim.compile=true", "sim.compile"),  # the autograd regressor cannot be compiled
 ]
 
 
@@ -43,7 +42,7 @@ def test_bad_override_fails_cleanly(override: str, key: str, tmp_path: Path) -> 
         "sim.t_final=0.05",
         f"hydra.run.dir={tmp_path}",
         "progress=false",
-        *override.split(),  # last, so that it wins over the defaults above
+        override,  # last, so that it wins over the defaults above
     ]
     proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=120)
     combined = proc.stdout + proc.stderr

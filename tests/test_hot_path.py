@@ -23,6 +23,17 @@ def test_compiled_equals_eager():
         torch.testing.assert_close(compiled.metrics[key], value, rtol=0, atol=1e-10, msg=key)
 
 
+def test_compiled_equals_eager_for_an_mlp_critic():
+    """The autograd regressor inside the compiled loop (torch.func.vjp) against the eager one (autograd.grad)."""
+    common = ["experiment=vl2010", "critic=mlp_pd", "critic.hidden=[5]", "critic.output_dim=3", "sim.t_final=0.3",
+              "sim.dt=0.02", "sim.log_every=4", "batch.size=2", "init.state=[-1,1]"]
+    eager = build_experiment(make_cfg(common)).run()
+    compiled = build_experiment(make_cfg([*common, "sim.compile=true"])).run()
+    assert (eager.params[-1] - eager.params[0]).abs().max() > 1e-4  # the critic learned something
+    for name in ("x", "params", "u", "residual"):
+        torch.testing.assert_close(compiled.trajectory()[name], eager.trajectory()[name], rtol=0, atol=1e-10)
+
+
 def test_sparse_equals_dense_on_a_random_graph():
     topo = Topology.random_bounded(40, 3, seed=2)
     assert topo.num_edges < 40 * 4
