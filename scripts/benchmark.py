@@ -144,10 +144,13 @@ def check_same_equations() -> float:
     return diff
 
 
-def logging_overhead(repeats: int, steps: int) -> tuple[float, float]:
+def logging_overhead(repeats: int, steps: int) -> tuple[float, float, float]:
+    """Wall time of the paper run without and with the TensorBoard logger (minimum of ``repeats``,
+    interleaved), and the time spent inside the logger's calls (including its ``close``) — the direct
+    measure, which the machine's noise does not swamp."""
     exp = _experiment(1)
     exp.settings = SimSettings(t_final=steps * 0.005, dt=0.005, log_every=10, settle_time=10.0)
-    plain, logged = [], []
+    plain, logged, inside = [], [], []
     exp.run()
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -155,11 +158,22 @@ def logging_overhead(repeats: int, steps: int) -> tuple[float, float]:
         plain.append(time.perf_counter() - t0)
         with tempfile.TemporaryDirectory() as d:
             lg = TensorBoardLogger(d, exp.field.critic.basis_names(), 4, 5, t_final=steps * 0.005)
+            spent = 0.0
+
+            def timed(*args) -> None:
+                nonlocal spent
+                t = time.perf_counter()
+                lg(*args)
+                spent += time.perf_counter() - t
+
             t0 = time.perf_counter()
-            exp.run(on_log=lg)
+            exp.run(on_log=timed)
+            t = time.perf_counter()
             lg.close()
+            spent += time.perf_counter() - t
             logged.append(time.perf_counter() - t0)
-    return statistics.median(plain), statistics.median(logged)
+            inside.append(spent)
+    return min(plain), min(logged), statistics.median(inside)
 
 
 def api_repeat_cost(steps: int) -> tuple[float, float]:
@@ -247,8 +261,9 @@ def main() -> None:
                 exp = _experiment(1, topo, sparse=sparse)
                 add(f"N = {N} {name}, {'sparse' if sparse == 'true' else 'dense'}", exp, s, N * s)
                 per_step[(N, name, sparse)] = N / rows[-1][1]
-    plain, logged = logging_overhead(reps, 600 if not args.quick else 60)
-    overhead = logged / plain - 1
+    log_reps = 5 if not args.quick else 1
+    plain, logged, inside = logging_overhead(log_reps, 600 if not args.quick else 60)
+    overhead = inside / plain
     api_first, api_second = api_repeat_cost(600 if not args.quick else 60)
     mlp_eager, mlp_compiled = mlp_step_times(200 if not args.quick else 20, args.compile)
 
@@ -274,7 +289,8 @@ def main() -> None:
         "",
         f"Cost per step, ring N = 1000 over N = 100 (10× the edges): dense {ring['false']:.2f}×, sparse {ring['true']:.2f}×.",
         f"TensorBoard logging at defaults (every 5th recorded point): {100 * overhead:.1f} % of the paper run's time "
-        f"({plain:.2f} s without, {logged:.2f} s with, {600 if not args.quick else 60} steps).",
+        f"({inside:.3f} s inside the logger for a {plain:.2f} s run of {600 if not args.quick else 60} steps; whole runs "
+        f"without and with it, best of {log_reps}: {plain:.2f} s and {logged:.2f} s).",
         f"`drcc_torch.compose([...]).run()`: first call {api_first:.2f} s, second {api_second:.2f} s for the same run "
         "(`scripts/train.py` runs exactly this `run`; building happens in `compose`).",
         f"Network critic (`experiment=vl2010 critic=mlp_pd`, 448 weights, autograd regressor, B = 1): {mlp_eager:.2f} ms"

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import json
-import textwrap
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,41 +14,24 @@ import drcc_torch
 from conftest import make_cfg, train
 from drcc_torch.config import build_experiment
 
-USER_CRITIC = """
-import torch
-from drcc_torch.critics import Critic
+ROOT = Path(__file__).resolve().parents[1]
 
-class DiagonalCritic(Critic):
-    '''V = sum_k w_k E_k^2: a quadratic critic without cross terms.'''
-    linear_in_params = True
 
-    def __init__(self, state_dim, init_weights=1.0):
-        super().__init__()
-        self.state_dim = state_dim
-        self.num_params = state_dim
-        self.init_weights = float(init_weights)
-
-    def initial_params(self, batch_size, num_agents):
-        return torch.full((batch_size, num_agents, self.num_params), self.init_weights, dtype=torch.float64)
-
-    def value(self, error, params):
-        return (params * error**2).sum(-1)
-
-    def grad(self, error, params):
-        return 2 * params * error
-
-    def feature_jvp(self, error, error_rate):
-        return 2 * error * error_rate
-"""
+def _doc_blocks(page: str) -> dict[str, str]:
+    """The first fenced block of each language on a docs page."""
+    blocks = {}
+    for lang, body in re.findall(r"```(\w+)\n(.*?)```", (ROOT / "docs" / page).read_text(), flags=re.S):
+        blocks.setdefault(lang, body)
+    return blocks
 
 
 def test_user_critic_by_target_learns_vl2010(tmp_path, monkeypatch):
+    """Exactly the worked example of docs/custom_critic.md."""
+    blocks = _doc_blocks("custom_critic.md")
     work = tmp_path / "work"
     (work / "conf" / "critic").mkdir(parents=True)
-    (work / "my_critics.py").write_text(textwrap.dedent(USER_CRITIC))
-    (work / "conf" / "critic" / "diagonal.yaml").write_text(
-        "_target_: my_critics.DiagonalCritic\nstate_dim: ???\ninit_weights: ${init.weights}\n"
-    )
+    (work / "my_critics.py").write_text(blocks["python"])
+    (work / "conf" / "critic" / "diagonal.yaml").write_text(blocks["yaml"])
     out = tmp_path / "out"
     proc = train(out, "experiment=vl2010", "critic=diagonal", "sim.t_final=40", "sim.dt=0.02", cwd=work,
                  extra=["--config-dir", str(work / "conf")])
