@@ -89,7 +89,9 @@ class Stepper:
 
     def _loop(self, k: torch.Tensor, n: torch.Tensor, c: Carry) -> tuple[Carry, Signals]:
         """The compiled chunk: signals at step ``k``, then steps ``k .. k + n − 1`` in a ``while_loop``."""
-        dtype = c.y[0].dtype
+        # time in float64 whatever sim.dtype is, as the eager path's Python floats (a 0-d tensor does not
+        # promote the float32 state it meets)
+        dtype = torch.float64
         _, first = self.field(k.to(dtype) * self.dt, c.y)
         leaves, spec = tree_flatten(c)
 
