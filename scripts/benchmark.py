@@ -1,6 +1,6 @@
 """Throughput of the DRCC hot path against a plain vectorised numpy implementation run in the same process.
 
-    python scripts/benchmark.py [--quick] [--compile] [--threads 1] [--out docs/performance.md]
+    python scripts/benchmark.py [--quick] [--compile] [--threads 1] [--device cpu] [--out docs/performance.md]
 
 Reports agent-steps per second (batch × followers × integrator steps / wall time) for the paper
 scenario at several batch sizes and for large sparse graphs, each beside the numpy baseline's rate and
@@ -29,6 +29,12 @@ from drcc_torch.logger import TensorBoardLogger
 from drcc_torch.trainer import SimSettings
 
 ROOT = Path(__file__).resolve().parent.parent
+DEVICE = "cpu"  # --device; the numpy baseline always runs on the CPU
+
+
+def _sync() -> None:
+    if DEVICE.startswith("cuda"):
+        torch.cuda.synchronize()
 
 
 # ---------------------------------------------------------------------------------------------- baseline
@@ -84,14 +90,14 @@ class NumpyDRCC:
 def _experiment(batch: int, topology: Topology | None = None, compile_: bool = False, sparse: str = "auto", dt: float = 0.005):
     exp = drcc_torch.compose([
         f"batch.size={batch}", "init.state=[-1,1]", f"sim.dt={dt}", "logger=none", "progress=false",
-        f"sim.compile={'true' if compile_ else 'false'}", f"sim.sparse={sparse}",
+        f"sim.compile={'true' if compile_ else 'false'}", f"sim.sparse={sparse}", f"device={DEVICE}",
     ])
     if topology is not None:
         from drcc_torch.dynamics import ClosedLoop
 
         f = exp.field
         exp.field = ClosedLoop(f.system, topology, f.leader, f.critic, _cost(f), f.learning, f.uncertainty, f.excitation,
-                               dtype=f.dtype, sparse=sparse if sparse == "auto" else sparse == "true")
+                               dtype=f.dtype, device=DEVICE, sparse=sparse if sparse == "auto" else sparse == "true")
         N = topology.num_agents
         gen = torch.Generator().manual_seed(0)
         exp.x_init = torch.rand(batch, N, 2, generator=gen, dtype=torch.float64) * 2 - 1
@@ -111,11 +117,13 @@ def _time_ours(exp, steps: int, repeats: int) -> tuple[float, float]:
                                settle_time=0.0, compile=exp.settings.compile)
     t0 = time.perf_counter()
     exp.run()  # warm-up (and compilation)
+    _sync()
     first = time.perf_counter() - t0
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         exp.run()
+        _sync()
         times.append(time.perf_counter() - t0)
     return statistics.median(times), max(first - statistics.median(times), 0.0)
 
@@ -178,7 +186,7 @@ def logging_overhead(repeats: int, steps: int) -> tuple[float, float, float]:
 
 def api_repeat_cost(steps: int) -> tuple[float, float]:
     """Wall time of the first and of a second ``compose([...]).run()``: no hidden set-up inside ``run``."""
-    exp = drcc_torch.compose(["logger=none", "progress=false", f"sim.t_final={steps * 0.005}"])
+    exp = drcc_torch.compose(["logger=none", "progress=false", f"sim.t_final={steps * 0.005}", f"device={DEVICE}"])
     t0 = time.perf_counter()
     exp.run()
     t1 = time.perf_counter()
@@ -216,7 +224,7 @@ def mlp_step_times(steps: int, compile_: bool) -> tuple[float, float | None]:
     """ms per step of ``experiment=vl2010 critic=mlp_pd`` at B = 1, eager and (with ``compile_``) compiled."""
     out = []
     for flag in (False, True) if compile_ else (False,):
-        exp = drcc_torch.compose(["experiment=vl2010", "critic=mlp_pd", "logger=none", "progress=false",
+        exp = drcc_torch.compose(["experiment=vl2010", "critic=mlp_pd", "logger=none", "progress=false", f"device={DEVICE}",
                                   f"sim.compile={'true' if flag else 'false'}"])
         wall, _ = _time_ours(exp, steps, 1)
         out.append(1e3 * wall / steps)
@@ -228,8 +236,17 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="fewer steps and repeats (a smoke test)")
     ap.add_argument("--compile", action="store_true", help="also time sim.compile=true (about 30 s of compilation per shape)")
     ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "performance.md")
+    ap.add_argument("--device", default="cpu", help="where our runs go (cuda on a GPU machine); the baseline stays on the CPU")
+    ap.add_argument("--out", type=Path, default=None, help="default docs/performance.md (cpu), docs/performance_cuda.md (cuda)")
     args = ap.parse_args()
+    try:
+        torch.empty(0, device=args.device)
+    except (RuntimeError, AssertionError) as exc:
+        ap.error(f"--device {args.device}: {str(exc).splitlines()[0]}")
+    global DEVICE
+    DEVICE = args.device
+    if args.out is None:
+        args.out = ROOT / "docs" / ("performance.md" if DEVICE == "cpu" else f"performance_{DEVICE.split(':')[0]}.md")
     torch.set_num_threads(args.threads)
     reps = 1 if args.quick else 3
     diff = check_same_equations()
@@ -278,7 +295,8 @@ def main() -> None:
         "the compilation, paid once per process and shape, less when torch's on-disk compile cache has the graph).",
         "",
         f"Machine: {platform.machine()}, {os.cpu_count()} cores ({platform.processor() or 'cpu'}), torch {torch.__version__},"
-        f" numpy {np.__version__}, {args.threads} torch thread(s), float64.",
+        f" numpy {np.__version__}, {args.threads} torch thread(s), float64; our runs on {DEVICE}"
+        + (f" ({torch.cuda.get_device_name()})" if DEVICE.startswith("cuda") else "") + ".",
         "",
         "| case | ours (agent-steps/s) | numpy baseline | ratio | first run (+s) |",
         "|---|---|---|---|---|",
@@ -299,8 +317,9 @@ def main() -> None:
         "",
         *_targets(rows, ring["true"], overhead),
         "",
-        "GPU: not measured — no GPU machine was lent to the session that wrote this file; `device=cuda` runs the",
-        "same code (all tensors are created on the configured device).",
+        *(["GPU: not measured — no GPU machine was lent to the session that wrote this file; `device=cuda` runs the",
+           "same code (all tensors are created on the configured device); `scripts/benchmark.py --compile --device cuda`",
+           "writes docs/performance_cuda.md."] if DEVICE == "cpu" else []),
         "",
     ]
     lines += tail
