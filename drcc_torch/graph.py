@@ -174,8 +174,9 @@ class Topology:
 class NeighborSum:
     """``v ↦ Σ_j w_ij v_j`` along the agent axis (dim 1) of ``v (B, N, ...)``, for weights ``w (N, N)``.
 
-    ``sparse=False``: dense, ``O(N²)`` (a broadcast sum up to ``matrices.SMALL`` followers, else a matmul). ``sparse=True``: a gather over the edge list and an
-    ``index_add``, ``O(edges)`` — the choice for large sparse graphs.
+    ``sparse=False``: dense, ``O(N²)`` (a broadcast sum up to ``matrices.SMALL`` followers, else a
+    matmul). ``sparse=True``: a gather over the edge list and an ``index_add``, ``O(edges)`` — the choice
+    for large sparse graphs.
     """
 
     def __init__(self, weights: torch.Tensor, sparse: bool) -> None:

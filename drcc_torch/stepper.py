@@ -16,7 +16,13 @@ from torch.utils._pytree import tree_flatten, tree_unflatten
 from drcc_torch.dynamics import ClosedLoop, Signals
 from drcc_torch.integrators import Integrator
 
-__all__ = ["Carry", "Stepper"]
+__all__ = ["Carry", "Stepper", "RECOMPILE_LIMIT"]
+
+#: torch.compile keeps one cache of graphs per function, and every experiment whose numbers differ as
+#: Python constants (``learning.alpha``, ``sim.dt``, a system parameter, …) adds a graph to it. Past
+#: dynamo's default of 8, ``fullgraph=True`` fails the run; a sweep inside one process (a reused joblib
+#: worker, a notebook) gets there quickly, so ``sim.compile`` raises the limit to this.
+RECOMPILE_LIMIT = 256
 
 
 class Carry(NamedTuple):
@@ -42,8 +48,10 @@ class Stepper:
             (one extra evaluation of the vector field, for the recorder) and a ``while_loop`` over its
             steps, with the step count and the step index as 0-d tensors, so one compilation serves every
             chunk length and the loop runs inside the generated code (no guard check and no Python per
-            step). ``cpp_wrapper``: the generated code's driver is C++ as well (docs/performance.md has
-            both). An unrolled chunk was measured before: about 4 minutes to compile 10 RK4 steps.
+            step). ``cpp_wrapper``: the generated code's driver is C++ as well (it took the earlier
+            one-step graph from 590 to 330 µs per step at B = 1). An unrolled chunk was measured before:
+            about 4 minutes to compile 10 RK4 steps. Experiments that differ only in tensors (initial
+            states and weights, seeds) reuse the compiled graph; see :data:`RECOMPILE_LIMIT`.
     """
 
     def __init__(
@@ -110,6 +118,9 @@ class Stepper:
         if not self.compile:
             return self._chunk(k, c, n)
         if self._compiled is None:
+            cfg = torch._dynamo.config
+            cfg.recompile_limit = max(cfg.recompile_limit, RECOMPILE_LIMIT)
+            cfg.accumulated_recompile_limit = max(cfg.accumulated_recompile_limit, RECOMPILE_LIMIT)
             options = {"cpp_wrapper": True} if self.cpp_wrapper else None
             self._compiled = torch.compile(self._loop, dynamic=False, fullgraph=True, options=options)
         device = c.y[0].device

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 import torch
 
 from conftest import make_cfg
@@ -71,3 +72,12 @@ def test_float32_tracks_float64():
     b = _run(["sim.dtype=float32"])
     assert b.params.dtype == torch.float32
     torch.testing.assert_close(b.params.double(), a.params, rtol=0, atol=5e-3)
+
+
+@pytest.mark.slow
+def test_compiled_runs_past_dynamo_default_recompile_limit():
+    """About 4 minutes: ten experiments with different learning rates in one process, all compiled (dynamo
+    alone stops compiling after 8 and fails a fullgraph compile)."""
+    for k in range(10):
+        r = _run(["sim.compile=true", "sim.t_final=0.05", f"learning.alpha={1 + 0.1 * k}"])
+        assert not r.diverged.any()
