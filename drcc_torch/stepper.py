@@ -48,7 +48,7 @@ class Stepper:
             (one extra evaluation of the vector field, for the recorder) and a ``while_loop`` over its
             steps, with the step count and the step index as 0-d tensors, so one compilation serves every
             chunk length and the loop runs inside the generated code (no guard check and no Python per
-            step). ``cpp_wrapper``: the generated code's driver is C++ as well (it took the earlier
+            step). The generated code's driver is C++ as well (``cpp_wrapper``; it took the earlier
             one-step graph from 590 to 330 µs per step at B = 1). An unrolled chunk was measured before:
             about 4 minutes to compile 10 RK4 steps. Experiments that differ only in tensors (initial
             states and weights, seeds) reuse the compiled graph; see :data:`RECOMPILE_LIMIT`.
@@ -56,7 +56,7 @@ class Stepper:
 
     def __init__(
         self, field: ClosedLoop, integrator: Integrator, dt: float, divergence_bound: float, settle_time: float,
-        compile: bool = False, cpp_wrapper: bool = True,
+        compile: bool = False,
     ) -> None:
         self.field = field
         self.integrator = integrator
@@ -64,7 +64,6 @@ class Stepper:
         self.bound = float(divergence_bound)
         self.settle = float(settle_time)
         self.compile = compile
-        self.cpp_wrapper = cpp_wrapper
         self._compiled = None
 
     def step(self, t: float | torch.Tensor, c: Carry) -> tuple[Carry, Signals]:
@@ -121,13 +120,8 @@ class Stepper:
             cfg = torch._dynamo.config
             cfg.recompile_limit = max(cfg.recompile_limit, RECOMPILE_LIMIT)
             cfg.accumulated_recompile_limit = max(cfg.accumulated_recompile_limit, RECOMPILE_LIMIT)
-            options = {"cpp_wrapper": True} if self.cpp_wrapper else None
-            self._compiled = torch.compile(self._loop, dynamic=False, fullgraph=True, options=options)
+            self._compiled = torch.compile(self._loop, dynamic=False, fullgraph=True, options={"cpp_wrapper": True})
         device = c.y[0].device
         kt = torch.tensor(k, dtype=torch.int64, device=device)
         nt = torch.tensor(n, dtype=torch.int64, device=device)
         return self._compiled(kt, nt, c)
-
-    @property
-    def evaluations_per_step(self) -> int:
-        return self.integrator.stages

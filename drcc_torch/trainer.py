@@ -211,15 +211,15 @@ def simulate(
         t_end = steps * dt
         _, s = field_(t_end, c.y)
         record(steps, t_end, c.y, s)
+        track = torch.linalg.vector_norm(c.y[0] - s.x0[:, None, :], dim=-1)
         if t_end >= settings.settle_time - 1e-12:
-            track = torch.linalg.vector_norm(c.y[0] - s.x0[:, None, :], dim=-1)
             c = c._replace(track_max=torch.maximum(c.track_max, track))
     wall = time.perf_counter() - wall0
 
     y = c.y
     final = RunState(steps, y, c.track_max, c.violations, c.excess_max, c.active, c.diverged_at, c.opt)
     metrics = {
-        "tracking_error_final": torch.linalg.vector_norm(y[0] - s.x0[:, None, :], dim=-1),
+        "tracking_error_final": track,
         "consensus_error_final": torch.linalg.vector_norm(s.error, dim=-1),
         "tracking_error_max_after_settle": c.track_max,
         "iae": y[3][..., 0],

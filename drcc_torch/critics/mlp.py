@@ -31,6 +31,7 @@ import torch
 
 from drcc_torch.critics.base import Critic
 from drcc_torch.errors import ConfigError
+from drcc_torch.matrices import is_number
 
 __all__ = ["MLPCritic", "ACTIVATIONS", "STRUCTURES"]
 
@@ -73,7 +74,7 @@ def _positive_int(value, key: str) -> int:
 
 
 def _finite(value, key: str, positive: bool) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(float(value)):
+    if not is_number(value) or not math.isfinite(float(value)):
         raise ConfigError(key, f"must be a finite number, got {value!r}")
     if (float(value) <= 0.0) if positive else (float(value) < 0.0):
         raise ConfigError(key, f"must be {'positive' if positive else 'non-negative'}, got {value!r}")
