@@ -195,3 +195,13 @@ class NeighborSum:
             return torch.matmul(w, v) if v.ndim > 2 else v @ w.mT
         contrib = v[:, self.src] * self.w.view(-1, *([1] * (v.ndim - 2)))
         return torch.zeros_like(v).index_add_(1, self.dst, contrib)
+
+    def rows(self, v: torch.Tensor) -> torch.Tensor:
+        """The same sum along the first axis of ``v (N, ...)`` (the component layout of drcc_torch.parts)."""
+        if not self.sparse:
+            w = self.weights
+            if w.shape[0] <= SMALL:
+                return (w.view(*w.shape, *([1] * (v.ndim - 1))) * v[None]).sum(1)
+            return torch.matmul(w, v) if v.ndim > 1 else w @ v
+        contrib = v[self.src] * self.w.view(-1, *([1] * (v.ndim - 1)))
+        return torch.zeros_like(v).index_add_(0, self.dst, contrib)

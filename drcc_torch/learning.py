@@ -6,6 +6,7 @@ import torch
 
 from drcc_torch.errors import ConfigError
 from drcc_torch.matrices import is_number
+from drcc_torch.parts import Parts, join, split, total
 
 __all__ = ["LearningLaw", "NormalizedGradient", "Adam", "REGRESSORS"]
 
@@ -27,6 +28,11 @@ class LearningLaw:
             raise ConfigError("learning.regressor", f"must be one of {REGRESSORS}, got {regressor!r}")
         self.include_gamma = include_gamma
         self.regressor = regressor
+
+    def param_rate_parts(self, residual: torch.Tensor, regressor: Parts) -> Parts:
+        """A continuous law's ``θ̇`` with the residual ``(N, B)``, ``Φ`` and the result as ``p`` components
+        ``(N, B)`` (the compiled fast path's layout, drcc_torch.parts)."""
+        return split(self.param_rate(residual.T, join(regressor)))
 
 
 class NormalizedGradient(LearningLaw):
@@ -51,6 +57,11 @@ class NormalizedGradient(LearningLaw):
         """``(B, N), (B, N, p) -> (B, N, p)``."""
         norm = 1.0 + (regressor * regressor).sum(-1)
         return (-self.alpha * residual / norm**2)[..., None] * regressor
+
+    def param_rate_parts(self, residual: torch.Tensor, regressor: Parts) -> Parts:
+        norm = 1.0 + total([phi * phi for phi in regressor])
+        scale = -self.alpha * residual / norm**2
+        return tuple(scale * phi for phi in regressor)
 
 
 class Adam(LearningLaw):

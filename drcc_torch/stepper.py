@@ -7,6 +7,7 @@ to ``torch.compile`` as one graph (``sim.compile``) and gives the same numbers e
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import torch
@@ -15,6 +16,8 @@ from torch.utils._pytree import tree_flatten, tree_unflatten
 
 from drcc_torch.dynamics import ClosedLoop, Signals
 from drcc_torch.integrators import Integrator
+from drcc_torch.parts import total
+from drcc_torch.split_loop import SplitField
 
 __all__ = ["Carry", "Stepper", "RECOMPILE_LIMIT"]
 
@@ -23,6 +26,9 @@ __all__ = ["Carry", "Stepper", "RECOMPILE_LIMIT"]
 #: dynamo's default of 8, ``fullgraph=True`` fails the run; a sweep inside one process (a reused joblib
 #: worker, a notebook) gets there quickly, so ``sim.compile`` raises the limit to this.
 RECOMPILE_LIMIT = 256
+
+
+_METRICS = ("track_max", "violations", "excess_max")  # the (B, N) fields of a Carry
 
 
 class Carry(NamedTuple):
@@ -65,6 +71,8 @@ class Stepper:
         self.settle = float(settle_time)
         self.compile = compile
         self._compiled = None
+        #: the compiled chunk's component layout, where it applies (built here: it reads matrices' numbers)
+        self.split = SplitField(field) if compile and SplitField.applies(field) else None
 
     def step(self, t: float | torch.Tensor, c: Carry) -> tuple[Carry, Signals]:
         """One step from time ``t`` (a number, or a 0-d tensor inside a compiled graph)."""
@@ -74,19 +82,33 @@ class Stepper:
         if law.discrete and not self.field.frozen:  # e.g. Adam: θ was held over the step; update it now
             params, opt = law.update(c.y[1], self.field.residual_gradient(t, c.y), c.opt)
             y_new = (y_new[0], params, *y_new[2:])
-        x = c.y[0]
-        after = t >= self.settle - 1e-12
-        track = torch.linalg.vector_norm(x - s.x0[:, None, :], dim=-1)
-        track_max = torch.maximum(c.track_max, track * after)
-        violations = c.violations + (s.uncertainty > s.bound).to(x.dtype)
-        excess_max = torch.maximum(c.excess_max, s.uncertainty - s.bound)
+        track = torch.linalg.vector_norm(c.y[0] - s.x0[:, None, :], dim=-1)
         # NaN fails `<=`, so one reduction per tensor also catches non-finite values
         ok = (y_new[0].abs().flatten(1).amax(1) <= self.bound) & (y_new[1].abs().flatten(1).amax(1) <= self.bound)
+        return self._advance(t, c, y_new, track, s.uncertainty, s.bound, ok, (0,) * len(y_new))._replace(opt=opt), s
+
+    def step_split(self, t: torch.Tensor, c: Carry, split: SplitField) -> Carry:
+        """:meth:`step` with ``c.y`` in the component layout of :class:`~drcc_torch.split_loop.SplitField`."""
+        y_new, (x0, *_, uncertainty, bound) = self.integrator.step(split, t, c.y, self.dt)
+        x, _ = split.states(c.y)
+        track = torch.sqrt(total([(xk - x0k) ** 2 for xk, x0k in zip(x, x0)]))
+        largest = functools.reduce(torch.maximum, [v.abs() for v in sum(split.states(y_new), ())])
+        return self._advance(t, c, y_new, track, uncertainty, bound, largest.amax(0) <= self.bound, split.batch_axes())
+
+    def _advance(self, t: float | torch.Tensor, c: Carry, y_new: tuple[torch.Tensor, ...], track: torch.Tensor,
+                 uncertainty: torch.Tensor, bound: torch.Tensor, ok: torch.Tensor, batch_axes: tuple[int, ...]) -> Carry:
+        """The running metrics, and ``y_new`` kept where ``ok`` (else the element is frozen at ``c.y``);
+        ``batch_axes``: where each tensor of ``y`` has its batch axis."""
+        after = t >= self.settle - 1e-12
+        track_max = torch.maximum(c.track_max, track * after)
+        violations = c.violations + (uncertainty > bound).to(track.dtype)
+        excess_max = torch.maximum(c.excess_max, uncertainty - bound)
         newly = c.active & ~ok
         active = c.active & ok
         diverged_at = torch.where(newly, torch.full_like(c.diverged_at, 0.0) + (t + self.dt), c.diverged_at)
-        y = tuple(torch.where(active.view(-1, *([1] * (vn.ndim - 1))), vn, vo) for vn, vo in zip(y_new, c.y))
-        return Carry(y, track_max, violations, excess_max, active, diverged_at, opt), s
+        shape = [[1] * a + [-1] + [1] * (vn.ndim - a - 1) for vn, a in zip(y_new, batch_axes)]
+        y = tuple(torch.where(active.view(sh), vn, vo) for vn, vo, sh in zip(y_new, c.y, shape))
+        return Carry(y, track_max, violations, excess_max, active, diverged_at, c.opt)
 
     def _chunk(self, k: int | torch.Tensor, c: Carry, n: int) -> tuple[Carry, Signals]:
         c, first = self.step(k * self.dt, c)
@@ -95,22 +117,32 @@ class Stepper:
         return c, first
 
     def _loop(self, k: torch.Tensor, n: torch.Tensor, c: Carry) -> tuple[Carry, Signals]:
-        """The compiled chunk: signals at step ``k``, then steps ``k .. k + n − 1`` in a ``while_loop``."""
+        """The compiled chunk: signals at step ``k``, then steps ``k .. k + n − 1`` in a ``while_loop``;
+        in the component layout of :class:`~drcc_torch.split_loop.SplitField` where that applies."""
         # time in float64 whatever sim.dtype is, as the eager path's Python floats (a 0-d tensor does not
         # promote the float32 state it meets)
         dtype = torch.float64
-        _, first = self.field(k.to(dtype) * self.dt, c.y)
+        split = self.split
+        if split is None:
+            _, first = self.field(k.to(dtype) * self.dt, c.y)
+        else:  # components (N, B): the state, and the running metrics of shape (B, N) transposed
+            c = c._replace(y=split.split(c.y), **{key: getattr(c, key).T.contiguous() for key in _METRICS})
+            first = split.signals(split(k.to(dtype) * self.dt, c.y)[1])
         leaves, spec = tree_flatten(c)
 
         def cond(j, left, *flat):
             return left > 0
 
         def body(j, left, *flat):
-            carry, _ = self.step(j.to(dtype) * self.dt, tree_unflatten(list(flat), spec))
+            t, carry = j.to(dtype) * self.dt, tree_unflatten(list(flat), spec)
+            carry = self.step(t, carry)[0] if split is None else self.step_split(t, carry, split)
             return (j + 1, left - 1, *tree_flatten(carry)[0])
 
         out = while_loop(cond, body, (k.clone(), n.clone(), *leaves))
-        return tree_unflatten(list(out[2:]), spec), first
+        c = tree_unflatten(list(out[2:]), spec)
+        if split is not None:
+            c = c._replace(y=split.join(c.y), **{key: getattr(c, key).T for key in _METRICS})
+        return c, first
 
     def chunk(self, k: int, c: Carry, n: int) -> tuple[Carry, Signals]:
         """``n`` steps from step ``k``; with ``compile``, the whole chunk is one compiled graph."""

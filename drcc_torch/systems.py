@@ -16,6 +16,7 @@ from torch import nn
 
 from drcc_torch.errors import ConfigError
 from drcc_torch.matrices import matvec
+from drcc_torch.parts import Parts, join, lin, per_agent, split
 
 __all__ = ["System", "SingleLinkArm", "VL2010", "LinearSystem"]
 
@@ -40,6 +41,17 @@ class System(nn.Module):
     def input_matrix(self, x: torch.Tensor) -> torch.Tensor:
         """``G(x)``: ``(..., n) -> (..., n, m)``."""
         raise NotImplementedError
+
+    # the component layout of the compiled fast path (drcc_torch.parts); overriding is optional (speed only)
+    def drift_parts(self, x: Parts) -> Parts:
+        """``F(x)`` with ``x`` and the result as ``n`` components of shape ``(N, B)`` (per-agent
+        parameters then broadcast as ``(N, 1)``: :func:`drcc_torch.parts.per_agent`)."""
+        return split(self.drift(join(x)))
+
+    def input_matrix_parts(self, x: Parts) -> tuple[tuple[torch.Tensor | float, ...], ...]:
+        """``G(x)`` as ``n`` rows of ``m`` entries: tensors that broadcast to ``(N, B)``, or numbers (folded)."""
+        G = self.input_matrix(join(x))
+        return tuple(split(row) for row in G.unbind(-2))
 
 
 def _param(value: Scalar, key: str) -> torch.Tensor:
@@ -92,6 +104,13 @@ class SingleLinkArm(System):
         g = (self.gain * torch.ones_like(x[..., 0]))
         return torch.stack((torch.zeros_like(g), g), dim=-1)[..., None]
 
+    def drift_parts(self, x: Parts) -> Parts:
+        x1, x2 = x
+        return x2, -per_agent(self.gravity) * torch.sin(x1) - per_agent(self.damping) * x2
+
+    def input_matrix_parts(self, x: Parts) -> tuple[tuple[torch.Tensor | float, ...], ...]:
+        return (0.0,), (per_agent(self.gain),)
+
 
 class VL2010(System):
     """Vamvoudakis & Lewis (2010) benchmark with known ``V* = 0.5 x1² + x2²`` (DESIGN §8).
@@ -114,6 +133,14 @@ class VL2010(System):
     def input_matrix(self, x: torch.Tensor) -> torch.Tensor:
         c = torch.cos(2 * x[..., 0]) + 2
         return torch.stack((torch.zeros_like(c), c), dim=-1)[..., None]
+
+    def drift_parts(self, x: Parts) -> Parts:
+        x1, x2 = x
+        c = torch.cos(2 * x1) + 2
+        return -x1 + x2, -0.5 * x1 - 0.5 * x2 * (1 - c**2)
+
+    def input_matrix_parts(self, x: Parts) -> tuple[tuple[torch.Tensor | float, ...], ...]:
+        return (0.0,), (torch.cos(2 * x[0]) + 2,)
 
     @staticmethod
     def optimal_weights() -> list[float]:
@@ -142,6 +169,7 @@ class LinearSystem(System):
         self.input_dim = int(b.shape[1])
         self.register_buffer("A", a)
         self.register_buffer("B", b)
+        self._rows = a.tolist(), b.tolist()  # numbers for the component layout (folded when compiled)
 
     @property
     def input_bound(self) -> torch.Tensor:
@@ -152,6 +180,12 @@ class LinearSystem(System):
 
     def input_matrix(self, x: torch.Tensor) -> torch.Tensor:
         return self.B.expand(*x.shape[:-1], *self.B.shape)
+
+    def drift_parts(self, x: Parts) -> Parts:
+        return lin(self._rows[0], x)
+
+    def input_matrix_parts(self, x: Parts) -> tuple[tuple[torch.Tensor | float, ...], ...]:
+        return tuple(tuple(row) for row in self._rows[1])
 
 
 def _matrix(value: object, key: str) -> torch.Tensor:

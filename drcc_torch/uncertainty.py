@@ -12,6 +12,7 @@ import torch
 from torch import nn
 
 from drcc_torch.errors import ConfigError
+from drcc_torch.parts import Parts, join, split, total
 
 __all__ = ["Uncertainty", "PaperUncertainty", "NoUncertainty", "RandomSinusoidalUncertainty", "gamma"]
 
@@ -23,6 +24,15 @@ class Uncertainty(nn.Module):
 
     def bound(self, x: torch.Tensor) -> torch.Tensor:
         raise NotImplementedError
+
+    # the component layout of the compiled fast path (drcc_torch.parts); overriding is optional (speed only)
+    def forward_parts(self, x: Parts) -> Parts:
+        """``Π(x)`` with ``x`` as ``n`` and the result as ``m`` components of shape ``(N, B)``."""
+        return split(self(join(x)))
+
+    def bound_parts(self, x: Parts) -> torch.Tensor:
+        """``Π̄(x)``, ``(N, B)``, from the components of ``x``."""
+        return self.bound(join(x)).T
 
 
 class PaperUncertainty(Uncertainty):
@@ -51,6 +61,13 @@ class PaperUncertainty(Uncertainty):
     def bound(self, x: torch.Tensor) -> torch.Tensor:
         return self.bound_scale * torch.linalg.vector_norm(x, dim=-1)
 
+    def forward_parts(self, x: Parts) -> Parts:
+        scale = self.scale.view(1, -1) if torch.is_tensor(self.scale) else self.scale  # per batch element: (1, B)
+        return (scale * 5.0 * torch.sin(x[0]) * torch.cos(x[1]),)
+
+    def bound_parts(self, x: Parts) -> torch.Tensor:
+        return self.bound_scale * torch.sqrt(total([xk * xk for xk in x]))
+
 
 class NoUncertainty(Uncertainty):
     """``Π = 0``, ``Π̄ = 0``: the nominal plant (5)."""
@@ -64,6 +81,12 @@ class NoUncertainty(Uncertainty):
 
     def bound(self, x: torch.Tensor) -> torch.Tensor:
         return x.new_zeros(x.shape[:-1])
+
+    def forward_parts(self, x: Parts) -> Parts:
+        return (0.0,) * self.input_dim
+
+    def bound_parts(self, x: Parts) -> torch.Tensor:
+        return torch.zeros_like(x[0])
 
 
 def gamma(

@@ -89,7 +89,7 @@ class NumpyDRCC:
 # ------------------------------------------------------------------------------------------------ ours
 def _experiment(batch: int, topology: Topology | None = None, compile_: bool = False, sparse: str = "auto", dt: float = 0.005):
     exp = drcc_torch.compose([
-        f"batch.size={batch}", "init.state=[-1,1]", f"sim.dt={dt}", "logger=none", "progress=false",
+        f"batch.size={batch}", "init.state=[-1,1]", f"sim.dt={dt}", "logger=none", "progress=false", f"torch_threads={torch.get_num_threads()}",
         f"sim.compile={'true' if compile_ else 'false'}", f"sim.sparse={sparse}", f"device={DEVICE}",
     ])
     if topology is not None:
@@ -186,7 +186,7 @@ def logging_overhead(repeats: int, steps: int) -> tuple[float, float, float]:
 
 def api_repeat_cost(steps: int) -> tuple[float, float]:
     """Wall time of the first and of a second ``compose([...]).run()``: no hidden set-up inside ``run``."""
-    exp = drcc_torch.compose(["logger=none", "progress=false", f"sim.t_final={steps * 0.005}", f"device={DEVICE}"])
+    exp = drcc_torch.compose(["logger=none", "progress=false", f"torch_threads={torch.get_num_threads()}", f"sim.t_final={steps * 0.005}", f"device={DEVICE}"])
     t0 = time.perf_counter()
     exp.run()
     t1 = time.perf_counter()
@@ -198,7 +198,9 @@ def _targets(rows: list[tuple], ring_sparse: float, overhead: float) -> list[str
     """The performance issue's targets against this run's figures (the best variant of each case)."""
     rate = {label: r for label, r, _, _, _ in rows}
     ratio = {label: q for label, _, _, q, _ in rows}
-    big = max(r for label, r in rate.items() if label.startswith("paper, B = 16384"))
+    big_label = max((label for label in rate if label.startswith("paper, B = 16384")), key=rate.get)
+    big = rate[big_label]
+    one = max(r for label, r in rate.items() if label.startswith("paper, B = 16384") and "threads" not in label)
     small_label = max((label for label in ratio if label.startswith("paper, B = 1, dt = 1e-3")), key=ratio.get)
     small = ratio[small_label]
 
@@ -208,11 +210,11 @@ def _targets(rows: list[tuple], ring_sparse: float, overhead: float) -> list[str
     return [
         "Targets (figures of this run):",
         "",
-        f"- B = 16384, ≥ 1e7 agent-steps/s: {big:.3g} — {verdict(big >= 1e7)}. The compiled step is one fused C++",
-        "  kernel, but its loops run over batch × agents with the vectorised inner loop over the state axis",
-        "  (n = 2, p = 3): the public `(B, N, n)` layout puts the batch outermost, and the generated code follows",
-        "  it. 1e7 on two cores is about 8 GFLOP/s of useful float64 work (≈ 800 flops per RK4 agent-step),",
-        "  which needs loops vectorised over the batch — a batch-innermost internal layout, or a GPU.",
+        f"- B = 16384, ≥ 1e7 agent-steps/s on this {os.cpu_count()}-core CPU: {big:.3g} ({big_label.split(', ', 2)[-1]})"
+        f" — {verdict(big >= 1e7)}; {one:.3g} at the table's thread count. `sim.compile` runs each step in the component layout",
+        "  of `drcc_torch/split_loop.py` (every state, weight and metric a `(N, B)` tensor): the generated code",
+        "  loops over the batch in SIMD vectors. Figures at this batch size vary by up to 1.5× between runs on",
+        "  this shared machine.",
         f"- B = 1, dt = 1e-3, ≥ 3× the numpy baseline: {small:.2f}× ({small_label.split(', ')[-1]}) — {verdict(small >= 3)}.",
         f"- Ring N = 1000 vs N = 100, cost per step ≤ 10× (the edges' ratio): {ring_sparse:.2f}× sparse — "
         f"{verdict(ring_sparse <= 10)}.",
@@ -224,7 +226,7 @@ def mlp_step_times(steps: int, compile_: bool) -> tuple[float, float | None]:
     """ms per step of ``experiment=vl2010 critic=mlp_pd`` at B = 1, eager and (with ``compile_``) compiled."""
     out = []
     for flag in (False, True) if compile_ else (False,):
-        exp = drcc_torch.compose(["experiment=vl2010", "critic=mlp_pd", "logger=none", "progress=false", f"device={DEVICE}",
+        exp = drcc_torch.compose(["experiment=vl2010", "critic=mlp_pd", "logger=none", "progress=false", f"torch_threads={torch.get_num_threads()}", f"device={DEVICE}",
                                   f"sim.compile={'true' if flag else 'false'}"])
         wall, _ = _time_ours(exp, steps, 1)
         out.append(1e3 * wall / steps)
@@ -260,11 +262,16 @@ def main() -> None:
               flush=True)
 
     print(f"{'case':<48} {'ours [a-s/s]':>12} {'numpy':>12} {'ratio':>8} {'compile':>8}")
-    for B, steps in ((1, 200), (64, 200), (1024, 50), (16384, 10)):
+    for B, steps in ((1, 200), (64, 200), (1024, 50), (16384, 40)):
         steps = max(5, steps // (10 if args.quick else 1))
         add(f"paper, B = {B}, eager", _experiment(B), steps, B * 3 * steps)
         if args.compile:
             add(f"paper, B = {B}, sim.compile", _experiment(B, compile_=True), steps, B * 3 * steps)
+    cores = os.cpu_count() or 1
+    if args.compile and DEVICE == "cpu" and cores > args.threads:  # the large batch on every core
+        torch.set_num_threads(cores)
+        add(f"paper, B = 16384, sim.compile, {cores} threads", _experiment(16384, compile_=True), steps, 16384 * 3 * steps)
+        torch.set_num_threads(args.threads)
     steps = 200 if not args.quick else 20
     add("paper, B = 1, dt = 1e-3 (20 s run's rate), eager", _experiment(1, dt=1e-3), steps, 3 * steps)
     if args.compile:
@@ -295,7 +302,7 @@ def main() -> None:
         "the compilation, paid once per process and shape, less when torch's on-disk compile cache has the graph).",
         "",
         f"Machine: {platform.machine()}, {os.cpu_count()} cores ({platform.processor() or 'cpu'}), torch {torch.__version__},"
-        f" numpy {np.__version__}, {args.threads} torch thread(s), float64; our runs on {DEVICE}"
+        f" numpy {np.__version__}, {args.threads} torch thread(s) unless a row says otherwise (numpy: one), float64; our runs on {DEVICE}"
         + (f" ({torch.cuda.get_device_name()})" if DEVICE.startswith("cuda") else "") + ".",
         "",
         "| case | ours (agent-steps/s) | numpy baseline | ratio | first run (+s) |",

@@ -81,3 +81,13 @@ def test_compiled_runs_past_dynamo_default_recompile_limit():
     for k in range(10):
         r = _run(["sim.compile=true", "sim.t_final=0.05", f"learning.alpha={1 + 0.1 * k}"])
         assert not r.diverged.any()
+
+
+@pytest.mark.slow
+def test_compiled_equals_eager_on_vl2010_with_probing():
+    """The component layout inside the compiled loop with another system, a probe and no uncertainty."""
+    common = ["experiment=vl2010", "sim.t_final=0.5", "batch.size=2", "init.state=[-1,1]", "sim.log_every=7"]
+    eager = build_experiment(make_cfg(common)).run()
+    compiled = build_experiment(make_cfg([*common, "sim.compile=true"])).run()
+    for name in ("x", "params", "u", "residual"):
+        torch.testing.assert_close(compiled.trajectory()[name], eager.trajectory()[name], rtol=0, atol=1e-10)

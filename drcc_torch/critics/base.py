@@ -5,6 +5,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from drcc_torch.parts import Parts, join, split
+
 __all__ = ["Critic"]
 
 
@@ -35,3 +37,12 @@ class Critic(nn.Module):
     def feature_jvp(self, error: torch.Tensor, error_rate: torch.Tensor) -> torch.Tensor:
         """``∇σ(E) Ė``, ``(..., p)``: the analytic regressor of a linear-in-parameter critic."""
         raise NotImplementedError(f"{type(self).__name__} has no analytic regressor; use autograd")
+
+    # the component layout of the compiled fast path (drcc_torch.parts); overriding is optional (speed only)
+    def grad_parts(self, error: Parts, params: Parts) -> Parts:
+        """:meth:`grad` with ``E`` as ``n`` and ``θ`` as ``p`` components of shape ``(N, B)``."""
+        return split(self.grad(join(error), join(params)))
+
+    def feature_jvp_parts(self, error: Parts, error_rate: Parts) -> Parts:
+        """:meth:`feature_jvp` on components: ``p`` tensors ``(N, B)``."""
+        return split(self.feature_jvp(join(error), join(error_rate)))

@@ -13,6 +13,7 @@ import torch
 
 from drcc_torch.critics.base import Critic
 from drcc_torch.errors import ConfigError
+from drcc_torch.parts import Parts
 
 __all__ = ["QuadraticCritic"]
 
@@ -82,6 +83,22 @@ class QuadraticCritic(Critic):
         r, c = self._rows, self._cols
         cross = error[..., r] * error_rate[..., c] + error[..., c] * error_rate[..., r]
         return torch.cat((2.0 * error * error_rate, cross), dim=-1)
+
+    def _pairs(self) -> list[tuple[int, int]]:
+        n = self.state_dim
+        return [(k, l) for k in range(n) for l in range(k + 1, n)]  # the order of triu_indices
+
+    def grad_parts(self, error: Parts, params: Parts) -> Parts:
+        n = self.state_dim
+        g = [2.0 * params[k] * error[k] for k in range(n)]
+        for w, (k, l) in zip(params[n:], self._pairs()):
+            g[k] = g[k] + w * error[l]
+            g[l] = g[l] + w * error[k]
+        return tuple(g)
+
+    def feature_jvp_parts(self, error: Parts, error_rate: Parts) -> Parts:
+        sq = [2.0 * e * r for e, r in zip(error, error_rate)]
+        return (*sq, *[error[k] * error_rate[l] + error[l] * error_rate[k] for k, l in self._pairs()])
 
 
 def _weights_table(value: float | Sequence, num_agents: int, num_params: int) -> torch.Tensor:
