@@ -126,7 +126,8 @@ class Stepper:
         if split is None:
             _, first = self.field(k.to(dtype) * self.dt, c.y)
         else:  # components (N, B): the state, and the running metrics of shape (B, N) transposed
-            c = c._replace(y=split.split(c.y), **{key: getattr(c, key).T.contiguous() for key in _METRICS})
+            c = c._replace(y=split.split(c.y),
+                           **{key: getattr(c, key).T.clone(memory_format=torch.contiguous_format) for key in _METRICS})
             first = split.signals(split(k.to(dtype) * self.dt, c.y)[1])
         leaves, spec = tree_flatten(c)
 
@@ -141,7 +142,9 @@ class Stepper:
         out = while_loop(cond, body, (k.clone(), n.clone(), *leaves))
         c = tree_unflatten(list(out[2:]), spec)
         if split is not None:
-            c = c._replace(y=split.join(c.y), **{key: getattr(c, key).T for key in _METRICS})
+            # contiguous, as the chunk's inputs were: the next chunk then reuses this compilation
+            c = c._replace(y=tuple(v.contiguous() for v in split.join(c.y)),
+                           **{key: getattr(c, key).T.contiguous() for key in _METRICS})
         return c, first
 
     def chunk(self, k: int, c: Carry, n: int) -> tuple[Carry, Signals]:

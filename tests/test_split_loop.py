@@ -120,7 +120,7 @@ def test_split_step_equals_step_with_a_diverging_element():
     t = torch.tensor(0.2, dtype=torch.float64)
     want, _ = stepper.step(t, c)
     split = SplitField(exp.field)
-    c_split = c._replace(y=split.split(c.y), **{k: getattr(c, k).T.contiguous() for k in _METRICS})
+    c_split = c._replace(y=split.split(c.y), **{k: getattr(c, k).T.clone(memory_format=torch.contiguous_format) for k in _METRICS})
     got = stepper.step_split(t, c_split, split)
     got = got._replace(y=split.join(got.y), **{k: getattr(got, k).T for k in _METRICS})
     assert want.active.tolist() == [True, True, False, True]
