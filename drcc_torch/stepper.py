@@ -57,7 +57,9 @@ class Stepper:
             step). The generated code's driver is C++ as well (``cpp_wrapper``; it took the earlier
             one-step graph from 590 to 330 µs per step at B = 1). An unrolled chunk was measured before:
             about 4 minutes to compile 10 RK4 steps. Experiments that differ only in tensors (initial
-            states and weights, seeds) reuse the compiled graph; see :data:`RECOMPILE_LIMIT`.
+            states and weights, seeds) reuse the compiled graph; see :data:`RECOMPILE_LIMIT`. Where
+            :meth:`SplitField.applies <drcc_torch.split_loop.SplitField.applies>`, the loop runs on the
+            component layout (:meth:`step_split`), 3–4× faster at large batches.
     """
 
     def __init__(

@@ -3,7 +3,9 @@
 A system is an ``nn.Module`` with ``state_dim`` (``n``), ``input_dim`` (``m``), ``input_bound`` (``Ḡ`` of
 Assumption 2, a scalar or one value per agent), ``drift(x) -> (..., n)`` and ``input_matrix(x) ->
 (..., n, m)`` for any leading batch dimensions. Parameters given per agent have shape ``(N,)`` and then
-``x`` must carry the agent axis just before the state axis: ``(..., N, n)``.
+``x`` must carry the agent axis just before the state axis: ``(..., N, n)``. ``drift_parts`` and
+``input_matrix_parts`` are the same maps in the component layout of ``sim.compile``'s fast path
+(:mod:`drcc_torch.parts`); a system of one's own may leave them to the base class (join, call, split).
 """
 
 from __future__ import annotations
