@@ -211,10 +211,11 @@ def _targets(rows: list[tuple], ring_sparse: float, overhead: float) -> list[str
         "Targets (figures of this run):",
         "",
         f"- B = 16384, ≥ 1e7 agent-steps/s on this {os.cpu_count()}-core CPU: {big:.3g} ({big_label.split(', ', 2)[-1]})"
-        f" — {verdict(big >= 1e7)}; {one:.3g} at the table's thread count. `sim.compile` runs each step in the component layout",
-        "  of `drcc_torch/split_loop.py` (every state, weight and metric a `(N, B)` tensor): the generated code",
-        "  loops over the batch in SIMD vectors. Figures at this batch size vary by up to 1.5× between runs on",
-        "  this shared machine.",
+        f" — {verdict(big >= 1e7)};",
+        f"  {one:.3g} at the table's thread count. `sim.compile` runs each step in the component layout of",
+        "  `drcc_torch/split_loop.py` (every state, weight and metric an `(N, B)` tensor): the generated code",
+        "  loops over the batch in SIMD vectors. This shared machine's speed varies up to 2.5× between hours",
+        "  (the numpy baseline's with it); the ratio column is steadier.",
         f"- B = 1, dt = 1e-3, ≥ 3× the numpy baseline: {small:.2f}× ({small_label.split(', ')[-1]}) — {verdict(small >= 3)}.",
         f"- Ring N = 1000 vs N = 100, cost per step ≤ 10× (the edges' ratio): {ring_sparse:.2f}× sparse — "
         f"{verdict(ring_sparse <= 10)}.",
