@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import numpy as np
 import torch
 
 from drcc_torch.cost import Cost
@@ -91,13 +92,16 @@ class ClosedLoop:
         if not isinstance(sparse, bool):
             raise ConfigError("sim.sparse", f"must be auto, true or false, got {sparse!r}")
         self.sparse = sparse
-        self.mix = NeighborSum(self.adjacency, sparse)  # Σ_j a_ij v_j
-        self.mix_mask = NeighborSum(self.neighbor_mask, sparse)  # Σ_{j∈N_i} v_j
-        self.mix_sq = NeighborSum(self.adjacency**2, sparse)  # Σ_j a_ij² v_j
+        edges = tuple(torch.as_tensor(i, device=device) for i in np.nonzero(topology.adjacency_np))  # a_ij > 0
+        self.mix = NeighborSum(self.adjacency, sparse, edges)  # Σ_j a_ij v_j
+        self.mix_mask = NeighborSum(self.neighbor_mask, sparse, edges)  # Σ_{j∈N_i} v_j
+        self.mix_sq = NeighborSum(self.adjacency**2, sparse, edges)  # Σ_j a_ij² v_j
         self.Q = cost.Q.to(**kw)
         self.R_self = cost.R_self.to(**kw)
         self.R_neighbor = cost.R_neighbor.to(**kw)
         self.R_inv = torch.linalg.inv(self.R_self)
+        # the same matrices as numbers, read on the host (drcc_torch.split_loop folds them into compiled code)
+        self.cost_numbers = tuple(M.tolist() for M in (cost.Q, cost.R_self, cost.R_neighbor, torch.linalg.inv(cost.R_self)))
         self.input_bound = torch.as_tensor(system.input_bound).to(**kw)
         self.dtype, self.device = dtype, torch.device(device)
         self.state_dim, self.input_dim = n, m

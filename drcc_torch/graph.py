@@ -179,10 +179,13 @@ class NeighborSum:
     for large sparse graphs.
     """
 
-    def __init__(self, weights: torch.Tensor, sparse: bool) -> None:
+    def __init__(self, weights: torch.Tensor, sparse: bool,
+                 edges: tuple[torch.Tensor, torch.Tensor] | None = None) -> None:
+        """``edges``: the ``(dst, src)`` index pair of the nonzero weights, if known (e.g. from the host's
+        copy of the graph); else read from ``weights`` (a device synchronisation)."""
         self.sparse = bool(sparse)
         if self.sparse:
-            dst, src = torch.nonzero(weights, as_tuple=True)
+            dst, src = edges if edges is not None else torch.nonzero(weights, as_tuple=True)
             self.dst, self.src, self.w = dst, src, weights[dst, src]
         else:
             self.weights = weights

@@ -33,7 +33,7 @@ class SplitField:
     def __init__(self, field: ClosedLoop) -> None:
         self.field = field
         self.n, self.m, self.p = field.state_dim, field.input_dim, field.critic.num_params
-        self.Q, self.R, self.R_nb, self.R_inv = (M.tolist() for M in (field.Q, field.R_self, field.R_neighbor, field.R_inv))
+        self.Q, self.R, self.R_nb, self.R_inv = field.cost_numbers
         self.lc, self.pinning = field.lc[:, None], field.pinning[:, None]
         self.num_neighbors, self.input_bound = field.num_neighbors[:, None], per_agent(field.input_bound)
 
