@@ -99,9 +99,10 @@ class ClosedLoop:
         self.Q = cost.Q.to(**kw)
         self.R_self = cost.R_self.to(**kw)
         self.R_neighbor = cost.R_neighbor.to(**kw)
-        self.R_inv = torch.linalg.inv(self.R_self)
+        R_inv = torch.linalg.inv(cost.R_self)
+        self.R_inv = R_inv.to(**kw)
         # the same matrices as numbers, read on the host (drcc_torch.split_loop folds them into compiled code)
-        self.cost_numbers = tuple(M.tolist() for M in (cost.Q, cost.R_self, cost.R_neighbor, torch.linalg.inv(cost.R_self)))
+        self.cost_numbers = tuple(M.tolist() for M in (cost.Q, cost.R_self, cost.R_neighbor, R_inv))
         self.input_bound = torch.as_tensor(system.input_bound).to(**kw)
         self.dtype, self.device = dtype, torch.device(device)
         self.state_dim, self.input_dim = n, m

@@ -191,20 +191,18 @@ class NeighborSum:
             self.weights = weights
 
     def __call__(self, v: torch.Tensor) -> torch.Tensor:
-        if not self.sparse:
-            w = self.weights
-            if w.shape[0] <= SMALL:  # broadcast and sum: fuses in a compiled graph (see matrices.SMALL)
-                return (w.view(*w.shape, *([1] * (v.ndim - 2))) * v[:, None]).sum(2)
-            return torch.matmul(w, v) if v.ndim > 2 else v @ w.mT
-        contrib = v[:, self.src] * self.w.view(-1, *([1] * (v.ndim - 2)))
-        return torch.zeros_like(v).index_add_(1, self.dst, contrib)
+        return self._sum(v, 1)
 
     def rows(self, v: torch.Tensor) -> torch.Tensor:
         """The same sum along the first axis of ``v (N, ...)`` (the component layout of drcc_torch.parts)."""
+        return self._sum(v, 0)
+
+    def _sum(self, v: torch.Tensor, axis: int) -> torch.Tensor:
+        tail = [1] * (v.ndim - axis - 1)  # the axes after the agent axis
         if not self.sparse:
             w = self.weights
-            if w.shape[0] <= SMALL:
-                return (w.view(*w.shape, *([1] * (v.ndim - 1))) * v[None]).sum(1)
-            return torch.matmul(w, v) if v.ndim > 1 else w @ v
-        contrib = v[self.src] * self.w.view(-1, *([1] * (v.ndim - 1)))
-        return torch.zeros_like(v).index_add_(0, self.dst, contrib)
+            if w.shape[0] <= SMALL:  # broadcast and sum: fuses in a compiled graph (see matrices.SMALL)
+                return (w.view(*w.shape, *tail) * v.unsqueeze(axis)).sum(axis + 1)
+            return torch.matmul(w, v) if v.ndim > axis + 1 else v @ w.mT
+        contrib = v.index_select(axis, self.src) * self.w.view(-1, *tail)
+        return torch.zeros_like(v).index_add_(axis, self.dst, contrib)

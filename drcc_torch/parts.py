@@ -16,7 +16,7 @@ import torch
 
 __all__ = ["Parts", "split", "join", "per_agent", "full", "times", "add", "lin", "quad", "total"]
 
-#: the components of a vector: tensors (or numbers) that broadcast to one shape, usually ``(B, N)``
+#: the components of a vector: tensors (or numbers) that broadcast to one shape, usually ``(N, B)``
 Parts = tuple[torch.Tensor, ...]
 
 
@@ -79,5 +79,5 @@ def lin(M: Sequence[Sequence[torch.Tensor | float]], v: Sequence[torch.Tensor | 
 def quad(v: Sequence[torch.Tensor | float], M: Sequence[Sequence[float]]) -> torch.Tensor | float:
     """``vᵀ M v`` for a constant matrix ``M``."""
     n = len(v)
-    return total([times(M[k][l] + (M[l][k] if l != k else 0.0), v[k] * v[l]) for k in range(n) for l in range(k, n)
-                  if M[k][l] + (M[l][k] if l != k else 0.0) != 0])
+    coef = {(k, l): M[k][l] + (M[l][k] if l != k else 0.0) for k in range(n) for l in range(k, n)}  # k ≤ l
+    return total([times(a, v[k] * v[l]) for (k, l), a in coef.items() if a != 0])

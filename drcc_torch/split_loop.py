@@ -2,11 +2,11 @@
 
 :class:`SplitField` evaluates the same equations as :class:`~drcc_torch.dynamics.ClosedLoop` — the error
 (3), the policy (21), the residual (22) with ``Γ_i``, the analytic regressor and the learning law (23), the
-real plant (1) — on states held as components of shape ``(B, N)``, through the components' ``*_parts``
+real plant (1) — on states held as components of shape ``(N, B)``, through the components' ``*_parts``
 methods. ``sim.compile`` runs its steps this way wherever it applies (a linear-in-parameter critic with
 the analytic regressor, a continuous learning law, at most ``matrices.SMALL`` states, inputs and weights):
-the generated code is then one SIMD loop over the ``B × N`` scenario-agents per stage instead of loops
-over the short state axis. Tests check it against the eager ``(B, N, n)`` path to 1e-10.
+the generated code then loops over the batch in SIMD vectors instead of over the short state axis.
+tests/test_split_loop.py checks it against the eager ``(B, N, n)`` field, tests/test_hot_path.py compiled.
 """
 
 from __future__ import annotations
@@ -100,7 +100,7 @@ class SplitField:
         probe = f.excitation.value(t)
         x_rate = tuple(full(Fk + Gv, x[0]) for Fk, Gv in zip(F, lin(G, [uj + probe + pj for uj, pj in zip(u, pi)])))
         q_rate = (torch.sqrt(total([e * e for e in error])), full(total([uj * uj for uj in u]), x[0]))
-        uncertainty = full(torch.sqrt(full(total([pj * pj for pj in pi]), x[0])), x[0])
+        uncertainty = torch.sqrt(full(total([pj * pj for pj in pi]), x[0]))
         aux = (x0, error, u, residual, uncertainty, full(bound, x[0]))
         return (*x_rate, *params_rate, z_rate, *q_rate), aux
 

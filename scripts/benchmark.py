@@ -87,11 +87,16 @@ class NumpyDRCC:
 
 
 # ------------------------------------------------------------------------------------------------ ours
+def _compose(*overrides: str):
+    """``drcc_torch.compose`` with what every timed run shares: no logger or progress, this process's
+    thread count (``compose`` would reset it to the config's), the benchmark's device."""
+    return drcc_torch.compose(["logger=none", "progress=false", f"torch_threads={torch.get_num_threads()}",
+                               f"device={DEVICE}", *overrides])
+
+
 def _experiment(batch: int, topology: Topology | None = None, compile_: bool = False, sparse: str = "auto", dt: float = 0.005):
-    exp = drcc_torch.compose([
-        f"batch.size={batch}", "init.state=[-1,1]", f"sim.dt={dt}", "logger=none", "progress=false", f"torch_threads={torch.get_num_threads()}",
-        f"sim.compile={'true' if compile_ else 'false'}", f"sim.sparse={sparse}", f"device={DEVICE}",
-    ])
+    exp = _compose(f"batch.size={batch}", "init.state=[-1,1]", f"sim.dt={dt}",
+                   f"sim.compile={'true' if compile_ else 'false'}", f"sim.sparse={sparse}")
     if topology is not None:
         from drcc_torch.dynamics import ClosedLoop
 
@@ -186,7 +191,7 @@ def logging_overhead(repeats: int, steps: int) -> tuple[float, float, float]:
 
 def api_repeat_cost(steps: int) -> tuple[float, float]:
     """Wall time of the first and of a second ``compose([...]).run()``: no hidden set-up inside ``run``."""
-    exp = drcc_torch.compose(["logger=none", "progress=false", f"torch_threads={torch.get_num_threads()}", f"sim.t_final={steps * 0.005}", f"device={DEVICE}"])
+    exp = _compose(f"sim.t_final={steps * 0.005}")
     t0 = time.perf_counter()
     exp.run()
     t1 = time.perf_counter()
@@ -227,8 +232,7 @@ def mlp_step_times(steps: int, compile_: bool) -> tuple[float, float | None]:
     """ms per step of ``experiment=vl2010 critic=mlp_pd`` at B = 1, eager and (with ``compile_``) compiled."""
     out = []
     for flag in (False, True) if compile_ else (False,):
-        exp = drcc_torch.compose(["experiment=vl2010", "critic=mlp_pd", "logger=none", "progress=false", f"torch_threads={torch.get_num_threads()}", f"device={DEVICE}",
-                                  f"sim.compile={'true' if flag else 'false'}"])
+        exp = _compose("experiment=vl2010", "critic=mlp_pd", f"sim.compile={'true' if flag else 'false'}")
         wall, _ = _time_ours(exp, steps, 1)
         out.append(1e3 * wall / steps)
     return out[0], (out[1] if compile_ else None)
