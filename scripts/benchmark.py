@@ -24,9 +24,10 @@ import numpy as np
 import torch
 
 import drcc_torch
-from drcc_torch.graph import Topology
-from drcc_torch.logger import TensorBoardLogger
-from drcc_torch.trainer import SimSettings
+from drcc_torch.models.topology import Topology
+from drcc_torch.workflow.loggers import TensorBoardLogger
+from drcc_torch.sim.field import auto_sparse
+from drcc_torch.sim.rollout import SimSettings
 
 ROOT = Path(__file__).resolve().parent.parent
 DEVICE = "cpu"  # --device; the numpy baseline always runs on the CPU
@@ -98,22 +99,13 @@ def _experiment(batch: int, topology: Topology | None = None, compile_: bool = F
     exp = _compose(f"batch.size={batch}", "init.state=[-1,1]", f"sim.dt={dt}",
                    f"sim.compile={'true' if compile_ else 'false'}", f"sim.sparse={sparse}")
     if topology is not None:
-        from drcc_torch.dynamics import ClosedLoop
-
-        f = exp.field
-        exp.field = ClosedLoop(f.system, topology, f.leader, f.critic, _cost(f), f.learning, f.uncertainty, f.excitation,
-                               dtype=f.dtype, device=DEVICE, sparse=sparse if sparse == "auto" else sparse == "true")
         N = topology.num_agents
         gen = torch.Generator().manual_seed(0)
-        exp.x_init = torch.rand(batch, N, 2, generator=gen, dtype=torch.float64) * 2 - 1
-        exp.params_init = torch.full((batch, N, 3), 10.0, dtype=torch.float64)  # keeps large in-degrees stable at dt = 0.005
+        exp = exp.replace(topology=topology, sparse=auto_sparse(topology) if sparse == "auto" else sparse == "true",
+                          x_init=torch.rand(batch, N, 2, generator=gen, dtype=torch.float64) * 2 - 1,
+                          # keeps large in-degrees stable at dt = 0.005
+                          params_init=torch.full((batch, N, 3), 10.0, dtype=torch.float64))
     return exp
-
-
-def _cost(field):
-    from drcc_torch.cost import Cost
-
-    return Cost(field.Q, field.R_self, field.R_neighbor)
 
 
 def _time_ours(exp, steps: int, repeats: int) -> tuple[float, float]:

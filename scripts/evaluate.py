@@ -18,11 +18,11 @@ import numpy as np
 
 sys.path.insert(0, os.getcwd())
 
-from drcc_torch.api import compose_config, run_overrides  # noqa: E402
-from drcc_torch.cli import fail, frozen_rollout  # noqa: E402
-from drcc_torch.config import apply_runtime, build_experiment  # noqa: E402
+from drcc_torch.workflow.api import compose_config, run_overrides  # noqa: E402
+from drcc_torch.workflow.train import fail, frozen_rollout  # noqa: E402
+from drcc_torch.workflow.config import apply_runtime, build_experiment  # noqa: E402
 from drcc_torch.errors import ConfigError  # noqa: E402
-from drcc_torch.io import read_checkpoint  # noqa: E402
+from drcc_torch.workflow.io import read_checkpoint  # noqa: E402
 
 
 def statistics(metrics: dict, diverged: np.ndarray) -> dict[str, dict[str, float]]:

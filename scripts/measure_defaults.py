@@ -19,8 +19,8 @@ from pathlib import Path
 import torch
 from hydra import compose, initialize_config_dir
 
-from drcc_torch.config import build_experiment
-from drcc_torch.trainer import Rollout
+from drcc_torch.workflow.config import build_experiment
+from drcc_torch.sim.rollout import Rollout
 
 ROOT = Path(__file__).resolve().parent.parent
 

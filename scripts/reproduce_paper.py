@@ -23,11 +23,11 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 import drcc_torch  # noqa: E402
-from drcc_torch.analysis import lqr_gain, min_eigenvalue, settling_time, theorem1_rho, to_reported_order  # noqa: E402
-from drcc_torch.cli import frozen_rollout  # noqa: E402
-from drcc_torch.plots import fig_consensus, fig_control, fig_tracking, fig_uncertainty_tracking, fig_weights  # noqa: E402
-from drcc_torch.summary import collect, write_csv  # noqa: E402
-from drcc_torch.uncertainty import PaperUncertainty, RandomSinusoidalUncertainty  # noqa: E402
+from drcc_torch.studies.analysis import lqr_gain, min_eigenvalue, settling_time, theorem1_rho, to_reported_order  # noqa: E402
+from drcc_torch.workflow.train import frozen_rollout  # noqa: E402
+from drcc_torch.workflow.plots import fig_consensus, fig_control, fig_tracking, fig_uncertainty_tracking, fig_weights  # noqa: E402
+from drcc_torch.workflow.summary import collect, write_csv  # noqa: E402
+from drcc_torch.models.uncertainty import PaperUncertainty, RandomSinusoidalUncertainty  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 # Sec. IV's converged weights as printed, i.e. in the order [E1², E1E2, E2²] that makes them PD (DESIGN §7.1)
@@ -226,7 +226,7 @@ def main() -> None:
     A = np.array([[0.0, 1.0], [-4.905, -0.2]])
     Bm = np.array([[0.0], [0.1]])
     K, P = lqr_gain(A, Bm, 10 * np.eye(2), 0.01 * np.eye(1))
-    lc = exp.field.lc.numpy()
+    lc = exp.field.topology.degree_np + exp.field.topology.pinning_np
     lqr_params = torch.tensor(np.stack([[P[0, 0], P[1, 1], 2 * P[0, 1]] for _ in range(3)]) / lc[:, None])
     controllers = {
         "learned (Γ in (22))": main_run.final_params[0],
@@ -237,11 +237,11 @@ def main() -> None:
     rob = {}
     rob_over = [f"sim.t_final={robust_T}", f"metrics.settle_time={min(settle, robust_T / 2)}", "init.state=[-1,1]", "seed=1"]
     for name, params in controllers.items():
-        e1 = drcc_torch.compose(["logger=none", *rob_over, f"batch.size={robust_B * len(scales_u)}"])
-        e1.field.uncertainty = PaperUncertainty(scale=np.repeat(scales_u, robust_B).tolist())
+        e1 = drcc_torch.compose(["logger=none", *rob_over, f"batch.size={robust_B * len(scales_u)}"]).replace(
+            uncertainty=PaperUncertainty(scale=np.repeat(scales_u, robust_B).tolist()))
         r1 = frozen_rollout(e1, params)
-        e2 = drcc_torch.compose(["logger=none", *rob_over, f"batch.size={robust_B}"])
-        e2.field.uncertainty = RandomSinusoidalUncertainty(robust_B, 3, seed=2)
+        e2 = drcc_torch.compose(["logger=none", *rob_over, f"batch.size={robust_B}"]).replace(
+            uncertainty=RandomSinusoidalUncertainty(robust_B, 3, seed=2))
         r2 = frozen_rollout(e2, params)
         m1 = r1.metrics["tracking_error_max_after_settle"].numpy().max(-1).reshape(len(scales_u), robust_B)
         d1 = r1.diverged.numpy().reshape(len(scales_u), robust_B)
@@ -277,7 +277,7 @@ def main() -> None:
     save(fig, out, "robustness", figs)
 
     # -- 6. Theorem 1 monitor ------------------------------------------------------------------------
-    rho = theorem1_rho(tr["error"], tr["params"], q_min=float(torch.linalg.eigvalsh(exp.field.Q).min()))
+    rho = theorem1_rho(tr["error"], tr["params"], q_min=float(torch.linalg.eigvalsh(exp.field.cost.Q).min()))
     md += [
         "",
         "## Theorem 1 monitor",

@@ -9,7 +9,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from drcc_torch.summary import collect, format_table, write_csv
+from drcc_torch.workflow.summary import collect, format_table, write_csv
 
 
 def main() -> None:

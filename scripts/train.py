@@ -18,8 +18,8 @@ from omegaconf import DictConfig
 
 sys.path.insert(0, os.getcwd())  # user classes named by _target_ may live beside where the run starts
 
-from drcc_torch.api import run_overrides  # noqa: E402
-from drcc_torch.cli import run_training  # noqa: E402
+from drcc_torch.workflow.api import run_overrides  # noqa: E402
+from drcc_torch.workflow.train import run_training  # noqa: E402
 
 CONF = str(Path(__file__).resolve().parent.parent / "conf")
 

@@ -6,8 +6,8 @@ import numpy as np
 import torch
 
 from conftest import make_cfg
-from drcc_torch.config import build_experiment
-from drcc_torch.learning import Adam
+from drcc_torch.workflow.config import build_experiment
+from drcc_torch.models.learning import Adam
 
 
 def test_functional_adam_equals_torch_optim_adam():

@@ -49,5 +49,5 @@ def test_bad_override_fails_cleanly(override: str, key: str, tmp_path: Path) -> 
     assert proc.returncode != 0, f"{override!r} was accepted:\n{combined}"
     assert key in proc.stderr, f"{override!r}: stderr does not name {key!r}:\n{combined}"
     assert "Traceback" not in combined, f"{override!r} printed a traceback:\n{combined}"
-    # The one-line error of drcc_torch.cli.fail names the key right after the prefix.
+    # The one-line error of drcc_torch.workflow.train.fail names the key right after the prefix.
     assert f"error: invalid config: {key}" in proc.stderr, combined

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 
 from conftest import make_cfg
-from drcc_torch.config import build_experiment
+from drcc_torch.workflow.config import build_experiment
 
 
 def test_eight_in_a_batch_equal_eight_runs_of_one():

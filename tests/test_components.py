@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 import torch
 
-from drcc_torch.critics import QuadraticCritic
+from drcc_torch.models.critics import QuadraticCritic
 from drcc_torch.errors import ConfigError
-from drcc_torch.excitation import SumOfSinusoids
-from drcc_torch.graph import Topology
-from drcc_torch.leaders import LinearLeader, PaperLeader
-from drcc_torch.matrices import as_matrix
-from drcc_torch.systems import VL2010, LinearSystem, SingleLinkArm
-from drcc_torch.uncertainty import PaperUncertainty, gamma
+from drcc_torch.models.excitation import SumOfSinusoids
+from drcc_torch.models.topology import Topology
+from drcc_torch.models.leaders import LinearLeader, PaperLeader
+from drcc_torch.models.matrices import as_matrix
+from drcc_torch.models.systems import VL2010, LinearSystem, SingleLinkArm
+from drcc_torch.models.uncertainty import PaperUncertainty, gamma
 
 
 def test_single_link_arm_state_space_form():
@@ -90,9 +90,8 @@ def test_paper_uncertainty_and_bound():
 def test_gamma_hand_computed():
     """Γ_i = ½Ḡ²(d_i+c_i)²Π̄_i² + ½|N_i| Σ_j a_ij² Ḡ² Π̄_j² on the paper graph, Ḡ = 0.1 (DESIGN §7.5)."""
     topo = Topology([[0.0, 0.1, 0.1], [0.5, 0.0, 0.5], [0.4, 0.4, 0.0]], [1.0, 0.0, 0.0])
-    g = topo.tensors()
-    pb2 = torch.tensor([[1.0, 4.0, 9.0]], dtype=torch.float64)  # Π̄² per follower
-    out = gamma(pb2, torch.tensor(0.1, dtype=torch.float64), g["degree"] + g["pinning"], g["adjacency"], g["num_neighbors"])
+    pb2 = torch.tensor([[1.0], [4.0], [9.0]], dtype=torch.float64)  # Π̄² per follower, state-first (N, B)
+    out = gamma(pb2, torch.tensor(0.1, dtype=torch.float64), topo.ops()).T
     G2 = 0.01
     expected = [
         0.5 * G2 * 1.2**2 * 1 + 0.5 * 2 * (0.1**2 * G2 * 4 + 0.1**2 * G2 * 9),

@@ -12,7 +12,7 @@ import torch
 
 import drcc_torch
 from conftest import make_cfg, train
-from drcc_torch.config import build_experiment
+from drcc_torch.workflow.config import build_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 

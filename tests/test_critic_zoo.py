@@ -8,10 +8,10 @@ import pytest
 import torch
 
 from conftest import make_cfg
-from drcc_torch.config import build_experiment
-from drcc_torch.critics import QuadraticCritic
-from drcc_torch.critics.mlp import ACTIVATIONS, MLPCritic
-from drcc_torch.critics.polynomial import PolynomialCritic
+from drcc_torch.workflow.config import build_experiment
+from drcc_torch.models.critics import QuadraticCritic
+from drcc_torch.models.critics.mlp import ACTIVATIONS, MLPCritic
+from drcc_torch.models.critics.polynomial import PolynomialCritic
 from drcc_torch.errors import ConfigError
 
 F64 = torch.float64

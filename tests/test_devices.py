@@ -12,8 +12,8 @@ import pytest
 import torch
 
 from conftest import make_cfg
-from drcc_torch.config import build_experiment
-from drcc_torch.split_loop import SplitField
+from drcc_torch.workflow.config import build_experiment
+from drcc_torch.models.layout import flip
 
 CASES = {
     "paper": [],
@@ -40,10 +40,9 @@ def test_a_run_stays_on_the_configured_device(case):
     assert all(v.device.type == "meta" for v in rollout.metrics.values())
 
 
-def test_the_component_layout_stays_on_the_configured_device():
+def test_a_field_evaluation_at_a_tensor_time_stays_on_the_configured_device():
     exp = _experiment([])
-    split = SplitField(exp.field)
     t = torch.tensor(0.1, dtype=torch.float64, device="meta")  # as the compiled chunk makes it: on the device
-    rates, aux = split(t, split.split(exp.initial_state()))
+    rates, signals = exp.field(t, tuple(flip(v) for v in exp.initial_state()))
     assert all(r.device.type == "meta" for r in rates)
-    assert split.signals(aux).error.device.type == "meta"
+    assert all(s.device.type == "meta" for s in signals)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 
 from conftest import make_cfg
-from drcc_torch.config import build_experiment
+from drcc_torch.workflow.config import build_experiment
 
 
 def test_one_diverging_element_is_frozen_and_flagged():

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from drcc_torch.errors import ConfigError
-from drcc_torch.graph import Topology
+from drcc_torch.models.topology import Topology
 
 PAPER_ADJACENCY = [[0.0, 0.1, 0.1], [0.5, 0.0, 0.5], [0.4, 0.4, 0.0]]
 PAPER_PINNING = [1.0, 0.0, 0.0]
@@ -43,11 +43,12 @@ def test_paper_neighbors(paper: Topology) -> None:
 
 
 def test_paper_tensors(paper: Topology) -> None:
-    t = paper.tensors()
-    assert t["adjacency"].dtype == torch.float64
-    torch.testing.assert_close(t["adjacency"], torch.tensor(PAPER_ADJACENCY, dtype=torch.float64))
-    torch.testing.assert_close(t["pinning"], torch.tensor(PAPER_PINNING, dtype=torch.float64))
-    torch.testing.assert_close(t["degree"], torch.tensor([0.2, 1.0, 0.8], dtype=torch.float64))
+    t = paper.ops()
+    assert t.adjacency.dtype == torch.float64
+    torch.testing.assert_close(t.adjacency, torch.tensor(PAPER_ADJACENCY, dtype=torch.float64))
+    torch.testing.assert_close(t.pinning[:, 0], torch.tensor(PAPER_PINNING, dtype=torch.float64))
+    torch.testing.assert_close(t.lc[:, 0], torch.tensor([1.2, 1.0, 0.8], dtype=torch.float64))  # d_i + c_i
+    torch.testing.assert_close(t.num_neighbors[:, 0], torch.tensor([2.0, 2.0, 2.0], dtype=torch.float64))
 
 
 def _paper_tensors() -> tuple[torch.Tensor, torch.Tensor]:
@@ -96,7 +97,7 @@ def test_consensus_error_by_hand() -> None:
         ],
         dtype=torch.float64,
     )
-    got = Topology.consensus_error(x, x0, a, c)
+    got = Topology(PAPER_ADJACENCY, PAPER_PINNING).consensus_error(x, x0)
     assert got.shape == (2, 3, 2)
     assert got.dtype == torch.float64
     torch.testing.assert_close(got, expected, rtol=0, atol=1e-12)
@@ -109,7 +110,7 @@ def test_consensus_error_random_states_match_loop() -> None:
     x = torch.randn(4, 3, 2, generator=g, dtype=torch.float64)
     x0 = torch.randn(4, 2, generator=g, dtype=torch.float64)
     torch.testing.assert_close(
-        Topology.consensus_error(x, x0, a, c), _consensus_error_loop(x, x0, a, c), rtol=0, atol=1e-12
+        Topology(PAPER_ADJACENCY, PAPER_PINNING).consensus_error(x, x0), _consensus_error_loop(x, x0, a, c), rtol=0, atol=1e-12
     )
 
 
@@ -117,7 +118,8 @@ def test_consensus_error_zero_at_consensus() -> None:
     a, c = _paper_tensors()
     x0 = torch.tensor([[0.7, -1.3]], dtype=torch.float64)
     x = x0[:, None, :].expand(1, 3, 2).clone()
-    torch.testing.assert_close(Topology.consensus_error(x, x0, a, c), torch.zeros(1, 3, 2, dtype=torch.float64))
+    assert _consensus_error_loop(x, x0, a, c).abs().max() == 0
+    torch.testing.assert_close(Topology(PAPER_ADJACENCY, PAPER_PINNING).consensus_error(x, x0), torch.zeros(1, 3, 2, dtype=torch.float64))
 
 
 # --- validation -------------------------------------------------------------------------------------------

@@ -6,9 +6,9 @@ import pytest
 import torch
 
 from conftest import make_cfg
-from drcc_torch.config import build_experiment
-from drcc_torch.dynamics import ClosedLoop
-from drcc_torch.graph import Topology
+from drcc_torch.workflow.config import build_experiment
+from drcc_torch.sim.field import auto_sparse
+from drcc_torch.models.topology import Topology
 
 
 def _run(overrides):
@@ -39,18 +39,13 @@ def test_sparse_equals_dense_on_a_random_graph():
     topo = Topology.random_bounded(40, 3, seed=2)
     assert topo.num_edges < 40 * 4
     exp = build_experiment(make_cfg(["sim.t_final=0.5", "batch.size=2"] + ["init.state=[-1,1]"]))
-    f = exp.field
-    from drcc_torch.cost import Cost
-
     results = []
     for sparse in (False, True):
-        exp.field = ClosedLoop(f.system, topo, f.leader, f.critic, Cost(f.Q, f.R_self, f.R_neighbor), f.learning,
-                               f.uncertainty, f.excitation, sparse=sparse)
-        assert exp.field.sparse is sparse
         gen = torch.Generator().manual_seed(0)
-        exp.x_init = torch.rand(2, 40, 2, generator=gen, dtype=torch.float64) * 2 - 1
-        exp.params_init = torch.full((2, 40, 3), 100.0, dtype=torch.float64)
-        results.append(exp.run())
+        variant = exp.replace(topology=topo, sparse=sparse, x_init=torch.rand(2, 40, 2, generator=gen, dtype=torch.float64) * 2 - 1,
+                              params_init=torch.full((2, 40, 3), 100.0, dtype=torch.float64))
+        assert variant.field.sparse is sparse
+        results.append(variant.run())
     dense, sparse = results
     for name in ("x", "params", "error", "residual"):
         torch.testing.assert_close(sparse.trajectory()[name], dense.trajectory()[name], rtol=1e-9, atol=1e-9)
@@ -58,13 +53,8 @@ def test_sparse_equals_dense_on_a_random_graph():
 
 def test_auto_sparsity_choice():
     assert build_experiment(make_cfg([])).field.sparse is False  # 3 followers: dense
-    exp = build_experiment(make_cfg(["sim.t_final=0.1"]))
-    f = exp.field
-    from drcc_torch.cost import Cost
-
-    big = ClosedLoop(f.system, Topology.ring(200), f.leader, f.critic, Cost(f.Q, f.R_self, f.R_neighbor), f.learning,
-                     f.uncertainty, f.excitation)
-    assert big.sparse is True
+    assert auto_sparse(Topology.ring(200)) is True
+    assert build_experiment(make_cfg(["sim.t_final=0.1", "sim.sparse=true"])).field.sparse is True
 
 
 def test_float32_tracks_float64():

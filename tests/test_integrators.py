@@ -10,7 +10,7 @@ import scipy.linalg
 import torch
 
 from drcc_torch.errors import ConfigError
-from drcc_torch.integrators import RK4, Euler, Integrator, make_integrator
+from drcc_torch.sim.integrators import RK4, Euler, Integrator, make_integrator
 
 M_NP = np.array([[0.0, 1.0], [-2.0, -0.3]])
 M = torch.tensor(M_NP, dtype=torch.float64)

@@ -8,7 +8,7 @@ import scipy.linalg
 import torch
 
 from conftest import make_cfg
-from drcc_torch.config import build_experiment
+from drcc_torch.workflow.config import build_experiment
 
 VL_OPT = np.array([0.5, 1.0, 0.0])
 

@@ -70,7 +70,7 @@ def test_command_line_group_override_beats_experiment():
 
 USER_MODULE = """
 import torch
-from drcc_torch.systems import System
+from drcc_torch.models.systems import System
 
 class DoubleIntegrator(System):
     state_dim = 2

@@ -1,6 +1,6 @@
 # Q = 10 I_2 (printed 10 I_4, DESIGN §7.3), R_ii = 0.01, R_ij = 0.05. Scalar = times identity,
 # flat list = diagonal, nested list = full matrix.
-_target_: drcc_torch.cost.Cost.from_spec
+_target_: drcc_torch.models.cost.Cost.from_spec
 Q: 10.0
 R_self: 0.01
 R_neighbor: 0.05

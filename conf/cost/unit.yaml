@@ -1,4 +1,4 @@
-_target_: drcc_torch.cost.Cost.from_spec
+_target_: drcc_torch.models.cost.Cost.from_spec
 Q: 1.0
 R_self: 1.0
 R_neighbor: 1.0

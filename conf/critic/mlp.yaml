@@ -1,7 +1,7 @@
 # One MLP phi_i per follower, V(E) = phi(E) - phi(0); not linear in its parameters, so
 # learning.regressor=auto uses autograd.
 # n = 2 with these defaults: p = 2*16+16 + 16*16+16 + 16 = 336 weights per follower.
-_target_: drcc_torch.critics.MLPCritic
+_target_: drcc_torch.models.critics.MLPCritic
 state_dim: ???
 structure: mlp
 hidden: [16, 16]

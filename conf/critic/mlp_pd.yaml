@@ -1,7 +1,7 @@
 # One MLP phi_i per follower, V(E) = ||phi(E) - phi(0)||^2 + eps ||E||^2 (positive definite);
 # learning.regressor=auto uses autograd.
 # n = 2 with these defaults: p = 2*16+16 + 16*16+16 + 8*16 = 448 weights per follower.
-_target_: drcc_torch.critics.MLPCritic
+_target_: drcc_torch.models.critics.MLPCritic
 state_dim: ???
 structure: mlp_pd
 hidden: [16, 16]

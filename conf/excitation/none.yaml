@@ -1,1 +1,1 @@
-_target_: drcc_torch.excitation.NoExcitation
+_target_: drcc_torch.models.excitation.NoExcitation

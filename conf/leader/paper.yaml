@@ -1,3 +1,3 @@
 # (31) with a consistent second component (the exact derivative of the first), DESIGN §7.2.
-_target_: drcc_torch.leaders.PaperLeader
+_target_: drcc_torch.models.leaders.PaperLeader
 variant: consistent

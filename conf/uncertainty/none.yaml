@@ -1,1 +1,1 @@
-_target_: drcc_torch.uncertainty.NoUncertainty
+_target_: drcc_torch.models.uncertainty.NoUncertainty

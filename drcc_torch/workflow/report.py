@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import torch
 
-from drcc_torch.trainer import Rollout
+from drcc_torch.sim.rollout import Rollout
 
 __all__ = ["summary_table"]
 

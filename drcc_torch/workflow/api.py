@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+from importlib import resources
 from pathlib import Path
 
 import torch
@@ -19,18 +20,30 @@ from hydra import initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig, OmegaConf
 
-from drcc_torch.config import apply_runtime, build_experiment
-from drcc_torch.experiment import Experiment
-from drcc_torch.io import read_checkpoint
-from drcc_torch.matrices import matvec
+from drcc_torch.workflow.config import apply_runtime, build_experiment
+from drcc_torch.sim.experiment import Experiment
+from drcc_torch.workflow.io import read_checkpoint
+from drcc_torch.models.layout import public_call
 
 __all__ = ["compose", "compose_config", "config_dir", "load_run", "LoadedRun", "run_overrides"]
+
+
+def _packaged_conf() -> Path:
+    """The configs shipped as the package ``drcc_torch.conf`` (the repository's ``conf/``, mapped by
+    pyproject's package-dir), else the source tree's ``conf/`` beside ``drcc_torch/``."""
+    try:
+        path = Path(str(resources.files("drcc_torch.conf")))
+    except (ModuleNotFoundError, TypeError):  # e.g. an editable install made before conf/ was a package
+        path = None
+    if path is not None and (path / "config.yaml").is_file():
+        return path
+    return Path(__file__).resolve().parents[2] / "conf"
 
 
 def config_dir() -> Path:
     """The package's ``conf/`` (override with the ``DRCC_CONF`` environment variable)."""
     env = os.environ.get("DRCC_CONF")
-    path = Path(env) if env else Path(__file__).resolve().parent.parent / "conf"
+    path = Path(env) if env else _packaged_conf()
     if not (path / "config.yaml").is_file():
         raise FileNotFoundError(f"no config.yaml in {path}; set DRCC_CONF to the drcc_torch conf/ folder")
     return path
@@ -112,11 +125,18 @@ class LoadedRun:
         """The learned policy (21) ``u_i = −(d_i + c_i)/2 · R⁻¹ G_i(x)ᵀ ∇V̂_i(E)`` at errors ``E`` and states
         ``x`` of follower ``agent`` (both ``(..., n)``): ``(..., m)``."""
         f = self.experiment.field
-        x = torch.as_tensor(x, dtype=self.params.dtype, device=self.params.device)
-        # evaluate on all agents' slots so that per-agent system constants line up, then pick ``agent``
-        G = f.system.input_matrix(x[..., None, :].expand(*x.shape[:-1], f.num_agents, x.shape[-1]))[..., agent, :, :]
-        gtv = (G * self.grad(E, agent, batch)[..., :, None]).sum(-2)
-        return -0.5 * f.lc[agent] * matvec(f.R_inv, gtv)
+        kw = {"dtype": self.params.dtype, "device": self.params.device}
+        E, x = torch.broadcast_tensors(torch.as_tensor(E, **kw), torch.as_tensor(x, **kw))
+        theta = self._theta(agent, batch, E)
+
+        def policy(E: torch.Tensor, x: torch.Tensor, theta: torch.Tensor) -> torch.Tensor:
+            return f.policy(E, theta, f.system.input_matrix_sf(x))[0]
+
+        # on every agent's slot, so that per-agent constants line up, then pick ``agent``
+        def every_agent(v: torch.Tensor) -> torch.Tensor:
+            return v[..., None, :].expand(*v.shape[:-1], f.num_agents, v.shape[-1])
+
+        return public_call(policy, every_agent(E), every_agent(x), every_agent(theta), out_axes=1)[..., agent, :]
 
 
 def load_run(run_dir: str | Path) -> LoadedRun:

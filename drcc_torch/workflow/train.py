@@ -9,15 +9,16 @@ import matplotlib.pyplot as plt
 import torch
 from omegaconf import DictConfig
 
-from drcc_torch.config import apply_runtime, build_experiment
+from drcc_torch.workflow.config import apply_runtime, build_experiment
 from drcc_torch.errors import ConfigError
-from drcc_torch.experiment import Experiment
-from drcc_torch.io import read_checkpoint, read_trajectory, run_state_from_checkpoint, write_run
-from drcc_torch.logger import NullLogger, TensorBoardLogger
-from drcc_torch.plots import paper_figures
-from drcc_torch.progress import ProgressBar
-from drcc_torch.report import summary_table
-from drcc_torch.trainer import Rollout, RunState
+from drcc_torch.sim.experiment import Experiment
+from drcc_torch.workflow.io import read_checkpoint, read_trajectory, run_state_from_checkpoint, write_run
+from drcc_torch.workflow.loggers import NullLogger, TensorBoardLogger
+from drcc_torch.workflow.plots import paper_figures
+from drcc_torch.workflow.progress import ProgressBar
+from drcc_torch.workflow.report import summary_table
+from drcc_torch.sim.rollout import Rollout
+from drcc_torch.sim.state import RunState
 
 __all__ = ["run_training", "fail", "final_metrics", "parse_overrides"]
 
@@ -140,9 +141,4 @@ def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = N
 
 def frozen_rollout(experiment: Experiment, params: torch.Tensor) -> Rollout:
     """Runs the learned policy with learning off: ``params`` ``(N, p)`` for every batch element."""
-    experiment.params_init = params.to(experiment.params_init).expand_as(experiment.params_init).clone()
-    experiment.field.frozen = True
-    try:
-        return experiment.run()
-    finally:
-        experiment.field.frozen = False
+    return experiment.frozen(params).run()

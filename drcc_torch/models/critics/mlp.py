@@ -29,9 +29,9 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import torch
 
-from drcc_torch.critics.base import Critic
+from drcc_torch.models.critics.base import Critic
 from drcc_torch.errors import ConfigError
-from drcc_torch.matrices import is_number
+from drcc_torch.models.matrices import is_number
 
 __all__ = ["MLPCritic", "ACTIVATIONS", "STRUCTURES"]
 

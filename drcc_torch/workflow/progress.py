@@ -8,7 +8,7 @@ from typing import TextIO
 
 import torch
 
-from drcc_torch.dynamics import Signals
+from drcc_torch.sim.field import Signals
 
 __all__ = ["ProgressBar"]
 

@@ -11,9 +11,8 @@ from collections.abc import Sequence
 
 import torch
 
-from drcc_torch.critics.base import Critic
+from drcc_torch.models.critics.base import Critic
 from drcc_torch.errors import ConfigError
-from drcc_torch.parts import Parts
 
 __all__ = ["QuadraticCritic"]
 
@@ -39,6 +38,14 @@ class QuadraticCritic(Critic):
         # own storage each (triu_indices returns two views of one tensor; compiled loops reject aliased inputs)
         self.register_buffer("_rows", rows.clone(), persistent=False)
         self.register_buffer("_cols", cols.clone(), persistent=False)
+        # for ∂V̂/∂E_k: the weight index of each cross term E_k E_l (l ≠ k) and its partner l, (n, n − 1)
+        pair = {}
+        for j, (k, l) in enumerate(zip(rows.tolist(), cols.tolist())):
+            pair[k, l] = pair[l, k] = n + j
+        partner = [[l for l in range(n) if l != k] for k in range(n)]
+        self.register_buffer("_partner", torch.tensor(partner, dtype=torch.long).reshape(n, n - 1), persistent=False)
+        self.register_buffer("_pair_of", torch.tensor([[pair[k, l] for l in ls] for k, ls in enumerate(partner)],
+                                                      dtype=torch.long).reshape(n, n - 1), persistent=False)
         self.init_weights = init_weights
 
     def basis_names(self) -> list[str]:
@@ -53,8 +60,11 @@ class QuadraticCritic(Critic):
 
     def features(self, error: torch.Tensor) -> torch.Tensor:
         """``σ(E)``: ``(..., n) -> (..., p)``."""
-        cross = error[..., self._rows] * error[..., self._cols]
-        return torch.cat((error**2, cross), dim=-1)
+        return self.features_sf(error.movedim(-1, 0)).movedim(0, -1)
+
+    def features_sf(self, error: torch.Tensor) -> torch.Tensor:
+        """``σ(E)`` state-first: ``(n, ...) -> (p, ...)``."""
+        return torch.cat((error**2, error[self._rows] * error[self._cols]))
 
     def value(self, error: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
         return (self.features(error) * params).sum(-1)
@@ -70,35 +80,15 @@ class QuadraticCritic(Critic):
             P[..., self._cols, self._rows] = half
         return P
 
-    def grad(self, error: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
+    def grad_sf(self, error: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
+        """``∇V̂ = 2 P E`` (19): ``∂V̂/∂E_k = 2 W_k E_k + Σ_l W_kl E_l`` with gathers (no scatter, so a compiled
+        graph fuses it)."""
         n = self.state_dim
-        g = 2.0 * params[..., :n] * error
-        if n > 1:
-            w = params[..., n:]
-            g = g.index_add(-1, self._rows, w * error[..., self._cols])
-            g = g.index_add(-1, self._cols, w * error[..., self._rows])
-        return g
+        return 2.0 * params[:n] * error + (params[self._pair_of] * error[self._partner]).sum(1)
 
-    def feature_jvp(self, error: torch.Tensor, error_rate: torch.Tensor) -> torch.Tensor:
+    def feature_jvp_sf(self, error: torch.Tensor, error_rate: torch.Tensor) -> torch.Tensor:
         r, c = self._rows, self._cols
-        cross = error[..., r] * error_rate[..., c] + error[..., c] * error_rate[..., r]
-        return torch.cat((2.0 * error * error_rate, cross), dim=-1)
-
-    def _pairs(self) -> list[tuple[int, int]]:
-        n = self.state_dim
-        return [(k, l) for k in range(n) for l in range(k + 1, n)]  # the order of triu_indices
-
-    def grad_parts(self, error: Parts, params: Parts) -> Parts:
-        n = self.state_dim
-        g = [2.0 * params[k] * error[k] for k in range(n)]
-        for w, (k, l) in zip(params[n:], self._pairs()):
-            g[k] = g[k] + w * error[l]
-            g[l] = g[l] + w * error[k]
-        return tuple(g)
-
-    def feature_jvp_parts(self, error: Parts, error_rate: Parts) -> Parts:
-        sq = [2.0 * e * r for e, r in zip(error, error_rate)]
-        return (*sq, *[error[k] * error_rate[l] + error[l] * error_rate[k] for k, l in self._pairs()])
+        return torch.cat((2.0 * error * error_rate, error[r] * error_rate[c] + error[c] * error_rate[r]))
 
 
 def _weights_table(value: float | Sequence, num_agents: int, num_params: int) -> torch.Tensor:

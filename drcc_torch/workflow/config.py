@@ -17,18 +17,18 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from drcc_torch.cost import Cost
-from drcc_torch.critics.base import Critic
-from drcc_torch.dynamics import ClosedLoop
+from drcc_torch.models.cost import Cost
+from drcc_torch.models.critics.base import Critic
+from drcc_torch.sim.field import ClosedLoop, auto_regressor, auto_sparse
 from drcc_torch.errors import ConfigError
-from drcc_torch.experiment import Experiment, initial_states
-from drcc_torch.graph import Topology
-from drcc_torch.integrators import make_integrator
-from drcc_torch.leaders import Leader
-from drcc_torch.learning import LearningLaw
-from drcc_torch.matrices import is_number
-from drcc_torch.systems import System
-from drcc_torch.trainer import SimSettings
+from drcc_torch.sim.experiment import Experiment, initial_states
+from drcc_torch.models.topology import Topology
+from drcc_torch.sim.integrators import make_integrator
+from drcc_torch.models.leaders import Leader
+from drcc_torch.models.learning import LearningLaw
+from drcc_torch.models.matrices import is_number
+from drcc_torch.models.systems import System
+from drcc_torch.sim.rollout import SimSettings
 
 __all__ = ["build_experiment", "apply_runtime", "DTYPES"]
 
@@ -92,6 +92,15 @@ def _build(cfg: DictConfig, key: str, known: dict[str, Any] | None) -> Any:
         raise ConfigError(key, str(exc).splitlines()[0]) from None
 
 
+def _sparse(value: Any, topology: Topology) -> bool:
+    """``sim.sparse``: ``auto`` (:func:`~drcc_torch.sim.field.auto_sparse`), true or false."""
+    if value == "auto":
+        return auto_sparse(topology)
+    if not isinstance(value, bool):
+        raise ConfigError("sim.sparse", f"must be auto, true or false, got {value!r}")
+    return value
+
+
 def apply_runtime(cfg: DictConfig) -> None:
     """Sets torch's thread count (``torch_threads``) and the global seed (``seed``)."""
     threads = _integer(cfg, "torch_threads")
@@ -137,8 +146,9 @@ def build_experiment(cfg: DictConfig) -> Experiment:
     integrator = make_integrator(_get(cfg, "integrator.name"))
 
     field = ClosedLoop(
-        system, topology, leader, critic, cost, learning, uncertainty, excitation, dtype=DTYPES[dtype_name], device=device,
-        sparse=_get(cfg, "sim.sparse"),
+        system, topology, leader, critic, cost, learning, uncertainty, excitation,
+        regressor=auto_regressor(critic) if learning.regressor == "auto" else learning.regressor,
+        sparse=_sparse(_get(cfg, "sim.sparse"), topology), dtype=DTYPES[dtype_name], device=device,
     )
     generator = torch.Generator().manual_seed(seed)
     x_init = initial_states(_get(cfg, "init.state"), batch_size, N, n, generator)

@@ -15,12 +15,14 @@ from dataclasses import dataclass, field
 
 import torch
 
-from drcc_torch.dynamics import ClosedLoop, Signals
 from drcc_torch.errors import ConfigError
-from drcc_torch.integrators import Integrator
-from drcc_torch.stepper import Carry, Stepper
+from drcc_torch.models.layout import flip
+from drcc_torch.sim.field import ClosedLoop, Signals
+from drcc_torch.sim.integrators import Integrator
+from drcc_torch.sim.state import RunState
+from drcc_torch.sim.stepper import Stepper
 
-__all__ = ["Rollout", "RunState", "SimSettings", "simulate", "TRAJECTORY_KEYS"]
+__all__ = ["Rollout", "SimSettings", "simulate", "TRAJECTORY_KEYS"]
 
 
 @dataclass
@@ -56,46 +58,6 @@ class SimSettings:
     @property
     def num_steps(self) -> int:
         return max(1, int(round(self.t_final / self.dt)))
-
-
-@dataclass
-class RunState:
-    """Everything a run needs to continue exactly (a checkpoint): the integrator step it has reached,
-    the joint state ``y = (x, θ, z, q)``, the running metrics and the divergence flags."""
-
-    step: int
-    y: tuple[torch.Tensor, ...]
-    track_max: torch.Tensor
-    violations: torch.Tensor
-    excess_max: torch.Tensor
-    active: torch.Tensor
-    diverged_at: torch.Tensor
-    opt: tuple[torch.Tensor, ...] = ()
-
-    @classmethod
-    def initial(cls, y0: tuple[torch.Tensor, ...], opt: tuple[torch.Tensor, ...] = ()) -> "RunState":
-        x = y0[0]
-        B, N = x.shape[:2]
-        zeros = x.new_zeros(B, N)
-        return cls(
-            0, tuple(v.clone() for v in y0), zeros, zeros.clone(), zeros.clone(),
-            torch.ones(B, dtype=torch.bool, device=x.device), torch.full((B,), math.nan, dtype=x.dtype, device=x.device),
-            tuple(opt),
-        )
-
-    def to_dict(self) -> dict:
-        return {k: (list(v) if k in ("y", "opt") else v) for k, v in self.__dict__.items()}
-
-    @classmethod
-    def from_dict(cls, d: dict, device: torch.device | str = "cpu", dtype: torch.dtype | None = None) -> "RunState":
-        def mv(v: torch.Tensor) -> torch.Tensor:
-            return v.to(device=device, dtype=dtype if (dtype is not None and v.is_floating_point()) else v.dtype)
-
-        return cls(
-            int(d["step"]), tuple(mv(v) for v in d["y"]),
-            *(mv(d[k]) for k in ("track_max", "violations", "excess_max", "active", "diverged_at")),
-            tuple(mv(v) for v in d.get("opt", ())),
-        )
 
 
 @dataclass
@@ -153,29 +115,28 @@ def simulate(
     settings: SimSettings,
     on_log: Callable[[int, float, tuple[torch.Tensor, ...], Signals], None] | None = None,
 ) -> Rollout:
-    """Runs the closed loop from ``start`` (integrator step ``start.step``) to step ``settings.num_steps``.
+    """Runs the closed loop from ``start`` (public layout, integrator step ``start.step``) to step
+    ``settings.num_steps``.
 
     Time is ``t = k·dt`` at step ``k``, so a run continued from a checkpoint sees the same times as an
     uninterrupted one. The steps between two recorded points form one chunk of the
-    :class:`~drcc_torch.stepper.Stepper` (compiled with ``settings.compile``). Recorded: every step with
-    ``k % log_every == 0`` and the last.
+    :class:`~drcc_torch.sim.stepper.Stepper` (compiled with ``settings.compile``), which runs state-first;
+    the state is turned at the start and the end, the recorded points as they are written. Recorded: every
+    step with ``k % log_every == 0`` and the last.
 
     Args:
-        on_log: called at every recorded step with ``(k, t, y, signals)``.
+        on_log: called at every recorded step with ``(k, t, y, signals)`` in public layout.
     """
     steps, dt, every = settings.num_steps, float(settings.dt), settings.log_every
     k0 = start.step
     if k0 > steps:
         raise ConfigError("sim.t_final", f"the run to continue is already at t = {k0 * dt:g}, beyond {steps * dt:g}")
     stepper = Stepper(field_, integrator, dt, settings.divergence_bound, settings.settle_time, settings.compile)
-    c = Carry(tuple(v.clone() for v in start.y), start.track_max.clone(), start.violations.clone(),
-              start.excess_max.clone(), start.active.clone(), start.diverged_at.clone(), tuple(start.opt))
-    x, params = c.y[0], c.y[1]
-    B, N = x.shape[:2]
+    x, params = start.y[0], start.y[1]
     num_logs = len(range(-(-k0 // every) * every, steps, every)) + 1
-    kw = {"dtype": x.dtype, "device": x.device}
-    t_buf = torch.empty(num_logs, **kw)
+    B, N = x.shape[:2]
     buf = {
+        "t": torch.empty(num_logs, dtype=x.dtype, device=x.device),
         "x": x.new_empty(num_logs, *x.shape),
         "x0": x.new_empty(num_logs, B, field_.state_dim),
         "error": x.new_empty(num_logs, *x.shape),
@@ -186,50 +147,47 @@ def simulate(
     }
     log_i = 0
 
-    def record(k: int, t: float, y: tuple[torch.Tensor, ...], s: Signals) -> None:
+    def record(k: int, y: tuple[torch.Tensor, ...], sig: Signals) -> None:
         nonlocal log_i
-        t_buf[log_i] = t
-        for name, value in (
-            ("x", y[0]), ("x0", s.x0), ("error", s.error), ("u", s.u), ("params", y[1]),
-            ("residual", s.residual), ("uncertainty", s.uncertainty),
-        ):
+        t = k * dt
+        y, sig = tuple(flip(v) for v in y), Signals(*(flip(v) for v in sig))
+        buf["t"][log_i] = t
+        for name, value in (("x", y[0]), ("x0", sig.x0), ("error", sig.error), ("u", sig.u), ("params", y[1]),
+                            ("residual", sig.residual), ("uncertainty", sig.uncertainty)):
             buf[name][log_i] = value
         if on_log is not None:
-            on_log(k, t, y, s)
+            on_log(k, t, y, sig)
         log_i += 1
 
     wall0 = time.perf_counter()
     with torch.no_grad():
-        k = k0
-        while k < steps:
-            n = min(every - k % every, steps - k)  # up to the next recorded step
-            y_start = c.y
-            c, s = stepper.chunk(k, c, n)
+        s = start.flipped()
+        while s.step < steps:
+            k = s.step
+            y_start = s.y
+            s, sig = stepper.chunk(s, min(every - k % every, steps - k))  # up to the next recorded step
             if k % every == 0:
-                record(k, k * dt, y_start, s)
-            k += n
-        t_end = steps * dt
-        _, s = field_(t_end, c.y)
-        record(steps, t_end, c.y, s)
-        track = torch.linalg.vector_norm(c.y[0] - s.x0[:, None, :], dim=-1)
-        if t_end >= settings.settle_time - 1e-12:
-            c = c._replace(track_max=torch.maximum(c.track_max, track))
+                record(k, y_start, sig)
+        _, sig = field_(steps * dt, s.y)
+        record(steps, s.y, sig)
+        track = torch.linalg.vector_norm(s.y[0] - sig.x0[:, None], dim=0)
+        if steps * dt >= settings.settle_time - 1e-12:
+            s = s._replace(track_max=torch.maximum(s.track_max, track))
+        final = s.flipped()
     wall = time.perf_counter() - wall0
 
-    y = c.y
-    final = RunState(steps, y, c.track_max, c.violations, c.excess_max, c.active, c.diverged_at, c.opt)
+    q = final.y[3]
     metrics = {
-        "tracking_error_final": track,
-        "consensus_error_final": torch.linalg.vector_norm(s.error, dim=-1),
-        "tracking_error_max_after_settle": c.track_max,
-        "iae": y[3][..., 0],
-        "control_energy": y[3][..., 1],
-        "hjb_residual_final": s.residual,
-        "bound_violation_rate": c.violations / max(steps, 1),
-        "bound_excess_max": c.excess_max,
+        "tracking_error_final": flip(track),
+        "consensus_error_final": flip(torch.linalg.vector_norm(sig.error, dim=0)),
+        "tracking_error_max_after_settle": final.track_max,
+        "iae": q[..., 0],
+        "control_energy": q[..., 1],
+        "hjb_residual_final": flip(sig.residual),
+        "bound_violation_rate": final.violations / max(steps, 1),
+        "bound_excess_max": final.excess_max,
     }
     return Rollout(
-        t=t_buf[:log_i],
         **{name: b[:log_i] for name, b in buf.items()},
         final=final,
         metrics=metrics,

@@ -2,7 +2,7 @@
 
 Basis order (what :meth:`PolynomialCritic.basis_names` returns):
 
-1. the degree-2 block, exactly the :class:`~drcc_torch.critics.QuadraticCritic` order: the squares
+1. the degree-2 block, exactly the :class:`~drcc_torch.models.critics.QuadraticCritic` order: the squares
    ``E_k²`` for ``k = 1..n``, then the cross terms ``E_k E_l`` (``k < l``) in lexicographic order;
 2. then, for each even degree ``d = 4, 6, …, degree`` in turn, every monomial ``Π_k E_k^{a_k}`` with
    ``Σ a_k = d``, its exponent tuples ``(a_1, …, a_n)`` in *descending lexicographic* order, i.e.
@@ -25,8 +25,8 @@ from collections.abc import Iterator, Sequence
 
 import torch
 
-from drcc_torch.critics.base import Critic
-from drcc_torch.critics.quadratic import QuadraticCritic, _weights_table
+from drcc_torch.models.critics.base import Critic
+from drcc_torch.models.critics.quadratic import QuadraticCritic, _weights_table
 from drcc_torch.errors import ConfigError
 
 __all__ = ["PolynomialCritic", "exponent_tuples", "num_monomials"]

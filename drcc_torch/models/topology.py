@@ -13,9 +13,10 @@ import numpy as np
 import torch
 
 from drcc_torch.errors import ConfigError
-from drcc_torch.matrices import SMALL
+from drcc_torch.models.layout import flip
+from drcc_torch.models.matrices import SMALL
 
-__all__ = ["Topology", "NeighborSum"]
+__all__ = ["Topology", "NeighborSum", "GraphOps"]
 
 
 def _as_matrix(value: object, key: str) -> np.ndarray:
@@ -104,19 +105,15 @@ class Topology:
         """``|N_i|``."""
         return (self.adjacency_np > 0).sum(axis=1).astype(np.float64)
 
-    def tensors(self, dtype: torch.dtype = torch.float64, device: str | torch.device = "cpu") -> dict:
-        """The graph quantities as tensors: adjacency, pinning, degree, neighbor mask, neighbor count."""
+    def ops(self, dtype: torch.dtype = torch.float64, device: str | torch.device = "cpu", sparse: bool = False) -> "GraphOps":
+        """The graph's tensors and neighbour sums on ``device``, for the state-first simulation."""
+        return GraphOps(self, dtype, device, sparse)
 
-        def t(arr: np.ndarray) -> torch.Tensor:
-            return torch.as_tensor(arr, dtype=dtype, device=device)
-
-        return {
-            "adjacency": t(self.adjacency_np),
-            "pinning": t(self.pinning_np),
-            "degree": t(self.degree_np),
-            "neighbor_mask": t((self.adjacency_np > 0).astype(np.float64)),
-            "num_neighbors": t(self.num_neighbors_np),
-        }
+    def consensus_error(self, x: torch.Tensor, x0: torch.Tensor) -> torch.Tensor:
+        """(3) for follower states ``x (B, N, n)`` and leader states ``x0 (B, n)``: ``(B, N, n)`` (through
+        :meth:`GraphOps.error`)."""
+        ops = self.ops(x.dtype, x.device)
+        return flip(ops.error(flip(x), flip(x0)))
 
     @classmethod
     def ring(cls, num_agents: int, weight: float = 1.0, pinned: Sequence[int] = (0,)) -> "Topology":
@@ -153,56 +150,66 @@ class Topology:
     def num_edges(self) -> int:
         return int((self.adjacency_np > 0).sum())
 
-    @staticmethod
-    def consensus_error(
-        x: torch.Tensor, x0: torch.Tensor, adjacency: torch.Tensor, pinning: torch.Tensor
-    ) -> torch.Tensor:
-        """Local neighbourhood consensus error (3): ``E = (D + C) x − A x − C x0``.
-
-        Args:
-            x: follower states ``(B, N, n)``; x0: leader state ``(B, n)``.
-        Returns:
-            ``(B, N, n)``.
-        """
-        lc = adjacency.sum(dim=1) + pinning
-        return lc[:, None] * x - torch.matmul(adjacency, x) - pinning[:, None] * x0[:, None, :]
-
     def __repr__(self) -> str:
         return f"Topology(N={self.num_agents}, degree={self.degree_np.tolist()}, pinning={self.pinning_np.tolist()})"
 
 
 class NeighborSum:
-    """``v ↦ Σ_j w_ij v_j`` along the agent axis (dim 1) of ``v (B, N, ...)``, for weights ``w (N, N)``.
+    """``v ↦ Σ_j w_ij v_j`` along the agent axis of a state-first ``v (..., N, B)``, for weights ``w (N, N)``.
 
     ``sparse=False``: dense, ``O(N²)`` (a broadcast sum up to ``matrices.SMALL`` followers, else a
     matmul). ``sparse=True``: a gather over the edge list and an ``index_add``, ``O(edges)`` — the choice
     for large sparse graphs.
     """
 
-    def __init__(self, weights: torch.Tensor, sparse: bool,
-                 edges: tuple[torch.Tensor, torch.Tensor] | None = None) -> None:
-        """``edges``: the ``(dst, src)`` index pair of the nonzero weights, if known (e.g. from the host's
-        copy of the graph); else read from ``weights`` (a device synchronisation)."""
+    def __init__(self, weights: torch.Tensor, sparse: bool, edges: tuple[torch.Tensor, torch.Tensor]) -> None:
+        """``edges``: the ``(dst, src)`` index pair of the nonzero weights (from the host's copy of the graph,
+        so that no device synchronisation is needed)."""
         self.sparse = bool(sparse)
         if self.sparse:
-            dst, src = edges if edges is not None else torch.nonzero(weights, as_tuple=True)
-            self.dst, self.src, self.w = dst, src, weights[dst, src]
+            self.dst, self.src = edges
+            self.w = weights[self.dst, self.src][:, None]
         else:
             self.weights = weights
 
     def __call__(self, v: torch.Tensor) -> torch.Tensor:
-        return self._sum(v, 1)
-
-    def rows(self, v: torch.Tensor) -> torch.Tensor:
-        """The same sum along the first axis of ``v (N, ...)`` (the component layout of drcc_torch.parts)."""
-        return self._sum(v, 0)
-
-    def _sum(self, v: torch.Tensor, axis: int) -> torch.Tensor:
-        tail = [1] * (v.ndim - axis - 1)  # the axes after the agent axis
         if not self.sparse:
             w = self.weights
             if w.shape[0] <= SMALL:  # broadcast and sum: fuses in a compiled graph (see matrices.SMALL)
-                return (w.view(*w.shape, *tail) * v.unsqueeze(axis)).sum(axis + 1)
-            return torch.matmul(w, v) if v.ndim > axis + 1 else v @ w.mT
-        contrib = v.index_select(axis, self.src) * self.w.view(-1, *tail)
-        return torch.zeros_like(v).index_add_(axis, self.dst, contrib)
+                return (w[:, :, None] * v[..., None, :, :]).sum(-2)
+            return torch.matmul(w, v)
+        contrib = v.index_select(-2, self.src) * self.w
+        return torch.zeros_like(v).index_add_(-2, self.dst, contrib)
+
+
+class GraphOps:
+    """The topology on a device, state-first: per-agent constants ``(N, 1)`` and the neighbour sums.
+
+    Attributes:
+        lc: ``d_i + c_i``; pinning: ``c_i``; num_neighbors: ``|N_i|``; mix: ``Σ_j a_ij v_j``; mix_mask:
+        ``Σ_{j∈N_i} v_j``; mix_sq: ``Σ_j a_ij² v_j``.
+    """
+
+    def __init__(self, topology: Topology, dtype: torch.dtype, device: str | torch.device, sparse: bool) -> None:
+        def t(arr: np.ndarray) -> torch.Tensor:
+            return torch.as_tensor(arr, dtype=dtype, device=device)
+
+        a = topology.adjacency_np
+        self.sparse = bool(sparse)
+        self.adjacency = t(a)
+        self.pinning = t(topology.pinning_np)[:, None]
+        self.lc = t(topology.degree_np)[:, None] + self.pinning
+        self.num_neighbors = t(topology.num_neighbors_np)[:, None]
+        edges = tuple(torch.as_tensor(i, device=device) for i in np.nonzero(a))  # a_ij > 0
+        self.mix = NeighborSum(self.adjacency, sparse, edges)
+        self.mix_mask = NeighborSum(t((a > 0).astype(np.float64)), sparse, edges)
+        self.mix_sq = NeighborSum(self.adjacency**2, sparse, edges)
+
+    def error(self, x: torch.Tensor, x0: torch.Tensor, x_neighbors: torch.Tensor | None = None) -> torch.Tensor:
+        """(3): ``E = (D + C) x − A x − C x0`` for ``x (n, N, B)`` and ``x0 (n, B)``; ``(n, N, B)``.
+
+        The same linear map gives the error rate (6) from the followers' and the leader's rates;
+        ``x_neighbors`` is what the neighbours contribute when it differs from ``x`` (their controls held
+        fixed for the regressor of (23))."""
+        x_nb = x if x_neighbors is None else x_neighbors
+        return self.lc * x - self.mix(x_nb) - self.pinning * x0[:, None]

@@ -1,7 +1,8 @@
 """Leader trajectories ``x_0(t)`` (2), (31) (DESIGN §4, §7.2).
 
-Every leader exposes ``state_dim``, an internal state for the integrator (``init_state``; empty for
-leaders given in closed form) and ``evaluate(t, z) -> (x0, x0_rate, z_rate)``. Leaders in closed form
+Every leader exposes ``state_dim``, an internal state for the integrator (``init_state``, ``(B, k)``; empty
+for leaders given in closed form) and ``evaluate(t, z) -> (x0, x0_rate, z_rate)`` on the state-first
+leader state ``z (k, B)`` (:mod:`drcc_torch.models.layout`): ``x0`` and ``x0_rate`` ``(n, B)``. Leaders in closed form
 also offer ``state(t)`` and ``rate(t)``; ``rate`` is always the exact time derivative of ``state``.
 """
 
@@ -15,7 +16,7 @@ import torch
 from torch import nn
 
 from drcc_torch.errors import ConfigError
-from drcc_torch.matrices import matvec
+from drcc_torch.models.matrices import matvec
 
 __all__ = ["Leader", "PaperLeader", "OriginLeader", "LinearLeader"]
 
@@ -40,11 +41,9 @@ class Leader(nn.Module):
     def evaluate(
         self, t: torch.Tensor, z: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """``(x0 (B, n), x0_rate (B, n), z_rate (B, k))`` at time ``t`` and leader state ``z``."""
-        batch = z.shape[0]
-        x0 = self.state(t).to(z).expand(batch, self.state_dim)
-        rate = self.rate(t).to(z).expand(batch, self.state_dim)
-        return x0, rate, z
+        """``(x0 (n, B), x0_rate (n, B), z_rate (k, B))`` at time ``t`` and state-first leader state ``z (k, B)``."""
+        shape = (self.state_dim, z.shape[-1])
+        return self.state(t).to(z)[:, None].expand(shape), self.rate(t).to(z)[:, None].expand(shape), z
 
 
 class PaperLeader(Leader):
@@ -84,7 +83,7 @@ class PaperLeader(Leader):
             both = torch.stack([torch.stack(state), torch.stack(rate)]).to(z.dtype)
         else:  # one small host-to-device copy instead of a dozen 0-d operations
             both = torch.tensor([state, rate], dtype=z.dtype, device=z.device)
-        return both[0].expand(z.shape[0], 2), both[1].expand(z.shape[0], 2), z
+        return both[0, :, None].expand(2, z.shape[-1]), both[1, :, None].expand(2, z.shape[-1]), z
 
 
 class OriginLeader(Leader):
@@ -101,7 +100,7 @@ class OriginLeader(Leader):
         return torch.zeros(self.state_dim, dtype=torch.float64)
 
     def evaluate(self, t: torch.Tensor, z: torch.Tensor):  # noqa: D102 - no work for a fixed point
-        zero = z.new_zeros(z.shape[0], self.state_dim)
+        zero = z.new_zeros(self.state_dim, 1).expand(self.state_dim, z.shape[-1])
         return zero, zero, z
 
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import torch
 
-from drcc_torch.matrices import as_matrix, require_positive_definite
+from drcc_torch.models.matrices import as_matrix, require_positive_definite
 
 __all__ = ["Cost"]
 

@@ -15,7 +15,7 @@ import torch
 from torch.utils.tensorboard import SummaryWriter
 from torch.utils.tensorboard.summary import hparams as hparams_summary
 
-from drcc_torch.dynamics import Signals
+from drcc_torch.sim.field import Signals
 from drcc_torch.errors import ConfigError
 
 __all__ = ["TensorBoardLogger", "NullLogger", "MAX_WEIGHTS"]

@@ -3,17 +3,20 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import torch
 
-from drcc_torch.dynamics import ClosedLoop, Signals
+from drcc_torch.models.learning import Frozen
+from drcc_torch.sim.field import ClosedLoop, Signals
 from drcc_torch.errors import ConfigError
-from drcc_torch.integrators import Integrator
-from drcc_torch.matrices import is_number
-from drcc_torch.trainer import Rollout, RunState, SimSettings, simulate
+from drcc_torch.sim.integrators import Integrator
+from drcc_torch.models.matrices import is_number
+from drcc_torch.sim.rollout import Rollout, SimSettings, simulate
+from drcc_torch.sim.state import RunState
 
 __all__ = ["Experiment", "initial_states"]
 
@@ -104,9 +107,23 @@ class Experiment:
             start = RunState.initial(y0, law.init_state(y0[1]) if law.discrete else ())
         return simulate(self.field, start, self.integrator, self.settings, on_log=on_log)
 
+    def replace(self, **changes: Any) -> "Experiment":
+        """A copy with some attributes replaced: ``x_init``, ``params_init``, ``integrator``, ``settings``,
+        ``config``, or a component or setting of the field (``system``, ``topology``, ``leader``, ``critic``,
+        ``cost``, ``learning``, ``uncertainty``, ``excitation``, ``regressor``, ``sparse``), which builds a new
+        field; the original is unchanged."""
+        own = {f.name for f in dataclasses.fields(self)}
+        parts = {k: changes.pop(k) for k in list(changes) if k not in own}
+        field_ = self.field.replace(**parts) if parts else self.field
+        return dataclasses.replace(self, **{"field": field_, **changes})
+
     def with_initial_states(self, x_init: torch.Tensor | Sequence) -> "Experiment":
         """A copy that starts from other follower states (``(B, N, n)``), keeping everything else."""
         x = torch.as_tensor(x_init, dtype=torch.float64)
-        B = x.shape[0]
-        params = self.params_init[:1].expand(B, *self.params_init.shape[1:]).clone()
-        return Experiment(self.field, x, params, self.integrator, self.settings, self.config)
+        return self.replace(x_init=x, params_init=self.params_init[:1].expand(x.shape[0], *self.params_init.shape[1:]).clone())
+
+    def frozen(self, params: torch.Tensor | None = None) -> "Experiment":
+        """The same experiment with learning off (:class:`~drcc_torch.models.learning.Frozen`), the critic held
+        at ``params`` (``(N, p)`` for every batch element; default: the initial parameters)."""
+        init = self.params_init if params is None else params.to(self.params_init).expand_as(self.params_init).clone()
+        return self.replace(learning=Frozen.like(self.field.learning), params_init=init)

@@ -9,8 +9,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from drcc_torch.experiment import Experiment
-from drcc_torch.trainer import TRAJECTORY_KEYS, Rollout, RunState
+from drcc_torch.sim.experiment import Experiment
+from drcc_torch.sim.rollout import TRAJECTORY_KEYS, Rollout
+from drcc_torch.sim.state import RunState
 
 __all__ = ["results_dict", "write_run", "read_checkpoint", "read_trajectory", "CHECKPOINT_VERSION"]
 

@@ -5,19 +5,21 @@ from __future__ import annotations
 import torch
 
 from drcc_torch.errors import ConfigError
-from drcc_torch.matrices import is_number
-from drcc_torch.parts import Parts, join, split, total
+from drcc_torch.models.matrices import is_number
 
-__all__ = ["LearningLaw", "NormalizedGradient", "Adam", "REGRESSORS"]
+__all__ = ["LearningLaw", "NormalizedGradient", "Adam", "Frozen", "REGRESSORS"]
 
 REGRESSORS = ("auto", "analytic", "autograd")
 
 
 class LearningLaw:
     """Base of the learning laws. Continuous laws (``discrete = False``) give ``θ̇`` to the integrator;
-    discrete ones update ``θ`` between integrator steps from the gradient ``e_i Φ_i`` of ``½ e_i²``."""
+    discrete ones update ``θ`` between integrator steps from the gradient ``e_i Φ_i`` of ``½ e_i²``; a law
+    with ``learns = False`` holds ``θ`` fixed (:class:`Frozen`). Tensors are state-first: the residual
+    ``(N, B)``, ``θ`` and ``Φ`` ``(p, N, B)`` (:mod:`drcc_torch.models.layout`)."""
 
     discrete: bool = False
+    learns: bool = True
     include_gamma: bool = True
     regressor: str = "auto"
 
@@ -29,10 +31,9 @@ class LearningLaw:
         self.include_gamma = include_gamma
         self.regressor = regressor
 
-    def param_rate_parts(self, residual: torch.Tensor, regressor: Parts) -> Parts:
-        """A continuous law's ``θ̇`` with the residual ``(N, B)``, ``Φ`` and the result as ``p`` components
-        ``(N, B)`` (the compiled fast path's layout, drcc_torch.parts)."""
-        return split(self.param_rate(residual.T, join(regressor)))
+    def param_rate(self, residual: torch.Tensor, regressor: torch.Tensor) -> torch.Tensor:
+        """A continuous law's ``θ̇`` from the residual ``e (N, B)`` and the regressor ``Φ (p, N, B)``."""
+        raise NotImplementedError
 
 
 class NormalizedGradient(LearningLaw):
@@ -54,14 +55,9 @@ class NormalizedGradient(LearningLaw):
         self.alpha = float(alpha)
 
     def param_rate(self, residual: torch.Tensor, regressor: torch.Tensor) -> torch.Tensor:
-        """``(B, N), (B, N, p) -> (B, N, p)``."""
-        norm = 1.0 + (regressor * regressor).sum(-1)
-        return (-self.alpha * residual / norm**2)[..., None] * regressor
-
-    def param_rate_parts(self, residual: torch.Tensor, regressor: Parts) -> Parts:
-        norm = 1.0 + total([phi * phi for phi in regressor])
-        scale = -self.alpha * residual / norm**2
-        return tuple(scale * phi for phi in regressor)
+        """(23): ``(N, B), (p, N, B) -> (p, N, B)``."""
+        norm = 1.0 + (regressor * regressor).sum(0)
+        return (-self.alpha * residual / norm**2) * regressor
 
 
 class Adam(LearningLaw):
@@ -110,3 +106,18 @@ class Adam(LearningLaw):
         m_hat = m / (1 - b1**count)
         v_hat = v / (1 - b2**count)
         return params - self.lr * m_hat / (v_hat.sqrt() + self.eps), (m, v, count)
+
+
+class Frozen(LearningLaw):
+    """No learning: ``θ`` stays at its initial value (a frozen evaluation of a learned or initial critic).
+    The residual (22) is still computed, with ``Γ_i`` as ``include_gamma`` says, for the record."""
+
+    learns = False
+
+    def __init__(self, include_gamma: bool = True) -> None:
+        self._common(include_gamma, "auto")
+
+    @classmethod
+    def like(cls, law: LearningLaw) -> "Frozen":
+        """The frozen counterpart of ``law`` (the same residual)."""
+        return cls(include_gamma=law.include_gamma)

@@ -1,11 +1,14 @@
 """Control-affine follower models ``ẋ = F(x) + G(x)(u + Π(x))`` (1) (DESIGN §4).
 
 A system is an ``nn.Module`` with ``state_dim`` (``n``), ``input_dim`` (``m``), ``input_bound`` (``Ḡ`` of
-Assumption 2, a scalar or one value per agent), ``drift(x) -> (..., n)`` and ``input_matrix(x) ->
-(..., n, m)`` for any leading batch dimensions. Parameters given per agent have shape ``(N,)`` and then
-``x`` must carry the agent axis just before the state axis: ``(..., N, n)``. ``drift_parts`` and
-``input_matrix_parts`` are the same maps in the component layout of ``sim.compile``'s fast path
-(:mod:`drcc_torch.parts`); a system of one's own may leave them to the base class (join, call, split).
+Assumption 2, a scalar or one value per agent) and the maps ``F`` and ``G`` in one of two conventions
+(:mod:`drcc_torch.models.layout`); the base class derives the other:
+
+- public: ``drift(x) -> (..., n)`` and ``input_matrix(x) -> (..., n, m)`` for ``x (..., n)`` — parameters
+  given per agent have shape ``(N,)`` and then ``x`` carries the agent axis just before the state axis;
+- state-first (what the simulation calls; faster): ``drift_sf(x) -> (n, N, B)`` and ``input_matrix_sf(x) ->
+  (n, m, N, B)`` (or size-1 axes where constant) for ``x (n, N, B)``; per-agent parameters as
+  :func:`~drcc_torch.models.layout.per_agent` ``(N, 1)``.
 """
 
 from __future__ import annotations
@@ -17,8 +20,8 @@ import torch
 from torch import nn
 
 from drcc_torch.errors import ConfigError
-from drcc_torch.matrices import matvec
-from drcc_torch.parts import Parts, join, lin, per_agent, split
+from drcc_torch.models.layout import per_agent, public_call, state_first_call
+from drcc_torch.models.matrices import matvec
 
 __all__ = ["System", "SingleLinkArm", "VL2010", "LinearSystem"]
 
@@ -26,7 +29,8 @@ Scalar = float | Sequence[float]
 
 
 class System(nn.Module):
-    """Base class of control-affine follower models."""
+    """Base class of control-affine follower models: override ``drift``/``input_matrix`` (public) or
+    ``drift_sf``/``input_matrix_sf`` (state-first)."""
 
     state_dim: int
     input_dim: int
@@ -38,22 +42,26 @@ class System(nn.Module):
 
     def drift(self, x: torch.Tensor) -> torch.Tensor:
         """``F(x)``: ``(..., n) -> (..., n)``."""
-        raise NotImplementedError
+        return public_call(self._own("drift_sf"), x, out_axes=1)
 
     def input_matrix(self, x: torch.Tensor) -> torch.Tensor:
         """``G(x)``: ``(..., n) -> (..., n, m)``."""
-        raise NotImplementedError
+        return public_call(self._own("input_matrix_sf"), x, out_axes=2)
 
-    # the component layout of the compiled fast path (drcc_torch.parts); overriding is optional (speed only)
-    def drift_parts(self, x: Parts) -> Parts:
-        """``F(x)`` with ``x`` and the result as ``n`` components of shape ``(N, B)`` (per-agent
-        parameters then broadcast as ``(N, 1)``: :func:`drcc_torch.parts.per_agent`)."""
-        return split(self.drift(join(x)))
+    def drift_sf(self, x: torch.Tensor) -> torch.Tensor:
+        """``F(x)`` state-first: ``(n, N, B) -> (n, N, B)``."""
+        return state_first_call(self._own("drift"), x, out_axes=1)
 
-    def input_matrix_parts(self, x: Parts) -> tuple[tuple[torch.Tensor | float, ...], ...]:
-        """``G(x)`` as ``n`` rows of ``m`` entries: tensors that broadcast to ``(N, B)``, or numbers (folded)."""
-        G = self.input_matrix(join(x))
-        return tuple(split(row) for row in G.unbind(-2))
+    def input_matrix_sf(self, x: torch.Tensor) -> torch.Tensor:
+        """``G(x)`` state-first: ``(n, N, B) -> (n, m, N, B)``."""
+        return state_first_call(self._own("input_matrix"), x, out_axes=2)
+
+    def _own(self, name: str):
+        """The subclass's own ``name`` (the convention it implements), or an error naming what is missing."""
+        if getattr(type(self), name) is getattr(System, name):
+            base = name.removesuffix("_sf")
+            raise NotImplementedError(f"{type(self).__name__} implements neither {base} nor {base}_sf")
+        return getattr(self, name)
 
 
 def _param(value: Scalar, key: str) -> torch.Tensor:
@@ -98,20 +106,13 @@ class SingleLinkArm(System):
     def input_bound(self) -> torch.Tensor:
         return self.gain.abs()
 
-    def drift(self, x: torch.Tensor) -> torch.Tensor:
-        x1, x2 = x[..., 0], x[..., 1]
-        return torch.stack((x2, -self.gravity * torch.sin(x1) - self.damping * x2), dim=-1)
-
-    def input_matrix(self, x: torch.Tensor) -> torch.Tensor:
-        g = (self.gain * torch.ones_like(x[..., 0]))
-        return torch.stack((torch.zeros_like(g), g), dim=-1)[..., None]
-
-    def drift_parts(self, x: Parts) -> Parts:
+    def drift_sf(self, x: torch.Tensor) -> torch.Tensor:
         x1, x2 = x
-        return x2, -per_agent(self.gravity) * torch.sin(x1) - per_agent(self.damping) * x2
+        return torch.stack((x2, -per_agent(self.gravity) * torch.sin(x1) - per_agent(self.damping) * x2))
 
-    def input_matrix_parts(self, x: Parts) -> tuple[tuple[torch.Tensor | float, ...], ...]:
-        return (0.0,), (per_agent(self.gain),)
+    def input_matrix_sf(self, x: torch.Tensor) -> torch.Tensor:
+        g = per_agent(self.gain)
+        return torch.stack((torch.zeros_like(g), g))[:, None]
 
 
 class VL2010(System):
@@ -127,22 +128,14 @@ class VL2010(System):
     def input_bound(self) -> torch.Tensor:
         return torch.tensor(3.0, dtype=torch.float64)
 
-    def drift(self, x: torch.Tensor) -> torch.Tensor:
-        x1, x2 = x[..., 0], x[..., 1]
-        c = torch.cos(2 * x1) + 2
-        return torch.stack((-x1 + x2, -0.5 * x1 - 0.5 * x2 * (1 - c**2)), dim=-1)
-
-    def input_matrix(self, x: torch.Tensor) -> torch.Tensor:
-        c = torch.cos(2 * x[..., 0]) + 2
-        return torch.stack((torch.zeros_like(c), c), dim=-1)[..., None]
-
-    def drift_parts(self, x: Parts) -> Parts:
+    def drift_sf(self, x: torch.Tensor) -> torch.Tensor:
         x1, x2 = x
         c = torch.cos(2 * x1) + 2
-        return -x1 + x2, -0.5 * x1 - 0.5 * x2 * (1 - c**2)
+        return torch.stack((-x1 + x2, -0.5 * x1 - 0.5 * x2 * (1 - c**2)))
 
-    def input_matrix_parts(self, x: Parts) -> tuple[tuple[torch.Tensor | float, ...], ...]:
-        return (0.0,), (torch.cos(2 * x[0]) + 2,)
+    def input_matrix_sf(self, x: torch.Tensor) -> torch.Tensor:
+        c = torch.cos(2 * x[0]) + 2
+        return torch.stack((torch.zeros_like(c), c))[:, None]
 
     @staticmethod
     def optimal_weights() -> list[float]:
@@ -171,23 +164,16 @@ class LinearSystem(System):
         self.input_dim = int(b.shape[1])
         self.register_buffer("A", a)
         self.register_buffer("B", b)
-        self._rows = a.tolist(), b.tolist()  # numbers for the component layout (folded when compiled)
 
     @property
     def input_bound(self) -> torch.Tensor:
         return torch.linalg.matrix_norm(self.B, ord=2)
 
-    def drift(self, x: torch.Tensor) -> torch.Tensor:
+    def drift_sf(self, x: torch.Tensor) -> torch.Tensor:
         return matvec(self.A, x)
 
-    def input_matrix(self, x: torch.Tensor) -> torch.Tensor:
-        return self.B.expand(*x.shape[:-1], *self.B.shape)
-
-    def drift_parts(self, x: Parts) -> Parts:
-        return lin(self._rows[0], x)
-
-    def input_matrix_parts(self, x: Parts) -> tuple[tuple[torch.Tensor | float, ...], ...]:
-        return tuple(tuple(row) for row in self._rows[1])
+    def input_matrix_sf(self, x: torch.Tensor) -> torch.Tensor:
+        return self.B[:, :, None, None]
 
 
 def _matrix(value: object, key: str) -> torch.Tensor:

@@ -1,8 +1,0 @@
-"""Critics: value-function approximators that learn online by (23)."""
-
-from drcc_torch.critics.base import Critic
-from drcc_torch.critics.mlp import MLPCritic
-from drcc_torch.critics.polynomial import PolynomialCritic
-from drcc_torch.critics.quadratic import QuadraticCritic
-
-__all__ = ["Critic", "QuadraticCritic", "PolynomialCritic", "MLPCritic"]

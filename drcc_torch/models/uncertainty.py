@@ -1,0 +1,129 @@
+"""Matched uncertainty ``Π_i(x_i)``, its bound ``Π̄_i(x_i)`` (Assumption 1) and ``Γ_i`` (Sec. III-A).
+
+An uncertainty is an ``nn.Module`` called as ``uncertainty(x) -> (..., m)`` with ``bound(x) -> (...)``
+(public convention), or implements ``perturbation_sf(x) -> (m, N, B)`` and ``bound_sf(x) -> (N, B)`` on
+state-first ``x (n, N, B)`` (what the simulation calls; :mod:`drcc_torch.models.layout`); the base class
+derives the other. It enters the real plant (1) only; the learner sees it through ``Γ_i`` alone.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from drcc_torch.errors import ConfigError
+from drcc_torch.models.layout import public_call, state_first_call
+from drcc_torch.models.topology import GraphOps
+
+__all__ = ["Uncertainty", "PaperUncertainty", "NoUncertainty", "RandomSinusoidalUncertainty", "gamma"]
+
+
+class Uncertainty(nn.Module):
+    """Base class; subclasses define ``forward(x)`` and ``bound(x)``, or ``perturbation_sf`` and ``bound_sf``."""
+
+    input_dim: int = 1
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``Π(x)``: ``(..., n) -> (..., m)``."""
+        return public_call(self._own("perturbation_sf"), x, out_axes=1)
+
+    def bound(self, x: torch.Tensor) -> torch.Tensor:
+        """``Π̄(x)``: ``(..., n) -> (...)``."""
+        return public_call(self._own("bound_sf"), x, out_axes=0)
+
+    def perturbation_sf(self, x: torch.Tensor) -> torch.Tensor:
+        """``Π(x)`` state-first: ``(n, N, B) -> (m, N, B)``."""
+        return state_first_call(self._own("forward"), x, out_axes=1)
+
+    def bound_sf(self, x: torch.Tensor) -> torch.Tensor:
+        """``Π̄(x)`` state-first: ``(n, N, B) -> (N, B)``."""
+        return state_first_call(self._own("bound"), x, out_axes=0)
+
+    def _own(self, name: str):
+        if getattr(type(self), name) is getattr(Uncertainty, name):
+            raise NotImplementedError(f"{type(self).__name__} must implement forward and bound, or perturbation_sf and bound_sf")
+        return getattr(self, name)
+
+
+class PaperUncertainty(Uncertainty):
+    """``d = scale · 5 sin(x1) cos(x2)`` with the paper's bound ``Π̄ = bound_scale · ‖x‖``.
+
+    With ``bound_scale = 1`` (as printed) Assumption 1 fails wherever ``|5 sin x1 cos x2| > ‖x‖``
+    (DESIGN §7.7); ``bound_scale = 5`` satisfies it. ``scale`` multiplies the uncertainty only.
+    """
+
+    def __init__(self, scale: float | list[float] = 1.0, bound_scale: float = 1.0) -> None:
+        super().__init__()
+        if isinstance(scale, (int, float)) and not isinstance(scale, bool):
+            self.scale = float(scale)
+        else:  # one scale per batch element: (B,), the state-first layout's last axis
+            try:
+                self.register_buffer("scale", torch.as_tensor(scale, dtype=torch.float64).reshape(-1))
+            except (TypeError, ValueError, RuntimeError):
+                raise ConfigError("uncertainty.scale", f"must be a number or a list (one per batch element), got {scale!r}") from None
+        if isinstance(bound_scale, bool) or not isinstance(bound_scale, (int, float)):
+            raise ConfigError("uncertainty.bound_scale", f"must be a number, got {bound_scale!r}")
+        self.bound_scale = float(bound_scale)
+
+    def perturbation_sf(self, x: torch.Tensor) -> torch.Tensor:
+        return (self.scale * 5.0 * torch.sin(x[0]) * torch.cos(x[1]))[None]
+
+    def bound_sf(self, x: torch.Tensor) -> torch.Tensor:
+        return self.bound_scale * torch.linalg.vector_norm(x, dim=0)
+
+
+class NoUncertainty(Uncertainty):
+    """``Π = 0``, ``Π̄ = 0``: the nominal plant (5)."""
+
+    def __init__(self, input_dim: int = 1) -> None:
+        super().__init__()
+        self.input_dim = int(input_dim)
+
+    def perturbation_sf(self, x: torch.Tensor) -> torch.Tensor:
+        return x.new_zeros(self.input_dim, 1, 1)
+
+    def bound_sf(self, x: torch.Tensor) -> torch.Tensor:
+        return x.new_zeros(1, 1)
+
+
+def gamma(bound_sq: torch.Tensor, input_bound: torch.Tensor | float, graph: GraphOps) -> torch.Tensor:
+    """``Γ_i = ½ Ḡ_i² (d_i + c_i)² Π̄_i² + ½ |N_i| Σ_{j∈N_i} a_ij² Ḡ_j² Π̄_j²`` (DESIGN §7.5).
+
+    Args:
+        bound_sq: ``Π̄_i²(x_i)``, state-first ``(N, B)``; input_bound: ``Ḡ``, a scalar or
+        :func:`~drcc_torch.models.layout.per_agent` ``(N, 1)``; graph: the topology's tensors.
+    Returns:
+        ``(N, B)``.
+    """
+    v = input_bound**2 * bound_sq
+    return 0.5 * graph.lc**2 * v + 0.5 * graph.num_neighbors * graph.mix_sq(v)
+
+
+class RandomSinusoidalUncertainty(Uncertainty):
+    """Random matched uncertainties within the paper's bound: ``Π_i(x) = ρ_bi ‖x‖ sin(ω_biᵀ x + φ_bi)``.
+
+    ``ρ ∈ [0, 1]``, ``ω ∈ [−3, 3]ⁿ`` and ``φ ∈ [0, 2π)`` are drawn per batch element and follower from
+    ``seed``, so ``|Π_i| ≤ Π̄_i = bound_scale·‖x‖`` holds whenever ``bound_scale ≥ 1`` (Assumption 1 with
+    the paper's bound). Needs state-first ``x`` of shape ``(n, N, B)`` (public: ``(B, N, n)``) with the sizes
+    given here.
+    """
+
+    def __init__(self, batch_size: int, num_agents: int, state_dim: int = 2, seed: int = 0, bound_scale: float = 1.0) -> None:
+        super().__init__()
+        gen = torch.Generator().manual_seed(int(seed))
+        shape = (int(batch_size), int(num_agents))
+        rho = torch.rand(*shape, generator=gen, dtype=torch.float64)
+        omega = (torch.rand(*shape, int(state_dim), generator=gen, dtype=torch.float64) * 2 - 1) * 3
+        phase = torch.rand(*shape, generator=gen, dtype=torch.float64) * 2 * torch.pi
+        # the same draws as ever, stored state-first: (N, B) and (n, N, B)
+        self.register_buffer("rho", rho.T.contiguous())
+        self.register_buffer("omega", omega.permute(2, 1, 0).contiguous())
+        self.register_buffer("phase", phase.T.contiguous())
+        self.bound_scale = float(bound_scale)
+
+    def perturbation_sf(self, x: torch.Tensor) -> torch.Tensor:
+        norm = torch.linalg.vector_norm(x, dim=0)
+        return (self.rho * norm * torch.sin((self.omega * x).sum(0) + self.phase))[None]
+
+    def bound_sf(self, x: torch.Tensor) -> torch.Tensor:
+        return self.bound_scale * torch.linalg.vector_norm(x, dim=0)

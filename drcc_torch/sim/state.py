@@ -1,0 +1,70 @@
+"""The one state type of a run: what a step changes, what a checkpoint holds (DESIGN §3, §6)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import NamedTuple
+
+import torch
+from torch.utils._pytree import tree_map
+
+from drcc_torch.models.layout import flip
+
+__all__ = ["RunState"]
+
+
+class RunState(NamedTuple):
+    """Everything a run needs to continue exactly: the integrator step it has reached, the joint state
+    ``y = (x, θ, z, q)``, the running metrics, the divergence flags and a discrete law's state.
+
+    In public layout (checkpoints, :class:`~drcc_torch.sim.rollout.Rollout`) ``x`` is ``(B, N, n)``, the
+    metrics ``(B, N)``; inside the loop every tensor is state-first, its axes reversed (:meth:`flipped`).
+    """
+
+    step: int | torch.Tensor
+    y: tuple[torch.Tensor, ...]
+    track_max: torch.Tensor  # max over t ≥ settle of ‖x_i − x0‖
+    violations: torch.Tensor  # steps with ‖Π_i‖ > Π̄_i
+    excess_max: torch.Tensor  # max of ‖Π_i‖ − Π̄_i
+    active: torch.Tensor  # (B,) bool: not diverged
+    diverged_at: torch.Tensor  # (B,), NaN while active
+    opt: tuple[torch.Tensor, ...] = ()  # a discrete learning law's state (Adam's moments); () for (23)
+
+    @classmethod
+    def initial(cls, y0: tuple[torch.Tensor, ...], opt: tuple[torch.Tensor, ...] = ()) -> "RunState":
+        """Step 0 at the public joint state ``y0``."""
+        x = y0[0]
+        B, N = x.shape[:2]
+        zeros = x.new_zeros(B, N)
+        return cls(0, tuple(v.clone() for v in y0), zeros, zeros.clone(), zeros.clone(),
+                   torch.ones(B, dtype=torch.bool, device=x.device),
+                   torch.full((B,), math.nan, dtype=x.dtype, device=x.device), tuple(opt))
+
+    def map(self, fn: Callable[[torch.Tensor], torch.Tensor]) -> "RunState":
+        """``fn`` applied to every tensor (the step number kept)."""
+        return tree_map(lambda v: fn(v) if torch.is_tensor(v) else v, self)
+
+    def flipped(self) -> "RunState":
+        """The other layout (public ⇄ state-first), as contiguous copies."""
+        return self.map(lambda v: flip(v)).dense()
+
+    def dense(self) -> "RunState":
+        """Contiguous copies with canonical strides, empty tensors too (what a compiled chunk's inputs must
+        look like to reuse its compilation)."""
+        return self.map(lambda v: v.clone(memory_format=torch.contiguous_format))
+
+    def to(self, device: torch.device | str, dtype: torch.dtype | None = None) -> "RunState":
+        """Moved to ``device``, floating tensors cast to ``dtype`` when given."""
+        return self.map(lambda v: v.to(device=device, dtype=dtype if (dtype is not None and v.is_floating_point()) else v.dtype))
+
+    def to_dict(self) -> dict:
+        """Plain data for a checkpoint: tensors, lists of tensors, the step as an int."""
+        return {k: (list(v) if k in ("y", "opt") else v) for k, v in self._asdict().items()}
+
+    @classmethod
+    def from_dict(cls, d: dict, device: torch.device | str = "cpu", dtype: torch.dtype | None = None) -> "RunState":
+        """The inverse of :meth:`to_dict`, moved to ``device``."""
+        state = cls(int(d["step"]), tuple(d["y"]), *(d[k] for k in ("track_max", "violations", "excess_max", "active", "diverged_at")),
+                    tuple(d.get("opt", ())))
+        return state.to(device, dtype)

@@ -1,0 +1,123 @@
+"""The hot path: ``n`` integrator steps of the joint system as pure tensor functions (DESIGN §3).
+
+A step advances the state-first :class:`~drcc_torch.sim.state.RunState` with the integrator, updates the
+running metrics, and masks diverged batch elements, all with tensor operations (no host synchronisation), so
+that a chunk of steps can be handed to ``torch.compile`` as one graph (``sim.compile``) and gives the same
+numbers eagerly. The batch is the last axis of every tensor, so one ``torch.where`` masks them all.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch._higher_order_ops.while_loop import while_loop
+from torch.utils._pytree import tree_flatten, tree_unflatten
+
+from drcc_torch.sim.field import ClosedLoop, Signals
+from drcc_torch.sim.integrators import Integrator
+from drcc_torch.sim.state import RunState
+
+__all__ = ["Stepper", "RECOMPILE_LIMIT"]
+
+#: torch.compile keeps one cache of graphs per function, and every experiment whose numbers differ as
+#: Python constants (``learning.alpha``, ``sim.dt``, a system parameter, …) adds a graph to it. Past
+#: dynamo's default of 8, ``fullgraph=True`` fails the run; a sweep inside one process (a reused joblib
+#: worker, a notebook) gets there quickly, so ``sim.compile`` raises the limit to this.
+RECOMPILE_LIMIT = 256
+
+
+class Stepper:
+    """``chunk(state, n) -> (state, signals at its first step)``: ``n`` consecutive steps.
+
+    Args:
+        field: the closed-loop vector field; integrator: the fixed-step scheme; dt: the step;
+        divergence_bound: the ∞-norm bound on states and weights; settle_time: start of the
+        ``tracking_error_max_after_settle`` window.
+        compile: run each chunk as one ``torch.compile`` graph: the signals at the chunk's first step
+            (one extra evaluation of the vector field, for the recorder) and a ``while_loop`` over its
+            steps, with the step count and the step index as 0-d tensors, so one compilation serves every
+            chunk length and the loop runs inside the generated code (no guard check and no Python per
+            step). The generated code's driver is C++ as well (``cpp_wrapper``). An unrolled chunk was
+            measured before: about 4 minutes to compile 10 RK4 steps. Experiments that differ only in
+            tensors (initial states and weights, seeds) reuse the compiled graph; see :data:`RECOMPILE_LIMIT`.
+    """
+
+    def __init__(
+        self, field: ClosedLoop, integrator: Integrator, dt: float, divergence_bound: float, settle_time: float,
+        compile: bool = False,
+    ) -> None:
+        self.field = field
+        self.integrator = integrator
+        self.dt = float(dt)
+        self.bound = float(divergence_bound)
+        self.settle = float(settle_time)
+        self.compile = compile
+        self._compiled = None
+
+    def time(self, step: int | torch.Tensor) -> float | torch.Tensor:
+        """``t = k·dt``: a number for an eager step, a float64 0-d tensor inside a compiled graph (which the
+        float32 state it meets does not promote, as the eager path's Python floats)."""
+        return step * self.dt if isinstance(step, int) else step.to(torch.float64) * self.dt
+
+    def step(self, s: RunState) -> tuple[RunState, Signals]:
+        """One step from ``s`` (whose ``step`` is a number, or a 0-d tensor inside a compiled graph)."""
+        t = self.time(s.step)
+        y_new, sig = self.integrator.step(self.field, t, s.y, self.dt)
+        opt = s.opt
+        law = self.field.learning
+        if law.learns and law.discrete:  # e.g. Adam: θ was held over the step; update it now
+            params, opt = law.update(s.y[1], self.field.residual_gradient(t, s.y), s.opt)
+            y_new = (y_new[0], params, *y_new[2:])
+        x, params = y_new[0], y_new[1]
+        track = torch.linalg.vector_norm(s.y[0] - sig.x0[:, None], dim=0)
+        # NaN fails `<=`, so one reduction per tensor also catches non-finite values
+        ok = (x.abs().amax((0, 1)) <= self.bound) & (params.abs().amax((0, 1)) <= self.bound)
+        after = t >= self.settle - 1e-12
+        active = s.active & ok
+        diverged_at = torch.where(s.active & ~ok, torch.full_like(s.diverged_at, 0.0) + (t + self.dt), s.diverged_at)
+        return RunState(
+            s.step + 1,
+            tuple(torch.where(active, vn, vo) for vn, vo in zip(y_new, s.y)),  # a diverged element stays frozen
+            torch.maximum(s.track_max, track * after),
+            s.violations + (sig.uncertainty > sig.bound).to(track.dtype),
+            torch.maximum(s.excess_max, sig.uncertainty - sig.bound),
+            active, diverged_at, opt,
+        ), sig
+
+    def _chunk(self, s: RunState, n: int) -> tuple[RunState, Signals]:
+        s, first = self.step(s)
+        for _ in range(1, n):
+            s, _ = self.step(s)
+        return s, first
+
+    def _loop(self, s: RunState, n: torch.Tensor) -> tuple[RunState, Signals]:
+        """The compiled chunk: signals at ``s.step``, then ``n`` steps in a ``while_loop``."""
+        _, first = self.field(self.time(s.step), s.y)
+        leaves, spec = tree_flatten(s)
+
+        def cond(left, *flat):
+            return left > 0
+
+        def body(left, *flat):
+            new = tree_flatten(self.step(tree_unflatten(list(flat), spec))[0])[0]
+            # while_loop requires the carry's strides unchanged (they differ at most on size-1 axes)
+            return (left - 1, *(v if v.stride() == old.stride() else v.clone(memory_format=torch.contiguous_format)
+                                for v, old in zip(new, flat)))
+
+        out = while_loop(cond, body, (n.clone(), *leaves))
+        return tree_unflatten(list(out[1:]), spec), first
+
+    def chunk(self, s: RunState, n: int) -> tuple[RunState, Signals]:
+        """``n`` steps from ``s``; with ``compile``, the whole chunk is one compiled graph."""
+        if not self.compile:
+            return self._chunk(s, n)
+        if self._compiled is None:
+            cfg = torch._dynamo.config
+            cfg.recompile_limit = max(cfg.recompile_limit, RECOMPILE_LIMIT)
+            cfg.accumulated_recompile_limit = max(cfg.accumulated_recompile_limit, RECOMPILE_LIMIT)
+            self._compiled = torch.compile(self._loop, dynamic=False, fullgraph=True, options={"cpp_wrapper": True})
+        device = s.y[0].device
+        k = s.step
+        out, first = self._compiled(s._replace(step=torch.tensor(k, dtype=torch.int64, device=device)),
+                                    torch.tensor(n, dtype=torch.int64, device=device))
+        # contiguous, as the chunk's inputs were: the next chunk then reuses this compilation
+        return out.dense()._replace(step=k + n), first
