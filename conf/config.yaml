@@ -45,6 +45,7 @@ hydra:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.override_dirname}
   job:
+    name: train       # train.log and the launchers' job name, from every entry point (drcc-train, scripts/train.py)
     chdir: false
     config:
       override_dirname:

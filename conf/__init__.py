@@ -1,0 +1,1 @@
+"""The Hydra configs (the repository's top-level ``conf/``), shipped inside the package as ``drcc_torch.conf``."""

@@ -1,0 +1,153 @@
+"""The command-line entry points, on the configs shipped with the package (``drcc_torch.conf``).
+
+    drcc-train ...        = python -m drcc_torch ... = python scripts/train.py ...      (train_main)
+    drcc-evaluate ...     = python scripts/evaluate.py ...                             (evaluate_main)
+    drcc-summarize DIR    = python scripts/summarize.py DIR                            (summarize_main)
+
+Each puts the working directory on the import path first, so that user classes named by ``_target_``
+may live beside where the run starts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+import hydra
+import numpy as np
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from drcc_torch.errors import ConfigError
+from drcc_torch.workflow.api import compose_config, config_dir, run_overrides
+from drcc_torch.workflow.config import apply_runtime, build_experiment
+from drcc_torch.workflow.io import read_checkpoint
+from drcc_torch.workflow.summary import collect, format_table, write_csv
+from drcc_torch.workflow.train import fail, frozen_rollout, run_training
+
+__all__ = ["train_main", "evaluate_main", "summarize_main", "statistics"]
+
+
+def _cwd_on_path() -> None:
+    sys.path.insert(0, os.getcwd())
+
+
+# ---------------------------------------------------------------------------------------------- train
+
+
+def _with_resumed_overrides(argv: list[str]) -> list[str]:
+    """``resume=DIR``: the continued run is composed from DIR's own overrides, then this command's."""
+    resume = [a for a in argv if a.startswith("resume=")]
+    if not resume or resume[-1] in ("resume=null", "resume="):
+        return argv
+    run_dir = resume[-1].split("=", 1)[1]
+    if not (Path(run_dir) / ".hydra" / "overrides.yaml").is_file():
+        print(f"error: invalid config: resume: {run_dir} is not a run folder of scripts/train.py", file=sys.stderr)
+        sys.exit(2)
+    previous, _ = run_overrides(run_dir)
+    return argv[:1] + previous + argv[1:]
+
+
+def _train(cfg: DictConfig) -> None:
+    """Hydra's task function: one run into Hydra's output folder (module level, so launchers can pickle it)."""
+    hc = HydraConfig.get()
+    run_training(cfg, Path(hc.runtime.output_dir), list(hc.overrides.task))
+
+
+def train_main() -> None:
+    """Train the DRCC critics online and write results, trajectory, checkpoint, TensorBoard logs and figures.
+
+    Hydra's command line (overrides, ``-m`` multirun, ``--config-dir`` ...) on the package's configs
+    (``DRCC_CONF`` overrides them, as for ``drcc_torch.compose``); ``resume=DIR`` continues a run.
+    """
+    _cwd_on_path()  # user classes named by _target_ may live beside where the run starts
+    sys.argv = _with_resumed_overrides(sys.argv)
+    try:
+        conf = str(config_dir())
+    except FileNotFoundError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        sys.exit(2)
+    hydra.main(version_base="1.3", config_path=conf, config_name="config")(_train)()
+
+
+# ------------------------------------------------------------------------------------------- evaluate
+
+
+def statistics(metrics: dict, diverged: np.ndarray) -> dict[str, dict[str, float]]:
+    """Mean, 95th percentile and max of each metric over all (element, follower) pairs."""
+    out = {}
+    for key, value in metrics.items():
+        v = np.asarray(value.cpu() if hasattr(value, "cpu") else value, dtype=float).ravel()
+        out[key] = {"mean": float(v.mean()), "p95": float(np.percentile(v, 95)), "max": float(v.max())}
+    out["diverged"] = {"count": int(diverged.sum()), "of": int(diverged.size)}
+    return out
+
+
+def evaluate_main(argv: list[str] | None = None) -> None:
+    """Evaluate a learned policy frozen (learning off) on a new batch; writes ``evaluation.json``.
+
+    ``run_dir=DIR [element=K] [out=FILE] [overrides...]``: the run's own overrides are applied first, then
+    these; the critic parameters are the run's final ones (of batch element K, default 0) for every new
+    element. Writes to the run folder (or to ``out=FILE``).
+    """
+    _cwd_on_path()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    opts = {a.split("=", 1)[0]: a.split("=", 1)[1] for a in argv if a.split("=", 1)[0] in ("run_dir", "element", "out")}
+    overrides = [a for a in argv if a.split("=", 1)[0] not in opts]
+    if "run_dir" not in opts:
+        prog = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else "evaluate.py"
+        print(f"usage: {prog} run_dir=DIR [element=K] [out=FILE] [overrides...]", file=sys.stderr)
+        sys.exit(2)
+    run_dir = Path(opts["run_dir"])
+    try:
+        try:
+            ckpt = read_checkpoint(run_dir)
+        except FileNotFoundError as exc:
+            raise ConfigError("run_dir", str(exc)) from None
+        previous, dirs = run_overrides(run_dir)
+        cfg = compose_config(previous + ["logger=none", "progress=false"] + overrides, dirs)
+        apply_runtime(cfg)
+        experiment = build_experiment(cfg)
+        element = int(opts.get("element", 0))
+        params = ckpt["params"]
+        if not 0 <= element < params.shape[0]:
+            raise ConfigError("element", f"the run has {params.shape[0]} elements, got {element}")
+        if params.shape[1:] != experiment.params_init.shape[1:]:
+            raise ConfigError("run_dir", f"learned parameters {tuple(params.shape[1:])} do not fit this config")
+    except ConfigError as exc:
+        fail(exc)
+    rollout = frozen_rollout(experiment, params[element])
+    stats = statistics(rollout.metrics, rollout.diverged.cpu().numpy())
+    B, N = rollout.batch_size, rollout.num_agents
+    print(f"frozen policy of {run_dir} (element {element}) on {B} elements x {N} followers, t_final = {float(rollout.t[-1]):g} s")
+    print(f"{'metric':<34} {'mean':>12} {'p95':>12} {'max':>12}")
+    for key, s in stats.items():
+        if key != "diverged":
+            print(f"{key:<34} {s['mean']:12.4e} {s['p95']:12.4e} {s['max']:12.4e}")
+    print(f"diverged: {stats['diverged']['count']} of {B}")
+    out = Path(opts.get("out", run_dir / "evaluation.json"))
+    out.write_text(json.dumps({"run_dir": str(run_dir), "element": element, "overrides": overrides, "statistics": stats}, indent=1))
+    print(f"wrote {out}")
+
+
+# ------------------------------------------------------------------------------------------ summarize
+
+
+def summarize_main(argv: list[str] | None = None) -> None:
+    """Summarise a Hydra multirun: one row per job (overrides, final metrics, diverged); writes summary.csv."""
+    ap = argparse.ArgumentParser(description=summarize_main.__doc__)
+    ap.add_argument("sweep_dir", type=Path, help="the sweep folder (hydra.sweep.dir)")
+    args = ap.parse_args(argv)
+    if not args.sweep_dir.is_dir():
+        print(f"error: {args.sweep_dir} is not a folder", file=sys.stderr)
+        sys.exit(2)
+    rows = collect(args.sweep_dir)
+    if not rows:
+        print(f"error: no results.json below {args.sweep_dir}", file=sys.stderr)
+        sys.exit(2)
+    print(format_table(rows))
+    path = write_csv(rows, args.sweep_dir / "summary.csv")
+    print(f"\n{len(rows)} jobs; wrote {path}")
