@@ -1,0 +1,401 @@
+"""Throughput of the DRCC hot path against a plain vectorised numpy implementation run in the same process.
+
+    python scripts/benchmark.py [--quick] [--compile] [--threads 1] [--device cpu] [--out docs/performance.md] [--paper-only]
+
+Reports agent-steps per second (batch × followers × integrator steps / wall time) for the paper
+scenario at several batch sizes and for large sparse graphs, each beside the numpy baseline's rate and
+as a ratio to it, plus the cost of TensorBoard logging at defaults. The numpy baseline
+(``tests/reference.py`` of the source checkout) codes the same equations (3), (21), (22), (23), Γ and
+RK4 directly; the benchmark first checks that both give the same weights. Timings are medians of
+repeated runs; the table in docs/performance.md is written by this benchmark.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib.util
+import os
+import platform
+import statistics
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+from typing import NamedTuple
+
+import numpy as np
+import torch
+
+import drcc_torch
+from drcc_torch.models.topology import Topology
+from drcc_torch.sim.experiment import Experiment
+from drcc_torch.workflow.loggers import TensorBoardLogger
+
+__all__ = [
+    "Bench", "Row", "Table", "load_reference", "same_equations", "time_ours", "time_numpy", "paper_rows",
+    "small_step_rows", "graph_rows", "logging_overhead", "logging_line", "api_line", "mlp_line", "ring_line",
+    "header", "targets", "gpu_note", "main",
+]
+
+ROOT = Path(drcc_torch.__file__).resolve().parents[1]  # the source checkout
+REFERENCE = ROOT / "tests" / "reference.py"
+PAPER_BATCHES = ((1, 200), (64, 200), (1024, 50), (16384, 40))  # batch size, steps timed
+BIG = 16384  # the batch of the throughput targets
+SMALL_STEP = "paper, B = 1, dt = 1e-3 (20 s run's rate)"
+LOG_STEPS = 600  # the runs of the logging and API figures
+
+
+def load_reference() -> ModuleType:
+    """``tests/reference.py`` of the source checkout (the numpy baseline); stops when there is none."""
+    if not REFERENCE.is_file():
+        raise SystemExit(f"drcc-benchmark needs a source checkout: its numpy baseline, {REFERENCE}, is not there")
+    spec = importlib.util.spec_from_file_location("drcc_reference", REFERENCE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@dataclass(frozen=True)
+class Bench:
+    """How the benchmark runs: where our runs go, short or full, with or without ``sim.compile``."""
+
+    device: str = "cpu"
+    quick: bool = False
+    compile: bool = False
+    threads: int = 1
+
+    @property
+    def repeats(self) -> int:
+        return 1 if self.quick else 3
+
+    @property
+    def variants(self) -> tuple[bool, ...]:
+        """``sim.compile`` values timed: eager, and compiled with ``--compile``."""
+        return (False, True) if self.compile else (False,)
+
+    def steps(self, full: int, least: int = 1) -> int:
+        """``full`` steps, or a tenth of them (at least ``least``) with ``--quick``."""
+        return max(least, full // 10) if self.quick else full
+
+    def compose(self, *overrides: str) -> Experiment:
+        """``drcc_torch.compose`` with what every timed run shares: no logger or progress, this process's
+        thread count (``compose`` would reset it to the config's), the benchmark's device."""
+        return drcc_torch.compose(["logger=none", "progress=false", f"torch_threads={torch.get_num_threads()}",
+                                   f"device={self.device}", *overrides])
+
+    def paper(self, batch: int, compiled: bool = False, dt: float = 0.005) -> Experiment:
+        """The paper scenario from ``batch`` random initial states in [-1, 1]²."""
+        return self.compose(f"batch.size={batch}", "init.state=[-1,1]", f"sim.dt={dt}",
+                            f"sim.compile={'true' if compiled else 'false'}")
+
+    def on_graph(self, topology: Topology, sparse: bool) -> Experiment:
+        """The paper scenario (B = 1) on another graph, from random states and initial weights 10."""
+        N = topology.num_agents
+        gen = torch.Generator().manual_seed(0)
+        x_init = torch.rand(1, N, 2, generator=gen, dtype=torch.float64) * 2 - 1
+        params_init = torch.full((1, N, 3), 10.0, dtype=torch.float64)  # keeps large in-degrees stable at dt = 0.005
+        return self.paper(1).replace(topology=topology, sparse=sparse, x_init=x_init, params_init=params_init)
+
+    def timed(self, fn: Callable[[], object]) -> float:
+        """Wall time of ``fn()``, the device's queue drained."""
+        sync = torch.cuda.synchronize if self.device.startswith("cuda") else None
+        return wall(fn, sync)
+
+
+def wall(fn: Callable[[], object], then: Callable[[], object] | None = None) -> float:
+    """Wall time of ``fn()`` (and ``then()``)."""
+    t0 = time.perf_counter()
+    fn()
+    if then is not None:
+        then()
+    return time.perf_counter() - t0
+
+
+def with_steps(experiment: Experiment, steps: int, settle_time: float = 0.0) -> Experiment:
+    """The experiment run for ``steps`` steps, recorded every 10 as at defaults."""
+    s = experiment.settings
+    settings = dataclasses.replace(s, t_final=steps * s.dt, log_every=10, settle_time=settle_time)
+    return experiment.replace(settings=settings)
+
+
+def time_ours(bench: Bench, experiment: Experiment, steps: int, repeats: int) -> tuple[float, float]:
+    """Median wall time of a run of ``steps`` steps, and the first run's extra time (compilation)."""
+    exp = with_steps(experiment, steps)
+    first = bench.timed(exp.run)
+    median = statistics.median(bench.timed(exp.run) for _ in range(repeats))
+    return median, max(first - median, 0.0)
+
+
+def time_numpy(reference: ModuleType, experiment: Experiment, steps: int, repeats: int) -> float:
+    """Median wall time of the numpy baseline over ``steps`` steps from the experiment's initial conditions."""
+    topology = experiment.field.topology
+    model = reference.NumpyDRCC(topology.adjacency_np, topology.pinning_np)
+    x, W = experiment.x_init.cpu().numpy(), experiment.params_init.cpu().numpy()
+    return statistics.median(wall(lambda: model.run(x, W, steps, experiment.settings.dt)) for _ in range(repeats))
+
+
+def same_equations(bench: Bench, reference: ModuleType) -> float:
+    """How far our learned weights are from the baseline's (B = 4, 100 steps); stops when they disagree."""
+    gap = reference.weight_gap(bench.compose("batch.size=4", "init.state=[-1,1]", "sim.t_final=0.5"))
+    if gap > reference.TOLERANCE:
+        raise SystemExit(f"numpy baseline and drcc_torch disagree by {gap:g}: the benchmark compares different equations")
+    return gap
+
+
+# ------------------------------------------------------------------------------------------------ the table
+class Row(NamedTuple):
+    """One timed case: our rate and the baseline's in agent-steps/s, and the first run's extra seconds."""
+
+    label: str
+    rate: float
+    baseline: float
+    first_run: float
+
+    @property
+    def ratio(self) -> float:
+        return self.rate / self.baseline
+
+
+class Table:
+    """The timed cases, ours beside the numpy baseline, printed as they are measured."""
+
+    def __init__(self, bench: Bench, reference: ModuleType) -> None:
+        self.bench, self.reference = bench, reference
+        self.rows: list[Row] = []
+        print(f"{'case':<48} {'ours [a-s/s]':>12} {'numpy':>12} {'ratio':>8} {'compile':>8}")
+
+    def add(self, label: str, experiment: Experiment, steps: int) -> Row:
+        """Times ``steps`` steps of ``experiment`` and of the baseline."""
+        B, N = experiment.x_init.shape[:2]
+        agent_steps = B * N * steps
+        ours, first = time_ours(self.bench, experiment, steps, self.bench.repeats)
+        ref = time_numpy(self.reference, experiment, steps, self.bench.repeats)
+        row = Row(label, agent_steps / ours, agent_steps / ref, first)
+        self.rows.append(row)
+        print(f"{label:<48} {row.rate:12.4g} {row.baseline:12.4g} {row.ratio:8.2f} {first:8.1f}", flush=True)
+        return row
+
+    def get(self, label: str) -> Row | None:
+        return next((r for r in self.rows if r.label == label), None)
+
+    def markdown(self) -> list[str]:
+        return [
+            "| case | ours (agent-steps/s) | numpy baseline | ratio | first run (+s) |",
+            "|---|---|---|---|---|",
+            *[f"| {r.label} | {r.rate:.3g} | {r.baseline:.3g} | {r.ratio:.2f} | {r.first_run:.1f} |" for r in self.rows],
+        ]
+
+
+def variant(compiled: bool) -> str:
+    return "sim.compile" if compiled else "eager"
+
+
+def paper_label(batch: int, compiled: bool) -> str:
+    return f"paper, B = {batch}, {variant(compiled)}"
+
+
+# ------------------------------------------------------------------------------------------------ sections
+def paper_rows(table: Table) -> None:
+    """The paper scenario at four batch sizes, each variant; with ``--compile`` the largest on every core."""
+    bench = table.bench
+    for batch, full in PAPER_BATCHES:
+        for compiled in bench.variants:
+            table.add(paper_label(batch, compiled), bench.paper(batch, compiled), bench.steps(full, least=5))
+    cores = os.cpu_count() or 1
+    if bench.compile and bench.device == "cpu" and cores > bench.threads:
+        torch.set_num_threads(cores)
+        steps = bench.steps(dict(PAPER_BATCHES)[BIG], least=5)
+        try:
+            table.add(f"{paper_label(BIG, True)}, {cores} threads", bench.paper(BIG, True), steps)
+        finally:
+            torch.set_num_threads(bench.threads)
+
+
+def small_step_rows(table: Table) -> None:
+    """B = 1 at dt = 1e-3, each variant (compiled over ten times the steps)."""
+    bench = table.bench
+    steps = bench.steps(200)
+    for compiled in bench.variants:
+        table.add(f"{SMALL_STEP}, {variant(compiled)}", bench.paper(1, compiled, dt=1e-3), steps * (10 if compiled else 1))
+
+
+def graph_rows(table: Table) -> dict[bool, float]:
+    """Rings and random graphs of 3, 100 and 1000 followers, dense and sparse; returns the ring's cost per
+    step at N = 1000 over N = 100, per ``sparse``."""
+    per_step = {}
+    steps = table.bench.steps(100, least=10)
+    for N in (3, 100, 1000):
+        graphs = (("ring", Topology.ring(N)), ("random, in-degree ≤ 3", Topology.random_bounded(N, 3, seed=1)))
+        for name, topology in graphs:
+            for sparse in (False, True):
+                label = f"N = {N} {name}, {'sparse' if sparse else 'dense'}"
+                per_step[(N, name, sparse)] = N / table.add(label, table.bench.on_graph(topology, sparse), steps).rate
+    return {sparse: per_step[(1000, "ring", sparse)] / per_step[(100, "ring", sparse)] for sparse in (False, True)}
+
+
+def ring_line(ring: dict[bool, float]) -> str:
+    return f"Cost per step, ring N = 1000 over N = 100 (10× the edges): dense {ring[False]:.2f}×, sparse {ring[True]:.2f}×."
+
+
+def logging_overhead(bench: Bench, repeats: int, steps: int) -> tuple[float, float, float]:
+    """Wall time of the paper run without and with the TensorBoard logger (minimum of ``repeats``,
+    interleaved), and the time spent inside the logger's calls (including its ``close``) — the direct
+    measure, which the machine's noise does not swamp."""
+    exp = with_steps(bench.paper(1), steps, settle_time=10.0)
+    basis = exp.field.critic.basis_names()
+    exp.run()
+    plain, logged, inside = [], [], []
+    for _ in range(repeats):
+        plain.append(bench.timed(exp.run))
+        with tempfile.TemporaryDirectory() as d:
+            logger = TensorBoardLogger(d, basis, 4, 5, t_final=steps * exp.settings.dt)
+            spent = 0.0
+
+            def timed_logger(*args) -> None:
+                nonlocal spent
+                spent += wall(lambda: logger(*args))
+
+            run = bench.timed(lambda: exp.run(on_log=timed_logger))
+            close = wall(logger.close)
+            logged.append(run + close)
+            inside.append(spent + close)
+    return min(plain), min(logged), statistics.median(inside)
+
+
+def logging_line(bench: Bench) -> tuple[str, float]:
+    """The logging figure's sentence, and the logger's share of a run in per cent."""
+    repeats, steps = (1, LOG_STEPS // 10) if bench.quick else (5, LOG_STEPS)
+    plain, logged, inside = logging_overhead(bench, repeats, steps)
+    share = 100 * inside / plain
+    return (f"TensorBoard logging at defaults (every 5th recorded point): {share:.1f} % of the paper run's time "
+            f"({inside:.3f} s inside the logger for a {plain:.2f} s run of {steps} steps; whole runs "
+            f"without and with it, best of {repeats}: {plain:.2f} s and {logged:.2f} s)."), share
+
+
+def api_line(bench: Bench) -> str:
+    """Wall time of the first and of a second ``compose([...]).run()``: no hidden set-up inside ``run``."""
+    exp = bench.compose(f"sim.t_final={bench.steps(LOG_STEPS) * 0.005}")
+    first, second = bench.timed(exp.run), bench.timed(exp.run)
+    return (f"`drcc_torch.compose([...]).run()`: first call {first:.2f} s, second {second:.2f} s for the same run "
+            "(`scripts/train.py` runs exactly this `run`; building happens in `compose`).")
+
+
+def mlp_line(bench: Bench) -> str:
+    """ms per step of ``experiment=vl2010 critic=mlp_pd`` at B = 1, each variant."""
+    steps = bench.steps(200)
+    ms = []
+    for compiled in bench.variants:
+        exp = bench.compose("experiment=vl2010", "critic=mlp_pd", f"sim.compile={'true' if compiled else 'false'}")
+        ms.append(1e3 * time_ours(bench, exp, steps, 1)[0] / steps)
+    eager = f"Network critic (`experiment=vl2010 critic=mlp_pd`, 448 weights, autograd regressor, B = 1): {ms[0]:.2f} ms"
+    if not bench.compile:
+        return f"{eager} per RK4 step eager (run with --compile for the compiled figure)."
+    return f"{eager} per RK4 step eager, {ms[1]:.2f} ms with `sim.compile` ({ms[0] / ms[1]:.0f}×)."
+
+
+def header(bench: Bench, gap: float) -> list[str]:
+    """What the figures mean, the agreement with the baseline and the machine."""
+    return [
+        "# Performance",
+        "",
+        "Generated by `python scripts/benchmark.py` — do not edit by hand. *agent-steps/s* = batch × followers ×",
+        "RK4 steps / wall time (median of repeats, after a warm-up run; recorded every 10 steps as at defaults). The",
+        "baseline is a plain vectorised numpy implementation of the same equations, `tests/reference.py` of the",
+        "source checkout, run in the same process; *ratio* = our rate / the baseline's. Both agree on the learned",
+        f"weights to {gap:.1e} after 100 steps. *first run* = how much longer the first run took than the others (with",
+        "`sim.compile`: the compilation, paid once per process and shape, less when torch's on-disk compile cache has",
+        "the graph).",
+        "",
+        f"Machine: {platform.machine()}, {os.cpu_count()} cores ({platform.processor() or 'cpu'}), torch {torch.__version__},"
+        f" numpy {np.__version__}, {bench.threads} torch thread(s) unless a row says otherwise (numpy: one), float64; our runs"
+        f" on {bench.device}" + (f" ({torch.cuda.get_device_name()})" if bench.device.startswith("cuda") else "") + ".",
+        "",
+    ]
+
+
+def target(goal: str, value: float | None, ok: Callable[[float], bool], form: str, needs: str) -> str:
+    """One target's line: this run's figure (``form``) and the verdict, or what a run needs to measure it."""
+    if value is None:
+        return f"- {goal}: not measured (needs {needs})."
+    return f"- {goal}: {form.format(value)} — {'**met**' if ok(value) else '**not met**'}."
+
+
+def targets(table: Table, ring_sparse: float | None, logging_share: float | None) -> list[str]:
+    """The performance targets against this run's figures."""
+    bench = table.bench
+    big = [r for r in table.rows if r.label.startswith(f"paper, B = {BIG},")]
+    best = max(big, key=lambda r: r.rate)
+    one = max((r for r in big if "threads" not in r.label), key=lambda r: r.rate)
+    compiled = table.get(paper_label(BIG, True)) if bench.threads == 1 else None
+    small = table.get(f"{SMALL_STEP}, sim.compile")
+    return [
+        "Targets (figures of this run):",
+        "",
+        target(f"B = {BIG}, ≥ 1e7 agent-steps/s on this {os.cpu_count()}-core CPU", best.rate, lambda v: v >= 1e7,
+               f"{{:.3g}} ({best.label.split(', ', 2)[-1]}; {one.rate:.3g} at the table's thread count)", ""),
+        "  `sim.compile` runs each chunk of steps as one compiled graph over the state-first, batch-last layout",
+        "  (see docs/design.md). This shared machine's speed varies up to 2.5× between hours (the numpy",
+        "  baseline's with it); the ratio column is steadier.",
+        target(f"B = {BIG} with `sim.compile`, ≥ 7.5× the numpy baseline on one thread",
+               compiled.ratio if compiled else None, lambda v: v >= 7.5, "{:.2f}×", "--compile --threads 1"),
+        target("B = 1, dt = 1e-3 with `sim.compile`, ≥ 4× the numpy baseline", small.ratio if small else None,
+               lambda v: v >= 4, "{:.2f}×", "--compile"),
+        target("Ring N = 1000 vs N = 100, cost per step within the edges' ratio (≤ 10×)", ring_sparse,
+               lambda v: v <= 10, "{:.2f}× sparse", "a run without --paper-only"),
+        target("Logging at defaults < 10 % of a run", logging_share, lambda v: v < 10, "{:.1f} %",
+               "a run without --paper-only"),
+    ]
+
+
+def gpu_note(bench: Bench) -> list[str]:
+    """On the CPU: how to measure on a GPU."""
+    if bench.device != "cpu":
+        return []
+    return ["GPU: not measured — no GPU machine was lent to the session that wrote this file; `device=cuda` runs the",
+            "same code (all tensors are created on the configured device); `scripts/benchmark.py --compile --device cuda`",
+            "writes docs/performance_cuda.md."]
+
+
+def parse(argv: list[str] | None) -> argparse.Namespace:
+    """The command line; checks that ``--device`` exists and fills in ``--out``."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer steps and repeats (a smoke test); docs not written")
+    ap.add_argument("--compile", action="store_true", help="also time sim.compile=true (about 30 s of compilation per shape)")
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--device", default="cpu", help="where our runs go (cuda on a GPU machine); the baseline stays on the CPU")
+    ap.add_argument("--out", type=Path, default=None, help="default docs/performance.md (cpu), docs/performance_cuda.md (cuda)")
+    ap.add_argument("--paper-only", action="store_true", help="time only the paper scenario's rows; docs not written")
+    args = ap.parse_args(argv)
+    try:
+        torch.empty(0, device=args.device)
+    except (RuntimeError, AssertionError) as exc:
+        ap.error(f"--device {args.device}: {str(exc).splitlines()[0]}")
+    if args.out is None:
+        kind = args.device.split(":")[0]
+        args.out = ROOT / "docs" / ("performance.md" if kind == "cpu" else f"performance_{kind}.md")
+    return args
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Times every case, prints the table and the figures below it, and (a full run) writes ``--out``."""
+    args = parse(argv)
+    reference = load_reference()
+    bench = Bench(args.device, args.quick, args.compile, args.threads)
+    torch.set_num_threads(args.threads)
+    gap = same_equations(bench, reference)
+    table = Table(bench, reference)
+    paper_rows(table)
+    small_step_rows(table)
+    ring, share, tail = None, None, [""]
+    if not args.paper_only:
+        ring = graph_rows(table)
+        logging, share = logging_line(bench)
+        tail += [ring_line(ring), logging, api_line(bench), mlp_line(bench), ""]
+    tail += [*targets(table, ring[True] if ring else None, share), "", *gpu_note(bench), ""]
+    if not (args.quick or args.paper_only):
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text("\n".join([*header(bench, gap), *table.markdown(), *tail]))
+    print("\n".join(tail))

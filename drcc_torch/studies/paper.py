@@ -1,0 +1,482 @@
+"""Reproduce the paper's simulation (Sec. IV) and study where its method breaks; writes DIR/REPORT.md and figures.
+
+One function per section of the report: :func:`claims_section`, :func:`errata_section`,
+:func:`sensitivity_section`, :func:`robustness_section`, :func:`theorem1_section` and
+:func:`figures_section`, after :func:`header`; :func:`main` runs them in that order. The sensitivity
+sweep is a Hydra multirun of ``python -m drcc_torch`` (= ``scripts/train.py``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+import drcc_torch  # noqa: E402
+from drcc_torch.models.cost import Cost  # noqa: E402
+from drcc_torch.models.uncertainty import PaperUncertainty, RandomSinusoidalUncertainty  # noqa: E402
+from drcc_torch.sim.experiment import Experiment  # noqa: E402
+from drcc_torch.sim.rollout import Rollout  # noqa: E402
+from drcc_torch.studies.analysis import (  # noqa: E402
+    lqr_gain, min_eigenvalue, settling_time, theorem1_rho, to_reported_order,
+)
+from drcc_torch.workflow.plots import (  # noqa: E402
+    fig_consensus, fig_control, fig_tracking, fig_uncertainty_tracking, fig_weights,
+)
+from drcc_torch.workflow.summary import collect, write_csv  # noqa: E402
+from drcc_torch.workflow.train import frozen_rollout  # noqa: E402
+
+__all__ = [
+    "Plan", "QUICK", "Figures", "PaperRuns", "run_paper", "draw_paper_figures", "header", "claims_section",
+    "errata_section", "sensitivity_section", "robustness_section", "theorem1_section", "figures_section", "main",
+]
+
+# Sec. IV's converged weights as printed, i.e. in the order [E1², E1E2, E2²] that makes them PD (DESIGN §7.1)
+REPORTED = np.array([[27.32, 5.73, 67.09], [48.94, 48.54, 55.55], [16.40, 47.03, 64.21]])
+REPORTED_OURS = REPORTED[:, [0, 2, 1]]  # in our basis order [E1², E2², E1E2]
+UNCERTAINTY_SCALES = (0.0, 0.5, 1.0, 1.5, 2.0)  # the robustness section's multiples of the paper's d
+TRACKED = 0.3  # "tracks the leader": ‖x_i − x0‖ below this
+STRAYED = 10.0  # the sweep's "unstable": further than this from the leader after the settle time
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Horizons and sizes of the study: the full one by default, :data:`QUICK` for tests."""
+
+    quick: bool = False
+    t_final: float = 30.0
+    settle: float = 10.0
+    robust_t_final: float = 20.0
+    robust_batch: int = 256
+    sweep_weights: tuple[str, ...] = ("1", "5", "10", "30", "50", "100")
+    sweep_alphas: tuple[str, ...] = ("0.1", "1", "10")
+    sweep_seeds: tuple[str, ...] = ("0", "1")
+    sweep_batch: int = 4
+    sweep_t_final: float = 15.0
+
+    @property
+    def overrides(self) -> list[str]:
+        """The horizon and settle time of the paper runs."""
+        return [f"sim.t_final={self.t_final}", f"metrics.settle_time={self.settle}"]
+
+    @property
+    def robust_settle(self) -> float:
+        return min(self.settle, self.robust_t_final / 2)
+
+
+QUICK = Plan(quick=True, t_final=4.0, settle=2.0, robust_t_final=3.0, robust_batch=16, sweep_weights=("10", "100"),
+             sweep_alphas=("1",), sweep_seeds=("0",), sweep_batch=2, sweep_t_final=4.0)
+
+
+class Figures:
+    """The study's figures, saved into ``out`` and listed by the report in the order drawn."""
+
+    def __init__(self, out: Path) -> None:
+        self.out = out
+        self.names: list[str] = []
+
+    def save(self, fig: Figure, name: str) -> None:
+        fig.savefig(self.out / f"{name}.png", dpi=110)
+        plt.close(fig)
+        self.names.append(f"{name}.png")
+
+
+@dataclass
+class PaperRuns:
+    """The runs several sections read, and batch element 0 of the first two as numpy trajectories."""
+
+    experiment: Experiment  # experiment=paper at the plan's horizon
+    main: Rollout  # with the uncertainty d = 5 sin x1 cos x2
+    nominal: Rollout  # uncertainty=none
+    no_gamma: Rollout  # learning.include_gamma=false
+    traj: dict[str, np.ndarray]  # of main
+    nominal_traj: dict[str, np.ndarray]
+
+
+# ---------------------------------------------------------------------------------------------- helpers
+def compose(overrides: Sequence[str]) -> Experiment:
+    """``drcc_torch.compose`` without logger or progress bar."""
+    return drcc_torch.compose(["logger=none", "progress=false", *overrides])
+
+
+def trajectory(rollout: Rollout, b: int = 0) -> dict[str, np.ndarray]:
+    """Batch element ``b`` of a run's recorded arrays, time first."""
+    keys = ("x", "x0", "error", "u", "params", "uncertainty")
+    return {"t": rollout.t.cpu().numpy(), **{k: getattr(rollout, k)[:, b].cpu().numpy() for k in keys}}
+
+
+def tracking(traj: dict[str, np.ndarray]) -> np.ndarray:
+    """``‖x_i − x0‖``, ``(T, N)``."""
+    return np.linalg.norm(traj["x"] - traj["x0"][:, None, :], axis=-1)
+
+
+def settled_tracking(traj: dict[str, np.ndarray], settle: float) -> np.ndarray:
+    """Each follower's max ``‖x_i − x0‖`` from ``settle`` on."""
+    return tracking(traj)[traj["t"] >= settle].max(0)
+
+
+def fmt(v: float, digits: int = 3) -> str:
+    return "∞" if not np.isfinite(v) else f"{v:.{digits}g}"
+
+
+def join(values: Sequence[float] | np.ndarray, form: Callable[[float], str] = fmt) -> str:
+    """``values`` written by ``form``, comma separated."""
+    return ", ".join(form(v) for v in values)
+
+
+def cost_of(experiment: Experiment) -> Cost:
+    """The cost weights the experiment was composed with (its ``cost`` config)."""
+    spec = experiment.config["cost"]
+    system = experiment.field.system
+    return Cost.from_spec(spec["Q"], spec["R_self"], spec["R_neighbor"], system.state_dim, system.input_dim)
+
+
+# ---------------------------------------------------------------------------------------------- the runs
+def run_paper(plan: Plan) -> PaperRuns:
+    """The paper experiment with and without the uncertainty, and without ``Γ_i`` in (22)."""
+    experiment = compose(plan.overrides)
+    main = experiment.run()
+    nominal = compose([*plan.overrides, "uncertainty=none"]).run()
+    no_gamma = compose([*plan.overrides, "learning.include_gamma=false"]).run()
+    return PaperRuns(experiment, main, nominal, no_gamma, trajectory(main), trajectory(nominal))
+
+
+def draw_paper_figures(runs: PaperRuns, figures: Figures) -> None:
+    """Figs. 2–6 of the paper from our runs (Fig. 2 from the nominal plant)."""
+    tr, trn = runs.traj, runs.nominal_traj
+    basis = runs.experiment.field.critic.basis_names()
+    nominal_title = "Trajectories tracking, nominal plant (Fig. 2)"
+    figures.save(fig_tracking(trn["t"], trn["x"], trn["x0"], nominal_title), "fig2_tracking")
+    figures.save(fig_consensus(tr["t"], tr["error"]), "fig3_consensus_errors")
+    figures.save(fig_weights(tr["t"], tr["params"], basis), "fig4_critic_weights")
+    figures.save(fig_control(tr["t"], tr["u"]), "fig5_control_inputs")
+    title = "Trajectories tracking with matched uncertainties (Fig. 6)"
+    figures.save(fig_tracking(tr["t"], tr["x"], tr["x0"], title), "fig6_tracking_uncertainty")
+    figures.save(fig_uncertainty_tracking(tr["t"], tr["x"], tr["x0"], tr["uncertainty"]), "fig6b_tracking_error_uncertainty")
+
+
+# ---------------------------------------------------------------------------------------------- sections
+def header(plan: Plan, out: Path) -> list[str]:
+    """The report's title and what it was run with."""
+    return [
+        "# Reproduction of the paper's simulation (Sec. IV)",
+        "",
+        f"Written by `python scripts/reproduce_paper.py --out {out}{' --quick' if plan.quick else ''}`; every number below comes",
+        "from that run. Defaults of `experiment=paper` (docs/defaults.md): initial weights 100, α = 1, RK4 with",
+        f"dt = 0.005, horizon {plan.t_final:g} s, uncertainty `d = 5 sin x1 cos x2` on unless said otherwise.",
+    ]
+
+
+def claims_section(runs: PaperRuns, plan: Plan) -> list[str]:
+    """Sec. IV's claims against the run: tracking, consensus, converged weights and their definiteness."""
+    tr, settle = runs.traj, plan.settle
+    after = tr["t"] >= settle
+    consensus = np.linalg.norm(tr["error"], axis=-1)
+    w_final = runs.main.final_params[0].cpu().numpy()
+    lam = min_eigenvalue(w_final)
+    md = [
+        "",
+        "## Claims of Section IV",
+        "",
+        "| claim | paper | measured (follower 1, 2, 3) |",
+        "|---|---|---|",
+        f"| followers track the leader within 10 s | Fig. 2 | time after which ‖x_i − x0‖ < {TRACKED} for good: "
+        f"{join(settling_time(tr['t'], tracking(tr), TRACKED))} s |",
+        f"| tracking error after {settle:g} s | small | max ‖x_i − x0‖: {join(settled_tracking(tr, settle))} |",
+        f"| consensus errors converge to a small region after {settle:g} s | Fig. 3 | max ‖E_i‖: "
+        f"{join(consensus[after].max(0))} |",
+    ]
+    two = "{:.2f}".format
+    md += [
+        f"| W{i + 1}c converges to | [{join(REPORTED[i], two)}] | [{join(to_reported_order(w_final[i]), two)}] "
+        "(same order [E1², E1E2, E2²]) |"
+        for i in range(3)
+    ]
+    md += [
+        "",
+        "Basis order (DESIGN §7.1): the text gives σ = [E1², E2², E1E2]; read that way the reported W1c = "
+        f"[27.32, 5.73, 67.09] has λ_min(P) = {min_eigenvalue(REPORTED[0]):.2f} < 0 (indefinite), read as "
+        f"[E1², E1E2, E2²] λ_min(P) = {min_eigenvalue(REPORTED_OURS[0]):.2f}. We keep the text's order and "
+        "reorder for the comparison above.",
+        "",
+        "| follower | λ_min(P) of the learned V̂_i (positive definite if > 0) | λ_min of the reported W_ic (PD reading) |",
+        "|---|---|---|",
+    ]
+    return md + [f"| {i + 1} | {lam[i]:.3f} | {min_eigenvalue(REPORTED_OURS[i]):.3f} |" for i in range(3)]
+
+
+def errata_section(runs: PaperRuns, plan: Plan) -> list[str]:
+    """DESIGN §7's choices and what the alternatives change (runs the printed leader (31))."""
+    tr, settle = runs.traj, plan.settle
+    literal = trajectory(compose([*plan.overrides, "leader=paper_literal"]).run())
+    ours = join(settled_tracking(tr, settle))
+    metrics = runs.main.metrics
+    viol = metrics["bound_violation_rate"][0].cpu().numpy()
+    excess = metrics["bound_excess_max"][0].cpu().numpy()
+    viol5 = (tr["uncertainty"] > 5 * np.linalg.norm(tr["x"], axis=-1)).mean(0)
+    weight_change = np.abs(runs.no_gamma.final_params[0].cpu().numpy() - runs.main.final_params[0].cpu().numpy()).max()
+    pct = "{:.1%}".format
+    return [
+        "",
+        "## Errata (DESIGN §7): what we chose and what it changes",
+        "",
+        "| item | choice | alternative | measured effect (max ‖x_i − x0‖ after settle, followers 1–3) |",
+        "|---|---|---|---|",
+        f"| leader (31), §7.2 | consistent `x0,2 = ẋ0,1` | printed sign (`leader=paper_literal`) | "
+        f"{ours} vs {join(settled_tracking(literal, settle))} |",
+        f"| Γ_i in (22), §7.4 | included | dropped (`learning.include_gamma=false`) | "
+        f"{ours} vs {join(settled_tracking(trajectory(runs.no_gamma), settle))}; "
+        f"final weights differ by up to {weight_change:.3g} |",
+        "| Q, §7.3 | 10 I_2 | 10 I_4 (printed) does not fit a 2-D error | – |",
+        "| arm (30), §7.6 | state-space form, −4.905 sin x1 | printed +4.9 sin q | not run: the paper simulates the state-space form |",
+        f"| Assumption 1, §7.7 | bound ‖x‖ as printed | 5‖x‖ | share of steps with ‖Π_i‖ > ‖x_i‖: "
+        f"{join(viol, pct)}; largest excess {join(excess, '{:.2f}'.format)}; with 5‖x‖: {join(viol5, pct)} |",
+        "| graph, §7.8 | directed, d = (0.2, 1.0, 0.8) | – | – |",
+    ]
+
+
+def run_sweep(plan: Plan, sweep_dir: Path) -> list[dict]:
+    """The Hydra multirun initial weights × α × seeds (``python -m drcc_torch -m``); its summary rows."""
+    reported = "[" + ",".join("[" + ",".join(f"{v}" for v in row) + "]" for row in REPORTED_OURS) + "]"
+    cmd = [
+        sys.executable, "-m", "drcc_torch", "-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
+        f"hydra.sweep.dir={sweep_dir.resolve()}", f"init.weights={','.join([*plan.sweep_weights, reported])}",
+        f"learning.alpha={','.join(plan.sweep_alphas)}", f"batch.size={plan.sweep_batch}", "init.state=[-1,1]",
+        f"seed={','.join(plan.sweep_seeds)}", "logger=none", "progress=false", f"sim.t_final={plan.sweep_t_final}",
+        f"metrics.settle_time={plan.settle}",
+    ]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    rows = collect(sweep_dir)
+    write_csv(rows, sweep_dir / "summary.csv")
+    return rows
+
+
+def pool_sweep(rows: list[dict], sweep_dir: Path) -> dict[tuple[str, str], tuple[float, float, float]]:
+    """Per (initial weights, α), the seeds pooled: share stable, median settled error of the stable runs,
+    share tracked."""
+    pooled: dict[tuple[str, str], list[tuple[np.ndarray, np.ndarray]]] = {}
+    for r in rows:
+        kv = dict(o.split("=", 1) for o in r["overrides"].split())
+        w = "reported" if kv["init.weights"].startswith("[") else kv["init.weights"]
+        res = json.loads((sweep_dir / r["job"] / "results.json").read_text())
+        settle_err = np.asarray(res["metrics"]["tracking_error_max_after_settle"]).max(-1)
+        pooled.setdefault((w, kv["learning.alpha"]), []).append((np.asarray(res["diverged"]), settle_err))
+    table = {}
+    for key, parts in pooled.items():
+        div = np.concatenate([p[0] for p in parts])
+        settle_err = np.concatenate([p[1] for p in parts])
+        ok = (~div) & (settle_err < STRAYED)
+        median = float(np.median(settle_err[ok])) if ok.any() else np.nan
+        table[key] = (float(ok.mean()), median, float((ok & (settle_err < TRACKED)).mean()))
+    return table
+
+
+def draw_sensitivity(table: dict[tuple[str, str], tuple[float, float, float]], labels: list[str],
+                     alphas: Sequence[str], figures: Figures) -> None:
+    """Share of stable runs and their median error against the initial weights, one line per α."""
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
+    xs = np.arange(len(labels))
+    for a in alphas:
+        ax[0].plot(xs, [table[(w, a)][0] for w in labels], "o-", label=f"α = {a}")
+        ax[1].semilogy(xs, [table[(w, a)][1] for w in labels], "o-", label=f"α = {a}")
+    for axis, title in zip(ax, ("share of stable runs", "median max tracking error after settle (stable runs)")):
+        axis.set_xticks(xs, labels, rotation=30)
+        axis.set_xlabel("initial weights")
+        axis.set_title(title)
+        axis.grid(alpha=0.3)
+        axis.legend()
+    fig.tight_layout()
+    figures.save(fig, "sensitivity")
+
+
+def sensitivity_section(plan: Plan, out: Path, figures: Figures) -> list[str]:
+    """Law (23)'s sensitivity to the initial weights and the learning rate, from a Hydra multirun."""
+    sweep_dir = out / "sweep"
+    table = pool_sweep(run_sweep(plan, sweep_dir), sweep_dir)
+    labels, alphas, seeds = [*plan.sweep_weights, "reported"], plan.sweep_alphas, plan.sweep_seeds
+    md = [
+        "",
+        "## Sensitivity of law (23): initial weights × learning rate",
+        "",
+        f"A Hydra multirun (`{sweep_dir.name}/`, `summary.csv` there) of {len(labels) * len(alphas) * len(seeds)} jobs "
+        f"of {plan.sweep_t_final:g} s:",
+        f"initial weights × α × seeds {', '.join(seeds)}, each job a batch of {plan.sweep_batch} random initial states "
+        "in [-1, 1]² drawn",
+        f"from its seed ({plan.sweep_batch * len(seeds)} runs per cell). *stable*: share of runs that neither diverged "
+        f"nor strayed more than {STRAYED:g}",
+        "from the leader after the settle time; *error*: median over the stable runs of the worst follower's max",
+        f"tracking error after the settle time (∞: no stable run); *< {TRACKED}*: share of all runs that stayed within "
+        f"{TRACKED}",
+        "of the leader.",
+        "",
+        "| init.weights | " + " | ".join(f"α = {a}: stable, error, < {TRACKED}" for a in alphas) + " |",
+        "|---|" + "---|" * len(alphas),
+    ]
+    for w in labels:
+        cells = [table[(w, a)] for a in alphas if (w, a) in table]
+        text = [f"{stable:.0%}, {fmt(error)}, {tracked:.0%}" for stable, error, tracked in cells]
+        md.append(f"| {w if w != 'reported' else 'reported W1–W3'} | " + " | ".join(text) + " |")
+    draw_sensitivity(table, labels, alphas, figures)
+    return md
+
+
+def controllers(runs: PaperRuns) -> dict[str, torch.Tensor]:
+    """The frozen controllers compared: both learned ones and the static LQR gain as a quadratic critic."""
+    A = np.array([[0.0, 1.0], [-4.905, -0.2]])  # the arm (30) linearised at the origin
+    B = np.array([[0.0], [0.1]])
+    cost = cost_of(runs.experiment)
+    K, P = lqr_gain(A, B, cost.Q.numpy(), cost.R_self.numpy())
+    topology = runs.experiment.field.topology
+    lc = topology.degree_np + topology.pinning_np  # (21) scales the gradient by d_i + c_i
+    lqr_params = torch.tensor(np.stack([[P[0, 0], P[1, 1], 2 * P[0, 1]]] * topology.num_agents) / lc[:, None])
+    return {
+        "learned (Γ in (22))": runs.main.final_params[0],
+        "learned nominal (include_gamma=false)": runs.no_gamma.final_params[0],
+        f"static u_i = −K E_i, LQR K = [{K[0, 0]:.1f}, {K[0, 1]:.1f}]": lqr_params,
+    }
+
+
+def worst_settled_error(rollout: Rollout) -> np.ndarray:
+    """The worst follower's max tracking error after the settle time, per batch element."""
+    return rollout.metrics["tracking_error_max_after_settle"].cpu().numpy().max(-1)
+
+
+def frozen_errors(params: torch.Tensor, plan: Plan, num_agents: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``params`` held fixed under each uncertainty (the paper's scaled by :data:`UNCERTAINTY_SCALES`, then a
+    random sinusoidal one): per batch element the worst settled error and whether the run diverged."""
+    over = [f"sim.t_final={plan.robust_t_final}", f"metrics.settle_time={plan.robust_settle}", "init.state=[-1,1]", "seed=1"]
+    B, k = plan.robust_batch, len(UNCERTAINTY_SCALES)
+    scaled = compose([*over, f"batch.size={B * k}"])
+    scaled = scaled.replace(uncertainty=PaperUncertainty(scale=np.repeat(UNCERTAINTY_SCALES, B).tolist()))
+    random = compose([*over, f"batch.size={B}"])
+    random = random.replace(uncertainty=RandomSinusoidalUncertainty(B, num_agents, seed=2))
+    r1, r2 = frozen_rollout(scaled, params), frozen_rollout(random, params)
+    errors, diverged = worst_settled_error(r1).reshape(k, B), r1.diverged.cpu().numpy().reshape(k, B)
+    return [*zip(errors, diverged), (worst_settled_error(r2), r2.diverged.cpu().numpy())]
+
+
+def robust_cell(errors: np.ndarray, diverged: np.ndarray) -> str:
+    """``mean / p95 / max`` of the runs that did not diverge, and how many did."""
+    ok = errors[~diverged]
+    if not ok.size:
+        return "all diverged"
+    spread = f"{ok.mean():.3f} / {np.percentile(ok, 95):.3f} / {ok.max():.3f}"
+    return spread + (f" ({diverged.sum()} div.)" if diverged.any() else "")
+
+
+def draw_robustness(rob: dict[str, list[tuple[np.ndarray, np.ndarray]]], conditions: list[str], figures: Figures) -> None:
+    """p95 of the settled error per condition, one line per controller."""
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    for name, cells in rob.items():
+        ax.plot(range(len(conditions)), [np.percentile(m[~d], 95) for m, d in cells], "o-", label=name)
+    ax.set_xticks(range(len(conditions)), conditions, rotation=20)
+    ax.set_ylabel("p95 max tracking error after settle")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    figures.save(fig, "robustness")
+
+
+def robustness_section(runs: PaperRuns, plan: Plan, figures: Figures) -> list[str]:
+    """The learned and the LQR controllers, frozen, under scaled and random uncertainties."""
+    num_agents = runs.experiment.field.topology.num_agents
+    rob = {name: frozen_errors(params, plan, num_agents) for name, params in controllers(runs).items()}
+    conditions = [f"{s:g}× paper" for s in UNCERTAINTY_SCALES] + ["random sinusoidal ≤ ‖x‖"]
+    md = [
+        "",
+        "## Robustness of the frozen controllers",
+        "",
+        f"Each controller held fixed (learning off), {plan.robust_batch} random initial states in [-1, 1]² per condition, "
+        f"{plan.robust_t_final:g} s; the worst follower's max ‖x_i − x0‖ after {plan.robust_settle:g} s: mean / p95 / max "
+        "(diverged runs counted apart).",
+        "",
+        "| uncertainty | " + " | ".join(rob) + " |",
+        "|---|" + "---|" * len(rob),
+    ]
+    for k, cond in enumerate(conditions):
+        md.append(f"| {cond} | " + " | ".join(robust_cell(*cells[k]) for cells in rob.values()) + " |")
+    draw_robustness(rob, conditions, figures)
+    return md
+
+
+def theorem1_section(runs: PaperRuns, plan: Plan, figures: Figures) -> list[str]:
+    """The smallest ϱ of condition (11) along the run, against Theorem 1's ϱ < 1."""
+    tr = runs.traj
+    q_min = float(np.linalg.eigvalsh(cost_of(runs.experiment).Q.numpy()).min())
+    rho = theorem1_rho(tr["error"], tr["params"], q_min=q_min)
+    after = tr["t"] >= plan.settle
+    md = [
+        "",
+        "## Theorem 1 monitor",
+        "",
+        "The smallest ϱ for which condition (11), ϱ² λ_min(Q) ‖E_i‖² ≥ ‖∇V̂_i(E_i)‖², holds for the learned",
+        "V̂_i along the run (Theorem 1 needs ϱ < 1):",
+        "",
+        "| follower | max ϱ over the run | max ϱ after settle | median ϱ |",
+        "|---|---|---|---|",
+    ]
+    md += [f"| {i + 1} | {np.nanmax(rho[:, i]):.2f} | {np.nanmax(rho[after, i]):.2f} | {np.nanmedian(rho[:, i]):.2f} |"
+           for i in range(rho.shape[1])]
+    md += [
+        "",
+        f"With λ_min(Q) = {q_min:g} and ∇V̂ = 2PE, (11) asks for ‖2P‖ ≤ √{q_min:g} ϱ, i.e. weights of order 1; the weights",
+        "needed to track the leader (and those the paper reports) are of order 10–100, so the condition of",
+        "Theorem 1 does not hold for them: the theorem does not cover the paper's own simulation.",
+    ]
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    for i in range(rho.shape[1]):
+        ax.semilogy(tr["t"], rho[:, i], lw=1, label=f"follower {i + 1}")
+    ax.axhline(1.0, color="k", ls="--", lw=1, label="ϱ = 1")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("smallest ϱ in (11)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    figures.save(fig, "theorem1_rho")
+    return md
+
+
+def figures_section(figures: Figures, took: float) -> list[str]:
+    """The figures in the order drawn, and how long the study took."""
+    threads = torch.get_num_threads()
+    return [
+        "", "## Figures", "", *[f"![{f}]({f})" for f in figures.names], "",
+        f"The script took {took:.0f} s on this machine ({threads} torch thread per process, 2 joblib workers).", "",
+    ]
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Runs the study and writes ``--out``/REPORT.md with its figures (``--quick``: short horizons)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--quick", action="store_true", help="short horizons and small batches (for tests)")
+    args = ap.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(1)
+    start = time.perf_counter()
+    plan = QUICK if args.quick else Plan()
+    figures = Figures(args.out)
+    runs = run_paper(plan)
+    draw_paper_figures(runs, figures)
+    md = header(plan, args.out)
+    md += claims_section(runs, plan)
+    md += errata_section(runs, plan)
+    md += sensitivity_section(plan, args.out, figures)
+    md += robustness_section(runs, plan, figures)
+    md += theorem1_section(runs, plan, figures)
+    md += figures_section(figures, time.perf_counter() - start)
+    (args.out / "REPORT.md").write_text("\n".join(md))
+    print("\n".join(md))
