@@ -8,6 +8,11 @@ from pathlib import Path
 
 import pytest
 
+from conftest import make_cfg
+from drcc_torch.errors import ConfigError
+from drcc_torch.workflow.config import build_experiment, build_logger
+from drcc_torch.workflow.loggers import NullLogger
+
 REPO = Path(__file__).resolve().parents[1]
 
 # (override, key the error must name)
@@ -29,8 +34,27 @@ CASES = [
     ("batch.size=0", "batch.size"),
     ("init.state=[[1,2]]", "init.state"),
     ("learning.regressor=foo", "learning.regressor"),
-    ("integrator.name=[1,2]", "integrator.name"),
+    ("integrator._target_=nope", "integrator"),
+    ("logger.every=0", "logger.every"),
+    ("logger._target_=nope", "logger"),
     ("progress=abc", "progress"),
+    ("seed=-1", "seed"),
+    ("sim.dtype=float16", "sim.dtype"),
+]
+
+# (overrides, key): built in-process; a component names its argument, the builder its config key
+BUILT = [
+    (["system.gravity=abc"], "system.gravity"),
+    (["critic=polynomial", "critic.degree=3"], "critic.degree"),
+    (["critic=mlp", "critic.hidden=[16,0]"], "critic.hidden"),
+    (["critic=polynomial", "init.weights=[1,2]"], "init.weights"),
+    (["experiment=vl2010", "excitation.amplitude=abc"], "excitation.amplitude"),
+    (["leader=linear", "leader.S=[1,2]"], "leader.S"),
+    (["uncertainty.bound_scale=abc"], "uncertainty.bound_scale"),
+    (["topology.pinning=[0,0,0]"], "topology"),
+    (["sim.sparse=maybe"], "sim.sparse"),
+    (["metrics.settle_time=-1"], "metrics.settle_time"),
+    (["+sim.extra=1", "sim.dt=100"], "sim.dt"),
 ]
 
 
@@ -51,3 +75,19 @@ def test_bad_override_fails_cleanly(override: str, key: str, tmp_path: Path) -> 
     assert "Traceback" not in combined, f"{override!r} printed a traceback:\n{combined}"
     # The one-line error of drcc_torch.workflow.train.fail names the key right after the prefix.
     assert f"error: invalid config: {key}" in proc.stderr, combined
+
+
+@pytest.mark.parametrize(("overrides", "key"), BUILT, ids=[" ".join(c[0]) for c in BUILT])
+def test_bad_value_names_the_config_key(overrides: list[str], key: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        build_experiment(make_cfg(overrides))
+    assert err.value.key == key, err.value
+
+
+def test_logger_errors_name_the_config_key(tmp_path: Path) -> None:
+    make = build_logger(make_cfg(["logger.max_elements=-1"]))
+    with pytest.raises(ConfigError) as err:
+        make(log_dir=tmp_path, basis=None, t_final=1.0)
+    assert err.value.key == "logger.max_elements"
+    null = build_logger(make_cfg(["logger=none"]))(log_dir=tmp_path, basis=["w"], t_final=1.0)
+    assert isinstance(null, NullLogger) and not any(tmp_path.iterdir())

@@ -54,10 +54,12 @@ def test_linear_system_shapes_and_errors():
     x = torch.tensor([[[1.0, 2.0]]], dtype=torch.float64)
     np.testing.assert_allclose(s.drift(x)[0, 0].numpy(), [2.0, -8.0])
     assert s.input_matrix(x).shape == (1, 1, 2, 1)
-    with pytest.raises(ConfigError, match="system.B"):
+    with pytest.raises(ConfigError, match="^B: ") as err:
         LinearSystem([[0, 1], [-2, -3]], [[0], [1], [2]])
-    with pytest.raises(ConfigError, match="system.A"):
+    assert err.value.key == "B"
+    with pytest.raises(ConfigError, match="^A: ") as err:
         LinearSystem([[0, 1, 2], [-2, -3, 1]], [[0], [1]])
+    assert err.value.key == "A"
 
 
 @pytest.mark.parametrize("variant", ["consistent", "literal"])
@@ -91,7 +93,7 @@ def test_gamma_hand_computed():
     """Γ_i = ½Ḡ²(d_i+c_i)²Π̄_i² + ½|N_i| Σ_j a_ij² Ḡ² Π̄_j² on the paper graph, Ḡ = 0.1 (DESIGN §7.5)."""
     topo = Topology([[0.0, 0.1, 0.1], [0.5, 0.0, 0.5], [0.4, 0.4, 0.0]], [1.0, 0.0, 0.0])
     pb2 = torch.tensor([[1.0], [4.0], [9.0]], dtype=torch.float64)  # Π̄² per follower, state-first (N, B)
-    out = gamma(pb2, torch.tensor(0.1, dtype=torch.float64), topo.ops()).T
+    out = gamma(pb2, torch.tensor(0.1, dtype=torch.float64) ** 2, topo.ops()).T
     G2 = 0.01
     expected = [
         0.5 * G2 * 1.2**2 * 1 + 0.5 * 2 * (0.1**2 * G2 * 4 + 0.1**2 * G2 * 9),
@@ -126,9 +128,9 @@ def test_init_weights_forms():
     assert c.initial_params(2, 3)[1, 2].tolist() == [1.0, 2.0, 3.0]
     c = QuadraticCritic(2, init_weights=[[1, 2, 3], [4, 5, 6]])
     assert c.initial_params(1, 2)[0, 1].tolist() == [4.0, 5.0, 6.0]
-    with pytest.raises(ConfigError, match="init.weights"):
+    with pytest.raises(ConfigError, match="^init_weights: "):
         QuadraticCritic(2, init_weights=[1.0, 2.0]).initial_params(1, 3)
-    with pytest.raises(ConfigError, match="init.weights"):
+    with pytest.raises(ConfigError, match="^init_weights: "):
         QuadraticCritic(2, init_weights=[[1, 2, 3]]).initial_params(1, 3)
 
 

@@ -129,7 +129,7 @@ def test_polynomial_initial_weights_forms():
     rows = [[float(i * 10 + k) for k in range(8)] for i in range(3)]
     c = PolynomialCritic(2, degree=4, init_weights=rows)
     assert c.initial_params(2, 3)[1].tolist() == rows
-    with pytest.raises(ConfigError, match="init.weights"):
+    with pytest.raises(ConfigError, match="^init_weights: "):
         PolynomialCritic(2, degree=4, init_weights=[1.0, 2.0, 3.0]).initial_params(1, 3)
 
 
@@ -143,7 +143,7 @@ def test_polynomial_float32_after_to():
 
 @pytest.mark.parametrize("degree", [3, 5, 0, -2, 1, 2.5, "4", True])
 def test_polynomial_bad_degree(degree):
-    with pytest.raises(ConfigError, match="critic.degree"):
+    with pytest.raises(ConfigError, match="^degree: "):
         PolynomialCritic(2, degree=degree)
 
 
@@ -260,24 +260,25 @@ def test_mlp_seeded_initial_params():
 @pytest.mark.parametrize(
     "kwargs,key",
     [
-        ({"activation": "relu"}, "critic.activation"),
-        ({"activation": "nope"}, "critic.activation"),
-        ({"hidden": [16, 0]}, "critic.hidden"),
-        ({"hidden": [-3]}, "critic.hidden"),
-        ({"hidden": [2.5]}, "critic.hidden"),
-        ({"hidden": "16"}, "critic.hidden"),
-        ({"hidden": [True]}, "critic.hidden"),
-        ({"hidden": None}, "critic.hidden"),
-        ({"structure": "cnn"}, "critic.structure"),
-        ({"structure": "mlp_pd", "output_dim": 0}, "critic.output_dim"),
-        ({"eps": -1.0}, "critic.eps"),
-        ({"init_scale": 0.0}, "critic.init_scale"),
-        ({"seed": -1}, "critic.seed"),
+        ({"activation": "relu"}, "activation"),
+        ({"activation": "nope"}, "activation"),
+        ({"hidden": [16, 0]}, "hidden"),
+        ({"hidden": [-3]}, "hidden"),
+        ({"hidden": [2.5]}, "hidden"),
+        ({"hidden": "16"}, "hidden"),
+        ({"hidden": [True]}, "hidden"),
+        ({"hidden": None}, "hidden"),
+        ({"structure": "cnn"}, "structure"),
+        ({"structure": "mlp_pd", "output_dim": 0}, "output_dim"),
+        ({"eps": -1.0}, "eps"),
+        ({"init_scale": 0.0}, "init_scale"),
+        ({"seed": -1}, "seed"),
     ],
 )
 def test_mlp_bad_config(kwargs, key):
-    with pytest.raises(ConfigError, match=key):
+    with pytest.raises(ConfigError) as err:
         MLPCritic(2, **kwargs)
+    assert err.value.key == key
 
 
 def test_zoo_configs_build_through_hydra():

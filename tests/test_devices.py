@@ -13,7 +13,7 @@ import torch
 
 from conftest import make_cfg
 from drcc_torch.workflow.config import build_experiment
-from drcc_torch.models.layout import flip
+from drcc_torch.sim.state import joint_internal
 
 CASES = {
     "paper": [],
@@ -43,6 +43,6 @@ def test_a_run_stays_on_the_configured_device(case):
 def test_a_field_evaluation_at_a_tensor_time_stays_on_the_configured_device():
     exp = _experiment([])
     t = torch.tensor(0.1, dtype=torch.float64, device="meta")  # as the compiled chunk makes it: on the device
-    rates, signals = exp.field(t, tuple(flip(v) for v in exp.initial_state()))
-    assert all(r.device.type == "meta" for r in rates)
-    assert all(s.device.type == "meta" for s in signals)
+    rates, signals = exp.field(t, joint_internal(exp.initial_state()))
+    leaves = [v for part in (*rates, *signals) for v in (part if isinstance(part, tuple) else (part,))]
+    assert all(v.device.type == "meta" for v in leaves if torch.is_tensor(v))

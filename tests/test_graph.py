@@ -128,39 +128,39 @@ def test_consensus_error_zero_at_consensus() -> None:
 def test_rejects_non_square_adjacency() -> None:
     with pytest.raises(ConfigError, match="square") as err:
         Topology([[0.0, 1.0, 0.0], [1.0, 0.0, 1.0]], [1.0, 0.0])
-    assert err.value.key == "topology.adjacency"
+    assert err.value.key == "adjacency"
 
 
 def test_rejects_non_numeric_adjacency() -> None:
     with pytest.raises(ConfigError, match="nested list of numbers") as err:
         Topology([[0.0, "x"], [1.0, 0.0]], [1.0, 0.0])
-    assert err.value.key == "topology.adjacency"
+    assert err.value.key == "adjacency"
 
 
 def test_rejects_negative_weight() -> None:
     with pytest.raises(ConfigError, match="non-negative") as err:
         Topology([[0.0, -0.1, 0.0], [1.0, 0.0, 1.0], [1.0, 1.0, 0.0]], [1.0, 0.0, 0.0])
-    assert err.value.key == "topology.adjacency"
+    assert err.value.key == "adjacency"
     assert "a[0][1]" in str(err.value)
 
 
 def test_rejects_self_loop() -> None:
     with pytest.raises(ConfigError, match="self loop") as err:
         Topology([[0.0, 1.0], [1.0, 0.5]], [1.0, 1.0])
-    assert err.value.key == "topology.adjacency"
+    assert err.value.key == "adjacency"
     assert "follower 1" in str(err.value)
 
 
 def test_rejects_pinning_of_wrong_length() -> None:
     with pytest.raises(ConfigError, match="one gain per follower") as err:
         Topology(PAPER_ADJACENCY, [1.0, 0.0])
-    assert err.value.key == "topology.pinning"
+    assert err.value.key == "pinning"
 
 
 def test_rejects_negative_pinning() -> None:
     with pytest.raises(ConfigError, match="non-negative") as err:
         Topology(PAPER_ADJACENCY, [1.0, -0.5, 0.0])
-    assert err.value.key == "topology.pinning"
+    assert err.value.key == "pinning"
 
 
 def test_rejects_follower_without_any_edge() -> None:

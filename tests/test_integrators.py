@@ -1,4 +1,4 @@
-"""Fixed-step integrators (DESIGN §4): convergence order on a linear ODE, tuple states, the registry."""
+"""Fixed-step integrators (DESIGN §4): convergence order on a linear ODE, tuple states, built by ``_target_``."""
 
 from __future__ import annotations
 
@@ -9,8 +9,10 @@ import pytest
 import scipy.linalg
 import torch
 
+from conftest import make_cfg
 from drcc_torch.errors import ConfigError
-from drcc_torch.sim.integrators import RK4, Euler, Integrator, make_integrator
+from drcc_torch.sim.integrators import RK4, Euler, Integrator
+from drcc_torch.workflow.config import build_experiment
 
 M_NP = np.array([[0.0, 1.0], [-2.0, -0.3]])
 M = torch.tensor(M_NP, dtype=torch.float64)
@@ -122,13 +124,14 @@ def test_tuple_state_of_different_shapes() -> None:
     np.testing.assert_array_equal(y0[1].numpy(), b0_np)
 
 
-def test_make_integrator_known_names() -> None:
-    assert isinstance(make_integrator("rk4"), RK4)
-    assert isinstance(make_integrator("euler"), Euler)
+@pytest.mark.parametrize(("option", "cls"), [("rk4", RK4), ("euler", Euler)])
+def test_integrator_options_build_by_target(option: str, cls: type[Integrator]) -> None:
+    assert type(build_experiment(make_cfg([f"integrator={option}"])).integrator) is cls
 
 
-def test_make_integrator_unknown_name() -> None:
-    with pytest.raises(ConfigError, match="integrator.name") as err:
-        make_integrator("bogus")
-    assert err.value.key == "integrator.name"
-    assert "bogus" in str(err.value)
+@pytest.mark.parametrize("target", ["nope", "drcc_torch.models.systems.VL2010"])
+def test_bad_integrator_target_names_the_group(target: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        build_experiment(make_cfg([f"integrator._target_={target}"]))
+    assert err.value.key == "integrator"
+    assert "\n" not in str(err.value)

@@ -13,7 +13,8 @@ from drcc_torch.models.topology import Topology
 from drcc_torch.models.leaders import LinearLeader, PaperLeader
 from drcc_torch.models.learning import NormalizedGradient
 from drcc_torch.models.systems import LinearSystem, SingleLinkArm
-from drcc_torch.models.layout import flip
+from drcc_torch.models.layout import flip, join
+from drcc_torch.sim.state import joint_internal
 from drcc_torch.models.uncertainty import NoUncertainty, PaperUncertainty
 
 PAPER_A = [[0.0, 0.1, 0.1], [0.5, 0.0, 0.5], [0.4, 0.4, 0.0]]
@@ -30,7 +31,7 @@ def _loop(system, topology, leader, uncertainty=None, m=1):
 
 def _regressor(loop, t, y, mode):
     """``Φ`` of the public-layout joint state ``y``, ``(B, N, p)``."""
-    return flip(loop.regressor_at(t, tuple(flip(v) for v in y), mode))
+    return flip(join(loop.regressor_at(t, joint_internal(y), mode)))
 
 
 def _state(loop, B, gen):
@@ -98,5 +99,5 @@ def test_autograd_without_detaching_neighbours_would_differ():
 
 def _field_terms(loop, t, y):
     """The field's ``(E, θ, F, G, ẋ0, Γ)`` for a public-layout ``y``, state-first."""
-    _, params, _, x0_rate, _, error, F, G = loop._at(t, tuple(flip(v) for v in y))
+    _, params, _, x0_rate, _, error, F, G = loop._at(t, joint_internal(y))
     return error, params, F, G, x0_rate, None

@@ -27,9 +27,9 @@ class Cost:
     def from_spec(cls, Q: object, R_self: object, R_neighbor: object, state_dim: int, input_dim: int) -> "Cost":
         """Builds the matrices from scalars, flat lists (diagonals) or nested lists and validates them."""
         return cls(
-            Q=require_positive_definite(as_matrix(Q, "cost.Q", state_dim), "cost.Q"),
-            R_self=require_positive_definite(as_matrix(R_self, "cost.R_self", input_dim), "cost.R_self"),
+            Q=require_positive_definite(as_matrix(Q, "Q", state_dim), "Q"),
+            R_self=require_positive_definite(as_matrix(R_self, "R_self", input_dim), "R_self"),
             R_neighbor=require_positive_definite(
-                as_matrix(R_neighbor, "cost.R_neighbor", input_dim), "cost.R_neighbor"
+                as_matrix(R_neighbor, "R_neighbor", input_dim), "R_neighbor"
             ),
         )

@@ -7,6 +7,8 @@ import math
 import torch
 from torch import nn
 
+from drcc_torch.errors import ConfigError
+
 __all__ = ["Excitation", "NoExcitation", "SumOfSinusoids"]
 
 
@@ -45,6 +47,9 @@ class SumOfSinusoids(Excitation):
 
     def __init__(self, amplitude: float = 1.0, t_end: float = math.inf) -> None:
         super().__init__()
+        for name, value in (("amplitude", amplitude), ("t_end", t_end)):
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ConfigError(name, f"must be a number, got {value!r}")
         self.amplitude = float(amplitude)
         self.t_end = float(t_end)
 

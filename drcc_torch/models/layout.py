@@ -1,31 +1,39 @@
-"""The two tensor conventions of the components, and the one adapter between them (docs/design.md).
+"""The simulation's one internal layout, its small algebra, and the adapter to the public convention.
 
 *Public* (DESIGN §2): the feature axis last, ``x`` of shape ``(..., n)``; with per-agent parameters the
 agent axis just before it, ``(..., N, n)`` (a run's state is ``(B, N, n)``).
 
-*State-first* (the simulation's internal layout): the feature axes first, then agents, then the batch
-innermost — ``x`` as ``(n, N, B)``, ``θ`` as ``(p, N, B)``, a per-agent scalar as ``(N, B)``, an input
-matrix as ``(n, m, N, B)`` — so that ``x1, x2 = x`` unpacks the state and every operation of the vector
-field runs elementwise over scenarios (compiled code loops over the batch in SIMD vectors). A per-agent
-parameter ``(N,)`` then broadcasts as ``(N, 1)`` (:func:`per_agent`), a per-scenario one ``(B,)`` as it is.
-Outputs may have size-1 axes where they do not vary (e.g. a constant input matrix ``(n, m, 1, 1)``).
+*State-first* (internal): the feature axis first, then agents, then the batch innermost — the state ``x`` is
+``(n, N, B)``, held as the sequence of its ``n`` components ``x1, x2, … = x``, each ``(N, B)``. A vector is
+any sequence of components: tensors that broadcast to ``(N, B)`` (a per-agent parameter as ``(N, 1)``,
+:func:`per_agent`; a per-scenario one as ``(B,)``) or plain numbers; a matrix is a sequence of rows of
+such entries. Every operation of the vector field is then elementwise over scenarios, in eager and compiled
+runs alike: compiled code fuses a whole step into loops over the batch in SIMD vectors, and numeric entries
+(zeros of an input matrix, a cost matrix read on the host) are folded into the generated code.
 
-A component implements its maps in one convention; its base class derives the other through
-:func:`public_call` or :func:`state_first_call` (torchdiffeq's normalise-once idea: the core sees one layout).
+A component implements its maps in one convention; its base class derives the other (:class:`Adapted`,
+through :func:`public_call` or :func:`state_first_call`: torchdiffeq's normalise-once idea, the core sees
+one layout).
 """
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import torch
 
-__all__ = ["per_agent", "public_call", "state_first_call", "flip"]
+__all__ = ["Vec", "per_agent", "flip", "split", "join", "full", "times", "add", "total", "dot", "lin", "lin_t",
+           "quad", "public_call", "state_first_call", "Adapted"]
+
+Entry = torch.Tensor | float
+#: a vector in the state-first layout: its components, each broadcasting to (N, B), or numbers
+Vec = Sequence[Entry]
 
 
 def per_agent(v: torch.Tensor | float) -> torch.Tensor | float:
-    """A scalar or per-agent ``(N,)`` parameter shaped to broadcast against state-first ``(N, B)`` tensors."""
+    """A scalar or per-agent ``(N,)`` parameter shaped to broadcast against ``(N, B)`` components."""
     if not torch.is_tensor(v):
         return v
     return v.view(-1, 1) if v.ndim == 1 else v.view(1, 1)
@@ -33,29 +41,129 @@ def per_agent(v: torch.Tensor | float) -> torch.Tensor | float:
 
 def flip(v: torch.Tensor) -> torch.Tensor:
     """All axes reversed: a run's ``(B, N, c)`` tensors ⇄ state-first ``(c, N, B)`` (also ``(B, N)`` ⇄ ``(N, B)``,
-    ``(B, k)`` ⇄ ``(k, B)``, 0-d and ``(B,)`` unchanged). A view; its own inverse."""
+    ``(B, k)`` ⇄ ``(k, B)``; 0-d and ``(B,)`` unchanged). A view; its own inverse."""
     return v.permute(tuple(range(v.ndim - 1, -1, -1)))
 
 
+def split(v: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    """``(c, ...)`` -> its ``c`` components (views)."""
+    return tuple(v.unbind(0))
+
+
+def full(v: Entry, like: torch.Tensor) -> torch.Tensor:
+    """``v`` (a number or a broadcastable tensor) as a tensor of ``like``'s shape."""
+    if not torch.is_tensor(v):
+        return torch.full_like(like, v)
+    return v.expand_as(like) if v.shape != like.shape else v
+
+
+def join(v: Vec, like: torch.Tensor | None = None) -> torch.Tensor:
+    """The components of ``v`` stacked along a new first axis, each broadcast to ``like``'s shape (default:
+    the components' common shape)."""
+    ref = like if like is not None else torch.broadcast_tensors(*[c for c in v if torch.is_tensor(c)])[0]
+    return torch.stack([full(c, ref) for c in v])
+
+
+def times(a: Entry, v: Entry) -> Entry:
+    """``a v`` with ``a = 0`` and ``a = 1`` folded."""
+    if isinstance(a, (int, float)):
+        if a == 0:
+            return 0.0
+        if a == 1:
+            return v
+    return a * v
+
+
+def add(a: Entry, b: Entry) -> Entry:
+    """``a + b`` with numeric zeros folded."""
+    if isinstance(a, (int, float)) and a == 0:
+        return b
+    if isinstance(b, (int, float)) and b == 0:
+        return a
+    return a + b
+
+
+def total(terms: Sequence[Entry]) -> Entry:
+    """The sum of ``terms`` (``0.0`` for none)."""
+    acc: Entry = 0.0
+    for term in terms:
+        acc = add(acc, term)
+    return acc
+
+
+def dot(a: Vec, b: Vec) -> Entry:
+    """``aᵀ b`` over the components."""
+    return total([times(x, y) for x, y in zip(a, b)])
+
+
+def lin(M: Sequence[Vec], v: Vec) -> tuple[Entry, ...]:
+    """``M v`` for a matrix given as rows of entries (numbers become constants of compiled code)."""
+    return tuple(dot(row, v) for row in M)
+
+
+def lin_t(M: Sequence[Vec], v: Vec) -> tuple[Entry, ...]:
+    """``Mᵀ v``."""
+    return lin(list(zip(*M)), v)
+
+
+def quad(v: Vec, M: Sequence[Sequence[float]]) -> Entry:
+    """``vᵀ M v`` for a matrix of numbers, each pair's coefficient computed once."""
+    n = len(v)
+    coef = {(k, l): M[k][l] + (M[l][k] if l != k else 0.0) for k in range(n) for l in range(k, n)}  # k ≤ l
+    return total([times(a, v[k] * v[l]) for (k, l), a in coef.items() if a != 0])
+
+
+# -- the adapter between the conventions -------------------------------------------------------------------
 def _to_state_first(v: torch.Tensor, lead: tuple[int, ...]) -> torch.Tensor:
     """``(*lead, c)`` with ``lead = (..., N)`` -> ``(c, N, L)``, ``L`` the product of the axes before ``N``."""
     agents = lead[-1] if lead else 1
     return v.reshape(-1, agents, v.shape[-1]).permute(2, 1, 0)
 
 
-def public_call(fn: Callable[..., torch.Tensor], *args: torch.Tensor, out_axes: int) -> torch.Tensor:
-    """``fn`` of the state-first convention applied to public ``(..., c)`` arguments (all with the same leading
-    shape); its result, with ``out_axes`` feature axes (0 for a scalar per point, 1 for a vector, 2 for a
-    matrix), comes back as ``(..., *features)``. The arguments' leading axes broadcast."""
+def public_call(fn: Callable[..., object], *args: torch.Tensor, out_axes: int) -> torch.Tensor:
+    """``fn`` of the state-first convention applied to public ``(..., c)`` arguments (their leading axes
+    broadcast); its result — a tensor per point (``out_axes=0``), a vector (1) or a matrix as rows (2) —
+    comes back as ``(..., *features)``."""
     lead = tuple(torch.broadcast_shapes(*(a.shape[:-1] for a in args)))
-    out = fn(*(_to_state_first(a.expand(*lead, a.shape[-1]), lead) for a in args))
-    agents, rest = (lead[-1] if lead else 1), math.prod(lead[:-1])
-    out = out.expand(*out.shape[:out_axes], agents, rest)
+    out = fn(*(split(_to_state_first(a.expand(*lead, a.shape[-1]), lead)) for a in args))
+    like = args[0].new_empty(()).expand(lead[-1] if lead else 1, math.prod(lead[:-1]))  # (N, L)
+    if out_axes == 0:
+        out = full(out, like)
+    else:
+        out = torch.stack([join(row, like) for row in out]) if out_axes == 2 else join(out, like)
     return out.movedim((out_axes, out_axes + 1), (1, 0)).reshape(*lead, *out.shape[:out_axes])
 
 
-def state_first_call(fn: Callable[..., torch.Tensor], *args: torch.Tensor, out_axes: int) -> torch.Tensor:
-    """``fn`` of the public convention applied to state-first ``(c, N, B)`` arguments; the result comes back
-    state-first with its ``out_axes`` feature axes first."""
-    out = fn(*(a.movedim((0, 1, 2), (2, 1, 0)) for a in args))  # (B, N, c): views
-    return out.movedim((1, 0), (out_axes, out_axes + 1))
+def state_first_call(fn: Callable[..., torch.Tensor], *args: Vec, out_axes: int):
+    """``fn`` of the public convention applied to state-first vectors; its result comes back state-first:
+    a tensor ``(N, B)`` (``out_axes=0``), a vector (1) or a matrix as rows of components (2)."""
+    out = fn(*(flip(join(a)) for a in args))  # (B, N, c)
+    out = out.movedim((1, 0), (out_axes, out_axes + 1))
+    return split(out) if out_axes == 1 else tuple(split(row) for row in out) if out_axes == 2 else out
+
+
+class Adapted:
+    """A method of one convention derived from the other's, which the subclass implements — a class attribute
+    of the components' base classes, e.g. ``drift = Adapted("drift_sf", out_axes=1, public=True)``.
+
+    Args:
+        other: the name of the method in the other convention; out_axes: feature axes of the result (0: a
+        tensor per point, 1: a vector, 2: a matrix); public: this is the public method (derived from a
+        state-first one through :func:`public_call`), else the state-first one (:func:`state_first_call`);
+        doc: its docstring.
+    """
+
+    def __init__(self, other: str, out_axes: int, public: bool, doc: str) -> None:
+        self.other, self.out_axes, self.public, self.__doc__ = other, out_axes, public, doc
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: object, objtype: type | None = None):
+        if obj is None:
+            return self
+        if isinstance(getattr(type(obj), self.other), Adapted):
+            base, sf = (self.name, self.other) if self.public else (self.other, self.name)
+            raise NotImplementedError(f"{type(obj).__name__} implements neither {base} nor {sf}")
+        call = public_call if self.public else state_first_call
+        return functools.partial(call, getattr(obj, self.other), out_axes=self.out_axes)

@@ -2,7 +2,8 @@
 
 Every leader exposes ``state_dim``, an internal state for the integrator (``init_state``, ``(B, k)``; empty
 for leaders given in closed form) and ``evaluate(t, z) -> (x0, x0_rate, z_rate)`` on the state-first
-leader state ``z (k, B)`` (:mod:`drcc_torch.models.layout`): ``x0`` and ``x0_rate`` ``(n, B)``. Leaders in closed form
+leader state ``z (k, B)`` (:mod:`drcc_torch.models.layout`): ``x0`` and ``x0_rate`` as ``n`` components,
+each ``(B,)``, a 0-d tensor or a number; ``z_rate`` ``(k, B)``. Leaders in closed form
 also offer ``state(t)`` and ``rate(t)``; ``rate`` is always the exact time derivative of ``state``.
 """
 
@@ -16,7 +17,7 @@ import torch
 from torch import nn
 
 from drcc_torch.errors import ConfigError
-from drcc_torch.models.matrices import matvec
+from drcc_torch.models.layout import join, lin, split
 
 __all__ = ["Leader", "PaperLeader", "OriginLeader", "LinearLeader"]
 
@@ -41,9 +42,8 @@ class Leader(nn.Module):
     def evaluate(
         self, t: torch.Tensor, z: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """``(x0 (n, B), x0_rate (n, B), z_rate (k, B))`` at time ``t`` and state-first leader state ``z (k, B)``."""
-        shape = (self.state_dim, z.shape[-1])
-        return self.state(t).to(z)[:, None].expand(shape), self.rate(t).to(z)[:, None].expand(shape), z
+        """``(x0, x0_rate, z_rate)`` at time ``t`` and state-first leader state ``z (k, B)``."""
+        return split(self.state(t).to(z)), split(self.rate(t).to(z)), z
 
 
 class PaperLeader(Leader):
@@ -59,7 +59,7 @@ class PaperLeader(Leader):
     def __init__(self, variant: str = "consistent") -> None:
         super().__init__()
         if variant not in ("consistent", "literal"):
-            raise ConfigError("leader.variant", f"must be 'consistent' or 'literal', got {variant!r}")
+            raise ConfigError("variant", f"must be 'consistent' or 'literal', got {variant!r}")
         self.variant = variant
         self._s = 1.0 if variant == "consistent" else -1.0
 
@@ -79,11 +79,7 @@ class PaperLeader(Leader):
 
     def evaluate(self, t: torch.Tensor | float, z: torch.Tensor):  # noqa: D102
         state, rate = self._values(t)
-        if torch.is_tensor(t):
-            both = torch.stack([torch.stack(state), torch.stack(rate)]).to(z.dtype)
-        else:  # one small host-to-device copy instead of a dozen 0-d operations
-            both = torch.tensor([state, rate], dtype=z.dtype, device=z.device)
-        return both[0, :, None].expand(2, z.shape[-1]), both[1, :, None].expand(2, z.shape[-1]), z
+        return state, rate, z  # numbers in an eager run, 0-d tensors in a compiled one
 
 
 class OriginLeader(Leader):
@@ -100,7 +96,7 @@ class OriginLeader(Leader):
         return torch.zeros(self.state_dim, dtype=torch.float64)
 
     def evaluate(self, t: torch.Tensor, z: torch.Tensor):  # noqa: D102 - no work for a fixed point
-        zero = z.new_zeros(self.state_dim, 1).expand(self.state_dim, z.shape[-1])
+        zero = (0.0,) * self.state_dim
         return zero, zero, z
 
 
@@ -115,13 +111,14 @@ class LinearLeader(Leader):
         super().__init__()
         s = np.asarray(S, dtype=np.float64) if _numeric(S) else None
         if s is None or s.ndim != 2 or s.shape[0] != s.shape[1]:
-            raise ConfigError("leader.S", f"must be a square (n, n) matrix, got {S!r}")
+            raise ConfigError("S", f"must be a square (n, n) matrix, got {S!r}")
         x0 = np.asarray(initial, dtype=np.float64) if _numeric(initial) else None
         if x0 is None or x0.shape != (s.shape[0],):
-            raise ConfigError("leader.initial", f"must be a list of {s.shape[0]} numbers, got {initial!r}")
+            raise ConfigError("initial", f"must be a list of {s.shape[0]} numbers, got {initial!r}")
         self.state_dim = int(s.shape[0])
         self.register_buffer("S", torch.as_tensor(s))
         self.register_buffer("initial", torch.as_tensor(x0))
+        self.S_rows: list[list[float]] = s.tolist()  # numbers: constants of the model, on every device
 
     def init_state(self, batch_size: int, dtype: torch.dtype, device: torch.device | str) -> torch.Tensor:
         return self.initial.to(dtype=dtype, device=device).expand(batch_size, -1).clone()
@@ -134,8 +131,8 @@ class LinearLeader(Leader):
         return self.S @ self.state(t)
 
     def evaluate(self, t: torch.Tensor, z: torch.Tensor):  # noqa: D102
-        rate = matvec(self.S, z)
-        return z, rate, rate
+        rate = lin(self.S_rows, z)
+        return split(z), rate, join(rate, z[0])
 
 
 def _numeric(value: object) -> bool:

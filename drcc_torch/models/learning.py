@@ -5,6 +5,7 @@ from __future__ import annotations
 import torch
 
 from drcc_torch.errors import ConfigError
+from drcc_torch.models.layout import Vec, dot
 from drcc_torch.models.matrices import is_number
 
 __all__ = ["LearningLaw", "NormalizedGradient", "Adam", "Frozen", "REGRESSORS"]
@@ -15,8 +16,9 @@ REGRESSORS = ("auto", "analytic", "autograd")
 class LearningLaw:
     """Base of the learning laws. Continuous laws (``discrete = False``) give ``θ̇`` to the integrator;
     discrete ones update ``θ`` between integrator steps from the gradient ``e_i Φ_i`` of ``½ e_i²``; a law
-    with ``learns = False`` holds ``θ`` fixed (:class:`Frozen`). Tensors are state-first: the residual
-    ``(N, B)``, ``θ`` and ``Φ`` ``(p, N, B)`` (:mod:`drcc_torch.models.layout`)."""
+    with ``learns = False`` holds ``θ`` fixed (:class:`Frozen`). Everything is state-first
+    (:mod:`drcc_torch.models.layout`): the residual ``(N, B)``, ``θ`` and ``Φ`` as ``p`` components ``(N, B)``
+    (a discrete law's update sees them stacked, ``(p, N, B)``)."""
 
     discrete: bool = False
     learns: bool = True
@@ -25,14 +27,14 @@ class LearningLaw:
 
     def _common(self, include_gamma: bool, regressor: str) -> None:
         if not isinstance(include_gamma, bool):
-            raise ConfigError("learning.include_gamma", f"must be true or false, got {include_gamma!r}")
+            raise ConfigError("include_gamma", f"must be true or false, got {include_gamma!r}")
         if regressor not in REGRESSORS:
-            raise ConfigError("learning.regressor", f"must be one of {REGRESSORS}, got {regressor!r}")
+            raise ConfigError("regressor", f"must be one of {REGRESSORS}, got {regressor!r}")
         self.include_gamma = include_gamma
         self.regressor = regressor
 
-    def param_rate(self, residual: torch.Tensor, regressor: torch.Tensor) -> torch.Tensor:
-        """A continuous law's ``θ̇`` from the residual ``e (N, B)`` and the regressor ``Φ (p, N, B)``."""
+    def param_rate(self, residual: torch.Tensor, regressor: Vec) -> Vec:
+        """A continuous law's ``θ̇`` (``p`` components) from the residual ``e (N, B)`` and the regressor ``Φ``."""
         raise NotImplementedError
 
 
@@ -50,14 +52,15 @@ class NormalizedGradient(LearningLaw):
 
     def __init__(self, alpha: float = 1.0, include_gamma: bool = True, regressor: str = "auto") -> None:
         if not is_number(alpha) or not alpha > 0:
-            raise ConfigError("learning.alpha", f"must be a positive number, got {alpha!r}")
+            raise ConfigError("alpha", f"must be a positive number, got {alpha!r}")
         self._common(include_gamma, regressor)
         self.alpha = float(alpha)
 
-    def param_rate(self, residual: torch.Tensor, regressor: torch.Tensor) -> torch.Tensor:
-        """(23): ``(N, B), (p, N, B) -> (p, N, B)``."""
-        norm = 1.0 + (regressor * regressor).sum(0)
-        return (-self.alpha * residual / norm**2) * regressor
+    def param_rate(self, residual: torch.Tensor, regressor: Vec) -> Vec:
+        """(23)."""
+        norm = 1.0 + dot(regressor, regressor)
+        scale = -self.alpha * residual / norm**2
+        return tuple(scale * phi for phi in regressor)
 
 
 class Adam(LearningLaw):
@@ -79,15 +82,15 @@ class Adam(LearningLaw):
         # ``alpha`` belongs to (23); accepted and unused so that experiments that set learning.alpha
         # (experiment=vl2010) still compose with learning=adam
         if not is_number(lr) or not lr > 0:
-            raise ConfigError("learning.lr", f"must be a positive number, got {lr!r}")
+            raise ConfigError("lr", f"must be a positive number, got {lr!r}")
         try:
             b1, b2 = (float(b) for b in betas)
         except (TypeError, ValueError):
-            raise ConfigError("learning.betas", f"must be two numbers in [0, 1), got {betas!r}") from None
+            raise ConfigError("betas", f"must be two numbers in [0, 1), got {betas!r}") from None
         if not (0 <= b1 < 1 and 0 <= b2 < 1):
-            raise ConfigError("learning.betas", f"must be two numbers in [0, 1), got {betas!r}")
+            raise ConfigError("betas", f"must be two numbers in [0, 1), got {betas!r}")
         if not is_number(eps) or not eps > 0:
-            raise ConfigError("learning.eps", f"must be a positive number, got {eps!r}")
+            raise ConfigError("eps", f"must be a positive number, got {eps!r}")
         self._common(include_gamma, regressor)
         self.lr, self.betas, self.eps = float(lr), (b1, b2), float(eps)
 

@@ -9,23 +9,11 @@ import torch
 
 from drcc_torch.errors import ConfigError
 
-__all__ = ["as_matrix", "require_positive_definite", "matvec", "quad", "is_number", "SMALL"]
+__all__ = ["as_matrix", "require_positive_definite", "is_number", "SMALL"]
 
-#: up to this size, a matrix–vector product is written as a broadcast multiply and a sum: a compiled graph
-#: then fuses it with its neighbours instead of calling a library matmul per tiny product
+#: up to this many followers, a dense neighbour sum is a broadcast multiply and a sum: a compiled graph then
+#: fuses it with its neighbours instead of calling a library matmul per tiny product
 SMALL = 16
-
-
-def matvec(M: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
-    """``M v`` for ``M (r, c)`` and a state-first ``v (c, ...)``: ``(r, ...)`` (drcc_torch.models.layout)."""
-    if M.shape[0] <= SMALL and M.shape[1] <= SMALL:
-        return (M.view(*M.shape, *[1] * (v.ndim - 1)) * v[None]).sum(1)
-    return torch.tensordot(M, v, dims=1)
-
-
-def quad(v: torch.Tensor, M: torch.Tensor) -> torch.Tensor:
-    """``vᵀ M v`` over the first axis of a state-first ``v (n, ...)`` for ``M (n, n)``: ``(...)``."""
-    return (matvec(M, v) * v).sum(0)
 
 
 def as_matrix(value: object, key: str, dim: int | None = None) -> torch.Tensor:

@@ -6,9 +6,10 @@ Assumption 2, a scalar or one value per agent) and the maps ``F`` and ``G`` in o
 
 - public: ``drift(x) -> (..., n)`` and ``input_matrix(x) -> (..., n, m)`` for ``x (..., n)`` — parameters
   given per agent have shape ``(N,)`` and then ``x`` carries the agent axis just before the state axis;
-- state-first (what the simulation calls; faster): ``drift_sf(x) -> (n, N, B)`` and ``input_matrix_sf(x) ->
-  (n, m, N, B)`` (or size-1 axes where constant) for ``x (n, N, B)``; per-agent parameters as
-  :func:`~drcc_torch.models.layout.per_agent` ``(N, 1)``.
+- state-first (what the simulation calls; faster): ``drift_sf(x)`` returns the ``n`` components of ``F`` and
+  ``input_matrix_sf(x)`` the ``n`` rows of ``m`` entries of ``G``, for ``x`` given as its ``n`` components
+  ``(N, B)`` (``x1, x2 = x``); an entry may be a number (folded into compiled code) or broadcast (a per-agent
+  parameter as :func:`~drcc_torch.models.layout.per_agent` ``(N, 1)``).
 """
 
 from __future__ import annotations
@@ -20,8 +21,7 @@ import torch
 from torch import nn
 
 from drcc_torch.errors import ConfigError
-from drcc_torch.models.layout import per_agent, public_call, state_first_call
-from drcc_torch.models.matrices import matvec
+from drcc_torch.models.layout import Adapted, Vec, lin, per_agent
 
 __all__ = ["System", "SingleLinkArm", "VL2010", "LinearSystem"]
 
@@ -40,28 +40,10 @@ class System(nn.Module):
         """``Ḡ ≥ ‖G(x)‖`` for all ``x`` (Assumption 2): a scalar or ``(N,)`` tensor."""
         raise NotImplementedError
 
-    def drift(self, x: torch.Tensor) -> torch.Tensor:
-        """``F(x)``: ``(..., n) -> (..., n)``."""
-        return public_call(self._own("drift_sf"), x, out_axes=1)
-
-    def input_matrix(self, x: torch.Tensor) -> torch.Tensor:
-        """``G(x)``: ``(..., n) -> (..., n, m)``."""
-        return public_call(self._own("input_matrix_sf"), x, out_axes=2)
-
-    def drift_sf(self, x: torch.Tensor) -> torch.Tensor:
-        """``F(x)`` state-first: ``(n, N, B) -> (n, N, B)``."""
-        return state_first_call(self._own("drift"), x, out_axes=1)
-
-    def input_matrix_sf(self, x: torch.Tensor) -> torch.Tensor:
-        """``G(x)`` state-first: ``(n, N, B) -> (n, m, N, B)``."""
-        return state_first_call(self._own("input_matrix"), x, out_axes=2)
-
-    def _own(self, name: str):
-        """The subclass's own ``name`` (the convention it implements), or an error naming what is missing."""
-        if getattr(type(self), name) is getattr(System, name):
-            base = name.removesuffix("_sf")
-            raise NotImplementedError(f"{type(self).__name__} implements neither {base} nor {base}_sf")
-        return getattr(self, name)
+    drift = Adapted("drift_sf", 1, public=True, doc="``F(x)``: ``(..., n) -> (..., n)``.")
+    input_matrix = Adapted("input_matrix_sf", 2, public=True, doc="``G(x)``: ``(..., n) -> (..., n, m)``.")
+    drift_sf = Adapted("drift", 1, public=False, doc="``F(x)`` state-first: ``n`` components -> ``n`` components.")
+    input_matrix_sf = Adapted("input_matrix", 2, public=False, doc="``G(x)`` state-first: ``n`` rows of ``m`` entries.")
 
 
 def _param(value: Scalar, key: str) -> torch.Tensor:
@@ -87,9 +69,9 @@ class SingleLinkArm(System):
 
     def __init__(self, gravity: Scalar = 4.905, damping: Scalar = 0.2, gain: Scalar = 0.1) -> None:
         super().__init__()
-        self.register_buffer("gravity", _param(gravity, "system.gravity"))
-        self.register_buffer("damping", _param(damping, "system.damping"))
-        self.register_buffer("gain", _param(gain, "system.gain"))
+        self.register_buffer("gravity", _param(gravity, "gravity"))
+        self.register_buffer("damping", _param(damping, "damping"))
+        self.register_buffer("gain", _param(gain, "gain"))
 
     @classmethod
     def from_physical(
@@ -106,13 +88,12 @@ class SingleLinkArm(System):
     def input_bound(self) -> torch.Tensor:
         return self.gain.abs()
 
-    def drift_sf(self, x: torch.Tensor) -> torch.Tensor:
+    def drift_sf(self, x: Vec) -> Vec:
         x1, x2 = x
-        return torch.stack((x2, -per_agent(self.gravity) * torch.sin(x1) - per_agent(self.damping) * x2))
+        return x2, -per_agent(self.gravity) * torch.sin(x1) - per_agent(self.damping) * x2
 
-    def input_matrix_sf(self, x: torch.Tensor) -> torch.Tensor:
-        g = per_agent(self.gain)
-        return torch.stack((torch.zeros_like(g), g))[:, None]
+    def input_matrix_sf(self, x: Vec) -> tuple[Vec, ...]:
+        return (0.0,), (per_agent(self.gain),)
 
 
 class VL2010(System):
@@ -128,14 +109,13 @@ class VL2010(System):
     def input_bound(self) -> torch.Tensor:
         return torch.tensor(3.0, dtype=torch.float64)
 
-    def drift_sf(self, x: torch.Tensor) -> torch.Tensor:
+    def drift_sf(self, x: Vec) -> Vec:
         x1, x2 = x
         c = torch.cos(2 * x1) + 2
-        return torch.stack((-x1 + x2, -0.5 * x1 - 0.5 * x2 * (1 - c**2)))
+        return -x1 + x2, -0.5 * x1 - 0.5 * x2 * (1 - c**2)
 
-    def input_matrix_sf(self, x: torch.Tensor) -> torch.Tensor:
-        c = torch.cos(2 * x[0]) + 2
-        return torch.stack((torch.zeros_like(c), c))[:, None]
+    def input_matrix_sf(self, x: Vec) -> tuple[Vec, ...]:
+        return (0.0,), (torch.cos(2 * x[0]) + 2,)
 
     @staticmethod
     def optimal_weights() -> list[float]:
@@ -152,28 +132,37 @@ class LinearSystem(System):
 
     def __init__(self, A: Sequence[Sequence[float]], B: Sequence[Sequence[float]] | Sequence[float]) -> None:
         super().__init__()
-        a = _matrix(A, "system.A")
-        b = _matrix(B, "system.B")
+        a = _matrix(A, "A")
+        b = _matrix(B, "B")
         if b.ndim == 1:
             b = b[:, None]
         if a.ndim != 2 or a.shape[0] != a.shape[1]:
-            raise ConfigError("system.A", f"must be a square (n, n) matrix, got shape {tuple(a.shape)}")
+            raise ConfigError("A", f"must be a square (n, n) matrix, got shape {tuple(a.shape)}")
         if b.ndim != 2 or b.shape[0] != a.shape[0]:
-            raise ConfigError("system.B", f"must be ({a.shape[0]}, m) to match system.A, got shape {tuple(b.shape)}")
+            raise ConfigError("B", f"must be ({a.shape[0]}, m) to match A, got shape {tuple(b.shape)}")
         self.state_dim = int(a.shape[0])
         self.input_dim = int(b.shape[1])
-        self.register_buffer("A", a)
-        self.register_buffer("B", b)
+        # numbers: the matrices are constants of the model (folded into compiled code, on every device)
+        self.A_rows: list[list[float]] = a.tolist()
+        self.B_rows: list[list[float]] = b.tolist()
+
+    @property
+    def A(self) -> torch.Tensor:
+        return torch.tensor(self.A_rows, dtype=torch.float64)
+
+    @property
+    def B(self) -> torch.Tensor:
+        return torch.tensor(self.B_rows, dtype=torch.float64)
 
     @property
     def input_bound(self) -> torch.Tensor:
         return torch.linalg.matrix_norm(self.B, ord=2)
 
-    def drift_sf(self, x: torch.Tensor) -> torch.Tensor:
-        return matvec(self.A, x)
+    def drift_sf(self, x: Vec) -> Vec:
+        return lin(self.A_rows, x)
 
-    def input_matrix_sf(self, x: torch.Tensor) -> torch.Tensor:
-        return self.B[:, :, None, None]
+    def input_matrix_sf(self, x: Vec) -> tuple[Vec, ...]:
+        return self.B_rows
 
 
 def _matrix(value: object, key: str) -> torch.Tensor:

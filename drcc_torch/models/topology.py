@@ -13,7 +13,7 @@ import numpy as np
 import torch
 
 from drcc_torch.errors import ConfigError
-from drcc_torch.models.layout import flip
+from drcc_torch.models.layout import Vec, flip, join, split
 from drcc_torch.models.matrices import SMALL
 
 __all__ = ["Topology", "NeighborSum", "GraphOps"]
@@ -40,24 +40,24 @@ class Topology:
     """
 
     def __init__(self, adjacency: Sequence[Sequence[float]], pinning: Sequence[float]) -> None:
-        a = _as_matrix(adjacency, "topology.adjacency")
+        a = _as_matrix(adjacency, "adjacency")
         if a.ndim != 2 or a.shape[0] != a.shape[1]:
-            raise ConfigError("topology.adjacency", f"must be a square (N, N) matrix, got shape {a.shape}")
+            raise ConfigError("adjacency", f"must be a square (N, N) matrix, got shape {a.shape}")
         if not np.all(np.isfinite(a)):
-            raise ConfigError("topology.adjacency", "entries must be finite numbers")
+            raise ConfigError("adjacency", "entries must be finite numbers")
         if np.any(a < 0):
             i, j = np.argwhere(a < 0)[0]
-            raise ConfigError("topology.adjacency", f"weights must be non-negative; a[{i}][{j}] = {a[i, j]}")
+            raise ConfigError("adjacency", f"weights must be non-negative; a[{i}][{j}] = {a[i, j]}")
         if np.any(np.diag(a) != 0):
             i = int(np.flatnonzero(np.diag(a))[0])
-            raise ConfigError("topology.adjacency", f"self loop at follower {i}: a[{i}][{i}] must be 0")
-        c = np.atleast_1d(_as_matrix(pinning, "topology.pinning"))
+            raise ConfigError("adjacency", f"self loop at follower {i}: a[{i}][{i}] must be 0")
+        c = np.atleast_1d(_as_matrix(pinning, "pinning"))
         if c.shape != (a.shape[0],):
             raise ConfigError(
-                "topology.pinning", f"must have one gain per follower ({a.shape[0]}), got shape {c.shape}"
+                "pinning", f"must have one gain per follower ({a.shape[0]}), got shape {c.shape}"
             )
         if not np.all(np.isfinite(c)) or np.any(c < 0):
-            raise ConfigError("topology.pinning", f"gains must be finite and non-negative, got {c.tolist()}")
+            raise ConfigError("pinning", f"gains must be finite and non-negative, got {c.tolist()}")
         self.adjacency_np = a
         self.pinning_np = c
         unreachable = self._unreachable()
@@ -113,7 +113,7 @@ class Topology:
         """(3) for follower states ``x (B, N, n)`` and leader states ``x0 (B, n)``: ``(B, N, n)`` (through
         :meth:`GraphOps.error`)."""
         ops = self.ops(x.dtype, x.device)
-        return flip(ops.error(flip(x), flip(x0)))
+        return flip(join(ops.error(split(flip(x)), split(flip(x0)))))
 
     @classmethod
     def ring(cls, num_agents: int, weight: float = 1.0, pinned: Sequence[int] = (0,)) -> "Topology":
@@ -155,7 +155,7 @@ class Topology:
 
 
 class NeighborSum:
-    """``v ↦ Σ_j w_ij v_j`` along the agent axis of a state-first ``v (..., N, B)``, for weights ``w (N, N)``.
+    """``v ↦ Σ_j w_ij v_j`` along the agent axis of a state-first component ``v (N, B)``, for weights ``w (N, N)``.
 
     ``sparse=False``: dense, ``O(N²)`` (a broadcast sum up to ``matrices.SMALL`` followers, else a
     matmul). ``sparse=True``: a gather over the edge list and an ``index_add``, ``O(edges)`` — the choice
@@ -166,17 +166,20 @@ class NeighborSum:
         """``edges``: the ``(dst, src)`` index pair of the nonzero weights (from the host's copy of the graph,
         so that no device synchronisation is needed)."""
         self.sparse = bool(sparse)
+        self.row_sums = weights.sum(1, keepdim=True)  # for a component that is a number
         if self.sparse:
             self.dst, self.src = edges
             self.w = weights[self.dst, self.src][:, None]
         else:
             self.weights = weights
 
-    def __call__(self, v: torch.Tensor) -> torch.Tensor:
+    def __call__(self, v: torch.Tensor | float) -> torch.Tensor:
+        if not torch.is_tensor(v):
+            return self.row_sums * v
         if not self.sparse:
             w = self.weights
-            if w.shape[0] <= SMALL:  # broadcast and sum: fuses in a compiled graph (see matrices.SMALL)
-                return (w[:, :, None] * v[..., None, :, :]).sum(-2)
+            if w.shape[0] <= SMALL:  # broadcast and sum: fuses in a compiled graph, and every scenario gets the
+                return (w[:, :, None] * v[..., None, :, :]).sum(-2)  # same arithmetic whatever B (unlike a matmul)
             return torch.matmul(w, v)
         contrib = v.index_select(-2, self.src) * self.w
         return torch.zeros_like(v).index_add_(-2, self.dst, contrib)
@@ -200,16 +203,20 @@ class GraphOps:
         self.pinning = t(topology.pinning_np)[:, None]
         self.lc = t(topology.degree_np)[:, None] + self.pinning
         self.num_neighbors = t(topology.num_neighbors_np)[:, None]
+        self.half_lc = 0.5 * self.lc  # constants of (21) and Γ_i, computed once
+        self.half_lc_sq = 0.5 * self.lc**2
+        self.half_num_neighbors = 0.5 * self.num_neighbors
         edges = tuple(torch.as_tensor(i, device=device) for i in np.nonzero(a))  # a_ij > 0
         self.mix = NeighborSum(self.adjacency, sparse, edges)
         self.mix_mask = NeighborSum(t((a > 0).astype(np.float64)), sparse, edges)
         self.mix_sq = NeighborSum(self.adjacency**2, sparse, edges)
 
-    def error(self, x: torch.Tensor, x0: torch.Tensor, x_neighbors: torch.Tensor | None = None) -> torch.Tensor:
-        """(3): ``E = (D + C) x − A x − C x0`` for ``x (n, N, B)`` and ``x0 (n, B)``; ``(n, N, B)``.
+    def error(self, x: Vec, x0: Vec, x_neighbors: Vec | None = None) -> tuple[torch.Tensor, ...]:
+        """(3): ``E = (D + C) x − A x − C x0`` for the components of ``x`` (``(N, B)`` each) and ``x0``
+        (``(B,)`` each, or numbers).
 
         The same linear map gives the error rate (6) from the followers' and the leader's rates;
         ``x_neighbors`` is what the neighbours contribute when it differs from ``x`` (their controls held
         fixed for the regressor of (23))."""
         x_nb = x if x_neighbors is None else x_neighbors
-        return self.lc * x - self.mix(x_nb) - self.pinning * x0[:, None]
+        return tuple(self.lc * xk - self.mix(nk) - self.pinning * x0k for xk, nk, x0k in zip(x, x_nb, x0))

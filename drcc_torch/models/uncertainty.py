@@ -1,9 +1,9 @@
 """Matched uncertainty ``Π_i(x_i)``, its bound ``Π̄_i(x_i)`` (Assumption 1) and ``Γ_i`` (Sec. III-A).
 
 An uncertainty is an ``nn.Module`` called as ``uncertainty(x) -> (..., m)`` with ``bound(x) -> (...)``
-(public convention), or implements ``perturbation_sf(x) -> (m, N, B)`` and ``bound_sf(x) -> (N, B)`` on
-state-first ``x (n, N, B)`` (what the simulation calls; :mod:`drcc_torch.models.layout`); the base class
-derives the other. It enters the real plant (1) only; the learner sees it through ``Γ_i`` alone.
+(public convention), or implements ``perturbation_sf(x)`` (``m`` components) and ``bound_sf(x) -> (N, B)``
+on the state-first components of ``x`` (what the simulation calls; :mod:`drcc_torch.models.layout`); the base
+class derives the other. It enters the real plant (1) only; the learner sees it through ``Γ_i`` alone.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import torch
 from torch import nn
 
 from drcc_torch.errors import ConfigError
-from drcc_torch.models.layout import public_call, state_first_call
+from drcc_torch.models.layout import Adapted, Vec, dot
 from drcc_torch.models.topology import GraphOps
 
 __all__ = ["Uncertainty", "PaperUncertainty", "NoUncertainty", "RandomSinusoidalUncertainty", "gamma"]
@@ -23,26 +23,10 @@ class Uncertainty(nn.Module):
 
     input_dim: int = 1
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """``Π(x)``: ``(..., n) -> (..., m)``."""
-        return public_call(self._own("perturbation_sf"), x, out_axes=1)
-
-    def bound(self, x: torch.Tensor) -> torch.Tensor:
-        """``Π̄(x)``: ``(..., n) -> (...)``."""
-        return public_call(self._own("bound_sf"), x, out_axes=0)
-
-    def perturbation_sf(self, x: torch.Tensor) -> torch.Tensor:
-        """``Π(x)`` state-first: ``(n, N, B) -> (m, N, B)``."""
-        return state_first_call(self._own("forward"), x, out_axes=1)
-
-    def bound_sf(self, x: torch.Tensor) -> torch.Tensor:
-        """``Π̄(x)`` state-first: ``(n, N, B) -> (N, B)``."""
-        return state_first_call(self._own("bound"), x, out_axes=0)
-
-    def _own(self, name: str):
-        if getattr(type(self), name) is getattr(Uncertainty, name):
-            raise NotImplementedError(f"{type(self).__name__} must implement forward and bound, or perturbation_sf and bound_sf")
-        return getattr(self, name)
+    forward = Adapted("perturbation_sf", 1, public=True, doc="``Π(x)``: ``(..., n) -> (..., m)``.")
+    bound = Adapted("bound_sf", 0, public=True, doc="``Π̄(x)``: ``(..., n) -> (...)``.")
+    perturbation_sf = Adapted("forward", 1, public=False, doc="``Π(x)`` state-first: ``n`` components -> ``m``.")
+    bound_sf = Adapted("bound", 0, public=False, doc="``Π̄(x)`` state-first: ``(N, B)``.")
 
 
 class PaperUncertainty(Uncertainty):
@@ -60,16 +44,16 @@ class PaperUncertainty(Uncertainty):
             try:
                 self.register_buffer("scale", torch.as_tensor(scale, dtype=torch.float64).reshape(-1))
             except (TypeError, ValueError, RuntimeError):
-                raise ConfigError("uncertainty.scale", f"must be a number or a list (one per batch element), got {scale!r}") from None
+                raise ConfigError("scale", f"must be a number or a list (one per batch element), got {scale!r}") from None
         if isinstance(bound_scale, bool) or not isinstance(bound_scale, (int, float)):
-            raise ConfigError("uncertainty.bound_scale", f"must be a number, got {bound_scale!r}")
+            raise ConfigError("bound_scale", f"must be a number, got {bound_scale!r}")
         self.bound_scale = float(bound_scale)
 
-    def perturbation_sf(self, x: torch.Tensor) -> torch.Tensor:
-        return (self.scale * 5.0 * torch.sin(x[0]) * torch.cos(x[1]))[None]
+    def perturbation_sf(self, x: Vec) -> Vec:
+        return (self.scale * 5.0 * torch.sin(x[0]) * torch.cos(x[1]),)
 
-    def bound_sf(self, x: torch.Tensor) -> torch.Tensor:
-        return self.bound_scale * torch.linalg.vector_norm(x, dim=0)
+    def bound_sf(self, x: Vec) -> torch.Tensor:
+        return self.bound_scale * torch.sqrt(dot(x, x))
 
 
 class NoUncertainty(Uncertainty):
@@ -79,24 +63,24 @@ class NoUncertainty(Uncertainty):
         super().__init__()
         self.input_dim = int(input_dim)
 
-    def perturbation_sf(self, x: torch.Tensor) -> torch.Tensor:
-        return x.new_zeros(self.input_dim, 1, 1)
+    def perturbation_sf(self, x: Vec) -> Vec:
+        return (0.0,) * self.input_dim
 
-    def bound_sf(self, x: torch.Tensor) -> torch.Tensor:
-        return x.new_zeros(1, 1)
+    def bound_sf(self, x: Vec) -> torch.Tensor:
+        return torch.zeros_like(x[0])
 
 
-def gamma(bound_sq: torch.Tensor, input_bound: torch.Tensor | float, graph: GraphOps) -> torch.Tensor:
+def gamma(bound_sq: torch.Tensor, input_bound_sq: torch.Tensor | float, graph: GraphOps) -> torch.Tensor:
     """``Γ_i = ½ Ḡ_i² (d_i + c_i)² Π̄_i² + ½ |N_i| Σ_{j∈N_i} a_ij² Ḡ_j² Π̄_j²`` (DESIGN §7.5).
 
     Args:
-        bound_sq: ``Π̄_i²(x_i)``, state-first ``(N, B)``; input_bound: ``Ḡ``, a scalar or
+        bound_sq: ``Π̄_i²(x_i)``, state-first ``(N, B)``; input_bound_sq: ``Ḡ²``, a scalar or
         :func:`~drcc_torch.models.layout.per_agent` ``(N, 1)``; graph: the topology's tensors.
     Returns:
         ``(N, B)``.
     """
-    v = input_bound**2 * bound_sq
-    return 0.5 * graph.lc**2 * v + 0.5 * graph.num_neighbors * graph.mix_sq(v)
+    v = input_bound_sq * bound_sq
+    return graph.half_lc_sq * v + graph.half_num_neighbors * graph.mix_sq(v)
 
 
 class RandomSinusoidalUncertainty(Uncertainty):
@@ -121,9 +105,8 @@ class RandomSinusoidalUncertainty(Uncertainty):
         self.register_buffer("phase", phase.T.contiguous())
         self.bound_scale = float(bound_scale)
 
-    def perturbation_sf(self, x: torch.Tensor) -> torch.Tensor:
-        norm = torch.linalg.vector_norm(x, dim=0)
-        return (self.rho * norm * torch.sin((self.omega * x).sum(0) + self.phase))[None]
+    def perturbation_sf(self, x: Vec) -> Vec:
+        return (self.rho * torch.sqrt(dot(x, x)) * torch.sin(dot(self.omega, x) + self.phase),)
 
-    def bound_sf(self, x: torch.Tensor) -> torch.Tensor:
-        return self.bound_scale * torch.linalg.vector_norm(x, dim=0)
+    def bound_sf(self, x: Vec) -> torch.Tensor:
+        return self.bound_scale * torch.sqrt(dot(x, x))

@@ -1,14 +1,15 @@
 """One evaluation of the closed-loop vector field (DESIGN §3): plant, policy (21), residual (22), law (23).
 
-Everything here is state-first (:mod:`drcc_torch.models.layout`), eager and compiled alike. The joint state
-is ``y = (x, θ, z, q)``: follower states ``(n, N, B)``, critic parameters ``(p, N, B)``, the leader's own
-state ``(k, B)`` and two running integrals ``q = (∫‖E_i‖dt, ∫‖u_i‖²dt)`` of shape ``(2, N, B)`` for the
-metrics, so that every quantity advances with the same scheme.
+Everything here is state-first (:mod:`drcc_torch.models.layout`), eager and compiled alike: vectors are
+their components, each ``(N, B)``. The joint state is ``y = (x, θ, z, q)``: the ``n`` components of the
+follower states, the ``p`` of the critic parameters, the leader's own state ``(k, B)`` and the two running
+integrals ``q = (∫‖E_i‖dt, ∫‖u_i‖²dt)`` for the metrics, so that every quantity advances with the same scheme.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -18,10 +19,9 @@ from drcc_torch.errors import ConfigError
 from drcc_torch.models.cost import Cost
 from drcc_torch.models.critics.base import Critic
 from drcc_torch.models.excitation import Excitation
-from drcc_torch.models.layout import per_agent
+from drcc_torch.models.layout import Vec, add, dot, full, join, lin, lin_t, per_agent, quad, split
 from drcc_torch.models.leaders import Leader
 from drcc_torch.models.learning import LearningLaw
-from drcc_torch.models.matrices import matvec, quad
 from drcc_torch.models.systems import System
 from drcc_torch.models.topology import GraphOps, Topology
 from drcc_torch.models.uncertainty import Uncertainty, gamma
@@ -30,7 +30,7 @@ __all__ = ["ClosedLoop", "Signals", "SPARSE_FROM", "auto_sparse", "auto_regresso
 
 SPARSE_FROM = 64  # sim.sparse=auto: edge lists from this many followers on (and at most 10 % density)
 
-State = tuple[torch.Tensor, ...]
+State = tuple  # (x, θ, z, q): components of x, of θ, the tensor z (k, B), components of q
 
 
 def auto_sparse(topology: Topology) -> bool:
@@ -44,19 +44,15 @@ def auto_regressor(critic: Critic) -> str:
 
 
 class Signals(NamedTuple):
-    """What one evaluation computed, for recording: state-first here, ``(B, …)`` once recorded."""
+    """What one evaluation computed, for recording: state-first here (vectors as components), ``(B, …)``
+    tensors once recorded."""
 
-    x0: torch.Tensor  # (n, B)
-    error: torch.Tensor  # (n, N, B)
-    u: torch.Tensor  # (m, N, B)
+    x0: Vec  # n components, (B,) or numbers
+    error: Vec  # n components (N, B)
+    u: Vec  # m components (N, B)
     residual: torch.Tensor  # (N, B)
     uncertainty: torch.Tensor  # ‖Π_i(x_i)‖, (N, B)
     bound: torch.Tensor  # Π̄_i(x_i), (N, B)
-
-
-def _apply(G: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
-    """``G v`` for ``G (n, m, N, B)`` and ``v (m, N, B)``: ``(n, N, B)``."""
-    return (G * v[None]).sum(1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,17 +90,18 @@ class ClosedLoop:
             raise ConfigError("learning.regressor",
                               f"'analytic' needs a linear-in-parameter critic; use 'autograd' for {type(self.critic).__name__}")
         if not isinstance(self.sparse, bool):
-            raise ConfigError("sim.sparse", f"must be auto, true or false, got {self.sparse!r}")
+            raise TypeError(f"ClosedLoop: sparse must be a bool (the builder resolves sim.sparse), got {self.sparse!r}")
         kw = {"dtype": self.dtype, "device": self.device}
         for name in ("system", "leader", "critic", "uncertainty", "excitation"):
             getattr(self, name).to(**kw)
         derived = {
             "graph": self.topology.ops(self.dtype, self.device, self.sparse),
-            "Q": self.cost.Q.to(**kw),
-            "R_self": self.cost.R_self.to(**kw),
-            "R_neighbor": self.cost.R_neighbor.to(**kw),
-            "R_inv": torch.linalg.inv(self.cost.R_self).to(**kw),
-            "input_bound": per_agent(torch.as_tensor(self.system.input_bound).to(**kw)),
+            # the cost matrices as numbers: constants of the equations (folded into compiled code, zeros skipped)
+            "Q": self.cost.Q.tolist(),
+            "R_self": self.cost.R_self.tolist(),
+            "R_neighbor": self.cost.R_neighbor.tolist(),
+            "minus_R_inv": (-torch.linalg.inv(self.cost.R_self)).tolist(),  # −R⁻¹ of (21)
+            "input_bound_sq": per_agent(torch.as_tensor(self.system.input_bound).to(**kw)) ** 2,
         }
         for key, value in derived.items():
             object.__setattr__(self, key, value)
@@ -126,59 +123,61 @@ class ClosedLoop:
         return self.topology.num_agents
 
     # -- the equations, each once -------------------------------------------------------------------------
-    def policy(self, error: torch.Tensor, params: torch.Tensor, G: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(21): ``u_i = −(d_i + c_i)/2 · R⁻¹ G_iᵀ ∇V̂_i``, ``(m, N, B)``, and ``∇V̂_i`` (19), ``(n, N, B)``."""
+    def policy(self, error: Vec, params: Vec, G: Sequence[Vec]) -> tuple[Vec, Vec]:
+        """(21): ``u_i = −(d_i + c_i)/2 · R⁻¹ G_iᵀ ∇V̂_i`` (``m`` components) and ``∇V̂_i`` (19)."""
         grad_v = self.critic.grad_sf(error, params)
-        gtv = (G * grad_v[:, None]).sum(0)
-        return -0.5 * self.graph.lc * matvec(self.R_inv, gtv), grad_v
+        like = error[0]
+        u = tuple(full(self.graph.half_lc * c, like) for c in lin(self.minus_R_inv, lin_t(G, grad_v)))
+        return u, grad_v
 
     def residual(
-        self, error: torch.Tensor, params: torch.Tensor, F: torch.Tensor, G: torch.Tensor, x0_rate: torch.Tensor,
-        gam: torch.Tensor | None, detach_neighbors: bool = False,
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Residual (22) ``(N, B)``, control (21) and nominal error rate (6) ``(n, N, B)``.
+        self, error: Vec, params: Vec, F: Vec, G: Sequence[Vec], x0_rate: Vec, gam: torch.Tensor | None,
+        detach_neighbors: bool = False,
+    ) -> tuple[torch.Tensor, Vec, Vec]:
+        """Residual (22) ``(N, B)``, control (21) and nominal error rate (6).
 
         ``detach_neighbors``: the neighbours' controls enter as constants (for the autograd regressor of
         (23)); the numbers are the same either way."""
         u, grad_v = self.policy(error, params, G)
-        u_nb = u.detach() if detach_neighbors else u
-        own_rate = F + _apply(G, u)
-        nb_rate = F + _apply(G, u_nb) if detach_neighbors else own_rate
+        u_nb = tuple(c.detach() for c in u) if detach_neighbors else u
+        own_rate = tuple(add(f, g) for f, g in zip(F, lin(G, u)))  # nominal plant (5)
+        nb_rate = tuple(add(f, g) for f, g in zip(F, lin(G, u_nb))) if detach_neighbors else own_rate
         error_rate = self.graph.error(own_rate, x0_rate, nb_rate)  # (6): the derivative of (3)
         residual = (
             quad(error, self.Q) + quad(u, self.R_self) + self.graph.mix_mask(quad(u_nb, self.R_neighbor))
-            + (grad_v * error_rate).sum(0)
+            + dot(grad_v, error_rate)
         )
         return (residual if gam is None else residual + gam), u, error_rate
 
     def learning_terms(
-        self, error: torch.Tensor, params: torch.Tensor, F: torch.Tensor, G: torch.Tensor, x0_rate: torch.Tensor,
-        gam: torch.Tensor | None, mode: str,
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        self, error: Vec, params: Vec, F: Vec, G: Sequence[Vec], x0_rate: Vec, gam: torch.Tensor | None, mode: str,
+    ) -> tuple[torch.Tensor, Vec, Vec]:
         """``(e, u, Φ)``: residual (22), control (21), regressor ``Φ = ∂e/∂θ`` of (23) by ``analytic``
         (``∇σ(E) Ė``) or ``autograd`` (one backward pass: each ``e_{i,b}`` depends on ``θ_{i,b}`` only)."""
         if mode == "analytic":
             residual, u, error_rate = self.residual(error, params, F, G, x0_rate, gam)
             return residual, u, self.critic.feature_jvp_sf(error, error_rate)
+
+        def residual_of(theta: torch.Tensor) -> tuple[torch.Tensor, tuple[torch.Tensor, ...]]:
+            residual, u, _ = self.residual(error, split(theta), F, G, x0_rate, gam, detach_neighbors=True)
+            return residual, tuple(c.detach() for c in u)
+
+        theta = join(params)
         if torch.compiler.is_compiling():
             # inside sim.compile's graph: torch.func.vjp, which compiles (torch.autograd.grad does not);
             # the same numbers as the eager branch below, which is about a third faster run eagerly
-            def residual_of(theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-                residual, u, _ = self.residual(error, theta, F, G, x0_rate, gam, detach_neighbors=True)
-                return residual, u.detach()
-
-            residual, pullback, u = torch.func.vjp(residual_of, params, has_aux=True)
+            residual, pullback, u = torch.func.vjp(residual_of, theta, has_aux=True)
             (regressor,) = pullback(torch.ones_like(residual))
-            return residual, u, regressor
+            return residual, u, split(regressor)
         with torch.enable_grad():
-            theta = params.detach().requires_grad_(True)
-            residual, u, _ = self.residual(error, theta, F, G, x0_rate, gam, detach_neighbors=True)
+            theta = theta.detach().requires_grad_(True)
+            residual, u = residual_of(theta)
             (regressor,) = torch.autograd.grad(residual.sum(), theta)
-        return residual.detach(), u.detach(), regressor
+        return residual.detach(), u, split(regressor)
 
     def gamma(self, bound: torch.Tensor) -> torch.Tensor | None:
         """``Γ_i`` from the bounds ``Π̄_i(x_i)`` when the residual carries it (``include_gamma``), else ``None``."""
-        return gamma(bound**2, self.input_bound, self.graph) if self.learning.include_gamma else None
+        return gamma(bound**2, self.input_bound_sq, self.graph) if self.learning.include_gamma else None
 
     # -- the vector field ---------------------------------------------------------------------------------
     def _at(self, t: float | torch.Tensor, y: State):
@@ -189,31 +188,33 @@ class ClosedLoop:
 
     def __call__(self, t: float | torch.Tensor, y: State) -> tuple[State, Signals]:
         x, params, x0, x0_rate, z_rate, error, F, G = self._at(t, y)
+        like = x[0]
         pi = self.uncertainty.perturbation_sf(x)
-        bound = self.uncertainty.bound_sf(x)
+        bound = full(self.uncertainty.bound_sf(x), like)
         gam = self.gamma(bound)
         law = self.learning
         if law.learns and not law.discrete:
             residual, u, regressor = self.learning_terms(error, params, F, G, x0_rate, gam, self.regressor)
-            params_rate = law.param_rate(residual, regressor)
+            params_rate = tuple(full(r, like) for r in law.param_rate(residual, regressor))
         else:  # frozen, or a discrete law (its update is applied between steps): θ̇ = 0
             residual, u, _ = self.residual(error, params, F, G, x0_rate, gam)
-            params_rate = torch.zeros_like(params)
-        x_rate = F + _apply(G, u + self.excitation.value(t) + pi)  # the real plant (1): Π and the probe enter here only
-        q_rate = torch.stack((torch.linalg.vector_norm(error, dim=0), (u * u).sum(0)))
-        size = residual.shape
-        signals = Signals(x0, error, u, residual, torch.linalg.vector_norm(pi, dim=0).expand(size), bound.expand(size))
+            params_rate = tuple(torch.zeros_like(w) for w in params)
+        probe = self.excitation.value(t)
+        # the real plant (1): Π and the probe enter here only
+        x_rate = tuple(full(add(f, g), like) for f, g in zip(F, lin(G, [add(add(uj, probe), pj) for uj, pj in zip(u, pi)])))
+        q_rate = (torch.sqrt(dot(error, error)), full(dot(u, u), like))
+        signals = Signals(x0, error, u, residual, torch.sqrt(full(dot(pi, pi), like)), bound)
         return (x_rate, params_rate, z_rate, q_rate), signals
 
-    def residual_gradient(self, t: float | torch.Tensor, y: State) -> torch.Tensor:
-        """``∂(½ e_i²)/∂θ_i = e_i Φ_i`` at the joint state ``y`` (the discrete laws' gradient), ``(p, N, B)``."""
+    def residual_gradient(self, t: float | torch.Tensor, y: State) -> Vec:
+        """``∂(½ e_i²)/∂θ_i = e_i Φ_i`` at the joint state ``y`` (the discrete laws' gradient), ``p`` components."""
         x, params, _, x0_rate, _, error, F, G = self._at(t, y)
         residual, _, regressor = self.learning_terms(
-            error, params, F, G, x0_rate, self.gamma(self.uncertainty.bound_sf(x)), self.regressor
+            error, params, F, G, x0_rate, self.gamma(full(self.uncertainty.bound_sf(x), x[0])), self.regressor
         )
-        return residual * regressor
+        return tuple(residual * phi for phi in regressor)
 
-    def regressor_at(self, t: float | torch.Tensor, y: State, mode: str) -> torch.Tensor:
+    def regressor_at(self, t: float | torch.Tensor, y: State, mode: str) -> Vec:
         """``Φ`` at the joint state ``y`` by ``mode`` (``analytic`` | ``autograd``), without ``Γ``; for tests and tools."""
         _, params, _, x0_rate, _, error, F, G = self._at(t, y)
         return self.learning_terms(error, params, F, G, x0_rate, None, mode)[2]

@@ -1,6 +1,8 @@
-"""Fixed-step integrators over a tuple of tensors (DESIGN §3, §4).
+"""Fixed-step integrators over a state of tensors (DESIGN §3, §4).
 
-A vector field is ``f(t, y) -> (dy, aux)`` with ``y`` and ``dy`` tuples of tensors of the same shapes;
+A vector field is ``f(t, y) -> (dy, aux)`` with ``y`` and ``dy`` tuples of the same structure — each item a
+tensor or a tuple of tensors (a vector's components) — advanced tensor by tensor with the same lines
+(as diffrax's schemes step any PyTree);
 ``aux`` is whatever ``f`` computed on the way (controls, errors, residuals). ``step`` returns the new
 state and the ``aux`` of the first evaluation, i.e. at the start of the step, so that a recorder needs
 no extra evaluation.
@@ -8,21 +10,41 @@ no extra evaluation.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import torch
 
-from drcc_torch.errors import ConfigError
-
-__all__ = ["Integrator", "Euler", "RK4", "INTEGRATORS", "make_integrator"]
+__all__ = ["Integrator", "Euler", "RK4"]
 
 State = tuple[torch.Tensor, ...]
 VectorField = Callable[[torch.Tensor, State], tuple[State, Any]]
 
 
+def flatten(y: State) -> tuple[list[torch.Tensor], tuple[int | None, ...]]:
+    """The tensors of ``y`` in order, and its structure (``None`` for a tensor, else a tuple's length)."""
+    flat: list[torch.Tensor] = []
+    spec = []
+    for part in y:
+        if torch.is_tensor(part):
+            flat.append(part)
+            spec.append(None)
+        else:
+            flat.extend(part)
+            spec.append(len(part))
+    return flat, tuple(spec)
+
+
+def unflatten(flat: Sequence[torch.Tensor], spec: tuple[int | None, ...]) -> State:
+    """The inverse of :func:`flatten`."""
+    it = iter(flat)
+    return tuple(next(it) if n is None else tuple(next(it) for _ in range(n)) for n in spec)
+
+
 def _axpy(y: State, a: float, k: State) -> State:
-    return tuple(yi + a * ki for yi, ki in zip(y, k))
+    """``y + a k`` tensor by tensor, as one foreach call (one dispatch for the whole state when eager)."""
+    leaves, spec = flatten(y)
+    return unflatten(torch._foreach_add(leaves, flatten(k)[0], alpha=a), spec)
 
 
 class Integrator:
@@ -61,16 +83,6 @@ class RK4(Integrator):
         k2, _ = f(t + h, _axpy(y, h, k1))
         k3, _ = f(t + h, _axpy(y, h, k2))
         k4, _ = f(t + dt, _axpy(y, dt, k3))
-        c = dt / 6.0
-        out = tuple(yi + c * (a + 2.0 * b + 2.0 * cc + d) for yi, a, b, cc, d in zip(y, k1, k2, k3, k4))
-        return out, aux
+        slope = _axpy(_axpy(_axpy(k1, 2.0, k2), 2.0, k3), 1.0, k4)  # k1 + 2 k2 + 2 k3 + k4
+        return _axpy(y, dt / 6.0, slope), aux
 
-
-INTEGRATORS: dict[str, type[Integrator]] = {"euler": Euler, "rk4": RK4}
-
-
-def make_integrator(name: str) -> Integrator:
-    """The integrator registered under ``name`` (``rk4`` or ``euler``)."""
-    if not isinstance(name, str) or name not in INTEGRATORS:
-        raise ConfigError("integrator.name", f"unknown integrator {name!r}; choose one of {sorted(INTEGRATORS)}")
-    return INTEGRATORS[name]()

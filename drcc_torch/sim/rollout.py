@@ -8,7 +8,6 @@ stopping the batch.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -16,7 +15,7 @@ from dataclasses import dataclass, field
 import torch
 
 from drcc_torch.errors import ConfigError
-from drcc_torch.models.layout import flip
+from drcc_torch.models.layout import dot, flip, join, total
 from drcc_torch.sim.field import ClosedLoop, Signals
 from drcc_torch.sim.integrators import Integrator
 from drcc_torch.sim.state import RunState
@@ -27,7 +26,8 @@ __all__ = ["Rollout", "SimSettings", "simulate", "TRAJECTORY_KEYS"]
 
 @dataclass
 class SimSettings:
-    """Plain run settings (the ``sim`` and ``metrics`` config groups)."""
+    """Plain run settings (the ``sim`` and ``metrics`` config groups), as the builder made them from the
+    checked :mod:`drcc_torch.workflow.settings` (not checked again here)."""
 
     t_final: float = 20.0
     dt: float = 5e-3
@@ -35,25 +35,6 @@ class SimSettings:
     divergence_bound: float = 1e6
     settle_time: float = 10.0
     compile: bool = False
-
-    def __post_init__(self) -> None:
-        for key, value in (("sim.t_final", self.t_final), ("sim.dt", self.dt)):
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ConfigError(key, f"must be a finite number, got {value!r}")
-            if value <= 0:
-                raise ConfigError(key, f"must be positive, got {value!r}")
-        if self.dt > self.t_final:
-            raise ConfigError("sim.dt", f"must not exceed sim.t_final ({self.t_final}), got {self.dt}")
-        if isinstance(self.log_every, bool) or not isinstance(self.log_every, int) or self.log_every < 1:
-            raise ConfigError("sim.log_every", f"must be a positive integer, got {self.log_every!r}")
-        b = self.divergence_bound
-        if isinstance(b, bool) or not isinstance(b, (int, float)) or not b > 0:
-            raise ConfigError("sim.divergence_bound", f"must be a positive number, got {b!r}")
-        if not isinstance(self.compile, bool):
-            raise ConfigError("sim.compile", f"must be true or false, got {self.compile!r}")
-        s = self.settle_time
-        if isinstance(s, bool) or not isinstance(s, (int, float)) or not math.isfinite(s) or s < 0:
-            raise ConfigError("metrics.settle_time", f"must be a non-negative number, got {s!r}")
 
     @property
     def num_steps(self) -> int:
@@ -150,7 +131,10 @@ def simulate(
     def record(k: int, y: tuple[torch.Tensor, ...], sig: Signals) -> None:
         nonlocal log_i
         t = k * dt
-        y, sig = tuple(flip(v) for v in y), Signals(*(flip(v) for v in sig))
+        like = y[0][0]
+        y = tuple(flip(v if torch.is_tensor(v) else join(v)) for v in y)
+        sig = Signals(*(flip(v if torch.is_tensor(v) else join(v, like[0] if name == "x0" else like))
+                        for name, v in zip(Signals._fields, sig)))
         buf["t"][log_i] = t
         for name, value in (("x", y[0]), ("x0", sig.x0), ("error", sig.error), ("u", sig.u), ("params", y[1]),
                             ("residual", sig.residual), ("uncertainty", sig.uncertainty)):
@@ -161,7 +145,7 @@ def simulate(
 
     wall0 = time.perf_counter()
     with torch.no_grad():
-        s = start.flipped()
+        s = start.internal()
         while s.step < steps:
             k = s.step
             y_start = s.y
@@ -170,16 +154,16 @@ def simulate(
                 record(k, y_start, sig)
         _, sig = field_(steps * dt, s.y)
         record(steps, s.y, sig)
-        track = torch.linalg.vector_norm(s.y[0] - sig.x0[:, None], dim=0)
+        track = torch.sqrt(total([(xk - x0k) ** 2 for xk, x0k in zip(s.y[0], sig.x0)]))
         if steps * dt >= settings.settle_time - 1e-12:
             s = s._replace(track_max=torch.maximum(s.track_max, track))
-        final = s.flipped()
+        final = s.public()
     wall = time.perf_counter() - wall0
 
     q = final.y[3]
     metrics = {
         "tracking_error_final": flip(track),
-        "consensus_error_final": flip(torch.linalg.vector_norm(sig.error, dim=0)),
+        "consensus_error_final": flip(torch.sqrt(dot(sig.error, sig.error))),
         "tracking_error_max_after_settle": final.track_max,
         "iae": q[..., 0],
         "control_energy": q[..., 1],

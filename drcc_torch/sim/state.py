@@ -9,9 +9,21 @@ from typing import NamedTuple
 import torch
 from torch.utils._pytree import tree_map
 
-from drcc_torch.models.layout import flip
+from drcc_torch.models.layout import flip, join, split
 
-__all__ = ["RunState"]
+__all__ = ["RunState", "joint_internal", "joint_public"]
+
+
+def joint_internal(y: tuple[torch.Tensor, ...]) -> tuple:
+    """The joint state ``(x (B, N, n), θ (B, N, p), z (B, k), q (B, N, 2))`` state-first: the components of
+    ``x``, ``θ`` and ``q`` (``(N, B)`` views) and ``z`` as ``(k, B)``."""
+    x, params, z, q = y
+    return split(flip(x)), split(flip(params)), flip(z), split(flip(q))
+
+
+def joint_public(y: tuple) -> tuple[torch.Tensor, ...]:
+    """The inverse of :func:`joint_internal` (views where it can)."""
+    return tuple(flip(v if torch.is_tensor(v) else join(v)) for v in y)
 
 
 class RunState(NamedTuple):
@@ -19,7 +31,9 @@ class RunState(NamedTuple):
     ``y = (x, θ, z, q)``, the running metrics, the divergence flags and a discrete law's state.
 
     In public layout (checkpoints, :class:`~drcc_torch.sim.rollout.Rollout`) ``x`` is ``(B, N, n)``, the
-    metrics ``(B, N)``; inside the loop every tensor is state-first, its axes reversed (:meth:`flipped`).
+    metrics ``(B, N)``; inside the loop (:meth:`internal`) everything is state-first: ``x``, ``θ`` and ``q``
+    as their components ``(N, B)``, ``z`` as ``(k, B)``, the metrics ``(N, B)``, a discrete law's moments
+    ``(p, N, B)``.
     """
 
     step: int | torch.Tensor
@@ -45,9 +59,13 @@ class RunState(NamedTuple):
         """``fn`` applied to every tensor (the step number kept)."""
         return tree_map(lambda v: fn(v) if torch.is_tensor(v) else v, self)
 
-    def flipped(self) -> "RunState":
-        """The other layout (public ⇄ state-first), as contiguous copies."""
-        return self.map(lambda v: flip(v)).dense()
+    def internal(self) -> "RunState":
+        """This public state in the state-first layout of the loop (contiguous copies)."""
+        return self.map(flip)._replace(y=joint_internal(self.y)).dense()
+
+    def public(self) -> "RunState":
+        """The inverse of :meth:`internal`."""
+        return self.map(flip)._replace(y=joint_public(self.y)).dense()
 
     def dense(self) -> "RunState":
         """Contiguous copies with canonical strides, empty tensors too (what a compiled chunk's inputs must

@@ -3,17 +3,21 @@
 A step advances the state-first :class:`~drcc_torch.sim.state.RunState` with the integrator, updates the
 running metrics, and masks diverged batch elements, all with tensor operations (no host synchronisation), so
 that a chunk of steps can be handed to ``torch.compile`` as one graph (``sim.compile``) and gives the same
-numbers eagerly. The batch is the last axis of every tensor, so one ``torch.where`` masks them all.
+numbers eagerly. The batch is the last axis of every tensor, so one ``torch.where`` per tensor masks them all.
 """
 
 from __future__ import annotations
+
+import functools
 
 import torch
 from torch._higher_order_ops.while_loop import while_loop
 from torch.utils._pytree import tree_flatten, tree_unflatten
 
+from drcc_torch.models.layout import join, split, total
+
 from drcc_torch.sim.field import ClosedLoop, Signals
-from drcc_torch.sim.integrators import Integrator
+from drcc_torch.sim.integrators import Integrator, flatten, unflatten
 from drcc_torch.sim.state import RunState
 
 __all__ = ["Stepper", "RECOMPILE_LIMIT"]
@@ -65,18 +69,19 @@ class Stepper:
         opt = s.opt
         law = self.field.learning
         if law.learns and law.discrete:  # e.g. Adam: θ was held over the step; update it now
-            params, opt = law.update(s.y[1], self.field.residual_gradient(t, s.y), s.opt)
-            y_new = (y_new[0], params, *y_new[2:])
-        x, params = y_new[0], y_new[1]
-        track = torch.linalg.vector_norm(s.y[0] - sig.x0[:, None], dim=0)
-        # NaN fails `<=`, so one reduction per tensor also catches non-finite values
-        ok = (x.abs().amax((0, 1)) <= self.bound) & (params.abs().amax((0, 1)) <= self.bound)
+            params, opt = law.update(join(s.y[1]), join(self.field.residual_gradient(t, s.y)), s.opt)
+            y_new = (y_new[0], split(params), *y_new[2:])
+        track = torch.sqrt(total([(xk - x0k) ** 2 for xk, x0k in zip(s.y[0], sig.x0)]))
+        # NaN fails `<=`, so one reduction also catches non-finite values
+        largest = functools.reduce(torch.maximum, [v.abs() for v in (*y_new[0], *y_new[1])])
+        ok = largest.amax(0) <= self.bound
         after = t >= self.settle - 1e-12
         active = s.active & ok
+        (new, spec), (old, _) = flatten(y_new), flatten(s.y)
         diverged_at = torch.where(s.active & ~ok, torch.full_like(s.diverged_at, 0.0) + (t + self.dt), s.diverged_at)
         return RunState(
             s.step + 1,
-            tuple(torch.where(active, vn, vo) for vn, vo in zip(y_new, s.y)),  # a diverged element stays frozen
+            unflatten([torch.where(active, vn, vo) for vn, vo in zip(new, old)], spec),  # a diverged element stays frozen
             torch.maximum(s.track_max, track * after),
             s.violations + (sig.uncertainty > sig.bound).to(track.dtype),
             torch.maximum(s.excess_max, sig.uncertainty - sig.bound),
@@ -115,7 +120,7 @@ class Stepper:
             cfg.recompile_limit = max(cfg.recompile_limit, RECOMPILE_LIMIT)
             cfg.accumulated_recompile_limit = max(cfg.accumulated_recompile_limit, RECOMPILE_LIMIT)
             self._compiled = torch.compile(self._loop, dynamic=False, fullgraph=True, options={"cpp_wrapper": True})
-        device = s.y[0].device
+        device = s.y[0][0].device
         k = s.step
         out, first = self._compiled(s._replace(step=torch.tensor(k, dtype=torch.int64, device=device)),
                                     torch.tensor(n, dtype=torch.int64, device=device))

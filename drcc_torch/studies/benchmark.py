@@ -354,9 +354,8 @@ def gpu_note(bench: Bench) -> list[str]:
     """On the CPU: how to measure on a GPU."""
     if bench.device != "cpu":
         return []
-    return ["GPU: not measured — no GPU machine was lent to the session that wrote this file; `device=cuda` runs the",
-            "same code (all tensors are created on the configured device); `scripts/benchmark.py --compile --device cuda`",
-            "writes docs/performance_cuda.md."]
+    return ["GPU: not measured on a GPU yet; `device=cuda` runs the same code (all tensors are created on the",
+            "configured device); `scripts/benchmark.py --compile --device cuda` writes docs/performance_cuda.md."]
 
 
 def parse(argv: list[str] | None) -> argparse.Namespace:

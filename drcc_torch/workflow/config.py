@@ -1,15 +1,23 @@
 """The one place that reads a Hydra/OmegaConf config and turns it into plain objects (DESIGN §5).
 
-Components with ``_target_`` are built by ``hydra.utils.instantiate``. A key whose value is ``???`` and
-whose name the builder knows (``state_dim``, ``input_dim``, ``num_agents``) is filled from the system and
-topology before instantiation, so a user's own class gets the sizes it asks for. Every bad value ends as
-a :class:`~drcc_torch.errors.ConfigError` that names the key.
+Every component, integrator and logger included, is built from its group's ``_target_`` by
+``hydra.utils.instantiate``. A key whose value is ``???`` and whose name the builder knows
+(``state_dim``, ``input_dim``, ``num_agents``) is filled from the system and topology before
+instantiation, so a user's own class gets the sizes it asks for. The plain settings (``sim``,
+``metrics``, ``batch``, ``init``, the top-level keys) are the checked dataclasses of
+:mod:`drcc_torch.workflow.settings`. Every bad value ends as a :class:`~drcc_torch.errors.ConfigError`
+that names the config key: a component names its own argument (``gravity``), and the builder prefixes
+its group (``system.gravity``).
 """
 
 from __future__ import annotations
 
-import math
-from typing import Any
+import dataclasses
+import functools
+import re
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any, TypeVar
 
 import torch
 from hydra.errors import InstantiationException
@@ -17,60 +25,94 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+from drcc_torch.errors import ConfigError
 from drcc_torch.models.cost import Cost
 from drcc_torch.models.critics.base import Critic
-from drcc_torch.sim.field import ClosedLoop, auto_regressor, auto_sparse
-from drcc_torch.errors import ConfigError
-from drcc_torch.sim.experiment import Experiment, initial_states
-from drcc_torch.models.topology import Topology
-from drcc_torch.sim.integrators import make_integrator
 from drcc_torch.models.leaders import Leader
 from drcc_torch.models.learning import LearningLaw
-from drcc_torch.models.matrices import is_number
 from drcc_torch.models.systems import System
+from drcc_torch.models.topology import Topology
+from drcc_torch.sim.experiment import Experiment, initial_states
+from drcc_torch.sim.field import ClosedLoop, auto_regressor, auto_sparse
+from drcc_torch.sim.integrators import Integrator
 from drcc_torch.sim.rollout import SimSettings
+from drcc_torch.workflow.settings import (
+    DTYPES, BatchConfig, ConfigGroup, InitConfig, MetricsConfig, Settings, SimConfig, TopLevelConfig,
+)
 
-__all__ = ["build_experiment", "apply_runtime", "DTYPES"]
+__all__ = ["build_experiment", "build_logger", "read_settings", "apply_runtime", "DTYPES"]
 
-DTYPES = {"float64": torch.float64, "float32": torch.float32}
+G = TypeVar("G", bound=ConfigGroup)
+_INTERPOLATION = re.compile(r"\$\{([\w.]+)\}")
 
 
-def _get(cfg: DictConfig, key: str) -> Any:
+def _get(cfg: DictConfig, key: str, default: Any = dataclasses.MISSING) -> Any:
+    """The plain value of ``key``; ``default`` where it is absent (an error without one)."""
     try:
         value = OmegaConf.select(cfg, key, throw_on_missing=True)
     except OmegaConfBaseException as exc:
         raise ConfigError(key, f"cannot be read ({exc.msg if hasattr(exc, 'msg') else exc})") from None
     if value is None and OmegaConf.select(cfg, key, default="__absent__") == "__absent__":
+        if default is not dataclasses.MISSING:
+            return default
         raise ConfigError(key, "is required but missing from the config")
     return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
 
 
-def _number(cfg: DictConfig, key: str) -> float:
-    value = _get(cfg, key)
-    if not is_number(value) or not math.isfinite(value):
-        raise ConfigError(key, f"must be a finite number, got {value!r}")
-    return float(value)
+def _group(cfg: DictConfig, cls: type[G]) -> G:
+    """The settings dataclass ``cls`` of its config group, checked by its own construction."""
+    values = {f.name: _get(cfg, cls.key(f.name), f.default) for f in dataclasses.fields(cls)}
+    return cls(**values)
 
 
-def _integer(cfg: DictConfig, key: str, minimum: int = 1) -> int:
-    value = _get(cfg, key)
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ConfigError(key, f"must be an integer >= {minimum}, got {value!r}")
-    return value
+def read_settings(cfg: DictConfig) -> Settings:
+    """The plain settings of ``cfg`` (:mod:`drcc_torch.workflow.settings`), each key checked once."""
+    return Settings(
+        sim=_group(cfg, SimConfig), metrics=_group(cfg, MetricsConfig), batch=_group(cfg, BatchConfig),
+        init=_group(cfg, InitConfig), top=_group(cfg, TopLevelConfig),
+    )
+
+
+# -- components -------------------------------------------------------------------------------------
+
+
+def _config_key(cfg: DictConfig, group: str, key: str) -> str:
+    """The config key of argument ``key`` of the component built from ``group``: ``group.key``; the
+    interpolated key where the value comes from one (``critic.init_weights: ${init.weights}`` names
+    ``init.weights``); ``key`` itself where it already starts with a group (``topology``, ``init.weights``)."""
+    head = key.split(".")[0]
+    if head == group or isinstance(OmegaConf.select(cfg, head, default=None), DictConfig):
+        return key
+    node = OmegaConf.select(cfg, group)
+    raw = OmegaConf.to_container(node, resolve=False).get(key) if isinstance(node, DictConfig) else None
+    source = _INTERPOLATION.fullmatch(raw) if isinstance(raw, str) else None
+    return source.group(1) if source else f"{group}.{key}"
+
+
+@contextmanager
+def _named(cfg: DictConfig, group: str) -> Iterator[None]:
+    """Re-raises a component's :class:`ConfigError`, whose key is its own argument, under the config key."""
+    try:
+        yield
+    except ConfigError as exc:
+        raise ConfigError(_config_key(cfg, group, exc.key), exc.message) from None
 
 
 def _instantiate(cfg: DictConfig, key: str, known: dict[str, Any] | None = None, expect: type | None = None) -> Any:
     """``instantiate(cfg[key])`` with ``???`` sizes filled from ``known``; errors name ``key``; the result
     must be an instance of ``expect`` when given."""
-    obj = _build(cfg, key, known)
+    with _named(cfg, key):
+        obj = _build(cfg, key, known)
     if expect is not None and not isinstance(obj, expect):
         raise ConfigError(key, f"_target_ must build a {expect.__module__}.{expect.__name__}, got {type(obj).__name__}")
     return obj
 
 
 def _build(cfg: DictConfig, key: str, known: dict[str, Any] | None) -> Any:
+    """``instantiate(cfg[key])``; a component's own :class:`ConfigError` comes out as it is, anything else
+    as one naming ``key``."""
     node = OmegaConf.select(cfg, key)
-    if node is None or "_target_" not in node:
+    if not isinstance(node, DictConfig) or "_target_" not in node:
         raise ConfigError(key, "needs a _target_ naming the class to build")
     fill = {}
     for name, value in (known or {}).items():
@@ -78,8 +120,6 @@ def _build(cfg: DictConfig, key: str, known: dict[str, Any] | None) -> Any:
             fill[name] = value
     try:
         return instantiate(node, **fill)
-    except ConfigError:
-        raise
     except InstantiationException as exc:
         cause = exc.__cause__
         while cause is not None and not isinstance(cause, ConfigError) and cause.__cause__ is not None:
@@ -92,46 +132,43 @@ def _build(cfg: DictConfig, key: str, known: dict[str, Any] | None) -> Any:
         raise ConfigError(key, str(exc).splitlines()[0]) from None
 
 
-def _sparse(value: Any, topology: Topology) -> bool:
-    """``sim.sparse``: ``auto`` (:func:`~drcc_torch.sim.field.auto_sparse`), true or false."""
-    if value == "auto":
-        return auto_sparse(topology)
-    if not isinstance(value, bool):
-        raise ConfigError("sim.sparse", f"must be auto, true or false, got {value!r}")
-    return value
+def build_logger(cfg: DictConfig) -> Callable[..., Any]:
+    """The ``logger`` group's factory (a ``_partial_: true`` target): call it with the run's ``log_dir``,
+    ``basis`` and ``t_final``; the errors of that call name ``logger.KEY`` too."""
+    factory = _instantiate(cfg, "logger")
+    if not isinstance(factory, functools.partial):
+        raise ConfigError("logger", "needs _partial_: true (the run adds log_dir, basis and t_final)")
+
+    def make(**runtime: Any) -> Any:
+        with _named(cfg, "logger"):
+            return factory(**runtime)
+
+    return make
+
+
+# -- the experiment ---------------------------------------------------------------------------------
 
 
 def apply_runtime(cfg: DictConfig) -> None:
     """Sets torch's thread count (``torch_threads``) and the global seed (``seed``)."""
-    threads = _integer(cfg, "torch_threads")
-    if torch.get_num_threads() != threads:
-        torch.set_num_threads(threads)
-    torch.manual_seed(_integer(cfg, "seed", minimum=0))
+    top = _group(cfg, TopLevelConfig)
+    if torch.get_num_threads() != top.torch_threads:
+        torch.set_num_threads(top.torch_threads)
+    torch.manual_seed(top.seed)
+
+
+def _sim_settings(s: Settings) -> SimSettings:
+    """The run's plain settings object, from the checked ``sim`` and ``metrics`` groups."""
+    sim = s.sim
+    return SimSettings(
+        t_final=sim.t_final, dt=sim.dt, log_every=sim.log_every, divergence_bound=sim.divergence_bound,
+        settle_time=s.metrics.settle_time, compile=sim.compile,
+    )
 
 
 def build_experiment(cfg: DictConfig) -> Experiment:
     """Builds the components named by ``cfg`` and the initial conditions of every batch element."""
-    dtype_name = _get(cfg, "sim.dtype")
-    if dtype_name not in DTYPES:
-        raise ConfigError("sim.dtype", f"must be one of {sorted(DTYPES)}, got {dtype_name!r}")
-    device = _get(cfg, "device")
-    try:
-        device = torch.device(device)
-        torch.empty(0, device=device)
-    except (RuntimeError, TypeError, AssertionError) as exc:
-        raise ConfigError("device", f"cannot use device {device!r}: {str(exc).splitlines()[0]}") from None
-
-    settings = SimSettings(
-        t_final=_number(cfg, "sim.t_final"),
-        dt=_number(cfg, "sim.dt"),
-        log_every=_integer(cfg, "sim.log_every"),
-        divergence_bound=_number(cfg, "sim.divergence_bound"),
-        settle_time=_number(cfg, "metrics.settle_time"),
-        compile=_get(cfg, "sim.compile"),
-    )
-    batch_size = _integer(cfg, "batch.size")
-    seed = _integer(cfg, "seed", minimum=0)
-
+    s = read_settings(cfg)
     system = _instantiate(cfg, "system", expect=System)
     n, m = system.state_dim, system.input_dim
     topology = _instantiate(cfg, "topology", expect=Topology)
@@ -143,14 +180,17 @@ def build_experiment(cfg: DictConfig) -> Experiment:
     learning = _instantiate(cfg, "learning", known, LearningLaw)
     uncertainty = _instantiate(cfg, "uncertainty", known)
     excitation = _instantiate(cfg, "excitation", known)
-    integrator = make_integrator(_get(cfg, "integrator.name"))
+    integrator = _instantiate(cfg, "integrator", expect=Integrator)
 
     field = ClosedLoop(
         system, topology, leader, critic, cost, learning, uncertainty, excitation,
         regressor=auto_regressor(critic) if learning.regressor == "auto" else learning.regressor,
-        sparse=_sparse(_get(cfg, "sim.sparse"), topology), dtype=DTYPES[dtype_name], device=device,
+        sparse=auto_sparse(topology) if s.sim.sparse == "auto" else s.sim.sparse,
+        dtype=s.sim.torch_dtype, device=s.top.device,
     )
-    generator = torch.Generator().manual_seed(seed)
-    x_init = initial_states(_get(cfg, "init.state"), batch_size, N, n, generator)
-    params_init = critic.initial_params(batch_size, N)
-    return Experiment(field, x_init, params_init, integrator, settings, OmegaConf.to_container(cfg, resolve=True))
+    generator = torch.Generator().manual_seed(s.top.seed)
+    x_init = initial_states(s.init.state, s.batch.size, N, n, generator)
+    with _named(cfg, "critic"):  # init.weights, read through the critic's init_weights
+        params_init = critic.initial_params(s.batch.size, N)
+    config = OmegaConf.to_container(cfg, resolve=True)
+    return Experiment(field, x_init, params_init, integrator, _sim_settings(s), config)

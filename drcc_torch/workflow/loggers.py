@@ -24,7 +24,13 @@ MAX_WEIGHTS = 32  # critics with more parameters log ``critic/agent{i}/norm`` in
 
 
 class NullLogger:
-    """``logger=none``: does nothing."""
+    """``logger=none``: does nothing; takes the run-time arguments of :class:`TensorBoardLogger` (the
+    ``_partial_`` logger group's call) and ignores them."""
+
+    def __init__(
+        self, log_dir: str | Path | None = None, basis: Sequence[str] | None = None, t_final: float = float("inf"),
+    ) -> None:
+        return None
 
     def __call__(self, step: int, t: float, y: tuple, signals: Signals) -> None:
         return None
@@ -55,9 +61,9 @@ class TensorBoardLogger:
         t_final: float = float("inf"),
     ) -> None:
         if isinstance(max_elements, bool) or not isinstance(max_elements, int) or max_elements < 0:
-            raise ConfigError("logger.max_elements", f"must be a non-negative integer, got {max_elements!r}")
+            raise ConfigError("max_elements", f"must be a non-negative integer, got {max_elements!r}")
         if isinstance(every, bool) or not isinstance(every, int) or every < 1:
-            raise ConfigError("logger.every", f"must be a positive integer, got {every!r}")
+            raise ConfigError("every", f"must be a positive integer, got {every!r}")
         self.writer = SummaryWriter(log_dir=str(log_dir))
         self.basis = list(basis) if basis else None
         self.max_elements = max_elements

@@ -9,11 +9,10 @@ import matplotlib.pyplot as plt
 import torch
 from omegaconf import DictConfig
 
-from drcc_torch.workflow.config import apply_runtime, build_experiment
+from drcc_torch.workflow.config import apply_runtime, build_experiment, build_logger, read_settings
 from drcc_torch.errors import ConfigError
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.workflow.io import read_checkpoint, read_trajectory, run_state_from_checkpoint, write_run
-from drcc_torch.workflow.loggers import NullLogger, TensorBoardLogger
 from drcc_torch.workflow.plots import paper_figures
 from drcc_torch.workflow.progress import ProgressBar
 from drcc_torch.workflow.report import summary_table
@@ -53,23 +52,22 @@ def final_metrics(rollout: Rollout) -> dict[str, float]:
     return out
 
 
-def _logger(cfg: DictConfig, out_dir: Path, experiment: Experiment):
-    name = cfg.get("logger", {}).get("name", "none") if cfg.get("logger") is not None else "none"
-    if name == "none":
-        return NullLogger()
-    if name != "tensorboard":
-        raise ConfigError("logger.name", f"must be 'tensorboard' or 'none', got {name!r}")
+def _basis(experiment: Experiment) -> list[str] | None:
+    """The names of the critic's parameters, where it has them."""
     critic = experiment.field.critic
-    basis = critic.basis_names() if hasattr(critic, "basis_names") else None
+    return critic.basis_names() if hasattr(critic, "basis_names") else None
+
+
+def _logger(cfg: DictConfig, out_dir: Path, experiment: Experiment):
+    """The ``logger`` group's logger (``_partial_``), given this run's folder, basis and end time."""
     s = experiment.settings
-    return TensorBoardLogger(
-        out_dir / "tensorboard", basis, cfg.logger.get("max_elements", 4), cfg.logger.get("every", 1),
-        t_final=s.num_steps * s.dt,
-    )
+    make = build_logger(cfg)
+    return make(log_dir=out_dir / "tensorboard", basis=_basis(experiment), t_final=s.num_steps * s.dt)
 
 
-def _resume_point(cfg: DictConfig, experiment: Experiment) -> tuple[RunState | None, dict | None]:
-    resume = cfg.get("resume")
+def _resume_point(resume: str | None, experiment: Experiment) -> tuple[RunState | None, dict | None]:
+    """The state to continue from, out of the run folder ``resume`` (``None``: a fresh run), and its
+    trajectory so far."""
     if resume is None:
         return None, None
     try:
@@ -90,16 +88,14 @@ def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = N
     """Builds the experiment of ``cfg``, runs it (or continues ``resume``), writes DESIGN §6's files to
     ``out_dir``, logs to TensorBoard and prints the table."""
     try:
+        top = read_settings(cfg).top
         apply_runtime(cfg)
         experiment = build_experiment(cfg)
-        start, previous = _resume_point(cfg, experiment)
-        progress = cfg.get("progress", True)
-        if not isinstance(progress, bool):
-            raise ConfigError("progress", f"must be true or false, got {progress!r}")
+        start, previous = _resume_point(top.resume, experiment)
         logger = _logger(cfg, out_dir, experiment)
     except ConfigError as exc:
         fail(exc)
-    bar = ProgressBar(experiment.settings.num_steps * experiment.settings.dt, enabled=progress)
+    bar = ProgressBar(experiment.settings.num_steps * experiment.settings.dt, enabled=top.progress)
 
     def on_log(k: int, t: float, y: tuple, s) -> None:
         bar(k, t, y, s)
@@ -110,7 +106,7 @@ def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = N
     paths = write_run(out_dir, experiment, rollout, previous=previous)
 
     critic = experiment.field.critic
-    basis = critic.basis_names() if hasattr(critic, "basis_names") else None
+    basis = _basis(experiment)
     traj = read_trajectory(out_dir)
     figures = paper_figures(traj, batch=0, basis=basis)
     fig_dir = out_dir / "figures"

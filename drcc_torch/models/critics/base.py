@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from drcc_torch.models.layout import public_call, state_first_call
+from drcc_torch.models.layout import Adapted
 
 __all__ = ["Critic"]
 
@@ -14,7 +14,7 @@ class Critic(nn.Module):
     """A value-function approximator ``V̂_i(E_i; θ_i)`` evaluated for all ``(B, N)`` at once.
 
     Public convention: ``E (..., n)``, ``θ (..., p)``. State-first (the simulation's, faster;
-    :mod:`drcc_torch.models.layout`): ``E (n, N, B)``, ``θ (p, N, B)``. A subclass implements each map in one
+    :mod:`drcc_torch.models.layout`): ``E`` and ``θ`` as their ``n`` and ``p`` components ``(N, B)``. A subclass implements each map in one
     of them (``value``/``grad``/``feature_jvp`` or ``value_sf``/``grad_sf``/``feature_jvp_sf``); this class
     derives the other. Subclasses that are linear in their parameters (``V̂ = θᵀσ(E)``, (18)) set
     ``linear_in_params`` and implement ``feature_jvp`` so that the learning law can use the analytic
@@ -29,34 +29,10 @@ class Critic(nn.Module):
         """Default initial parameters ``(B, N, p)``."""
         raise NotImplementedError
 
-    def value(self, error: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
-        """``V̂(E; θ)``: ``(..., n), (..., p) -> (...)``."""
-        return public_call(self._own("value_sf"), error, params, out_axes=0)
-
-    def grad(self, error: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
-        """``∇V̂(E; θ)`` (19): ``(..., n)``."""
-        return public_call(self._own("grad_sf"), error, params, out_axes=1)
-
-    def feature_jvp(self, error: torch.Tensor, error_rate: torch.Tensor) -> torch.Tensor:
-        """``∇σ(E) Ė``, ``(..., p)``: the analytic regressor of a linear-in-parameter critic."""
-        return public_call(self._own("feature_jvp_sf"), error, error_rate, out_axes=1)
-
-    def value_sf(self, error: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
-        """:meth:`value` state-first: ``(n, N, B), (p, N, B) -> (N, B)``."""
-        return state_first_call(self._own("value"), error, params, out_axes=0)
-
-    def grad_sf(self, error: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
-        """:meth:`grad` state-first: ``(n, N, B)``."""
-        return state_first_call(self._own("grad"), error, params, out_axes=1)
-
-    def feature_jvp_sf(self, error: torch.Tensor, error_rate: torch.Tensor) -> torch.Tensor:
-        """:meth:`feature_jvp` state-first: ``(p, N, B)``."""
-        return state_first_call(self._own("feature_jvp"), error, error_rate, out_axes=1)
-
-    def _own(self, name: str):
-        if getattr(type(self), name) is getattr(Critic, name):
-            base = name.removesuffix("_sf")
-            if base == "feature_jvp":
-                raise NotImplementedError(f"{type(self).__name__} has no analytic regressor; use autograd")
-            raise NotImplementedError(f"{type(self).__name__} implements neither {base} nor {base}_sf")
-        return getattr(self, name)
+    value = Adapted("value_sf", 0, public=True, doc="``V̂(E; θ)``: ``(..., n), (..., p) -> (...)``.")
+    grad = Adapted("grad_sf", 1, public=True, doc="``∇V̂(E; θ)`` (19): ``(..., n)``.")
+    feature_jvp = Adapted("feature_jvp_sf", 1, public=True,
+                          doc="``∇σ(E) Ė``, ``(..., p)``: the analytic regressor of a linear-in-parameter critic.")
+    value_sf = Adapted("value", 0, public=False, doc=":meth:`value` state-first: ``(N, B)``.")
+    grad_sf = Adapted("grad", 1, public=False, doc=":meth:`grad` state-first: ``n`` components.")
+    feature_jvp_sf = Adapted("feature_jvp", 1, public=False, doc=":meth:`feature_jvp` state-first: ``p`` components.")

@@ -114,24 +114,24 @@ class MLPCritic(Critic):
         seed: int = 0,
     ) -> None:
         super().__init__()
-        n = self.state_dim = _positive_int(state_dim, "critic.state_dim")
+        n = self.state_dim = _positive_int(state_dim, "state_dim")
         if isinstance(hidden, numbers.Integral) and not isinstance(hidden, bool):
             hidden = [hidden]
         if isinstance(hidden, (str, bytes)) or not isinstance(hidden, Sequence):
-            raise ConfigError("critic.hidden", f"must be a list of positive integers, got {hidden!r}")
-        self.hidden = tuple(_positive_int(h, "critic.hidden") for h in hidden)
+            raise ConfigError("hidden", f"must be a list of positive integers, got {hidden!r}")
+        self.hidden = tuple(_positive_int(h, "hidden") for h in hidden)
         if activation not in ACTIVATIONS:
-            raise ConfigError("critic.activation", f"must be one of {sorted(ACTIVATIONS)}, got {activation!r}")
+            raise ConfigError("activation", f"must be one of {sorted(ACTIVATIONS)}, got {activation!r}")
         self.activation = activation
         self._act = ACTIVATIONS[activation]
         if structure not in STRUCTURES:
-            raise ConfigError("critic.structure", f"must be one of {list(STRUCTURES)}, got {structure!r}")
+            raise ConfigError("structure", f"must be one of {list(STRUCTURES)}, got {structure!r}")
         self.structure = structure
-        self.output_dim = 1 if structure == "mlp" else _positive_int(output_dim, "critic.output_dim")
-        self.eps = _finite(eps, "critic.eps", positive=False)
-        self.init_scale = _finite(init_scale, "critic.init_scale", positive=True)
+        self.output_dim = 1 if structure == "mlp" else _positive_int(output_dim, "output_dim")
+        self.eps = _finite(eps, "eps", positive=False)
+        self.init_scale = _finite(init_scale, "init_scale", positive=True)
         if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or int(seed) < 0:
-            raise ConfigError("critic.seed", f"must be a non-negative integer, got {seed!r}")
+            raise ConfigError("seed", f"must be a non-negative integer, got {seed!r}")
         self.seed = int(seed)
 
         # (offset, out, in, has_bias) of each layer in the flat vector

@@ -73,9 +73,9 @@ class PolynomialCritic(Critic):
                 raise TypeError
             deg = operator.index(degree)
         except TypeError:
-            raise ConfigError("critic.degree", f"must be an even integer >= 2, got {degree!r}") from None
+            raise ConfigError("degree", f"must be an even integer >= 2, got {degree!r}") from None
         if deg < 2 or deg % 2:
-            raise ConfigError("critic.degree", f"must be an even integer >= 2, got {degree!r}")
+            raise ConfigError("degree", f"must be an even integer >= 2, got {degree!r}")
         self._quadratic = QuadraticCritic(state_dim)  # validates state_dim; the degree-2 block
         n = self.state_dim = self._quadratic.state_dim
         self.degree = deg
@@ -86,7 +86,7 @@ class PolynomialCritic(Critic):
         self.num_params = self.num_quadratic + len(high)
         self.init_weights = init_weights
         if isinstance(init_higher, bool) or not isinstance(init_higher, (int, float)):
-            raise ConfigError("critic.init_higher", f"must be a number, got {init_higher!r}")
+            raise ConfigError("init_higher", f"must be a number, got {init_higher!r}")
         self.init_higher = float(init_higher)
 
         # Exponent tables of the degree >= 4 block: A[j, l] = a_l of monomial j; for ∂σ_j/∂E_k the

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 import torch
 
 from drcc_torch.models.critics.base import Critic
+from drcc_torch.models.layout import Vec
 from drcc_torch.errors import ConfigError
 
 __all__ = ["QuadraticCritic"]
@@ -31,21 +32,14 @@ class QuadraticCritic(Critic):
     def __init__(self, state_dim: int, init_weights: float | Sequence = 1.0) -> None:
         super().__init__()
         if int(state_dim) < 1:
-            raise ConfigError("critic.state_dim", f"must be a positive integer, got {state_dim!r}")
+            raise ConfigError("state_dim", f"must be a positive integer, got {state_dim!r}")
         n = self.state_dim = int(state_dim)
         self.num_params = n + n * (n - 1) // 2
         rows, cols = torch.triu_indices(n, n, offset=1)
         # own storage each (triu_indices returns two views of one tensor; compiled loops reject aliased inputs)
         self.register_buffer("_rows", rows.clone(), persistent=False)
         self.register_buffer("_cols", cols.clone(), persistent=False)
-        # for ∂V̂/∂E_k: the weight index of each cross term E_k E_l (l ≠ k) and its partner l, (n, n − 1)
-        pair = {}
-        for j, (k, l) in enumerate(zip(rows.tolist(), cols.tolist())):
-            pair[k, l] = pair[l, k] = n + j
-        partner = [[l for l in range(n) if l != k] for k in range(n)]
-        self.register_buffer("_partner", torch.tensor(partner, dtype=torch.long).reshape(n, n - 1), persistent=False)
-        self.register_buffer("_pair_of", torch.tensor([[pair[k, l] for l in ls] for k, ls in enumerate(partner)],
-                                                      dtype=torch.long).reshape(n, n - 1), persistent=False)
+        self._pairs = list(zip(rows.tolist(), cols.tolist()))  # (k, l), k < l: the order of the cross terms
         self.init_weights = init_weights
 
     def basis_names(self) -> list[str]:
@@ -60,11 +54,8 @@ class QuadraticCritic(Critic):
 
     def features(self, error: torch.Tensor) -> torch.Tensor:
         """``σ(E)``: ``(..., n) -> (..., p)``."""
-        return self.features_sf(error.movedim(-1, 0)).movedim(0, -1)
-
-    def features_sf(self, error: torch.Tensor) -> torch.Tensor:
-        """``σ(E)`` state-first: ``(n, ...) -> (p, ...)``."""
-        return torch.cat((error**2, error[self._rows] * error[self._cols]))
+        cross = error[..., self._rows] * error[..., self._cols]
+        return torch.cat((error**2, cross), dim=-1)
 
     def value(self, error: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
         return (self.features(error) * params).sum(-1)
@@ -80,35 +71,39 @@ class QuadraticCritic(Critic):
             P[..., self._cols, self._rows] = half
         return P
 
-    def grad_sf(self, error: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
-        """``∇V̂ = 2 P E`` (19): ``∂V̂/∂E_k = 2 W_k E_k + Σ_l W_kl E_l`` with gathers (no scatter, so a compiled
-        graph fuses it)."""
+    def grad_sf(self, error: Vec, params: Vec) -> Vec:
+        """``∇V̂ = 2 P E`` (19): ``∂V̂/∂E_k = 2 W_k E_k + Σ_l W_kl E_l``."""
         n = self.state_dim
-        return 2.0 * params[:n] * error + (params[self._pair_of] * error[self._partner]).sum(1)
+        g = [2.0 * params[k] * error[k] for k in range(n)]
+        for w, (k, l) in zip(params[n:], self._pairs):
+            g[k] = g[k] + w * error[l]
+            g[l] = g[l] + w * error[k]
+        return g
 
-    def feature_jvp_sf(self, error: torch.Tensor, error_rate: torch.Tensor) -> torch.Tensor:
-        r, c = self._rows, self._cols
-        return torch.cat((2.0 * error * error_rate, error[r] * error_rate[c] + error[c] * error_rate[r]))
+    def feature_jvp_sf(self, error: Vec, error_rate: Vec) -> Vec:
+        """``∇σ(E) Ė``: ``2 E_k Ė_k``, then ``E_k Ė_l + E_l Ė_k``."""
+        sq = [2.0 * e * r for e, r in zip(error, error_rate)]
+        return [*sq, *[error[k] * error_rate[l] + error[l] * error_rate[k] for k, l in self._pairs]]
 
 
 def _weights_table(value: float | Sequence, num_agents: int, num_params: int) -> torch.Tensor:
-    """Reads ``init.weights``: a scalar, a length-``p`` list or an ``(N, p)`` nested list -> ``(N, p)``."""
+    """Reads ``init_weights``: a scalar, a length-``p`` list or an ``(N, p)`` nested list -> ``(N, p)``."""
     try:
         w = torch.as_tensor(value, dtype=torch.float64)
     except (TypeError, ValueError, RuntimeError) as exc:
-        raise ConfigError("init.weights", f"expected a number or a list of numbers, got {value!r}") from exc
+        raise ConfigError("init_weights", f"expected a number or a list of numbers, got {value!r}") from exc
     if w.ndim == 0:
         w = w.expand(num_agents, num_params)
     elif w.ndim == 1:
         if w.shape[0] != num_params:
             raise ConfigError(
-                "init.weights", f"a flat list must have one weight per basis function ({num_params}), got {w.shape[0]}"
+                "init_weights", f"a flat list must have one weight per basis function ({num_params}), got {w.shape[0]}"
             )
         w = w.expand(num_agents, num_params)
     elif w.shape != (num_agents, num_params):
         raise ConfigError(
-            "init.weights", f"a nested list must have shape ({num_agents}, {num_params}), got {tuple(w.shape)}"
+            "init_weights", f"a nested list must have shape ({num_agents}, {num_params}), got {tuple(w.shape)}"
         )
     if not torch.isfinite(w).all():
-        raise ConfigError("init.weights", "weights must be finite")
+        raise ConfigError("init_weights", "weights must be finite")
     return w
