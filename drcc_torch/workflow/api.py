@@ -22,7 +22,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from drcc_torch.workflow.config import apply_runtime, build_experiment
 from drcc_torch.sim.experiment import Experiment
-from drcc_torch.workflow.io import read_checkpoint
+from drcc_torch.workflow.io import read_checkpoint, upgrade_config
 from drcc_torch.models.layout import public_call
 
 __all__ = ["compose", "compose_config", "config_dir", "load_run", "LoadedRun", "run_overrides"]
@@ -94,7 +94,7 @@ class LoadedRun:
         self.run_dir = Path(run_dir)
         ckpt = read_checkpoint(self.run_dir)
         self.checkpoint = ckpt
-        self.experiment = build_experiment(OmegaConf.create(ckpt["config"]))
+        self.experiment = build_experiment(OmegaConf.create(upgrade_config(ckpt["config"])))
         self.experiment.field.critic.load_state_dict(ckpt["critic_state"], strict=False)
         field = self.experiment.field
         self.params = ckpt["params"].to(dtype=field.dtype, device=field.device)

@@ -77,6 +77,40 @@ def read_checkpoint(run_dir: str | Path) -> dict:
     return torch.load(path, map_location="cpu", weights_only=False)
 
 
+#: module paths of drcc_torch 0.1's flat layout, for the ``_target_`` of configs saved in older run folders
+_MOVED = {
+    "systems": "models.systems", "leaders": "models.leaders", "uncertainty": "models.uncertainty",
+    "cost": "models.cost", "excitation": "models.excitation", "learning": "models.learning",
+    "critics": "models.critics", "graph": "models.topology",
+}
+_INTEGRATORS = {"rk4": "drcc_torch.sim.integrators.RK4", "euler": "drcc_torch.sim.integrators.Euler"}
+
+
+def upgrade_config(config: dict) -> dict:
+    """A run folder's saved config in today's terms: ``_target_`` paths of the flat package layout moved to
+    their subpackages, and ``integrator: {name: rk4}`` as a ``_target_`` (what runs of earlier versions
+    saved), so that ``load_run`` and ``resume=`` still read them. Other configs come back unchanged."""
+
+    def upgrade(node: object) -> object:
+        if isinstance(node, list):
+            return [upgrade(v) for v in node]
+        if not isinstance(node, dict):
+            return node
+        out = {k: upgrade(v) for k, v in node.items()}
+        target = out.get("_target_")
+        if isinstance(target, str) and target.startswith("drcc_torch."):
+            head, _, tail = target[len("drcc_torch."):].partition(".")
+            if head in _MOVED:
+                out["_target_"] = f"drcc_torch.{_MOVED[head]}.{tail}"
+        return out
+
+    config = upgrade(config)
+    integrator = config.get("integrator")
+    if isinstance(integrator, dict) and "_target_" not in integrator and integrator.get("name") in _INTEGRATORS:
+        config["integrator"] = {"_target_": _INTEGRATORS[integrator["name"]]}
+    return config
+
+
 def read_trajectory(run_dir: str | Path) -> dict[str, np.ndarray]:
     with np.load(Path(run_dir) / "trajectory.npz") as f:
         return {k: f[k] for k in f.files}
