@@ -15,9 +15,10 @@ from dataclasses import dataclass, field
 import torch
 
 from drcc_torch.errors import ConfigError
-from drcc_torch.models.layout import dot, flip, join, total
+from drcc_torch.models.layout import dot, flip, total
 from drcc_torch.sim.field import ClosedLoop, Signals
 from drcc_torch.sim.integrators import Integrator
+from drcc_torch.sim.recorder import TRAJECTORY_KEYS, Recorder
 from drcc_torch.sim.state import RunState
 from drcc_torch.sim.stepper import Stepper
 
@@ -86,8 +87,6 @@ class Rollout:
         return {k: getattr(self, k) for k in TRAJECTORY_KEYS}
 
 
-TRAJECTORY_KEYS = ("t", "x", "x0", "error", "u", "params", "residual", "uncertainty")
-
 
 def simulate(
     field_: ClosedLoop,
@@ -116,32 +115,7 @@ def simulate(
     x, params = start.y[0], start.y[1]
     num_logs = len(range(-(-k0 // every) * every, steps, every)) + 1
     B, N = x.shape[:2]
-    buf = {
-        "t": torch.empty(num_logs, dtype=x.dtype, device=x.device),
-        "x": x.new_empty(num_logs, *x.shape),
-        "x0": x.new_empty(num_logs, B, field_.state_dim),
-        "error": x.new_empty(num_logs, *x.shape),
-        "u": x.new_empty(num_logs, B, N, field_.input_dim),
-        "params": x.new_empty(num_logs, *params.shape),
-        "residual": x.new_empty(num_logs, B, N),
-        "uncertainty": x.new_empty(num_logs, B, N),
-    }
-    log_i = 0
-
-    def record(k: int, y: tuple[torch.Tensor, ...], sig: Signals) -> None:
-        nonlocal log_i
-        t = k * dt
-        like = y[0][0]
-        y = tuple(flip(v if torch.is_tensor(v) else join(v)) for v in y)
-        sig = Signals(*(flip(v if torch.is_tensor(v) else join(v, like[0] if name == "x0" else like))
-                        for name, v in zip(Signals._fields, sig)))
-        buf["t"][log_i] = t
-        for name, value in (("x", y[0]), ("x0", sig.x0), ("error", sig.error), ("u", sig.u), ("params", y[1]),
-                            ("residual", sig.residual), ("uncertainty", sig.uncertainty)):
-            buf[name][log_i] = value
-        if on_log is not None:
-            on_log(k, t, y, sig)
-        log_i += 1
+    record = Recorder(num_logs, (B, N), (field_.state_dim, field_.input_dim, params.shape[-1]), x, on_log)
 
     wall0 = time.perf_counter()
     with torch.no_grad():
@@ -151,9 +125,9 @@ def simulate(
             y_start = s.y
             s, sig = stepper.chunk(s, min(every - k % every, steps - k))  # up to the next recorded step
             if k % every == 0:
-                record(k, y_start, sig)
+                record(k, k * dt, y_start, sig)
         _, sig = field_(steps * dt, s.y)
-        record(steps, s.y, sig)
+        record(steps, steps * dt, s.y, sig)
         track = torch.sqrt(total([(xk - x0k) ** 2 for xk, x0k in zip(s.y[0], sig.x0)]))
         if steps * dt >= settings.settle_time - 1e-12:
             s = s._replace(track_max=torch.maximum(s.track_max, track))
@@ -172,7 +146,7 @@ def simulate(
         "bound_excess_max": final.excess_max,
     }
     return Rollout(
-        **{name: b[:log_i] for name, b in buf.items()},
+        **record.trajectory(),
         final=final,
         metrics=metrics,
         stats={

@@ -7,11 +7,29 @@ from collections.abc import Callable
 from typing import NamedTuple
 
 import torch
-from torch.utils._pytree import tree_map
 
 from drcc_torch.models.layout import flip, join, split
 
 __all__ = ["RunState", "joint_internal", "joint_public"]
+
+
+def _map(fn: Callable[[torch.Tensor], torch.Tensor], v: object) -> object:
+    """``fn`` on every tensor of ``v``, a tensor, a tuple of them (nested) or anything else (kept)."""
+    if torch.is_tensor(v):
+        return fn(v)
+    return tuple(_map(fn, u) for u in v) if isinstance(v, tuple) else v
+
+
+def _has_canonical_strides(v: torch.Tensor) -> bool:
+    strides, step = [], 1
+    for size in reversed(v.shape):
+        strides.append(step)
+        step *= max(size, 1)
+    return v.stride() == tuple(reversed(strides))
+
+
+def _canonical(v: torch.Tensor) -> torch.Tensor:
+    return v if _has_canonical_strides(v) else v.clone(memory_format=torch.contiguous_format)
 
 
 def joint_internal(y: tuple[torch.Tensor, ...]) -> tuple:
@@ -57,7 +75,7 @@ class RunState(NamedTuple):
 
     def map(self, fn: Callable[[torch.Tensor], torch.Tensor]) -> "RunState":
         """``fn`` applied to every tensor (the step number kept)."""
-        return tree_map(lambda v: fn(v) if torch.is_tensor(v) else v, self)
+        return RunState(*(_map(fn, part) for part in self))
 
     def internal(self) -> "RunState":
         """This public state in the state-first layout of the loop (contiguous copies)."""
@@ -68,9 +86,15 @@ class RunState(NamedTuple):
         return self.map(flip)._replace(y=joint_public(self.y)).dense()
 
     def dense(self) -> "RunState":
-        """Contiguous copies with canonical strides, empty tensors too (what a compiled chunk's inputs must
-        look like to reuse its compilation)."""
-        return self.map(lambda v: v.clone(memory_format=torch.contiguous_format))
+        """Every tensor with the canonical strides of its shape (what a compiled chunk's inputs must look
+        like to reuse its compilation; a copy only where they differ, e.g. on size-1 axes)."""
+        return self.map(_canonical)
+
+    def is_dense(self) -> bool:
+        """Whether :meth:`dense` would return this state unchanged."""
+        flags: list[bool] = []
+        self.map(lambda v: flags.append(_has_canonical_strides(v)) or v)
+        return all(flags)
 
     def to(self, device: torch.device | str, dtype: torch.dtype | None = None) -> "RunState":
         """Moved to ``device``, floating tensors cast to ``dtype`` when given."""

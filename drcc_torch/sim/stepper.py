@@ -56,6 +56,8 @@ class Stepper:
         self.settle = float(settle_time)
         self.compile = compile
         self._compiled = None
+        self._counts: dict[int, torch.Tensor] = {}  # chunk lengths as device tensors, made once
+        self._dense_outputs: bool | None = None
 
     def time(self, step: int | torch.Tensor) -> float | torch.Tensor:
         """``t = k·dt``: a number for an eager step, a float64 0-d tensor inside a compiled graph (which the
@@ -122,7 +124,11 @@ class Stepper:
             self._compiled = torch.compile(self._loop, dynamic=False, fullgraph=True, options={"cpp_wrapper": True})
         device = s.y[0][0].device
         k = s.step
-        out, first = self._compiled(s._replace(step=torch.tensor(k, dtype=torch.int64, device=device)),
-                                    torch.tensor(n, dtype=torch.int64, device=device))
-        # contiguous, as the chunk's inputs were: the next chunk then reuses this compilation
-        return out.dense()._replace(step=k + n), first
+        if n not in self._counts:
+            self._counts[n] = torch.tensor(n, dtype=torch.int64, device=device)
+        out, first = self._compiled(s._replace(step=torch.tensor(k, dtype=torch.int64, device=device)), self._counts[n])
+        # canonical strides, as the chunk's inputs had: the next chunk then reuses this compilation (the graph's
+        # outputs have the same strides at every call, so they are checked once)
+        if self._dense_outputs is None:
+            self._dense_outputs = out.is_dense()
+        return (out if self._dense_outputs else out.dense())._replace(step=k + n), first
