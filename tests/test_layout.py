@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from conftest import make_cfg
+from test_train import USER_MODULE
 from drcc_torch.models.layout import flip, join, public_call, split, state_first_call
 from drcc_torch.models.systems import SingleLinkArm, System
 from drcc_torch.models.uncertainty import PaperUncertainty, Uncertainty
@@ -117,25 +118,14 @@ def test_public_call_and_state_first_call_are_inverse():
     torch.testing.assert_close(back, public(v), rtol=0, atol=0)
 
 
-class DoubleIntegrator(System):
-    """README's example, public convention."""
+def _readme_system() -> type:
+    """README's DoubleIntegrator, public convention (the module test_train runs as a user's file)."""
+    namespace: dict = {}
+    exec(USER_MODULE, namespace)
+    return namespace["DoubleIntegrator"]
 
-    state_dim, input_dim = 2, 1
 
-    def __init__(self, drag: float = 0.0):
-        super().__init__()
-        self.drag = drag
-
-    @property
-    def input_bound(self):
-        return torch.tensor(1.0, dtype=torch.float64)
-
-    def drift(self, x):
-        return torch.stack((x[..., 1], -self.drag * x[..., 1]), -1)
-
-    def input_matrix(self, x):
-        g = torch.ones_like(x[..., 0])
-        return torch.stack((torch.zeros_like(g), g), -1)[..., None]
+DoubleIntegrator = _readme_system()
 
 
 class DoubleIntegratorSF(DoubleIntegrator):

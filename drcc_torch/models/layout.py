@@ -7,7 +7,8 @@ agent axis just before it, ``(..., N, n)`` (a run's state is ``(B, N, n)``).
 ``(n, N, B)``, held as the sequence of its ``n`` components ``x1, x2, … = x``, each ``(N, B)``. A vector is
 any sequence of components: tensors that broadcast to ``(N, B)`` (a per-agent parameter as ``(N, 1)``,
 :func:`per_agent`; a per-scenario one as ``(B,)``) or plain numbers; a matrix is a sequence of rows of
-such entries. Every operation of the vector field is then elementwise over scenarios, in eager and compiled
+such entries. A long vector — a network critic's hundreds of weights — stays one ``(p, N, B)`` tensor
+(:func:`as_vec`; a tensor is a sequence of its rows too), and the helpers below work on both forms. Every operation of the vector field is then elementwise over scenarios, in eager and compiled
 runs alike: compiled code fuses a whole step into loops over the batch in SIMD vectors, and numeric entries
 (zeros of an input matrix, a cost matrix read on the host) are folded into the generated code.
 
@@ -24,8 +25,8 @@ from collections.abc import Callable, Sequence
 
 import torch
 
-__all__ = ["Vec", "per_agent", "flip", "split", "join", "full", "times", "add", "total", "dot", "lin", "lin_t",
-           "quad", "public_call", "state_first_call", "Adapted"]
+__all__ = ["Vec", "COMPONENTS", "per_agent", "flip", "split", "as_vec", "join", "full", "times", "add", "total",
+           "dot", "scale", "abs_max", "lin", "lin_t", "quad", "public_call", "state_first_call", "Adapted"]
 
 Entry = torch.Tensor | float
 #: a vector in the state-first layout: its components, each broadcasting to (N, B), or numbers
@@ -45,9 +46,32 @@ def flip(v: torch.Tensor) -> torch.Tensor:
     return v.permute(tuple(range(v.ndim - 1, -1, -1)))
 
 
+#: vectors of at most this many entries are held as components; longer ones as one tensor
+COMPONENTS = 16
+
+
 def split(v: torch.Tensor) -> tuple[torch.Tensor, ...]:
     """``(c, ...)`` -> its ``c`` components (views)."""
     return tuple(v.unbind(0))
+
+
+def as_vec(v: torch.Tensor, like: Vec | None = None) -> Vec:
+    """A stacked ``(c, ...)`` tensor in the form the loop holds it: components up to :data:`COMPONENTS`
+    entries, else the tensor itself; with ``like``, the form of ``like``."""
+    tensor = torch.is_tensor(like) if like is not None else v.shape[0] > COMPONENTS
+    return v if tensor else split(v)
+
+
+def scale(s: torch.Tensor, v: Vec) -> Vec:
+    """``s v`` for a scalar field ``s (N, B)``, in the form of ``v``."""
+    return s * v if torch.is_tensor(v) else tuple(s * c for c in v)
+
+
+def abs_max(v: Vec) -> torch.Tensor:
+    """``max_k |v_k|`` over the entries, ``(N, B)`` (NaN propagates)."""
+    if torch.is_tensor(v):
+        return v.abs().amax(0)
+    return functools.reduce(torch.maximum, [c.abs() for c in v])
 
 
 def full(v: Entry, like: torch.Tensor) -> torch.Tensor:
@@ -60,6 +84,8 @@ def full(v: Entry, like: torch.Tensor) -> torch.Tensor:
 def join(v: Vec, like: torch.Tensor | None = None) -> torch.Tensor:
     """The components of ``v`` stacked along a new first axis, each broadcast to ``like``'s shape (default:
     the components' common shape)."""
+    if torch.is_tensor(v):  # already stacked
+        return v if like is None else v.expand(v.shape[0], *like.shape)
     ref = like if like is not None else torch.broadcast_tensors(*[c for c in v if torch.is_tensor(c)])[0]
     return torch.stack([full(c, ref) for c in v])
 
@@ -93,6 +119,8 @@ def total(terms: Sequence[Entry]) -> Entry:
 
 def dot(a: Vec, b: Vec) -> Entry:
     """``aᵀ b`` over the components."""
+    if torch.is_tensor(a) and torch.is_tensor(b):
+        return (a * b).sum(0)
     return total([times(x, y) for x, y in zip(a, b)])
 
 
@@ -137,7 +165,7 @@ def public_call(fn: Callable[..., object], *args: torch.Tensor, out_axes: int) -
 def state_first_call(fn: Callable[..., torch.Tensor], *args: Vec, out_axes: int):
     """``fn`` of the public convention applied to state-first vectors; its result comes back state-first:
     a tensor ``(N, B)`` (``out_axes=0``), a vector (1) or a matrix as rows of components (2)."""
-    out = fn(*(flip(join(a)) for a in args))  # (B, N, c)
+    out = fn(*(flip(join(a)).contiguous() for a in args))  # (B, N, c)
     out = out.movedim((1, 0), (out_axes, out_axes + 1))
     return split(out) if out_axes == 1 else tuple(split(row) for row in out) if out_axes == 2 else out
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 
 from drcc_torch.errors import ConfigError
-from drcc_torch.models.layout import Vec, dot
+from drcc_torch.models.layout import Vec, dot, scale
 from drcc_torch.models.matrices import is_number
 
 __all__ = ["LearningLaw", "NormalizedGradient", "Adam", "Frozen", "REGRESSORS"]
@@ -59,8 +59,7 @@ class NormalizedGradient(LearningLaw):
     def param_rate(self, residual: torch.Tensor, regressor: Vec) -> Vec:
         """(23)."""
         norm = 1.0 + dot(regressor, regressor)
-        scale = -self.alpha * residual / norm**2
-        return tuple(scale * phi for phi in regressor)
+        return scale(-self.alpha * residual / norm**2, regressor)
 
 
 class Adam(LearningLaw):

@@ -19,7 +19,7 @@ from drcc_torch.errors import ConfigError
 from drcc_torch.models.cost import Cost
 from drcc_torch.models.critics.base import Critic
 from drcc_torch.models.excitation import Excitation
-from drcc_torch.models.layout import Vec, add, dot, full, join, lin, lin_t, per_agent, quad, split
+from drcc_torch.models.layout import Vec, add, as_vec, dot, full, join, lin, lin_t, per_agent, quad, scale
 from drcc_torch.models.leaders import Leader
 from drcc_torch.models.learning import LearningLaw
 from drcc_torch.models.systems import System
@@ -53,6 +53,11 @@ class Signals(NamedTuple):
     residual: torch.Tensor  # (N, B)
     uncertainty: torch.Tensor  # ‖Π_i(x_i)‖, (N, B)
     bound: torch.Tensor  # Π̄_i(x_i), (N, B)
+
+
+def _full(v: Vec, like: torch.Tensor) -> Vec:
+    """A rate in the form of its state: every component a full ``(N, B)`` tensor (a stacked one already is)."""
+    return v if torch.is_tensor(v) else tuple(full(c, like) for c in v)
 
 
 @dataclass(frozen=True, eq=False)
@@ -159,7 +164,7 @@ class ClosedLoop:
             return residual, u, self.critic.feature_jvp_sf(error, error_rate)
 
         def residual_of(theta: torch.Tensor) -> tuple[torch.Tensor, tuple[torch.Tensor, ...]]:
-            residual, u, _ = self.residual(error, split(theta), F, G, x0_rate, gam, detach_neighbors=True)
+            residual, u, _ = self.residual(error, as_vec(theta, params), F, G, x0_rate, gam, detach_neighbors=True)
             return residual, tuple(c.detach() for c in u)
 
         theta = join(params)
@@ -168,12 +173,12 @@ class ClosedLoop:
             # the same numbers as the eager branch below, which is about a third faster run eagerly
             residual, pullback, u = torch.func.vjp(residual_of, theta, has_aux=True)
             (regressor,) = pullback(torch.ones_like(residual))
-            return residual, u, split(regressor)
+            return residual, u, as_vec(regressor, params)
         with torch.enable_grad():
             theta = theta.detach().requires_grad_(True)
             residual, u = residual_of(theta)
             (regressor,) = torch.autograd.grad(residual.sum(), theta)
-        return residual.detach(), u, split(regressor)
+        return residual.detach(), u, as_vec(regressor, params)
 
     def gamma(self, bound: torch.Tensor) -> torch.Tensor | None:
         """``Γ_i`` from the bounds ``Π̄_i(x_i)`` when the residual carries it (``include_gamma``), else ``None``."""
@@ -195,10 +200,10 @@ class ClosedLoop:
         law = self.learning
         if law.learns and not law.discrete:
             residual, u, regressor = self.learning_terms(error, params, F, G, x0_rate, gam, self.regressor)
-            params_rate = tuple(full(r, like) for r in law.param_rate(residual, regressor))
+            params_rate = _full(law.param_rate(residual, regressor), like)
         else:  # frozen, or a discrete law (its update is applied between steps): θ̇ = 0
             residual, u, _ = self.residual(error, params, F, G, x0_rate, gam)
-            params_rate = tuple(torch.zeros_like(w) for w in params)
+            params_rate = _full(scale(torch.zeros_like(like), params), like)
         probe = self.excitation.value(t)
         # the real plant (1): Π and the probe enter here only
         x_rate = tuple(full(add(f, g), like) for f, g in zip(F, lin(G, [add(add(uj, probe), pj) for uj, pj in zip(u, pi)])))
@@ -212,7 +217,7 @@ class ClosedLoop:
         residual, _, regressor = self.learning_terms(
             error, params, F, G, x0_rate, self.gamma(full(self.uncertainty.bound_sf(x), x[0])), self.regressor
         )
-        return tuple(residual * phi for phi in regressor)
+        return scale(residual, regressor)
 
     def regressor_at(self, t: float | torch.Tensor, y: State, mode: str) -> Vec:
         """``Φ`` at the joint state ``y`` by ``mode`` (``analytic`` | ``autograd``), without ``Γ``; for tests and tools."""

@@ -23,6 +23,9 @@ OnLog = Callable[[int, float, tuple[torch.Tensor, ...], Signals], None]
 
 def _store(dst: torch.Tensor, v: Vec) -> None:
     """The components of ``v`` into the rows of ``dst`` (numbers and broadcasting tensors alike)."""
+    if torch.is_tensor(v):
+        dst.copy_(v)
+        return
     for row, c in zip(dst, v):
         row.copy_(c) if torch.is_tensor(c) else row.fill_(c)
 

@@ -8,7 +8,7 @@ from typing import NamedTuple
 
 import torch
 
-from drcc_torch.models.layout import flip, join, split
+from drcc_torch.models.layout import as_vec, flip, join, split
 
 __all__ = ["RunState", "joint_internal", "joint_public"]
 
@@ -34,9 +34,10 @@ def _canonical(v: torch.Tensor) -> torch.Tensor:
 
 def joint_internal(y: tuple[torch.Tensor, ...]) -> tuple:
     """The joint state ``(x (B, N, n), θ (B, N, p), z (B, k), q (B, N, 2))`` state-first: the components of
-    ``x``, ``θ`` and ``q`` (``(N, B)`` views) and ``z`` as ``(k, B)``."""
+    ``x``, ``θ`` and ``q`` (``(N, B)`` views; ``θ`` as one ``(p, N, B)`` tensor for a long vector,
+    :func:`~drcc_torch.models.layout.as_vec`) and ``z`` as ``(k, B)``."""
     x, params, z, q = y
-    return split(flip(x)), split(flip(params)), flip(z), split(flip(q))
+    return split(flip(x)), as_vec(flip(params)), flip(z), split(flip(q))
 
 
 def joint_public(y: tuple) -> tuple[torch.Tensor, ...]:

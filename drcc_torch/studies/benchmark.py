@@ -147,16 +147,14 @@ def same_equations(bench: Bench, reference: ModuleType) -> float:
 
 # ------------------------------------------------------------------------------------------------ the table
 class Row(NamedTuple):
-    """One timed case: our rate and the baseline's in agent-steps/s, and the first run's extra seconds."""
+    """One timed case: our rate and the baseline's in agent-steps/s (medians), the ratio (the median of the
+    alternate runs' ratios) and the first run's extra seconds."""
 
     label: str
     rate: float
     baseline: float
     first_run: float
-
-    @property
-    def ratio(self) -> float:
-        return self.rate / self.baseline
+    ratio: float
 
 
 class Table:
@@ -168,12 +166,16 @@ class Table:
         print(f"{'case':<48} {'ours [a-s/s]':>12} {'numpy':>12} {'ratio':>8} {'compile':>8}")
 
     def add(self, label: str, experiment: Experiment, steps: int) -> Row:
-        """Times ``steps`` steps of ``experiment`` and of the baseline."""
+        """Times ``steps`` steps of ``experiment`` and of the baseline, one after the other in each repeat, so
+        that this shared machine's drifting speed does not bias the ratio (the median of the pairs' ratios)."""
         B, N = experiment.x_init.shape[:2]
         agent_steps = B * N * steps
-        ours, first = time_ours(self.bench, experiment, steps, self.bench.repeats)
-        ref = time_numpy(self.reference, experiment, steps, self.bench.repeats)
-        row = Row(label, agent_steps / ours, agent_steps / ref, first)
+        exp = with_steps(experiment, steps)
+        first = self.bench.timed(exp.run)  # warm-up (and compilation)
+        pairs = [(self.bench.timed(exp.run), time_numpy(self.reference, exp, steps, 1)) for _ in range(self.bench.repeats)]
+        ours, ref = statistics.median(p[0] for p in pairs), statistics.median(p[1] for p in pairs)
+        row = Row(label, agent_steps / ours, agent_steps / ref, max(first - ours, 0.0),
+                  statistics.median(r / o for o, r in pairs))
         self.rows.append(row)
         print(f"{label:<48} {row.rate:12.4g} {row.baseline:12.4g} {row.ratio:8.2f} {first:8.1f}", flush=True)
         return row
