@@ -23,10 +23,10 @@ from drcc_torch.models.layout import Vec, add, as_vec, dot, full, join, lin, lin
 from drcc_torch.models.leaders import Leader
 from drcc_torch.models.learning import LearningLaw
 from drcc_torch.models.systems import System
-from drcc_torch.models.topology import GraphOps, Topology
+from drcc_torch.models.topology import Topology
 from drcc_torch.models.uncertainty import Uncertainty, gamma
 
-__all__ = ["ClosedLoop", "Signals", "SPARSE_FROM", "auto_sparse", "auto_regressor"]
+__all__ = ["ClosedLoop", "Signals", "SPARSE_FROM", "auto_sparse", "auto_regressor", "tracking_error"]
 
 SPARSE_FROM = 64  # sim.sparse=auto: edge lists from this many followers on (and at most 10 % density)
 
@@ -53,6 +53,12 @@ class Signals(NamedTuple):
     residual: torch.Tensor  # (N, B)
     uncertainty: torch.Tensor  # ‖Π_i(x_i)‖, (N, B)
     bound: torch.Tensor  # Π̄_i(x_i), (N, B)
+
+
+def tracking_error(x: Vec, x0: Vec) -> torch.Tensor:
+    """``‖x_i − x_0‖``, ``(N, B)``, from the components of the followers' and the leader's states."""
+    diff = [xk - x0k for xk, x0k in zip(x, x0)]
+    return torch.sqrt(dot(diff, diff))
 
 
 def _full(v: Vec, like: torch.Tensor) -> Vec:

@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 import torch
 
 from drcc_torch.errors import ConfigError
-from drcc_torch.models.layout import dot, flip, total
-from drcc_torch.sim.field import ClosedLoop, Signals
+from drcc_torch.models.layout import dot, flip
+from drcc_torch.sim.field import ClosedLoop, Signals, tracking_error
 from drcc_torch.sim.integrators import Integrator
 from drcc_torch.sim.recorder import TRAJECTORY_KEYS, Recorder
 from drcc_torch.sim.state import RunState
@@ -128,7 +128,7 @@ def simulate(
                 record(k, k * dt, y_start, sig)
         _, sig = field_(steps * dt, s.y)
         record(steps, steps * dt, s.y, sig)
-        track = torch.sqrt(total([(xk - x0k) ** 2 for xk, x0k in zip(s.y[0], sig.x0)]))
+        track = tracking_error(s.y[0], sig.x0)
         if steps * dt >= settings.settle_time - 1e-12:
             s = s._replace(track_max=torch.maximum(s.track_max, track))
         final = s.public()

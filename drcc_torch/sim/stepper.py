@@ -12,9 +12,9 @@ import torch
 from torch._higher_order_ops.while_loop import while_loop
 from torch.utils._pytree import tree_flatten, tree_unflatten
 
-from drcc_torch.models.layout import abs_max, as_vec, join, total
+from drcc_torch.models.layout import abs_max, as_vec, join
 
-from drcc_torch.sim.field import ClosedLoop, Signals
+from drcc_torch.sim.field import ClosedLoop, Signals, tracking_error
 from drcc_torch.sim.integrators import Integrator, flatten, unflatten
 from drcc_torch.sim.state import RunState
 
@@ -71,7 +71,7 @@ class Stepper:
         if law.learns and law.discrete:  # e.g. Adam: θ was held over the step; update it now
             params, opt = law.update(join(s.y[1]), join(self.field.residual_gradient(t, s.y)), s.opt)
             y_new = (y_new[0], as_vec(params, s.y[1]), *y_new[2:])
-        track = torch.sqrt(total([(xk - x0k) ** 2 for xk, x0k in zip(s.y[0], sig.x0)]))
+        track = tracking_error(s.y[0], sig.x0)
         # NaN fails `<=`, so one reduction also catches non-finite values
         ok = torch.maximum(abs_max(y_new[0]), abs_max(y_new[1])).amax(0) <= self.bound
         after = t >= self.settle - 1e-12
