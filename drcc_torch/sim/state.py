@@ -80,11 +80,11 @@ class RunState(NamedTuple):
 
     def internal(self) -> "RunState":
         """This public state in the state-first layout of the loop (contiguous copies)."""
-        return self.map(flip)._replace(y=joint_internal(self.y)).dense()
+        return self._replace(y=()).map(flip)._replace(y=joint_internal(self.y)).dense()
 
     def public(self) -> "RunState":
         """The inverse of :meth:`internal`."""
-        return self.map(flip)._replace(y=joint_public(self.y)).dense()
+        return self._replace(y=()).map(flip)._replace(y=joint_public(self.y)).dense()
 
     def dense(self) -> "RunState":
         """Every tensor with the canonical strides of its shape (what a compiled chunk's inputs must look
