@@ -34,6 +34,9 @@ sim:
 metrics:
   settle_time: 10.0
 
+ablation:
+  frozen: auto          # also run each scenario with the critic frozen at its initial weights (metrics_frozen); auto: B <= 64
+
 init:
   weights: 1.0          # scalar, list of length p, or (N, p) nested list
   state: null           # an (N, n) or (B, N, n) list, or a range [low, high] drawn per element

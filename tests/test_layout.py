@@ -66,6 +66,9 @@ def test_public_components_give_the_built_in_field():
     t = torch.tensor(0.37, dtype=torch.float64)
     (rates_a, sig_a), (rates_b, sig_b) = built_in.field(t, y), user.field(t, y)
     for a, b in zip(rates_a, rates_b):
+        if isinstance(a, tuple) and not a:  # no learning-law state under (23)
+            assert b == ()
+            continue
         torch.testing.assert_close(join(a) if isinstance(a, tuple) else a, join(b) if isinstance(b, tuple) else b,
                                    rtol=0, atol=1e-12)
     torch.testing.assert_close(sig_b.residual, sig_a.residual, rtol=0, atol=1e-12)

@@ -112,6 +112,9 @@ def test_resume_equals_uninterrupted_run(tmp_path):
     np.testing.assert_allclose(b["critic_params"], a["critic_params"], rtol=0, atol=1e-9)
     for key, value in a["metrics"].items():
         np.testing.assert_allclose(b["metrics"][key], value, rtol=0, atol=1e-9, err_msg=key)
+    assert set(b["metrics_frozen"]) == set(a["metrics_frozen"])  # the frozen-critic ablation continued too
+    for key, value in a["metrics_frozen"].items():
+        np.testing.assert_allclose(b["metrics_frozen"][key], value, rtol=0, atol=1e-9, err_msg=key)
     ta, tb = np.load(full / "trajectory.npz"), np.load(resumed / "trajectory.npz")
     np.testing.assert_allclose(tb["t"], ta["t"], atol=1e-12)
     np.testing.assert_allclose(tb["x"], ta["x"], atol=1e-9)

@@ -8,9 +8,7 @@ defaults:
   - override /uncertainty: none
   - override /cost: unit
   - override /excitation: sum_of_sinusoids
-
-learning:
-  alpha: 10.0
+  - override /learning: vl2010
 sim:
   t_final: 150.0
   dt: 0.01

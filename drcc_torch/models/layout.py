@@ -26,7 +26,7 @@ from collections.abc import Callable, Sequence
 import torch
 
 __all__ = ["Vec", "COMPONENTS", "per_agent", "flip", "split", "as_vec", "join", "full", "times", "add", "total",
-           "dot", "scale", "abs_max", "lin", "lin_t", "quad", "public_call", "state_first_call", "Adapted"]
+           "dot", "scale", "abs_max", "lin", "lin_t", "quad", "tile", "public_call", "state_first_call", "Adapted"]
 
 Entry = torch.Tensor | float
 #: a vector in the state-first layout: its components, each broadcasting to (N, B), or numbers
@@ -139,6 +139,14 @@ def quad(v: Vec, M: Sequence[Sequence[float]]) -> Entry:
     n = len(v)
     coef = {(k, l): M[k][l] + (M[l][k] if l != k else 0.0) for k in range(n) for l in range(k, n)}  # k ≤ l
     return total([times(a, v[k] * v[l]) for (k, l), a in coef.items() if a != 0])
+
+
+def tile(v: Entry, count: int, batch: int) -> Entry:
+    """``count`` copies of the batch side by side (element ``m·B + b`` is ``b``): a tensor whose last axis is
+    the batch ``B`` repeated along it; numbers and broadcasting tensors (``(N, 1)``, 0-d) unchanged."""
+    if not torch.is_tensor(v) or v.ndim == 0 or v.shape[-1] != batch:
+        return v
+    return v.repeat(*([1] * (v.ndim - 1)), count)
 
 
 # -- the adapter between the conventions -------------------------------------------------------------------

@@ -1,6 +1,9 @@
-"""The critic learning law (23): normalised gradient descent on ``½ e_ic²`` of the residual (22)."""
+"""The critic learning laws: (23), normalised gradient descent on ``½ e_ic²`` of the residual (22); Adam; least
+squares with a gain matrix and Bellman-error extrapolation (LEARNING.md §3, docs/learning.md)."""
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import torch
 
@@ -8,7 +11,8 @@ from drcc_torch.errors import ConfigError
 from drcc_torch.models.layout import Vec, dot, scale
 from drcc_torch.models.matrices import is_number
 
-__all__ = ["LearningLaw", "NormalizedGradient", "Adam", "Frozen", "REGRESSORS"]
+__all__ = ["LearningLaw", "NormalizedGradient", "Adam", "Frozen", "LeastSquares", "Extrapolation", "REGRESSORS",
+           "Points"]
 
 REGRESSORS = ("auto", "analytic", "autograd")
 
@@ -33,9 +37,24 @@ class LearningLaw:
         self.include_gamma = include_gamma
         self.regressor = regressor
 
+    #: extrapolation points per follower (``M``): the field evaluates the residual and the regressor there too
+    points: int = 0
+
     def param_rate(self, residual: torch.Tensor, regressor: Vec) -> Vec:
         """A continuous law's ``θ̇`` (``p`` components) from the residual ``e (N, B)`` and the regressor ``Φ``."""
         raise NotImplementedError
+
+    def init_gain(self, params: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """A continuous law's own integrated state at ``t = 0`` from the initial parameters ``(B, N, p)``,
+        public (batch first): ``()`` for laws without one; the gain ``Γ_i`` ``(B, N, p, p)`` of least squares."""
+        return ()
+
+    def rates(
+        self, residual: torch.Tensor, regressor: Vec, gain: tuple[torch.Tensor, ...], at_points: "Points | None",
+    ) -> tuple[Vec, tuple[torch.Tensor, ...]]:
+        """``(θ̇, rate of the law's own state)``; ``at_points``: the residual and regressor at the
+        extrapolation points (laws with :attr:`points`). The default: :meth:`param_rate`, no state."""
+        return self.param_rate(residual, regressor), ()
 
 
 class NormalizedGradient(LearningLaw):
@@ -123,3 +142,130 @@ class Frozen(LearningLaw):
     def like(cls, law: LearningLaw) -> "Frozen":
         """The frozen counterpart of ``law`` (the same residual)."""
         return cls(include_gamma=law.include_gamma)
+
+
+class Points(NamedTuple):
+    """The residual and the regressor at the state and at ``M`` extrapolation points per follower: the batch
+    axis holds ``M + 1`` tiles of ``B``, the state's first (element ``m·B + b``), ``residual (N, (M+1)·B)``,
+    ``regressor`` ``p`` components alike."""
+
+    residual: torch.Tensor
+    regressor: Vec
+    count: int
+
+
+def _stack(v: Vec, like: torch.Tensor) -> torch.Tensor:
+    return v if torch.is_tensor(v) else torch.stack([c.expand_as(like) for c in v])
+
+
+class LeastSquares(LearningLaw):
+    """Least squares with a gain matrix per follower (Bhasin et al. 2013; Kamalapurkar et al. 2016):
+
+    ``θ̇_i = −η Γ_i Φ_i e_i / ρ_i``, ``ρ_i = 1 + ν Φ_iᵀ Γ_i Φ_i``,
+    ``Γ̇_i = β Γ_i − η Γ_i Φ_i Φ_iᵀ Γ_i / ρ_i²``, ``Γ_i(0) = Γ0 I``.
+
+    ``Γ_i`` (``p × p`` per follower and batch element) is integrated with the state. The forgetting term
+    ``β Γ_i`` is switched off while ``‖Γ_i‖_F > Γ̄`` (``gain_bound``), which keeps ``Γ_i`` bounded.
+
+    Args:
+        eta: the gain ``η`` on the trajectory's own residual; nu: normalisation ``ν``; beta: forgetting
+        ``β``; gain_init: ``Γ0``; gain_bound: ``Γ̄``; include_gamma, regressor: as for (23).
+    """
+
+    def __init__(
+        self, eta: float = 1.0, nu: float = 0.005, beta: float = 1.0, gain_init: float = 1.0, gain_bound: float = 10.0,
+        include_gamma: bool = True, regressor: str = "auto",
+    ) -> None:
+        self._common(include_gamma, regressor)
+        self.eta = _non_negative("eta", eta)
+        self.nu = _non_negative("nu", nu)
+        self.beta = _non_negative("beta", beta)
+        self.gain_init = _positive("gain_init", gain_init)
+        self.gain_bound = _positive("gain_bound", gain_bound)
+
+    def init_gain(self, params: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        p = params.shape[-1]
+        eye = torch.eye(p, dtype=params.dtype, device=params.device)
+        return ((self.gain_init * eye).expand(*params.shape[:-1], p, p).clone(),)
+
+    def _normalised(self, gain: torch.Tensor, phi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(Γ Φ / ρ, ρ)`` for ``Φ (p, N, …, B)`` (``…``: the points' axis, if any), ``Γ (p, p, N, B)``."""
+        g_phi = torch.einsum("abnz,bn...z->an...z", gain, phi)  # Γ Φ
+        rho = 1.0 + self.nu * (phi * g_phi).sum(0)
+        return g_phi / rho, rho
+
+    def rates(
+        self, residual: torch.Tensor, regressor: Vec, gain: tuple[torch.Tensor, ...], at_points: Points | None,
+    ) -> tuple[Vec, tuple[torch.Tensor, ...]]:
+        (G,) = gain  # (p, p, N, B)
+        N, B = residual.shape
+        if at_points is None:  # the trajectory alone
+            g, _ = self._normalised(G, _stack(regressor, residual))  # Γ Φ / ρ
+            theta_rate = -self.eta * g * residual
+            gain_rate = -self.eta * g.unsqueeze(1) * g.unsqueeze(0)  # Γ Φ Φᵀ Γ / ρ²
+        else:  # the state's tile and the points', one tensor each
+            M = at_points.count
+            e = at_points.residual.view(N, M + 1, B)
+            g, _ = self._normalised(G, _stack(at_points.regressor, at_points.residual).view(-1, N, M + 1, B))
+            # the state's residual weighs η, each point's η_points / M
+            weight = e.new_full((M + 1, 1), self.eta_points / M)
+            weight[0] = self.eta
+            theta_rate = -torch.einsum("anmz,nmz->anz", g, e * weight)
+            gain_rate = -torch.einsum("anmz,bnmz->abnz", g * weight, g)  # Σ w Γ Φ Φᵀ Γ / ρ²
+        norm_sq = (G * G).sum((0, 1))
+        gain_rate = gain_rate + (self.beta * (norm_sq <= self.gain_bound**2).to(G.dtype)) * G
+        return (theta_rate if torch.is_tensor(regressor) else tuple(theta_rate.unbind(0))), (gain_rate,)
+
+    eta_points: float = 0.0  # the extrapolated terms' gain (Extrapolation)
+
+
+class Extrapolation(LeastSquares):
+    """Bellman-error extrapolation (concurrent learning; Kamalapurkar, Walters & Dixon, Automatica 64, 2016):
+    least squares on the trajectory's residual plus the residuals at ``M`` points of the joint follower
+    state, evaluated under the current policies (the model is known), so that no probing signal is needed:
+
+    ``θ̇_i = −Γ_i (η Φ_i e_i / ρ_i + (η_points / M) Σ_k Φ_i^k e_i^k / ρ_i^k)``, ``Γ̇_i`` with the same
+    extrapolated terms (:class:`LeastSquares` otherwise).
+
+    The points are fixed for the run: ``M`` draws of an unscrambled Sobol sequence in the box
+    ``[−radius, radius]^(N·n)`` of offsets of every follower's state, around the leader (``center=leader``:
+    ``x_j = x_0 + δ_j``) or the followers' current states (``center=state``). One evaluation of the
+    field at all ``M`` points is one batched call with ``M·B`` elements.
+
+    Args:
+        points: ``M``; radius: the box's half-width; center: ``leader`` | ``state``; eta_points: the gain
+            ``η_points`` on the extrapolated residuals; the others as :class:`LeastSquares`.
+    """
+
+    def __init__(
+        self, points: int = 25, radius: float = 1.0, center: str = "leader", eta_points: float = 5.0,
+        eta: float = 1.0, nu: float = 0.005, beta: float = 1.0, gain_init: float = 1.0, gain_bound: float = 10.0,
+        include_gamma: bool = True, regressor: str = "auto",
+    ) -> None:
+        super().__init__(eta, nu, beta, gain_init, gain_bound, include_gamma, regressor)
+        if isinstance(points, bool) or not isinstance(points, int) or points < 1:
+            raise ConfigError("points", f"must be an integer >= 1, got {points!r}")
+        if center not in ("leader", "state"):
+            raise ConfigError("center", f"must be leader or state, got {center!r}")
+        self.points = points
+        self.radius = _positive("radius", radius)
+        self.center = center
+        self.eta_points = _non_negative("eta_points", eta_points)
+
+    def offsets(self, num_agents: int, state_dim: int, dtype: torch.dtype, device: torch.device | str) -> torch.Tensor:
+        """The points' offsets ``δ``, state-first ``(n, N, M)``."""
+        draw = torch.quasirandom.SobolEngine(num_agents * state_dim, scramble=False).draw(self.points, dtype=torch.float64)
+        offsets = self.radius * (2.0 * draw - 1.0)  # (M, N·n) in [−r, r]
+        return offsets.view(self.points, num_agents, state_dim).permute(2, 1, 0).to(dtype=dtype, device=device).contiguous()
+
+
+def _non_negative(key: str, value: object) -> float:
+    if not is_number(value) or not value >= 0:
+        raise ConfigError(key, f"must be a non-negative number, got {value!r}")
+    return float(value)
+
+
+def _positive(key: str, value: object) -> float:
+    if not is_number(value) or not value > 0:
+        raise ConfigError(key, f"must be a positive number, got {value!r}")
+    return float(value)

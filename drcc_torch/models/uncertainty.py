@@ -49,6 +49,12 @@ class PaperUncertainty(Uncertainty):
             raise ConfigError("bound_scale", f"must be a number, got {bound_scale!r}")
         self.bound_scale = float(bound_scale)
 
+    def tile_batch(self, count: int) -> "PaperUncertainty":
+        """This uncertainty for ``count`` copies of the batch side by side (per-element scales repeated)."""
+        if not torch.is_tensor(self.scale) or self.scale.numel() == 1:
+            return self
+        return PaperUncertainty(self.scale.repeat(count), self.bound_scale)
+
     def perturbation_sf(self, x: Vec) -> Vec:
         return (self.scale * 5.0 * torch.sin(x[0]) * torch.cos(x[1]),)
 

@@ -21,6 +21,26 @@ from drcc_torch.sim.state import RunState
 __all__ = ["Experiment", "initial_states"]
 
 
+def _head(v: Any, batch: int) -> Any:
+    """The first ``batch`` elements of every tensor in ``v`` (tuples, named tuples; ``None`` kept)."""
+    if torch.is_tensor(v):
+        return v[:batch] if v.ndim else v
+    if isinstance(v, tuple):
+        parts = [_head(u, batch) for u in v]
+        return type(v)(*parts) if hasattr(v, "_fields") else tuple(parts)
+    return v
+
+
+def _evaluates(field_: ClosedLoop, start: RunState, dt: float) -> bool:
+    """Whether ``field_`` evaluates at ``start`` (a shape error: a component's constants do not fit its batch)."""
+    try:
+        with torch.no_grad():
+            field_(start.step * dt, start.internal().y)
+    except RuntimeError:
+        return False
+    return True
+
+
 def initial_states(
     spec: Any, batch_size: int, num_agents: int, state_dim: int, generator: torch.Generator
 ) -> torch.Tensor:
@@ -84,28 +104,56 @@ class Experiment:
         return int(self.x_init.shape[0])
 
     def initial_state(self) -> tuple[torch.Tensor, ...]:
-        """``(x, θ, z, q)`` at ``t = 0``."""
+        """``(x, θ, z, q, h)`` at ``t = 0`` (``h``: the learning law's own state, e.g. the gain ``Γ_i(0)``)."""
         f = self.field
         kw = {"dtype": f.dtype, "device": f.device}
         B, N = self.x_init.shape[:2]
+        params = self.params_init.to(**kw).clone()
+        law = f.learning
         return (
             self.x_init.to(**kw).clone(),
-            self.params_init.to(**kw).clone(),
+            params,
             f.leader.init_state(B, **kw),
             torch.zeros(B, N, 2, **kw),
+            law.init_gain(params) if law.learns and not law.discrete else (),
         )
 
     def run(
         self,
         on_log: Callable[[int, float, tuple[torch.Tensor, ...], Signals], None] | None = None,
         start: RunState | None = None,
+        history: dict[str, torch.Tensor] | None = None,
     ) -> Rollout:
-        """Runs to ``settings.t_final`` from the initial conditions, or from ``start`` (a checkpoint)."""
+        """Runs to ``settings.t_final`` from the initial conditions, or from ``start`` (a checkpoint).
+
+        With ``settings.frozen_ablation`` (and a law that learns), every batch element runs a second time
+        in the same batch with its critic frozen at its initial parameters; the result's ``frozen`` holds
+        those runs — as a second run instead where a component's per-element constants cannot be repeated
+        for the doubled batch (it has no ``tile_batch``: :meth:`ClosedLoop.tiled`) — (``start`` then has ``2B`` elements: a checkpoint of such a run, learned half first; a
+        ``start`` of ``B`` elements continues without the ablation). ``on_log`` sees the learned half; ``history``: the
+        checkpoint's ``Rollout.history`` when ``start`` continues a run (of ``start``'s batch size)."""
+        B, law = self.batch_size, self.field.learning
         if start is None:
             y0 = self.initial_state()
-            law = self.field.learning
             start = RunState.initial(y0, law.init_state(y0[1]) if law.discrete else ())
-        return simulate(self.field, start, self.integrator, self.settings, on_log=on_log)
+            if self.settings.frozen_ablation and law.learns:
+                start = start.cat(start)
+        if start.batch_size == B:
+            return simulate(self.field, start, self.integrator, self.settings, on_log=on_log, history=history)
+        if start.batch_size != 2 * B or not law.learns:
+            raise ValueError(f"Experiment.run: a start of {start.batch_size} elements for a batch of {B}")
+        field_ = self.field.tiled(2).replace(learn_mask=torch.cat((torch.ones(B), torch.zeros(B))))
+        if _evaluates(field_, start, self.settings.dt):
+            log = None if on_log is None else (lambda k, t, y, sig: on_log(k, t, *_head((y, sig), B)))
+            return simulate(field_, start, self.integrator, self.settings, on_log=log, history=history).split(B)
+        # a component's per-element constants do not stretch to the doubled batch (no tile_batch): two runs
+        halves = [start.map(lambda v, part=part: v[part] if v.ndim else v) for part in (slice(0, B), slice(B, 2 * B))]
+        hist = [None if history is None else {k: (v[part] if v.ndim else v) for k, v in history.items()}
+                for part in (slice(0, B), slice(B, 2 * B))]
+        rollout = simulate(self.field, halves[0], self.integrator, self.settings, on_log=on_log, history=hist[0])
+        frozen = self.frozen()
+        rollout.frozen = simulate(frozen.field, halves[1], self.integrator, self.settings, history=hist[1])
+        return rollout
 
     def replace(self, **changes: Any) -> "Experiment":
         """A copy with some attributes replaced: ``x_init``, ``params_init``, ``integrator``, ``settings``,

@@ -1,9 +1,10 @@
 """One evaluation of the closed-loop vector field (DESIGN §3): plant, policy (21), residual (22), law (23).
 
 Everything here is state-first (:mod:`drcc_torch.models.layout`), eager and compiled alike: vectors are
-their components, each ``(N, B)``. The joint state is ``y = (x, θ, z, q)``: the ``n`` components of the
-follower states, the ``p`` of the critic parameters, the leader's own state ``(k, B)`` and the two running
-integrals ``q = (∫‖E_i‖dt, ∫‖u_i‖²dt)`` for the metrics, so that every quantity advances with the same scheme.
+their components, each ``(N, B)``. The joint state is ``y = (x, θ, z, q, h)``: the ``n`` components of the
+follower states, the ``p`` of the critic parameters, the leader's own state ``(k, B)``, the two running
+integrals ``q = (∫‖E_i‖dt, ∫‖u_i‖²dt)`` for the metrics and the learning law's own state ``h`` (the gain
+``Γ_i`` ``(p, p, N, B)`` of least squares; empty for (23)), so that every quantity advances with the same scheme.
 """
 
 from __future__ import annotations
@@ -19,9 +20,9 @@ from drcc_torch.errors import ConfigError
 from drcc_torch.models.cost import Cost
 from drcc_torch.models.critics.base import Critic
 from drcc_torch.models.excitation import Excitation
-from drcc_torch.models.layout import Vec, add, as_vec, dot, full, join, lin, lin_t, per_agent, quad, scale
+from drcc_torch.models.layout import Vec, add, as_vec, dot, full, join, lin, lin_t, per_agent, quad, scale, tile
 from drcc_torch.models.leaders import Leader
-from drcc_torch.models.learning import LearningLaw
+from drcc_torch.models.learning import LearningLaw, Points
 from drcc_torch.models.systems import System
 from drcc_torch.models.topology import Topology
 from drcc_torch.models.uncertainty import Uncertainty, gamma
@@ -30,7 +31,17 @@ __all__ = ["ClosedLoop", "Signals", "SPARSE_FROM", "auto_sparse", "auto_regresso
 
 SPARSE_FROM = 64  # sim.sparse=auto: edge lists from this many followers on (and at most 10 % density)
 
-State = tuple  # (x, θ, z, q): components of x, of θ, the tensor z (k, B), components of q
+State = tuple  # (x, θ, z, q, h): components of x, of θ, the tensor z (k, B), components of q, a law's own state
+
+
+#: the components whose constants may differ per batch element
+TILED = ("system", "leader", "uncertainty", "excitation")
+
+
+def tile_component(component: object, count: int) -> object:
+    """``component.tile_batch(count)`` where it has per-element constants to repeat, else the component."""
+    tile_batch = getattr(component, "tile_batch", None)
+    return component if tile_batch is None else tile_batch(count)
 
 
 def auto_sparse(topology: Topology) -> bool:
@@ -53,6 +64,7 @@ class Signals(NamedTuple):
     residual: torch.Tensor  # (N, B)
     uncertainty: torch.Tensor  # ‖Π_i(x_i)‖, (N, B)
     bound: torch.Tensor  # Π̄_i(x_i), (N, B)
+    regressor: Vec | None = None  # Φ_i of (23) where the evaluation computed it (a continuous law), else None
 
 
 def tracking_error(x: Vec, x0: Vec) -> torch.Tensor:
@@ -74,6 +86,8 @@ class ClosedLoop:
     Args:
         regressor: ``analytic`` or ``autograd`` (the builder resolves ``auto``: :func:`auto_regressor`).
         sparse: neighbour sums by edge lists (the builder resolves ``auto``: :func:`auto_sparse`).
+        learn_mask: ``(B,)``, 1 where a batch element learns and 0 where its critic stays frozen (the
+            frozen-critic ablation runs as extra elements of the same batch); ``None``: all learn.
     """
 
     system: System
@@ -88,6 +102,7 @@ class ClosedLoop:
     sparse: bool = False
     dtype: torch.dtype = torch.float64
     device: torch.device | str = "cpu"
+    learn_mask: torch.Tensor | None = None
 
     def __post_init__(self) -> None:
         n = self.system.state_dim
@@ -113,6 +128,14 @@ class ClosedLoop:
             "R_neighbor": self.cost.R_neighbor.tolist(),
             "minus_R_inv": (-torch.linalg.inv(self.cost.R_self)).tolist(),  # −R⁻¹ of (21)
             "input_bound_sq": per_agent(torch.as_tensor(self.system.input_bound).to(**kw)) ** 2,
+            "_mask": None if self.learn_mask is None else torch.as_tensor(self.learn_mask).to(**kw),
+            # the extrapolation points' offsets, n components (N, M), each its own storage (compiled loops
+            # reject aliased constants)
+            "_offsets": (tuple(o.clone() for o in self.learning.offsets(self.num_agents, n, self.dtype, self.device))
+                         if self.learning.points else None),
+            # the plant's components for the batch tiled over the extrapolation points
+            "_point_components": tuple(tile_component(c, self.learning.points + 1).to(**kw) if self.learning.points else c
+                                       for c in (self.system, self.uncertainty)),
         }
         for key, value in derived.items():
             object.__setattr__(self, key, value)
@@ -120,6 +143,12 @@ class ClosedLoop:
     def replace(self, **changes) -> "ClosedLoop":
         """A new field with some components or settings replaced (the others shared)."""
         return dataclasses.replace(self, **changes)
+
+    def tiled(self, count: int) -> "ClosedLoop":
+        """This field for ``count`` copies of the batch side by side (element ``m·B + b`` is ``b``): components
+        with per-element constants implement ``tile_batch(count)`` (:class:`~drcc_torch.models.uncertainty.
+        PaperUncertainty`'s per-element scales); the others are shared."""
+        return self.replace(**{name: tile_component(getattr(self, name), count) for name in TILED})
 
     @property
     def state_dim(self) -> int:
@@ -186,6 +215,34 @@ class ClosedLoop:
             (regressor,) = torch.autograd.grad(residual.sum(), theta)
         return residual.detach(), u, as_vec(regressor, params)
 
+    def at_points(
+        self, x: Vec, params: Vec, x0: Vec, x0_rate: Vec
+    ) -> tuple[tuple[torch.Tensor, Vec, Vec], Points]:
+        """Residual (22), control (21) and regressor at the current state, and (:class:`~drcc_torch.models.
+        learning.Points`) residual and regressor at the state and the learning law's ``M`` extrapolation
+        points of the joint follower state (offsets around the leader or the current states), under the
+        current critics: one evaluation with the batch tiled ``M + 1`` times, the state first (:func:`~drcc_torch.models.layout.tile`), which costs about what one evaluation at
+        the state costs where per-operation overhead dominates."""
+        like = x[0]
+        (N, B), M = like.shape, self.learning.points
+        center = x if self.learning.center == "state" else x0
+        xs = tuple(torch.cat((xk, (full(c, like).unsqueeze(1) + o.unsqueeze(-1)).reshape(N, M * B)), -1)
+                   for xk, c, o in zip(x, center, self._offsets))
+        x0s, x0_rates = (tuple(tile(c, M + 1, B) for c in v) for v in (x0, x0_rate))
+        ps = tile(params, M + 1, B) if torch.is_tensor(params) else tuple(tile(c, M + 1, B) for c in params)
+        system, uncertainty = self._point_components
+        gam = self.gamma(full(uncertainty.bound_sf(xs), xs[0]))
+        error = self.graph.error(xs, x0s)
+        residual, u, regressor = self.learning_terms(
+            error, ps, system.drift_sf(xs), system.input_matrix_sf(xs), x0_rates, gam, self.regressor
+        )
+
+        def part(v: Vec, keep: slice) -> Vec:
+            return v[..., keep] if torch.is_tensor(v) else tuple(c[..., keep] for c in v)
+
+        here = slice(0, B)
+        return (residual[:, here], part(u, here), part(regressor, here)), Points(residual, regressor, M)
+
     def gamma(self, bound: torch.Tensor) -> torch.Tensor | None:
         """``Γ_i`` from the bounds ``Π̄_i(x_i)`` when the residual carries it (``include_gamma``), else ``None``."""
         return gamma(bound**2, self.input_bound_sq, self.graph) if self.learning.include_gamma else None
@@ -193,7 +250,7 @@ class ClosedLoop:
     # -- the vector field ---------------------------------------------------------------------------------
     def _at(self, t: float | torch.Tensor, y: State):
         """What every evaluation needs at time ``t`` and joint state ``y``."""
-        x, params, z, _ = y
+        x, params, z = y[:3]
         x0, x0_rate, z_rate = self.leader.evaluate(t, z)
         return x, params, x0, x0_rate, z_rate, self.graph.error(x, x0), self.system.drift_sf(x), self.system.input_matrix_sf(x)
 
@@ -203,19 +260,28 @@ class ClosedLoop:
         pi = self.uncertainty.perturbation_sf(x)
         bound = full(self.uncertainty.bound_sf(x), like)
         gam = self.gamma(bound)
-        law = self.learning
+        law, gain = self.learning, y[4]
         if law.learns and not law.discrete:
-            residual, u, regressor = self.learning_terms(error, params, F, G, x0_rate, gam, self.regressor)
-            params_rate = _full(law.param_rate(residual, regressor), like)
+            if law.points:  # the state and the extrapolation points in one evaluation
+                (residual, u, regressor), points = self.at_points(x, params, x0, x0_rate)
+            else:
+                residual, u, regressor = self.learning_terms(error, params, F, G, x0_rate, gam, self.regressor)
+                points = None
+            params_rate, gain_rate = law.rates(residual, regressor, gain, points)
+            if self._mask is not None:  # the frozen elements of the ablation
+                params_rate, gain_rate = scale(self._mask, params_rate), tuple(self._mask * g for g in gain_rate)
+            params_rate = _full(params_rate, like)
         else:  # frozen, or a discrete law (its update is applied between steps): θ̇ = 0
             residual, u, _ = self.residual(error, params, F, G, x0_rate, gam)
+            regressor = None
             params_rate = _full(scale(torch.zeros_like(like), params), like)
+            gain_rate = tuple(torch.zeros_like(g) for g in gain)
         probe = self.excitation.value(t)
         # the real plant (1): Π and the probe enter here only
         x_rate = tuple(full(add(f, g), like) for f, g in zip(F, lin(G, [add(add(uj, probe), pj) for uj, pj in zip(u, pi)])))
         q_rate = (torch.sqrt(dot(error, error)), full(dot(u, u), like))
-        signals = Signals(x0, error, u, residual, torch.sqrt(full(dot(pi, pi), like)), bound)
-        return (x_rate, params_rate, z_rate, q_rate), signals
+        signals = Signals(x0, error, u, residual, torch.sqrt(full(dot(pi, pi), like)), bound, regressor)
+        return (x_rate, params_rate, z_rate, q_rate, gain_rate), signals
 
     def residual_gradient(self, t: float | torch.Tensor, y: State) -> Vec:
         """``∂(½ e_i²)/∂θ_i = e_i Φ_i`` at the joint state ``y`` (the discrete laws' gradient), ``p`` components."""

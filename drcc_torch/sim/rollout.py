@@ -16,6 +16,7 @@ import torch
 
 from drcc_torch.errors import ConfigError
 from drcc_torch.models.layout import dot, flip
+from drcc_torch.sim.diagnostics import Diagnostics
 from drcc_torch.sim.field import ClosedLoop, Signals, tracking_error
 from drcc_torch.sim.integrators import Integrator
 from drcc_torch.sim.recorder import TRAJECTORY_KEYS, Recorder
@@ -36,6 +37,7 @@ class SimSettings:
     divergence_bound: float = 1e6
     settle_time: float = 10.0
     compile: bool = False
+    frozen_ablation: bool = False  # also run every element with its critic frozen (Experiment.run)
 
     @property
     def num_steps(self) -> int:
@@ -57,6 +59,27 @@ class Rollout:
     final: RunState
     metrics: dict[str, torch.Tensor]
     stats: dict[str, float] = field(default_factory=dict)
+    frozen: "Rollout | None" = None  # the same scenarios with the critics frozen at their initial parameters
+    history: dict[str, torch.Tensor] = field(default_factory=dict)  # what a continued run needs besides `final`
+
+    @property
+    def metrics_frozen(self) -> dict[str, torch.Tensor] | None:
+        """The frozen-critic ablation's metrics (``sim.frozen_ablation``), else ``None``."""
+        return None if self.frozen is None else self.frozen.metrics
+
+    def select(self, index: slice) -> "Rollout":
+        """The batch elements ``index`` (a slice of the batch axis) of this run."""
+        traj = {k: (v if k == "t" else v[:, index]) for k, v in self.trajectory().items()}
+        final = self.final.map(lambda v: v[index] if v.ndim else v)
+        history = {k: (v[index] if v.ndim else v) for k, v in self.history.items()}
+        return Rollout(**traj, final=final, metrics={k: v[index] for k, v in self.metrics.items()}, stats=dict(self.stats),
+                       history=history)
+
+    def split(self, batch: int) -> "Rollout":
+        """A run of ``2·batch`` elements whose second half ran frozen, as the first half with ``frozen`` set."""
+        learned = self.select(slice(0, batch))
+        learned.frozen = self.select(slice(batch, 2 * batch))
+        return learned
 
     @property
     def final_state(self) -> torch.Tensor:
@@ -94,6 +117,7 @@ def simulate(
     integrator: Integrator,
     settings: SimSettings,
     on_log: Callable[[int, float, tuple[torch.Tensor, ...], Signals], None] | None = None,
+    history: dict[str, torch.Tensor] | None = None,
 ) -> Rollout:
     """Runs the closed loop from ``start`` (public layout, integrator step ``start.step``) to step
     ``settings.num_steps``.
@@ -106,6 +130,9 @@ def simulate(
 
     Args:
         on_log: called at every recorded step with ``(k, t, y, signals)`` in public layout.
+        history: what the run being continued accumulated (its ``Rollout.history``: the parameters
+            ``θ(0)`` of ``weight_travel``, the sums of :class:`~drcc_torch.sim.diagnostics.Diagnostics`);
+            default: none, ``θ(0)`` being ``start``'s.
     """
     steps, dt, every = settings.num_steps, float(settings.dt), settings.log_every
     k0 = start.step
@@ -116,6 +143,8 @@ def simulate(
     num_logs = len(range(-(-k0 // every) * every, steps, every)) + 1
     B, N = x.shape[:2]
     record = Recorder(num_logs, (B, N), (field_.state_dim, field_.input_dim, params.shape[-1]), x, on_log)
+    diagnose = Diagnostics(field_, (B, N), params.shape[-1], x, history)
+    origin = params if history is None or "origin" not in history else history["origin"].to(params)
 
     wall0 = time.perf_counter()
     with torch.no_grad():
@@ -126,8 +155,10 @@ def simulate(
             s, sig = stepper.chunk(s, min(every - k % every, steps - k))  # up to the next recorded step
             if k % every == 0:
                 record(k, k * dt, y_start, sig)
+                diagnose(k * dt, y_start, sig)
         _, sig = field_(steps * dt, s.y)
         record(steps, steps * dt, s.y, sig)
+        diagnose(steps * dt, s.y, sig, last=True)
         track = tracking_error(s.y[0], sig.x0)
         if steps * dt >= settings.settle_time - 1e-12:
             s = s._replace(track_max=torch.maximum(s.track_max, track))
@@ -144,11 +175,14 @@ def simulate(
         "hjb_residual_final": flip(sig.residual),
         "bound_violation_rate": final.violations / max(steps, 1),
         "bound_excess_max": final.excess_max,
+        "weight_travel": torch.linalg.vector_norm(final.y[1] - origin, dim=-1),  # ‖θ_i(T) − θ_i(0)‖
+        **diagnose.metrics(),
     }
     return Rollout(
         **record.trajectory(),
         final=final,
         metrics=metrics,
+        history={"origin": origin.clone(), **diagnose.history()},
         stats={
             "steps": steps - k0,
             "evaluations": (steps - k0) * integrator.stages + 1,

@@ -32,22 +32,25 @@ def _canonical(v: torch.Tensor) -> torch.Tensor:
     return v if _has_canonical_strides(v) else v.clone(memory_format=torch.contiguous_format)
 
 
-def joint_internal(y: tuple[torch.Tensor, ...]) -> tuple:
-    """The joint state ``(x (B, N, n), θ (B, N, p), z (B, k), q (B, N, 2))`` state-first: the components of
+def joint_internal(y: tuple) -> tuple:
+    """The joint state ``(x (B, N, n), θ (B, N, p), z (B, k), q (B, N, 2), h)`` state-first: the components of
     ``x``, ``θ`` and ``q`` (``(N, B)`` views; ``θ`` as one ``(p, N, B)`` tensor for a long vector,
-    :func:`~drcc_torch.models.layout.as_vec`) and ``z`` as ``(k, B)``."""
-    x, params, z, q = y
-    return split(flip(x)), as_vec(flip(params)), flip(z), split(flip(q))
+    :func:`~drcc_torch.models.layout.as_vec`), ``z`` as ``(k, B)`` and each tensor of the learning law's
+    state ``h`` with its axes reversed (``Γ_i`` ``(B, N, p, p)`` -> ``(p, p, N, B)``, symmetric). A state of
+    four parts (saved before laws had a state) gets an empty ``h``."""
+    x, params, z, q, *rest = y
+    return split(flip(x)), as_vec(flip(params)), flip(z), split(flip(q)), tuple(flip(h) for h in (rest[0] if rest else ()))
 
 
-def joint_public(y: tuple) -> tuple[torch.Tensor, ...]:
+def joint_public(y: tuple) -> tuple:
     """The inverse of :func:`joint_internal` (views where it can)."""
-    return tuple(flip(v if torch.is_tensor(v) else join(v)) for v in y)
+    *parts, law = y
+    return (*(flip(v if torch.is_tensor(v) else join(v)) for v in parts), tuple(flip(h) for h in law))
 
 
 class RunState(NamedTuple):
     """Everything a run needs to continue exactly: the integrator step it has reached, the joint state
-    ``y = (x, θ, z, q)``, the running metrics, the divergence flags and a discrete law's state.
+    ``y = (x, θ, z, q, h)`` (``h`` the learning law's own state, :func:`joint_internal`), the running metrics, the divergence flags and a discrete law's state.
 
     In public layout (checkpoints, :class:`~drcc_torch.sim.rollout.Rollout`) ``x`` is ``(B, N, n)``, the
     metrics ``(B, N)``; inside the loop (:meth:`internal`) everything is state-first: ``x``, ``θ`` and ``q``
@@ -70,9 +73,23 @@ class RunState(NamedTuple):
         x = y0[0]
         B, N = x.shape[:2]
         zeros = x.new_zeros(B, N)
-        return cls(0, tuple(v.clone() for v in y0), zeros, zeros.clone(), zeros.clone(),
+        return cls(0, tuple(_map(torch.clone, v) for v in y0), zeros, zeros.clone(), zeros.clone(),
                    torch.ones(B, dtype=torch.bool, device=x.device),
                    torch.full((B,), math.nan, dtype=x.dtype, device=x.device), tuple(opt))
+
+    def cat(self, other: "RunState") -> "RunState":
+        """This public state's batch followed by ``other``'s (the same step; 0-d tensors, e.g. a step
+        count, taken from this one)."""
+        def join_(a: object, b: object) -> object:
+            if torch.is_tensor(a):
+                return torch.cat((a, b)) if a.ndim else a
+            return tuple(join_(u, v) for u, v in zip(a, b)) if isinstance(a, tuple) else a
+        return RunState(*(join_(a, b) for a, b in zip(self, other)))
+
+    @property
+    def batch_size(self) -> int:
+        """``B`` of a public state."""
+        return int(self.active.shape[0])
 
     def map(self, fn: Callable[[torch.Tensor], torch.Tensor]) -> "RunState":
         """``fn`` applied to every tensor (the step number kept)."""

@@ -70,6 +70,8 @@ class Stepper:
         law = self.field.learning
         if law.learns and law.discrete:  # e.g. Adam: θ was held over the step; update it now
             params, opt = law.update(join(s.y[1]), join(self.field.residual_gradient(t, s.y)), s.opt)
+            if self.field._mask is not None:  # the frozen elements of the ablation keep their parameters
+                params = torch.where(self.field._mask > 0, params, join(s.y[1]))
             y_new = (y_new[0], as_vec(params, s.y[1]), *y_new[2:])
         track = tracking_error(s.y[0], sig.x0)
         # NaN fails `<=`, so one reduction also catches non-finite values

@@ -83,7 +83,7 @@ class Bench:
     def compose(self, *overrides: str) -> Experiment:
         """``drcc_torch.compose`` with what every timed run shares: no logger or progress, this process's
         thread count (``compose`` would reset it to the config's), the benchmark's device."""
-        return drcc_torch.compose(["logger=none", "progress=false", f"torch_threads={torch.get_num_threads()}",
+        return drcc_torch.compose(["logger=none", "progress=false", "ablation.frozen=false", f"torch_threads={torch.get_num_threads()}",
                                    f"device={self.device}", *overrides])
 
     def paper(self, batch: int, compiled: bool = False, dt: float = 0.005) -> Experiment:

@@ -37,7 +37,7 @@ from drcc_torch.sim.field import ClosedLoop, auto_regressor, auto_sparse
 from drcc_torch.sim.integrators import Integrator
 from drcc_torch.sim.rollout import SimSettings
 from drcc_torch.workflow.settings import (
-    DTYPES, BatchConfig, ConfigGroup, InitConfig, MetricsConfig, Settings, SimConfig, TopLevelConfig,
+    DTYPES, AblationConfig, BatchConfig, ConfigGroup, InitConfig, MetricsConfig, Settings, SimConfig, TopLevelConfig,
 )
 
 __all__ = ["build_experiment", "build_logger", "read_settings", "apply_runtime", "DTYPES"]
@@ -69,7 +69,7 @@ def read_settings(cfg: DictConfig) -> Settings:
     """The plain settings of ``cfg`` (:mod:`drcc_torch.workflow.settings`), each key checked once."""
     return Settings(
         sim=_group(cfg, SimConfig), metrics=_group(cfg, MetricsConfig), batch=_group(cfg, BatchConfig),
-        init=_group(cfg, InitConfig), top=_group(cfg, TopLevelConfig),
+        init=_group(cfg, InitConfig), ablation=_group(cfg, AblationConfig), top=_group(cfg, TopLevelConfig),
     )
 
 
@@ -162,7 +162,7 @@ def _sim_settings(s: Settings) -> SimSettings:
     sim = s.sim
     return SimSettings(
         t_final=sim.t_final, dt=sim.dt, log_every=sim.log_every, divergence_bound=sim.divergence_bound,
-        settle_time=s.metrics.settle_time, compile=sim.compile,
+        settle_time=s.metrics.settle_time, compile=sim.compile, frozen_ablation=s.ablation.enabled(s.batch.size),
     )
 
 

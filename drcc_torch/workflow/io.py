@@ -28,6 +28,8 @@ def results_dict(rollout: Rollout) -> dict:
         "diverged": rollout.diverged.cpu().tolist(),
         "diverged_at": [None if math.isnan(v) else v for v in rollout.diverged_at.cpu().tolist()],
         "metrics": {k: v.cpu().tolist() for k, v in rollout.metrics.items()},
+        **({} if rollout.frozen is None else
+           {"metrics_frozen": {k: v.cpu().tolist() for k, v in rollout.frozen.metrics.items()}}),
     }
 
 
@@ -61,8 +63,13 @@ def write_run(out_dir: str | Path, experiment: Experiment, rollout: Rollout, pre
             "state": rollout.final_state.cpu(),
             "t": float(rollout.t[-1]),
             "dt": experiment.settings.dt,
-            "run_state": {k: ([v.cpu() for v in val] if k in ("y", "opt") else (val.cpu() if torch.is_tensor(val) else val))
-                          for k, val in rollout.final.to_dict().items()},
+            "run_state": rollout.final.to("cpu").to_dict(),
+            # the frozen-critic ablation's elements, to continue them with the run (ablation.frozen)
+            "history": {k: v.cpu() for k, v in rollout.history.items()},
+            **({} if rollout.frozen is None else {
+                "frozen_run_state": rollout.frozen.final.to("cpu").to_dict(),
+                "frozen_history": {k: v.cpu() for k, v in rollout.frozen.history.items()},
+            }),
         },
         paths["checkpoint"],
     )
@@ -116,5 +123,15 @@ def read_trajectory(run_dir: str | Path) -> dict[str, np.ndarray]:
         return {k: f[k] for k in f.files}
 
 
-def run_state_from_checkpoint(ckpt: dict, device: torch.device | str, dtype: torch.dtype) -> RunState:
-    return RunState.from_dict(ckpt["run_state"], device=device, dtype=dtype)
+def run_state_from_checkpoint(
+    ckpt: dict, device: torch.device | str, dtype: torch.dtype
+) -> tuple[RunState, dict[str, torch.Tensor] | None]:
+    """The state to continue from and the run's history (``Rollout.history``; ``None`` in checkpoints
+    older than it): the run's elements, followed by the frozen-critic ablation's where the checkpoint has them."""
+    state = RunState.from_dict(ckpt["run_state"], device=device, dtype=dtype)
+    history = ckpt.get("history")
+    if "frozen_run_state" in ckpt:
+        state = state.cat(RunState.from_dict(ckpt["frozen_run_state"], device=device, dtype=dtype))
+        frozen = ckpt["frozen_history"]
+        history = {k: (torch.cat((v, frozen[k])) if v.ndim else v) for k, v in history.items()}
+    return state, history

@@ -31,6 +31,9 @@ def summary_table(
     if optimum is not None:
         head += f"  {'optimum':<{max(10, 10 * len(optimum))}}  {'max|err|':>9}"
     head += f"  {'‖x_i−x0‖ final':>15}  {'max after settle':>16}"
+    frozen = None if rollout.frozen is None else rollout.frozen.metrics["tracking_error_max_after_settle"].cpu()
+    if frozen is not None:
+        head += f"  {'frozen critic':>13}"
     lines.append(head)
     for i in range(min(w.shape[0], max_rows)):
         row = f"{i + 1:>5}  {_fmt(w[i].tolist()):<{max(20, 10 * wide)}}"
@@ -38,6 +41,8 @@ def summary_table(
             err = (w[i] - torch.as_tensor(optimum, dtype=w.dtype)).abs().max().item()
             row += f"  {_fmt(optimum):<{max(10, 10 * len(optimum))}}  {err:9.2e}"
         row += f"  {track[0, i].item():15.4e}  {settle[0, i].item():16.4e}"
+        if frozen is not None:
+            row += f"  {frozen[0, i].item():13.4e}"
         lines.append(row)
     if rollout.batch_size > 1:
         ok = ~rollout.diverged.cpu()
@@ -45,5 +50,11 @@ def summary_table(
         lines.append(
             f"batch of {rollout.batch_size}: {int((~ok).sum())} diverged; final tracking error over the rest: "
             f"mean {t.mean().item() if t.numel() else float('nan'):.3e}, max {t.max().item() if t.numel() else float('nan'):.3e}"
+        )
+    if frozen is not None:
+        learned_worst, frozen_worst = settle.max().item(), frozen.max().item()
+        lines.append(
+            f"frozen-critic ablation (the same scenarios, critic held at its initial parameters): worst max after "
+            f"settle {frozen_worst:.4e} frozen vs {learned_worst:.4e} learned ({frozen_worst / max(learned_worst, 1e-300):.2f}x)"
         )
     return "\n".join(lines)

@@ -21,8 +21,13 @@ from drcc_torch.errors import ConfigError
 from drcc_torch.models.matrices import is_number
 
 __all__ = [
-    "DTYPES", "ConfigGroup", "SimConfig", "MetricsConfig", "BatchConfig", "InitConfig", "TopLevelConfig", "Settings",
+    "DTYPES", "ConfigGroup", "SimConfig", "MetricsConfig", "BatchConfig", "InitConfig", "AblationConfig",
+    "TopLevelConfig", "Settings", "ABLATION_AUTO_MAX",
 ]
+
+#: ``ablation.frozen=auto`` runs the frozen-critic ablation up to this batch size (it doubles the batch, which
+#: costs little where per-operation overhead dominates: docs/performance.md)
+ABLATION_AUTO_MAX = 64
 
 DTYPES = {"float64": torch.float64, "float32": torch.float32}
 
@@ -179,6 +184,20 @@ class InitConfig(ConfigGroup):
 
 
 @dataclass
+class AblationConfig(ConfigGroup):
+    """``ablation``: ``frozen`` (``auto`` | true | false) runs every scenario a second time, in the same
+    batch, with the critic frozen at its initial parameters, and reports its metrics as ``metrics_frozen``;
+    ``auto``: for batches of at most :data:`ABLATION_AUTO_MAX`. Missing from configs saved before it
+    existed, hence a default."""
+
+    group: ClassVar[str] = "ablation"
+    frozen: bool | str = _setting(_auto_or_flag, default="auto")
+
+    def enabled(self, batch_size: int) -> bool:
+        return batch_size <= ABLATION_AUTO_MAX if self.frozen == "auto" else bool(self.frozen)
+
+
+@dataclass
 class TopLevelConfig(ConfigGroup):
     """The top-level keys: ``seed`` (≥ 0), ``device`` (any device torch can create tensors on),
     ``torch_threads`` (≥ 1), ``progress`` (the progress bar) and ``resume`` (null, or a run folder to
@@ -199,4 +218,5 @@ class Settings:
     metrics: MetricsConfig
     batch: BatchConfig
     init: InitConfig
+    ablation: AblationConfig
     top: TopLevelConfig

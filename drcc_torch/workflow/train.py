@@ -47,6 +47,9 @@ def parse_overrides(overrides: list[str]) -> dict[str, object]:
 def final_metrics(rollout: Rollout) -> dict[str, float]:
     """Scalar summaries for hparams and sweeps: each metric's mean over batch and agents, plus the share diverged."""
     out = {f"final/{k}": float(v.double().mean()) for k, v in rollout.metrics.items()}
+    if rollout.frozen is not None:  # the ablation: the same scenarios with the critic frozen at its start
+        out.update({f"final_frozen/{k}": float(v.double().mean()) for k, v in rollout.frozen.metrics.items()})
+        out["final_frozen/tracking_error_max_after_settle_worst"] = float(rollout.frozen.metrics["tracking_error_max_after_settle"].max())
     out["final/tracking_error_max_after_settle_worst"] = float(rollout.metrics["tracking_error_max_after_settle"].max())
     out["final/diverged_fraction"] = float(rollout.diverged.double().mean())
     return out
@@ -65,23 +68,27 @@ def _logger(cfg: DictConfig, out_dir: Path, experiment: Experiment):
     return make(log_dir=out_dir / "tensorboard", basis=_basis(experiment), t_final=s.num_steps * s.dt)
 
 
-def _resume_point(resume: str | None, experiment: Experiment) -> tuple[RunState | None, dict | None]:
-    """The state to continue from, out of the run folder ``resume`` (``None``: a fresh run), and its
-    trajectory so far."""
+def _resume_point(resume: str | None, experiment: Experiment) -> tuple[RunState | None, dict | None, dict | None]:
+    """The state to continue from, out of the run folder ``resume`` (``None``: a fresh run), its history
+    (``Rollout.history``) and its trajectory so far."""
     if resume is None:
-        return None, None
+        return None, None, None
     try:
         ckpt = read_checkpoint(resume)
     except FileNotFoundError as exc:
         raise ConfigError("resume", str(exc)) from None
     f = experiment.field
-    start = run_state_from_checkpoint(ckpt, f.device, f.dtype)
-    x, params = start.y[0], start.y[1]
+    start, history = run_state_from_checkpoint(ckpt, f.device, f.dtype)
+    B = experiment.batch_size
+    if start.batch_size == 2 * B and not (experiment.settings.frozen_ablation and f.learning.learns):
+        start = start.map(lambda v: v[:B] if v.ndim else v)  # the run without its ablation
+        history = {k: (v[:B] if v.ndim else v) for k, v in history.items()}
+    x, params = start.y[0][:B], start.y[1][:B]
     if x.shape != experiment.x_init.shape or params.shape != experiment.params_init.shape:
         raise ConfigError("resume", f"checkpoint shapes {tuple(x.shape)}, {tuple(params.shape)} do not match this config")
     if abs(float(ckpt["dt"]) - experiment.settings.dt) > 1e-15:
         raise ConfigError("resume", f"sim.dt must stay {ckpt['dt']} to continue the run, got {experiment.settings.dt}")
-    return start, read_trajectory(resume)
+    return start, history, read_trajectory(resume)
 
 
 def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = None) -> dict:
@@ -91,7 +98,7 @@ def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = N
         top = read_settings(cfg).top
         apply_runtime(cfg)
         experiment = build_experiment(cfg)
-        start, previous = _resume_point(top.resume, experiment)
+        start, history, previous = _resume_point(top.resume, experiment)
         logger = _logger(cfg, out_dir, experiment)
     except ConfigError as exc:
         fail(exc)
@@ -101,7 +108,7 @@ def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = N
         bar(k, t, y, s)
         logger(k, t, y, s)
 
-    rollout = experiment.run(on_log=on_log, start=start)
+    rollout = experiment.run(on_log=on_log, start=start, history=history)
     bar.close()
     paths = write_run(out_dir, experiment, rollout, previous=previous)
 

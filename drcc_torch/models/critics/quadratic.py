@@ -71,6 +71,17 @@ class QuadraticCritic(Critic):
             P[..., self._cols, self._rows] = half
         return P
 
+    def value_min_eig(self, params: Vec) -> torch.Tensor:
+        """``λmin(P(θ))`` state-first, ``(N, B)``: in closed form for ``n ≤ 2``, else by ``eigvalsh``."""
+        n = self.state_dim
+        if n == 1:
+            return params[0]
+        if n == 2:
+            a, c, b = params[0], params[1], 0.5 * params[2]
+            return 0.5 * (a + c) - torch.sqrt((0.5 * (a - c)) ** 2 + b**2)
+        stacked = torch.stack(list(params)) if not torch.is_tensor(params) else params
+        return torch.linalg.eigvalsh(self.matrix(stacked.permute(1, 2, 0)))[..., 0]
+
     def grad_sf(self, error: Vec, params: Vec) -> Vec:
         """``∇V̂ = 2 P E`` (19): ``∂V̂/∂E_k = 2 W_k E_k + Σ_l W_kl E_l``."""
         n = self.state_dim

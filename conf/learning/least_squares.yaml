@@ -1,0 +1,10 @@
+# Least squares with a gain matrix Gamma_i per follower (docs/learning.md): theta' = -eta Gamma Phi e / rho,
+# rho = 1 + nu Phi' Gamma Phi, Gamma' = beta Gamma - eta Gamma Phi Phi' Gamma / rho^2 (beta off above gain_bound).
+_target_: drcc_torch.models.learning.LeastSquares
+eta: 1.0
+nu: 0.005
+beta: 1.0             # forgetting: VL2010 with the probe exact to 1e-4 in 60 s (0.005 off with beta = 0.1)
+gain_init: 1.0
+gain_bound: 10.0
+include_gamma: true
+regressor: auto

@@ -1,0 +1,4 @@
+# (23) with the learning rate experiment=vl2010 uses (alpha = 10).
+defaults:
+  - normalized_gradient
+alpha: 10.0
