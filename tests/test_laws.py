@@ -120,10 +120,10 @@ def test_extrapolation_points_are_the_field_at_each_perturbed_joint_state():
     y = joint_internal(exp.initial_state())
     t = torch.tensor(0.3, dtype=torch.float64)
     x, params, x0, x0_rate, *_ = f._at(t, y)
-    (e0, _, phi0), points = f.at_points(x, params, x0, x0_rate)
+    (e0, _, phi0, _), points = f.at_points(x, params, x0, x0_rate)
     error = f.graph.error(x, x0)
     gam = f.gamma(full(f.uncertainty.bound_sf(x), x[0]))
-    e, _, phi = f.learning_terms(error, params, f.system.drift_sf(x), f.system.input_matrix_sf(x), x0_rate, gam, f.regressor)
+    e, _, phi, _ = f.learning_terms(error, params, f.system.drift_sf(x), f.system.input_matrix_sf(x), x0_rate, gam, f.regressor)
     torch.testing.assert_close(e0, e, rtol=0, atol=1e-12)  # the state's own tile
     torch.testing.assert_close(join(phi0), join(phi), rtol=0, atol=1e-12)
     offsets = torch.stack(f._offsets)  # (n, N, M)
@@ -132,7 +132,7 @@ def test_extrapolation_points_are_the_field_at_each_perturbed_joint_state():
         xm = tuple(full(c, x[0]) + o[:, m : m + 1] for c, o in zip(x0, offsets))
         error = f.graph.error(xm, x0)
         gam = f.gamma(full(f.uncertainty.bound_sf(xm), xm[0]))
-        e, _, phi = f.learning_terms(error, params, f.system.drift_sf(xm), f.system.input_matrix_sf(xm), x0_rate, gam,
+        e, _, phi, _ = f.learning_terms(error, params, f.system.drift_sf(xm), f.system.input_matrix_sf(xm), x0_rate, gam,
                                      f.regressor)
         tile = slice((m + 1) * B, (m + 2) * B)  # the state's tile first
         torch.testing.assert_close(points.residual[:, tile], e, rtol=0, atol=1e-12)

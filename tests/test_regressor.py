@@ -39,7 +39,7 @@ def _state(loop, B, gen):
     x = torch.randn(B, N, n, generator=gen, dtype=torch.float64)
     params = torch.randn(B, N, p, generator=gen, dtype=torch.float64) * 3
     z = loop.leader.init_state(B, torch.float64, "cpu")
-    return (x, params, z, torch.zeros(B, N, 2, dtype=torch.float64))
+    return (x, params, z, torch.zeros(B, N, 3, dtype=torch.float64))
 
 
 @pytest.mark.parametrize("n", [2, 3, 4])
@@ -92,7 +92,7 @@ def test_autograd_without_detaching_neighbours_would_differ():
     )
     attached = torch.autograd.grad(e.sum(), theta)[0]
     detached = _regressor(loop, t, (x, params, z, q), "autograd")
-    e_check, _, _ = loop.residual(*_field_terms(loop, t, (x, params, z, q)))
+    e_check = loop.residual(*_field_terms(loop, t, (x, params, z, q))).residual
     torch.testing.assert_close(flip(e_check), e.detach(), rtol=0, atol=1e-10)  # the hand residual is (22)
     assert (attached - detached).abs().max() > 1e-3
 

@@ -2,5 +2,7 @@ _target_: drcc_torch.models.cost.Cost.from_spec
 Q: 1.0
 R_self: 1.0
 R_neighbor: 1.0
+discount: 0.0       # gamma >= 0: the discounted value (its Bellman equation adds -gamma V to the residual)
+feedforward: none   # none (the paper) | known: u = G(x0)^+ (dx0 - F(x0)) + learned feedback, cost on the feedback
 state_dim: ???
 input_dim: ???

@@ -6,3 +6,5 @@ betas: [0.9, 0.999]
 eps: 1.0e-8
 include_gamma: true
 regressor: auto
+projection: null      # eps: keep a quadratic critic P(theta_i) >= eps I after every step
+weight_bound: null    # keep |theta_i| <= weight_bound after every step

@@ -8,3 +8,5 @@ gain_init: 1.0
 gain_bound: 10.0
 include_gamma: true
 regressor: auto
+projection: null      # eps: keep a quadratic critic P(theta_i) >= eps I after every step
+weight_bound: null    # keep |theta_i| <= weight_bound after every step

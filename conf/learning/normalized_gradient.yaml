@@ -4,3 +4,5 @@ _target_: drcc_torch.models.learning.NormalizedGradient
 alpha: 1.0
 include_gamma: true
 regressor: auto
+projection: null      # eps: keep a quadratic critic P(theta_i) >= eps I after every step
+weight_bound: null    # keep |theta_i| <= weight_bound after every step

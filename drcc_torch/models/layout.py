@@ -146,7 +146,7 @@ def tile(v: Entry, count: int, batch: int) -> Entry:
     the batch ``B`` repeated along it; numbers and broadcasting tensors (``(N, 1)``, 0-d) unchanged."""
     if not torch.is_tensor(v) or v.ndim == 0 or v.shape[-1] != batch:
         return v
-    return v.repeat(*([1] * (v.ndim - 1)), count)
+    return torch.cat([v] * count, -1)  # one op (``repeat`` costs several times more at small sizes)
 
 
 # -- the adapter between the conventions -------------------------------------------------------------------

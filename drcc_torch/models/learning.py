@@ -8,7 +8,7 @@ from typing import NamedTuple
 import torch
 
 from drcc_torch.errors import ConfigError
-from drcc_torch.models.layout import Vec, dot, scale
+from drcc_torch.models.layout import COMPONENTS, Vec, dot, scale
 from drcc_torch.models.matrices import is_number
 
 __all__ = ["LearningLaw", "NormalizedGradient", "Adam", "Frozen", "LeastSquares", "Extrapolation", "REGRESSORS",
@@ -29,13 +29,27 @@ class LearningLaw:
     include_gamma: bool = True
     regressor: str = "auto"
 
-    def _common(self, include_gamma: bool, regressor: str) -> None:
+    #: safeguards applied after every step (:meth:`safeguarded`): ``P(θ_i) ⪰ projection·I`` for a quadratic
+    #: critic, ``‖θ_i‖ ≤ weight_bound``; ``None``: off
+    projection: float | None = None
+    weight_bound: float | None = None
+
+    def _common(
+        self, include_gamma: bool, regressor: str, projection: float | None = None, weight_bound: float | None = None,
+    ) -> None:
         if not isinstance(include_gamma, bool):
             raise ConfigError("include_gamma", f"must be true or false, got {include_gamma!r}")
         if regressor not in REGRESSORS:
             raise ConfigError("regressor", f"must be one of {REGRESSORS}, got {regressor!r}")
         self.include_gamma = include_gamma
         self.regressor = regressor
+        self.projection = None if projection is None else _non_negative("projection", projection)
+        self.weight_bound = None if weight_bound is None else _positive("weight_bound", weight_bound)
+
+    @property
+    def safeguarded(self) -> bool:
+        """Whether a safeguard (projection, weight bound) acts after each step."""
+        return self.learns and (self.projection is not None or self.weight_bound is not None)
 
     #: extrapolation points per follower (``M``): the field evaluates the residual and the regressor there too
     points: int = 0
@@ -67,12 +81,17 @@ class NormalizedGradient(LearningLaw):
         regressor: ``analytic`` (``Φ = ∇σ(E) Ė``, linear-in-parameter critics only), ``autograd``
             (``∂e_i/∂θ_i`` by one backward pass with the neighbours' controls detached) or ``auto``
             (analytic where the critic has it, else autograd).
+        projection: keep a quadratic critic's ``P(θ_i) ⪰ projection·I`` (eigenvalues clipped after each
+            step); weight_bound: keep ``‖θ_i‖ ≤ weight_bound`` (scaled back after each step); ``None``: off.
     """
 
-    def __init__(self, alpha: float = 1.0, include_gamma: bool = True, regressor: str = "auto") -> None:
+    def __init__(
+        self, alpha: float = 1.0, include_gamma: bool = True, regressor: str = "auto",
+        projection: float | None = None, weight_bound: float | None = None,
+    ) -> None:
         if not is_number(alpha) or not alpha > 0:
             raise ConfigError("alpha", f"must be a positive number, got {alpha!r}")
-        self._common(include_gamma, regressor)
+        self._common(include_gamma, regressor, projection, weight_bound)
         self.alpha = float(alpha)
 
     def param_rate(self, residual: torch.Tensor, regressor: Vec) -> Vec:
@@ -96,6 +115,7 @@ class Adam(LearningLaw):
     def __init__(
         self, lr: float = 1e-3, betas: tuple[float, float] = (0.9, 0.999), eps: float = 1e-8,
         include_gamma: bool = True, regressor: str = "auto", alpha: float | None = None,
+        projection: float | None = None, weight_bound: float | None = None,
     ) -> None:
         # ``alpha`` belongs to (23); accepted and unused so that experiments that set learning.alpha
         # (experiment=vl2010) still compose with learning=adam
@@ -109,7 +129,7 @@ class Adam(LearningLaw):
             raise ConfigError("betas", f"must be two numbers in [0, 1), got {betas!r}")
         if not is_number(eps) or not eps > 0:
             raise ConfigError("eps", f"must be a positive number, got {eps!r}")
-        self._common(include_gamma, regressor)
+        self._common(include_gamma, regressor, projection, weight_bound)
         self.lr, self.betas, self.eps = float(lr), (b1, b2), float(eps)
 
     def init_state(self, params: torch.Tensor) -> tuple[torch.Tensor, ...]:
@@ -169,14 +189,15 @@ class LeastSquares(LearningLaw):
 
     Args:
         eta: the gain ``η`` on the trajectory's own residual; nu: normalisation ``ν``; beta: forgetting
-        ``β``; gain_init: ``Γ0``; gain_bound: ``Γ̄``; include_gamma, regressor: as for (23).
+        ``β``; gain_init: ``Γ0``; gain_bound: ``Γ̄``; include_gamma, regressor, projection, weight_bound: as for (23).
     """
 
     def __init__(
         self, eta: float = 1.0, nu: float = 0.005, beta: float = 1.0, gain_init: float = 1.0, gain_bound: float = 10.0,
-        include_gamma: bool = True, regressor: str = "auto",
+        include_gamma: bool = True, regressor: str = "auto", projection: float | None = None,
+        weight_bound: float | None = None,
     ) -> None:
-        self._common(include_gamma, regressor)
+        self._common(include_gamma, regressor, projection, weight_bound)
         self.eta = _non_negative("eta", eta)
         self.nu = _non_negative("nu", nu)
         self.beta = _non_negative("beta", beta)
@@ -190,7 +211,11 @@ class LeastSquares(LearningLaw):
 
     def _normalised(self, gain: torch.Tensor, phi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``(Γ Φ / ρ, ρ)`` for ``Φ (p, N, …, B)`` (``…``: the points' axis, if any), ``Γ (p, p, N, B)``."""
-        g_phi = torch.einsum("abnz,bn...z->an...z", gain, phi)  # Γ Φ
+        if phi.shape[0] <= COMPONENTS:  # small p: elementwise products (a few operations, fused when compiled)
+            g = gain.view(*gain.shape[:3], *([1] * (phi.ndim - 3)), gain.shape[-1])
+            g_phi = (g * phi.unsqueeze(0)).sum(1)
+        else:  # a network's hundreds of weights: a batched matrix product
+            g_phi = torch.einsum("abnz,bn...z->an...z", gain, phi)  # Γ Φ
         rho = 1.0 + self.nu * (phi * g_phi).sum(0)
         return g_phi / rho, rho
 
@@ -210,8 +235,11 @@ class LeastSquares(LearningLaw):
             # the state's residual weighs η, each point's η_points / M
             weight = e.new_full((M + 1, 1), self.eta_points / M)
             weight[0] = self.eta
-            theta_rate = -torch.einsum("anmz,nmz->anz", g, e * weight)
-            gain_rate = -torch.einsum("anmz,bnmz->abnz", g * weight, g)  # Σ w Γ Φ Φᵀ Γ / ρ²
+            theta_rate = -(g * (e * weight)).sum(2)
+            if g.shape[0] <= COMPONENTS:
+                gain_rate = -((g * weight).unsqueeze(1) * g.unsqueeze(0)).sum(3)  # Σ w Γ Φ Φᵀ Γ / ρ²
+            else:
+                gain_rate = -torch.einsum("anmz,bnmz->abnz", g * weight, g)
         norm_sq = (G * G).sum((0, 1))
         gain_rate = gain_rate + (self.beta * (norm_sq <= self.gain_bound**2).to(G.dtype)) * G
         return (theta_rate if torch.is_tensor(regressor) else tuple(theta_rate.unbind(0))), (gain_rate,)
@@ -240,9 +268,10 @@ class Extrapolation(LeastSquares):
     def __init__(
         self, points: int = 25, radius: float = 1.0, center: str = "leader", eta_points: float = 5.0,
         eta: float = 1.0, nu: float = 0.005, beta: float = 1.0, gain_init: float = 1.0, gain_bound: float = 10.0,
-        include_gamma: bool = True, regressor: str = "auto",
+        include_gamma: bool = True, regressor: str = "auto", projection: float | None = None,
+        weight_bound: float | None = None,
     ) -> None:
-        super().__init__(eta, nu, beta, gain_init, gain_bound, include_gamma, regressor)
+        super().__init__(eta, nu, beta, gain_init, gain_bound, include_gamma, regressor, projection, weight_bound)
         if isinstance(points, bool) or not isinstance(points, int) or points < 1:
             raise ConfigError("points", f"must be an integer >= 1, got {points!r}")
         if center not in ("leader", "state"):

@@ -47,14 +47,15 @@ def as_matrix(value: object, key: str, dim: int | None = None) -> torch.Tensor:
     return torch.as_tensor(arr)
 
 
-def require_positive_definite(matrix: torch.Tensor, key: str) -> torch.Tensor:
-    """Checks that ``matrix`` is symmetric positive definite; returns it."""
+def require_positive_definite(matrix: torch.Tensor, key: str, semi: bool = False) -> torch.Tensor:
+    """Checks that ``matrix`` is symmetric positive definite (``semi``: semidefinite); returns it."""
     m = matrix.detach().cpu().numpy()
     if m.shape[0] != m.shape[1] or not np.allclose(m, m.T, rtol=1e-10, atol=1e-12):
         raise ConfigError(key, "must be a symmetric matrix")
     eig = np.linalg.eigvalsh(m)
-    if eig.min() <= 0:
-        raise ConfigError(key, f"must be positive definite; smallest eigenvalue is {eig.min():.4g}")
+    if eig.min() < 0 or (eig.min() == 0 and not semi):
+        kind = "semidefinite" if semi else "definite"
+        raise ConfigError(key, f"must be positive {kind}; smallest eigenvalue is {eig.min():.4g}")
     return matrix
 
 

@@ -114,7 +114,7 @@ class Experiment:
             self.x_init.to(**kw).clone(),
             params,
             f.leader.init_state(B, **kw),
-            torch.zeros(B, N, 2, **kw),
+            torch.zeros(B, N, 3, **kw),
             law.init_gain(params) if law.learns and not law.discrete else (),
         )
 

@@ -3,7 +3,7 @@
 Everything here is state-first (:mod:`drcc_torch.models.layout`), eager and compiled alike: vectors are
 their components, each ``(N, B)``. The joint state is ``y = (x, θ, z, q, h)``: the ``n`` components of the
 follower states, the ``p`` of the critic parameters, the leader's own state ``(k, B)``, the two running
-integrals ``q = (∫‖E_i‖dt, ∫‖u_i‖²dt)`` for the metrics and the learning law's own state ``h`` (the gain
+integrals ``q = (∫‖E_i‖dt, ∫‖u_i‖²dt, ∫r_i dt)`` for the metrics and the learning law's own state ``h`` (the gain
 ``Γ_i`` ``(p, p, N, B)`` of least squares; empty for (23)), so that every quantity advances with the same scheme.
 """
 
@@ -27,7 +27,7 @@ from drcc_torch.models.systems import System
 from drcc_torch.models.topology import Topology
 from drcc_torch.models.uncertainty import Uncertainty, gamma
 
-__all__ = ["ClosedLoop", "Signals", "SPARSE_FROM", "auto_sparse", "auto_regressor", "tracking_error"]
+__all__ = ["ClosedLoop", "Signals", "Terms", "SPARSE_FROM", "auto_sparse", "auto_regressor", "tracking_error"]
 
 SPARSE_FROM = 64  # sim.sparse=auto: edge lists from this many followers on (and at most 10 % density)
 
@@ -52,6 +52,17 @@ def auto_sparse(topology: Topology) -> bool:
 def auto_regressor(critic: Critic) -> str:
     """``learning.regressor=auto``: the analytic regressor where the critic is linear in its parameters."""
     return "analytic" if critic.linear_in_params else "autograd"
+
+
+class Terms(NamedTuple):
+    """The learning terms at one state: residual (22) ``(N, B)``, control (21) (``m`` components), the
+    nominal error rate (6) (from :meth:`ClosedLoop.residual`) or the regressor ``Φ`` (from
+    :meth:`ClosedLoop.learning_terms`), and the cost ``r_i`` (7) ``(N, B)``."""
+
+    residual: torch.Tensor
+    u: Vec
+    rate: Vec
+    cost: torch.Tensor
 
 
 class Signals(NamedTuple):
@@ -115,6 +126,8 @@ class ClosedLoop:
         if self.regressor == "analytic" and not self.critic.linear_in_params:
             raise ConfigError("learning.regressor",
                               f"'analytic' needs a linear-in-parameter critic; use 'autograd' for {type(self.critic).__name__}")
+        if self.learning.learns and self.learning.projection is not None and not hasattr(self.critic, "project"):
+            raise ConfigError("learning.projection", f"needs a quadratic critic (P(θ) ⪰ εI); {type(self.critic).__name__} has none")
         if not isinstance(self.sparse, bool):
             raise TypeError(f"ClosedLoop: sparse must be a bool (the builder resolves sim.sparse), got {self.sparse!r}")
         kw = {"dtype": self.dtype, "device": self.device}
@@ -127,6 +140,8 @@ class ClosedLoop:
             "R_self": self.cost.R_self.tolist(),
             "R_neighbor": self.cost.R_neighbor.tolist(),
             "minus_R_inv": (-torch.linalg.inv(self.cost.R_self)).tolist(),  # −R⁻¹ of (21)
+            "discount": self.cost.discount,
+            "_feedforward": self.cost.feedforward != "none",
             "input_bound_sq": per_agent(torch.as_tensor(self.system.input_bound).to(**kw)) ** 2,
             "_mask": None if self.learn_mask is None else torch.as_tensor(self.learn_mask).to(**kw),
             # the extrapolation points' offsets, n components (N, M), each its own storage (compiled loops
@@ -170,54 +185,78 @@ class ClosedLoop:
         u = tuple(full(self.graph.half_lc * c, like) for c in lin(self.minus_R_inv, lin_t(G, grad_v)))
         return u, grad_v
 
+    def feedforward(self, x0: Vec, x0_rate: Vec, like: torch.Tensor) -> Vec | None:
+        """``u_ff,i = G_i(x0)⁺ (ẋ0 − F_i(x0))`` (``cost.feedforward=known``; ``m`` components ``(N, B)``),
+        the control that keeps follower ``i`` on the leader's trajectory; ``None`` in the paper's formulation.
+        Exact where ``ẋ0 − F_i(x0)`` lies in the range of ``G_i(x0)`` (the arms, with the consistent leader)."""
+        if not self._feedforward:
+            return None
+        xl = tuple(full(c, like) for c in x0)  # every follower's copy of the leader's state
+        gap = tuple(r - f for r, f in zip(x0_rate, self.system.drift_sf(xl)))
+        G = self.system.input_matrix_sf(xl)
+        if self.input_dim == 1:  # G⁺ = Gᵀ / (GᵀG)
+            col = [row[0] for row in G]
+            return (full(dot(col, gap) / dot(col, col), like),)
+        Gs = torch.stack([torch.stack([full(g, like) for g in row]) for row in G]).permute(2, 3, 0, 1)  # (N, B, n, m)
+        u = torch.linalg.pinv(Gs) @ torch.stack([full(g, like) for g in gap], -1).unsqueeze(-1)
+        return tuple(u[..., 0].permute(2, 0, 1))
+
     def residual(
         self, error: Vec, params: Vec, F: Vec, G: Sequence[Vec], x0_rate: Vec, gam: torch.Tensor | None,
-        detach_neighbors: bool = False,
-    ) -> tuple[torch.Tensor, Vec, Vec]:
-        """Residual (22) ``(N, B)``, control (21) and nominal error rate (6).
+        detach_neighbors: bool = False, u_ff: Vec | None = None,
+    ) -> Terms:
+        """Residual (22) ``(N, B)``, control (21) (plus ``u_ff``, the feedforward, where given), nominal
+        error rate (6) and cost ``r_i`` (7) of the learned feedback, the discounted Bellman equation's
+        ``−γ V̂_i`` included where ``cost.discount > 0``.
 
         ``detach_neighbors``: the neighbours' controls enter as constants (for the autograd regressor of
         (23)); the numbers are the same either way."""
-        u, grad_v = self.policy(error, params, G)
-        u_nb = tuple(c.detach() for c in u) if detach_neighbors else u
+        mu, grad_v = self.policy(error, params, G)
+        mu_nb = tuple(c.detach() for c in mu) if detach_neighbors else mu
+        u, u_nb = (mu, mu_nb) if u_ff is None else (tuple(a + b for a, b in zip(v, u_ff)) for v in (mu, mu_nb))
         own_rate = tuple(add(f, g) for f, g in zip(F, lin(G, u)))  # nominal plant (5)
         nb_rate = tuple(add(f, g) for f, g in zip(F, lin(G, u_nb))) if detach_neighbors else own_rate
         error_rate = self.graph.error(own_rate, x0_rate, nb_rate)  # (6): the derivative of (3)
-        residual = (
-            quad(error, self.Q) + quad(u, self.R_self) + self.graph.mix_mask(quad(u_nb, self.R_neighbor))
-            + dot(grad_v, error_rate)
-        )
-        return (residual if gam is None else residual + gam), u, error_rate
+        cost = quad(error, self.Q) + quad(mu, self.R_self) + self.graph.mix_mask(quad(mu_nb, self.R_neighbor))
+        residual = cost + dot(grad_v, error_rate)
+        if self.discount:
+            residual = residual - self.discount * self.critic.value_sf(error, params)
+        return Terms(residual if gam is None else residual + gam, u, error_rate, cost)
 
     def learning_terms(
         self, error: Vec, params: Vec, F: Vec, G: Sequence[Vec], x0_rate: Vec, gam: torch.Tensor | None, mode: str,
-    ) -> tuple[torch.Tensor, Vec, Vec]:
-        """``(e, u, Φ)``: residual (22), control (21), regressor ``Φ = ∂e/∂θ`` of (23) by ``analytic``
-        (``∇σ(E) Ė``) or ``autograd`` (one backward pass: each ``e_{i,b}`` depends on ``θ_{i,b}`` only)."""
+        u_ff: Vec | None = None,
+    ) -> Terms:
+        """``(e, u, Φ, r)``: residual (22), control (21), regressor ``Φ = ∂e/∂θ`` of (23) by ``analytic``
+        (``∇σ(E) Ė``, ``− γ σ(E)`` when discounted) or ``autograd`` (one backward pass: each ``e_{i,b}``
+        depends on ``θ_{i,b}`` only), and the cost ``r`` (:meth:`residual`)."""
         if mode == "analytic":
-            residual, u, error_rate = self.residual(error, params, F, G, x0_rate, gam)
-            return residual, u, self.critic.feature_jvp_sf(error, error_rate)
+            residual, u, error_rate, cost = self.residual(error, params, F, G, x0_rate, gam, u_ff=u_ff)
+            regressor = self.critic.feature_jvp_sf(error, error_rate)
+            if self.discount:
+                regressor = [a - self.discount * b for a, b in zip(regressor, self.critic.features_sf(error))]
+            return Terms(residual, u, regressor, cost)
 
-        def residual_of(theta: torch.Tensor) -> tuple[torch.Tensor, tuple[torch.Tensor, ...]]:
-            residual, u, _ = self.residual(error, as_vec(theta, params), F, G, x0_rate, gam, detach_neighbors=True)
-            return residual, tuple(c.detach() for c in u)
+        def residual_of(theta: torch.Tensor) -> tuple[torch.Tensor, tuple]:
+            terms = self.residual(error, as_vec(theta, params), F, G, x0_rate, gam, detach_neighbors=True, u_ff=u_ff)
+            return terms.residual, (tuple(c.detach() for c in terms.u), terms.cost.detach())
 
         theta = join(params)
         if torch.compiler.is_compiling():
             # inside sim.compile's graph: torch.func.vjp, which compiles (torch.autograd.grad does not);
             # the same numbers as the eager branch below, which is about a third faster run eagerly
-            residual, pullback, u = torch.func.vjp(residual_of, theta, has_aux=True)
+            residual, pullback, (u, cost) = torch.func.vjp(residual_of, theta, has_aux=True)
             (regressor,) = pullback(torch.ones_like(residual))
-            return residual, u, as_vec(regressor, params)
+            return Terms(residual, u, as_vec(regressor, params), cost)
         with torch.enable_grad():
             theta = theta.detach().requires_grad_(True)
-            residual, u = residual_of(theta)
+            residual, (u, cost) = residual_of(theta)
             (regressor,) = torch.autograd.grad(residual.sum(), theta)
-        return residual.detach(), u, as_vec(regressor, params)
+        return Terms(residual.detach(), u, as_vec(regressor, params), cost)
 
     def at_points(
-        self, x: Vec, params: Vec, x0: Vec, x0_rate: Vec
-    ) -> tuple[tuple[torch.Tensor, Vec, Vec], Points]:
+        self, x: Vec, params: Vec, x0: Vec, x0_rate: Vec, u_ff: Vec | None = None,
+    ) -> tuple[Terms, Points]:
         """Residual (22), control (21) and regressor at the current state, and (:class:`~drcc_torch.models.
         learning.Points`) residual and regressor at the state and the learning law's ``M`` extrapolation
         points of the joint follower state (offsets around the leader or the current states), under the
@@ -233,15 +272,27 @@ class ClosedLoop:
         system, uncertainty = self._point_components
         gam = self.gamma(full(uncertainty.bound_sf(xs), xs[0]))
         error = self.graph.error(xs, x0s)
-        residual, u, regressor = self.learning_terms(
-            error, ps, system.drift_sf(xs), system.input_matrix_sf(xs), x0_rates, gam, self.regressor
+        u_ffs = None if u_ff is None else tuple(tile(c, M + 1, B) for c in u_ff)
+        residual, u, regressor, cost = self.learning_terms(
+            error, ps, system.drift_sf(xs), system.input_matrix_sf(xs), x0_rates, gam, self.regressor, u_ff=u_ffs
         )
 
         def part(v: Vec, keep: slice) -> Vec:
             return v[..., keep] if torch.is_tensor(v) else tuple(c[..., keep] for c in v)
 
         here = slice(0, B)
-        return (residual[:, here], part(u, here), part(regressor, here)), Points(residual, regressor, M)
+        return Terms(residual[:, here], part(u, here), part(regressor, here), cost[:, here]), Points(residual, regressor, M)
+
+    def safeguard(self, params: torch.Tensor) -> torch.Tensor:
+        """The learning law's safeguards on stacked parameters ``(p, N, B)``: ``‖θ_i‖ ≤ weight_bound``
+        (scaled back), then ``P(θ_i) ⪰ projection·I`` (a quadratic critic's eigenvalues clipped)."""
+        law = self.learning
+        if law.weight_bound is not None:
+            norm = torch.linalg.vector_norm(params, dim=0)
+            params = params * torch.clamp(law.weight_bound / norm.clamp_min(1e-300), max=1.0)
+        if law.projection is not None:
+            params = self.critic.project(params, law.projection)
+        return params
 
     def gamma(self, bound: torch.Tensor) -> torch.Tensor | None:
         """``Γ_i`` from the bounds ``Π̄_i(x_i)`` when the residual carries it (``include_gamma``), else ``None``."""
@@ -261,37 +312,39 @@ class ClosedLoop:
         bound = full(self.uncertainty.bound_sf(x), like)
         gam = self.gamma(bound)
         law, gain = self.learning, y[4]
+        u_ff = self.feedforward(x0, x0_rate, like)
         if law.learns and not law.discrete:
             if law.points:  # the state and the extrapolation points in one evaluation
-                (residual, u, regressor), points = self.at_points(x, params, x0, x0_rate)
+                (residual, u, regressor, cost), points = self.at_points(x, params, x0, x0_rate, u_ff)
             else:
-                residual, u, regressor = self.learning_terms(error, params, F, G, x0_rate, gam, self.regressor)
+                residual, u, regressor, cost = self.learning_terms(error, params, F, G, x0_rate, gam, self.regressor, u_ff)
                 points = None
             params_rate, gain_rate = law.rates(residual, regressor, gain, points)
             if self._mask is not None:  # the frozen elements of the ablation
                 params_rate, gain_rate = scale(self._mask, params_rate), tuple(self._mask * g for g in gain_rate)
             params_rate = _full(params_rate, like)
         else:  # frozen, or a discrete law (its update is applied between steps): θ̇ = 0
-            residual, u, _ = self.residual(error, params, F, G, x0_rate, gam)
+            residual, u, _, cost = self.residual(error, params, F, G, x0_rate, gam, u_ff=u_ff)
             regressor = None
             params_rate = _full(scale(torch.zeros_like(like), params), like)
             gain_rate = tuple(torch.zeros_like(g) for g in gain)
         probe = self.excitation.value(t)
         # the real plant (1): Π and the probe enter here only
         x_rate = tuple(full(add(f, g), like) for f, g in zip(F, lin(G, [add(add(uj, probe), pj) for uj, pj in zip(u, pi)])))
-        q_rate = (torch.sqrt(dot(error, error)), full(dot(u, u), like))
+        q_rate = (torch.sqrt(dot(error, error)), full(dot(u, u), like), full(cost, like))  # the metrics' integrals
         signals = Signals(x0, error, u, residual, torch.sqrt(full(dot(pi, pi), like)), bound, regressor)
         return (x_rate, params_rate, z_rate, q_rate, gain_rate), signals
 
     def residual_gradient(self, t: float | torch.Tensor, y: State) -> Vec:
         """``∂(½ e_i²)/∂θ_i = e_i Φ_i`` at the joint state ``y`` (the discrete laws' gradient), ``p`` components."""
-        x, params, _, x0_rate, _, error, F, G = self._at(t, y)
-        residual, _, regressor = self.learning_terms(
-            error, params, F, G, x0_rate, self.gamma(full(self.uncertainty.bound_sf(x), x[0])), self.regressor
+        x, params, x0, x0_rate, _, error, F, G = self._at(t, y)
+        residual, _, regressor, _ = self.learning_terms(
+            error, params, F, G, x0_rate, self.gamma(full(self.uncertainty.bound_sf(x), x[0])), self.regressor,
+            self.feedforward(x0, x0_rate, x[0]),
         )
         return scale(residual, regressor)
 
     def regressor_at(self, t: float | torch.Tensor, y: State, mode: str) -> Vec:
         """``Φ`` at the joint state ``y`` by ``mode`` (``analytic`` | ``autograd``), without ``Γ``; for tests and tools."""
-        _, params, _, x0_rate, _, error, F, G = self._at(t, y)
-        return self.learning_terms(error, params, F, G, x0_rate, None, mode)[2]
+        x, params, x0, x0_rate, _, error, F, G = self._at(t, y)
+        return self.learning_terms(error, params, F, G, x0_rate, None, mode, self.feedforward(x0, x0_rate, x[0]))[2]

@@ -172,9 +172,12 @@ def simulate(
         "tracking_error_max_after_settle": final.track_max,
         "iae": q[..., 0],
         "control_energy": q[..., 1],
+        "running_cost": q[..., 2] - final.cost_settle,  # ∫ r_i dt after metrics.settle_time, r_i the cost (7)
         "hjb_residual_final": flip(sig.residual),
         "bound_violation_rate": final.violations / max(steps, 1),
         "bound_excess_max": final.excess_max,
+        # share of steps at which a safeguard (learning.projection, learning.weight_bound) changed θ_i
+        "safeguard_rate": final.clipped / max(steps, 1),
         "weight_travel": torch.linalg.vector_norm(final.y[1] - origin, dim=-1),  # ‖θ_i(T) − θ_i(0)‖
         **diagnose.metrics(),
     }

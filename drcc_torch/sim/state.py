@@ -65,6 +65,8 @@ class RunState(NamedTuple):
     excess_max: torch.Tensor  # max of ‖Π_i‖ − Π̄_i
     active: torch.Tensor  # (B,) bool: not diverged
     diverged_at: torch.Tensor  # (B,), NaN while active
+    clipped: torch.Tensor  # steps at which a safeguard (projection, weight bound) changed θ_i, (B, N)
+    cost_settle: torch.Tensor  # ∫ r_i dt up to metrics.settle_time (the running cost's start), (B, N)
     opt: tuple[torch.Tensor, ...] = ()  # a discrete learning law's state (Adam's moments); () for (23)
 
     @classmethod
@@ -75,7 +77,7 @@ class RunState(NamedTuple):
         zeros = x.new_zeros(B, N)
         return cls(0, tuple(_map(torch.clone, v) for v in y0), zeros, zeros.clone(), zeros.clone(),
                    torch.ones(B, dtype=torch.bool, device=x.device),
-                   torch.full((B,), math.nan, dtype=x.dtype, device=x.device), tuple(opt))
+                   torch.full((B,), math.nan, dtype=x.dtype, device=x.device), zeros.clone(), zeros.clone(), tuple(opt))
 
     def cat(self, other: "RunState") -> "RunState":
         """This public state's batch followed by ``other``'s (the same step; 0-d tensors, e.g. a step
@@ -125,6 +127,11 @@ class RunState(NamedTuple):
     @classmethod
     def from_dict(cls, d: dict, device: torch.device | str = "cpu", dtype: torch.dtype | None = None) -> "RunState":
         """The inverse of :meth:`to_dict`, moved to ``device``."""
-        state = cls(int(d["step"]), tuple(d["y"]), *(d[k] for k in ("track_max", "violations", "excess_max", "active", "diverged_at")),
-                    tuple(d.get("opt", ())))
+        y = list(d["y"])
+        if y[3].shape[-1] == 2:  # saved before the running cost joined the integrals: it starts at 0 here
+            y[3] = torch.cat((y[3], torch.zeros_like(y[3][..., :1])), -1)
+        parts = [d[k] for k in ("track_max", "violations", "excess_max", "active", "diverged_at")]
+        # absent from checkpoints older than the safeguards and the running cost
+        clipped, cost_settle = (d.get(k, torch.zeros_like(d["track_max"])) for k in ("clipped", "cost_settle"))
+        state = cls(int(d["step"]), tuple(y), *parts, clipped, cost_settle, tuple(d.get("opt", ())))
         return state.to(device, dtype)

@@ -73,6 +73,16 @@ class Stepper:
             if self.field._mask is not None:  # the frozen elements of the ablation keep their parameters
                 params = torch.where(self.field._mask > 0, params, join(s.y[1]))
             y_new = (y_new[0], as_vec(params, s.y[1]), *y_new[2:])
+        clipped = s.clipped
+        if law.safeguarded:  # projection, weight bound: after the step, counted where they acted
+            params = join(y_new[1])
+            guarded = self.field.safeguard(params)
+            acted = (guarded - params).abs().amax(0) > 1e-12 * (1.0 + params.abs().amax(0))
+            if self.field._mask is not None:
+                acted = acted & (self.field._mask > 0)
+            guarded = torch.where(acted, guarded, params)
+            y_new = (y_new[0], as_vec(guarded, s.y[1]), *y_new[2:])
+            clipped = clipped + acted.to(clipped.dtype)
         track = tracking_error(s.y[0], sig.x0)
         # NaN fails `<=`, so one reduction also catches non-finite values
         ok = torch.maximum(abs_max(y_new[0]), abs_max(y_new[1])).amax(0) <= self.bound
@@ -80,13 +90,16 @@ class Stepper:
         active = s.active & ok
         (new, spec), (old, _) = flatten(y_new), flatten(s.y)
         diverged_at = torch.where(s.active & ~ok, torch.full_like(s.diverged_at, 0.0) + (t + self.dt), s.diverged_at)
+        y_next = unflatten([torch.where(active, vn, vo) for vn, vo in zip(new, old)], spec)  # a diverged element stays frozen
         return RunState(
             s.step + 1,
-            unflatten([torch.where(active, vn, vo) for vn, vo in zip(new, old)], spec),  # a diverged element stays frozen
+            y_next,
             torch.maximum(s.track_max, track * after),
             s.violations + (sig.uncertainty > sig.bound).to(track.dtype),
             torch.maximum(s.excess_max, sig.uncertainty - sig.bound),
-            active, diverged_at, opt,
+            active, diverged_at, clipped,
+            s.cost_settle * (after * 1.0) + y_next[3][2] * (1.0 - after * 1.0),  # ∫ r_i dt up to metrics.settle_time
+            opt,
         ), sig
 
     def _chunk(self, s: RunState, n: int) -> tuple[RunState, Signals]:
@@ -105,9 +118,10 @@ class Stepper:
 
         def body(left, *flat):
             new = tree_flatten(self.step(tree_unflatten(list(flat), spec))[0])[0]
-            # while_loop requires the carry's strides unchanged (they differ at most on size-1 axes)
-            return (left - 1, *(v if v.stride() == old.stride() else v.clone(memory_format=torch.contiguous_format)
-                                for v, old in zip(new, flat)))
+            # while_loop requires the carry's strides unchanged (they differ at most on size-1 axes) and no output
+            # that is its input (a metric a step leaves alone, e.g. the safeguard count without safeguards)
+            return (left - 1, *(v if v.stride() == old.stride() and v is not old
+                                else v.clone(memory_format=torch.contiguous_format) for v, old in zip(new, flat)))
 
         out = while_loop(cond, body, (n.clone(), *leaves))
         return tree_unflatten(list(out[1:]), spec), first

@@ -37,6 +37,7 @@ from drcc_torch.workflow.loggers import TensorBoardLogger
 __all__ = [
     "Bench", "Row", "Table", "load_reference", "same_equations", "time_ours", "time_numpy", "paper_rows",
     "small_step_rows", "graph_rows", "logging_overhead", "logging_line", "api_line", "mlp_line", "ring_line",
+    "law_costs", "laws_line",
     "header", "targets", "gpu_note", "main",
 ]
 
@@ -298,6 +299,34 @@ def mlp_line(bench: Bench) -> str:
     return f"{eager} per RK4 step eager, {ms[1]:.2f} ms with `sim.compile` ({ms[0] / ms[1]:.0f}×)."
 
 
+def law_costs(bench: Bench) -> dict[str, list[float]]:
+    """Per-step time at B = 1 (the paper scenario, weights 1) of each learning law and of the frozen-critic
+    ablation, relative to (23) alone, each variant: medians of interleaved (23)/law pairs (the machine's
+    drift cancels in each pair)."""
+    steps = bench.steps(300, least=30)
+    cases = {"least_squares": ["learning=least_squares"], "extrapolation (M = 25)": ["learning=extrapolation"],
+             "(23) with ablation.frozen": ["ablation.frozen=true"]}
+    out: dict[str, list[float]] = {}
+    for compiled in bench.variants:
+        flag = f"sim.compile={'true' if compiled else 'false'}"
+        base = with_steps(bench.compose("init.weights=1", flag), steps)
+        for name, overrides in cases.items():
+            # compose() turns the ablation off; the last override wins
+            law = with_steps(bench.compose("init.weights=1", flag, *overrides), steps)
+            base.run(), law.run()  # compilation, warm caches
+            pairs = [bench.timed(law.run) / bench.timed(base.run) for _ in range(bench.repeats)]
+            out.setdefault(name, []).append(statistics.median(pairs))
+    return out
+
+
+def laws_line(costs: dict[str, list[float]], bench: Bench) -> str:
+    """The learning laws' per-step cost relative to (23)."""
+    variants = ["eager", "sim.compile"][: len(bench.variants)]
+    parts = [f"{name} {' / '.join(f'{v:.2f}×' for v in values)}" for name, values in costs.items()]
+    return (f"Learning laws at B = 1, per step relative to (23) ({' / '.join(variants)}; the paper scenario, weights 1): "
+            + "; ".join(parts) + ".")
+
+
 def header(bench: Bench, gap: float) -> list[str]:
     """What the figures mean, the agreement with the baseline and the machine."""
     return [
@@ -325,7 +354,9 @@ def target(goal: str, value: float | None, ok: Callable[[float], bool], form: st
     return f"- {goal}: {form.format(value)} — {'**met**' if ok(value) else '**not met**'}."
 
 
-def targets(table: Table, ring_sparse: float | None, logging_share: float | None) -> list[str]:
+def targets(
+    table: Table, ring_sparse: float | None, logging_share: float | None, extrapolation: float | None = None,
+) -> list[str]:
     """The performance targets against this run's figures."""
     bench = table.bench
     big = [r for r in table.rows if r.label.startswith(f"paper, B = {BIG},")]
@@ -349,6 +380,8 @@ def targets(table: Table, ring_sparse: float | None, logging_share: float | None
                lambda v: v <= 10, "{:.2f}× sparse", "a run without --paper-only"),
         target("Logging at defaults < 10 % of a run", logging_share, lambda v: v < 10, "{:.1f} %",
                "a run without --paper-only"),
+        target("`learning=extrapolation` (M = 25) at B = 1 ≤ 2× the per-step time of (23), eager", extrapolation,
+               lambda v: v <= 2, "{:.2f}×", "a run without --paper-only"),
     ]
 
 
@@ -390,12 +423,14 @@ def main(argv: list[str] | None = None) -> None:
     table = Table(bench, reference)
     paper_rows(table)
     small_step_rows(table)
-    ring, share, tail = None, None, [""]
+    ring, share, extrapolation, tail = None, None, None, [""]
     if not args.paper_only:
         ring = graph_rows(table)
         logging, share = logging_line(bench)
-        tail += [ring_line(ring), logging, api_line(bench), mlp_line(bench), ""]
-    tail += [*targets(table, ring[True] if ring else None, share), "", *gpu_note(bench), ""]
+        costs = law_costs(bench)
+        extrapolation = costs["extrapolation (M = 25)"][0]
+        tail += [ring_line(ring), logging, api_line(bench), mlp_line(bench), laws_line(costs, bench), ""]
+    tail += [*targets(table, ring[True] if ring else None, share, extrapolation), "", *gpu_note(bench), ""]
     if not (args.quick or args.paper_only):
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text("\n".join([*header(bench, gap), *table.markdown(), *tail]))

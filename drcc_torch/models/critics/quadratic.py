@@ -71,6 +71,16 @@ class QuadraticCritic(Critic):
             P[..., self._cols, self._rows] = half
         return P
 
+    def project(self, params: torch.Tensor, eps: float) -> torch.Tensor:
+        """``θ`` with ``P(θ) ⪰ eps·I``: the eigenvalues of ``P`` clipped at ``eps`` (the nearest such matrix in the
+        Frobenius norm); stacked state-first ``(p, ...)`` in and out."""
+        n = self.state_dim
+        P = self.matrix(params.movedim(0, -1))
+        lam, V = torch.linalg.eigh(P)
+        P = (V * lam.clamp_min(eps).unsqueeze(-2)) @ V.transpose(-1, -2)
+        cross = 2.0 * P[..., self._rows, self._cols]
+        return torch.cat((torch.diagonal(P, dim1=-2, dim2=-1), cross), -1).movedim(-1, 0) if n > 1 else P[..., 0].movedim(-1, 0)
+
     def value_min_eig(self, params: Vec) -> torch.Tensor:
         """``λmin(P(θ))`` state-first, ``(N, B)``: in closed form for ``n ≤ 2``, else by ``eigvalsh``."""
         n = self.state_dim
@@ -90,6 +100,14 @@ class QuadraticCritic(Critic):
             g[k] = g[k] + w * error[l]
             g[l] = g[l] + w * error[k]
         return g
+
+    def features_sf(self, error: Vec) -> Vec:
+        """``σ(E)`` state-first: ``E_k²``, then ``E_k E_l``."""
+        return [*(e * e for e in error), *(error[k] * error[l] for k, l in self._pairs)]
+
+    def value_sf(self, error: Vec, params: Vec) -> torch.Tensor:
+        """``V̂ = θᵀσ(E)`` (18) state-first, ``(N, B)``."""
+        return sum(w * f for w, f in zip(params, self.features_sf(error)))
 
     def feature_jvp_sf(self, error: Vec, error_rate: Vec) -> Vec:
         """``∇σ(E) Ė``: ``2 E_k Ė_k``, then ``E_k Ė_l + E_l Ė_k``."""
