@@ -112,3 +112,16 @@ def test_projection_needs_a_quadratic_critic():
     with pytest.raises(ConfigError) as info:
         build_experiment(make_cfg(["cost.discount=-1"]))
     assert info.value.key == "cost.discount"
+
+
+@pytest.mark.slow
+def test_safeguards_and_feedforward_compiled_equal_eager():
+    common = ["logger=none", "ablation.frozen=false", "sim.t_final=0.3", "cost.feedforward=known", "cost.discount=0.1",
+              "init.weights=1", "learning=extrapolation", "learning.projection=0.6", "learning.weight_bound=1.5"]
+    eager = build_experiment(make_cfg(common)).run()
+    compiled = build_experiment(make_cfg(common + ["sim.compile=true"])).run()
+    np.testing.assert_allclose(compiled.params.numpy(), eager.params.numpy(), rtol=0, atol=1e-10)
+    np.testing.assert_allclose(compiled.x.numpy(), eager.x.numpy(), rtol=0, atol=1e-10)
+    for key in ("running_cost", "safeguard_rate"):
+        np.testing.assert_allclose(compiled.metrics[key].numpy(), eager.metrics[key].numpy(), rtol=0, atol=1e-10)
+    assert float(eager.metrics["safeguard_rate"].max()) > 0

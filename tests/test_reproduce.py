@@ -21,9 +21,13 @@ def test_reproduce_quick(tmp_path):
     claims = report.split("## Claims of Section IV")[1].split("##")[0]
     rows = [r for r in claims.splitlines() if r.startswith("| W")]
     assert len(rows) == 3
-    for row in rows:  # reported and measured weights, three numbers each
-        assert len(re.findall(r"-?\d+\.\d\d", row)) == 6
+    for row in rows:  # reported, measured and initial weights, three numbers each
+        assert len(re.findall(r"-?\d+\.\d\d", row)) == 9
     assert re.search(r"max ‖x_i − x0‖: \d", claims)
-    for section in ("## Errata", "## Sensitivity", "## Robustness", "## Theorem 1 monitor"):
+    for section in ("## Errata", "## Sensitivity", "## Robustness", "## Theorem 1 monitor",
+                    "## Learning laws and formulations on the paper's arms"):
         assert section in report
+    verdicts = re.findall(r"\| (reproduced only by the initial weights|not reproduced|reproduced) \|$", claims, re.M)
+    assert len(verdicts) == 6  # one per claim row: three behaviours, three weight vectors
+    assert "learning_variants.png" in pngs
     assert (tmp_path / "sweep" / "summary.csv").read_text().count("\n") == 1 + 3  # header + one row per job

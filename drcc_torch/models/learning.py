@@ -192,6 +192,8 @@ class LeastSquares(LearningLaw):
         ``β``; gain_init: ``Γ0``; gain_bound: ``Γ̄``; include_gamma, regressor, projection, weight_bound: as for (23).
     """
 
+    eta_points: float = 0.0  # the extrapolated residuals' gain (:class:`Extrapolation`)
+
     def __init__(
         self, eta: float = 1.0, nu: float = 0.005, beta: float = 1.0, gain_init: float = 1.0, gain_bound: float = 10.0,
         include_gamma: bool = True, regressor: str = "auto", projection: float | None = None,
@@ -222,6 +224,7 @@ class LeastSquares(LearningLaw):
     def rates(
         self, residual: torch.Tensor, regressor: Vec, gain: tuple[torch.Tensor, ...], at_points: Points | None,
     ) -> tuple[Vec, tuple[torch.Tensor, ...]]:
+        """``(θ̇_i, (Γ̇_i,))`` of the class docstring (with :class:`Extrapolation`'s points where given)."""
         (G,) = gain  # (p, p, N, B)
         N, B = residual.shape
         if at_points is None:  # the trajectory alone
@@ -243,8 +246,6 @@ class LeastSquares(LearningLaw):
         norm_sq = (G * G).sum((0, 1))
         gain_rate = gain_rate + (self.beta * (norm_sq <= self.gain_bound**2).to(G.dtype)) * G
         return (theta_rate if torch.is_tensor(regressor) else tuple(theta_rate.unbind(0))), (gain_rate,)
-
-    eta_points: float = 0.0  # the extrapolated terms' gain (Extrapolation)
 
 
 class Extrapolation(LeastSquares):

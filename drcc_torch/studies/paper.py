@@ -41,7 +41,8 @@ from drcc_torch.workflow.train import frozen_rollout  # noqa: E402
 
 __all__ = [
     "Plan", "QUICK", "Figures", "PaperRuns", "run_paper", "draw_paper_figures", "header", "claims_section",
-    "errata_section", "sensitivity_section", "robustness_section", "theorem1_section", "figures_section", "main",
+    "errata_section", "sensitivity_section", "robustness_section", "theorem1_section", "learning_section",
+    "figures_section", "verdict", "main",
 ]
 
 # Sec. IV's converged weights as printed, i.e. in the order [E1², E1E2, E2²] that makes them PD (DESIGN §7.1)
@@ -180,30 +181,59 @@ def header(plan: Plan, out: Path) -> list[str]:
     ]
 
 
+def verdict(learned: bool, frozen: bool) -> str:
+    """A claim's verdict from whether the learned run and the frozen initial critic satisfy it."""
+    if not learned:
+        return "not reproduced"
+    return "reproduced only by the initial weights" if frozen else "reproduced"
+
+
 def claims_section(runs: PaperRuns, plan: Plan) -> list[str]:
-    """Sec. IV's claims against the run: tracking, consensus, converged weights and their definiteness."""
+    """Sec. IV's claims against the run — and against the same run with the critic frozen at its initial
+    weights (the ablation), which decides whether learning reproduces a claim: tracking, consensus,
+    converged weights and their definiteness."""
     tr, settle = runs.traj, plan.settle
+    fz = trajectory(runs.main.frozen)
     after = tr["t"] >= settle
-    consensus = np.linalg.norm(tr["error"], axis=-1)
     w_final = runs.main.final_params[0].cpu().numpy()
     lam = min_eigenvalue(w_final)
+    settled = {k: settling_time(v["t"], tracking(v), TRACKED) for k, v in (("l", tr), ("f", fz))}
+    error = {k: settled_tracking(v, settle) for k, v in (("l", tr), ("f", fz))}
+    consensus = {k: np.linalg.norm(v["error"], axis=-1)[after].max(0) for k, v in (("l", tr), ("f", fz))}
     md = [
         "",
         "## Claims of Section IV",
         "",
-        "| claim | paper | measured (follower 1, 2, 3) |",
-        "|---|---|---|",
+        "Each claim against our run and against the same run with the critic frozen at its initial weights",
+        f"(`init.weights` {runs.experiment.params_init[0, 0, 0].item():g}, the frozen-critic ablation of every run): a claim the frozen",
+        "critic meets as well is reproduced by the initial weights, not by learning.",
+        "",
+        "| claim | paper | measured (follower 1, 2, 3) | frozen initial critic | verdict |",
+        "|---|---|---|---|---|",
         f"| followers track the leader within 10 s | Fig. 2 | time after which ‖x_i − x0‖ < {TRACKED} for good: "
-        f"{join(settling_time(tr['t'], tracking(tr), TRACKED))} s |",
-        f"| tracking error after {settle:g} s | small | max ‖x_i − x0‖: {join(settled_tracking(tr, settle))} |",
+        f"{join(settled['l'])} s | {join(settled['f'])} s | "
+        f"{verdict(bool((settled['l'] <= 10).all()), bool((settled['f'] <= 10).all()))} |",
+        f"| tracking error after {settle:g} s | small | max ‖x_i − x0‖: {join(error['l'])} | {join(error['f'])} | "
+        f"{verdict(bool((error['l'] < TRACKED).all()), bool((error['f'] < TRACKED).all()))} |",
         f"| consensus errors converge to a small region after {settle:g} s | Fig. 3 | max ‖E_i‖: "
-        f"{join(consensus[after].max(0))} |",
+        f"{join(consensus['l'])} | {join(consensus['f'])} | "
+        f"{verdict(bool((consensus['l'] < TRACKED).all()), bool((consensus['f'] < TRACKED).all()))} |",
     ]
     two = "{:.2f}".format
     md += [
         f"| W{i + 1}c converges to | [{join(REPORTED[i], two)}] | [{join(to_reported_order(w_final[i]), two)}] "
-        "(same order [E1², E1E2, E2²]) |"
+        f"(same order [E1², E1E2, E2²]) | [{join(to_reported_order(runs.experiment.params_init[0, i].cpu().numpy()), two)}] | "
+        f"{verdict(bool(np.abs(to_reported_order(w_final[i]) - REPORTED[i]).max() < 0.1 * np.abs(REPORTED[i]).max()), False)} |"
         for i in range(3)
+    ]
+    travel = runs.main.metrics["weight_travel"][0].cpu().numpy()
+    md += [
+        "",
+        f"The weights travel {join(travel)} from their initial {runs.experiment.params_init[0, 0, 0].item():g} over the run. "
+        "Why learning cannot do more here: with a moving leader the paper's cost does not vanish at consensus "
+        "(each arm needs |u| ≈ 40 to follow the leader), so its integral — the value the critic approximates — is "
+        "infinite and no converged W*_ic exists; (23) slows down because Φ_i → 0 as the errors settle, not because "
+        "it solves the HJB equation (docs/learning.md, and the learning section below).",
     ]
     md += [
         "",
@@ -221,7 +251,9 @@ def claims_section(runs: PaperRuns, plan: Plan) -> list[str]:
 def errata_section(runs: PaperRuns, plan: Plan) -> list[str]:
     """DESIGN §7's choices and what the alternatives change (runs the printed leader (31))."""
     tr, settle = runs.traj, plan.settle
-    literal = trajectory(compose([*plan.overrides, "leader=paper_literal"]).run())
+    literal_run = compose([*plan.overrides, "leader=paper_literal"]).run()
+    literal = trajectory(literal_run)
+    literal_eig = literal_run.metrics["value_min_eig"][0].cpu().numpy()
     ours = join(settled_tracking(tr, settle))
     metrics = runs.main.metrics
     viol = metrics["bound_violation_rate"][0].cpu().numpy()
@@ -236,7 +268,8 @@ def errata_section(runs: PaperRuns, plan: Plan) -> list[str]:
         "| item | choice | alternative | measured effect (max ‖x_i − x0‖ after settle, followers 1–3) |",
         "|---|---|---|---|",
         f"| leader (31), §7.2 | consistent `x0,2 = ẋ0,1` | printed sign (`leader=paper_literal`) | "
-        f"{ours} vs {join(settled_tracking(literal, settle))} |",
+        f"{ours} vs {join(settled_tracking(literal, settle))}: the learned critic turns indefinite, smallest "
+        f"eigenvalue of P(θ_i) over the run {join(literal_eig)} (`value_min_eig`), and the policy drives the arm away |",
         f"| Γ_i in (22), §7.4 | included | dropped (`learning.include_gamma=false`) | "
         f"{ours} vs {join(settled_tracking(trajectory(runs.no_gamma), settle))}; "
         f"final weights differ by up to {weight_change:.3g} |",
@@ -449,6 +482,68 @@ def theorem1_section(runs: PaperRuns, plan: Plan, figures: Figures) -> list[str]
     return md
 
 
+#: the learning section's variants on the paper's arms: (label, figure label, overrides)
+LEARNING_VARIANTS = (
+    ("paper, (23) (the main run)", "paper\n(23)", None),
+    ("paper, extrapolation", "paper\nextrapolation", ["learning=extrapolation"]),
+    ("feedforward, (23), weights 1", "feedforward\n(23)", ["cost.feedforward=known", "init.weights=1"]),
+    ("feedforward, extrapolation, no safeguards", "feedforward\nextrapolation", [
+        "experiment=paper_feedforward", "learning.projection=null", "learning.weight_bound=null"]),
+    ("`experiment=paper_feedforward` (safeguards on)", "feedforward\nextrapolation\n+ safeguards",
+     ["experiment=paper_feedforward"]),
+)
+
+
+def learning_section(runs: PaperRuns, plan: Plan, figures: Figures) -> list[str]:
+    """Laws × formulations on the paper's arms, each learned run beside its frozen initial critic."""
+    rows, bars = [], []
+    for label, short, overrides in LEARNING_VARIANTS:
+        rollout = runs.main if overrides is None else compose([*overrides, *plan.overrides]).run()
+        m, f = rollout.metrics, rollout.metrics_frozen
+        learned = float("inf") if bool(rollout.diverged.any()) else float(m["tracking_error_max_after_settle"].max())
+        frozen = float(f["tracking_error_max_after_settle"].max())
+        bars.append((short, learned, frozen))
+        cost = "diverged" if not np.isfinite(learned) else fmt(float(m["running_cost"].mean()))
+        rows.append(
+            f"| {label} | {'diverged' if not np.isfinite(learned) else fmt(learned)} | {fmt(frozen)} | "
+            f"{fmt(float(m['value_min_eig'].min()))} | {fmt(float(m['safeguard_rate'].max()), 2)} | "
+            f"{cost} / {fmt(float(f['running_cost'].mean()))} |"
+        )
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    x = np.arange(len(bars))
+    cap = 10.0 * max(b[2] for b in bars)  # diverged runs drawn at the top, marked
+    for k, (name, idx) in enumerate((("learned", 1), ("frozen initial critic", 2))):
+        values = [min(b[idx], cap) for b in bars]
+        ax.bar(x + (k - 0.5) * 0.38, values, 0.38, label=name)
+    for i, b in enumerate(bars):
+        if not np.isfinite(b[1]):
+            ax.text(i - 0.19, cap, "diverged", ha="center", va="bottom", fontsize=8)
+    ax.set_yscale("log")
+    ax.set_xticks(x, [b[0] for b in bars], fontsize=8)
+    ax.set_ylabel(f"worst max ‖x_i − x0‖ after {plan.settle:g} s")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    figures.save(fig, "learning_variants")
+    return [
+        "",
+        "## Learning laws and formulations on the paper's arms",
+        "",
+        "The paper's arms, graph, uncertainty and cost; each learned run beside the same scenario with the critic",
+        "frozen at its initial weights (run in the same batch). The feedforward formulation "
+        "(`cost.feedforward=known`) penalises only the learned feedback, so its cost vanishes at consensus "
+        "(docs/learning.md). `value_min_eig`: the smallest eigenvalue of P(θ_i) over the run (negative: V̂_i "
+        "indefinite); `safeguard_rate`: share of steps at which the projection or the weight bound acted.",
+        "",
+        "| variant | worst tracking error, learned | frozen | min value_min_eig | max safeguard_rate | running cost learned / frozen |",
+        "|---|---|---|---|---|---|",
+        *rows,
+        "",
+        "Learning improves on the frozen critic here only with the safeguards acting at almost every step; without "
+        "them every law diverges on this cost (the neighbours' control penalty makes each critic of E_i alone grow; "
+        "docs/learning.md). Network critics on the arms were not run for this report.",
+    ]
+
+
 def figures_section(figures: Figures, took: float) -> list[str]:
     """The figures in the order drawn, and how long the study took."""
     threads = torch.get_num_threads()
@@ -477,6 +572,7 @@ def main(argv: list[str] | None = None) -> None:
     md += sensitivity_section(plan, args.out, figures)
     md += robustness_section(runs, plan, figures)
     md += theorem1_section(runs, plan, figures)
+    md += learning_section(runs, plan, figures)
     md += figures_section(figures, time.perf_counter() - start)
     (args.out / "REPORT.md").write_text("\n".join(md))
     print("\n".join(md))

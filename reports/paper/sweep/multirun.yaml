@@ -2,7 +2,7 @@ hydra:
   run:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
   sweep:
-    dir: reports/paper/sweep
+    dir: /work/main/reports/paper/sweep
     subdir: ${hydra.job.override_dirname}
   launcher:
     _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
@@ -123,7 +123,7 @@ hydra:
     hydra:
     - hydra/launcher=joblib
     - hydra.launcher.n_jobs=2
-    - hydra.sweep.dir=reports/paper/sweep
+    - hydra.sweep.dir=/work/main/reports/paper/sweep
     - hydra.mode=MULTIRUN
     task:
     - init.weights=1,5,10,30,50,100,[[27.32,67.09,5.73],[48.94,55.55,48.54],[16.4,64.21,47.03]]
@@ -194,12 +194,12 @@ hydra:
       hydra/output: default
   verbose: false
 system:
-  _target_: drcc_torch.systems.SingleLinkArm
+  _target_: drcc_torch.models.systems.SingleLinkArm
   gravity: 4.905
   damping: 0.2
   gain: 0.1
 topology:
-  _target_: drcc_torch.graph.Topology
+  _target_: drcc_torch.models.topology.Topology
   adjacency:
   - - 0.0
     - 0.1
@@ -215,34 +215,39 @@ topology:
   - 0.0
   - 0.0
 leader:
-  _target_: drcc_torch.leaders.PaperLeader
+  _target_: drcc_torch.models.leaders.PaperLeader
   variant: consistent
 uncertainty:
-  _target_: drcc_torch.uncertainty.PaperUncertainty
+  _target_: drcc_torch.models.uncertainty.PaperUncertainty
   scale: 1.0
   bound_scale: 1.0
 critic:
-  _target_: drcc_torch.critics.QuadraticCritic
+  _target_: drcc_torch.models.critics.QuadraticCritic
   state_dim: ???
   init_weights: ${init.weights}
 cost:
-  _target_: drcc_torch.cost.Cost.from_spec
+  _target_: drcc_torch.models.cost.Cost.from_spec
   Q: 10.0
   R_self: 0.01
   R_neighbor: 0.05
+  discount: 0.0
+  feedforward: none
   state_dim: ???
   input_dim: ???
 learning:
-  _target_: drcc_torch.learning.NormalizedGradient
+  _target_: drcc_torch.models.learning.NormalizedGradient
   alpha: 1.0
   include_gamma: true
   regressor: auto
+  projection: null
+  weight_bound: null
 excitation:
-  _target_: drcc_torch.excitation.NoExcitation
+  _target_: drcc_torch.models.excitation.NoExcitation
 integrator:
-  name: rk4
+  _target_: drcc_torch.sim.integrators.RK4
 logger:
-  name: none
+  _target_: drcc_torch.workflow.loggers.NullLogger
+  _partial_: true
 seed: 0
 device: cpu
 torch_threads: 1
@@ -260,6 +265,8 @@ sim:
   sparse: auto
 metrics:
   settle_time: 10.0
+ablation:
+  frozen: auto
 init:
   weights: 100.0
   state:
