@@ -102,7 +102,7 @@ def test_compose_run_equals_command_line(tmp_path):
 
 def test_resume_equals_uninterrupted_run(tmp_path):
     full, first, resumed = tmp_path / "full", tmp_path / "first", tmp_path / "resumed"
-    common = ["experiment=vl2010", "sim.dt=0.02", "logger=none"]
+    common = ["experiment=vl2010", "sim.dt=0.02", "logger=none", "metrics.settle_time=1"]  # settles in the first part
     assert train(full, *common, "sim.t_final=6").returncode == 0
     assert train(first, *common, "sim.t_final=2.5").returncode == 0
     proc = train(resumed, f"resume={first}", "sim.t_final=6")

@@ -135,7 +135,7 @@ class Experiment:
         B, law = self.batch_size, self.field.learning
         if start is None:
             y0 = self.initial_state()
-            start = RunState.initial(y0, law.init_state(y0[1]) if law.discrete else ())
+            start = RunState.initial(y0, law.init_state(y0[1]) if law.discrete else (), law.safeguarded)
             if self.settings.frozen_ablation and law.learns:
                 start = start.cat(start)
         if start.batch_size == B:

@@ -8,6 +8,7 @@ stopping the batch.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -146,13 +147,20 @@ def simulate(
     diagnose = Diagnostics(field_, (B, N), params.shape[-1], x, history)
     origin = params if history is None or "origin" not in history else history["origin"].to(params)
 
+    # the running cost counts from the first step at or after metrics.settle_time: a chunk ends there, where
+    # ∫ r_i dt so far is read (a run continued past it has it in its history)
+    settle_step = max(0, math.ceil(settings.settle_time / dt - 1e-9))
+    cost_settle = None if history is None else history.get("cost_settle")
     wall0 = time.perf_counter()
     with torch.no_grad():
         s = start.internal()
         while s.step < steps:
             k = s.step
+            if k == settle_step:
+                cost_settle = flip(s.y[3][2]).clone()
             y_start = s.y
-            s, sig = stepper.chunk(s, min(every - k % every, steps - k))  # up to the next recorded step
+            n = min(every - k % every, steps - k)  # up to the next recorded step
+            s, sig = stepper.chunk(s, settle_step - k if k < settle_step < k + n else n)
             if k % every == 0:
                 record(k, k * dt, y_start, sig)
                 diagnose(k * dt, y_start, sig)
@@ -163,6 +171,10 @@ def simulate(
         if steps * dt >= settings.settle_time - 1e-12:
             s = s._replace(track_max=torch.maximum(s.track_max, track))
         final = s.public()
+        if steps <= settle_step:  # the run ends before metrics.settle_time: no running cost yet
+            cost_settle = final.y[3][..., 2]
+        elif cost_settle is None:  # continued past it from a checkpoint older than the running cost
+            cost_settle = torch.zeros_like(final.track_max)
     wall = time.perf_counter() - wall0
 
     q = final.y[3]
@@ -172,12 +184,12 @@ def simulate(
         "tracking_error_max_after_settle": final.track_max,
         "iae": q[..., 0],
         "control_energy": q[..., 1],
-        "running_cost": q[..., 2] - final.cost_settle,  # ∫ r_i dt after metrics.settle_time, r_i the cost (7)
+        "running_cost": q[..., 2] - cost_settle.to(q),  # ∫ r_i dt after metrics.settle_time, r_i the cost (7)
         "hjb_residual_final": flip(sig.residual),
         "bound_violation_rate": final.violations / max(steps, 1),
         "bound_excess_max": final.excess_max,
         # share of steps at which a safeguard (learning.projection, learning.weight_bound) changed θ_i
-        "safeguard_rate": final.clipped / max(steps, 1),
+        "safeguard_rate": (final.clipped if final.clipped.numel() else torch.zeros_like(final.track_max)) / max(steps, 1),
         "weight_travel": torch.linalg.vector_norm(final.y[1] - origin, dim=-1),  # ‖θ_i(T) − θ_i(0)‖
         **diagnose.metrics(),
     }
@@ -185,7 +197,7 @@ def simulate(
         **record.trajectory(),
         final=final,
         metrics=metrics,
-        history={"origin": origin.clone(), **diagnose.history()},
+        history={"origin": origin.clone(), "cost_settle": cost_settle.clone(), **diagnose.history()},
         stats={
             "steps": steps - k0,
             "evaluations": (steps - k0) * integrator.stages + 1,

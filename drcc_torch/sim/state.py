@@ -65,19 +65,20 @@ class RunState(NamedTuple):
     excess_max: torch.Tensor  # max of ‖Π_i‖ − Π̄_i
     active: torch.Tensor  # (B,) bool: not diverged
     diverged_at: torch.Tensor  # (B,), NaN while active
-    clipped: torch.Tensor  # steps at which a safeguard (projection, weight bound) changed θ_i, (B, N)
-    cost_settle: torch.Tensor  # ∫ r_i dt up to metrics.settle_time (the running cost's start), (B, N)
+    clipped: torch.Tensor  # steps at which a safeguard (projection, weight bound) changed θ_i, (B, N); empty without
     opt: tuple[torch.Tensor, ...] = ()  # a discrete learning law's state (Adam's moments); () for (23)
 
     @classmethod
-    def initial(cls, y0: tuple[torch.Tensor, ...], opt: tuple[torch.Tensor, ...] = ()) -> "RunState":
-        """Step 0 at the public joint state ``y0``."""
+    def initial(cls, y0: tuple[torch.Tensor, ...], opt: tuple[torch.Tensor, ...] = (), safeguarded: bool = False) -> "RunState":
+        """Step 0 at the public joint state ``y0``; ``safeguarded``: the law has safeguards to count (else
+        ``clipped`` is empty, which the loop carries for free)."""
         x = y0[0]
         B, N = x.shape[:2]
         zeros = x.new_zeros(B, N)
         return cls(0, tuple(_map(torch.clone, v) for v in y0), zeros, zeros.clone(), zeros.clone(),
                    torch.ones(B, dtype=torch.bool, device=x.device),
-                   torch.full((B,), math.nan, dtype=x.dtype, device=x.device), zeros.clone(), zeros.clone(), tuple(opt))
+                   torch.full((B,), math.nan, dtype=x.dtype, device=x.device),
+                   zeros.clone() if safeguarded else x.new_zeros(0), tuple(opt))
 
     def cat(self, other: "RunState") -> "RunState":
         """This public state's batch followed by ``other``'s (the same step; 0-d tensors, e.g. a step
@@ -131,7 +132,6 @@ class RunState(NamedTuple):
         if y[3].shape[-1] == 2:  # saved before the running cost joined the integrals: it starts at 0 here
             y[3] = torch.cat((y[3], torch.zeros_like(y[3][..., :1])), -1)
         parts = [d[k] for k in ("track_max", "violations", "excess_max", "active", "diverged_at")]
-        # absent from checkpoints older than the safeguards and the running cost
-        clipped, cost_settle = (d.get(k, torch.zeros_like(d["track_max"])) for k in ("clipped", "cost_settle"))
-        state = cls(int(d["step"]), tuple(y), *parts, clipped, cost_settle, tuple(d.get("opt", ())))
+        clipped = d.get("clipped", d["track_max"].new_zeros(0))  # absent from checkpoints older than the safeguards
+        state = cls(int(d["step"]), tuple(y), *parts, clipped, tuple(d.get("opt", ())))
         return state.to(device, dtype)

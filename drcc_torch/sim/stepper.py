@@ -82,7 +82,7 @@ class Stepper:
                 acted = acted & (self.field._mask > 0)
             guarded = torch.where(acted, guarded, params)
             y_new = (y_new[0], as_vec(guarded, s.y[1]), *y_new[2:])
-            clipped = clipped + acted.to(clipped.dtype)
+            clipped = (clipped if clipped.numel() else torch.zeros_like(params[0])) + acted.to(params.dtype)
         track = tracking_error(s.y[0], sig.x0)
         # NaN fails `<=`, so one reduction also catches non-finite values
         ok = torch.maximum(abs_max(y_new[0]), abs_max(y_new[1])).amax(0) <= self.bound
@@ -97,9 +97,7 @@ class Stepper:
             torch.maximum(s.track_max, track * after),
             s.violations + (sig.uncertainty > sig.bound).to(track.dtype),
             torch.maximum(s.excess_max, sig.uncertainty - sig.bound),
-            active, diverged_at, clipped,
-            s.cost_settle * (after * 1.0) + y_next[3][2] * (1.0 - after * 1.0),  # ∫ r_i dt up to metrics.settle_time
-            opt,
+            active, diverged_at, clipped, opt,
         ), sig
 
     def _chunk(self, s: RunState, n: int) -> tuple[RunState, Signals]:
