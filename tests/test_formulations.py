@@ -56,7 +56,7 @@ def test_feedforward_keeps_a_follower_on_the_leader():
 @pytest.mark.slow
 def test_paper_feedforward_preset_tracks_and_beats_its_frozen_critic():
     """experiment=paper_feedforward (weights 1, extrapolation, safeguards on): every follower below 0.3 after
-    settling. The issue's 3x margin over the frozen critic is not reached (2.1x; docs/learning.md), and
+    settling. The 3x target margin over the frozen critic is not reached (2.0x; docs/learning.md), and
     the safeguards act at most steps: what this test pins is what the preset achieves today."""
     rollout = build_experiment(make_cfg(["experiment=paper_feedforward", "logger=none"])).run()
     learned = rollout.metrics["tracking_error_max_after_settle"]
