@@ -16,19 +16,9 @@ from drcc_torch.errors import ConfigError
 from drcc_torch.sim.integrators import Integrator
 from drcc_torch.models.matrices import is_number
 from drcc_torch.sim.rollout import Rollout, SimSettings, simulate
-from drcc_torch.sim.state import RunState
+from drcc_torch.sim.state import RunState, take
 
 __all__ = ["Experiment", "initial_states"]
-
-
-def _head(v: Any, batch: int) -> Any:
-    """The first ``batch`` elements of every tensor in ``v`` (tuples, named tuples; ``None`` kept)."""
-    if torch.is_tensor(v):
-        return v[:batch] if v.ndim else v
-    if isinstance(v, tuple):
-        parts = [_head(u, batch) for u in v]
-        return type(v)(*parts) if hasattr(v, "_fields") else tuple(parts)
-    return v
 
 
 def _evaluates(field_: ClosedLoop, start: RunState, dt: float) -> bool:
@@ -144,12 +134,11 @@ class Experiment:
             raise ValueError(f"Experiment.run: a start of {start.batch_size} elements for a batch of {B}")
         field_ = self.field.tiled(2).replace(learn_mask=torch.cat((torch.ones(B), torch.zeros(B))))
         if _evaluates(field_, start, self.settings.dt):
-            log = None if on_log is None else (lambda k, t, y, sig: on_log(k, t, *_head((y, sig), B)))
+            log = None if on_log is None else (lambda k, t, y, sig: on_log(k, t, *take((y, sig), slice(0, B))))
             return simulate(field_, start, self.integrator, self.settings, on_log=log, history=history).split(B)
         # a component's per-element constants do not stretch to the doubled batch (no tile_batch): two runs
-        halves = [start.map(lambda v, part=part: v[part] if v.ndim else v) for part in (slice(0, B), slice(B, 2 * B))]
-        hist = [None if history is None else {k: (v[part] if v.ndim else v) for k, v in history.items()}
-                for part in (slice(0, B), slice(B, 2 * B))]
+        halves = [take(start, part) for part in (slice(0, B), slice(B, 2 * B))]
+        hist = [take(history, part) for part in (slice(0, B), slice(B, 2 * B))]
         rollout = simulate(self.field, halves[0], self.integrator, self.settings, on_log=on_log, history=hist[0])
         frozen = self.frozen()
         rollout.frozen = simulate(frozen.field, halves[1], self.integrator, self.settings, history=hist[1])

@@ -310,21 +310,22 @@ class ClosedLoop:
         like = x[0]
         pi = self.uncertainty.perturbation_sf(x)
         bound = full(self.uncertainty.bound_sf(x), like)
-        gam = self.gamma(bound)
         law, gain = self.learning, y[4]
         u_ff = self.feedforward(x0, x0_rate, like)
         if law.learns and not law.discrete:
-            if law.points:  # the state and the extrapolation points in one evaluation
+            if law.points:  # the state and the extrapolation points in one evaluation (Γ_i included there)
                 (residual, u, regressor, cost), points = self.at_points(x, params, x0, x0_rate, u_ff)
             else:
-                residual, u, regressor, cost = self.learning_terms(error, params, F, G, x0_rate, gam, self.regressor, u_ff)
+                residual, u, regressor, cost = self.learning_terms(
+                    error, params, F, G, x0_rate, self.gamma(bound), self.regressor, u_ff
+                )
                 points = None
             params_rate, gain_rate = law.rates(residual, regressor, gain, points)
             if self._mask is not None:  # the frozen elements of the ablation
                 params_rate, gain_rate = scale(self._mask, params_rate), tuple(self._mask * g for g in gain_rate)
             params_rate = _full(params_rate, like)
         else:  # frozen, or a discrete law (its update is applied between steps): θ̇ = 0
-            residual, u, _, cost = self.residual(error, params, F, G, x0_rate, gam, u_ff=u_ff)
+            residual, u, _, cost = self.residual(error, params, F, G, x0_rate, self.gamma(bound), u_ff=u_ff)
             regressor = None
             params_rate = _full(scale(torch.zeros_like(like), params), like)
             gain_rate = tuple(torch.zeros_like(g) for g in gain)

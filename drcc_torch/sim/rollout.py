@@ -21,7 +21,7 @@ from drcc_torch.sim.diagnostics import Diagnostics
 from drcc_torch.sim.field import ClosedLoop, Signals, tracking_error
 from drcc_torch.sim.integrators import Integrator
 from drcc_torch.sim.recorder import TRAJECTORY_KEYS, Recorder
-from drcc_torch.sim.state import RunState
+from drcc_torch.sim.state import RunState, take
 from drcc_torch.sim.stepper import Stepper
 
 __all__ = ["Rollout", "SimSettings", "simulate", "TRAJECTORY_KEYS"]
@@ -71,10 +71,8 @@ class Rollout:
     def select(self, index: slice) -> "Rollout":
         """The batch elements ``index`` (a slice of the batch axis) of this run."""
         traj = {k: (v if k == "t" else v[:, index]) for k, v in self.trajectory().items()}
-        final = self.final.map(lambda v: v[index] if v.ndim else v)
-        history = {k: (v[index] if v.ndim else v) for k, v in self.history.items()}
-        return Rollout(**traj, final=final, metrics={k: v[index] for k, v in self.metrics.items()}, stats=dict(self.stats),
-                       history=history)
+        return Rollout(**traj, final=take(self.final, index), metrics=take(self.metrics, index), stats=dict(self.stats),
+                       history=take(self.history, index))
 
     def split(self, batch: int) -> "Rollout":
         """A run of ``2·batch`` elements whose second half ran frozen, as the first half with ``frozen`` set."""

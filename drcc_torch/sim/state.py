@@ -10,7 +10,7 @@ import torch
 
 from drcc_torch.models.layout import as_vec, flip, join, split
 
-__all__ = ["RunState", "joint_internal", "joint_public"]
+__all__ = ["RunState", "joint_internal", "joint_public", "take", "concat"]
 
 
 def _map(fn: Callable[[torch.Tensor], torch.Tensor], v: object) -> object:
@@ -18,6 +18,32 @@ def _map(fn: Callable[[torch.Tensor], torch.Tensor], v: object) -> object:
     if torch.is_tensor(v):
         return fn(v)
     return tuple(_map(fn, u) for u in v) if isinstance(v, tuple) else v
+
+
+def take(v: object, index: slice) -> object:
+    """The batch elements ``index`` of every tensor in ``v`` (a tensor, tuples and named tuples of them,
+    dicts, nested; 0-d tensors and anything else kept): the batch is the first axis (public layout)."""
+    if torch.is_tensor(v):
+        return v[index] if v.ndim else v
+    if isinstance(v, dict):
+        return {k: take(u, index) for k, u in v.items()}
+    if isinstance(v, tuple):
+        parts = [take(u, index) for u in v]
+        return type(v)(*parts) if hasattr(v, "_fields") else tuple(parts)
+    return v
+
+
+def concat(a: object, b: object) -> object:
+    """``a``'s batch followed by ``b``'s, tensor by tensor, for two values of the same structure (as
+    :func:`take`; 0-d tensors and anything else taken from ``a``)."""
+    if torch.is_tensor(a):
+        return torch.cat((a, b)) if a.ndim else a
+    if isinstance(a, dict):
+        return {k: concat(u, b[k]) for k, u in a.items()}
+    if isinstance(a, tuple):
+        parts = [concat(u, w) for u, w in zip(a, b)]
+        return type(a)(*parts) if hasattr(a, "_fields") else tuple(parts)
+    return a
 
 
 def _has_canonical_strides(v: torch.Tensor) -> bool:
@@ -83,11 +109,7 @@ class RunState(NamedTuple):
     def cat(self, other: "RunState") -> "RunState":
         """This public state's batch followed by ``other``'s (the same step; 0-d tensors, e.g. a step
         count, taken from this one)."""
-        def join_(a: object, b: object) -> object:
-            if torch.is_tensor(a):
-                return torch.cat((a, b)) if a.ndim else a
-            return tuple(join_(u, v) for u, v in zip(a, b)) if isinstance(a, tuple) else a
-        return RunState(*(join_(a, b) for a, b in zip(self, other)))
+        return concat(self, other)
 
     @property
     def batch_size(self) -> int:

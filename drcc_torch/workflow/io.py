@@ -11,7 +11,7 @@ import torch
 
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.sim.rollout import TRAJECTORY_KEYS, Rollout
-from drcc_torch.sim.state import RunState
+from drcc_torch.sim.state import RunState, concat
 
 __all__ = ["results_dict", "write_run", "read_checkpoint", "read_trajectory", "CHECKPOINT_VERSION"]
 
@@ -132,6 +132,5 @@ def run_state_from_checkpoint(
     history = ckpt.get("history")
     if "frozen_run_state" in ckpt:
         state = state.cat(RunState.from_dict(ckpt["frozen_run_state"], device=device, dtype=dtype))
-        frozen = ckpt["frozen_history"]
-        history = {k: (torch.cat((v, frozen[k])) if v.ndim else v) for k, v in history.items()}
+        history = concat(history, ckpt["frozen_history"])
     return state, history

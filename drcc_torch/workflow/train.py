@@ -17,7 +17,7 @@ from drcc_torch.workflow.plots import paper_figures
 from drcc_torch.workflow.progress import ProgressBar
 from drcc_torch.workflow.report import summary_table
 from drcc_torch.sim.rollout import Rollout
-from drcc_torch.sim.state import RunState
+from drcc_torch.sim.state import RunState, take
 
 __all__ = ["run_training", "fail", "final_metrics", "parse_overrides"]
 
@@ -81,8 +81,7 @@ def _resume_point(resume: str | None, experiment: Experiment) -> tuple[RunState 
     start, history = run_state_from_checkpoint(ckpt, f.device, f.dtype)
     B = experiment.batch_size
     if start.batch_size == 2 * B and not (experiment.settings.frozen_ablation and f.learning.learns):
-        start = start.map(lambda v: v[:B] if v.ndim else v)  # the run without its ablation
-        history = {k: (v[:B] if v.ndim else v) for k, v in history.items()}
+        start, history = take((start, history), slice(0, B))  # the run without its ablation
     x, params = start.y[0][:B], start.y[1][:B]
     if x.shape != experiment.x_init.shape or params.shape != experiment.params_init.shape:
         raise ConfigError("resume", f"checkpoint shapes {tuple(x.shape)}, {tuple(params.shape)} do not match this config")
