@@ -54,6 +54,8 @@ BUILT = [
     (["topology.pinning=[0,0,0]"], "topology"),
     (["sim.sparse=maybe"], "sim.sparse"),
     (["metrics.settle_time=-1"], "metrics.settle_time"),
+    (["cost.coupling_gain=0"], "cost.coupling_gain"),
+    (["cost.coupling_gain=abc"], "cost.coupling_gain"),
     (["+sim.extra=1", "sim.dt=100"], "sim.dt"),
 ]
 

@@ -125,3 +125,77 @@ def test_safeguards_and_feedforward_compiled_equal_eager():
     for key in ("running_cost", "safeguard_rate"):
         np.testing.assert_allclose(compiled.metrics[key].numpy(), eager.metrics[key].numpy(), rtol=0, atol=1e-10)
     assert float(eager.metrics["safeguard_rate"].max()) > 0
+
+
+def test_coupling_gain_scales_the_applied_control_and_its_cost_only():
+    """``cost.coupling_gain = c``: the plant receives ``c·μ_i + u_ff`` and pays ``EᵀQE + c²(μᵀRμ + ...)``;
+    the residual (22) (the greedy policy's HJB) and the regressor do not change."""
+    terms = {}
+    for c in (1.0, 2.5):
+        exp = build_experiment(make_cfg(["logger=none", "cost.feedforward=known", "batch.size=2", "init.state=[-1,1]",
+                                         f"cost.coupling_gain={c}"]))
+        f = exp.field
+        y = joint_internal(exp.initial_state())
+        x, params, x0, x0_rate, _, error, F, G = f._at(0.3, y)
+        u_ff = f.feedforward(x0, x0_rate, x[0])
+        terms[c] = (f.learning_terms(error, params, F, G, x0_rate, None, "analytic", u_ff), u_ff,
+                    f.policy(error, params, G)[0], error, f)
+    (one, u_ff, mu, error, f), (two, *_) = terms[1.0], terms[2.5]
+    torch.testing.assert_close(two.residual, one.residual, rtol=0, atol=0)
+    for a, b in zip(two[2], one[2]):  # the regressor
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+    torch.testing.assert_close(two.u[0], 2.5 * mu[0] + u_ff[0], rtol=1e-14, atol=1e-12)
+    Q = 10.0 * (error[0] ** 2 + error[1] ** 2)
+    torch.testing.assert_close(two.cost - Q, 2.5**2 * (one.cost - Q), rtol=1e-12, atol=1e-10)
+    assert float((one.cost - Q).abs().max()) > 1.0  # a real control cost to scale
+
+
+def test_min_coupling_gain_of_the_paper_graph():
+    """``D⁻¹H`` of Fig. 1 is ``I − M`` with ``M = [[0,a,a],[b,0,b],[b,b,0]]``, ``a = 1/12``, ``b = 1/2``:
+    ``det(λI − M) = λ³ − λ/3 − 1/24 = (λ + ½)(λ² − λ/2 − 1/12)``, largest root ``(½ + √(7/12))/2``."""
+    from drcc_torch.models.topology import Topology
+
+    topo = Topology([[0.0, 0.1, 0.1], [0.5, 0.0, 0.5], [0.4, 0.4, 0.0]], [1.0, 0.0, 0.0])
+    lam_min = 1.0 - (0.5 + np.sqrt(7.0 / 12.0)) / 2.0
+    assert topo.min_coupling_gain == pytest.approx(0.5 / lam_min, rel=1e-12)
+    assert topo.min_coupling_gain == pytest.approx(1.3583, abs=1e-4)
+    # every follower pinned, no edges: D⁻¹H = I, no extra gain needed (½ of the design's margin left)
+    assert Topology([[0.0, 0.0], [0.0, 0.0]], [1.0, 1.0]).min_coupling_gain == pytest.approx(0.5)
+
+
+def test_min_coupling_gain_restores_the_networks_stability():
+    """The arms linearised where gravity destabilises (``cos x1 = −½``), each follower's own Riccati design
+    (input ``(d_i + c_i)B``, scipy): the network ``I⊗A − c(H⊗B)·blkdiag(K_i)`` is unstable at ``c = 1`` and
+    stable from ``c = min_coupling_gain``."""
+    from drcc_torch.models.topology import Topology
+
+    topo = Topology([[0.0, 0.1, 0.1], [0.5, 0.0, 0.5], [0.4, 0.4, 0.0]], [1.0, 0.0, 0.0])
+    H = topo.laplacian_np + np.diag(topo.pinning_np)
+    lc = np.diag(H)
+    A, B, R = np.array([[0.0, 1.0], [0.5 * 4.905, -0.2]]), np.array([[0.0], [0.1]]), 0.01
+    K = [lc[i] / R * B.T @ scipy.linalg.solve_continuous_are(A, lc[i] * B, 10 * np.eye(2), R * np.eye(1)) for i in range(3)]
+
+    def growth(c: float) -> float:
+        M = np.kron(np.eye(3), A) - c * np.kron(H, B) @ scipy.linalg.block_diag(*K)
+        return float(np.linalg.eigvals(M).real.max())
+
+    assert growth(1.0) > 0.05
+    assert growth(topo.min_coupling_gain) < -0.3
+    assert growth(2.0) < -0.8
+
+
+def test_paper_cooperative_converges_with_no_safeguard_and_beats_its_frozen_critic():
+    """experiment=paper_cooperative: no safeguard configured or needed, the weights settle near the arms'
+    Riccati range (w1 ∈ [5, 20]), every follower below 0.21 after settling, the frozen critic's worst
+    tracking error 1.8x the learned one (the 3x target is out of reach of any critic solving this cost:
+    docs/learning.md), and the applied control's running cost no larger than the frozen critic's."""
+    rollout = build_experiment(make_cfg(["experiment=paper_cooperative", "logger=none"])).run()
+    m, f = rollout.metrics, rollout.metrics_frozen
+    assert not bool(rollout.diverged.any())
+    assert float(m["safeguard_rate"].max()) == 0.0
+    W = rollout.final_params[0]
+    assert bool((W[:, 0] > 5).all() and (W[:, 0] < 20).all() and (W[:, 2] > 1.5).all()), W
+    learned, frozen = m["tracking_error_max_after_settle"][0], f["tracking_error_max_after_settle"][0]
+    assert float(learned.max()) < 0.21
+    assert float(frozen.max()) > 1.8 * float(learned.max())
+    assert float(m["running_cost"][0].sum()) < float(f["running_cost"][0].sum())

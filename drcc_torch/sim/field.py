@@ -142,6 +142,7 @@ class ClosedLoop:
             "minus_R_inv": (-torch.linalg.inv(self.cost.R_self)).tolist(),  # −R⁻¹ of (21)
             "discount": self.cost.discount,
             "_feedforward": self.cost.feedforward != "none",
+            "coupling_gain": self.cost.coupling_gain,
             "input_bound_sq": per_agent(torch.as_tensor(self.system.input_bound).to(**kw)) ** 2,
             "_mask": None if self.learn_mask is None else torch.as_tensor(self.learn_mask).to(**kw),
             # the extrapolation points' offsets, n components (N, M), each its own storage (compiled loops
@@ -207,7 +208,8 @@ class ClosedLoop:
     ) -> Terms:
         """Residual (22) ``(N, B)``, control (21) (plus ``u_ff``, the feedforward, where given), nominal
         error rate (6) and cost ``r_i`` (7) of the learned feedback, the discounted Bellman equation's
-        ``−γ V̂_i`` included where ``cost.discount > 0``.
+        ``−γ V̂_i`` included where ``cost.discount > 0``. With a coupling gain ``c ≠ 1`` the control and the
+        cost are those of the applied ``c·μ_i``; the residual and the error rate are the greedy policy's.
 
         ``detach_neighbors``: the neighbours' controls enter as constants (for the autograd regressor of
         (23)); the numbers are the same either way."""
@@ -217,10 +219,16 @@ class ClosedLoop:
         own_rate = tuple(add(f, g) for f, g in zip(F, lin(G, u)))  # nominal plant (5)
         nb_rate = tuple(add(f, g) for f, g in zip(F, lin(G, u_nb))) if detach_neighbors else own_rate
         error_rate = self.graph.error(own_rate, x0_rate, nb_rate)  # (6): the derivative of (3)
-        cost = quad(error, self.Q) + quad(mu, self.R_self) + self.graph.mix_mask(quad(mu_nb, self.R_neighbor))
+        state_cost = quad(error, self.Q)
+        control_cost = quad(mu, self.R_self) + self.graph.mix_mask(quad(mu_nb, self.R_neighbor))
+        cost = state_cost + control_cost
         residual = cost + dot(grad_v, error_rate)
         if self.discount:
             residual = residual - self.discount * self.critic.value_sf(error, params)
+        c = self.coupling_gain
+        if c != 1.0:  # the plant receives c·μ: its control and the cost it pays; the residual stays greedy
+            u = tuple(c * a for a in mu) if u_ff is None else tuple(c * a + b for a, b in zip(mu, u_ff))
+            cost = state_cost + (c * c) * control_cost
         return Terms(residual if gam is None else residual + gam, u, error_rate, cost)
 
     def learning_terms(

@@ -491,6 +491,8 @@ LEARNING_VARIANTS = (
         "experiment=paper_feedforward", "learning.projection=null", "learning.weight_bound=null"]),
     ("`experiment=paper_feedforward` (safeguards on)", "feedforward\nextrapolation\n+ safeguards",
      ["experiment=paper_feedforward"]),
+    ("`experiment=paper_cooperative` (no R_ij, points only, coupling gain 2, no safeguards)",
+     "cooperative\nno safeguards", ["experiment=paper_cooperative"]),
 )
 
 
@@ -538,9 +540,13 @@ def learning_section(runs: PaperRuns, plan: Plan, figures: Figures) -> list[str]
         "|---|---|---|---|---|---|",
         *rows,
         "",
-        "Learning improves on the frozen critic here only with the safeguards acting at almost every step; without "
-        "them every law diverges on this cost (the neighbours' control penalty makes each critic of E_i alone grow; "
-        "docs/learning.md). Network critics on the arms were not run for this report.",
+        "On the paper's cost learning improves on the frozen critic only with the safeguards acting at almost every "
+        "step; without them every law diverges (the neighbours' control penalty makes each critic of E_i alone grow; "
+        "docs/learning.md). `experiment=paper_cooperative` drops that penalty, fits the residual at the "
+        "extrapolation points only and applies the coupling gain the graph needs (2 ≥ 1.36): its critics converge "
+        "with no safeguard, track better than the frozen critic at a running cost no larger, and come within "
+        "about 25 % of frozen critics at the linearised arms' Riccati solutions (docs/learning.md). "
+        "Network critics on the arms were not run for this report.",
     ]
 
 

@@ -122,7 +122,7 @@ class LoadedRun:
         return self.critic.grad(E, self._theta(agent, batch, E))
 
     def control(self, E: torch.Tensor, x: torch.Tensor, agent: int = 0, batch: int = 0) -> torch.Tensor:
-        """The learned policy (21) ``u_i = −(d_i + c_i)/2 · R⁻¹ G_i(x)ᵀ ∇V̂_i(E)`` at errors ``E`` and states
+        """The learned policy (21) ``u_i = −(d_i + c_i)/2 · R⁻¹ G_i(x)ᵀ ∇V̂_i(E)`` (times ``cost.coupling_gain``) at errors ``E`` and states
         ``x`` of follower ``agent`` (both ``(..., n)``): ``(..., m)``."""
         f = self.experiment.field
         kw = {"dtype": self.params.dtype, "device": self.params.device}
@@ -130,7 +130,7 @@ class LoadedRun:
         theta = self._theta(agent, batch, E)
 
         def policy(E: torch.Tensor, x: torch.Tensor, theta: torch.Tensor) -> torch.Tensor:
-            return f.policy(E, theta, f.system.input_matrix_sf(x))[0]
+            return tuple(f.coupling_gain * c for c in f.policy(E, theta, f.system.input_matrix_sf(x))[0])
 
         # on every agent's slot, so that per-agent constants line up, then pick ``agent``
         def every_agent(v: torch.Tensor) -> torch.Tensor:

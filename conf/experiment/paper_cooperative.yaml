@@ -1,0 +1,19 @@
+# @package _global_
+# The paper's arms, graph and uncertainty in a formulation whose critics converge with no safeguard
+# (docs/learning.md, "A formulation that converges unguarded"): the feedforward of paper_feedforward, the
+# neighbours' control penalty dropped (a critic of E_i alone cannot represent it: with it every critic grows
+# without limit), Bellman-error extrapolation at the points only (the trajectory's own residual, far from
+# the points, pulls the weights to an indefinite solution), and a coupling gain 2 >= 1.36 =
+# Topology.min_coupling_gain (each critic learns its follower's own HJB; the network needs the margin).
+defaults:
+  - paper
+  - override /learning: extrapolation
+
+cost:
+  feedforward: known
+  R_neighbor: 0.0
+  coupling_gain: 2.0
+learning:
+  eta: 0.0            # the residual at the points only
+init:
+  weights: 1.0
