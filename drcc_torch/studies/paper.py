@@ -294,6 +294,10 @@ def run_sweep(plan: Plan, sweep_dir: Path) -> list[dict]:
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     rows = collect(sweep_dir)
     write_csv(rows, sweep_dir / "summary.csv")
+    bad = [r for r in rows if r["status"] != "complete"]
+    if bad:
+        raise RuntimeError(f"the sweep in {sweep_dir} has jobs that did not complete: "
+                           + "; ".join(f"{r['job']}: {r['status']} ({r['reason']})" for r in bad))
     return rows
 
 
