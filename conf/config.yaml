@@ -18,6 +18,11 @@ device: cpu
 torch_threads: 1        # one thread: the tensors of one run are small; parallel jobs do not oversubscribe
 progress: true
 resume: null
+overwrite: false        # true: write into a folder that already holds a run (it is refused otherwise)
+trust: []               # modules whose classes a run folder's config may name (resume=, evaluate, load_run)
+
+checkpoint:
+  every: 10.0           # simulated seconds between checkpoints written during the run (null: only at the end)
 
 batch:
   size: 1
@@ -43,16 +48,19 @@ init:
 
 hydra:
   run:
-    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}   # microseconds: runs started together get their own folders
   sweep:
-    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
     subdir: ${hydra.job.override_dirname}
+  callbacks:
+    sweep_report:     # a multirun lists its failed jobs and exits 1
+      _target_: drcc_torch.workflow.sweep.SweepReport
   job:
     name: train       # train.log and the launchers' job name, from every entry point (drcc-train, scripts/train.py)
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [progress, logger, torch_threads, hydra.sweep.dir, hydra.run.dir]
+        exclude_keys: [progress, logger, torch_threads, hydra.sweep.dir, hydra.run.dir, overwrite, trust, checkpoint.every, resume]
     env_set:          # each job, also under joblib and submitit, uses one BLAS/OpenMP thread
       OMP_NUM_THREADS: "1"
       MKL_NUM_THREADS: "1"

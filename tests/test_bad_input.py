@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
+import torch
 
 from conftest import make_cfg
 from drcc_torch.errors import ConfigError
+from drcc_torch.workflow import preflight
 from drcc_torch.workflow.config import build_experiment, build_logger
 from drcc_torch.workflow.loggers import NullLogger
 
@@ -40,12 +44,17 @@ CASES = [
     ("progress=abc", "progress"),
     ("seed=-1", "seed"),
     ("sim.dtype=float16", "sim.dtype"),
+    ("sim.dt=0.03", "sim.dt"),  # 0.05 / 0.03: not a whole number of steps
+    ("+sim.tfinal=2", "sim.tfinal"),
+    ("device=meta", "device"),
+    ("batch.size=1000000000", "batch.size"),
 ]
 
 # (overrides, key): built in-process; a component names its argument, the builder its config key
 BUILT = [
     (["system.gravity=abc"], "system.gravity"),
     (["critic=polynomial", "critic.degree=3"], "critic.degree"),
+    (["critic=polynomial", "critic.init_higher=inf"], "critic.init_higher"),
     (["critic=mlp", "critic.hidden=[16,0]"], "critic.hidden"),
     (["critic=polynomial", "init.weights=[1,2]"], "init.weights"),
     (["experiment=vl2010", "excitation.amplitude=abc"], "excitation.amplitude"),
@@ -57,6 +66,55 @@ BUILT = [
     (["cost.coupling_gain=0"], "cost.coupling_gain"),
     (["cost.coupling_gain=abc"], "cost.coupling_gain"),
     (["+sim.extra=1", "sim.dt=100"], "sim.dt"),
+    # every constant finite (inf, nan)
+    (["learning.alpha=inf"], "learning.alpha"),
+    (["learning.alpha=nan"], "learning.alpha"),
+    (["learning.projection=inf"], "learning.projection"),
+    (["learning.weight_bound=inf"], "learning.weight_bound"),
+    (["learning=least_squares", "learning.eta=inf"], "learning.eta"),
+    (["learning=least_squares", "learning.nu=nan"], "learning.nu"),
+    (["learning=least_squares", "learning.beta=inf"], "learning.beta"),
+    (["learning=least_squares", "learning.gain_init=inf"], "learning.gain_init"),
+    (["learning=least_squares", "learning.gain_bound=nan"], "learning.gain_bound"),
+    (["learning=extrapolation", "learning.radius=inf"], "learning.radius"),
+    (["learning=extrapolation", "learning.eta_points=inf"], "learning.eta_points"),
+    (["learning=adam", "learning.lr=inf"], "learning.lr"),
+    (["learning=adam", "learning.eps=nan"], "learning.eps"),
+    (["experiment=vl2010", "excitation.amplitude=nan"], "excitation.amplitude"),
+    (["experiment=vl2010", "excitation.amplitude=inf"], "excitation.amplitude"),
+    (["experiment=vl2010", "excitation.t_end=nan"], "excitation.t_end"),
+    (["system.gravity=inf"], "system.gravity"),
+    (["system.damping=nan"], "system.damping"),
+    (["system.gain=[0.1,inf,0.1]"], "system.gain"),
+    (["system=linear", "system.A=[[0,nan],[0,0]]"], "system.A"),
+    (["leader=linear", "leader.S=[[0,inf],[-1,0]]"], "leader.S"),
+    (["leader=linear", "leader.initial=[nan,0]"], "leader.initial"),
+    (["uncertainty.scale=nan"], "uncertainty.scale"),
+    (["uncertainty.scale=[1,inf]"], "uncertainty.scale"),
+    (["uncertainty.bound_scale=inf"], "uncertainty.bound_scale"),
+    (["uncertainty.bound_scale=-1"], "uncertainty.bound_scale"),
+    (["cost.Q=[[1,0],[0,inf]]"], "cost.Q"),
+    (["cost.R_self=nan"], "cost.R_self"),
+    (["cost.discount=inf"], "cost.discount"),
+    (["init.state=[-inf,inf]"], "init.state"),
+    (["init.state=[0,nan]"], "init.state"),
+    (["init.state=[[0.5,0],[inf,0.5],[1,-0.5]]"], "init.state"),
+    (["init.weights=inf"], "init.weights"),
+    (["init.weights=[1,nan,1]"], "init.weights"),
+    (["critic=mlp", "init.weights=nan"], "init.weights"),  # checked even where the critic does not read it
+    # devices that hold no numbers or that this machine lacks
+    (["device=meta"], "device"),
+    (["device=foo"], "device"),
+    (["device=cuda:99"], "device"),
+    # the horizon: a whole number of steps
+    (["sim.t_final=1", "sim.dt=0.6"], "sim.dt"),
+    # keys a group does not know (typos added with +)
+    (["+sim.tfinal=2"], "sim.tfinal"),
+    (["+metrics.settle=1"], "metrics.settle"),
+    (["+batch.sise=2"], "batch.sise"),
+    (["+init.stat=[-1,1]"], "init.stat"),
+    (["+ablation.frozn=true"], "ablation.frozn"),
+    (["+sead=1"], "sead"),
 ]
 
 
@@ -84,6 +142,93 @@ def test_bad_value_names_the_config_key(overrides: list[str], key: str) -> None:
     with pytest.raises(ConfigError) as err:
         build_experiment(make_cfg(overrides))
     assert err.value.key == key, err.value
+
+
+def _error(overrides: list[str]) -> ConfigError:
+    with pytest.raises(ConfigError) as err:
+        build_experiment(make_cfg(overrides))
+    return err.value
+
+
+def test_a_dt_that_does_not_divide_t_final_names_the_nearest_that_do() -> None:
+    err = _error(["sim.t_final=1", "sim.dt=0.6"])  # ran to 1.2 before (the steps rounded up)
+    assert err.key == "sim.dt"
+    assert "0.5 (2 steps)" in err.message and "1 (1 step)" in err.message, err
+
+
+@pytest.mark.parametrize("overrides", [
+    ["sim.t_final=0.3", "sim.dt=0.1"],  # 2.9999999999999996 steps: within the tolerance
+    ["sim.t_final=0.6", "sim.dt=0.005"],
+    ["experiment=vl2010"],  # 150 / 0.01
+    ["experiment=paper"],  # 30 / 0.005
+    ["sim.t_final=0.5", "metrics.settle_time=10"],  # a settle_time beyond the horizon is allowed (documented)
+])
+def test_valid_horizons_still_build(overrides: list[str]) -> None:
+    exp = build_experiment(make_cfg(["batch.size=1", *overrides]))
+    s = exp.settings
+    assert abs(s.num_steps * s.dt - s.t_final) <= 1e-9 * s.t_final
+
+
+@pytest.mark.parametrize(("override", "suggestion"), [
+    ("+sim.tfinal=2", "sim.t_final"), ("+metrics.settle=1", "metrics.settle_time"), ("+sead=1", "seed"),
+    ("+tfinal=2", "sim.t_final"),
+])
+def test_an_unknown_key_suggests_the_close_one(override: str, suggestion: str) -> None:
+    err = _error([override])
+    assert err.key == override[1:].split("=")[0]
+    assert f"did you mean {suggestion}?" in err.message, err
+
+
+def test_the_groups_and_shipped_keys_are_known() -> None:
+    """Component groups, the settings groups and what conf/config.yaml declares are no unknown keys."""
+    exp = build_experiment(make_cfg(["experiment=vl2010", "critic=polynomial", "learning=extrapolation"]))
+    assert exp.batch_size == 1
+
+
+def test_a_batch_too_large_for_memory_fails_fast_naming_batch_size() -> None:
+    start = time.perf_counter()
+    err = _error(["batch.size=1000000000"])
+    assert time.perf_counter() - start < 5.0
+    assert err.key == "batch.size" and "GB" in err.message and "available" in err.message, err
+
+
+def test_the_memory_check_compares_with_the_available_memory(monkeypatch: pytest.MonkeyPatch) -> None:
+    build_experiment(make_cfg(["batch.size=2"]))  # fits
+    monkeypatch.setattr(preflight, "available_bytes", lambda device: 1000)
+    err = _error(["batch.size=2"])
+    assert err.key == "batch.size" and "1e-06 GB available" in err.message, err
+    monkeypatch.setattr(preflight, "available_bytes", lambda device: None)  # unknown: no check
+    build_experiment(make_cfg(["batch.size=2"]))
+
+
+def test_run_bytes_by_hand() -> None:
+    """B = 2, N = 3, n = 2, m = 1, p = 3, 11 recorded points, float64."""
+    size = preflight.RunSize(batch=2, agents=3, state_dim=2, input_dim=1, num_params=3, recorded=11)
+    got = preflight.run_bytes(size)
+    assert got.states == 2 * (2 * 3 * (2 + 3)) * 8 == 480  # STATE_COPIES · B·N·(n + p)
+    assert got.trajectory == 2 * 11 * (2 * 3 * (4 + 1 + 3 + 2) + 2 * 2) * 8 == 11264  # per point 60 + 4 values
+    assert got.gain == got.points == 0
+    assert got.total == 11744
+    both = preflight.run_bytes(dataclasses.replace(size, gain=True, points=4))
+    assert both.gain == 2 * (2 * 3 * 9) * 8 == 864  # STATE_COPIES · B·N·p²
+    assert both.points == 3 * 5 * (2 * 3 * 5) * 8 == 3600  # POINT_COPIES · (M + 1)·B·N·(n + p)
+    doubled = preflight.run_bytes(dataclasses.replace(size, ablation=True))
+    assert doubled.total == 2 * got.total  # the ablation doubles the batch
+    assert preflight.run_bytes(dataclasses.replace(size, itemsize=4)).total == got.total // 2  # float32
+    assert preflight.recorded_points(100, 10) == 11 and preflight.recorded_points(101, 10) == 12
+    assert preflight.recorded_points(5, 10) == 2
+    with pytest.raises(ConfigError) as err:
+        preflight.require_memory(size, torch.device("cpu"), available=11743)
+    assert err.value.key == "batch.size"
+    assert preflight.require_memory(size, torch.device("cpu"), available=11744).total == 11744
+
+
+def test_available_bytes_reads_meminfo(tmp_path: Path) -> None:
+    info = tmp_path / "meminfo"
+    info.write_text("MemTotal:       1000 kB\nMemFree:         100 kB\nMemAvailable:    300 kB\n")
+    assert preflight._meminfo_available(info) == 300 * 1024
+    assert preflight._meminfo_available(tmp_path / "absent") is None
+    assert preflight.available_bytes(torch.device("meta")) is None  # unknown: the check is skipped
 
 
 def test_logger_errors_name_the_config_key(tmp_path: Path) -> None:

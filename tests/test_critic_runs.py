@@ -11,6 +11,7 @@ import pytest
 import torch
 
 import drcc_torch
+from drcc_torch.errors import ConfigError
 from conftest import make_cfg, train
 from drcc_torch.workflow.config import build_experiment
 
@@ -39,7 +40,9 @@ def test_user_critic_by_target_learns_vl2010(tmp_path, monkeypatch):
     w = np.array(json.loads((out / "results.json").read_text())["critic_params"][0][0])
     np.testing.assert_allclose(w, [0.5, 1.0], atol=0.02)  # V* = 0.5 x1² + x2² has no cross term
     monkeypatch.syspath_prepend(str(work))  # the user's module must be importable to load the run back
-    run = drcc_torch.load_run(out)
+    with pytest.raises(ConfigError, match=r"critic._target_=my_critics.DiagonalCritic.*trust=\[my_critics\]"):
+        drcc_torch.load_run(out)  # a folder's own classes load only when trusted
+    run = drcc_torch.load_run(out, trust=["my_critics"])
     E = torch.tensor([[0.3, -0.2]], dtype=torch.float64)
     assert float(run.value(E)) == pytest.approx(w[0] * 0.09 + w[1] * 0.04)
 

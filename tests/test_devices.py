@@ -12,8 +12,15 @@ import pytest
 import torch
 
 from conftest import make_cfg
+from drcc_torch.workflow import settings
 from drcc_torch.workflow.config import build_experiment
 from drcc_torch.sim.state import joint_internal
+
+
+@pytest.fixture(autouse=True)
+def _meta_allowed(monkeypatch):
+    """``device=meta`` is refused from the command line (no run can compute there); here it stands in for CUDA."""
+    monkeypatch.setattr(settings, "DEVICE_TYPES", (*settings.DEVICE_TYPES, "meta"))
 
 CASES = {
     "paper": [],

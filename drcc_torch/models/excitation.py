@@ -38,7 +38,8 @@ class NoExcitation(Excitation):
 
 
 class SumOfSinusoids(Excitation):
-    """``amplitude · n(t)`` for ``t < t_end`` with the Vamvoudakis–Lewis signal (DESIGN §8)
+    """``amplitude · n(t)`` for ``t < t_end`` with the Vamvoudakis–Lewis signal (DESIGN §8); ``amplitude``
+    finite, ``t_end`` a number or ``inf`` (the whole run).
 
     ``n(t) = sin²t cos t + sin²2t cos 0.1t + sin²(−1.2t) cos 0.5t + sin⁵t``.
     """
@@ -50,6 +51,10 @@ class SumOfSinusoids(Excitation):
         for name, value in (("amplitude", amplitude), ("t_end", t_end)):
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ConfigError(name, f"must be a number, got {value!r}")
+        if not math.isfinite(amplitude):
+            raise ConfigError("amplitude", f"must be a finite number, got {amplitude!r}")
+        if math.isnan(t_end):
+            raise ConfigError("t_end", f"must be a number (inf: probe for the whole run), got {t_end!r}")
         self.amplitude = float(amplitude)
         self.t_end = float(t_end)
 

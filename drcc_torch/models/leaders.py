@@ -104,7 +104,7 @@ class LinearLeader(Leader):
     """An autonomous linear leader ``ẋ0 = S x0``, advanced by the same integrator as the followers.
 
     Args:
-        S: ``(n, n)``; initial: ``x0(0)``, ``(n,)``.
+        S: ``(n, n)``; initial: ``x0(0)``, ``(n,)``; every entry finite.
     """
 
     def __init__(self, S: Sequence[Sequence[float]], initial: Sequence[float]) -> None:
@@ -112,9 +112,13 @@ class LinearLeader(Leader):
         s = np.asarray(S, dtype=np.float64) if _numeric(S) else None
         if s is None or s.ndim != 2 or s.shape[0] != s.shape[1]:
             raise ConfigError("S", f"must be a square (n, n) matrix, got {S!r}")
+        if not np.all(np.isfinite(s)):
+            raise ConfigError("S", f"entries must be finite numbers, got {S!r}")
         x0 = np.asarray(initial, dtype=np.float64) if _numeric(initial) else None
         if x0 is None or x0.shape != (s.shape[0],):
             raise ConfigError("initial", f"must be a list of {s.shape[0]} numbers, got {initial!r}")
+        if not np.all(np.isfinite(x0)):
+            raise ConfigError("initial", f"entries must be finite numbers, got {initial!r}")
         self.state_dim = int(s.shape[0])
         self.register_buffer("S", torch.as_tensor(s))
         self.register_buffer("initial", torch.as_tensor(x0))

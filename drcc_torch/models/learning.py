@@ -26,6 +26,9 @@ class LearningLaw:
 
     discrete: bool = False
     learns: bool = True
+    #: whether the law integrates a ``p × p`` gain matrix per follower and batch element (:meth:`init_gain`;
+    #: the memory preflight counts it)
+    has_gain: bool = False
     include_gamma: bool = True
     regressor: str = "auto"
 
@@ -89,10 +92,8 @@ class NormalizedGradient(LearningLaw):
         self, alpha: float = 1.0, include_gamma: bool = True, regressor: str = "auto",
         projection: float | None = None, weight_bound: float | None = None,
     ) -> None:
-        if not is_number(alpha) or not alpha > 0:
-            raise ConfigError("alpha", f"must be a positive number, got {alpha!r}")
+        self.alpha = _positive("alpha", alpha)
         self._common(include_gamma, regressor, projection, weight_bound)
-        self.alpha = float(alpha)
 
     def param_rate(self, residual: torch.Tensor, regressor: Vec) -> Vec:
         """(23)."""
@@ -119,18 +120,16 @@ class Adam(LearningLaw):
     ) -> None:
         # ``alpha`` belongs to (23); accepted and unused so that experiments that set learning.alpha
         # (experiment=vl2010) still compose with learning=adam
-        if not is_number(lr) or not lr > 0:
-            raise ConfigError("lr", f"must be a positive number, got {lr!r}")
+        lr = _positive("lr", lr)
         try:
             b1, b2 = (float(b) for b in betas)
         except (TypeError, ValueError):
             raise ConfigError("betas", f"must be two numbers in [0, 1), got {betas!r}") from None
         if not (0 <= b1 < 1 and 0 <= b2 < 1):
             raise ConfigError("betas", f"must be two numbers in [0, 1), got {betas!r}")
-        if not is_number(eps) or not eps > 0:
-            raise ConfigError("eps", f"must be a positive number, got {eps!r}")
+        eps = _positive("eps", eps)
         self._common(include_gamma, regressor, projection, weight_bound)
-        self.lr, self.betas, self.eps = float(lr), (b1, b2), float(eps)
+        self.lr, self.betas, self.eps = lr, (b1, b2), eps
 
     def init_state(self, params: torch.Tensor) -> tuple[torch.Tensor, ...]:
         """``(m, v, count)``: first and second moments and the number of updates so far."""
@@ -193,6 +192,7 @@ class LeastSquares(LearningLaw):
     """
 
     eta_points: float = 0.0  # the extrapolated residuals' gain (:class:`Extrapolation`)
+    has_gain = True
 
     def __init__(
         self, eta: float = 1.0, nu: float = 0.005, beta: float = 1.0, gain_init: float = 1.0, gain_bound: float = 10.0,
@@ -290,12 +290,14 @@ class Extrapolation(LeastSquares):
 
 
 def _non_negative(key: str, value: object) -> float:
-    if not is_number(value) or not value >= 0:
-        raise ConfigError(key, f"must be a non-negative number, got {value!r}")
+    """``value`` as a float; a :class:`ConfigError` naming ``key`` unless it is a finite number ``≥ 0``."""
+    if not is_number(value) or not value >= 0:  # is_number: finite, so inf and nan are refused
+        raise ConfigError(key, f"must be a finite non-negative number, got {value!r}")
     return float(value)
 
 
 def _positive(key: str, value: object) -> float:
+    """``value`` as a float; a :class:`ConfigError` naming ``key`` unless it is a finite number ``> 0``."""
     if not is_number(value) or not value > 0:
-        raise ConfigError(key, f"must be a positive number, got {value!r}")
+        raise ConfigError(key, f"must be a finite positive number, got {value!r}")
     return float(value)

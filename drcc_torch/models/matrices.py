@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import numbers
 
 import numpy as np
@@ -60,5 +61,6 @@ def require_positive_definite(matrix: torch.Tensor, key: str, semi: bool = False
 
 
 def is_number(value: object) -> bool:
-    """A real number that is not a bool."""
-    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+    """A finite real number that is not a bool (``inf`` and ``nan`` are no setting's value: every caller
+    checks a config constant with it)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)

@@ -8,6 +8,8 @@ class derives the other. It enters the real plant (1) only; the learner sees it 
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch import nn
 
@@ -39,15 +41,17 @@ class PaperUncertainty(Uncertainty):
     def __init__(self, scale: float | list[float] = 1.0, bound_scale: float = 1.0) -> None:
         super().__init__()
         if isinstance(scale, (int, float)) and not isinstance(scale, bool):
+            if not math.isfinite(scale):
+                raise ConfigError("scale", f"must be a finite number, got {scale!r}")
             self.scale = float(scale)
         else:  # one scale per batch element: (B,), the state-first layout's last axis
             try:
                 self.register_buffer("scale", torch.as_tensor(scale, dtype=torch.float64).reshape(-1))
             except (TypeError, ValueError, RuntimeError):
                 raise ConfigError("scale", f"must be a number or a list (one per batch element), got {scale!r}") from None
-        if isinstance(bound_scale, bool) or not isinstance(bound_scale, (int, float)):
-            raise ConfigError("bound_scale", f"must be a number, got {bound_scale!r}")
-        self.bound_scale = float(bound_scale)
+            if not torch.is_tensor(scale) and not bool(torch.isfinite(self.scale).all()):  # (a tensor: tile_batch's)
+                raise ConfigError("scale", f"entries must be finite numbers, got {scale!r}")
+        self.bound_scale = _bound_scale(bound_scale)
 
     def tile_batch(self, count: int) -> "PaperUncertainty":
         """This uncertainty for ``count`` copies of the batch side by side (per-element scales repeated)."""
@@ -109,10 +113,19 @@ class RandomSinusoidalUncertainty(Uncertainty):
         self.register_buffer("rho", rho.T.contiguous())
         self.register_buffer("omega", omega.permute(2, 1, 0).contiguous())
         self.register_buffer("phase", phase.T.contiguous())
-        self.bound_scale = float(bound_scale)
+        self.bound_scale = _bound_scale(bound_scale)
 
     def perturbation_sf(self, x: Vec) -> Vec:
         return (self.rho * torch.sqrt(dot(x, x)) * torch.sin(dot(self.omega, x) + self.phase),)
 
     def bound_sf(self, x: Vec) -> torch.Tensor:
         return self.bound_scale * torch.sqrt(dot(x, x))
+
+
+def _bound_scale(value: object) -> float:
+    """``bound_scale`` of ``Π̄ = bound_scale·‖x‖``: a finite number ``≥ 0`` (a bound is not negative)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError("bound_scale", f"must be a number, got {value!r}")
+    if not math.isfinite(value) or value < 0:
+        raise ConfigError("bound_scale", f"must be a finite non-negative number, got {value!r}")
+    return float(value)

@@ -15,7 +15,7 @@ from drcc_torch.sim.field import ClosedLoop, Signals
 from drcc_torch.errors import ConfigError
 from drcc_torch.sim.integrators import Integrator
 from drcc_torch.models.matrices import is_number
-from drcc_torch.sim.rollout import Rollout, SimSettings, simulate
+from drcc_torch.sim.rollout import Control, Rollout, SimSettings, simulate
 from drcc_torch.sim.state import RunState, take
 
 __all__ = ["Experiment", "initial_states"]
@@ -113,6 +113,8 @@ class Experiment:
         on_log: Callable[[int, float, tuple[torch.Tensor, ...], Signals], None] | None = None,
         start: RunState | None = None,
         history: dict[str, torch.Tensor] | None = None,
+        control: Control | None = None,
+        on_snapshot: Callable[[Rollout], None] | None = None,
     ) -> Rollout:
         """Runs to ``settings.t_final`` from the initial conditions, or from ``start`` (a checkpoint).
 
@@ -121,7 +123,9 @@ class Experiment:
         those runs — as a second run instead where a component's per-element constants cannot be repeated
         for the doubled batch (it has no ``tile_batch``: :meth:`ClosedLoop.tiled`) — (``start`` then has ``2B`` elements: a checkpoint of such a run, learned half first; a
         ``start`` of ``B`` elements continues without the ablation). ``on_log`` sees the learned half; ``history``: the
-        checkpoint's ``Rollout.history`` when ``start`` continues a run (of ``start``'s batch size)."""
+        checkpoint's ``Rollout.history`` when ``start`` continues a run (of ``start``'s batch size).
+        ``control`` and ``on_snapshot``: :func:`~drcc_torch.sim.rollout.simulate`'s (snapshots are not taken
+        where the ablation runs as a second run; a stop ends both at the same time)."""
         B, law = self.batch_size, self.field.learning
         if start is None:
             y0 = self.initial_state()
@@ -129,19 +133,27 @@ class Experiment:
             if self.settings.frozen_ablation and law.learns:
                 start = start.cat(start)
         if start.batch_size == B:
-            return simulate(self.field, start, self.integrator, self.settings, on_log=on_log, history=history)
+            return simulate(self.field, start, self.integrator, self.settings, on_log=on_log, history=history,
+                            control=control, on_snapshot=on_snapshot)
         if start.batch_size != 2 * B or not law.learns:
             raise ValueError(f"Experiment.run: a start of {start.batch_size} elements for a batch of {B}")
         field_ = self.field.tiled(2).replace(learn_mask=torch.cat((torch.ones(B), torch.zeros(B))))
         if _evaluates(field_, start, self.settings.dt):
             log = None if on_log is None else (lambda k, t, y, sig: on_log(k, t, *take((y, sig), slice(0, B))))
-            return simulate(field_, start, self.integrator, self.settings, on_log=log, history=history).split(B)
+            snap = None if on_snapshot is None else (lambda r: on_snapshot(r.split(B)))
+            return simulate(field_, start, self.integrator, self.settings, on_log=log, history=history,
+                            control=control, on_snapshot=snap).split(B)
         # a component's per-element constants do not stretch to the doubled batch (no tile_batch): two runs
         halves = [take(start, part) for part in (slice(0, B), slice(B, 2 * B))]
         hist = [take(history, part) for part in (slice(0, B), slice(B, 2 * B))]
-        rollout = simulate(self.field, halves[0], self.integrator, self.settings, on_log=on_log, history=hist[0])
+        stop_only = None if control is None else (lambda k, t: "stop" if control(k, t) == "stop" else None)
+        rollout = simulate(self.field, halves[0], self.integrator, self.settings, on_log=on_log, history=hist[0],
+                           control=stop_only)
         frozen = self.frozen()
-        rollout.frozen = simulate(frozen.field, halves[1], self.integrator, self.settings, history=hist[1])
+        settings = self.settings
+        if rollout.stats["stopped"]:  # the frozen half ends where the learned one stopped
+            settings = dataclasses.replace(settings, t_final=rollout.final.step * settings.dt)
+        rollout.frozen = simulate(frozen.field, halves[1], self.integrator, settings, history=hist[1])
         return rollout
 
     def replace(self, **changes: Any) -> "Experiment":

@@ -24,7 +24,7 @@ from drcc_torch.sim.recorder import TRAJECTORY_KEYS, Recorder
 from drcc_torch.sim.state import RunState, take
 from drcc_torch.sim.stepper import Stepper
 
-__all__ = ["Rollout", "SimSettings", "simulate", "TRAJECTORY_KEYS"]
+__all__ = ["Control", "Rollout", "SimSettings", "simulate", "TRAJECTORY_KEYS"]
 
 
 @dataclass
@@ -110,6 +110,12 @@ class Rollout:
 
 
 
+#: asked at every recorded step ``k`` (time ``t``) after the first: ``None`` to go on, ``"snapshot"`` for
+#: a :class:`Rollout` of the run so far (passed to ``on_snapshot``; the run goes on), ``"stop"`` to end the
+#: run there (its rollout then ends at ``t``: a checkpoint to continue from)
+Control = Callable[[int, float], "str | None"]
+
+
 def simulate(
     field_: ClosedLoop,
     start: RunState,
@@ -117,6 +123,8 @@ def simulate(
     settings: SimSettings,
     on_log: Callable[[int, float, tuple[torch.Tensor, ...], Signals], None] | None = None,
     history: dict[str, torch.Tensor] | None = None,
+    control: Control | None = None,
+    on_snapshot: Callable[["Rollout"], None] | None = None,
 ) -> Rollout:
     """Runs the closed loop from ``start`` (public layout, integrator step ``start.step``) to step
     ``settings.num_steps``.
@@ -132,6 +140,10 @@ def simulate(
         history: what the run being continued accumulated (its ``Rollout.history``: the parameters
             ``θ(0)`` of ``weight_travel``, the sums of :class:`~drcc_torch.sim.diagnostics.Diagnostics`);
             default: none, ``θ(0)`` being ``start``'s.
+        control: :data:`Control`, asked at every recorded step (interruption, periodic checkpoints); a
+            stopped or snapshot rollout continued with ``start=rollout.final, history=rollout.history``
+            gives the uninterrupted run's numbers. ``stats["stopped"]`` says whether the run was stopped.
+        on_snapshot: receives the rollouts ``control`` asks for.
     """
     steps, dt, every = settings.num_steps, float(settings.dt), settings.log_every
     k0 = start.step
@@ -150,56 +162,74 @@ def simulate(
     settle_step = max(0, math.ceil(settings.settle_time / dt - 1e-9))
     cost_settle = None if history is None else history.get("cost_settle")
     wall0 = time.perf_counter()
+
+    def finish(s, end: int, snapshot: bool) -> Rollout:
+        """The rollout of the run so far, ending at step ``end`` (the state ``s``); a snapshot leaves the
+        recorder as it was (the run records this point again)."""
+        _, sig = field_(end * dt, s.y)
+        hook, record.on_log = record.on_log, (None if snapshot else record.on_log)
+        record(end, end * dt, s.y, sig)
+        record.on_log = hook
+        trajectory = record.trajectory()
+        if snapshot:
+            record.count -= 1
+        diagnose(end * dt, s.y, sig, last=True)  # the Gram sum leaves the last point out: no double count
+        track = tracking_error(s.y[0], sig.x0)
+        if end * dt >= settings.settle_time - 1e-12:
+            s = s._replace(track_max=torch.maximum(s.track_max, track))
+        final = s.public()
+        settled = cost_settle
+        if end <= settle_step:  # the run ends before metrics.settle_time: no running cost yet
+            settled = final.y[3][..., 2]
+        elif settled is None:  # continued past it from a checkpoint older than the running cost
+            settled = torch.zeros_like(final.track_max)
+        wall = time.perf_counter() - wall0
+        q = final.y[3]
+        metrics = {
+            "tracking_error_final": flip(track),
+            "consensus_error_final": flip(torch.sqrt(dot(sig.error, sig.error))),
+            "tracking_error_max_after_settle": final.track_max,
+            "iae": q[..., 0],
+            "control_energy": q[..., 1],
+            "running_cost": q[..., 2] - settled.to(q),  # ∫ r_i dt after metrics.settle_time, r_i the cost (7)
+            "hjb_residual_final": flip(sig.residual),
+            "bound_violation_rate": final.violations / max(end, 1),
+            "bound_excess_max": final.excess_max,
+            # share of steps at which a safeguard (learning.projection, learning.weight_bound) changed θ_i
+            "safeguard_rate": (final.clipped if final.clipped.numel() else torch.zeros_like(final.track_max)) / max(end, 1),
+            "weight_travel": torch.linalg.vector_norm(final.y[1] - origin, dim=-1),  # ‖θ_i(T) − θ_i(0)‖
+            **diagnose.metrics(),
+        }
+        return Rollout(
+            **trajectory,
+            final=final,
+            metrics=metrics,
+            history={"origin": origin.clone(), "cost_settle": settled.clone(), **diagnose.history()},
+            stats={
+                "steps": end - k0,
+                "evaluations": (end - k0) * integrator.stages + 1,
+                "wall_time_s": wall,
+                "agent_steps_per_s": B * N * (end - k0) / max(wall, 1e-12),
+                "stopped": end < steps,
+            },
+        )
+
     with torch.no_grad():
         s = start.internal()
         while s.step < steps:
             k = s.step
             if k == settle_step:
                 cost_settle = flip(s.y[3][2]).clone()
+            if control is not None and k > k0 and k % every == 0:
+                action = control(k, k * dt)
+                if action == "stop":
+                    return finish(s, k, snapshot=False)
+                if action == "snapshot" and on_snapshot is not None:
+                    on_snapshot(finish(s, k, snapshot=True))
             y_start = s.y
             n = min(every - k % every, steps - k)  # up to the next recorded step
             s, sig = stepper.chunk(s, settle_step - k if k < settle_step < k + n else n)
             if k % every == 0:
                 record(k, k * dt, y_start, sig)
                 diagnose(k * dt, y_start, sig)
-        _, sig = field_(steps * dt, s.y)
-        record(steps, steps * dt, s.y, sig)
-        diagnose(steps * dt, s.y, sig, last=True)
-        track = tracking_error(s.y[0], sig.x0)
-        if steps * dt >= settings.settle_time - 1e-12:
-            s = s._replace(track_max=torch.maximum(s.track_max, track))
-        final = s.public()
-        if steps <= settle_step:  # the run ends before metrics.settle_time: no running cost yet
-            cost_settle = final.y[3][..., 2]
-        elif cost_settle is None:  # continued past it from a checkpoint older than the running cost
-            cost_settle = torch.zeros_like(final.track_max)
-    wall = time.perf_counter() - wall0
-
-    q = final.y[3]
-    metrics = {
-        "tracking_error_final": flip(track),
-        "consensus_error_final": flip(torch.sqrt(dot(sig.error, sig.error))),
-        "tracking_error_max_after_settle": final.track_max,
-        "iae": q[..., 0],
-        "control_energy": q[..., 1],
-        "running_cost": q[..., 2] - cost_settle.to(q),  # ∫ r_i dt after metrics.settle_time, r_i the cost (7)
-        "hjb_residual_final": flip(sig.residual),
-        "bound_violation_rate": final.violations / max(steps, 1),
-        "bound_excess_max": final.excess_max,
-        # share of steps at which a safeguard (learning.projection, learning.weight_bound) changed θ_i
-        "safeguard_rate": (final.clipped if final.clipped.numel() else torch.zeros_like(final.track_max)) / max(steps, 1),
-        "weight_travel": torch.linalg.vector_norm(final.y[1] - origin, dim=-1),  # ‖θ_i(T) − θ_i(0)‖
-        **diagnose.metrics(),
-    }
-    return Rollout(
-        **record.trajectory(),
-        final=final,
-        metrics=metrics,
-        history={"origin": origin.clone(), "cost_settle": cost_settle.clone(), **diagnose.history()},
-        stats={
-            "steps": steps - k0,
-            "evaluations": (steps - k0) * integrator.stages + 1,
-            "wall_time_s": wall,
-            "agent_steps_per_s": B * N * (steps - k0) / max(wall, 1e-12),
-        },
-    )
+        return finish(s, steps, snapshot=False)

@@ -9,8 +9,8 @@
 
 from __future__ import annotations
 
-import json
 import os
+from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
 
@@ -22,7 +22,8 @@ from omegaconf import DictConfig, OmegaConf
 
 from drcc_torch.workflow.config import apply_runtime, build_experiment
 from drcc_torch.sim.experiment import Experiment
-from drcc_torch.workflow.io import read_checkpoint, upgrade_config
+from drcc_torch.workflow.io import read_checkpoint, read_results, upgrade_config
+from drcc_torch.workflow.trust import check_targets
 from drcc_torch.models.layout import public_call
 
 __all__ = ["compose", "compose_config", "config_dir", "load_run", "LoadedRun", "run_overrides"]
@@ -90,16 +91,17 @@ class LoadedRun:
         results: ``results.json`` as a dict.
     """
 
-    def __init__(self, run_dir: str | Path) -> None:
+    def __init__(self, run_dir: str | Path, trust: Sequence[str] = ()) -> None:
         self.run_dir = Path(run_dir)
         ckpt = read_checkpoint(self.run_dir)
         self.checkpoint = ckpt
-        self.experiment = build_experiment(OmegaConf.create(upgrade_config(ckpt["config"])))
+        config = upgrade_config(ckpt["config"])
+        check_targets(config, tuple(trust), f"run folder {self.run_dir}")
+        self.experiment = build_experiment(OmegaConf.create(config))
         self.experiment.field.critic.load_state_dict(ckpt["critic_state"], strict=False)
         field = self.experiment.field
         self.params = ckpt["params"].to(dtype=field.dtype, device=field.device)
-        results = self.run_dir / "results.json"
-        self.results = json.loads(results.read_text()) if results.is_file() else {}
+        self.results = read_results(self.run_dir) if (self.run_dir / "results.json").is_file() else {}
 
     @property
     def critic(self):
@@ -139,6 +141,8 @@ class LoadedRun:
         return public_call(policy, every_agent(E), every_agent(x), every_agent(theta), out_axes=1)[..., agent, :]
 
 
-def load_run(run_dir: str | Path) -> LoadedRun:
-    """Loads a run folder written by ``scripts/train.py``."""
-    return LoadedRun(run_dir)
+def load_run(run_dir: str | Path, trust: Sequence[str] = ()) -> LoadedRun:
+    """Loads a run folder written by ``scripts/train.py``. Its config may name the package's classes and
+    those of the ``trust`` modules only (``trust=["my_systems"]`` for a run of your own system): loading a
+    folder cannot run code it brings along (:mod:`drcc_torch.workflow.trust`)."""
+    return LoadedRun(run_dir, trust)

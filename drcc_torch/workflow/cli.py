@@ -19,14 +19,16 @@ from pathlib import Path
 import hydra
 import numpy as np
 from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from omegaconf import DictConfig
 
 from drcc_torch.errors import ConfigError
 from drcc_torch.workflow.api import compose_config, config_dir, run_overrides
-from drcc_torch.workflow.config import apply_runtime, build_experiment
-from drcc_torch.workflow.io import read_checkpoint
-from drcc_torch.workflow.summary import collect, format_table, write_csv
-from drcc_torch.workflow.train import fail, frozen_rollout, run_training
+from drcc_torch.workflow.config import apply_runtime, build_experiment, read_settings
+from drcc_torch.workflow.io import read_checkpoint, write_status
+from drcc_torch.workflow.summary import collect, format_table, problems, write_csv
+from drcc_torch.workflow.train import Interrupted, fail, frozen_rollout, run_training
+from drcc_torch.workflow.trust import check_targets
 
 __all__ = ["train_main", "evaluate_main", "summarize_main", "statistics"]
 
@@ -39,22 +41,60 @@ def _cwd_on_path() -> None:
 
 
 def _with_resumed_overrides(argv: list[str]) -> list[str]:
-    """``resume=DIR``: the continued run is composed from DIR's own overrides, then this command's."""
+    """``resume=DIR``: the continued run is composed from DIR's own overrides, then this command's. A
+    folder's overrides may not reach Hydra itself (``hydra.*``: callbacks, launchers run code)."""
     resume = [a for a in argv if a.startswith("resume=")]
-    if not resume or resume[-1] in ("resume=null", "resume="):
+    if not resume or resume[-1] in ("resume=null", "resume=", "resume=auto"):
         return argv
     run_dir = resume[-1].split("=", 1)[1]
     if not (Path(run_dir) / ".hydra" / "overrides.yaml").is_file():
         print(f"error: invalid config: resume: {run_dir} is not a run folder of scripts/train.py", file=sys.stderr)
         sys.exit(2)
-    previous, _ = run_overrides(run_dir)
+    try:
+        previous, _ = run_overrides(run_dir)
+    except Exception as exc:  # a damaged overrides.yaml
+        print(f"error: {run_dir}/.hydra/overrides.yaml: unreadable ({type(exc).__name__})", file=sys.stderr)
+        sys.exit(2)
+    hydra_keys = [o for o in previous if not isinstance(o, str) or o.lstrip("+~").startswith("hydra")]
+    if hydra_keys:
+        print(f"error: invalid config: resume: {run_dir} sets {hydra_keys[0]!r}, which a run folder may not; refused",
+              file=sys.stderr)
+        sys.exit(2)
     return argv[:1] + previous + argv[1:]
 
 
+def _check_composes(args: list[str]) -> None:
+    """A single run's overrides must compose (a typo such as ``sim.tfinal=2`` or ``critic=mpl``): one line and
+    status 2, as for any other config error, instead of Hydra's exit 1. Multiruns and Hydra's own flags
+    (``--help``, ``--cfg`` ...) are left to Hydra."""
+    if any(a.startswith("-") for a in args):
+        return
+    try:
+        compose_config(args)
+    except Exception as exc:  # Hydra's composition and override-parsing errors
+        lines = [line.strip() for line in str(exc).splitlines() if line.strip()][:2] or [type(exc).__name__]
+        print(f"error: invalid config: {' '.join(lines)}", file=sys.stderr)
+        sys.exit(2)
+
+
 def _train(cfg: DictConfig) -> None:
-    """Hydra's task function: one run into Hydra's output folder (module level, so launchers can pickle it)."""
+    """Hydra's task function: one run into Hydra's output folder (module level, so launchers can pickle it).
+
+    A config error ends a single run with one line and status 2; in a multirun it fails that job alone
+    (its folder's status.json says why) and the sweep goes on (:class:`~drcc_torch.workflow.sweep.SweepReport`
+    lists the failed jobs and exits 1 at the end)."""
     hc = HydraConfig.get()
-    run_training(cfg, Path(hc.runtime.output_dir), list(hc.overrides.task))
+    out_dir = Path(hc.runtime.output_dir)
+    try:
+        run_training(cfg, out_dir, list(hc.overrides.task))
+    except ConfigError as exc:
+        if hc.mode != RunMode.MULTIRUN:
+            fail(exc)
+        if exc.key != "hydra.run.dir":  # not another run's folder: say why in this job's
+            write_status(out_dir, "failed", reason=str(exc))
+        print(f"error: job {hc.job.num} ({' '.join(hc.overrides.task)}): {exc}", file=sys.stderr)
+    except Interrupted as exc:
+        sys.exit(exc.exit_code)
 
 
 def train_main() -> None:
@@ -70,6 +110,7 @@ def train_main() -> None:
     except FileNotFoundError as exc:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(2)
+    _check_composes(sys.argv[1:])
     hydra.main(version_base="1.3", config_path=conf, config_name="config")(_train)()
 
 
@@ -109,9 +150,16 @@ def evaluate_main(argv: list[str] | None = None) -> None:
             raise ConfigError("run_dir", str(exc)) from None
         previous, dirs = run_overrides(run_dir)
         cfg = compose_config(previous + ["logger=none", "progress=false"] + overrides, dirs)
+        check_targets(cfg, read_settings(cfg).top.trust, f"run folder {run_dir}")
+        try:
+            element = int(opts.get("element", 0))
+        except ValueError:
+            raise ConfigError("element", f"must be an integer, got {opts['element']!r}") from None
+        out = Path(opts.get("out", run_dir / "evaluation.json"))
+        if not out.parent.is_dir():
+            raise ConfigError("out", f"folder {out.parent} does not exist")
         apply_runtime(cfg)
         experiment = build_experiment(cfg)
-        element = int(opts.get("element", 0))
         params = ckpt["params"]
         if not 0 <= element < params.shape[0]:
             raise ConfigError("element", f"the run has {params.shape[0]} elements, got {element}")
@@ -128,7 +176,6 @@ def evaluate_main(argv: list[str] | None = None) -> None:
         if key != "diverged":
             print(f"{key:<34} {s['mean']:12.4e} {s['p95']:12.4e} {s['max']:12.4e}")
     print(f"diverged: {stats['diverged']['count']} of {B}")
-    out = Path(opts.get("out", run_dir / "evaluation.json"))
     out.write_text(json.dumps({"run_dir": str(run_dir), "element": element, "overrides": overrides, "statistics": stats}, indent=1))
     print(f"wrote {out}")
 
@@ -137,7 +184,8 @@ def evaluate_main(argv: list[str] | None = None) -> None:
 
 
 def summarize_main(argv: list[str] | None = None) -> None:
-    """Summarise a Hydra multirun: one row per job (overrides, final metrics, diverged); writes summary.csv."""
+    """Summarise a Hydra multirun: one row per job (overrides, final metrics, diverged); writes summary.csv.
+    Jobs that did not complete (failed, interrupted, running, damaged) are listed by folder; then exit 1."""
     ap = argparse.ArgumentParser(description=summarize_main.__doc__)
     ap.add_argument("sweep_dir", type=Path, help="the sweep folder (hydra.sweep.dir)")
     args = ap.parse_args(argv)
@@ -146,8 +194,10 @@ def summarize_main(argv: list[str] | None = None) -> None:
         sys.exit(2)
     rows = collect(args.sweep_dir)
     if not rows:
-        print(f"error: no results.json below {args.sweep_dir}", file=sys.stderr)
+        print(f"error: no job folders below {args.sweep_dir}", file=sys.stderr)
         sys.exit(2)
     print(format_table(rows))
     path = write_csv(rows, args.sweep_dir / "summary.csv")
     print(f"\n{len(rows)} jobs; wrote {path}")
+    if problems(rows):  # failed, interrupted, still running or damaged jobs: listed above
+        sys.exit(1)

@@ -36,8 +36,10 @@ from drcc_torch.sim.experiment import Experiment, initial_states
 from drcc_torch.sim.field import ClosedLoop, auto_regressor, auto_sparse
 from drcc_torch.sim.integrators import Integrator
 from drcc_torch.sim.rollout import SimSettings
+from drcc_torch.workflow.preflight import RunSize, recorded_points, require_memory
 from drcc_torch.workflow.settings import (
-    DTYPES, AblationConfig, BatchConfig, ConfigGroup, InitConfig, MetricsConfig, Settings, SimConfig, TopLevelConfig,
+    COMPONENT_GROUPS, DTYPES, AblationConfig, BatchConfig, CheckpointConfig, ConfigGroup, InitConfig, MetricsConfig,
+    Settings, SimConfig, TopLevelConfig,
 )
 
 __all__ = ["build_experiment", "build_logger", "read_settings", "apply_runtime", "DTYPES"]
@@ -59,17 +61,33 @@ def _get(cfg: DictConfig, key: str, default: Any = dataclasses.MISSING) -> Any:
     return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
 
 
+#: the settings groups, in the order they are read (the top level last)
+_GROUPS: tuple[type[ConfigGroup], ...] = (
+    SimConfig, MetricsConfig, BatchConfig, InitConfig, AblationConfig, CheckpointConfig, TopLevelConfig,
+)
+
+
 def _group(cfg: DictConfig, cls: type[G]) -> G:
-    """The settings dataclass ``cls`` of its config group, checked by its own construction."""
+    """The settings dataclass ``cls`` of its config group, checked by its own construction; then a key of
+    the group that ``cls`` does not know (a typo added with ``+``: ``+sim.tfinal=2``) is refused. At the top
+    level the other groups and the component groups are known keys too."""
     values = {f.name: _get(cfg, cls.key(f.name), f.default) for f in dataclasses.fields(cls)}
-    return cls(**values)
+    settings = cls(**values)
+    node = OmegaConf.select(cfg, cls.group) if cls.group else cfg
+    if isinstance(node, DictConfig):
+        groups = [g for g in _GROUPS if g.group]
+        others = () if cls.group else (*(g.group for g in groups), *COMPONENT_GROUPS)
+        nested = () if cls.group else [g.key(name) for g in groups for name in g.known_names()]
+        cls.refuse_unknown([str(k) for k in node.keys()], others, nested)
+    return settings
 
 
 def read_settings(cfg: DictConfig) -> Settings:
     """The plain settings of ``cfg`` (:mod:`drcc_torch.workflow.settings`), each key checked once."""
     return Settings(
         sim=_group(cfg, SimConfig), metrics=_group(cfg, MetricsConfig), batch=_group(cfg, BatchConfig),
-        init=_group(cfg, InitConfig), ablation=_group(cfg, AblationConfig), top=_group(cfg, TopLevelConfig),
+        init=_group(cfg, InitConfig), ablation=_group(cfg, AblationConfig), checkpoint=_group(cfg, CheckpointConfig),
+        top=_group(cfg, TopLevelConfig),
     )
 
 
@@ -166,8 +184,22 @@ def _sim_settings(s: Settings) -> SimSettings:
     )
 
 
+def _preflight(s: Settings, n: int, m: int, N: int, critic: Critic, learning: LearningLaw) -> None:
+    """Refuses (naming ``batch.size``) a run whose states and trajectory cannot fit in the memory of its
+    device (:mod:`drcc_torch.workflow.preflight`), before anything of the batch's size is allocated."""
+    settings = _sim_settings(s)
+    size = RunSize(
+        batch=s.batch.size, agents=N, state_dim=n, input_dim=m, num_params=int(critic.num_params),
+        recorded=recorded_points(settings.num_steps, settings.log_every), points=int(learning.points),
+        gain=learning.has_gain and learning.learns, ablation=settings.frozen_ablation and learning.learns,
+        itemsize=torch.empty((), dtype=s.sim.torch_dtype).element_size(),
+    )
+    require_memory(size, s.top.device)
+
+
 def build_experiment(cfg: DictConfig) -> Experiment:
-    """Builds the components named by ``cfg`` and the initial conditions of every batch element."""
+    """Builds the components named by ``cfg`` and the initial conditions of every batch element (after a
+    preflight check that the run fits in memory)."""
     s = read_settings(cfg)
     system = _instantiate(cfg, "system", expect=System)
     n, m = system.state_dim, system.input_dim
@@ -181,6 +213,7 @@ def build_experiment(cfg: DictConfig) -> Experiment:
     uncertainty = _instantiate(cfg, "uncertainty", known)
     excitation = _instantiate(cfg, "excitation", known)
     integrator = _instantiate(cfg, "integrator", expect=Integrator)
+    _preflight(s, n, m, N, critic, learning)
 
     field = ClosedLoop(
         system, topology, leader, critic, cost, learning, uncertainty, excitation,

@@ -1,21 +1,93 @@
-"""What a run leaves in its output folder (DESIGN §6): ``results.json``, ``trajectory.npz``, ``checkpoint.pt``."""
+"""What a run leaves in its output folder (DESIGN §6): ``results.json``, ``trajectory.npz``, ``checkpoint.pt``,
+``stats.json`` and ``status.json`` — each written to a temporary name and renamed (a reader sees the old
+file or the new one, never half of one), ``status.json`` last. Readers refuse damaged files in one line
+naming the file (:class:`RunFolderError`); checkpoints load with ``weights_only=True`` (tensors and plain
+data only: a checkpoint cannot run code)."""
 
 from __future__ import annotations
 
 import json
 import math
+import os
+import pickle
+import zipfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from drcc_torch.errors import ConfigError
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.sim.rollout import TRAJECTORY_KEYS, Rollout
 from drcc_torch.sim.state import RunState, concat
 
-__all__ = ["results_dict", "write_run", "read_checkpoint", "read_trajectory", "CHECKPOINT_VERSION"]
+__all__ = [
+    "results_dict", "write_run", "read_checkpoint", "read_trajectory", "read_results", "read_status",
+    "write_status", "write_json", "RunFolderError", "CHECKPOINT_VERSION", "STATUSES",
+]
 
 CHECKPOINT_VERSION = 1
+
+#: ``status.json``'s ``status``: a run folder is ``running`` from the run's start (periodic checkpoints
+#: included), then ``complete``, ``interrupted`` (SIGINT/SIGTERM: a checkpoint to resume from) or ``failed``
+STATUSES = ("running", "complete", "interrupted", "failed")
+
+
+class RunFolderError(ConfigError):
+    """A run folder's file is missing, damaged or refused; the message names the file."""
+
+
+def _strict(value: object) -> object:
+    """``value`` with non-finite floats as ``None`` (strict JSON has no NaN or Infinity)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _strict(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_strict(v) for v in value]
+    return value
+
+
+def _atomic(path: Path, write: Callable[[Path], None]) -> None:
+    """``write(tmp)`` to a temporary name beside ``path``, flushed to disk, then renamed onto ``path``."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        write(tmp)
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def write_json(path: str | Path, data: object) -> None:
+    """Strict JSON (non-finite numbers as ``null``), written atomically."""
+    text = json.dumps(_strict(data), indent=1, allow_nan=False)
+    _atomic(Path(path), lambda tmp: tmp.write_text(text))
+
+
+def write_status(out_dir: str | Path, status: str, reason: str | None = None, t: float | None = None,
+                 t_final: float | None = None) -> None:
+    """``status.json``: ``{"status", "reason", "t" (simulated time reached), "t_final"}``."""
+    if status not in STATUSES:
+        raise ValueError(f"status must be one of {STATUSES}, got {status!r}")
+    write_json(Path(out_dir) / "status.json", {"status": status, "reason": reason, "t": t, "t_final": t_final})
+
+
+def read_status(run_dir: str | Path) -> dict | None:
+    """``status.json`` of a run folder, ``None`` where there is none (folders of earlier versions)."""
+    path = Path(run_dir) / "status.json"
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise RunFolderError(str(path), f"unreadable ({exc})") from None
+    if not isinstance(data, dict) or data.get("status") not in STATUSES:
+        raise RunFolderError(str(path), f"not a drcc_torch status file (status must be one of {STATUSES})")
+    return data
 
 
 def results_dict(rollout: Rollout) -> dict:
@@ -33,8 +105,10 @@ def results_dict(rollout: Rollout) -> dict:
     }
 
 
-def write_run(out_dir: str | Path, experiment: Experiment, rollout: Rollout, previous: dict | None = None) -> dict[str, Path]:
-    """Writes DESIGN §6's files (and ``stats.json``, the timings) to ``out_dir``; returns their paths.
+def write_run(out_dir: str | Path, experiment: Experiment, rollout: Rollout, previous: dict | None = None,
+              status: str = "complete", reason: str | None = None) -> dict[str, Path]:
+    """Writes DESIGN §6's files (and ``stats.json``, the timings) to ``out_dir``, each atomically, then
+    ``status.json`` (``status``, ``reason``, the time reached); returns their paths.
 
     Args:
         previous: the trajectory of the run this one continues (``resume``); it is prepended.
@@ -42,46 +116,62 @@ def write_run(out_dir: str | Path, experiment: Experiment, rollout: Rollout, pre
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {name: out / f for name, f in (
-        ("results", "results.json"), ("trajectory", "trajectory.npz"), ("checkpoint", "checkpoint.pt"), ("stats", "stats.json"),
+        ("results", "results.json"), ("trajectory", "trajectory.npz"), ("checkpoint", "checkpoint.pt"),
+        ("stats", "stats.json"), ("status", "status.json"),
     )}
-    paths["results"].write_text(json.dumps(results_dict(rollout), indent=1))
-    paths["stats"].write_text(json.dumps(rollout.stats, indent=1))
+    write_json(paths["results"], results_dict(rollout))
+    write_json(paths["stats"], rollout.stats)
     traj = {k: v.cpu().numpy() for k, v in rollout.trajectory().items()}
     if previous is not None:
         # the previous run's last point is the resume time: off the log grid, or recorded again by this run
         keep = previous["t"] < previous["t"][-1] - 1e-12
         traj = {k: np.concatenate((previous[k][keep], traj[k])) for k in TRAJECTORY_KEYS}
-    np.savez_compressed(paths["trajectory"], **traj)
+
+    def save_npz(tmp: Path) -> None:
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **traj)
+
+    _atomic(paths["trajectory"], save_npz)
     critic = experiment.field.critic
-    torch.save(
-        {
-            "version": CHECKPOINT_VERSION,
-            "config": experiment.config,
-            "critic_class": f"{type(critic).__module__}.{type(critic).__qualname__}",
-            "critic_state": critic.state_dict(),
-            "params": rollout.final_params.cpu(),
-            "state": rollout.final_state.cpu(),
-            "t": float(rollout.t[-1]),
-            "dt": experiment.settings.dt,
-            "run_state": rollout.final.to("cpu").to_dict(),
-            # the frozen-critic ablation's elements, to continue them with the run (ablation.frozen)
-            "history": {k: v.cpu() for k, v in rollout.history.items()},
-            **({} if rollout.frozen is None else {
-                "frozen_run_state": rollout.frozen.final.to("cpu").to_dict(),
-                "frozen_history": {k: v.cpu() for k, v in rollout.frozen.history.items()},
-            }),
-        },
-        paths["checkpoint"],
-    )
+    checkpoint = {
+        "version": CHECKPOINT_VERSION,
+        "config": experiment.config,
+        "critic_class": f"{type(critic).__module__}.{type(critic).__qualname__}",
+        "critic_state": dict(critic.state_dict()),
+        "params": rollout.final_params.cpu(),
+        "state": rollout.final_state.cpu(),
+        "t": float(rollout.t[-1]),
+        "dt": experiment.settings.dt,
+        "run_state": rollout.final.to("cpu").to_dict(),
+        # the frozen-critic ablation's elements, to continue them with the run (ablation.frozen)
+        "history": {k: v.cpu() for k, v in rollout.history.items()},
+        **({} if rollout.frozen is None else {
+            "frozen_run_state": rollout.frozen.final.to("cpu").to_dict(),
+            "frozen_history": {k: v.cpu() for k, v in rollout.frozen.history.items()},
+        }),
+    }
+    _atomic(paths["checkpoint"], lambda tmp: torch.save(checkpoint, tmp))
+    write_status(out, status, reason, t=float(rollout.t[-1]), t_final=experiment.settings.num_steps * experiment.settings.dt)
     return paths
 
 
 def read_checkpoint(run_dir: str | Path) -> dict:
-    """Loads ``checkpoint.pt`` of a run folder (CPU tensors)."""
+    """Loads ``checkpoint.pt`` of a run folder (CPU tensors) with ``weights_only=True``: tensors and plain
+    data only, so a crafted checkpoint cannot run code; anything else is refused naming the file."""
     path = Path(run_dir) / "checkpoint.pt"
     if not path.is_file():
         raise FileNotFoundError(f"{run_dir}: no checkpoint.pt (is this a drcc_torch run folder?)")
-    return torch.load(path, map_location="cpu", weights_only=False)
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise RunFolderError(str(path), f"refused: holds more than tensors and plain data ({first[:160]})") from None
+    except (RuntimeError, EOFError, OSError, ValueError, zipfile.BadZipFile) as exc:
+        raise RunFolderError(str(path), f"damaged or not a checkpoint ({type(exc).__name__})") from None
+    missing = [k for k in ("config", "params", "run_state", "dt") if not isinstance(ckpt, dict) or k not in ckpt]
+    if missing:
+        raise RunFolderError(str(path), f"not a drcc_torch checkpoint (no {', '.join(missing)})")
+    return ckpt
 
 
 #: module paths of drcc_torch 0.1's flat layout, for the ``_target_`` of configs saved in older run folders
@@ -119,8 +209,33 @@ def upgrade_config(config: dict) -> dict:
 
 
 def read_trajectory(run_dir: str | Path) -> dict[str, np.ndarray]:
-    with np.load(Path(run_dir) / "trajectory.npz") as f:
-        return {k: f[k] for k in f.files}
+    """``trajectory.npz`` of a run folder, every key of :data:`TRAJECTORY_KEYS` present, or refused naming the file."""
+    path = Path(run_dir) / "trajectory.npz"
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            traj = {k: f[k] for k in f.files}
+    except FileNotFoundError:
+        raise RunFolderError(str(path), "missing") from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+        raise RunFolderError(str(path), f"damaged ({type(exc).__name__})") from None
+    missing = [k for k in TRAJECTORY_KEYS if k not in traj]
+    if missing:
+        raise RunFolderError(str(path), f"incomplete: no {', '.join(missing)}")
+    return traj
+
+
+def read_results(run_dir: str | Path) -> dict:
+    """``results.json`` of a run folder (``null`` where a number was not finite), or refused naming the file."""
+    path = Path(run_dir) / "results.json"
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise RunFolderError(str(path), "missing") from None
+    except (OSError, ValueError) as exc:
+        raise RunFolderError(str(path), f"damaged ({exc})") from None
+    if not isinstance(data, dict) or "metrics" not in data:
+        raise RunFolderError(str(path), "not a drcc_torch results file (no metrics)")
+    return data
 
 
 def run_state_from_checkpoint(

@@ -5,24 +5,33 @@
 own fields on construction and raises a :class:`~drcc_torch.errors.ConfigError` naming the full key
 (``sim.dt``, ``seed``); :func:`drcc_torch.workflow.config.read_settings` builds them from a config. The
 defaults live in ``conf/config.yaml`` only: a key missing from the config is an error, except
-``progress`` and ``resume``, which a hand-made config may leave out.
+``progress`` and ``resume``, which a hand-made config may leave out. A key that a group does not know (a
+typo added with ``+``: ``+sim.tfinal=2``) is an error too, with the closest known key suggested
+(:meth:`ConfigGroup.refuse_unknown`); known are the fields and what ``conf/config.yaml`` declares.
 """
 
 from __future__ import annotations
 
+import difflib
+import functools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, fields
+from importlib import resources
+from pathlib import Path
 from typing import Any, ClassVar
 
 import torch
+from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 from drcc_torch.errors import ConfigError
 from drcc_torch.models.matrices import is_number
 
 __all__ = [
     "DTYPES", "ConfigGroup", "SimConfig", "MetricsConfig", "BatchConfig", "InitConfig", "AblationConfig",
-    "TopLevelConfig", "Settings", "ABLATION_AUTO_MAX",
+    "TopLevelConfig", "CheckpointConfig", "Settings", "ABLATION_AUTO_MAX", "DEVICE_TYPES", "COMPONENT_GROUPS", "STEP_TOLERANCE",
+    "shipped_keys",
 ]
 
 #: ``ablation.frozen=auto`` runs the frozen-critic ablation up to this batch size (it doubles the batch, which
@@ -30,6 +39,18 @@ __all__ = [
 ABLATION_AUTO_MAX = 64
 
 DTYPES = {"float64": torch.float64, "float32": torch.float32}
+
+#: the device types a run may use (``device``): ``meta`` and the like hold no numbers
+DEVICE_TYPES = ("cpu", "cuda", "mps")
+
+#: the top-level keys that are component groups, built by :mod:`drcc_torch.workflow.config` (and Hydra's own)
+COMPONENT_GROUPS = (
+    "system", "topology", "leader", "critic", "cost", "learning", "uncertainty", "excitation", "integrator",
+    "logger", "hydra",
+)
+
+#: ``sim.t_final / sim.dt`` must be a whole number of steps to this relative tolerance
+STEP_TOLERANCE = 1e-9
 
 Check = Callable[[str, Any], Any]
 
@@ -84,24 +105,91 @@ def _dtype(key: str, value: Any) -> str:
     return value
 
 
+@functools.lru_cache(maxsize=1)
+def shipped_keys() -> dict[str, frozenset[str]]:
+    """The keys the package's ``conf/config.yaml`` declares: ``""`` the top level's, and each group's
+    (``"sim"``: ``t_final``, ``dt``, …). Keys read elsewhere than here (``overwrite``, ``checkpoint``) are
+    known through it; empty where the file cannot be read."""
+    try:
+        path = Path(str(resources.files("drcc_torch.conf"))) / "config.yaml"
+    except (ModuleNotFoundError, TypeError):
+        path = Path(__file__).resolve().parents[2] / "conf" / "config.yaml"
+    try:
+        node = OmegaConf.load(path)
+    except (OSError, OmegaConfBaseException):
+        return {}
+    if not isinstance(node, DictConfig):
+        return {}
+    tree = OmegaConf.to_container(node, resolve=False)  # keys only: Hydra's ${now:...} stays unresolved
+    keys = {"": frozenset(str(k) for k in tree if k != "defaults")}
+    keys.update({str(k): frozenset(str(c) for c in v) for k, v in tree.items() if isinstance(v, dict)})
+    return keys
+
+
 def _device(key: str, value: Any) -> torch.device:
+    """A device of :data:`DEVICE_TYPES` that this machine has (``cuda:1`` needs two GPUs)."""
+    allowed = f"allowed: {', '.join(DEVICE_TYPES)} (cuda:INDEX for one of several GPUs)"
     try:
         device = torch.device(value)
+    except (RuntimeError, TypeError, ValueError):
+        raise ConfigError(key, f"{value!r} is not a device; {allowed}") from None
+    if device.type not in DEVICE_TYPES:
+        raise ConfigError(key, f"cannot run on {device.type!r}; {allowed}")
+    if device.type == "cuda" and device.index is not None:
+        count = torch.cuda.device_count()
+        if device.index >= count:
+            raise ConfigError(key, f"cannot use {value!r}: this machine has {count} CUDA device(s)")
+    if device.type == "mps" and not torch.backends.mps.is_available():
+        raise ConfigError(key, f"cannot use {value!r}: MPS is not available on this machine")
+    try:
         torch.empty(0, device=device)
     except (RuntimeError, TypeError, AssertionError) as exc:
         raise ConfigError(key, f"cannot use device {value!r}: {str(exc).splitlines()[0]}") from None
     return device
 
 
+def _non_finite(value: Any) -> Any:
+    """The first number in ``value`` (a number, or lists and mappings of them) that is inf or nan, else None."""
+    if isinstance(value, dict):
+        value = list(value.values())
+    if isinstance(value, (list, tuple)):
+        for item in value:
+            bad = _non_finite(item)
+            if bad is not None:
+                return bad
+        return None
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and not math.isfinite(value):
+        return value
+    return None
+
+
+def _finite_entries(key: str, value: Any) -> Any:
+    """Every number in ``value`` finite; its shape is left to the reader (see :class:`InitConfig`)."""
+    bad = _non_finite(value)
+    if bad is not None:
+        raise ConfigError(key, f"entries must be finite numbers, got {bad!r} in {value!r}")
+    return value
+
+
 def _run_folder(key: str, value: Any) -> str | None:
     if value is not None and not isinstance(value, str):
-        raise ConfigError(key, f"must be null or a run folder, got {value!r}")
+        raise ConfigError(key, f"must be null, auto or a run folder, got {value!r}")
     return value
 
 
-def _checked_by_reader(key: str, value: Any) -> Any:
-    """A value whose check needs the sizes of the built components; its reader checks it (see the field)."""
-    return value
+def _modules(key: str, value: Any) -> tuple[str, ...]:
+    """A module name or a list of them (``trust``)."""
+    items = [] if value is None else [value] if isinstance(value, str) else value
+    if not isinstance(items, (list, tuple)) or not all(isinstance(v, str) and v.strip() for v in items):
+        raise ConfigError(key, f"must be a module name or a list of them, got {value!r}")
+    return tuple(v.strip() for v in items)
+
+
+def _seconds_or_off(key: str, value: Any) -> float | None:
+    """``null`` or 0: off; else a positive finite number of (simulated) seconds."""
+    if value is None:
+        return None
+    return _non_negative(key, value) or None
 
 
 def _setting(check: Check, **kw: Any) -> Any:
@@ -127,10 +215,36 @@ class ConfigGroup:
         """The config key of field ``name``."""
         return f"{cls.group}.{name}" if cls.group else name
 
+    @classmethod
+    def known_names(cls) -> list[str]:
+        """The names this group knows: its fields and what the package's ``conf/config.yaml`` declares in it
+        (:func:`shipped_keys`; keys other modules read, such as ``overwrite``)."""
+        return sorted({f.name for f in fields(cls)} | shipped_keys().get(cls.group, frozenset()))
+
+    @classmethod
+    def refuse_unknown(cls, present: Iterable[str], others: Iterable[str] = (), nested: Iterable[str] = ()) -> None:
+        """A :class:`ConfigError` naming the first key of ``present`` (the names in this group of a config)
+        that is neither one of :meth:`known_names` nor of ``others`` (at the top level: the groups); it
+        suggests the closest known name, else the closest of the full keys ``nested`` by their last part
+        (``+tfinal=2``: ``sim.t_final``)."""
+        known = sorted({*cls.known_names(), *others})
+        for name in present:
+            if name in known:
+                continue
+            close = [cls.key(k) for k in difflib.get_close_matches(name, known, n=1)]
+            if not close:
+                leaves = {k.rsplit(".", 1)[-1]: k for k in nested}
+                close = [leaves[k] for k in difflib.get_close_matches(name, list(leaves), n=1)]
+            hint = f"; did you mean {close[0]}?" if close else ""
+            if cls.group:
+                raise ConfigError(cls.key(name), f"is not a {cls.group} setting (known: {', '.join(known)}){hint}")
+            raise ConfigError(name, f"is not a top-level setting or config group (see conf/config.yaml){hint}")
+
 
 @dataclass
 class SimConfig(ConfigGroup):
-    """``sim``: the horizon ``t_final`` and step ``dt`` (both positive, ``dt ≤ t_final``), a recorded point
+    """``sim``: the horizon ``t_final`` and step ``dt`` (both positive, ``dt ≤ t_final``, ``t_final / dt``
+    a whole number of steps to :data:`STEP_TOLERANCE`), a recorded point
     every ``log_every`` steps, the ∞-norm ``divergence_bound`` that freezes a batch element,
     ``compile`` (``torch.compile`` the hot path), ``dtype`` (``float64`` | ``float32``) and ``sparse``
     (``auto`` | true | false: edge-list neighbour sums)."""
@@ -148,6 +262,15 @@ class SimConfig(ConfigGroup):
         super().__post_init__()
         if self.dt > self.t_final:
             raise ConfigError(self.key("dt"), f"must not exceed sim.t_final ({self.t_final}), got {self.dt}")
+        steps = self.t_final / self.dt  # the run takes round(steps) steps: refuse one that would miss t_final
+        if abs(steps - round(steps)) > STEP_TOLERANCE * steps:
+            fewer, more = math.floor(steps), math.ceil(steps)
+            raise ConfigError(
+                self.key("dt"),
+                f"must divide sim.t_final ({self.t_final:g}) into a whole number of steps, got {self.dt:g} "
+                f"({steps:.6g} steps); the nearest that do: {self.t_final / more:.6g} ({more} steps) or "
+                f"{self.t_final / fewer:.6g} ({fewer} step{'s' if fewer > 1 else ''})",
+            )
 
     @property
     def torch_dtype(self) -> torch.dtype:
@@ -156,7 +279,12 @@ class SimConfig(ConfigGroup):
 
 @dataclass
 class MetricsConfig(ConfigGroup):
-    """``metrics``: ``settle_time``, the start of the window of ``tracking_error_max_after_settle``."""
+    """``metrics``: ``settle_time``, the start of the window of ``tracking_error_max_after_settle`` and of
+    ``running_cost``.
+
+    A ``settle_time`` beyond ``sim.t_final`` is allowed (short test and smoke runs keep the default 10 s):
+    the window is then empty, and both metrics read 0.
+    """
 
     group: ClassVar[str] = "metrics"
     settle_time: float = _setting(_non_negative)
@@ -174,13 +302,14 @@ class BatchConfig(ConfigGroup):
 class InitConfig(ConfigGroup):
     """``init``: the critic's initial ``weights`` (a scalar, a list of length ``p`` or an ``(N, p)`` nested
     list) and the followers' initial ``state`` (an ``(N, n)`` or ``(B, N, n)`` list, or a range
-    ``[low, high]``). Their shapes depend on the built components, so each is checked once by its reader:
-    ``weights`` by the critic it is interpolated into (``init_weights: ${init.weights}``), ``state`` by
+    ``[low, high]``). Every number in them must be finite (checked here: an infinite range would draw nan).
+    Their shapes depend on the built components, so each is checked once by its reader: ``weights`` by the
+    critic it is interpolated into (``init_weights: ${init.weights}``), ``state`` by
     :func:`~drcc_torch.sim.experiment.initial_states`."""
 
     group: ClassVar[str] = "init"
-    weights: Any = _setting(_checked_by_reader)
-    state: Any = _setting(_checked_by_reader)
+    weights: Any = _setting(_finite_entries)
+    state: Any = _setting(_finite_entries)
 
 
 @dataclass
@@ -199,7 +328,7 @@ class AblationConfig(ConfigGroup):
 
 @dataclass
 class TopLevelConfig(ConfigGroup):
-    """The top-level keys: ``seed`` (≥ 0), ``device`` (any device torch can create tensors on),
+    """The top-level keys: ``seed`` (≥ 0), ``device`` (one of :data:`DEVICE_TYPES` that this machine has),
     ``torch_threads`` (≥ 1), ``progress`` (the progress bar) and ``resume`` (null, or a run folder to
     continue)."""
 
@@ -208,6 +337,17 @@ class TopLevelConfig(ConfigGroup):
     torch_threads: int = _setting(_integer(1))
     progress: bool = _setting(_flag, default=True)
     resume: str | None = _setting(_run_folder, default=None)
+    overwrite: bool = _setting(_flag, default=False)
+    trust: tuple[str, ...] = _setting(_modules, default=())
+
+
+@dataclass
+class CheckpointConfig(ConfigGroup):
+    """``checkpoint``: ``every``, the simulated seconds between checkpoints written during a run (``null``
+    or 0: only at the end). Missing from configs saved before it existed, hence a default."""
+
+    group: ClassVar[str] = "checkpoint"
+    every: float | None = _setting(_seconds_or_off, default=10.0)
 
 
 @dataclass(frozen=True)
@@ -219,4 +359,5 @@ class Settings:
     batch: BatchConfig
     init: InitConfig
     ablation: AblationConfig
+    checkpoint: CheckpointConfig
     top: TopLevelConfig

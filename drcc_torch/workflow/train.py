@@ -2,30 +2,94 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import sys
 from pathlib import Path
 
 import matplotlib.pyplot as plt
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from drcc_torch.workflow.config import apply_runtime, build_experiment, build_logger, read_settings
 from drcc_torch.errors import ConfigError
 from drcc_torch.sim.experiment import Experiment
-from drcc_torch.workflow.io import read_checkpoint, read_trajectory, run_state_from_checkpoint, write_run
+from drcc_torch.workflow.io import (
+    RunFolderError, read_checkpoint, read_status, read_trajectory, run_state_from_checkpoint, upgrade_config, write_run,
+    write_status,
+)
+from drcc_torch.workflow.trust import check_targets, config_diff
 from drcc_torch.workflow.plots import paper_figures
 from drcc_torch.workflow.progress import ProgressBar
 from drcc_torch.workflow.report import summary_table
 from drcc_torch.sim.rollout import Rollout
 from drcc_torch.sim.state import RunState, take
 
-__all__ = ["run_training", "fail", "final_metrics", "parse_overrides"]
+__all__ = ["run_training", "fail", "final_metrics", "parse_overrides", "Interrupted", "RESUMABLE_KEYS"]
+
+#: keys a continued run (``resume=``) may set differently from the run it continues
+RESUMABLE_KEYS = ("sim.t_final", "sim.compile", "resume", "progress", "logger", "torch_threads", "overwrite", "trust",
+                  "checkpoint", "hydra")
 
 
 def fail(error: ConfigError) -> None:
-    """Prints a one-line error naming the key and exits with status 2 (no traceback)."""
-    print(f"error: invalid config: {error}", file=sys.stderr)
+    """Prints a one-line error naming the key (or the file) and exits with status 2 (no traceback)."""
+    kind = "" if isinstance(error, RunFolderError) else "invalid config: "
+    print(f"error: {kind}{error}", file=sys.stderr)
     sys.exit(2)
+
+
+class Interrupted(Exception):
+    """A run stopped by a signal after writing its checkpoint; ``exit_code`` is ``128 + signal``."""
+
+    def __init__(self, signum: int, message: str) -> None:
+        super().__init__(message)
+        self.signum = signum
+        self.exit_code = 128 + signum
+
+
+class _Signals:
+    """SIGINT and SIGTERM (and SIGUSR2 where a launcher such as submitit handles it) set a flag that the
+    run reads at its next recorded step; the previous handlers come back on exit."""
+
+    NAMES = ("SIGINT", "SIGTERM", "SIGUSR2")
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+        self.previous: dict[int, object] = {}
+
+    def __enter__(self) -> "_Signals":
+        if threading_main():
+            for name in self.NAMES:
+                sig = getattr(signal, name, None)
+                if sig is None:
+                    continue
+                prev = signal.getsignal(sig)
+                if name == "SIGUSR2" and not callable(prev):
+                    continue  # only where someone (submitit) listens for it
+                self.previous[sig] = prev
+                signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum: int, frame: object) -> None:
+        if self.received is not None and signum == signal.SIGINT:
+            raise KeyboardInterrupt  # a second Ctrl-C: stop now
+        self.received = signum
+
+    def chained(self) -> object | None:
+        """The handler the received signal had before the run (submitit's requeue), if it is a function."""
+        prev = self.previous.get(self.received) if self.received is not None else None
+        return prev if callable(prev) and prev not in (signal.default_int_handler,) else None
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, prev in self.previous.items():
+            signal.signal(sig, prev)
+
+
+def threading_main() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
 
 
 def parse_overrides(overrides: list[str]) -> dict[str, object]:
@@ -77,11 +141,15 @@ def _resume_point(resume: str | None, experiment: Experiment) -> tuple[RunState 
         ckpt = read_checkpoint(resume)
     except FileNotFoundError as exc:
         raise ConfigError("resume", str(exc)) from None
+    _same_run(resume, upgrade_config(ckpt["config"]))
     f = experiment.field
     start, history = run_state_from_checkpoint(ckpt, f.device, f.dtype)
     B = experiment.batch_size
     if start.batch_size == 2 * B and not (experiment.settings.frozen_ablation and f.learning.learns):
         start, history = take((start, history), slice(0, B))  # the run without its ablation
+    if start.step > experiment.settings.num_steps:
+        raise ConfigError("sim.t_final", f"the run to continue is already at t = {start.step * experiment.settings.dt:g} s, "
+                                         f"beyond {experiment.settings.num_steps * experiment.settings.dt:g}")
     x, params = start.y[0][:B], start.y[1][:B]
     if x.shape != experiment.x_init.shape or params.shape != experiment.params_init.shape:
         raise ConfigError("resume", f"checkpoint shapes {tuple(x.shape)}, {tuple(params.shape)} do not match this config")
@@ -90,27 +158,131 @@ def _resume_point(resume: str | None, experiment: Experiment) -> tuple[RunState 
     return start, history, read_trajectory(resume)
 
 
+def _same_run(run_dir: str, saved: dict) -> None:
+    """Refuses a folder whose checkpoint was made with other settings than its ``.hydra/config.yaml``
+    (two runs written into one folder), naming the differing keys; options added since are not compared."""
+    path = Path(run_dir) / ".hydra" / "config.yaml"
+    if not path.is_file():
+        return
+    try:
+        folder = OmegaConf.to_container(OmegaConf.load(path), resolve=True)
+    except Exception:  # an interpolation that needs Hydra's runtime: compare what is written
+        folder = OmegaConf.to_container(OmegaConf.load(path), resolve=False)
+    differ = [k for k in config_diff(saved, folder, ignore=RESUMABLE_KEYS) if _in_both(saved, folder, k)]
+    if differ:
+        shown = ", ".join(differ[:6]) + (f" (and {len(differ) - 6} more)" if len(differ) > 6 else "")
+        raise ConfigError("resume", f"{run_dir} mixes two runs: its checkpoint was made with other values of {shown} "
+                                    "than its .hydra/config.yaml")
+
+
+def _in_both(a: dict, b: dict, key: str) -> bool:
+    """Whether the dotted ``key`` exists in both configs (options added since a checkpoint are not compared)."""
+    for part in key.split("."):
+        if not (isinstance(a, dict) and isinstance(b, dict) and part in a and part in b):
+            return False
+        a, b = a[part], b[part]
+    return True
+
+
+def _claim(out_dir: Path, overwrite: bool) -> None:
+    """Refuses a folder that holds a run (``status.json``, ``results.json`` or ``checkpoint.pt``) unless
+    ``overwrite``; creates ``status.json`` exclusively, so two runs started into one folder cannot both own it."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    held = [f for f in ("status.json", "results.json", "checkpoint.pt") if (out_dir / f).exists()]
+    refusal = ConfigError("hydra.run.dir", f"{out_dir} already holds a run ({held[0] if held else 'status.json'}); "
+                                           "choose another folder or pass overwrite=true")
+    if held and not overwrite:
+        raise refusal
+    if not held:
+        try:
+            os.close(os.open(out_dir / "status.json", os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+        except FileExistsError:
+            raise refusal from None
+
+
 def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = None) -> dict:
     """Builds the experiment of ``cfg``, runs it (or continues ``resume``), writes DESIGN §6's files to
     ``out_dir``, logs to TensorBoard and prints the table."""
+    settings_ = read_settings(cfg)
+    top, every, overwrite = settings_.top, settings_.checkpoint.every, settings_.top.overwrite
+    apply_runtime(cfg)
+    out_dir = Path(out_dir)
+    resume, in_place = top.resume, False
+    if resume == "auto":  # continue this folder's own unfinished run (a requeued job), else start afresh
+        status = read_status(out_dir) if out_dir.is_dir() else None
+        in_place = bool(status) and status["status"] in ("running", "interrupted") and (out_dir / "checkpoint.pt").is_file()
+        resume = str(out_dir) if in_place else None
+    elif resume is not None:  # the config holds the resumed folder's overrides: its classes must be trusted
+        check_targets(cfg, top.trust, f"run folder {resume}")
+    experiment = build_experiment(cfg)
+    start, history, previous = _resume_point(resume, experiment)
+    _claim(out_dir, overwrite or in_place)
+    settings = experiment.settings
+    t_final = settings.num_steps * settings.dt
+    write_status(out_dir, "running", t=None if start is None else start.step * settings.dt, t_final=t_final)
     try:
-        top = read_settings(cfg).top
-        apply_runtime(cfg)
-        experiment = build_experiment(cfg)
-        start, history, previous = _resume_point(top.resume, experiment)
         logger = _logger(cfg, out_dir, experiment)
-    except ConfigError as exc:
-        fail(exc)
-    bar = ProgressBar(experiment.settings.num_steps * experiment.settings.dt, enabled=top.progress)
+        bar = ProgressBar(t_final, enabled=top.progress)
 
-    def on_log(k: int, t: float, y: tuple, s) -> None:
-        bar(k, t, y, s)
-        logger(k, t, y, s)
+        def on_log(k: int, t: float, y: tuple, s) -> None:
+            bar(k, t, y, s)
+            logger(k, t, y, s)
 
-    rollout = experiment.run(on_log=on_log, start=start, history=history)
-    bar.close()
-    paths = write_run(out_dir, experiment, rollout, previous=previous)
+        due = [every] if every else None
 
+        def control(k: int, t: float) -> str | None:
+            if signals.received is not None:
+                return "stop"
+            if due is not None and t >= due[0] - 1e-9:
+                while due[0] <= t + 1e-9:
+                    due[0] += every
+                return "snapshot"
+            return None
+
+        def snapshot(partial: Rollout) -> None:
+            write_run(out_dir, experiment, partial, previous=previous, status="running", reason="periodic checkpoint")
+
+        with _Signals() as signals:
+            rollout = experiment.run(on_log=on_log, start=start, history=history, control=control, on_snapshot=snapshot)
+            bar.close()
+            if rollout.stats["stopped"]:
+                name = signal.Signals(signals.received).name
+                t = float(rollout.t[-1])
+                write_run(out_dir, experiment, rollout, previous=previous, status="interrupted",
+                          reason=f"{name} at t = {t:g} s of {t_final:g}")
+                logger.close()
+                print(f"interrupted by {name} at t = {t:g} s of {t_final:g}; checkpoint in {out_dir}\n"
+                      f"continue with: drcc-train resume={out_dir}", file=sys.stderr)
+                chained = signals.chained()
+                if chained is not None:  # a launcher's own handler (submitit requeues the job)
+                    chained(signals.received, None)
+                raise Interrupted(signals.received, f"interrupted by {name}")
+        paths = write_run(out_dir, experiment, rollout, previous=previous, status="running", reason="writing figures")
+        _report(cfg, out_dir, experiment, rollout, logger, overrides)
+    except Interrupted:
+        raise
+    except KeyboardInterrupt:  # a second Ctrl-C: no checkpoint at the stop (a periodic one may remain)
+        _mark(out_dir, "interrupted", "SIGINT twice: stopped at once", t_final)
+        raise
+    except BaseException as exc:
+        _mark(out_dir, "failed", f"{type(exc).__name__}: {exc}", t_final)
+        raise
+    write_status(out_dir, "complete", t=float(rollout.t[-1]), t_final=t_final)
+    s = rollout.stats
+    print(f"{s['steps']} steps in {s['wall_time_s']:.2f} s; results in {out_dir}")
+    return {"rollout": rollout, "paths": paths, "experiment": experiment}
+
+
+def _mark(out_dir: Path, status: str, reason: str, t_final: float) -> None:
+    """``status.json`` after a failure, as far as the disk still allows."""
+    try:
+        write_status(out_dir, status, reason=reason[:500], t_final=t_final)
+    except OSError:
+        pass
+
+
+def _report(cfg: DictConfig, out_dir: Path, experiment: Experiment, rollout: Rollout, logger, overrides: list[str] | None) -> None:
+    """Figures (files and TensorBoard), hparams, and the end-of-run table."""
     critic = experiment.field.critic
     basis = _basis(experiment)
     traj = read_trajectory(out_dir)
@@ -136,9 +308,6 @@ def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = N
         bad = rollout.diverged.nonzero().flatten().tolist()
         when = [round(float(rollout.diverged_at[b]), 4) for b in bad]
         print(f"WARNING: batch elements {bad} diverged (at t = {when}) and were frozen there", file=sys.stderr)
-    s = rollout.stats
-    print(f"{s['steps']} steps in {s['wall_time_s']:.2f} s; results in {out_dir}")
-    return {"rollout": rollout, "paths": paths, "experiment": experiment}
 
 
 def frozen_rollout(experiment: Experiment, params: torch.Tensor) -> Rollout:

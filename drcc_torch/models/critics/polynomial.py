@@ -85,8 +85,8 @@ class PolynomialCritic(Critic):
         self._high_exponents = high
         self.num_params = self.num_quadratic + len(high)
         self.init_weights = init_weights
-        if isinstance(init_higher, bool) or not isinstance(init_higher, (int, float)):
-            raise ConfigError("init_higher", f"must be a number, got {init_higher!r}")
+        if isinstance(init_higher, bool) or not isinstance(init_higher, (int, float)) or not math.isfinite(init_higher):
+            raise ConfigError("init_higher", f"must be a finite number, got {init_higher!r}")
         self.init_higher = float(init_higher)
 
         # Exponent tables of the degree >= 4 block: A[j, l] = a_l of monomial j; for ∂σ_j/∂E_k the

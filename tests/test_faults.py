@@ -1,0 +1,314 @@
+"""Faults and hostile run folders: interruption and resume, failed writes, refused code, sweeps that
+survive a bad job, folders that are not shared by two runs."""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+import drcc_torch
+from conftest import ROOT, make_cfg, train
+from drcc_torch.errors import ConfigError
+from drcc_torch.workflow import io as run_io
+from drcc_torch.workflow.io import RunFolderError, read_checkpoint, read_status
+from drcc_torch.workflow.cli import _with_resumed_overrides, evaluate_main
+from drcc_torch.workflow.train import Interrupted, run_training
+
+RUN = ["logger=none", "sim.t_final=4", "checkpoint.every=0.5"]
+
+
+def _cmd(out: Path, *overrides: str) -> list[str]:
+    return [sys.executable, str(ROOT / "scripts" / "train.py"), f"hydra.run.dir={out}", "progress=false", *overrides]
+
+
+def _interrupt(out: Path, signum: int, after: float) -> subprocess.CompletedProcess:
+    """Starts the run, waits until a periodic checkpoint at simulated time ``after`` is written, sends
+    ``signum``; returns the finished process."""
+    proc = subprocess.Popen(_cmd(out, *RUN), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            status = json.loads((out / "status.json").read_text())
+        except (OSError, ValueError):
+            status = None
+        if status and status["status"] == "running" and (status["t"] or 0) >= after:
+            proc.send_signal(signum)
+            break
+        time.sleep(0.02)
+    stdout, stderr = proc.communicate(timeout=300)
+    return subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    out = tmp_path_factory.mktemp("full") / "run"
+    proc = subprocess.run(_cmd(out, *RUN), cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def _same_run(a: Path, b: Path, tol: float = 1e-9) -> None:
+    ra, rb = (json.loads((p / "results.json").read_text()) for p in (a, b))
+    assert ra["t_final"] == rb["t_final"]
+    for group in ("metrics", "metrics_frozen"):
+        assert ra[group].keys() == rb[group].keys()
+        for key in ra[group]:
+            np.testing.assert_allclose(np.asarray(rb[group][key], float), np.asarray(ra[group][key], float),
+                                       rtol=tol, atol=tol, err_msg=f"{group}.{key}")
+    np.testing.assert_allclose(rb["critic_params"], ra["critic_params"], rtol=tol, atol=tol)
+    ta, tb = np.load(a / "trajectory.npz"), np.load(b / "trajectory.npz")
+    for key in ta.files:
+        np.testing.assert_allclose(tb[key], ta[key], rtol=tol, atol=tol, err_msg=key)
+
+
+def test_sigint_then_resume_equals_the_uninterrupted_run(tmp_path, uninterrupted):
+    """The command line: Ctrl-C at t ≥ 0.5 s, exit 130, one message with the command that continues."""
+    first, resumed = tmp_path / "first", tmp_path / "resumed"
+    proc = _interrupt(first, signal.SIGINT, 0.5)
+    assert proc.returncode == 130, proc.stderr
+    assert "Traceback" not in proc.stderr and f"resume={first}" in proc.stderr
+    status = read_status(first)
+    assert status["status"] == "interrupted" and "SIGINT" in status["reason"] and 0.5 <= status["t"] < 4.0
+    proc = subprocess.run(_cmd(resumed, f"resume={first}", *RUN), cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert read_status(resumed)["status"] == "complete"
+    _same_run(uninterrupted, resumed)
+
+
+def _signal_when(out: Path, signum: int, after: float) -> threading.Thread:
+    """A thread that sends ``signum`` to this process once ``out``'s periodic checkpoint reaches ``after``."""
+    def watch() -> None:
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline:
+            try:
+                status = json.loads((out / "status.json").read_text())
+            except (OSError, ValueError):
+                status = None
+            if status and status["status"] == "running" and (status["t"] or 0) >= after:
+                os.kill(os.getpid(), signum)
+                return
+            time.sleep(0.01)
+
+    thread = threading.Thread(target=watch, daemon=True)
+    thread.start()
+    return thread
+
+
+@pytest.mark.parametrize("after", [1.5, 3.0])
+def test_sigterm_then_resume_equals_the_uninterrupted_run(tmp_path, uninterrupted, after):
+    """SIGTERM (what SLURM sends before a kill) at two more times, the runs in this process."""
+    first, resumed = tmp_path / "first", tmp_path / "resumed"
+    watcher = _signal_when(first, signal.SIGTERM, after)
+    with pytest.raises(Interrupted) as stop:
+        run_training(make_cfg(RUN), first)
+    watcher.join()
+    assert stop.value.exit_code == 143
+    status = read_status(first)
+    assert status["status"] == "interrupted" and "SIGTERM" in status["reason"] and after <= status["t"] < 4.0
+    run_training(make_cfg([*RUN, f"resume={first}"]), resumed)
+    _same_run(uninterrupted, resumed)
+
+
+def test_a_killed_run_continues_in_place_from_its_periodic_checkpoint(tmp_path, uninterrupted):
+    """A run killed outright (SIGKILL: no chance to write) leaves its last periodic checkpoint; the same
+    command with ``resume=auto`` (a requeued cluster job) continues it in its own folder."""
+    first = tmp_path / "first"
+    _interrupt(first, signal.SIGKILL, 1.0)
+    status = read_status(first)
+    assert status["status"] == "running" and status["reason"] == "periodic checkpoint" and status["t"] >= 1.0
+    with pytest.raises(ConfigError, match="already holds a run"):  # without resume=auto: refused
+        run_training(make_cfg(RUN), first)
+    proc = subprocess.run(_cmd(first, "resume=auto", *RUN), cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert read_status(first)["status"] == "complete"
+    _same_run(uninterrupted, first)
+    fresh = tmp_path / "fresh"  # resume=auto on a new folder: an ordinary run
+    run_training(make_cfg(["resume=auto", "logger=none", "sim.t_final=0.2"]), fresh)
+    assert read_status(fresh)["status"] == "complete"
+
+
+def test_a_failed_write_leaves_status_failed(tmp_path, monkeypatch):
+    def full_disk(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(run_io.np, "savez_compressed", full_disk)
+    out = tmp_path / "run"
+    with pytest.raises(OSError):
+        run_training(make_cfg(["logger=none", "sim.t_final=0.2", "checkpoint.every=null"]), out)
+    status = read_status(out)
+    assert status["status"] == "failed" and "No space left" in status["reason"]
+    assert not (out / "trajectory.npz").exists()  # nothing half-written under the real name
+    assert not list(out.glob(".*.tmp"))
+    from drcc_torch.workflow.summary import collect
+
+    (out / ".hydra").mkdir()
+    rows = {r["job"]: r for r in collect(tmp_path)}
+    assert rows["run"]["status"] == "failed" and "No space left" in rows["run"]["reason"]
+
+
+def test_results_json_is_strict_json(tmp_path):
+    out = tmp_path / "run"
+    run_training(make_cfg(["logger=none", "sim.t_final=0.2", "learning.alpha=1e12"]), out)
+    text = (out / "results.json").read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    data = json.loads(text, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    assert data["diverged"] == [True]
+
+
+class _Payload:
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def __reduce__(self):
+        return (os.system, (f"touch {self.path}",))
+
+
+@pytest.fixture(scope="module")
+def run_folder(tmp_path_factory):
+    out = tmp_path_factory.mktemp("victim") / "run"
+    proc = train(out, "logger=none", "sim.t_final=0.2")
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def _copy(src: Path, dst: Path) -> Path:
+    import shutil
+
+    shutil.copytree(src, dst)
+    return dst
+
+
+def _resume_in_process(run_dir: Path, out: Path, *extra: str) -> None:
+    """What ``train.py resume=DIR`` does, in this process: DIR's overrides (checked), then the command's."""
+    argv = _with_resumed_overrides(["train.py", f"resume={run_dir}", *extra])
+    run_training(make_cfg(argv[1:]), out)
+
+
+def _evaluate(run_dir: Path, capsys) -> tuple[int, str]:
+    with pytest.raises(SystemExit) as done:
+        evaluate_main([f"run_dir={run_dir}"])
+    return done.value.code, capsys.readouterr().err
+
+
+def test_a_checkpoint_that_runs_code_is_refused(tmp_path, run_folder, capsys):
+    bad = _copy(run_folder, tmp_path / "bad")
+    made = tmp_path / "made_by_the_pickle"
+    with open(bad / "checkpoint.pt", "wb") as f:
+        pickle.dump({"config": _Payload(made)}, f)
+    with pytest.raises(RunFolderError, match="checkpoint.pt"):
+        read_checkpoint(bad)
+    with pytest.raises(RunFolderError):
+        drcc_torch.load_run(bad)
+    with pytest.raises(RunFolderError, match="refused"):
+        _resume_in_process(bad, tmp_path / "resumed", "logger=none")
+    code, err = _evaluate(bad, capsys)
+    assert code == 2 and "checkpoint.pt" in err and err.count("\n") == 1
+    assert not made.exists()
+
+
+def test_a_foreign_target_in_a_run_folder_is_refused(tmp_path, run_folder, capsys):
+    bad = _copy(run_folder, tmp_path / "bad")
+    victim = tmp_path / "victim.txt"
+    hostile = ["excitation._target_=builtins.open", f"+excitation.file={victim}", "+excitation.mode=w"]
+    with open(bad / ".hydra" / "overrides.yaml", "a") as f:
+        f.writelines(f"- {o}\n" for o in hostile)
+    with pytest.raises(ConfigError, match=r"excitation._target_=builtins.open.*trust=\[builtins\]"):
+        _resume_in_process(bad, tmp_path / "resumed", "logger=none")
+    code, err = _evaluate(bad, capsys)
+    assert code == 2 and "builtins.open" in err
+    # in the checkpoint's own config, for load_run
+    ckpt = torch.load(bad / "checkpoint.pt", weights_only=True)
+    ckpt["config"]["excitation"] = {"_target_": "builtins.open", "file": str(victim), "mode": "w"}
+    torch.save(ckpt, bad / "checkpoint.pt")
+    with pytest.raises(ConfigError, match="builtins.open"):
+        drcc_torch.load_run(bad)
+    assert not victim.exists()
+    # a folder may not reach Hydra itself either (the command line, where Hydra would run it)
+    with open(bad / ".hydra" / "overrides.yaml", "a") as f:
+        f.write("- +hydra.callbacks.x._target_=os.getcwd\n")
+    proc = train(tmp_path / "resumed2", f"resume={bad}", "logger=none")
+    assert proc.returncode == 2 and "hydra.callbacks" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_a_sweep_with_an_invalid_job_runs_the_valid_one(tmp_path):
+    proc = train(tmp_path, "learning.alpha=-1,1", "logger=none", "sim.t_final=0.2", multirun=True)
+    assert proc.returncode == 1, proc.stderr
+    jobs = {p.name: p for p in tmp_path.iterdir() if p.is_dir()}
+    good, bad = jobs["learning.alpha=1,sim.t_final=0.2"], jobs["learning.alpha=-1,sim.t_final=0.2"]
+    assert read_status(good)["status"] == "complete" and (good / "results.json").is_file()
+    status = read_status(bad)
+    assert status["status"] == "failed" and "learning.alpha" in status["reason"]
+    assert "learning.alpha=-1" in proc.stderr and "did not complete" in proc.stderr
+
+
+def test_two_runs_started_at_once_get_two_folders(tmp_path):
+    cmd = [sys.executable, str(ROOT / "scripts" / "train.py"), "progress=false", "logger=none", "sim.t_final=0.2"]
+    procs = [subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    outs = [p.communicate(timeout=300) for p in procs]
+    assert all(p.returncode == 0 for p in procs), outs
+    folders = sorted(p.parent for p in (tmp_path / "outputs").rglob("results.json"))
+    assert len(folders) == 2
+
+
+def test_a_folder_that_holds_a_run_is_refused(tmp_path, run_folder):
+    taken = _copy(run_folder, tmp_path / "taken")
+    before = (taken / "results.json").read_text()
+    with pytest.raises(ConfigError, match="already holds a run.*overwrite=true"):
+        run_training(make_cfg(["logger=none", "sim.t_final=0.2", "seed=3"]), taken)
+    assert (taken / "results.json").read_text() == before
+    run_training(make_cfg(["logger=none", "sim.t_final=0.2", "overwrite=true", "learning.alpha=3"]), taken)
+    assert (taken / "results.json").read_text() != before
+
+
+def test_resume_into_a_mixed_folder_is_refused_naming_the_keys(tmp_path, run_folder):
+    mixed = _copy(run_folder, tmp_path / "mixed")
+    config = (mixed / ".hydra" / "config.yaml").read_text()
+    assert "alpha: " in config
+    import yaml
+
+    data = yaml.safe_load(config)
+    data["learning"]["alpha"] = 7.0  # the other run's settings, its checkpoint never written
+    (mixed / ".hydra" / "config.yaml").write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match="mixes two runs.*learning.alpha"):
+        _resume_in_process(mixed, tmp_path / "resumed", "logger=none", "sim.t_final=0.4")
+
+
+@pytest.mark.parametrize("damage, file", [
+    (lambda d: (d / "checkpoint.pt").write_bytes(b"\x00garbage" * 10), "checkpoint.pt"),
+    (lambda d: (d / "trajectory.npz").write_bytes((d / "trajectory.npz").read_bytes()[:300]), "trajectory.npz"),
+])
+def test_a_damaged_run_folder_is_refused_before_the_run(tmp_path, run_folder, damage, file):
+    bad = _copy(run_folder, tmp_path / "bad")
+    damage(bad)
+    t0 = time.perf_counter()
+    with pytest.raises(RunFolderError, match=file):
+        _resume_in_process(bad, tmp_path / "resumed", "logger=none", "sim.t_final=100")
+    assert time.perf_counter() - t0 < 5.0  # refused before simulating 100 s
+    assert not (tmp_path / "resumed").exists()
+
+
+def test_damaged_results_and_bad_evaluate_arguments_end_in_one_line(tmp_path, run_folder, capsys):
+    bad = _copy(run_folder, tmp_path / "bad")
+    (bad / "results.json").write_text('{"batch_size": 1, "metrics": {"iae": [[0.1, ')
+    with pytest.raises(RunFolderError, match="results.json"):
+        drcc_torch.load_run(bad)
+    with pytest.raises(ConfigError, match="sim.t_final.*already at t = 0.2"):
+        _resume_in_process(run_folder, tmp_path / "short", "logger=none", "sim.t_final=0.1")
+    for argv, key in (([f"run_dir={run_folder}", "element=abc"], "element"),
+                      ([f"run_dir={run_folder}", f"out={tmp_path}/missing/evaluation.json"], "out")):
+        with pytest.raises(SystemExit) as done:
+            evaluate_main(argv)
+        err = capsys.readouterr().err
+        assert done.value.code == 2 and f"{key}:" in err and err.count("\n") == 1, err
+    assert not (run_folder / "evaluation.json").exists()  # refused before evaluating
