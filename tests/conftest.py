@@ -41,3 +41,29 @@ def paper_run(tmp_path_factory):
     proc = train(out)
     assert proc.returncode == 0, proc.stderr
     return out, proc
+
+
+@pytest.fixture(scope="module")
+def run_folder(tmp_path_factory):
+    """A short finished run's folder (tests copy it before they damage it)."""
+    out = tmp_path_factory.mktemp("victim") / "run"
+    proc = train(out, "logger=none", "sim.t_final=0.2")
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def copy_run(src: Path, dst: Path) -> Path:
+    """A copy of the run folder ``src`` at ``dst``."""
+    import shutil
+
+    shutil.copytree(src, dst)
+    return dst
+
+
+def resume_in_process(run_dir: Path, out: Path, *extra: str) -> None:
+    """What ``train.py resume=DIR`` does, in this process: DIR's overrides (checked), then the command's."""
+    from drcc_torch.workflow.cli import _with_resumed_overrides
+    from drcc_torch.workflow.train import run_training
+
+    argv = _with_resumed_overrides(["train.py", f"resume={run_dir}", *extra])
+    run_training(make_cfg(argv[1:]), out)

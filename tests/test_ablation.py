@@ -31,7 +31,7 @@ def test_frozen_ablation_equals_the_two_runs_it_replaces(extra):
         torch.testing.assert_close(getattr(both.frozen, name), getattr(frozen, name), rtol=0, atol=1e-12)
     for key, value in frozen.metrics.items():
         if key != "excitation_min":  # (Φ of a frozen law's run is computed by another path: same numbers)
-            torch.testing.assert_close(both.metrics_frozen[key], value, rtol=0, atol=1e-12, msg=key)
+            torch.testing.assert_close(both.metrics_frozen[key], value, rtol=0, atol=1e-12, equal_nan=True, msg=key)
     assert float(both.metrics_frozen["weight_travel"].abs().max()) == 0.0
     assert float((both.params[-1] - both.params[0]).abs().max()) > 1e-3  # the learned half did learn
 

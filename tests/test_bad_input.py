@@ -11,43 +11,57 @@ from pathlib import Path
 import pytest
 import torch
 
-from conftest import make_cfg
+import drcc_torch
+
+from conftest import copy_run, make_cfg, resume_in_process
 from drcc_torch.errors import ConfigError
 from drcc_torch.workflow import preflight
 from drcc_torch.workflow.config import build_experiment, build_logger
 from drcc_torch.workflow.loggers import NullLogger
+from drcc_torch.workflow.cli import evaluate_main
+from drcc_torch.workflow.io import RunFolderError
+from drcc_torch.workflow.train import run_training
 
 REPO = Path(__file__).resolve().parents[1]
 
 # (override, key the error must name)
+# (override, key the error must name): through the command line in a subprocess, one of each kind of check
 CASES = [
-    ("sim.dt=0", "sim.dt"),
-    ("sim.dt=-0.1", "sim.dt"),
     ("sim.dt=abc", "sim.dt"),
-    ("learning.alpha=abc", "learning.alpha"),
     ("learning.alpha=-1", "learning.alpha"),
     ("cost.Q=[[1,0],[0,-1]]", "cost.Q"),
+    ("topology.pinning=[0,0,0]", "topology"),
+    ("integrator._target_=nope", "integrator"),
+    ("logger._target_=nope", "logger"),
+    ("progress=abc", "progress"),
+    ("+sim.tfinal=2", "sim.tfinal"),
+    ("sim.tfinal=2", "Could not override 'sim.tfinal'"),  # a typo without +: Hydra's own error, exit 2 too
+    ("device=meta", "device"),
+    ("batch.size=1000000000", "batch.size"),
+]
+
+# the same path in this process (run_training, whose errors the command line prints in one line)
+IN_PROCESS = [
+    ("sim.dt=0", "sim.dt"),
+    ("sim.dt=-0.1", "sim.dt"),
+    ("learning.alpha=abc", "learning.alpha"),
     ("cost.R_self=0", "cost.R_self"),
     ("cost.Q=[1,2,3]", "cost.Q"),
     ("init.weights=[1,2]", "init.weights"),
     ("topology.adjacency=[[0,0.1],[0.5,0]]", "topology.pinning"),
     ("topology.adjacency=[[0,-1,0],[1,0,1],[1,1,0]]", "topology.adjacency"),
-    ("topology.pinning=[0,0,0]", "topology"),
     ("system.gravity=abc", "system.gravity"),
     ("sim.log_every=0", "sim.log_every"),
     ("batch.size=0", "batch.size"),
     ("init.state=[[1,2]]", "init.state"),
     ("learning.regressor=foo", "learning.regressor"),
-    ("integrator._target_=nope", "integrator"),
     ("logger.every=0", "logger.every"),
-    ("logger._target_=nope", "logger"),
-    ("progress=abc", "progress"),
     ("seed=-1", "seed"),
     ("sim.dtype=float16", "sim.dtype"),
     ("sim.dt=0.03", "sim.dt"),  # 0.05 / 0.03: not a whole number of steps
-    ("+sim.tfinal=2", "sim.tfinal"),
-    ("device=meta", "device"),
-    ("batch.size=1000000000", "batch.size"),
+    ("overwrite=maybe", "overwrite"),
+    ("trust=[1]", "trust"),
+    ("checkpoint.every=-1", "checkpoint.every"),
 ]
 
 # (overrides, key): built in-process; a component names its argument, the builder its config key
@@ -135,6 +149,14 @@ def test_bad_override_fails_cleanly(override: str, key: str, tmp_path: Path) -> 
     assert "Traceback" not in combined, f"{override!r} printed a traceback:\n{combined}"
     # The one-line error of drcc_torch.workflow.train.fail names the key right after the prefix.
     assert f"error: invalid config: {key}" in proc.stderr, combined
+
+
+@pytest.mark.parametrize(("override", "key"), IN_PROCESS, ids=[c[0] for c in IN_PROCESS])
+def test_bad_override_names_the_key_before_the_run(override: str, key: str, tmp_path: Path) -> None:
+    with pytest.raises(ConfigError) as err:
+        run_training(make_cfg(["sim.t_final=0.05", override]), tmp_path / "run")
+    assert err.value.key == key, err.value
+    assert not (tmp_path / "run" / "results.json").exists()
 
 
 @pytest.mark.parametrize(("overrides", "key"), BUILT, ids=[" ".join(c[0]) for c in BUILT])
@@ -238,3 +260,45 @@ def test_logger_errors_name_the_config_key(tmp_path: Path) -> None:
     assert err.value.key == "logger.max_elements"
     null = build_logger(make_cfg(["logger=none"]))(log_dir=tmp_path, basis=["w"], t_final=1.0)
     assert isinstance(null, NullLogger) and not any(tmp_path.iterdir())
+
+@pytest.mark.parametrize("damage, file", [
+    (lambda d: (d / "checkpoint.pt").write_bytes(b"\x00garbage" * 10), "checkpoint.pt"),
+    (lambda d: (d / "trajectory.npz").write_bytes((d / "trajectory.npz").read_bytes()[:300]), "trajectory.npz"),
+])
+def test_a_damaged_run_folder_is_refused_before_the_run(tmp_path, run_folder, damage, file):
+    bad = copy_run(run_folder, tmp_path / "bad")
+    damage(bad)
+    t0 = time.perf_counter()
+    with pytest.raises(RunFolderError, match=file):
+        resume_in_process(bad, tmp_path / "resumed", "logger=none", "sim.t_final=100")
+    assert time.perf_counter() - t0 < 5.0  # refused before simulating 100 s
+    assert not (tmp_path / "resumed").exists()
+
+
+def test_damaged_results_and_bad_evaluate_arguments_end_in_one_line(tmp_path, run_folder, capsys):
+    bad = copy_run(run_folder, tmp_path / "bad")
+    (bad / "results.json").write_text('{"batch_size": 1, "metrics": {"iae": [[0.1, ')
+    with pytest.raises(RunFolderError, match="results.json"):
+        drcc_torch.load_run(bad)
+    with pytest.raises(ConfigError, match="sim.t_final.*already at t = 0.2"):
+        resume_in_process(run_folder, tmp_path / "short", "logger=none", "sim.t_final=0.1")
+    for argv, key in (([f"run_dir={run_folder}", "element=abc"], "element"),
+                      ([f"run_dir={run_folder}", f"out={tmp_path}/missing/evaluation.json"], "out")):
+        with pytest.raises(SystemExit) as done:
+            evaluate_main(argv)
+        err = capsys.readouterr().err
+        assert done.value.code == 2 and f"{key}:" in err and err.count("\n") == 1, err
+    assert not (run_folder / "evaluation.json").exists()  # refused before evaluating
+
+
+def test_a_run_that_ends_before_settle_time_has_no_max_after_settle(tmp_path, capsys) -> None:
+    """Not a silent 0: nan in the metrics, null in results.json, and a note at the end of the run."""
+    import json
+
+    result = run_training(make_cfg(["logger=none", "sim.t_final=0.2", "metrics.settle_time=1"]), tmp_path / "run")
+    assert torch.isnan(result["rollout"].metrics["tracking_error_max_after_settle"]).all()
+    data = json.loads((tmp_path / "run" / "results.json").read_text())
+    assert data["metrics"]["tracking_error_max_after_settle"] == [[None, None, None]]
+    assert "before metrics.settle_time = 1 s" in capsys.readouterr().err
+    later = run_training(make_cfg(["logger=none", "sim.t_final=0.2", "metrics.settle_time=0.1"]), tmp_path / "later")
+    assert (later["rollout"].metrics["tracking_error_max_after_settle"] > 0).all()

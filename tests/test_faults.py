@@ -18,11 +18,11 @@ import pytest
 import torch
 
 import drcc_torch
-from conftest import ROOT, make_cfg, train
+from conftest import ROOT, copy_run, make_cfg, resume_in_process, train
 from drcc_torch.errors import ConfigError
 from drcc_torch.workflow import io as run_io
 from drcc_torch.workflow.io import RunFolderError, read_checkpoint, read_status
-from drcc_torch.workflow.cli import _with_resumed_overrides, evaluate_main
+from drcc_torch.workflow.cli import evaluate_main
 from drcc_torch.workflow.train import Interrupted, run_training
 
 RUN = ["logger=none", "sim.t_final=4", "checkpoint.every=0.5"]
@@ -174,27 +174,6 @@ class _Payload:
         return (os.system, (f"touch {self.path}",))
 
 
-@pytest.fixture(scope="module")
-def run_folder(tmp_path_factory):
-    out = tmp_path_factory.mktemp("victim") / "run"
-    proc = train(out, "logger=none", "sim.t_final=0.2")
-    assert proc.returncode == 0, proc.stderr
-    return out
-
-
-def _copy(src: Path, dst: Path) -> Path:
-    import shutil
-
-    shutil.copytree(src, dst)
-    return dst
-
-
-def _resume_in_process(run_dir: Path, out: Path, *extra: str) -> None:
-    """What ``train.py resume=DIR`` does, in this process: DIR's overrides (checked), then the command's."""
-    argv = _with_resumed_overrides(["train.py", f"resume={run_dir}", *extra])
-    run_training(make_cfg(argv[1:]), out)
-
-
 def _evaluate(run_dir: Path, capsys) -> tuple[int, str]:
     with pytest.raises(SystemExit) as done:
         evaluate_main([f"run_dir={run_dir}"])
@@ -202,7 +181,7 @@ def _evaluate(run_dir: Path, capsys) -> tuple[int, str]:
 
 
 def test_a_checkpoint_that_runs_code_is_refused(tmp_path, run_folder, capsys):
-    bad = _copy(run_folder, tmp_path / "bad")
+    bad = copy_run(run_folder, tmp_path / "bad")
     made = tmp_path / "made_by_the_pickle"
     with open(bad / "checkpoint.pt", "wb") as f:
         pickle.dump({"config": _Payload(made)}, f)
@@ -211,20 +190,20 @@ def test_a_checkpoint_that_runs_code_is_refused(tmp_path, run_folder, capsys):
     with pytest.raises(RunFolderError):
         drcc_torch.load_run(bad)
     with pytest.raises(RunFolderError, match="refused"):
-        _resume_in_process(bad, tmp_path / "resumed", "logger=none")
+        resume_in_process(bad, tmp_path / "resumed", "logger=none")
     code, err = _evaluate(bad, capsys)
     assert code == 2 and "checkpoint.pt" in err and err.count("\n") == 1
     assert not made.exists()
 
 
 def test_a_foreign_target_in_a_run_folder_is_refused(tmp_path, run_folder, capsys):
-    bad = _copy(run_folder, tmp_path / "bad")
+    bad = copy_run(run_folder, tmp_path / "bad")
     victim = tmp_path / "victim.txt"
     hostile = ["excitation._target_=builtins.open", f"+excitation.file={victim}", "+excitation.mode=w"]
     with open(bad / ".hydra" / "overrides.yaml", "a") as f:
         f.writelines(f"- {o}\n" for o in hostile)
     with pytest.raises(ConfigError, match=r"excitation._target_=builtins.open.*trust=\[builtins\]"):
-        _resume_in_process(bad, tmp_path / "resumed", "logger=none")
+        resume_in_process(bad, tmp_path / "resumed", "logger=none")
     code, err = _evaluate(bad, capsys)
     assert code == 2 and "builtins.open" in err
     # in the checkpoint's own config, for load_run
@@ -262,7 +241,7 @@ def test_two_runs_started_at_once_get_two_folders(tmp_path):
 
 
 def test_a_folder_that_holds_a_run_is_refused(tmp_path, run_folder):
-    taken = _copy(run_folder, tmp_path / "taken")
+    taken = copy_run(run_folder, tmp_path / "taken")
     before = (taken / "results.json").read_text()
     with pytest.raises(ConfigError, match="already holds a run.*overwrite=true"):
         run_training(make_cfg(["logger=none", "sim.t_final=0.2", "seed=3"]), taken)
@@ -272,7 +251,7 @@ def test_a_folder_that_holds_a_run_is_refused(tmp_path, run_folder):
 
 
 def test_resume_into_a_mixed_folder_is_refused_naming_the_keys(tmp_path, run_folder):
-    mixed = _copy(run_folder, tmp_path / "mixed")
+    mixed = copy_run(run_folder, tmp_path / "mixed")
     config = (mixed / ".hydra" / "config.yaml").read_text()
     assert "alpha: " in config
     import yaml
@@ -281,34 +260,31 @@ def test_resume_into_a_mixed_folder_is_refused_naming_the_keys(tmp_path, run_fol
     data["learning"]["alpha"] = 7.0  # the other run's settings, its checkpoint never written
     (mixed / ".hydra" / "config.yaml").write_text(yaml.safe_dump(data))
     with pytest.raises(ConfigError, match="mixes two runs.*learning.alpha"):
-        _resume_in_process(mixed, tmp_path / "resumed", "logger=none", "sim.t_final=0.4")
+        resume_in_process(mixed, tmp_path / "resumed", "logger=none", "sim.t_final=0.4")
 
 
-@pytest.mark.parametrize("damage, file", [
-    (lambda d: (d / "checkpoint.pt").write_bytes(b"\x00garbage" * 10), "checkpoint.pt"),
-    (lambda d: (d / "trajectory.npz").write_bytes((d / "trajectory.npz").read_bytes()[:300]), "trajectory.npz"),
-])
-def test_a_damaged_run_folder_is_refused_before_the_run(tmp_path, run_folder, damage, file):
-    bad = _copy(run_folder, tmp_path / "bad")
-    damage(bad)
-    t0 = time.perf_counter()
-    with pytest.raises(RunFolderError, match=file):
-        _resume_in_process(bad, tmp_path / "resumed", "logger=none", "sim.t_final=100")
-    assert time.perf_counter() - t0 < 5.0  # refused before simulating 100 s
-    assert not (tmp_path / "resumed").exists()
 
-
-def test_damaged_results_and_bad_evaluate_arguments_end_in_one_line(tmp_path, run_folder, capsys):
-    bad = _copy(run_folder, tmp_path / "bad")
-    (bad / "results.json").write_text('{"batch_size": 1, "metrics": {"iae": [[0.1, ')
-    with pytest.raises(RunFolderError, match="results.json"):
-        drcc_torch.load_run(bad)
-    with pytest.raises(ConfigError, match="sim.t_final.*already at t = 0.2"):
-        _resume_in_process(run_folder, tmp_path / "short", "logger=none", "sim.t_final=0.1")
-    for argv, key in (([f"run_dir={run_folder}", "element=abc"], "element"),
-                      ([f"run_dir={run_folder}", f"out={tmp_path}/missing/evaluation.json"], "out")):
-        with pytest.raises(SystemExit) as done:
-            evaluate_main(argv)
-        err = capsys.readouterr().err
-        assert done.value.code == 2 and f"{key}:" in err and err.count("\n") == 1, err
-    assert not (run_folder / "evaluation.json").exists()  # refused before evaluating
+def test_a_preempted_submitit_job_is_requeued_and_continues(tmp_path, uninterrupted):
+    """submitit_local: SIGUSR2 (SLURM's preemption signal for submitit) at t ≥ 1 s; the run writes its
+    checkpoint, submitit requeues the job, and ``resume=auto`` continues it to the uninterrupted numbers."""
+    sweep = tmp_path / "sweep"
+    cmd = [sys.executable, str(ROOT / "scripts" / "train.py"), "-m", "hydra/launcher=submitit_local",
+           f"hydra.sweep.dir={sweep}", "progress=false", "resume=auto", *RUN]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    job = sweep / "sim.t_final=4"
+    deadline, sent = time.monotonic() + 300, False
+    while time.monotonic() < deadline and proc.poll() is None and not sent:
+        try:
+            status = json.loads((job / "status.json").read_text())
+        except (OSError, ValueError):
+            status = None
+        if status and status["status"] == "running" and (status["t"] or 0) >= 1.0:
+            os.kill(status["pid"], signal.SIGUSR2)
+            sent = True
+        time.sleep(0.02)
+    stdout, stderr = proc.communicate(timeout=300)
+    assert sent and proc.returncode == 0, stderr
+    logs = "".join(p.read_text() for p in sweep.rglob("*_log.err"))
+    assert "interrupted by SIGUSR2" in logs and "preempted" in logs
+    assert read_status(job)["status"] == "complete"
+    _same_run(uninterrupted, job)

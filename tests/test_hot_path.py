@@ -21,7 +21,7 @@ def test_compiled_equals_eager():
     for name in ("x", "params", "u", "residual"):
         torch.testing.assert_close(compiled.trajectory()[name], eager.trajectory()[name], rtol=0, atol=1e-10)
     for key, value in eager.metrics.items():
-        torch.testing.assert_close(compiled.metrics[key], value, rtol=0, atol=1e-10, msg=key)
+        torch.testing.assert_close(compiled.metrics[key], value, rtol=0, atol=1e-10, equal_nan=True, msg=key)
 
 
 def test_compiled_equals_eager_for_an_mlp_critic():

@@ -97,7 +97,7 @@ def test_compose_run_equals_command_line(tmp_path):
     r = drcc_torch.compose(args).run()  # the same run through the Python API
     np.testing.assert_allclose(r.final_params.numpy(), res["critic_params"], rtol=0, atol=1e-12)
     for key, value in res["metrics"].items():
-        np.testing.assert_allclose(r.metrics[key].numpy(), value, rtol=0, atol=1e-12, err_msg=key)
+        np.testing.assert_allclose(r.metrics[key].numpy(), np.asarray(value, dtype=float), rtol=0, atol=1e-12, err_msg=key)  # null: nan
 
 
 def test_resume_equals_uninterrupted_run(tmp_path):

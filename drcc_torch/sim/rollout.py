@@ -175,7 +175,8 @@ def simulate(
             record.count -= 1
         diagnose(end * dt, s.y, sig, last=True)  # the Gram sum leaves the last point out: no double count
         track = tracking_error(s.y[0], sig.x0)
-        if end * dt >= settings.settle_time - 1e-12:
+        settled_window = end * dt >= settings.settle_time - 1e-12
+        if settled_window:
             s = s._replace(track_max=torch.maximum(s.track_max, track))
         final = s.public()
         settled = cost_settle
@@ -188,7 +189,8 @@ def simulate(
         metrics = {
             "tracking_error_final": flip(track),
             "consensus_error_final": flip(torch.sqrt(dot(sig.error, sig.error))),
-            "tracking_error_max_after_settle": final.track_max,
+            # no value (nan, null in results.json) where the run ends before metrics.settle_time
+            "tracking_error_max_after_settle": final.track_max if settled_window else torch.full_like(final.track_max, math.nan),
             "iae": q[..., 0],
             "control_energy": q[..., 1],
             "running_cost": q[..., 2] - settled.to(q),  # ∫ r_i dt after metrics.settle_time, r_i the cost (7)

@@ -309,7 +309,7 @@ def pool_sweep(rows: list[dict], sweep_dir: Path) -> dict[tuple[str, str], tuple
         kv = dict(o.split("=", 1) for o in r["overrides"].split())
         w = "reported" if kv["init.weights"].startswith("[") else kv["init.weights"]
         res = json.loads((sweep_dir / r["job"] / "results.json").read_text())
-        settle_err = np.asarray(res["metrics"]["tracking_error_max_after_settle"]).max(-1)
+        settle_err = np.asarray(res["metrics"]["tracking_error_max_after_settle"], dtype=float).max(-1)  # null: nan
         pooled.setdefault((w, kv["learning.alpha"]), []).append((np.asarray(res["diverged"]), settle_err))
     table = {}
     for key, parts in pooled.items():

@@ -70,10 +70,12 @@ def write_json(path: str | Path, data: object) -> None:
 
 def write_status(out_dir: str | Path, status: str, reason: str | None = None, t: float | None = None,
                  t_final: float | None = None) -> None:
-    """``status.json``: ``{"status", "reason", "t" (simulated time reached), "t_final"}``."""
+    """``status.json``: ``{"status", "reason", "t" (simulated time reached), "t_final", "pid"}`` (``pid``: the
+    process that wrote it, the one to signal while the run is ``running``)."""
     if status not in STATUSES:
         raise ValueError(f"status must be one of {STATUSES}, got {status!r}")
-    write_json(Path(out_dir) / "status.json", {"status": status, "reason": reason, "t": t, "t_final": t_final})
+    write_json(Path(out_dir) / "status.json",
+               {"status": status, "reason": reason, "t": t, "t_final": t_final, "pid": os.getpid()})
 
 
 def read_status(run_dir: str | Path) -> dict | None:

@@ -283,7 +283,8 @@ class MetricsConfig(ConfigGroup):
     ``running_cost``.
 
     A ``settle_time`` beyond ``sim.t_final`` is allowed (short test and smoke runs keep the default 10 s):
-    the window is then empty, and both metrics read 0.
+    the window is then empty, ``tracking_error_max_after_settle`` has no value (nan; ``null`` in
+    results.json), ``running_cost`` is 0, and the run says so at its end.
     """
 
     group: ClassVar[str] = "metrics"

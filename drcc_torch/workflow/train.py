@@ -253,20 +253,23 @@ def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = N
                 logger.close()
                 print(f"interrupted by {name} at t = {t:g} s of {t_final:g}; checkpoint in {out_dir}\n"
                       f"continue with: drcc-train resume={out_dir}", file=sys.stderr)
-                chained = signals.chained()
-                if chained is not None:  # a launcher's own handler (submitit requeues the job)
-                    chained(signals.received, None)
-                raise Interrupted(signals.received, f"interrupted by {name}")
-        paths = write_run(out_dir, experiment, rollout, previous=previous, status="running", reason="writing figures")
-        _report(cfg, out_dir, experiment, rollout, logger, overrides)
-    except Interrupted:
-        raise
+                stopped = (signals.received, name, signals.chained())
+            else:
+                stopped = None
+        if stopped is None:
+            paths = write_run(out_dir, experiment, rollout, previous=previous, status="running", reason="writing figures")
+            _report(cfg, out_dir, experiment, rollout, logger, overrides)
     except KeyboardInterrupt:  # a second Ctrl-C: no checkpoint at the stop (a periodic one may remain)
         _mark(out_dir, "interrupted", "SIGINT twice: stopped at once", t_final)
         raise
     except BaseException as exc:
         _mark(out_dir, "failed", f"{type(exc).__name__}: {exc}", t_final)
         raise
+    if stopped is not None:  # the folder says interrupted: what follows (a launcher's requeue) leaves it so
+        signum, name, chained = stopped
+        if chained is not None:  # a launcher's own handler: submitit requeues the job (and exits)
+            chained(signum, None)
+        raise Interrupted(signum, f"interrupted by {name}")
     write_status(out_dir, "complete", t=float(rollout.t[-1]), t_final=t_final)
     s = rollout.stats
     print(f"{s['steps']} steps in {s['wall_time_s']:.2f} s; results in {out_dir}")
@@ -304,6 +307,10 @@ def _report(cfg: DictConfig, out_dir: Path, experiment: Experiment, rollout: Rol
         # a polynomial critic extends the quadratic basis: V*'s higher-degree weights are 0
         optimum = w + [0.0] * (critic.num_params - len(w)) if critic.num_params >= len(w) else None
     print(summary_table(rollout, basis=basis, optimum=optimum))
+    settle = experiment.settings.settle_time
+    if float(rollout.t[-1]) < settle - 1e-12:
+        print(f"note: the run ends at t = {float(rollout.t[-1]):g} s, before metrics.settle_time = {settle:g} s: "
+              "tracking_error_max_after_settle has no value (null) and running_cost is 0", file=sys.stderr)
     if bool(rollout.diverged.any()):
         bad = rollout.diverged.nonzero().flatten().tolist()
         when = [round(float(rollout.diverged_at[b]), 4) for b in bad]
