@@ -9,6 +9,8 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import torch
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from drcc_torch.workflow.config import apply_runtime, build_experiment, build_logger, read_settings
@@ -222,7 +224,11 @@ def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = N
     write_status(out_dir, "running", t=None if start is None else start.step * settings.dt, t_final=t_final)
     try:
         logger = _logger(cfg, out_dir, experiment)
-        bar = ProgressBar(t_final, enabled=top.progress)
+        lines, label = None, ""  # a multirun's jobs log lines, labelled (joblib runs them side by side)
+        if HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN:
+            lines, label = True, " ".join(overrides or [])
+        bar = ProgressBar(t_final, enabled=top.progress, lines=lines, label=label,
+                          start=0.0 if start is None else start.step * settings.dt)
 
         def on_log(k: int, t: float, y: tuple, s) -> None:
             bar(k, t, y, s)
