@@ -302,3 +302,10 @@ def test_a_run_that_ends_before_settle_time_has_no_max_after_settle(tmp_path, ca
     assert "before metrics.settle_time = 1 s" in capsys.readouterr().err
     later = run_training(make_cfg(["logger=none", "sim.t_final=0.2", "metrics.settle_time=0.1"]), tmp_path / "later")
     assert (later["rollout"].metrics["tracking_error_max_after_settle"] > 0).all()
+
+
+def test_a_typo_in_a_multirun_exits_2_before_any_job(tmp_path: Path) -> None:
+    cmd = [sys.executable, "scripts/train.py", "-m", f"hydra.sweep.dir={tmp_path / 'sweep'}", "sim.tfinal=1,2"]
+    proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "error: invalid config: Could not override 'sim.tfinal'" in proc.stderr
+    assert "Traceback" not in proc.stderr and not (tmp_path / "sweep").exists()

@@ -11,7 +11,6 @@ may live beside where the run starts.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 from pathlib import Path
@@ -25,7 +24,7 @@ from omegaconf import DictConfig
 from drcc_torch.errors import ConfigError
 from drcc_torch.workflow.api import compose_config, config_dir, run_overrides
 from drcc_torch.workflow.config import apply_runtime, build_experiment, read_settings
-from drcc_torch.workflow.io import read_checkpoint, write_status
+from drcc_torch.workflow.io import read_checkpoint, write_json, write_status
 from drcc_torch.workflow.summary import collect, format_table, problems, write_csv
 from drcc_torch.workflow.train import Interrupted, fail, frozen_rollout, run_training
 from drcc_torch.workflow.trust import check_targets
@@ -63,14 +62,33 @@ def _with_resumed_overrides(argv: list[str]) -> list[str]:
     return argv[:1] + previous + argv[1:]
 
 
-def _check_composes(args: list[str]) -> None:
-    """A single run's overrides must compose (a typo such as ``sim.tfinal=2`` or ``critic=mpl``): one line and
-    status 2, as for any other config error, instead of Hydra's exit 1. Multiruns and Hydra's own flags
-    (``--help``, ``--cfg`` ...) are left to Hydra."""
-    if any(a.startswith("-") for a in args):
-        return
+def _first_job(args: list[str]) -> list[str] | None:
+    """A multirun's first job's overrides (each sweep at its first value); ``None`` where a sweep cannot
+    be listed without Hydra's loader (``glob(...)``)."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
     try:
-        compose_config(args)
+        parsed = OverridesParser.create().parse_overrides(args)
+        return [f"{o.get_key_element()}={next(iter(o.sweep_string_iterator()))}" if o.is_sweep_override()
+                else o.input_line for o in parsed]
+    except Exception:  # let Hydra report what it reports
+        return None
+
+
+def _check_composes(args: list[str]) -> None:
+    """A run's overrides must compose (a typo such as ``sim.tfinal=2`` or ``critic=mpl``): one line and
+    status 2, as for any other config error, instead of Hydra's exit 1; for a multirun, its first job's.
+    Hydra's own flags (``--help``, ``--cfg`` ...) are left to Hydra."""
+    flags = [a for a in args if a.startswith("-")]
+    if any(f not in ("-m", "--multirun") for f in flags):
+        return
+    overrides = [a for a in args if not a.startswith("-")]
+    if flags:
+        overrides = _first_job(overrides)
+        if overrides is None:
+            return
+    try:
+        compose_config(overrides)
     except Exception as exc:  # Hydra's composition and override-parsing errors
         lines = [line.strip() for line in str(exc).splitlines() if line.strip()][:2] or [type(exc).__name__]
         print(f"error: invalid config: {' '.join(lines)}", file=sys.stderr)
@@ -176,7 +194,7 @@ def evaluate_main(argv: list[str] | None = None) -> None:
         if key != "diverged":
             print(f"{key:<34} {s['mean']:12.4e} {s['p95']:12.4e} {s['max']:12.4e}")
     print(f"diverged: {stats['diverged']['count']} of {B}")
-    out.write_text(json.dumps({"run_dir": str(run_dir), "element": element, "overrides": overrides, "statistics": stats}, indent=1))
+    write_json(out, {"run_dir": str(run_dir), "element": element, "overrides": overrides, "statistics": stats})
     print(f"wrote {out}")
 
 

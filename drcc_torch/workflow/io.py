@@ -24,7 +24,7 @@ from drcc_torch.sim.state import RunState, concat
 
 __all__ = [
     "results_dict", "write_run", "read_checkpoint", "read_trajectory", "read_results", "read_status",
-    "write_status", "write_json", "RunFolderError", "CHECKPOINT_VERSION", "STATUSES",
+    "write_status", "write_json", "write_atomic", "RunFolderError", "CHECKPOINT_VERSION", "STATUSES",
 ]
 
 CHECKPOINT_VERSION = 1
@@ -60,6 +60,11 @@ def _atomic(path: Path, write: Callable[[Path], None]) -> None:
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+def write_atomic(path: str | Path, write: Callable[[Path], None]) -> None:
+    """``write(tmp)`` a file to a temporary name beside ``path``, then renamed onto it (figures, tables)."""
+    _atomic(Path(path), write)
 
 
 def write_json(path: str | Path, data: object) -> None:

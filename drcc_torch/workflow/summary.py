@@ -35,6 +35,8 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
+from drcc_torch.workflow.io import write_atomic
+
 __all__ = ["collect", "write_csv", "format_table", "problems", "STATUSES"]
 
 HIDDEN = {"progress", "logger", "torch_threads"}  # overrides that do not change the numbers
@@ -225,11 +227,15 @@ def write_csv(rows: list[dict], path: str | Path) -> Path:
     reason. A job without results has empty metric cells; nan is written ``nan``."""
     path = Path(path)
     fields = ["job", "overrides", *COLUMNS, "diverged", "batch_size", "status", "reason"]
-    with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=fields, restval="")
-        w.writeheader()
-        for row in rows:
-            w.writerow({k: ("" if row.get(k) is None else row[k]) for k in fields})
+
+    def write(tmp: Path) -> None:
+        with tmp.open("w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=fields, restval="")
+            w.writeheader()
+            for row in rows:
+                w.writerow({k: ("" if row.get(k) is None else row[k]) for k in fields})
+
+    write_atomic(path, write)
     return path
 
 

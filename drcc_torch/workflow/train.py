@@ -17,8 +17,8 @@ from drcc_torch.workflow.config import apply_runtime, build_experiment, build_lo
 from drcc_torch.errors import ConfigError
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.workflow.io import (
-    RunFolderError, read_checkpoint, read_status, read_trajectory, run_state_from_checkpoint, upgrade_config, write_run,
-    write_status,
+    RunFolderError, read_checkpoint, read_status, read_trajectory, run_state_from_checkpoint, upgrade_config,
+    write_atomic, write_run, write_status,
 )
 from drcc_torch.workflow.trust import check_targets, config_diff
 from drcc_torch.workflow.plots import paper_figures
@@ -299,7 +299,7 @@ def _report(cfg: DictConfig, out_dir: Path, experiment: Experiment, rollout: Rol
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
     for name, fig in figures.items():
-        fig.savefig(fig_dir / f"{name}.png", dpi=110)
+        write_atomic(fig_dir / f"{name}.png", lambda tmp, fig=fig: fig.savefig(tmp, dpi=110, format="png"))
     logger.figures(figures, experiment.settings.num_steps)
     for fig in figures.values():
         plt.close(fig)
