@@ -66,8 +66,10 @@ class Recorder:
         self.count += 1
 
     def trajectory(self) -> dict[str, torch.Tensor]:
-        """The recorded points, public: ``t (T,)``, ``x (T, B, N, n)``, ``x0 (T, B, n)``, … (contiguous)."""
+        """The recorded points, public: ``t (T,)``, ``x (T, B, N, n)``, ``x0 (T, B, n)``, … — views of the
+        buffers in the public order (no copy: at large batches a copy of the whole trajectory costs as much
+        as several steps; ``.contiguous()`` where a consumer needs it)."""
         out = {"t": self.t[: self.count]}
         for name, v in self.buffers.items():
-            out[name] = v[: self.count].permute(0, *range(v.ndim - 1, 0, -1)).contiguous()
+            out[name] = v[: self.count].permute(0, *range(v.ndim - 1, 0, -1))
         return out

@@ -43,7 +43,7 @@ __all__ = [
 
 ROOT = Path(drcc_torch.__file__).resolve().parents[1]  # the source checkout
 REFERENCE = ROOT / "tests" / "reference.py"
-PAPER_BATCHES = ((1, 200), (64, 200), (1024, 50), (16384, 40))  # batch size, steps timed
+PAPER_BATCHES = ((1, 200), (64, 200), (1024, 50), (16384, 200))  # batch size, steps timed (200 at the largest: fixed per-run costs out of the throughput)
 BIG = 16384  # the batch of the throughput targets
 SMALL_STEP = "paper, B = 1, dt = 1e-3 (20 s run's rate)"
 LOG_STEPS = 600  # the runs of the logging and API figures
