@@ -43,14 +43,30 @@ def test_joblib_multirun_writes_runs_with_tensorboard_and_hparams(joblib_sweep):
         tags = ea.Tags()["scalars"]
         assert {"consensus/agent1", "consensus/agent3", "critic/agent1/E1^2", "critic/agent3/E1E2", "hjb/agent2"} <= set(tags)
         steps = [e.step for e in ea.Scalars("consensus/agent1")]
-        assert steps[0] == 0 and steps[-1] == 200  # every sim.log_every = 10 steps to the last
+        # simulated milliseconds: every 5th recorded point (logger.every) of sim.log_every = 10 steps of 5 ms
+        assert steps == [0, 250, 500, 750, 1000]
         w_last = ea.Scalars("critic/agent2/E2^2")[-1].value
         assert w_last == pytest.approx(res["critic_params"][0][1][1], rel=1e-6)
         assert "_hparams_/experiment" in ea.PluginTagToContent("hparams")
-        hp = ea.Scalars("final/tracking_error_final")[-1].value
-        assert hp == pytest.approx(np.mean(res["metrics"]["tracking_error_final"]), rel=1e-6)
+        final = ea.Scalars("final/tracking_error_final")[-1]
+        assert final.value == pytest.approx(np.mean(res["metrics"]["tracking_error_final"]), rel=1e-6)
+        assert final.step == 1000  # at the run's last step, not at 0
         assert len(list((job / "figures").glob("*.png"))) == 5
     assert finals[0] != finals[1]  # the seeds drew different initial states
+
+
+def test_runs_with_different_dt_share_the_tensorboard_time_axis(tmp_path):
+    from drcc_torch.workflow.train import run_training
+    from conftest import make_cfg
+
+    axes = {}
+    for dt in (0.005, 0.01):
+        out = tmp_path / f"dt{dt}"
+        run_training(make_cfg(["sim.t_final=1", f"sim.dt={dt}", "checkpoint.every=null"]), out)
+        ea = EventAccumulator(str(out / "tensorboard"))
+        ea.Reload()
+        axes[dt] = [e.step for e in ea.Scalars("tracking/agent1")]
+    assert axes[0.005] == [0, 250, 500, 750, 1000] and axes[0.01] == [0, 500, 1000]  # one axis: milliseconds
 
 
 def test_summarize_writes_one_row_per_job(joblib_sweep):

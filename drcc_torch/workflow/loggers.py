@@ -3,7 +3,9 @@
 Tags (cleanrl-style groups): ``consensus/agent{i}`` (‖E_i‖), ``tracking/agent{i}`` (‖x_i − x0‖),
 ``critic/agent{i}/{basis}`` (every weight; ``/norm`` for critics of more than 32), ``control/agent{i}`` (``u_i``; ``/u{j}`` when ``m > 1``),
 ``hjb/agent{i}`` (residual (22)). With ``B > 1`` each tag gets a ``/mean`` over the batch plus
-``/b{k}`` for the first ``max_elements`` elements. The global step is the integrator step.
+``/b{k}`` for the first ``max_elements`` elements. The global step is the simulated time in milliseconds
+(:func:`time_step`), so runs with different ``sim.dt`` share one axis; figures and the ``final/*`` scalars
+sit at the run's last step.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ class NullLogger:
     def __call__(self, step: int, t: float, y: tuple, signals: Signals) -> None:
         return None
 
-    def figures(self, figures: dict, step: int) -> None:
+    def figures(self, figures: dict, t: float) -> None:
         return None
 
     def hparams(self, hparams: dict, metrics: dict) -> None:
@@ -43,6 +45,12 @@ class NullLogger:
 
     def close(self) -> None:
         return None
+
+
+def time_step(t: float) -> int:
+    """TensorBoard's global step of simulated time ``t``: milliseconds (recorded points closer than 1 ms,
+    e.g. ``sim.dt=1e-4 sim.log_every=1``, share a step)."""
+    return int(round(1000.0 * t))
 
 
 class TensorBoardLogger:
@@ -82,6 +90,7 @@ class TensorBoardLogger:
             return
         x, params = y[0], y[1]
         B, N = x.shape[:2]
+        at = time_step(t)
         groups = {
             "consensus": torch.linalg.vector_norm(signals.error, dim=-1)[..., None],
             "tracking": torch.linalg.vector_norm(x - signals.x0[:, None, :], dim=-1)[..., None],
@@ -99,7 +108,7 @@ class TensorBoardLogger:
             for col, per_col in zip(cols, values):
                 for i in range(N):
                     for j in range(c):
-                        self.writer.add_scalar(f"{group}/agent{i + 1}{self._suffix(group, j, c)}{col}", per_col[i][j], step)
+                        self.writer.add_scalar(f"{group}/agent{i + 1}{self._suffix(group, j, c)}{col}", per_col[i][j], at)
 
     def _suffix(self, group: str, j: int, c: int) -> str:
         if group == "critic" and c == 1 and (not self.basis or len(self.basis) != 1):
@@ -110,9 +119,10 @@ class TensorBoardLogger:
             return f"/u{j + 1}"
         return ""
 
-    def figures(self, figures: dict, step: int) -> None:
+    def figures(self, figures: dict, t: float) -> None:
+        """The run's figures at simulated time ``t`` (its end)."""
         for name, fig in figures.items():
-            self.writer.add_figure(f"figures/{name}", fig, global_step=step, close=False)
+            self.writer.add_figure(f"figures/{name}", fig, global_step=time_step(t), close=False)
 
     def hparams(self, hparams: dict, metrics: dict) -> None:
         """Writes the HPARAMS entry into this run's own event file (not a sub-run, unlike ``add_hparams``)."""
@@ -121,8 +131,9 @@ class TensorBoardLogger:
         fw = self.writer._get_file_writer()
         for summary in (exp, ssi, sei):
             fw.add_summary(summary)
-        for k, v in metrics.items():
-            self.writer.add_scalar(k, v)
+        last = time_step(self.t_final) if self.t_final < float("inf") else 0
+        for k, v in metrics.items():  # at the run's last step, beside its time series
+            self.writer.add_scalar(k, v, last)
 
     def close(self) -> None:
         self.writer.flush()

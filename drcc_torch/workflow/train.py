@@ -300,7 +300,7 @@ def _report(cfg: DictConfig, out_dir: Path, experiment: Experiment, rollout: Rol
     fig_dir.mkdir(exist_ok=True)
     for name, fig in figures.items():
         write_atomic(fig_dir / f"{name}.png", lambda tmp, fig=fig: fig.savefig(tmp, dpi=110, format="png"))
-    logger.figures(figures, experiment.settings.num_steps)
+    logger.figures(figures, experiment.settings.num_steps * experiment.settings.dt)
     for fig in figures.values():
         plt.close(fig)
     logger.hparams(parse_overrides(overrides or []), final_metrics(rollout))
