@@ -225,3 +225,20 @@ def test_write_csv_has_status_and_reason(sweep, tmp_path):
     assert (got["e"]["status"], got["e"]["reason"]) == ("failed", "ValueError: the critic weights are not finite")
     assert (got["f"]["status"], got["f"]["reason"]) == ("interrupted", "SIGTERM")
     assert float(got["f"]["tracking_error_final"]) == pytest.approx(3.0)
+
+
+def test_a_swept_key_that_changed_nothing_is_named(tmp_path):
+    from drcc_torch.workflow.summary import keys_without_effect
+
+    same = {"critic_params": [[[1.0]]], "diverged": [False], "metrics": {k: [[0.5]] for k in COLUMNS}}
+    other = {**same, "critic_params": [[[2.0]]]}
+    for alpha in ("0.5", "1"):
+        for seed, res in (("0", same), ("1", same)):
+            job = tmp_path / f"a{alpha}s{seed}"
+            (job / ".hydra").mkdir(parents=True)
+            (job / ".hydra" / "overrides.yaml").write_text(f"- seed={seed}\n- learning.alpha={alpha}\n")
+            (job / "results.json").write_text(json.dumps({**res, "batch_size": 1, "num_agents": 1, "t_final": 1.0}))
+    rows = collect(tmp_path)
+    assert keys_without_effect(tmp_path, rows) == ["learning.alpha", "seed"]
+    (tmp_path / "a1s1" / "results.json").write_text(json.dumps({**other, "batch_size": 1, "num_agents": 1, "t_final": 1.0}))
+    assert keys_without_effect(tmp_path, collect(tmp_path)) == []  # seed=1 differs at alpha 1, and alpha at seed 1

@@ -171,3 +171,18 @@ def test_evaluate_paper_run_batch_256(paper_run):
         assert f"{s['mean']:12.4e}" in proc.stdout
     assert ev["diverged"] == {"count": 0, "of": 256}
     assert ev["tracking_error_final"]["max"] < 0.5
+
+
+def test_a_seed_sweep_over_fixed_initial_states_warns(tmp_path):
+    """The paper experiment's initial states are fixed and B = 1: seed draws nothing (the joblib sweep above,
+    over random states, does not warn)."""
+    proc = train(tmp_path, "seed=0,1", "sim.t_final=0.1", "logger=none", multirun=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "warning: seed changed nothing" in proc.stderr
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "summarize.py"), str(tmp_path)], capture_output=True, text=True)
+    assert proc.returncode == 0 and "warning: seed changed nothing" in proc.stderr
+
+
+def test_a_seed_sweep_over_random_states_does_not_warn(joblib_sweep):
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "summarize.py"), str(joblib_sweep)], capture_output=True, text=True)
+    assert proc.returncode == 0 and "changed nothing" not in proc.stderr

@@ -25,7 +25,7 @@ from drcc_torch.errors import ConfigError
 from drcc_torch.workflow.api import compose_config, config_dir, run_overrides
 from drcc_torch.workflow.config import apply_runtime, build_experiment, read_settings
 from drcc_torch.workflow.io import read_checkpoint, write_json, write_status
-from drcc_torch.workflow.summary import collect, format_table, problems, write_csv
+from drcc_torch.workflow.summary import collect, format_table, keys_without_effect, no_effect_warning, problems, write_csv
 from drcc_torch.workflow.train import Interrupted, fail, frozen_rollout, run_training
 from drcc_torch.workflow.trust import check_targets
 
@@ -217,5 +217,7 @@ def summarize_main(argv: list[str] | None = None) -> None:
     print(format_table(rows))
     path = write_csv(rows, args.sweep_dir / "summary.csv")
     print(f"\n{len(rows)} jobs; wrote {path}")
+    for key in keys_without_effect(args.sweep_dir, rows):
+        print(no_effect_warning(key), file=sys.stderr)
     if problems(rows):  # failed, interrupted, still running or damaged jobs: listed above
         sys.exit(1)

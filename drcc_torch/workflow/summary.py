@@ -214,6 +214,40 @@ def collect(sweep_dir: str | Path) -> list[dict]:
     return [_row(root, job) for job in _job_folders(root)]
 
 
+def keys_without_effect(sweep_dir: str | Path, rows: list[dict]) -> list[str]:
+    """The swept keys that changed nothing: wherever two complete jobs differ only in the key, their
+    results (weights, metrics, divergence) are identical — e.g. ``seed`` over fixed initial states with
+    ``B = 1``, where nothing is drawn. Keys never compared that way are not listed."""
+    root, parsed = Path(sweep_dir), []
+    for r in rows:
+        if r.get("status") != "complete":
+            continue
+        try:
+            res = json.loads((root / r["job"] / "results.json").read_text())
+        except (OSError, ValueError):
+            continue
+        kv = dict(o.lstrip("+~").split("=", 1) for o in r["overrides"].split() if "=" in o)
+        parsed.append((kv, json.dumps([res.get(k) for k in ("critic_params", "metrics", "diverged")], sort_keys=True)))
+    swept = sorted({k for kv, _ in parsed for k in kv if len({p[0].get(k) for p in parsed}) > 1})
+    quiet = []
+    for key in swept:
+        groups: dict[tuple, dict] = {}
+        for kv, res in parsed:
+            rest = tuple(sorted((a, b) for a, b in kv.items() if a != key))
+            groups.setdefault(rest, {})[kv.get(key)] = res
+        compared = [g for g in groups.values() if len(g) > 1]
+        if compared and all(len(set(g.values())) == 1 for g in compared):
+            quiet.append(key)
+    return quiet
+
+
+def no_effect_warning(key: str) -> str:
+    """The line that says a swept key changed nothing."""
+    hint = (" (fixed initial states and no random uncertainty leave nothing to draw: sweep an init.state range "
+            "such as init.state=[-1,1], or batch.size > 1 with one)") if key == "seed" else ""
+    return f"warning: {key} changed nothing: the jobs that differ only in it have identical results{hint}"
+
+
 def problems(rows: list[dict]) -> list[dict]:
     """The rows of jobs that are not ``complete`` (running, interrupted, failed, incomplete, corrupt).
 

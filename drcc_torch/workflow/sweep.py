@@ -1,5 +1,6 @@
-"""The end of a Hydra multirun: a job that failed or was interrupted is listed by folder, and the sweep
-exits 1 (registered as ``hydra.callbacks.sweep_report`` in ``conf/config.yaml``)."""
+"""The end of a Hydra multirun: a swept key that changed nothing is named (a seed sweep over fixed
+initial states), and a job that failed or was interrupted is listed by folder, the sweep then exiting 1
+(registered as ``hydra.callbacks.sweep_report`` in ``conf/config.yaml``)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
 from drcc_torch.workflow.io import RunFolderError, read_status
+from drcc_torch.workflow.summary import collect, keys_without_effect, no_effect_warning
 
 __all__ = ["SweepReport", "unfinished_jobs"]
 
@@ -35,6 +37,9 @@ class SweepReport(Callback):
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         sweep_dir = Path(config.hydra.sweep.dir)
+        if sweep_dir.is_dir():
+            for key in keys_without_effect(sweep_dir, collect(sweep_dir)):
+                print(no_effect_warning(key), file=sys.stderr)
         bad = unfinished_jobs(sweep_dir) if sweep_dir.is_dir() else []
         if bad:
             print(f"{len(bad)} job(s) of the sweep in {sweep_dir} did not complete:", file=sys.stderr)
