@@ -1,6 +1,6 @@
 hydra:
   run:
-    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
   sweep:
     dir: /work/main/reports/paper/sweep
     subdir: ${hydra.job.override_dirname}
@@ -117,7 +117,9 @@ hydra:
   env: {}
   mode: MULTIRUN
   searchpath: []
-  callbacks: {}
+  callbacks:
+    sweep_report:
+      _target_: drcc_torch.workflow.sweep.SweepReport
   output_subdir: .hydra
   overrides:
     hydra:
@@ -156,6 +158,10 @@ hydra:
         - torch_threads
         - hydra.sweep.dir
         - hydra.run.dir
+        - overwrite
+        - trust
+        - checkpoint.every
+        - resume
   runtime:
     version: 1.3.8
     version_base: '1.3'
@@ -232,6 +238,7 @@ cost:
   R_neighbor: 0.05
   discount: 0.0
   feedforward: none
+  coupling_gain: 1.0
   state_dim: ???
   input_dim: ???
 learning:
@@ -253,6 +260,10 @@ device: cpu
 torch_threads: 1
 progress: false
 resume: null
+overwrite: false
+trust: []
+checkpoint:
+  every: 10.0
 batch:
   size: 4
 sim:
