@@ -1,4 +1,5 @@
-"""Progress: a bar that fits the terminal, and log lines where there is none (train.log, SLURM logs)."""
+"""Progress: a bar that fits the terminal, log lines where there is none (train.log, SLURM logs), and the
+run's one-line description at its start."""
 
 from __future__ import annotations
 
@@ -55,3 +56,6 @@ def test_a_run_without_a_terminal_logs_progress_to_train_log(tmp_path):
     assert proc.returncode == 0, proc.stderr
     log = (tmp_path / "train.log").read_text()
     assert log.count("sim-s/s") == 10 and " 100%  t = 1/1 s" in log
+    # and what the run is, at its start
+    assert "SingleLinkArm × 3 followers (n = 2, m = 1), PaperLeader, QuadraticCritic (p = 3), NormalizedGradient" in log
+    assert f"t = 0…1 s, dt = 0.005, eager, float64 on cpu → {tmp_path}" in log

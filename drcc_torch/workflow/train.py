@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import os
 import signal
 import sys
@@ -28,6 +29,8 @@ from drcc_torch.sim.rollout import Rollout
 from drcc_torch.sim.state import RunState, take
 
 __all__ = ["run_training", "fail", "final_metrics", "parse_overrides", "Interrupted", "RESUMABLE_KEYS"]
+
+log = logging.getLogger("drcc_torch.train")
 
 #: keys a continued run (``resume=``) may set differently from the run it continues
 RESUMABLE_KEYS = ("sim.t_final", "sim.compile", "resume", "progress", "logger", "torch_threads", "overwrite", "trust",
@@ -202,6 +205,21 @@ def _claim(out_dir: Path, overwrite: bool) -> None:
             raise refusal from None
 
 
+def describe(experiment: Experiment, out_dir: Path, resume: str | None) -> str:
+    """One line saying what this run is: components, sizes, horizon, where it writes."""
+    f, st = experiment.field, experiment.settings
+    B, N = experiment.x_init.shape[:2]
+    law = type(f.learning).__name__
+    extras = [name for name, on in (("feedforward", f.cost.feedforward != "none"), (f"discount {f.cost.discount:g}", f.cost.discount > 0),
+                                    (f"coupling gain {f.cost.coupling_gain:g}", f.cost.coupling_gain != 1.0)) if on]
+    return (f"{type(f.system).__name__} × {N} followers (n = {f.state_dim}, m = {f.input_dim}), {type(f.leader).__name__}, "
+            f"{type(f.critic).__name__} (p = {experiment.params_init.shape[-1]}), {law}"
+            f"{' (' + ', '.join(extras) + ')' if extras else ''}; B = {B}"
+            f"{' + frozen ablation' if st.frozen_ablation and f.learning.learns else ''}, t = 0…{st.num_steps * st.dt:g} s, "
+            f"dt = {st.dt:g}, {'compiled' if st.compile else 'eager'}, {str(f.dtype).replace('torch.', '')} on {f.device}"
+            f"{f'; continues {resume}' if resume else ''} → {out_dir}")
+
+
 def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = None) -> dict:
     """Builds the experiment of ``cfg``, runs it (or continues ``resume``), writes DESIGN §6's files to
     ``out_dir``, logs to TensorBoard and prints the table."""
@@ -219,6 +237,7 @@ def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = N
     experiment = build_experiment(cfg)
     start, history, previous = _resume_point(resume, experiment)
     _claim(out_dir, overwrite or in_place)
+    log.info(describe(experiment, out_dir, resume))  # Hydra's job logging: the console and train.log
     settings = experiment.settings
     t_final = settings.num_steps * settings.dt
     write_status(out_dir, "running", t=None if start is None else start.step * settings.dt, t_final=t_final)
