@@ -3,8 +3,8 @@
 On a terminal (a single run) the bar is redrawn in place, never wider than the terminal: percentage,
 simulated time, rate (simulated seconds per wall second), ETA and the current worst consensus error.
 Where stderr is not a terminal (SLURM, nohup, a pipe) or jobs run side by side (a multirun), a line is
-logged every 10 % of the run through the ``drcc_torch`` logger, which Hydra writes to the job's
-``train.log`` as well, labelled with the job's overrides.
+logged every 10 % of the run through the ``drcc_torch`` logger, which Hydra's job logging writes to the
+console (stdout) and the job's ``train.log``, labelled with the job's overrides.
 """
 
 from __future__ import annotations
