@@ -32,20 +32,27 @@ def _cmd(out: Path, *overrides: str) -> list[str]:
     return [sys.executable, str(ROOT / "scripts" / "train.py"), f"hydra.run.dir={out}", "progress=false", *overrides]
 
 
-def _interrupt(out: Path, signum: int, after: float) -> subprocess.CompletedProcess:
-    """Starts the run, waits until a periodic checkpoint at simulated time ``after`` is written, sends
-    ``signum``; returns the finished process."""
-    proc = subprocess.Popen(_cmd(out, *RUN), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+def _running_at(out: Path, after: float, alive=lambda: True) -> dict | None:
+    """Waits (while ``alive()``) until ``out``'s status says ``running`` at simulated time ≥ ``after``
+    (a periodic checkpoint written); the status, or ``None`` if it never came."""
     deadline = time.monotonic() + 300
-    while time.monotonic() < deadline and proc.poll() is None:
+    while time.monotonic() < deadline and alive():
         try:
             status = json.loads((out / "status.json").read_text())
         except (OSError, ValueError):
             status = None
         if status and status["status"] == "running" and (status["t"] or 0) >= after:
-            proc.send_signal(signum)
-            break
+            return status
         time.sleep(0.02)
+    return None
+
+
+def _interrupt(out: Path, signum: int, after: float) -> subprocess.CompletedProcess:
+    """Starts the run, waits until a periodic checkpoint at simulated time ``after`` is written, sends
+    ``signum``; returns the finished process."""
+    proc = subprocess.Popen(_cmd(out, *RUN), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    if _running_at(out, after, lambda: proc.poll() is None):
+        proc.send_signal(signum)
     stdout, stderr = proc.communicate(timeout=300)
     return subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
 
@@ -89,16 +96,8 @@ def test_sigint_then_resume_equals_the_uninterrupted_run(tmp_path, uninterrupted
 def _signal_when(out: Path, signum: int, after: float) -> threading.Thread:
     """A thread that sends ``signum`` to this process once ``out``'s periodic checkpoint reaches ``after``."""
     def watch() -> None:
-        deadline = time.monotonic() + 300
-        while time.monotonic() < deadline:
-            try:
-                status = json.loads((out / "status.json").read_text())
-            except (OSError, ValueError):
-                status = None
-            if status and status["status"] == "running" and (status["t"] or 0) >= after:
-                os.kill(os.getpid(), signum)
-                return
-            time.sleep(0.01)
+        if _running_at(out, after):
+            os.kill(os.getpid(), signum)
 
     thread = threading.Thread(target=watch, daemon=True)
     thread.start()
@@ -272,16 +271,10 @@ def test_a_preempted_submitit_job_is_requeued_and_continues(tmp_path, uninterrup
            f"hydra.sweep.dir={sweep}", "progress=false", "resume=auto", *RUN]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     job = sweep / "sim.t_final=4"
-    deadline, sent = time.monotonic() + 300, False
-    while time.monotonic() < deadline and proc.poll() is None and not sent:
-        try:
-            status = json.loads((job / "status.json").read_text())
-        except (OSError, ValueError):
-            status = None
-        if status and status["status"] == "running" and (status["t"] or 0) >= 1.0:
-            os.kill(status["pid"], signal.SIGUSR2)
-            sent = True
-        time.sleep(0.02)
+    status = _running_at(job, 1.0, lambda: proc.poll() is None)
+    sent = status is not None
+    if sent:
+        os.kill(status["pid"], signal.SIGUSR2)
     stdout, stderr = proc.communicate(timeout=300)
     assert sent and proc.returncode == 0, stderr
     logs = "".join(p.read_text() for p in sweep.rglob("*_log.err"))

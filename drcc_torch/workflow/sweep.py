@@ -11,25 +11,9 @@ from typing import Any
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
-from drcc_torch.workflow.io import RunFolderError, read_status
-from drcc_torch.workflow.summary import collect, keys_without_effect, no_effect_warning
+from drcc_torch.workflow.summary import collect, keys_without_effect, no_effect_warning, problems
 
-__all__ = ["SweepReport", "unfinished_jobs"]
-
-
-def unfinished_jobs(sweep_dir: str | Path) -> list[tuple[str, str, str]]:
-    """``(folder, status, reason)`` of every job below ``sweep_dir`` whose ``status.json`` is not ``complete``."""
-    root = Path(sweep_dir)
-    out = []
-    for path in sorted(root.rglob("status.json")):
-        try:
-            status = read_status(path.parent)
-        except RunFolderError as exc:
-            out.append((str(path.parent.relative_to(root)), "corrupt", exc.message))
-            continue
-        if status is not None and status["status"] != "complete":
-            out.append((str(path.parent.relative_to(root)), status["status"], status.get("reason") or ""))
-    return out
+__all__ = ["SweepReport"]
 
 
 class SweepReport(Callback):
@@ -37,12 +21,12 @@ class SweepReport(Callback):
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         sweep_dir = Path(config.hydra.sweep.dir)
-        if sweep_dir.is_dir():
-            for key in keys_without_effect(sweep_dir, collect(sweep_dir)):
-                print(no_effect_warning(key), file=sys.stderr)
-        bad = unfinished_jobs(sweep_dir) if sweep_dir.is_dir() else []
+        rows = collect(sweep_dir) if sweep_dir.is_dir() else []
+        for key in keys_without_effect(sweep_dir, rows):
+            print(no_effect_warning(key), file=sys.stderr)
+        bad = problems(rows)
         if bad:
             print(f"{len(bad)} job(s) of the sweep in {sweep_dir} did not complete:", file=sys.stderr)
-            for folder, status, reason in bad:
-                print(f"  {folder}: {status}: {reason}", file=sys.stderr)
+            for row in bad:
+                print(f"  {row['job']}: {row['status']}: {row['reason'] or ''}", file=sys.stderr)
             sys.exit(1)

@@ -6,6 +6,7 @@ import logging
 import os
 import signal
 import sys
+import threading
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -92,8 +93,7 @@ class _Signals:
 
 
 def threading_main() -> bool:
-    import threading
-
+    """Signal handlers can be set from the main thread only."""
     return threading.current_thread() is threading.main_thread()
 
 
