@@ -9,6 +9,7 @@ import torch
 
 from drcc_torch.errors import ConfigError
 from drcc_torch.models.critics import QuadraticCritic
+from drcc_torch.models.leaders import PaperLeader
 from drcc_torch.models.layout import full
 from drcc_torch.sim.state import joint_internal
 from drcc_torch.workflow.config import build_experiment
@@ -51,6 +52,57 @@ def test_feedforward_keeps_a_follower_on_the_leader():
             rate = full(F[k], like) + sum(full(g, like) * u for g, u in zip(G[k], u_ff))
             torch.testing.assert_close(rate, full(x0_rate[k], like), rtol=0, atol=1e-12)
     assert float(u_ff[0].abs().max()) > 1.0  # the arms need a real input to follow the leader
+
+
+def test_exosystem_leader_is_the_papers_leader():
+    """leader=paper_exosystem (v0' = S v0, x0 = C v0) gives (31)'s consistent x0(t) and ẋ0(t), in closed form
+    and as integrated by the run."""
+    exp = build_experiment(make_cfg(["logger=none", "leader=paper_exosystem", "sim.t_final=3", "ablation.frozen=false"]))
+    exo, paper = exp.field.leader, PaperLeader()
+    for t in (0.0, 1.3, 7.7):
+        torch.testing.assert_close(exo.state(t), paper.state(t), rtol=0, atol=1e-12)
+        torch.testing.assert_close(exo.rate(t), paper.rate(t), rtol=0, atol=1e-12)
+    v = exp.run().final.y[2][0]  # the integrated exosystem state at t = 3 (RK4, dt = 0.005)
+    torch.testing.assert_close(v, exo.exo_state(3.0), rtol=0, atol=1e-9)
+
+
+def test_leader_observer_error_follows_its_linear_dynamics():
+    """cost.feedforward=observer: the estimation errors ``ε_i = η_i − v0`` obey ``ε̇ = (I ⊗ S − κ H ⊗ I) ε``
+    (``H = L + diag(c)``) from ``η_i(0) = 0``, so at ``t`` they equal ``expm(t (I ⊗ S − κ H ⊗ I)) ε(0)``, and
+    they decay at ``κ λmin(Re eig H)``."""
+    kappa, T = 2.0, 3.0
+    exp = build_experiment(make_cfg(["logger=none", "leader=paper_exosystem", "cost.feedforward=observer",
+                                     f"cost.observer_gain={kappa}", f"sim.t_final={T}", "ablation.frozen=false"]))
+    f = exp.field
+    N, k = f.num_agents, f.leader.exo_dim
+    H = f.topology.laplacian_np + np.diag(f.topology.pinning_np)
+    S = f.leader.S.numpy()
+    z0 = exp.initial_state()[2][0].numpy()
+    assert z0.shape == (k + k * N,) and np.all(z0[k:] == 0)
+    eps0 = np.tile(-z0[:k], N)  # per follower: η_i(0) − v0(0)
+    eps = scipy.linalg.expm(T * (np.kron(np.eye(N), S) - kappa * np.kron(H, np.eye(k)))) @ eps0
+    z = exp.run().final.y[2][0].numpy()
+    v0 = z[:k]
+    np.testing.assert_allclose(v0, scipy.linalg.expm(T * S) @ z0[:k], rtol=0, atol=1e-9)
+    eta = z[k:].reshape(k, N).T  # η_{i,c} at k + c·N + i
+    np.testing.assert_allclose((eta - v0).ravel(), eps, rtol=0, atol=1e-8)
+    rate = kappa * np.linalg.eigvals(H).real.min()
+    assert np.linalg.norm(eps) < 1.5 * np.exp(-rate * T) * np.linalg.norm(eps0) * np.sqrt(N)  # it converges
+
+
+@pytest.mark.slow
+def test_paper_cooperative_with_the_leader_observer_tracks_as_with_the_known_leader():
+    """experiment=paper_cooperative with the followers estimating the leader (leader=paper_exosystem,
+    cost.feedforward=observer, κ = 5): after settling the estimates have converged, and the tracking is the
+    known leader's to 0.005; the frozen critic's worst error stays above 1.8x the learned one's."""
+    known = build_experiment(make_cfg(["logger=none", "experiment=paper_cooperative"])).run()
+    seen = build_experiment(make_cfg(["logger=none", "experiment=paper_cooperative", "leader=paper_exosystem",
+                                      "cost.feedforward=observer"])).run()
+    key = "tracking_error_max_after_settle"
+    learned, reference = seen.metrics[key][0].numpy(), known.metrics[key][0].numpy()
+    np.testing.assert_allclose(learned, reference, rtol=0, atol=0.005)
+    assert learned.max() < 0.25
+    assert seen.metrics_frozen[key][0].numpy().max() > 1.8 * learned.max()
 
 
 @pytest.mark.slow
@@ -106,7 +158,7 @@ def test_projection_needs_a_quadratic_critic():
     with pytest.raises(ConfigError) as info:
         build_experiment(make_cfg(["critic=mlp", "learning.projection=0.1"]))
     assert info.value.key == "learning.projection"
-    with pytest.raises(ConfigError) as info:
+    with pytest.raises(ConfigError, match="exosystem") as info:  # the observer estimates an exosystem leader
         build_experiment(make_cfg(["cost.feedforward=observer"]))
     assert info.value.key == "cost.feedforward"
     with pytest.raises(ConfigError) as info:
@@ -115,9 +167,11 @@ def test_projection_needs_a_quadratic_critic():
 
 
 @pytest.mark.slow
-def test_safeguards_and_feedforward_compiled_equal_eager():
-    common = ["logger=none", "ablation.frozen=false", "sim.t_final=0.3", "cost.feedforward=known", "cost.discount=0.1",
-              "init.weights=1", "learning=extrapolation", "learning.projection=0.6", "learning.weight_bound=1.5"]
+@pytest.mark.parametrize("leader", [["cost.feedforward=known"], ["cost.feedforward=observer", "leader=paper_exosystem"]],
+                         ids=["known", "observer"])
+def test_safeguards_and_feedforward_compiled_equal_eager(leader):
+    common = ["logger=none", "ablation.frozen=false", "sim.t_final=0.3", *leader, "cost.discount=0.1", "init.weights=1",
+              "learning=extrapolation", "learning.projection=0.6", "learning.weight_bound=1.5"]
     eager = build_experiment(make_cfg(common)).run()
     compiled = build_experiment(make_cfg(common + ["sim.compile=true"])).run()
     np.testing.assert_allclose(compiled.params.numpy(), eager.params.numpy(), rtol=0, atol=1e-10)
@@ -136,7 +190,7 @@ def test_coupling_gain_scales_the_applied_control_and_its_cost_only():
                                          f"cost.coupling_gain={c}"]))
         f = exp.field
         y = joint_internal(exp.initial_state())
-        x, params, x0, x0_rate, _, error, F, G = f._at(0.3, y)
+        x, params, x0, x0_rate, _, error, F, G, *_ = f._at(0.3, y)
         u_ff = f.feedforward(x0, x0_rate, x[0])
         terms[c] = (f.learning_terms(error, params, F, G, x0_rate, None, "analytic", u_ff), u_ff,
                     f.policy(error, params, G)[0], error, f)

@@ -99,5 +99,5 @@ def test_autograd_without_detaching_neighbours_would_differ():
 
 def _field_terms(loop, t, y):
     """The field's ``(E, θ, F, G, ẋ0, Γ)`` for a public-layout ``y``, state-first."""
-    _, params, _, x0_rate, _, error, F, G = loop._at(t, joint_internal(y))
+    _, params, _, x0_rate, _, error, F, G, *_ = loop._at(t, joint_internal(y))
     return error, params, F, G, x0_rate, None

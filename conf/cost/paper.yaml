@@ -6,6 +6,8 @@ R_self: 0.01
 R_neighbor: 0.05
 discount: 0.0       # gamma >= 0: the discounted value (its Bellman equation adds -gamma V to the residual)
 feedforward: none   # none (the paper) | known: u = G(x0)^+ (dx0 - F(x0)) + learned feedback, cost on the feedback
+                    # | observer: the same with x0 estimated by a distributed leader observer (exosystem leaders)
+observer_gain: 5.0  # kappa > 0 of the leader observer (feedforward=observer only)
 coupling_gain: 1.0  # c > 0: the plant receives c times the learned feedback; c >= Topology.min_coupling_gain keeps the network stable (docs/learning.md)
 state_dim: ???
 input_dim: ???

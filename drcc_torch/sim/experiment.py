@@ -103,7 +103,7 @@ class Experiment:
         return (
             self.x_init.to(**kw).clone(),
             params,
-            f.leader.init_state(B, **kw),
+            f.leader_init(B),
             torch.zeros(B, N, 3, **kw),
             law.init_gain(params) if law.learns and not law.discrete else (),
         )

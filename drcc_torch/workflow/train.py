@@ -210,7 +210,7 @@ def describe(experiment: Experiment, out_dir: Path, resume: str | None) -> str:
     f, st = experiment.field, experiment.settings
     B, N = experiment.x_init.shape[:2]
     law = type(f.learning).__name__
-    extras = [name for name, on in (("feedforward", f.cost.feedforward != "none"), (f"discount {f.cost.discount:g}", f.cost.discount > 0),
+    extras = [name for name, on in ((f"feedforward ({f.cost.feedforward} leader)", f.cost.feedforward != "none"), (f"discount {f.cost.discount:g}", f.cost.discount > 0),
                                     (f"coupling gain {f.cost.coupling_gain:g}", f.cost.coupling_gain != 1.0)) if on]
     return (f"{type(f.system).__name__} × {N} followers (n = {f.state_dim}, m = {f.input_dim}), {type(f.leader).__name__}, "
             f"{type(f.critic).__name__} (p = {experiment.params_init.shape[-1]}), {law}"
