@@ -18,21 +18,20 @@ from drcc_torch.workflow.config import build_experiment
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _doc_blocks(page: str) -> dict[str, str]:
-    """The first fenced block of each language on a docs page."""
-    blocks = {}
-    for lang, body in re.findall(r"```(\w+)\n(.*?)```", (ROOT / "docs" / page).read_text(), flags=re.S):
-        blocks.setdefault(lang, body)
-    return blocks
+def doc_block(page: str, lang: str, containing: str) -> str:
+    """The fenced ``lang`` block of a docs page that contains ``containing``."""
+    for kind, body in re.findall(r"```(\w+)\n(.*?)```", (ROOT / "docs" / page).read_text(), flags=re.S):
+        if kind == lang and containing in body:
+            return body
+    raise AssertionError(f"docs/{page}: no {lang} block with {containing!r}")
 
 
 def test_user_critic_by_target_learns_vl2010(tmp_path, monkeypatch):
     """Exactly the worked example of docs/custom_critic.md."""
-    blocks = _doc_blocks("custom_critic.md")
     work = tmp_path / "work"
     (work / "conf" / "critic").mkdir(parents=True)
-    (work / "my_critics.py").write_text(blocks["python"])
-    (work / "conf" / "critic" / "diagonal.yaml").write_text(blocks["yaml"])
+    (work / "my_critics.py").write_text(doc_block("custom_critic.md", "python", "class DiagonalCritic"))
+    (work / "conf" / "critic" / "diagonal.yaml").write_text(doc_block("custom_critic.md", "yaml", "DiagonalCritic"))
     out = tmp_path / "out"
     proc = train(out, "experiment=vl2010", "critic=diagonal", "sim.t_final=40", "sim.dt=0.02", cwd=work,
                  extra=["--config-dir", str(work / "conf")])

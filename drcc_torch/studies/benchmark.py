@@ -37,7 +37,7 @@ from drcc_torch.workflow.loggers import TensorBoardLogger
 __all__ = [
     "Bench", "Row", "Table", "load_reference", "same_equations", "time_ours", "time_numpy", "paper_rows",
     "small_step_rows", "graph_rows", "logging_overhead", "logging_line", "api_line", "mlp_line", "ring_line",
-    "law_costs", "laws_line",
+    "law_costs", "laws_line", "module_costs", "module_line",
     "header", "targets", "gpu_note", "main",
 ]
 
@@ -299,6 +299,36 @@ def mlp_line(bench: Bench) -> str:
     return f"{eager} per RK4 step eager, {ms[1]:.2f} ms with `sim.compile` ({ms[0] / ms[1]:.0f}×)."
 
 
+def module_costs(bench: Bench) -> dict[int, list[tuple[float, float]]]:
+    """ms per step of ``critic=module`` (the generic torch.func path, :class:`~drcc_torch.models.critics.nets.MLP`
+    16-16-8 tanh under ``pd``) and of the hand-batched ``critic=mlp_pd`` (the same network) on
+    ``experiment=vl2010`` at B = 1 and B = 64, each variant: medians of interleaved pairs."""
+    steps = bench.steps(100, least=10)
+    out: dict[int, list[tuple[float, float]]] = {}
+    for batch in (1, 64):
+        for compiled in bench.variants:
+            common = ("experiment=vl2010", f"batch.size={batch}", "init.state=[-1,1]",
+                      f"sim.compile={'true' if compiled else 'false'}")
+            hand = with_steps(bench.compose(*common, "critic=mlp_pd"), steps)
+            generic = with_steps(bench.compose(*common, "critic=module"), steps)
+            hand.run(), generic.run()  # compilation, warm caches
+            pairs = [(bench.timed(generic.run), bench.timed(hand.run)) for _ in range(bench.repeats)]
+            ms = [1e3 * statistics.median(p[k] for p in pairs) / steps for k in (0, 1)]
+            out.setdefault(batch, []).append((ms[0], ms[1]))
+    return out
+
+
+def module_line(costs: dict[int, list[tuple[float, float]]], bench: Bench) -> str:
+    """The generic module critic's per-step cost against the hand-batched MLP's."""
+    variants = ["eager", "sim.compile"][: len(bench.variants)]
+    parts = []
+    for batch, values in costs.items():
+        cells = [f"{generic:.2f} vs {hand:.2f} ms ({generic / hand:.2f}×, {name})" for (generic, hand), name in zip(values, variants)]
+        parts.append(f"B = {batch}: " + ", ".join(cells))
+    return ("`critic=module` (any nn.Module through torch.func; the 16-16-8 tanh MLP under `pd`) against the "
+            "hand-batched `critic=mlp_pd` (the same network), per RK4 step on `experiment=vl2010`: " + "; ".join(parts) + ".")
+
+
 def law_costs(bench: Bench) -> dict[str, list[float]]:
     """Per-step time at B = 1 (the paper scenario, weights 1) of each learning law and of the frozen-critic
     ablation, relative to (23) alone, each variant: medians of interleaved (23)/law pairs (the machine's
@@ -402,6 +432,8 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--device", default="cpu", help="where our runs go (cuda on a GPU machine); the baseline stays on the CPU")
     ap.add_argument("--out", type=Path, default=None, help="default docs/performance.md (cpu), docs/performance_cuda.md (cuda)")
     ap.add_argument("--paper-only", action="store_true", help="time only the paper scenario's rows; docs not written")
+    ap.add_argument("--critics-only", action="store_true",
+                    help="time only critic=module against the hand-batched MLP; docs not written")
     args = ap.parse_args(argv)
     try:
         torch.empty(0, device=args.device)
@@ -419,6 +451,9 @@ def main(argv: list[str] | None = None) -> None:
     reference = load_reference()
     bench = Bench(args.device, args.quick, args.compile, args.threads)
     torch.set_num_threads(args.threads)
+    if args.critics_only:
+        print(module_line(module_costs(bench), bench))
+        return
     gap = same_equations(bench, reference)
     table = Table(bench, reference)
     paper_rows(table)
@@ -429,7 +464,8 @@ def main(argv: list[str] | None = None) -> None:
         logging, share = logging_line(bench)
         costs = law_costs(bench)
         extrapolation = costs["extrapolation (M = 25)"][0]
-        tail += [ring_line(ring), logging, api_line(bench), mlp_line(bench), laws_line(costs, bench), ""]
+        tail += [ring_line(ring), logging, api_line(bench), mlp_line(bench), laws_line(costs, bench),
+                 module_line(module_costs(bench), bench), ""]
     tail += [*targets(table, ring[True] if ring else None, share, extrapolation), "", *gpu_note(bench), ""]
     if not (args.quick or args.paper_only):
         args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -113,6 +113,16 @@ class LoadedRun:
             raise IndexError(f"agent must be in [0, {N}) and batch in [0, {B}), got agent={agent}, batch={batch}")
         return self.params[batch, agent].expand(*like.shape[:-1], self.params.shape[-1])
 
+    def critic_module(self, agent: int = 0, batch: int = 0) -> torch.nn.Module:
+        """Follower ``agent``'s learned network in batch element ``batch`` as the user's own ``nn.Module`` (a
+        ``critic=module`` run): call it, ``state_dict()`` it, plot it. It is ``f``, the network inside the
+        structure wrapper: ``value`` is ``V̂ = wrapper(f)`` (docs/custom_critic.md)."""
+        critic = self.critic
+        if not hasattr(critic, "module"):
+            raise TypeError(f"critic_module needs a module critic (critic=module, critic=icnn); this run's critic is "
+                            f"{type(critic).__name__}: use value/grad")
+        return critic.module(self._theta(agent, batch, self.params[0, 0]).clone())
+
     def value(self, E: torch.Tensor, agent: int = 0, batch: int = 0) -> torch.Tensor:
         """The learned ``V̂_i(E)`` (18) of follower ``agent`` (0-based) in batch element ``batch``: ``(..., n) -> (...)``."""
         E = torch.as_tensor(E, dtype=self.params.dtype, device=self.params.device)

@@ -146,6 +146,9 @@ def write_run(out_dir: str | Path, experiment: Experiment, rollout: Rollout, pre
         "critic_class": f"{type(critic).__module__}.{type(critic).__qualname__}",
         "critic_state": dict(critic.state_dict()),
         "params": rollout.final_params.cpu(),
+        # a module critic's learned networks, one state dict per follower with the batch first (tensors only)
+        **({"critic_modules": critic.follower_state_dicts(rollout.final_params.cpu())}
+           if hasattr(critic, "follower_state_dicts") else {}),
         "state": rollout.final_state.cpu(),
         "t": float(rollout.t[-1]),
         "dt": experiment.settings.dt,

@@ -213,7 +213,7 @@ def describe(experiment: Experiment, out_dir: Path, resume: str | None) -> str:
     extras = [name for name, on in ((f"feedforward ({f.cost.feedforward} leader)", f.cost.feedforward != "none"), (f"discount {f.cost.discount:g}", f.cost.discount > 0),
                                     (f"coupling gain {f.cost.coupling_gain:g}", f.cost.coupling_gain != 1.0)) if on]
     return (f"{type(f.system).__name__} × {N} followers (n = {f.state_dim}, m = {f.input_dim}), {type(f.leader).__name__}, "
-            f"{type(f.critic).__name__} (p = {experiment.params_init.shape[-1]}), {law}"
+            f"{getattr(f.critic, 'label', type(f.critic).__name__)} (p = {experiment.params_init.shape[-1]}), {law}"
             f"{' (' + ', '.join(extras) + ')' if extras else ''}; B = {B}"
             f"{' + frozen ablation' if st.frozen_ablation and f.learning.learns else ''}, t = 0…{st.num_steps * st.dt:g} s, "
             f"dt = {st.dt:g}, {'compiled' if st.compile else 'eager'}, {str(f.dtype).replace('torch.', '')} on {f.device}"
