@@ -3,6 +3,7 @@ squares with a gain matrix and Bellman-error extrapolation (LEARNING.md §3, doc
 
 from __future__ import annotations
 
+import copy
 from typing import NamedTuple
 
 import torch
@@ -94,6 +95,17 @@ class NormalizedGradient(LearningLaw):
     ) -> None:
         self.alpha = _positive("alpha", alpha)
         self._common(include_gamma, regressor, projection, weight_bound)
+
+    def per_element(self, alpha: torch.Tensor) -> "NormalizedGradient":
+        """This law with one learning rate per batch element, ``alpha (B,)`` (a batched sweep's jobs side by
+        side, :mod:`drcc_torch.workflow.batched`); the same numbers as ``B`` laws with scalar rates."""
+        law = copy.copy(self)
+        law.alpha = alpha
+        return law
+
+    def tile_batch(self, count: int) -> "NormalizedGradient":
+        """This law for ``count`` copies of the batch side by side (per-element rates repeated)."""
+        return self if not torch.is_tensor(self.alpha) else self.per_element(torch.cat([self.alpha] * count))
 
     def param_rate(self, residual: torch.Tensor, regressor: Vec) -> Vec:
         """(23)."""

@@ -35,7 +35,7 @@ State = tuple  # (x, θ, z, q, h): components of x, of θ, the tensor z (k, B), 
 
 
 #: the components whose constants may differ per batch element
-TILED = ("system", "leader", "uncertainty", "excitation")
+TILED = ("system", "leader", "uncertainty", "excitation", "learning")
 
 
 def tile_component(component: object, count: int) -> object:

@@ -21,6 +21,8 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
+from hydra.core.plugins import Plugins
+from hydra_plugins.drcc_torch_launcher.batched_launcher import BatchedLauncher
 from drcc_torch.errors import ConfigError
 from drcc_torch.workflow.api import compose_config, config_dir, run_overrides
 from drcc_torch.workflow.config import apply_runtime, build_experiment, read_settings
@@ -122,6 +124,9 @@ def train_main() -> None:
     (``DRCC_CONF`` overrides them, as for ``drcc_torch.compose``); ``resume=DIR`` continues a run.
     """
     _cwd_on_path()  # user classes named by _target_ may live beside where the run starts
+    # hydra/launcher=batched also where Hydra's scan of the hydra_plugins namespace cannot list the plugin (an
+    # editable install's import hook); importing its module stored the config, a regular install is scanned too
+    Plugins.instance().register(BatchedLauncher)
     sys.argv = _with_resumed_overrides(sys.argv)
     try:
         conf = str(config_dir())

@@ -29,7 +29,8 @@ from drcc_torch.workflow.report import summary_table
 from drcc_torch.sim.rollout import Rollout
 from drcc_torch.sim.state import RunState, take
 
-__all__ = ["run_training", "fail", "final_metrics", "parse_overrides", "Interrupted", "RESUMABLE_KEYS"]
+__all__ = ["run_training", "finish_run", "claim_folder", "run_logger", "mark_status", "describe", "fail", "final_metrics",
+           "parse_overrides", "Interrupted", "RESUMABLE_KEYS"]
 
 log = logging.getLogger("drcc_torch.train")
 
@@ -130,7 +131,7 @@ def _basis(experiment: Experiment) -> list[str] | None:
     return critic.basis_names() if hasattr(critic, "basis_names") else None
 
 
-def _logger(cfg: DictConfig, out_dir: Path, experiment: Experiment):
+def run_logger(cfg: DictConfig, out_dir: Path, experiment: Experiment):
     """The ``logger`` group's logger (``_partial_``), given this run's folder, basis and end time."""
     s = experiment.settings
     make = build_logger(cfg)
@@ -189,7 +190,7 @@ def _in_both(a: dict, b: dict, key: str) -> bool:
     return True
 
 
-def _claim(out_dir: Path, overwrite: bool) -> None:
+def claim_folder(out_dir: Path, overwrite: bool) -> None:
     """Refuses a folder that holds a run (``status.json``, ``results.json`` or ``checkpoint.pt``) unless
     ``overwrite``; creates ``status.json`` exclusively, so two runs started into one folder cannot both own it."""
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -236,13 +237,13 @@ def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = N
         check_targets(cfg, top.trust, f"run folder {resume}")
     experiment = build_experiment(cfg)
     start, history, previous = _resume_point(resume, experiment)
-    _claim(out_dir, overwrite or in_place)
+    claim_folder(out_dir, overwrite or in_place)
     log.info(describe(experiment, out_dir, resume))  # Hydra's job logging: the console and train.log
     settings = experiment.settings
     t_final = settings.num_steps * settings.dt
     write_status(out_dir, "running", t=None if start is None else start.step * settings.dt, t_final=t_final)
     try:
-        logger = _logger(cfg, out_dir, experiment)
+        logger = run_logger(cfg, out_dir, experiment)
         lines, label = None, ""  # a multirun's jobs log lines, labelled (joblib runs them side by side)
         if HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN:
             lines, label = True, " ".join(overrides or [])
@@ -282,26 +283,37 @@ def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = N
             else:
                 stopped = None
         if stopped is None:
-            paths = write_run(out_dir, experiment, rollout, previous=previous, status="running", reason="writing figures")
-            _report(cfg, out_dir, experiment, rollout, logger, overrides)
+            paths = finish_run(cfg, out_dir, experiment, rollout, logger, overrides, previous)
     except KeyboardInterrupt:  # a second Ctrl-C: no checkpoint at the stop (a periodic one may remain)
-        _mark(out_dir, "interrupted", "SIGINT twice: stopped at once", t_final)
+        mark_status(out_dir, "interrupted", "SIGINT twice: stopped at once", t_final)
         raise
     except BaseException as exc:
-        _mark(out_dir, "failed", f"{type(exc).__name__}: {exc}", t_final)
+        mark_status(out_dir, "failed", f"{type(exc).__name__}: {exc}", t_final)
         raise
     if stopped is not None:  # the folder says interrupted: what follows (a launcher's requeue) leaves it so
         signum, name, chained = stopped
         if chained is not None:  # a launcher's own handler: submitit requeues the job (and exits)
             chained(signum, None)
         raise Interrupted(signum, f"interrupted by {name}")
-    write_status(out_dir, "complete", t=float(rollout.t[-1]), t_final=t_final)
-    s = rollout.stats
-    print(f"{s['steps']} steps in {s['wall_time_s']:.2f} s; results in {out_dir}")
     return {"rollout": rollout, "paths": paths, "experiment": experiment}
 
 
-def _mark(out_dir: Path, status: str, reason: str, t_final: float) -> None:
+def finish_run(
+    cfg: DictConfig, out_dir: Path, experiment: Experiment, rollout: Rollout, logger, overrides: list[str] | None,
+    previous: dict | None = None,
+) -> dict[str, Path]:
+    """The end of a run that reached its end: DESIGN §6's files, figures, hparams and the table, then
+    ``status.json`` ``complete`` (also for each job of a batched sweep, :mod:`drcc_torch.workflow.batched`)."""
+    paths = write_run(out_dir, experiment, rollout, previous=previous, status="running", reason="writing figures")
+    _report(cfg, out_dir, experiment, rollout, logger, overrides)
+    settings = experiment.settings
+    write_status(out_dir, "complete", t=float(rollout.t[-1]), t_final=settings.num_steps * settings.dt)
+    s = rollout.stats
+    print(f"{s['steps']} steps in {s['wall_time_s']:.2f} s; results in {out_dir}")
+    return paths
+
+
+def mark_status(out_dir: Path, status: str, reason: str, t_final: float) -> None:
     """``status.json`` after a failure, as far as the disk still allows."""
     try:
         write_status(out_dir, status, reason=reason[:500], t_final=t_final)

@@ -1,0 +1,267 @@
+"""A whole Hydra multirun as batched tensor programs (``hydra/launcher=batched``).
+
+The launcher (:class:`BatchedLauncher`, registered by the ``hydra_plugins.drcc_torch_launcher`` plugin) composes
+every job of the sweep, groups the jobs whose configs differ only in values that can differ per batch element
+(:data:`PER_ELEMENT`), and runs each group as one batched run: the jobs' batch elements side by side, with the
+per-element constants held as tensors (one learning rate, one uncertainty scale per element). Each job's folder
+is then written through Hydra's own ``run_job`` — ``.hydra/``, ``train.log``, the job's return value — by the
+same code that ends a separate run (:func:`~drcc_torch.workflow.train.finish_run`): results.json,
+trajectory.npz, checkpoint.pt, figures and TensorBoard events (logged live, per job, while the group runs).
+The numbers are a separate run's: every operation of the vector field is elementwise over the batch.
+
+A job that fails validation runs alone through the ordinary task function and fails as it would under the basic
+launcher (its folder says why); a job that diverges is frozen where it diverged, as in any batch, and leaves the
+others untouched. A group of one job runs as the basic launcher would run it. Not checkpointed while a group
+runs (only at its end); ``resume=`` continues a job's folder as a separate run.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import functools
+import json
+import logging
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import torch
+from hydra.core.hydra_config import HydraConfig
+from hydra.core.utils import JobReturn, configure_log, filter_overrides, run_job, setup_globals
+from hydra.plugins.launcher import Launcher
+from hydra.types import HydraContext, TaskFunction
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+from drcc_torch.errors import ConfigError
+from drcc_torch.models.learning import NormalizedGradient
+from drcc_torch.models.uncertainty import PaperUncertainty
+from drcc_torch.sim.experiment import Experiment
+from drcc_torch.sim.rollout import Rollout
+from drcc_torch.sim.state import take
+from drcc_torch.workflow.config import apply_runtime, build_experiment, read_settings
+from drcc_torch.workflow.io import write_status
+from drcc_torch.workflow.progress import ProgressBar
+from drcc_torch.workflow.train import claim_folder, describe, finish_run, mark_status, run_logger
+
+__all__ = ["BatchedLauncher", "PER_ELEMENT", "group_key", "merge", "NotMergeable"]
+
+log = logging.getLogger("drcc_torch.batched")
+
+#: config keys whose values may differ between the jobs of one batched group: they only change the initial
+#: conditions (held per element anyway) or constants that :func:`merge` holds per element
+PER_ELEMENT = ("seed", "init.state", "init.weights", "learning.alpha", "uncertainty.scale", "batch.size")
+
+
+class NotMergeable(Exception):
+    """The jobs of a group cannot share one batched program (they then run one by one)."""
+
+
+def _drop(tree: dict, dotted: str) -> None:
+    *parents, leaf = dotted.split(".")
+    for key in parents:
+        tree = tree.get(key)
+        if not isinstance(tree, dict):
+            return
+    tree.pop(leaf, None)
+
+
+def group_key(cfg: DictConfig) -> str:
+    """What a job's config says beyond :data:`PER_ELEMENT` (unresolved, Hydra's own node left out): jobs with
+    the same key may run as one batched program."""
+    tree = OmegaConf.to_container(cfg, resolve=False)
+    tree.pop("hydra", None)
+    for key in PER_ELEMENT:
+        _drop(tree, key)
+    return json.dumps(tree, sort_keys=True, default=str)
+
+
+def _per_element(values: Sequence[object], sizes: Sequence[int], like: torch.Tensor) -> torch.Tensor:
+    """One job's scalar (or ``(B_j,)`` tensor) per element, the jobs side by side: ``(Σ B_j,)``."""
+    parts = []
+    for v, B in zip(values, sizes):
+        t = torch.as_tensor(v, dtype=like.dtype, device=like.device).reshape(-1)
+        parts.append(t.expand(B) if t.numel() == 1 else t)
+    return torch.cat(parts)
+
+
+def merge(experiments: Sequence[Experiment]) -> Experiment:
+    """The jobs' experiments as one batched experiment, their elements side by side in order (job ``j``'s
+    elements at ``Σ_{k<j} B_k …``): initial states and parameters concatenated, per-element learning rates
+    (law (23)) and uncertainty scales as tensors. :class:`NotMergeable` where the runs differ otherwise."""
+    first = experiments[0]
+    if any(e.settings != first.settings for e in experiments):
+        raise NotMergeable("the runs' settings differ (sim.*, metrics, ablation)")
+    f = first.field
+    sizes = [e.batch_size for e in experiments]
+    like = torch.zeros((), dtype=f.dtype, device=f.device)
+    changes: dict[str, object] = {}
+    laws = [e.field.learning for e in experiments]
+    if isinstance(f.learning, NormalizedGradient):
+        alphas = [law.alpha for law in laws]
+        if any(a != alphas[0] for a in alphas):
+            changes["learning"] = f.learning.per_element(_per_element(alphas, sizes, like))
+    elif any(vars(law) != vars(laws[0]) for law in laws):
+        raise NotMergeable(f"{type(f.learning).__name__}'s constants differ")
+    uncertainties = [e.field.uncertainty for e in experiments]
+    if any(type(u) is not type(f.uncertainty) for u in uncertainties):
+        raise NotMergeable("the uncertainty classes differ")
+    if isinstance(f.uncertainty, PaperUncertainty):
+        scales = [u.scale for u in uncertainties]
+        if any(not torch.equal(torch.as_tensor(s), torch.as_tensor(scales[0])) for s in scales):
+            per = _per_element(scales, sizes, like)
+            changes["uncertainty"] = PaperUncertainty(per.cpu().tolist(), f.uncertainty.bound_scale)
+    field_ = f.replace(**changes) if changes else f
+    return Experiment(field_, torch.cat([e.x_init for e in experiments]), torch.cat([e.params_init for e in experiments]),
+                      first.integrator, first.settings, config={})
+
+
+@dataclasses.dataclass
+class _Job:
+    index: int
+    overrides: list[str]
+    config: DictConfig
+    out_dir: Path | None = None
+    experiment: Experiment | None = None
+
+
+def _select(rollout: Rollout, index: slice) -> Rollout:
+    """Job ``index``'s elements of a group's run, its frozen ablation's with them."""
+    part = rollout.select(index)
+    if rollout.frozen is not None:
+        part.frozen = rollout.frozen.select(index)
+    return part
+
+
+def _write(payload: tuple, cfg: DictConfig) -> None:
+    """``run_job``'s task function for a job of a batched group: the end of a separate run, from its share."""
+    experiment, rollout, logger = payload
+    hc = HydraConfig.get()
+    out_dir = Path(hc.runtime.output_dir)
+    log.info(describe(experiment, out_dir, None) + " (run in a batched group)")  # the job's train.log, as a separate run's
+    try:
+        finish_run(cfg, out_dir, experiment, rollout, logger, list(hc.overrides.task))
+    except BaseException as exc:
+        settings = experiment.settings
+        mark_status(out_dir, "failed", f"{type(exc).__name__}: {exc}", settings.num_steps * settings.dt)
+        raise
+
+
+class BatchedLauncher(Launcher):
+    """Hydra launcher: every group of compatible jobs as one batched run (the module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.config: DictConfig | None = None
+        self.task_function: TaskFunction | None = None
+        self.hydra_context: HydraContext | None = None
+
+    def setup(self, *, hydra_context: HydraContext, task_function: TaskFunction, config: DictConfig) -> None:
+        self.config, self.hydra_context, self.task_function = config, hydra_context, task_function
+
+    def _job_config(self, overrides: Sequence[str], index: int) -> DictConfig:
+        cfg = self.hydra_context.config_loader.load_sweep_config(self.config, list(overrides))
+        with open_dict(cfg):
+            cfg.hydra.job.id = index
+            cfg.hydra.job.num = index
+        return cfg
+
+    def _run_alone(self, job: _Job) -> JobReturn:
+        return run_job(hydra_context=self.hydra_context, task_function=self.task_function, config=job.config,
+                       job_dir_key="hydra.sweep.dir", job_subdir_key="hydra.sweep.subdir")
+
+    def launch(self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int) -> Sequence[JobReturn]:
+        setup_globals()
+        configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
+        Path(str(self.config.hydra.sweep.dir)).mkdir(parents=True, exist_ok=True)
+        jobs = [_Job(initial_job_idx + k, list(o), self._job_config(o, initial_job_idx + k)) for k, o in enumerate(job_overrides)]
+        groups: dict[str, list[_Job]] = {}
+        for job in jobs:
+            groups.setdefault(group_key(job.config), []).append(job)
+        log.info(f"Launching {len(jobs)} jobs as {len(groups)} batched group(s)")
+        returns: dict[int, JobReturn] = {}
+        for members in groups.values():
+            returns.update(self._launch_group(members))
+            configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
+        return [returns[job.index] for job in jobs]
+
+    def _launch_group(self, members: list[_Job]) -> dict[int, JobReturn]:
+        out: dict[int, JobReturn] = {}
+        ready: list[_Job] = []
+        for job in members:  # each job's own experiment, in its own Hydra context (its interpolations)
+            log.info(f"\t#{job.index} : {' '.join(filter_overrides(job.overrides))}")
+            HydraConfig.instance().set_config(job.config)
+            task_cfg = _task_config(job.config)
+            try:
+                apply_runtime(task_cfg)
+                job.experiment = build_experiment(task_cfg)
+                job.out_dir = _output_dir(job.config)
+            except ConfigError:  # fails alone, as under the basic launcher (its folder says why)
+                out[job.index] = self._run_alone(job)
+                continue
+            ready.append(job)
+        if len(ready) == 1:
+            out[ready[0].index] = self._run_alone(ready[0])
+            return out
+        if not ready:
+            return out
+        try:
+            batch = merge([job.experiment for job in ready])
+        except NotMergeable as exc:
+            log.info(f"\tone by one: {exc}")
+            out.update({job.index: self._run_alone(job) for job in ready})
+            return out
+        out.update(self._run_group(ready, batch))
+        return out
+
+    def _run_group(self, jobs: list[_Job], batch: Experiment) -> dict[int, JobReturn]:
+        settings = batch.settings
+        t_final = settings.num_steps * settings.dt
+        slices, start = [], 0
+        loggers = []
+        for job in jobs:
+            slices.append(slice(start, start + job.experiment.batch_size))
+            start += job.experiment.batch_size
+            task_cfg = _task_config(job.config)
+            claim_folder(job.out_dir, read_settings(task_cfg).top.overwrite)
+            write_status(job.out_dir, "running", t_final=t_final)
+            HydraConfig.instance().set_config(job.config)
+            loggers.append(run_logger(task_cfg, job.out_dir, job.experiment))
+        top = read_settings(_task_config(jobs[0].config)).top
+        bar = ProgressBar(t_final, enabled=top.progress, lines=True, label=f"{len(jobs)} jobs batched (B = {batch.batch_size})")
+
+        def on_log(k: int, t: float, y: tuple, s) -> None:
+            bar(k, t, y, s)
+            for logger, part in zip(loggers, slices):
+                logger(k, t, *take((y, s), part))
+
+        doubled = " (twice that with the frozen ablation)" if settings.frozen_ablation and batch.field.learning.learns else ""
+        log.info(f"\t{len(jobs)} jobs as one run of {batch.batch_size} elements{doubled}")
+        try:
+            rollout = batch.run(on_log=on_log)
+        except BaseException as exc:
+            for job in jobs:
+                mark_status(job.out_dir, "failed", f"{type(exc).__name__}: {exc} (in a batched group)", t_final)
+            raise
+        finally:
+            bar.close()
+        returns = {}
+        for job, part, logger in zip(jobs, slices, loggers):
+            payload = (job.experiment, _select(rollout, part), logger)
+            returns[job.index] = run_job(hydra_context=self.hydra_context, task_function=functools.partial(_write, payload),
+                                         config=job.config, job_dir_key="hydra.sweep.dir", job_subdir_key="hydra.sweep.subdir")
+        return returns
+
+
+def _task_config(cfg: DictConfig) -> DictConfig:
+    """A job's config as its task function sees it (Hydra's node removed, as ``run_job`` does)."""
+    task = copy.deepcopy(cfg)
+    with open_dict(task):
+        del task["hydra"]
+    return task
+
+
+def _output_dir(cfg: DictConfig) -> Path:
+    """The job's folder, as ``run_job`` will make it (``hydra.sweep.dir`` / ``hydra.sweep.subdir``)."""
+    return Path(os.path.join(str(OmegaConf.select(cfg, "hydra.sweep.dir")), str(OmegaConf.select(cfg, "hydra.sweep.subdir"))))
+

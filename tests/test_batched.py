@@ -1,0 +1,169 @@
+"""``hydra/launcher=batched``: a multirun's compatible jobs as one batched run, every job folder as the basic
+launcher writes it."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from omegaconf import OmegaConf
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+import drcc_torch
+from conftest import ROOT, make_cfg, train
+from drcc_torch.workflow.batched import NotMergeable, group_key, merge
+from drcc_torch.workflow.config import build_experiment
+from drcc_torch.workflow.summary import collect
+
+#: 16 jobs over the four per-element kinds of key; init.weights=-100 diverges within 0.1 s
+SWEEP = ["seed=0,1", "learning.alpha=1,3", "init.weights=1,-100", "uncertainty.scale=0.5,1",
+         "init.state=[-1,1]", "sim.t_final=0.5", "checkpoint.every=null"]
+#: the default suite's 4 of them (the per-element rates and scales are checked in process, below)
+SMALL = ["seed=0,1", "learning.alpha=3", "init.weights=1,-100", "uncertainty.scale=0.5",
+         "init.state=[-1,1]", "sim.t_final=0.5", "checkpoint.every=null"]
+
+
+def _close(a, b, where: str, tol: float = 1e-12) -> None:
+    """Equal structures, numbers to ``tol`` (NaN and None where the other has them)."""
+    if isinstance(a, dict):
+        assert set(a) == set(b), (where, set(a) ^ set(b))
+        for k in a:
+            _close(a[k], b[k], f"{where}.{k}", tol)
+    elif isinstance(a, list):
+        assert len(a) == len(b), where
+        for u, v in zip(a, b):
+            _close(u, v, where, tol)
+    elif isinstance(a, float) and isinstance(b, float):
+        assert (math.isnan(a) and math.isnan(b)) or abs(a - b) <= tol, (where, a, b)
+    else:
+        assert a == b, (where, a, b)
+
+
+def _both(root: Path, sweep: list[str]) -> dict[str, tuple[Path, subprocess.CompletedProcess]]:
+    out = {}
+    for name, extra in (("basic", []), ("batched", ["hydra/launcher=batched"])):
+        proc = train(root / name, *extra, *sweep, multirun=True)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        out[name] = (root / name, proc)
+    return out
+
+
+@pytest.fixture(scope="module")
+def sweeps(tmp_path_factory):
+    return _both(tmp_path_factory.mktemp("sweeps"), SMALL)
+
+
+def _jobs(sweep: Path) -> list[Path]:
+    return sorted(p for p in sweep.iterdir() if p.is_dir())
+
+
+def test_batched_sweep_writes_what_the_basic_launcher_writes(sweeps):
+    _same_folders(sweeps, 4)
+
+
+@pytest.mark.slow
+def test_a_16_job_sweep_over_every_per_element_key_equals_the_basic_launchers(tmp_path):
+    _same_folders(_both(tmp_path, SWEEP), 16)
+
+
+def _same_folders(sweeps: dict, count: int) -> None:
+    """Every job folder of the batched sweep holds what the basic launcher's does, to 1e-12; half diverge."""
+    (basic, _), (batched, proc) = sweeps["basic"], sweeps["batched"]
+    assert f"{count} jobs as one run of {count} elements (twice that" in proc.stdout + proc.stderr  # one group
+    jobs = _jobs(basic)
+    assert [p.name for p in _jobs(batched)] == [p.name for p in jobs] and len(jobs) == count
+    diverged = 0
+    for job in jobs:
+        other = batched / job.name
+        assert sorted(p.name for p in other.iterdir()) == sorted(p.name for p in job.iterdir())
+        a, b = (json.loads((d / "results.json").read_text()) for d in (job, other))
+        _close(a, b, job.name)
+        diverged += any(a["diverged"])
+        ta, tb = np.load(job / "trajectory.npz"), np.load(other / "trajectory.npz")
+        assert ta.files == tb.files
+        for k in ta.files:
+            np.testing.assert_allclose(tb[k], ta[k], rtol=0, atol=1e-12, err_msg=f"{job.name}: {k}")
+        for f in ("overrides.yaml", "config.yaml"):
+            assert OmegaConf.load(other / ".hydra" / f) == OmegaConf.load(job / ".hydra" / f)
+        assert json.loads((other / "status.json").read_text())["status"] == "complete"
+        ca, cb = (torch.load(d / "checkpoint.pt", weights_only=True) for d in (job, other))
+        torch.testing.assert_close(cb["params"], ca["params"], rtol=0, atol=1e-12)
+        assert cb["config"] == ca["config"]
+        assert "run in a batched group" in (other / "train.log").read_text()
+    assert diverged == count // 2  # the init.weights=-100 jobs diverge and leave the others as they are
+    assert (batched / "multirun.yaml").is_file()
+
+
+def test_batched_sweep_folders_read_back_unchanged(sweeps):
+    """summarize, TensorBoard's scalars and HPARAMS, and load_run see the batched folders as the basic ones."""
+    (basic, _), (batched, _) = sweeps["basic"], sweeps["batched"]
+    rows = {r["job"]: r for r in collect(basic)}
+    for row in collect(batched):
+        ref = rows[row["job"]]
+        assert row["status"] == "complete" and row["overrides"] == ref["overrides"]
+        for k, v in row.items():
+            if isinstance(v, float):
+                assert (math.isnan(v) and math.isnan(ref[k])) or abs(v - ref[k]) <= 1e-12, k
+    job = next(p.name for p in _jobs(basic) if "init.weights=1," in p.name and "seed=1" in p.name)
+    events = {}
+    for name, sweep in (("basic", basic), ("batched", batched)):
+        acc = EventAccumulator(str(sweep / job / "tensorboard"))
+        acc.Reload()
+        events[name] = acc
+    tags = events["basic"].Tags()["scalars"]
+    assert tags == events["batched"].Tags()["scalars"] and "tracking/agent1" in tags
+    for tag in tags:
+        a, b = (np.array([(e.step, e.value) for e in events[k].Scalars(tag)]) for k in ("basic", "batched"))
+        np.testing.assert_array_equal(b, a, err_msg=tag)
+    hparams = events["batched"].PluginTagToContent("hparams")
+    assert hparams.keys() == events["basic"].PluginTagToContent("hparams").keys() and len(hparams) == 3
+    assert b"seed" in hparams["_hparams_/session_start_info"]
+    runs = [drcc_torch.load_run(sweep / job) for sweep in (basic, batched)]
+    E = torch.tensor([[0.3, -0.2]], dtype=torch.float64)
+    torch.testing.assert_close(runs[1].value(E, agent=2), runs[0].value(E, agent=2), rtol=0, atol=1e-12)
+
+
+def test_an_invalid_job_fails_alone(tmp_path):
+    proc = train(tmp_path, "hydra/launcher=batched", "learning.alpha=-1,1,2", "sim.t_final=0.2", "logger=none",
+                 "init.state=[-1,1]", multirun=True)
+    assert proc.returncode == 1  # the sweep report lists the failed job
+    status = {p.name: json.loads((p / "status.json").read_text()) for p in _jobs(tmp_path)}
+    (bad,) = [s for k, s in status.items() if "alpha=-1," in k]
+    assert bad["status"] == "failed" and "learning.alpha" in bad["reason"]
+    assert [s["status"] for k, s in status.items() if "alpha=-1" not in k] == ["complete", "complete"]
+
+
+def test_grouping_and_merging():
+    """Jobs differing in per-element keys share a group; other keys split it. A merged experiment's run equals
+    the runs of its jobs (per-element rates and uncertainty scales as tensors)."""
+    common = ["logger=none", "sim.t_final=0.3", "init.state=[-1,1]", "ablation.frozen=false"]
+    cfgs = [make_cfg(common + [f"seed={s}", f"learning.alpha={a}", f"uncertainty.scale={u}", f"batch.size={b}"])
+            for s, a, u, b in ((0, 1.0, 1.0, 1), (1, 2.0, 0.5, 3), (2, 0.5, 2.0, 2))]
+    assert len({group_key(c) for c in cfgs}) == 1
+    assert group_key(make_cfg(common + ["sim.dt=0.01"])) != group_key(cfgs[0])
+    assert group_key(make_cfg(common + ["critic=polynomial"])) != group_key(cfgs[0])
+    exps = [build_experiment(c) for c in cfgs]
+    together = merge(exps).run()
+    start = 0
+    for e in exps:
+        alone = e.run()
+        part = slice(start, start + e.batch_size)
+        np.testing.assert_allclose(together.params[:, part].numpy(), alone.params.numpy(), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(together.x[:, part].numpy(), alone.x.numpy(), rtol=0, atol=1e-12)
+        start += e.batch_size
+    with pytest.raises(NotMergeable):
+        merge([exps[0], build_experiment(make_cfg(common + ["sim.t_final=0.2"]))])
+
+
+def test_the_plugin_is_found_by_hydra_on_its_own():
+    """A plain Hydra app (not drcc_torch's entry point) lists hydra/launcher=batched from the installed plugin."""
+    code = ("from hydra.core.plugins import Plugins; from hydra.plugins.launcher import Launcher; "
+            "print([p.__module__ for p in Plugins.instance().discover(Launcher)])")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert "hydra_plugins.drcc_torch_launcher.batched_launcher" in out.stdout, out.stderr
