@@ -119,10 +119,10 @@ class TensorBoardLogger:
             return f"/u{j + 1}"
         return ""
 
-    def figures(self, figures: dict, t: float) -> None:
-        """The run's figures at simulated time ``t`` (its end)."""
-        for name, fig in figures.items():
-            self.writer.add_figure(f"figures/{name}", fig, global_step=time_step(t), close=False)
+    def figures(self, images: dict, t: float) -> None:
+        """The run's figures, rendered (``name -> (H, W, 4)`` RGBA ``uint8``), at simulated time ``t`` (its end)."""
+        for name, rgba in images.items():
+            self.writer.add_image(f"figures/{name}", rgba[..., :3], global_step=time_step(t), dataformats="HWC")
 
     def hparams(self, hparams: dict, metrics: dict) -> None:
         """Writes the HPARAMS entry into this run's own event file (not a sub-run, unlike ``add_hparams``)."""

@@ -9,9 +9,17 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-__all__ = ["paper_figures"]
+__all__ = ["paper_figures", "render"]
+
+
+def _layout(fig: Figure) -> None:
+    """Fixed margins in inches (room for the title, the y tick labels and the x label), panels stacked:
+    the same layout ``tight_layout`` finds for these figures, without its extra draw (0.4 s of a run's figures)."""
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(left=0.95 / w, right=1 - 0.2 / w, bottom=0.55 / h, top=1 - 0.5 / h, hspace=0.22)
 
 
 def _np(traj: dict, key: str, b: int) -> np.ndarray:
@@ -38,7 +46,7 @@ def _per_component(t, values, ylabel, title, reference=None) -> Figure:
     axes[0, 0].legend(loc="upper right", fontsize=8, ncol=4)
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle(title)
-    fig.tight_layout()
+    _layout(fig)
     return fig
 
 
@@ -66,7 +74,7 @@ def fig_weights(t, params, basis: Sequence[str] | None = None) -> Figure:
         ax.legend(loc="upper right", fontsize=7, ncol=min(p, 6))
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle("Critic weights, law (23) (Fig. 4)")
-    fig.tight_layout()
+    _layout(fig)
     return fig
 
 
@@ -83,7 +91,7 @@ def fig_uncertainty_tracking(t, x, x0, uncertainty) -> Figure:
     ax2.set_xlabel("t [s]")
     ax2.grid(alpha=0.3)
     fig.suptitle("Tracking under the matched uncertainty (Fig. 6)")
-    fig.tight_layout()
+    _layout(fig)
     return fig
 
 
@@ -98,3 +106,12 @@ def paper_figures(traj: dict, batch: int = 0, basis: Sequence[str] | None = None
         "fig5_control_inputs": fig_control(t, _np(traj, "u", batch)),
         "fig6_tracking_uncertainty": fig_uncertainty_tracking(t, x, x0, _np(traj, "uncertainty", batch)),
     }
+
+
+def render(fig: Figure, dpi: float = 110) -> np.ndarray:
+    """The figure drawn once at ``dpi``: an RGBA array ``(H, W, 4)`` ``uint8``, what both the PNG file and the
+    TensorBoard image are made of (drawing dominates the cost of a run's figures; each is drawn once)."""
+    fig.set_dpi(dpi)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba()).copy()

@@ -23,7 +23,7 @@ from drcc_torch.workflow.io import (
     write_atomic, write_run, write_status,
 )
 from drcc_torch.workflow.trust import check_targets, config_diff
-from drcc_torch.workflow.plots import paper_figures
+from drcc_torch.workflow.plots import paper_figures, render
 from drcc_torch.workflow.progress import ProgressBar
 from drcc_torch.workflow.report import summary_table
 from drcc_torch.sim.rollout import Rollout
@@ -329,11 +329,12 @@ def _report(cfg: DictConfig, out_dir: Path, experiment: Experiment, rollout: Rol
     figures = paper_figures(traj, batch=0, basis=basis)
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
-    for name, fig in figures.items():
-        write_atomic(fig_dir / f"{name}.png", lambda tmp, fig=fig: fig.savefig(tmp, dpi=110, format="png"))
-    logger.figures(figures, experiment.settings.num_steps * experiment.settings.dt)
+    images = {name: render(fig) for name, fig in figures.items()}  # each drawn once, for the file and TensorBoard
     for fig in figures.values():
         plt.close(fig)
+    for name, rgba in images.items():
+        write_atomic(fig_dir / f"{name}.png", lambda tmp, rgba=rgba: plt.imsave(tmp, rgba, format="png", dpi=110))
+    logger.figures(images, experiment.settings.num_steps * experiment.settings.dt)
     logger.hparams(parse_overrides(overrides or []), final_metrics(rollout))
     logger.close()
 
