@@ -33,13 +33,14 @@ def _sources(dst: Path) -> None:
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info", "build")
     for name in ("pyproject.toml", "README.md"):
         shutil.copy2(ROOT / name, dst / name)
-    for name in ("drcc_torch", "conf"):
+    for name in ("drcc_torch", "conf", "hydra_plugins"):
         shutil.copytree(ROOT / name, dst / name, ignore=ignore)
 
 
 def _expected_files(src: Path) -> set[str]:
-    """Every module under drcc_torch/ and every YAML under conf/ (as drcc_torch/conf/...), as wheel paths."""
-    py = {p.relative_to(src).as_posix() for p in (src / "drcc_torch").rglob("*.py")}
+    """Every module under drcc_torch/ and hydra_plugins/ and every YAML under conf/ (as drcc_torch/conf/...),
+    as wheel paths."""
+    py = {p.relative_to(src).as_posix() for top in ("drcc_torch", "hydra_plugins") for p in (src / top).rglob("*.py")}
     conf = {"drcc_torch/conf/" + p.relative_to(src / "conf").as_posix() for p in (src / "conf").rglob("*.yaml")}
     return py | conf | {"drcc_torch/conf/__init__.py"}
 
@@ -87,6 +88,14 @@ def test_wheel_installs_and_trains(tmp_path: Path) -> None:
 
     _run([bindir / "drcc-evaluate", f"run_dir={run}", "sim.t_final=0.2", f"out={tmp_path / 'evaluation.json'}"], cwd=empty)
     assert (tmp_path / "evaluation.json").is_file()
+    # the launcher plugin, found by Hydra's own scan of the installed hydra_plugins namespace
+    scan = _run([python, "-c", "from hydra.core.plugins import Plugins; from hydra.plugins.launcher import Launcher; "
+                 "print([p.__module__ for p in Plugins.instance().discover(Launcher)])"], cwd=empty)
+    assert "hydra_plugins.drcc_torch_launcher.batched_launcher" in scan.stdout
+    sweep = runs / "sweep"
+    _run([bindir / "drcc-train", "-m", "hydra/launcher=batched", "seed=0,1", "init.state=[-1,1]", "sim.t_final=0.2",
+          f"hydra.sweep.dir={sweep}", "progress=false", "logger=none"], cwd=empty)
+    assert len(list(sweep.glob("*/results.json"))) == 2
     _run([bindir / "drcc-summarize", runs], cwd=empty)
     assert (runs / "summary.csv").is_file()
     assert list(empty.iterdir()) == [], "a command wrote into the working directory"

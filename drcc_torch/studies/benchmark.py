@@ -15,9 +15,12 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib.util
+import json
 import os
 import platform
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -37,7 +40,7 @@ from drcc_torch.workflow.loggers import TensorBoardLogger
 __all__ = [
     "Bench", "Row", "Table", "load_reference", "same_equations", "time_ours", "time_numpy", "paper_rows",
     "small_step_rows", "graph_rows", "logging_overhead", "logging_line", "api_line", "mlp_line", "ring_line",
-    "law_costs", "laws_line", "module_costs", "module_line",
+    "law_costs", "laws_line", "module_costs", "module_line", "sweep_line",
     "header", "targets", "gpu_note", "main",
 ]
 
@@ -329,6 +332,49 @@ def module_line(costs: dict[int, list[tuple[float, float]]], bench: Bench) -> st
             "hand-batched `critic=mlp_pd` (the same network), per RK4 step on `experiment=vl2010`: " + "; ".join(parts) + ".")
 
 
+def _sweep(launcher: str, jobs: int, t_final: float, out: Path) -> float:
+    """Wall time of ``drcc-train -m`` over ``jobs`` seeds of the paper experiment under ``launcher``, process
+    start to the last job's folder."""
+    seeds = ",".join(str(k) for k in range(jobs))
+    cmd = [sys.executable, "-m", "drcc_torch", "-m", f"hydra/launcher={launcher}", f"hydra.sweep.dir={out}",
+           "progress=false", "init.state=[-1,1]", f"sim.t_final={t_final:g}", f"seed={seeds}"]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    took = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise SystemExit(f"sweep under {launcher} failed:\n{proc.stderr[-2000:]}")
+    return took
+
+
+def sweep_line(bench: Bench) -> tuple[str, float]:
+    """A Hydra sweep of the paper experiment, 64 seeds over random initial states (30 s each), under
+    ``hydra/launcher=batched`` and under ``joblib`` (one worker per core), results compared job by job."""
+    jobs, t_final = (8, 3.0) if bench.quick else (64, 30.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        took = {name: _sweep(name, jobs, t_final, Path(tmp) / name) for name in ("batched", "joblib")}
+        gap = 0.0
+        for job in sorted((Path(tmp) / "joblib").glob("*/results.json")):
+            a = json.loads(job.read_text())
+            b = json.loads((Path(tmp) / "batched" / job.parent.name / "results.json").read_text())
+            gap = max(gap, max(abs(u - v) for u, v in zip(_numbers(a), _numbers(b))))
+    ratio = took["joblib"] / took["batched"]
+    return (f"Sweep of {jobs} jobs (`-m seed=0..{jobs - 1} init.state=[-1,1]`, the paper experiment, {t_final:g} s each, "
+            f"every job's folder with figures and TensorBoard), process start to the last folder: "
+            f"`hydra/launcher=batched` {took['batched']:.0f} s, `joblib` ({os.cpu_count()} workers) {took['joblib']:.0f} s: "
+            f"**{ratio:.1f}×**; results equal to {gap:.0e}."), ratio
+
+
+def _numbers(tree: object) -> list[float]:
+    """Every number of a JSON tree, in order (NaN and null as 0)."""
+    if isinstance(tree, dict):
+        return [v for k in sorted(tree) for v in _numbers(tree[k])]
+    if isinstance(tree, list):
+        return [v for u in tree for v in _numbers(u)]
+    if isinstance(tree, bool) or tree is None:
+        return [0.0]
+    return [0.0 if isinstance(tree, float) and np.isnan(tree) else float(tree)] if isinstance(tree, (int, float)) else []
+
+
 def law_costs(bench: Bench) -> dict[str, list[float]]:
     """Per-step time at B = 1 (the paper scenario, weights 1) of each learning law and of the frozen-critic
     ablation, relative to (23) alone, each variant: medians of interleaved (23)/law pairs (the machine's
@@ -432,6 +478,8 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--device", default="cpu", help="where our runs go (cuda on a GPU machine); the baseline stays on the CPU")
     ap.add_argument("--out", type=Path, default=None, help="default docs/performance.md (cpu), docs/performance_cuda.md (cuda)")
     ap.add_argument("--paper-only", action="store_true", help="time only the paper scenario's rows; docs not written")
+    ap.add_argument("--sweep-only", action="store_true",
+                    help="time only the 64-job sweep under hydra/launcher=batched against joblib; docs not written")
     ap.add_argument("--critics-only", action="store_true",
                     help="time only critic=module against the hand-batched MLP; docs not written")
     args = ap.parse_args(argv)
@@ -454,6 +502,9 @@ def main(argv: list[str] | None = None) -> None:
     if args.critics_only:
         print(module_line(module_costs(bench), bench))
         return
+    if args.sweep_only:
+        print(sweep_line(bench)[0])
+        return
     gap = same_equations(bench, reference)
     table = Table(bench, reference)
     paper_rows(table)
@@ -465,7 +516,7 @@ def main(argv: list[str] | None = None) -> None:
         costs = law_costs(bench)
         extrapolation = costs["extrapolation (M = 25)"][0]
         tail += [ring_line(ring), logging, api_line(bench), mlp_line(bench), laws_line(costs, bench),
-                 module_line(module_costs(bench), bench), ""]
+                 module_line(module_costs(bench), bench), sweep_line(bench)[0], ""]
     tail += [*targets(table, ring[True] if ring else None, share, extrapolation), "", *gpu_note(bench), ""]
     if not (args.quick or args.paper_only):
         args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -193,10 +193,12 @@ class BatchedLauncher(Launcher):
             HydraConfig.instance().set_config(job.config)
             task_cfg = _task_config(job.config)
             try:
+                if read_settings(task_cfg).top.resume is not None:  # continues its own run: a separate run
+                    raise NotMergeable("resume")
                 apply_runtime(task_cfg)
                 job.experiment = build_experiment(task_cfg)
                 job.out_dir = _output_dir(job.config)
-            except ConfigError:  # fails alone, as under the basic launcher (its folder says why)
+            except (ConfigError, NotMergeable):  # alone, as under the basic launcher (a failure: its folder says why)
                 out[job.index] = self._run_alone(job)
                 continue
             ready.append(job)
@@ -219,11 +221,17 @@ class BatchedLauncher(Launcher):
         t_final = settings.num_steps * settings.dt
         slices, start = [], 0
         loggers = []
+        refused: dict[int, JobReturn] = {}
         for job in jobs:
             slices.append(slice(start, start + job.experiment.batch_size))
             start += job.experiment.batch_size
             task_cfg = _task_config(job.config)
-            claim_folder(job.out_dir, read_settings(task_cfg).top.overwrite)
+            try:
+                claim_folder(job.out_dir, read_settings(task_cfg).top.overwrite)
+            except ConfigError:  # a folder that holds a run: refused as a separate run refuses it (its elements
+                refused[job.index] = self._run_alone(job)  # still run with the group, and are not written)
+                loggers.append(None)
+                continue
             write_status(job.out_dir, "running", t_final=t_final)
             HydraConfig.instance().set_config(job.config)
             loggers.append(run_logger(task_cfg, job.out_dir, job.experiment))
@@ -233,20 +241,25 @@ class BatchedLauncher(Launcher):
         def on_log(k: int, t: float, y: tuple, s) -> None:
             bar(k, t, y, s)
             for logger, part in zip(loggers, slices):
-                logger(k, t, *take((y, s), part))
+                if logger is not None:
+                    logger(k, t, *take((y, s), part))
 
         doubled = " (twice that with the frozen ablation)" if settings.frozen_ablation and batch.field.learning.learns else ""
         log.info(f"\t{len(jobs)} jobs as one run of {batch.batch_size} elements{doubled}")
         try:
             rollout = batch.run(on_log=on_log)
         except BaseException as exc:
-            for job in jobs:
-                mark_status(job.out_dir, "failed", f"{type(exc).__name__}: {exc} (in a batched group)", t_final)
+            status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
+            for job, logger in zip(jobs, loggers):
+                if logger is not None:
+                    mark_status(job.out_dir, status, f"{type(exc).__name__}: {exc} (in a batched group)", t_final)
             raise
         finally:
             bar.close()
-        returns = {}
+        returns = dict(refused)
         for job, part, logger in zip(jobs, slices, loggers):
+            if logger is None:
+                continue
             payload = (job.experiment, _select(rollout, part), logger)
             returns[job.index] = run_job(hydra_context=self.hydra_context, task_function=functools.partial(_write, payload),
                                          config=job.config, job_dir_key="hydra.sweep.dir", job_subdir_key="hydra.sweep.subdir")
