@@ -242,3 +242,25 @@ def test_a_swept_key_that_changed_nothing_is_named(tmp_path):
     assert keys_without_effect(tmp_path, rows) == ["learning.alpha", "seed"]
     (tmp_path / "a1s1" / "results.json").write_text(json.dumps({**other, "batch_size": 1, "num_agents": 1, "t_final": 1.0}))
     assert keys_without_effect(tmp_path, collect(tmp_path)) == []  # seed=1 differs at alpha 1, and alpha at seed 1
+
+
+def test_group_by_gives_mean_std_and_n_over_the_other_keys(tmp_path):
+    """Four jobs over alpha x seed: per alpha the mean and sample std over the two seeds, by hand."""
+    from drcc_torch.workflow.cli import summarize_main
+
+    root = tmp_path / "sweep"
+    root.mkdir()
+    values = {("1", "0"): 1.0, ("1", "1"): 3.0, ("3", "0"): 10.0, ("3", "1"): 14.0}
+    for (alpha, seed), v in values.items():
+        m = _metrics(iae=[[v, v], [v, v], [v, v]])
+        _job(root, f"a{alpha}s{seed}", overrides=[f"learning.alpha={alpha}", f"seed={seed}"],
+             results=_results([False, False, False], m), status={"status": "complete"})
+    _job(root, "broken", overrides=["learning.alpha=1", "seed=2"], status={"status": "failed", "reason": "x"})
+    with pytest.raises(SystemExit):  # the failed job makes the summary exit 1, after writing everything
+        summarize_main([str(root), "--group-by", "learning.alpha"])
+    rows = list(csv.DictReader(open(root / "summary_grouped.csv")))
+    by = {r["learning.alpha"]: r for r in rows}
+    assert set(by) == {"1", "3"} and by["1"]["n"] == "2"
+    assert float(by["1"]["iae_mean"]) == pytest.approx(2.0) and float(by["1"]["iae_std"]) == pytest.approx(math.sqrt(2))
+    assert float(by["3"]["iae_mean"]) == pytest.approx(12.0) and float(by["3"]["iae_std"]) == pytest.approx(math.sqrt(8))
+    assert float(by["3"]["control_energy_std"]) == 0.0  # every job 1.0

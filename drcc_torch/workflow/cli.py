@@ -26,6 +26,7 @@ from hydra_plugins.drcc_torch_launcher.batched_launcher import BatchedLauncher
 from drcc_torch.errors import ConfigError
 from drcc_torch.workflow.api import compose_config, config_dir, run_overrides
 from drcc_torch.workflow.config import apply_runtime, build_experiment, read_settings
+from drcc_torch.workflow.groups import format_groups, group_rows, write_groups_csv
 from drcc_torch.workflow.io import read_checkpoint, write_json, write_status
 from drcc_torch.workflow.summary import collect, format_table, keys_without_effect, no_effect_warning, problems, write_csv
 from drcc_torch.workflow.train import Interrupted, fail, frozen_rollout, run_training
@@ -211,6 +212,9 @@ def summarize_main(argv: list[str] | None = None) -> None:
     Jobs that did not complete (failed, interrupted, running, damaged) are listed by folder; then exit 1."""
     ap = argparse.ArgumentParser(description=summarize_main.__doc__)
     ap.add_argument("sweep_dir", type=Path, help="the sweep folder (hydra.sweep.dir)")
+    ap.add_argument("--group-by", nargs="+", metavar="KEY", default=None,
+                    help="also one row per value of these swept keys: mean ± std (sample, ddof=1) and n of each "
+                         "metric over the other keys (e.g. over seeds); writes summary_grouped.csv")
     args = ap.parse_args(argv)
     if not args.sweep_dir.is_dir():
         print(f"error: {args.sweep_dir} is not a folder", file=sys.stderr)
@@ -222,6 +226,10 @@ def summarize_main(argv: list[str] | None = None) -> None:
     print(format_table(rows))
     path = write_csv(rows, args.sweep_dir / "summary.csv")
     print(f"\n{len(rows)} jobs; wrote {path}")
+    if args.group_by:
+        groups = group_rows(rows, args.group_by)
+        print("\n" + format_groups(groups, args.group_by))
+        print(f"\n{len(groups)} groups; wrote {write_groups_csv(groups, args.group_by, args.sweep_dir / 'summary_grouped.csv')}")
     for key in keys_without_effect(args.sweep_dir, rows):
         print(no_effect_warning(key), file=sys.stderr)
     if problems(rows):  # failed, interrupted, still running or damaged jobs: listed above
