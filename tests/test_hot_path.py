@@ -24,6 +24,7 @@ def test_compiled_equals_eager():
         torch.testing.assert_close(compiled.metrics[key], value, rtol=0, atol=1e-10, equal_nan=True, msg=key)
 
 
+@pytest.mark.slow  # 40 s of compilation; the default suite keeps test_compiled_equals_eager
 def test_compiled_equals_eager_for_an_mlp_critic():
     """The autograd regressor inside the compiled loop (torch.func.vjp) against the eager one (autograd.grad)."""
     common = ["experiment=vl2010", "critic=mlp_pd", "critic.hidden=[5]", "critic.output_dim=3", "sim.t_final=0.3",

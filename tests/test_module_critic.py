@@ -136,8 +136,9 @@ def test_value_and_gradient_are_the_modules():
 
 
 @pytest.mark.parametrize("hand, wrapper, law", [
-    ("mlp_pd", "pd", "extrapolation"), ("mlp", "shift", "extrapolation"), ("mlp_pd", "pd", "normalized_gradient"),
-    ("mlp_pd", "pd", "adam"), ("mlp_pd", "pd", "least_squares"),
+    ("mlp_pd", "pd", "extrapolation"), ("mlp", "shift", "extrapolation"), ("mlp_pd", "pd", "adam"),
+    pytest.param("mlp_pd", "pd", "normalized_gradient", marks=pytest.mark.slow),
+    pytest.param("mlp_pd", "pd", "least_squares", marks=pytest.mark.slow),
 ])
 def test_the_generic_path_reproduces_the_hand_batched_mlp(hand, wrapper, law):
     """critic=module with MLP(output_bias=false, init_scale=1) is critic=mlp/mlp_pd's network, drawn alike:
@@ -170,7 +171,8 @@ def test_a_batch_of_16_is_16_runs_of_one():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("law", [["learning=extrapolation", "learning.points=4"], ["learning=adam"]], ids=["extrapolation", "adam"])
+@pytest.mark.parametrize("law", [["learning=extrapolation", "learning.points=4"], ["learning=adam"], ["learning.alpha=10"]],
+                         ids=["extrapolation", "adam", "normalized_gradient"])
 def test_module_critic_compiled_equals_eager(law):
     common = ["logger=none", "experiment=vl2010", "critic=module", "+critic.net.hidden=[5]", "+critic.net.out_features=3",
               "sim.t_final=0.3", "sim.dt=0.02", "sim.log_every=4", "batch.size=2", "init.state=[-1,1]", *law]

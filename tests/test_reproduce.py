@@ -6,9 +6,12 @@ import re
 import subprocess
 import sys
 
+import pytest
+
 from conftest import ROOT
 
 
+@pytest.mark.slow  # 45 s: the default suite stays under CI's 10 minutes
 def test_reproduce_quick(tmp_path):
     proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "reproduce_paper.py"), "--out", str(tmp_path), "--quick"],
                           capture_output=True, text=True, timeout=900)
