@@ -12,6 +12,7 @@ defaults:
   - logger: tensorboard
   - _self_
   - experiment: paper
+  - override hydra/help: drcc   # --help: description, groups, examples (conf/hydra/help/drcc.yaml)
 
 seed: 0
 device: cpu

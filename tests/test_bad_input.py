@@ -151,6 +151,15 @@ def test_bad_override_fails_cleanly(override: str, key: str, tmp_path: Path) -> 
     assert f"error: invalid config: {key}" in proc.stderr, combined
 
 
+def test_a_rejected_config_leaves_no_folder(tmp_path: Path) -> None:
+    run = tmp_path / "outputs" / "day" / "run"
+    proc = subprocess.run([sys.executable, "scripts/train.py", f"hydra.run.dir={run}", "progress=false", "learning.alpha=-1"],
+                          cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "learning.alpha" in proc.stderr
+    assert not run.exists() and not run.parent.exists()  # nor the date folder it would have been alone in
+    assert (tmp_path / "outputs").is_dir()
+
+
 @pytest.mark.parametrize(("override", "key"), IN_PROCESS, ids=[c[0] for c in IN_PROCESS])
 def test_bad_override_names_the_key_before_the_run(override: str, key: str, tmp_path: Path) -> None:
     with pytest.raises(ConfigError) as err:
@@ -309,3 +318,17 @@ def test_a_typo_in_a_multirun_exits_2_before_any_job(tmp_path: Path) -> None:
     proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "error: invalid config: Could not override 'sim.tfinal'" in proc.stderr
     assert "Traceback" not in proc.stderr and not (tmp_path / "sweep").exists()
+
+
+def test_help_describes_the_program_its_groups_and_examples() -> None:
+    proc = subprocess.run([sys.executable, "scripts/train.py", "--help"], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    text = proc.stdout
+    assert text.startswith("drcc-train: learn distributed robust consensus controllers")
+    assert "is powered by Hydra" not in text
+    for group in ("experiment", "system", "topology", "leader", "uncertainty", "critic", "cost", "learning",
+                  "excitation", "integrator", "logger"):
+        assert f"\n  {group} " in text, group  # one line each
+    assert "critic: icnn, mlp, mlp_pd, module, polynomial, quadratic" in text  # Hydra's own list of the options
+    examples = text.split("== Examples ==")[1].split("\n\n")[0].strip().splitlines()
+    assert len(examples) == 5 and all(line.strip().startswith("python scripts/train.py") for line in examples)

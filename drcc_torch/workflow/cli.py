@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import sys
 from pathlib import Path
 
@@ -110,12 +111,27 @@ def _train(cfg: DictConfig) -> None:
         run_training(cfg, out_dir, list(hc.overrides.task))
     except ConfigError as exc:
         if hc.mode != RunMode.MULTIRUN:
+            if exc.key != "hydra.run.dir":  # not another run's folder: leave no empty one behind
+                _remove_hydra_files(out_dir)
             fail(exc)
         if exc.key != "hydra.run.dir":  # not another run's folder: say why in this job's
             write_status(out_dir, "failed", reason=str(exc))
         print(f"error: job {hc.job.num} ({' '.join(hc.overrides.task)}): {exc}", file=sys.stderr)
     except Interrupted as exc:
         sys.exit(exc.exit_code)
+
+
+def _remove_hydra_files(out_dir: Path) -> None:
+    """A rejected single run's folder, if it holds only what Hydra put there (``.hydra/``, ``train.log``)."""
+    try:
+        if not out_dir.is_dir() or not {p.name for p in out_dir.iterdir()} <= {".hydra", "train.log"}:
+            return
+        shutil.rmtree(out_dir / ".hydra", ignore_errors=True)
+        (out_dir / "train.log").unlink(missing_ok=True)
+        out_dir.rmdir()
+        out_dir.parent.rmdir()  # the date folder of the default outputs/DATE/TIME, where it is now empty
+    except OSError:
+        pass
 
 
 def train_main() -> None:
