@@ -24,8 +24,8 @@ from drcc_torch.workflow.summary import collect
 #: 16 jobs over the four per-element kinds of key; init.weights=-100 diverges within 0.1 s
 SWEEP = ["seed=0,1", "learning.alpha=1,3", "init.weights=1,-100", "uncertainty.scale=0.5,1",
          "init.state=[-1,1]", "sim.t_final=0.5", "checkpoint.every=null"]
-#: the default suite's 4 of them (the per-element rates and scales are checked in process, below)
-SMALL = ["seed=0,1", "learning.alpha=3", "init.weights=1,-100", "uncertainty.scale=0.5",
+#: the default suite's 2 of them (seeds, rates and scales per element are checked in process, below)
+SMALL = ["seed=1", "learning.alpha=3", "init.weights=1,-100", "uncertainty.scale=0.5",
          "init.state=[-1,1]", "sim.t_final=0.5", "checkpoint.every=null"]
 
 
@@ -64,7 +64,7 @@ def _jobs(sweep: Path) -> list[Path]:
 
 
 def test_batched_sweep_writes_what_the_basic_launcher_writes(sweeps):
-    _same_folders(sweeps, 4)
+    _same_folders(sweeps, 2)
 
 
 @pytest.mark.slow
@@ -148,6 +148,10 @@ def test_grouping_and_merging():
     assert len({group_key(c) for c in cfgs}) == 1
     assert group_key(make_cfg(common + ["sim.dt=0.01"])) != group_key(cfgs[0])
     assert group_key(make_cfg(common + ["critic=polynomial"])) != group_key(cfgs[0])
+    # a network critic's seed shapes its initial parameters only (held per job): one group
+    assert group_key(make_cfg(common + ["critic=mlp", "seed=0"])) == group_key(make_cfg(common + ["critic=mlp", "seed=1"]))
+    # anything else that interpolates a per-element key keeps its jobs apart
+    assert group_key(make_cfg(common + ["seed=0", "+extra=${seed}"])) != group_key(make_cfg(common + ["seed=1", "+extra=${seed}"]))
     exps = [build_experiment(c) for c in cfgs]
     together = merge(exps).run()
     start = 0

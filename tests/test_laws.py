@@ -43,6 +43,7 @@ def test_normalized_gradient_without_a_probe_stalls():
     assert float(rollout.metrics["excitation_min"]) < 0.2 * float(probed.metrics["excitation_min"])
 
 
+@pytest.mark.slow  # 16 s; least squares runs in the default suite through Bellman-error extrapolation's tests
 def test_least_squares_with_the_probe_finds_vl2010_optimum():
     rollout = _run(["experiment=vl2010", "ablation.frozen=false", "logger=none", "learning=least_squares", "sim.t_final=60"])
     assert np.abs(rollout.final_params[0, 0].numpy() - VL_OPT).max() < 1e-3

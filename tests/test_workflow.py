@@ -116,6 +116,7 @@ def test_compose_run_equals_command_line(tmp_path):
         np.testing.assert_allclose(r.metrics[key].numpy(), np.asarray(value, dtype=float), rtol=0, atol=1e-12, err_msg=key)  # null: nan
 
 
+@pytest.mark.slow  # tests/test_faults.py resumes interrupted runs to the same numbers in the default suite
 def test_resume_equals_uninterrupted_run(tmp_path):
     full, first, resumed = tmp_path / "full", tmp_path / "first", tmp_path / "resumed"
     common = ["experiment=vl2010", "sim.dt=0.02", "logger=none", "metrics.settle_time=1"]  # settles in the first part

@@ -44,7 +44,7 @@ from drcc_torch.workflow.io import write_status
 from drcc_torch.workflow.progress import ProgressBar
 from drcc_torch.workflow.train import claim_folder, describe, finish_run, mark_status, run_logger
 
-__all__ = ["BatchedLauncher", "PER_ELEMENT", "group_key", "merge", "NotMergeable"]
+__all__ = ["BatchedLauncher", "PER_ELEMENT", "CAPTURED", "group_key", "merge", "NotMergeable"]
 
 log = logging.getLogger("drcc_torch.batched")
 
@@ -66,12 +66,17 @@ def _drop(tree: dict, dotted: str) -> None:
     tree.pop(leaf, None)
 
 
+#: keys that interpolate a per-element key and only shape the initial parameters, which each job's experiment
+#: holds (``critic.seed: ${seed}``, ``critic.init_weights: ${init.weights}``)
+CAPTURED = ("critic.seed", "critic.init_weights")
+
+
 def group_key(cfg: DictConfig) -> str:
-    """What a job's config says beyond :data:`PER_ELEMENT` (unresolved, Hydra's own node left out): jobs with
-    the same key may run as one batched program."""
-    tree = OmegaConf.to_container(cfg, resolve=False)
-    tree.pop("hydra", None)
-    for key in PER_ELEMENT:
+    """What a job's config says beyond :data:`PER_ELEMENT` and :data:`CAPTURED`, resolved (so a component of
+    the user's that interpolates ``${seed}`` keeps its jobs apart) with Hydra's own node left out: jobs with
+    the same key may run as one batched program. Call it with the job's Hydra config set."""
+    tree = OmegaConf.to_container(_task_config(cfg), resolve=True)
+    for key in (*PER_ELEMENT, *CAPTURED):
         _drop(tree, key)
     return json.dumps(tree, sort_keys=True, default=str)
 
@@ -177,7 +182,12 @@ class BatchedLauncher(Launcher):
         jobs = [_Job(initial_job_idx + k, list(o), self._job_config(o, initial_job_idx + k)) for k, o in enumerate(job_overrides)]
         groups: dict[str, list[_Job]] = {}
         for job in jobs:
-            groups.setdefault(group_key(job.config), []).append(job)
+            HydraConfig.instance().set_config(job.config)  # a job's interpolations resolve in its own context
+            try:
+                key = group_key(job.config)
+            except Exception:  # noqa: BLE001 - an unresolvable config: the job runs (and fails) alone
+                key = f"alone {job.index}"
+            groups.setdefault(key, []).append(job)
         log.info(f"Launching {len(jobs)} jobs as {len(groups)} batched group(s)")
         returns: dict[int, JobReturn] = {}
         for members in groups.values():
@@ -269,8 +279,9 @@ class BatchedLauncher(Launcher):
 def _task_config(cfg: DictConfig) -> DictConfig:
     """A job's config as its task function sees it (Hydra's node removed, as ``run_job`` does)."""
     task = copy.deepcopy(cfg)
-    with open_dict(task):
-        del task["hydra"]
+    if "hydra" in task:
+        with open_dict(task):
+            del task["hydra"]
     return task
 
 
