@@ -166,7 +166,8 @@ def test_grouping_and_merging():
 
 
 def test_the_plugin_is_found_by_hydra_on_its_own():
-    """A plain Hydra app (not drcc_torch's entry point) lists hydra/launcher=batched from the installed plugin."""
+    """Hydra's own plugin scan (not drcc_torch's entry point) lists the launcher from the hydra_plugins package (the
+    source tree's here; tests/test_wheel.py checks an installed wheel's)."""
     code = ("from hydra.core.plugins import Plugins; from hydra.plugins.launcher import Launcher; "
             "print([p.__module__ for p in Plugins.instance().discover(Launcher)])")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)

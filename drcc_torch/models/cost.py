@@ -54,12 +54,8 @@ class Cost:
         self.discount = float(self.discount)
         if self.feedforward not in FEEDFORWARD:
             raise ConfigError("feedforward", f"must be one of {FEEDFORWARD}, got {self.feedforward!r}")
-        if not is_number(self.coupling_gain) or not self.coupling_gain > 0 or self.coupling_gain == float("inf"):
-            raise ConfigError("coupling_gain", f"must be a positive finite number, got {self.coupling_gain!r}")
-        self.coupling_gain = float(self.coupling_gain)
-        if not is_number(self.observer_gain) or not self.observer_gain > 0 or self.observer_gain == float("inf"):
-            raise ConfigError("observer_gain", f"must be a positive finite number, got {self.observer_gain!r}")
-        self.observer_gain = float(self.observer_gain)
+        self.coupling_gain = _positive_finite("coupling_gain", self.coupling_gain)
+        self.observer_gain = _positive_finite("observer_gain", self.observer_gain)
 
     @classmethod
     def from_spec(
@@ -73,3 +69,10 @@ class Cost:
             R_neighbor=require_positive_definite(as_matrix(R_neighbor, "R_neighbor", input_dim), "R_neighbor", semi=True),
             discount=discount, feedforward=feedforward, coupling_gain=coupling_gain, observer_gain=observer_gain,
         )
+
+
+def _positive_finite(key: str, value: object) -> float:
+    """``value`` as a float; a :class:`ConfigError` naming ``key`` unless it is a finite number ``> 0``."""
+    if not is_number(value) or not value > 0 or value == float("inf"):
+        raise ConfigError(key, f"must be a positive finite number, got {value!r}")
+    return float(value)

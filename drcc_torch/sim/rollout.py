@@ -69,10 +69,10 @@ class Rollout:
         return None if self.frozen is None else self.frozen.metrics
 
     def select(self, index: slice) -> "Rollout":
-        """The batch elements ``index`` (a slice of the batch axis) of this run."""
+        """The batch elements ``index`` (a slice of the batch axis) of this run, its frozen ablation's with them."""
         traj = {k: (v if k == "t" else v[:, index]) for k, v in self.trajectory().items()}
         return Rollout(**traj, final=take(self.final, index), metrics=take(self.metrics, index), stats=dict(self.stats),
-                       history=take(self.history, index))
+                       frozen=None if self.frozen is None else self.frozen.select(index), history=take(self.history, index))
 
     def split(self, batch: int) -> "Rollout":
         """A run of ``2·batch`` elements whose second half ran frozen, as the first half with ``frozen`` set."""

@@ -346,7 +346,7 @@ def _sweep(launcher: str, jobs: int, t_final: float, out: Path) -> float:
     return took
 
 
-def sweep_line(bench: Bench) -> tuple[str, float]:
+def sweep_line(bench: Bench) -> str:
     """A Hydra sweep of the paper experiment, 64 seeds over random initial states (30 s each), under
     ``hydra/launcher=batched`` and under ``joblib`` (one worker per core), results compared job by job."""
     jobs, t_final = (8, 3.0) if bench.quick else (64, 30.0)
@@ -356,12 +356,15 @@ def sweep_line(bench: Bench) -> tuple[str, float]:
         for job in sorted((Path(tmp) / "joblib").glob("*/results.json")):
             a = json.loads(job.read_text())
             b = json.loads((Path(tmp) / "batched" / job.parent.name / "results.json").read_text())
-            gap = max(gap, max(abs(u - v) for u, v in zip(_numbers(a), _numbers(b))))
+            u, v = _numbers(a), _numbers(b)
+            if len(u) != len(v):
+                raise SystemExit(f"{job.parent.name}: the batched job's results.json differs in shape")
+            gap = max(gap, max(abs(p - q) for p, q in zip(u, v)))
     ratio = took["joblib"] / took["batched"]
     return (f"Sweep of {jobs} jobs (`-m seed=0..{jobs - 1} init.state=[-1,1]`, the paper experiment, {t_final:g} s each, "
             f"every job's folder with figures and TensorBoard), process start to the last folder: "
             f"`hydra/launcher=batched` {took['batched']:.0f} s, `joblib` ({os.cpu_count()} workers) {took['joblib']:.0f} s: "
-            f"**{ratio:.1f}×**; results equal to {gap:.0e}."), ratio
+            f"**{ratio:.1f}×**; results equal to {gap:.0e}.")
 
 
 def _numbers(tree: object) -> list[float]:
@@ -503,7 +506,7 @@ def main(argv: list[str] | None = None) -> None:
         print(module_line(module_costs(bench), bench))
         return
     if args.sweep_only:
-        print(sweep_line(bench)[0])
+        print(sweep_line(bench))
         return
     gap = same_equations(bench, reference)
     table = Table(bench, reference)
@@ -516,7 +519,7 @@ def main(argv: list[str] | None = None) -> None:
         costs = law_costs(bench)
         extrapolation = costs["extrapolation (M = 25)"][0]
         tail += [ring_line(ring), logging, api_line(bench), mlp_line(bench), laws_line(costs, bench),
-                 module_line(module_costs(bench), bench), sweep_line(bench)[0], ""]
+                 module_line(module_costs(bench), bench), sweep_line(bench), ""]
     tail += [*targets(table, ring[True] if ring else None, share, extrapolation), "", *gpu_note(bench), ""]
     if not (args.quick or args.paper_only):
         args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -37,7 +37,6 @@ from drcc_torch.errors import ConfigError
 from drcc_torch.models.learning import NormalizedGradient
 from drcc_torch.models.uncertainty import PaperUncertainty
 from drcc_torch.sim.experiment import Experiment
-from drcc_torch.sim.rollout import Rollout
 from drcc_torch.sim.state import take
 from drcc_torch.workflow.config import apply_runtime, build_experiment, read_settings
 from drcc_torch.workflow.io import write_status
@@ -72,10 +71,11 @@ CAPTURED = ("critic.seed", "critic.init_weights")
 
 
 def group_key(cfg: DictConfig) -> str:
-    """What a job's config says beyond :data:`PER_ELEMENT` and :data:`CAPTURED`, resolved (so a component of
-    the user's that interpolates ``${seed}`` keeps its jobs apart) with Hydra's own node left out: jobs with
-    the same key may run as one batched program. Call it with the job's Hydra config set."""
-    tree = OmegaConf.to_container(_task_config(cfg), resolve=True)
+    """What a job's task config says beyond :data:`PER_ELEMENT` and :data:`CAPTURED`, resolved (so a component
+    of the user's that interpolates ``${seed}`` keeps its jobs apart): jobs with the same key may run as one
+    batched program. Call it with the job's Hydra config set."""
+    tree = OmegaConf.to_container(cfg, resolve=True)
+    tree.pop("hydra", None)
     for key in (*PER_ELEMENT, *CAPTURED):
         _drop(tree, key)
     return json.dumps(tree, sort_keys=True, default=str)
@@ -125,17 +125,10 @@ def merge(experiments: Sequence[Experiment]) -> Experiment:
 class _Job:
     index: int
     overrides: list[str]
-    config: DictConfig
+    config: DictConfig  # with Hydra's node, as run_job takes it
+    task: DictConfig  # without it, as the task function sees it
     out_dir: Path | None = None
     experiment: Experiment | None = None
-
-
-def _select(rollout: Rollout, index: slice) -> Rollout:
-    """Job ``index``'s elements of a group's run, its frozen ablation's with them."""
-    part = rollout.select(index)
-    if rollout.frozen is not None:
-        part.frozen = rollout.frozen.select(index)
-    return part
 
 
 def _write(payload: tuple, cfg: DictConfig) -> None:
@@ -171,20 +164,27 @@ class BatchedLauncher(Launcher):
             cfg.hydra.job.num = index
         return cfg
 
-    def _run_alone(self, job: _Job) -> JobReturn:
-        return run_job(hydra_context=self.hydra_context, task_function=self.task_function, config=job.config,
+    def _run_job(self, job: _Job, task_function: TaskFunction) -> JobReturn:
+        """Hydra's ``run_job`` for ``job`` in its sweep folder (as the basic launcher calls it)."""
+        return run_job(hydra_context=self.hydra_context, task_function=task_function, config=job.config,
                        job_dir_key="hydra.sweep.dir", job_subdir_key="hydra.sweep.subdir")
+
+    def _run_alone(self, job: _Job) -> JobReturn:
+        return self._run_job(job, self.task_function)
 
     def launch(self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int) -> Sequence[JobReturn]:
         setup_globals()
         configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
         Path(str(self.config.hydra.sweep.dir)).mkdir(parents=True, exist_ok=True)
-        jobs = [_Job(initial_job_idx + k, list(o), self._job_config(o, initial_job_idx + k)) for k, o in enumerate(job_overrides)]
+        jobs = []
+        for k, overrides in enumerate(job_overrides):
+            cfg = self._job_config(overrides, initial_job_idx + k)
+            jobs.append(_Job(initial_job_idx + k, list(overrides), cfg, _task_config(cfg)))
         groups: dict[str, list[_Job]] = {}
         for job in jobs:
             HydraConfig.instance().set_config(job.config)  # a job's interpolations resolve in its own context
             try:
-                key = group_key(job.config)
+                key = group_key(job.task)
             except Exception:  # noqa: BLE001 - an unresolvable config: the job runs (and fails) alone
                 key = f"alone {job.index}"
             groups.setdefault(key, []).append(job)
@@ -201,12 +201,11 @@ class BatchedLauncher(Launcher):
         for job in members:  # each job's own experiment, in its own Hydra context (its interpolations)
             log.info(f"\t#{job.index} : {' '.join(filter_overrides(job.overrides))}")
             HydraConfig.instance().set_config(job.config)
-            task_cfg = _task_config(job.config)
             try:
-                if read_settings(task_cfg).top.resume is not None:  # continues its own run: a separate run
+                if read_settings(job.task).top.resume is not None:  # continues its own run: a separate run
                     raise NotMergeable("resume")
-                apply_runtime(task_cfg)
-                job.experiment = build_experiment(task_cfg)
+                apply_runtime(job.task)
+                job.experiment = build_experiment(job.task)
                 job.out_dir = _output_dir(job.config)
             except (ConfigError, NotMergeable):  # alone, as under the basic launcher (a failure: its folder says why)
                 out[job.index] = self._run_alone(job)
@@ -235,17 +234,16 @@ class BatchedLauncher(Launcher):
         for job in jobs:
             slices.append(slice(start, start + job.experiment.batch_size))
             start += job.experiment.batch_size
-            task_cfg = _task_config(job.config)
             try:
-                claim_folder(job.out_dir, read_settings(task_cfg).top.overwrite)
+                claim_folder(job.out_dir, read_settings(job.task).top.overwrite)
             except ConfigError:  # a folder that holds a run: refused as a separate run refuses it (its elements
                 refused[job.index] = self._run_alone(job)  # still run with the group, and are not written)
                 loggers.append(None)
                 continue
             write_status(job.out_dir, "running", t_final=t_final)
             HydraConfig.instance().set_config(job.config)
-            loggers.append(run_logger(task_cfg, job.out_dir, job.experiment))
-        top = read_settings(_task_config(jobs[0].config)).top
+            loggers.append(run_logger(job.task, job.out_dir, job.experiment))
+        top = read_settings(jobs[0].task).top
         bar = ProgressBar(t_final, enabled=top.progress, lines=True, label=f"{len(jobs)} jobs batched (B = {batch.batch_size})")
 
         def on_log(k: int, t: float, y: tuple, s) -> None:
@@ -270,9 +268,8 @@ class BatchedLauncher(Launcher):
         for job, part, logger in zip(jobs, slices, loggers):
             if logger is None:
                 continue
-            payload = (job.experiment, _select(rollout, part), logger)
-            returns[job.index] = run_job(hydra_context=self.hydra_context, task_function=functools.partial(_write, payload),
-                                         config=job.config, job_dir_key="hydra.sweep.dir", job_subdir_key="hydra.sweep.subdir")
+            payload = (job.experiment, rollout.select(part), logger)
+            returns[job.index] = self._run_job(job, functools.partial(_write, payload))
         return returns
 
 

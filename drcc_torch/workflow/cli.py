@@ -19,11 +19,10 @@ from pathlib import Path
 import hydra
 import numpy as np
 from hydra.core.hydra_config import HydraConfig
+from hydra.core.plugins import Plugins
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
-from hydra.core.plugins import Plugins
-from hydra_plugins.drcc_torch_launcher.batched_launcher import BatchedLauncher
 from drcc_torch.errors import ConfigError
 from drcc_torch.workflow.api import compose_config, config_dir, run_overrides
 from drcc_torch.workflow.config import apply_runtime, build_experiment, read_settings
@@ -32,6 +31,7 @@ from drcc_torch.workflow.io import read_checkpoint, write_json, write_status
 from drcc_torch.workflow.summary import collect, format_table, keys_without_effect, no_effect_warning, problems, write_csv
 from drcc_torch.workflow.train import Interrupted, fail, frozen_rollout, run_training
 from drcc_torch.workflow.trust import check_targets
+from hydra_plugins.drcc_torch_launcher.batched_launcher import BatchedLauncher
 
 __all__ = ["train_main", "evaluate_main", "summarize_main", "statistics"]
 

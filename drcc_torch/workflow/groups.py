@@ -3,25 +3,14 @@ metric over the other keys (``scripts/summarize.py DIR --group-by KEY ...``), e.
 
 from __future__ import annotations
 
-import csv
 import math
 from pathlib import Path
 
 import numpy as np
 
-from drcc_torch.workflow.io import write_atomic
-from drcc_torch.workflow.summary import COLUMNS
+from drcc_torch.workflow.summary import COLUMNS, override_values, write_csv
 
-__all__ = ["group_rows", "format_groups", "write_groups_csv", "override_values"]
-
-
-def override_values(overrides: str) -> dict[str, str]:
-    """``"a=1 b=x"`` -> ``{"a": "1", "b": "x"}`` (a row's ``overrides``; ``+``/``~`` prefixes dropped)."""
-    out = {}
-    for item in overrides.split():
-        key, _, value = item.partition("=")
-        out[key.lstrip("+~")] = value
-    return out
+__all__ = ["group_rows", "format_groups", "write_groups_csv"]
 
 
 def group_rows(rows: list[dict], keys: list[str]) -> list[dict]:
@@ -62,13 +51,4 @@ def format_groups(groups: list[dict], keys: list[str]) -> str:
 
 def write_groups_csv(groups: list[dict], keys: list[str], path: str | Path) -> Path:
     """The groups as CSV (atomically): the keys, ``n``, each metric's mean and std."""
-    fields = [*keys, "n", *(f"{c}_{s}" for c in COLUMNS for s in ("mean", "std"))]
-
-    def save(tmp: Path) -> None:
-        with open(tmp, "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=fields)
-            writer.writeheader()
-            writer.writerows(groups)
-
-    write_atomic(Path(path), save)
-    return Path(path)
+    return write_csv(groups, path, [*keys, "n", *(f"{c}_{s}" for c in COLUMNS for s in ("mean", "std"))])

@@ -37,7 +37,7 @@ class NullLogger:
     def __call__(self, step: int, t: float, y: tuple, signals: Signals) -> None:
         return None
 
-    def figures(self, figures: dict, t: float) -> None:
+    def figures(self, images: dict, t: float) -> None:
         return None
 
     def hparams(self, hparams: dict, metrics: dict) -> None:

@@ -12,7 +12,9 @@ import numpy as np  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-__all__ = ["paper_figures", "render"]
+__all__ = ["paper_figures", "render", "FIG_DPI"]
+
+FIG_DPI = 110  # a run's figures, as PNG and in TensorBoard
 
 
 def _layout(fig: Figure) -> None:
@@ -108,7 +110,7 @@ def paper_figures(traj: dict, batch: int = 0, basis: Sequence[str] | None = None
     }
 
 
-def render(fig: Figure, dpi: float = 110) -> np.ndarray:
+def render(fig: Figure, dpi: float = FIG_DPI) -> np.ndarray:
     """The figure drawn once at ``dpi``: an RGBA array ``(H, W, 4)`` ``uint8``, what both the PNG file and the
     TensorBoard image are made of (drawing dominates the cost of a run's figures; each is drawn once)."""
     fig.set_dpi(dpi)

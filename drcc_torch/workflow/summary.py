@@ -37,7 +37,7 @@ from omegaconf import OmegaConf
 
 from drcc_torch.workflow.io import write_atomic
 
-__all__ = ["collect", "write_csv", "format_table", "problems", "STATUSES"]
+__all__ = ["collect", "write_csv", "format_table", "problems", "override_values", "STATUSES"]
 
 HIDDEN = {"progress", "logger", "torch_threads"}  # overrides that do not change the numbers
 COLUMNS = (
@@ -226,7 +226,7 @@ def keys_without_effect(sweep_dir: str | Path, rows: list[dict]) -> list[str]:
             res = json.loads((root / r["job"] / "results.json").read_text())
         except (OSError, ValueError):
             continue
-        kv = dict(o.lstrip("+~").split("=", 1) for o in r["overrides"].split() if "=" in o)
+        kv = override_values(r["overrides"])
         parsed.append((kv, json.dumps([res.get(k) for k in ("critic_params", "metrics", "diverged")], sort_keys=True)))
     swept = sorted({k for kv, _ in parsed for k in kv if len({p[0].get(k) for p in parsed}) > 1})
     quiet = []
@@ -256,11 +256,16 @@ def problems(rows: list[dict]) -> list[dict]:
     return [r for r in rows if r.get("status", "complete") != "complete"]
 
 
-def write_csv(rows: list[dict], path: str | Path) -> Path:
-    """All rows, complete or not, to ``path``: job, overrides, the ``COLUMNS``, diverged, batch_size, status,
-    reason. A job without results has empty metric cells; nan is written ``nan``."""
+def override_values(overrides: str) -> dict[str, str]:
+    """A row's ``overrides`` as a dict: ``"a=1 +b=x"`` -> ``{"a": "1", "b": "x"}`` (``+``/``~`` dropped)."""
+    return dict(o.lstrip("+~").split("=", 1) for o in overrides.split() if "=" in o)
+
+
+def write_csv(rows: list[dict], path: str | Path, fields: list[str] | None = None) -> Path:
+    """All rows, complete or not, to ``path`` (atomically): by default job, overrides, the ``COLUMNS``,
+    diverged, batch_size, status, reason. A missing or null cell is empty; nan is written ``nan``."""
     path = Path(path)
-    fields = ["job", "overrides", *COLUMNS, "diverged", "batch_size", "status", "reason"]
+    fields = fields or ["job", "overrides", *COLUMNS, "diverged", "batch_size", "status", "reason"]
 
     def write(tmp: Path) -> None:
         with tmp.open("w", newline="") as f:

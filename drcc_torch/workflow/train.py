@@ -23,7 +23,7 @@ from drcc_torch.workflow.io import (
     write_atomic, write_run, write_status,
 )
 from drcc_torch.workflow.trust import check_targets, config_diff
-from drcc_torch.workflow.plots import paper_figures, render
+from drcc_torch.workflow.plots import FIG_DPI, paper_figures, render
 from drcc_torch.workflow.progress import ProgressBar
 from drcc_torch.workflow.report import summary_table
 from drcc_torch.sim.rollout import Rollout
@@ -333,7 +333,7 @@ def _report(cfg: DictConfig, out_dir: Path, experiment: Experiment, rollout: Rol
     for fig in figures.values():
         plt.close(fig)
     for name, rgba in images.items():
-        write_atomic(fig_dir / f"{name}.png", lambda tmp, rgba=rgba: plt.imsave(tmp, rgba, format="png", dpi=110))
+        write_atomic(fig_dir / f"{name}.png", lambda tmp, rgba=rgba: plt.imsave(tmp, rgba, format="png", dpi=FIG_DPI))
     logger.figures(images, experiment.settings.num_steps * experiment.settings.dt)
     logger.hparams(parse_overrides(overrides or []), final_metrics(rollout))
     logger.close()

@@ -193,13 +193,13 @@ class ModuleCritic(Critic):
         ``f(e)`` and ``f(0)`` from one call on the stacked pair."""
         zero = torch.zeros_like(e)
         f_e, f_0 = self._f(theta, torch.stack((e, zero))).unbind(0)
+        diff = f_e - f_0
         if self.structure == "shift":
-            return (f_e - f_0)[0]
+            return diff[0]
         if self.structure == "pd":
-            diff = f_e - f_0
             return (diff * diff).sum() + self.eps * (e * e).sum()
         slope = grad(lambda z: self._f(theta, z.unsqueeze(0))[0, 0])(zero)  # convex: f minus its tangent at 0
-        return (f_e - f_0)[0] - (slope * e).sum() + self.eps * (e * e).sum()
+        return diff[0] - (slope * e).sum() + self.eps * (e * e).sum()
 
     # -- the contract: all (…) points at once ----------------------------------------------------------------
     def _batched(self, fn, error: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
