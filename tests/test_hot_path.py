@@ -82,3 +82,42 @@ def test_compiled_equals_eager_on_vl2010_with_probing():
     compiled = build_experiment(make_cfg([*common, "sim.compile=true"])).run()
     for name in ("x", "params", "u", "residual"):
         torch.testing.assert_close(compiled.trajectory()[name], eager.trajectory()[name], rtol=0, atol=1e-10)
+
+
+_CACHED_RUN = """
+import json, sys
+import torch
+from torch._dynamo.utils import counters
+import drcc_torch
+r = drcc_torch.compose(["sim.t_final=0.2", "sim.compile=true", "learning.alpha=" + sys.argv[1]]).run()
+print(json.dumps({"hit": counters["inductor"]["fxgraph_cache_hit"], "miss": counters["inductor"]["fxgraph_cache_miss"],
+                  "params": r.params[-1].tolist()}))
+"""
+
+
+@pytest.mark.slow  # two cold compilations in fresh processes, about 80 s
+def test_a_second_process_loads_the_compiled_chunk_and_a_changed_constant_misses(tmp_path):
+    """The ``while_loop`` chunk goes through torch's on-disk caches (stepper.cacheable_loops): the same run in a
+    new process is a cache hit with the same numbers; a learning rate changed inside the loop's body misses
+    and gives the eager run's numbers, not the cached graph's."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "TORCHINDUCTOR_CACHE_DIR": str(tmp_path / "cache")}
+
+    def run(alpha: str) -> dict:
+        out = subprocess.run([sys.executable, "-c", _CACHED_RUN, alpha], env=env, capture_output=True, text=True, check=True)
+        return json.loads(out.stdout.strip().splitlines()[-1])
+
+    first, again, other = run("1.0"), run("1.0"), run("2.0")
+    assert (first["miss"], first["hit"]) == (1, 0)
+    assert (again["miss"], again["hit"]) == (0, 1)
+    assert again["params"] == first["params"]
+    assert (other["miss"], other["hit"]) == (1, 0)
+    import drcc_torch
+
+    eager = drcc_torch.compose(["sim.t_final=0.2", "learning.alpha=2.0"]).run()
+    torch.testing.assert_close(torch.tensor(other["params"], dtype=torch.float64), eager.params[-1], rtol=0, atol=1e-10)
+    assert not torch.allclose(torch.tensor(first["params"], dtype=torch.float64), eager.params[-1], atol=1e-6)

@@ -18,13 +18,31 @@ from drcc_torch.sim.field import ClosedLoop, Signals, tracking_error
 from drcc_torch.sim.integrators import Integrator, flatten, unflatten
 from drcc_torch.sim.state import RunState
 
-__all__ = ["Stepper", "RECOMPILE_LIMIT"]
+__all__ = ["Stepper", "RECOMPILE_LIMIT", "WHILE_LOOP", "cacheable_loops"]
 
 #: torch.compile keeps one cache of graphs per function, and every experiment whose numbers differ as
 #: Python constants (``learning.alpha``, ``sim.dt``, a system parameter, …) adds a graph to it. Past
 #: dynamo's default of 8, ``fullgraph=True`` fails the run; a sweep inside one process (a reused joblib
 #: worker, a notebook) gets there quickly, so ``sim.compile`` raises the limit to this.
 RECOMPILE_LIMIT = 256
+
+#: the compiled chunk's loop: torch's on-disk FX-graph and AOT caches skip every graph holding a higher-order
+#: op not marked cacheable, and ``while_loop`` is not marked in torch 2.13, so each process compiled the chunk
+#: afresh (about 35 s for the paper run). Both caches hash a graph module with its submodules' code, which
+#: for ``while_loop`` are its condition and body with their constants (``learning.alpha``, ``sim.dt``, …), so
+#: a changed equation misses the cache as any other graph does; :func:`cacheable_loops` marks the op.
+WHILE_LOOP = "torch.ops.higher_order.while_loop"
+
+
+def cacheable_loops() -> None:
+    """Lets the FX-graph and AOT caches keep graphs with a ``while_loop`` (keyed by torch's version as well),
+    so that a second process with the same shapes and constants loads the compiled chunk instead of
+    compiling it (:data:`WHILE_LOOP`). Set once, process-wide, when ``sim.compile`` first compiles."""
+    import torch._inductor.config as inductor
+
+    marked = inductor.unsafe_marked_cacheable_functions
+    if WHILE_LOOP not in marked:
+        inductor.unsafe_marked_cacheable_functions = {**marked, WHILE_LOOP: torch.__version__}
 
 
 class Stepper:
@@ -41,6 +59,7 @@ class Stepper:
             step). The generated code's driver is C++ as well (``cpp_wrapper``). An unrolled chunk was
             measured before: about 4 minutes to compile 10 RK4 steps. Experiments that differ only in
             tensors (initial states and weights, seeds) reuse the compiled graph; see :data:`RECOMPILE_LIMIT`.
+            Torch's on-disk caches keep the compiled chunk for the next process (:func:`cacheable_loops`).
     """
 
     def __init__(
@@ -132,6 +151,7 @@ class Stepper:
             cfg = torch._dynamo.config
             cfg.recompile_limit = max(cfg.recompile_limit, RECOMPILE_LIMIT)
             cfg.accumulated_recompile_limit = max(cfg.accumulated_recompile_limit, RECOMPILE_LIMIT)
+            cacheable_loops()
             self._compiled = torch.compile(self._loop, dynamic=False, fullgraph=True, options={"cpp_wrapper": True})
         device = s.y[0][0].device
         k = s.step
