@@ -33,7 +33,7 @@ sim:
   dt: 0.005
   log_every: 10
   divergence_bound: 1.0e6
-  compile: false        # one compiled graph per chunk of steps: 20-40 s to compile, then ~25x eager at B = 1 (docs/performance.md)
+  compile: auto         # auto: compiled where predicted to pay (drcc_torch/sim/autocompile.py), true, or false (eager)
   dtype: float64        # or float32
   sparse: auto          # neighbour sums by edge lists (true) or dense matmul (false); auto: sparse from 64 followers
 

@@ -76,6 +76,7 @@ BUILT = [
     (["uncertainty.bound_scale=abc"], "uncertainty.bound_scale"),
     (["topology.pinning=[0,0,0]"], "topology"),
     (["sim.sparse=maybe"], "sim.sparse"),
+    (["sim.compile=maybe"], "sim.compile"),
     (["metrics.settle_time=-1"], "metrics.settle_time"),
     (["cost.coupling_gain=0"], "cost.coupling_gain"),
     (["cost.coupling_gain=abc"], "cost.coupling_gain"),

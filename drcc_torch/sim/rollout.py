@@ -8,7 +8,9 @@ stopping the batch.
 
 from __future__ import annotations
 
+import logging
 import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -17,6 +19,7 @@ import torch
 
 from drcc_torch.errors import ConfigError
 from drcc_torch.models.layout import dot, flip
+from drcc_torch.sim.autocompile import choose, count_ops
 from drcc_torch.sim.diagnostics import Diagnostics
 from drcc_torch.sim.field import ClosedLoop, Signals, tracking_error
 from drcc_torch.sim.integrators import Integrator
@@ -25,6 +28,8 @@ from drcc_torch.sim.state import RunState, take
 from drcc_torch.sim.stepper import Stepper
 
 __all__ = ["Control", "Rollout", "SimSettings", "simulate", "TRAJECTORY_KEYS"]
+
+log = logging.getLogger("drcc_torch.sim")
 
 
 @dataclass
@@ -37,7 +42,8 @@ class SimSettings:
     log_every: int = 10
     divergence_bound: float = 1e6
     settle_time: float = 10.0
-    compile: bool = False
+    compile: bool | str = False  # or "auto": :mod:`drcc_torch.sim.autocompile` decides per run
+    compile_marker: str | None = None  # a file that exists once this config's chunk is in torch's caches
     frozen_ablation: bool = False  # also run every element with its critic frozen (Experiment.run)
 
     @property
@@ -149,8 +155,16 @@ def simulate(
     k0 = start.step
     if k0 > steps:
         raise ConfigError("sim.t_final", f"the run to continue is already at t = {k0 * dt:g}, beyond {steps * dt:g}")
-    stepper = Stepper(field_, integrator, dt, settings.divergence_bound, settings.settle_time, settings.compile)
     x, params = start.y[0], start.y[1]
+    compile_ = settings.compile
+    if compile_ == "auto":
+        probe = Stepper(field_, integrator, dt, settings.divergence_bound, settings.settle_time)
+        warm = settings.compile_marker is not None and os.path.exists(settings.compile_marker)
+        choice = choose(count_ops(probe.step, start.internal()), steps - k0, x.shape[0], warm)
+        log.info(choice.describe())
+        compile_ = choice.compile
+    stepper = Stepper(field_, integrator, dt, settings.divergence_bound, settings.settle_time, bool(compile_),
+                      marker=settings.compile_marker)
     num_logs = len(range(-(-k0 // every) * every, steps, every)) + 1
     B, N = x.shape[:2]
     record = Recorder(num_logs, (B, N), (field_.state_dim, field_.input_dim, params.shape[-1]), x, on_log)
@@ -213,6 +227,7 @@ def simulate(
                 "wall_time_s": wall,
                 "agent_steps_per_s": B * N * (end - k0) / max(wall, 1e-12),
                 "stopped": end < steps,
+                "compiled": bool(compile_),
             },
         )
 

@@ -8,6 +8,8 @@ numbers eagerly. The batch is the last axis of every tensor, so one ``torch.wher
 
 from __future__ import annotations
 
+import os
+
 import torch
 from torch._higher_order_ops.while_loop import while_loop
 from torch.utils._pytree import tree_flatten, tree_unflatten
@@ -45,6 +47,16 @@ def cacheable_loops() -> None:
         inductor.unsafe_marked_cacheable_functions = {**marked, WHILE_LOOP: torch.__version__}
 
 
+def _touch(path: str) -> None:
+    """Creates ``path`` (and its folder); a cache folder that cannot be written is no error."""
+    try:
+        os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+        with open(path, "a"):
+            pass
+    except OSError:
+        pass
+
+
 class Stepper:
     """``chunk(state, n) -> (state, signals at its first step)``: ``n`` consecutive steps.
 
@@ -60,11 +72,13 @@ class Stepper:
             measured before: about 4 minutes to compile 10 RK4 steps. Experiments that differ only in
             tensors (initial states and weights, seeds) reuse the compiled graph; see :data:`RECOMPILE_LIMIT`.
             Torch's on-disk caches keep the compiled chunk for the next process (:func:`cacheable_loops`).
+        marker: a file created once the first compiled chunk has run (``sim.compile=auto`` reads it as "the
+            caches hold this chunk").
     """
 
     def __init__(
         self, field: ClosedLoop, integrator: Integrator, dt: float, divergence_bound: float, settle_time: float,
-        compile: bool = False,
+        compile: bool = False, marker: str | None = None,
     ) -> None:
         self.field = field
         self.integrator = integrator
@@ -72,6 +86,7 @@ class Stepper:
         self.bound = float(divergence_bound)
         self.settle = float(settle_time)
         self.compile = compile
+        self.marker = marker
         self._compiled = None
         self._counts: dict[int, torch.Tensor] = {}  # chunk lengths as device tensors, made once
         self._dense_outputs: bool | None = None
@@ -162,4 +177,6 @@ class Stepper:
         # outputs have the same strides at every call, so they are checked once)
         if self._dense_outputs is None:
             self._dense_outputs = out.is_dense()
+            if self.marker is not None:
+                _touch(self.marker)
         return (out if self._dense_outputs else out.dense())._replace(step=k + n), first

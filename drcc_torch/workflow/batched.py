@@ -95,7 +95,8 @@ def merge(experiments: Sequence[Experiment]) -> Experiment:
     elements at ``Σ_{k<j} B_k …``): initial states and parameters concatenated, per-element learning rates
     (law (23)) and uncertainty scales as tensors. :class:`NotMergeable` where the runs differ otherwise."""
     first = experiments[0]
-    if any(e.settings != first.settings for e in experiments):
+    settings = [dataclasses.replace(e.settings, compile_marker=None) for e in experiments]  # the marker names a job's graph
+    if any(s != settings[0] for s in settings):
         raise NotMergeable("the runs' settings differ (sim.*, metrics, ablation)")
     f = first.field
     sizes = [e.batch_size for e in experiments]
@@ -117,8 +118,10 @@ def merge(experiments: Sequence[Experiment]) -> Experiment:
             per = _per_element(scales, sizes, like)
             changes["uncertainty"] = PaperUncertainty(per.cpu().tolist(), f.uncertainty.bound_scale)
     field_ = f.replace(**changes) if changes else f
+    marker = first.settings.compile_marker  # the group's graph: the first job's, batched and with its tensors
+    group_settings = dataclasses.replace(first.settings, compile_marker=marker and f"{marker}-group-{sum(sizes)}-{'-'.join(sorted(changes))}")
     return Experiment(field_, torch.cat([e.x_init for e in experiments]), torch.cat([e.params_init for e in experiments]),
-                      first.integrator, first.settings, config={})
+                      first.integrator, group_settings, config={})
 
 
 @dataclasses.dataclass

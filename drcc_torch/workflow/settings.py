@@ -246,7 +246,7 @@ class SimConfig(ConfigGroup):
     """``sim``: the horizon ``t_final`` and step ``dt`` (both positive, ``dt ≤ t_final``, ``t_final / dt``
     a whole number of steps to :data:`STEP_TOLERANCE`), a recorded point
     every ``log_every`` steps, the ∞-norm ``divergence_bound`` that freezes a batch element,
-    ``compile`` (``torch.compile`` the hot path), ``dtype`` (``float64`` | ``float32``) and ``sparse``
+    ``compile`` (``torch.compile`` the hot path: ``auto`` | true | false), ``dtype`` (``float64`` | ``float32``) and ``sparse``
     (``auto`` | true | false: edge-list neighbour sums)."""
 
     group: ClassVar[str] = "sim"
@@ -254,7 +254,7 @@ class SimConfig(ConfigGroup):
     dt: float = _setting(_positive)
     log_every: int = _setting(_integer(1))
     divergence_bound: float = _setting(_positive)
-    compile: bool = _setting(_flag)
+    compile: bool | str = _setting(_auto_or_flag)
     dtype: str = _setting(_dtype)
     sparse: bool | str = _setting(_auto_or_flag)
 
