@@ -34,6 +34,7 @@ import torch
 
 import drcc_torch
 from drcc_torch.models.topology import Topology
+from drcc_torch.studies import jax_port, time_to_result
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.workflow.loggers import TensorBoardLogger
 
@@ -85,9 +86,11 @@ class Bench:
         return max(least, full // 10) if self.quick else full
 
     def compose(self, *overrides: str) -> Experiment:
-        """``drcc_torch.compose`` with what every timed run shares: no logger or progress, this process's
+        """``drcc_torch.compose`` with what every timed run shares: no logger or progress, eager unless the
+        overrides say ``sim.compile=true``, this process's
         thread count (``compose`` would reset it to the config's), the benchmark's device."""
-        return drcc_torch.compose(["logger=none", "progress=false", "ablation.frozen=false", f"torch_threads={torch.get_num_threads()}",
+        return drcc_torch.compose(["logger=none", "progress=false", "ablation.frozen=false", "sim.compile=false",
+                                   f"torch_threads={torch.get_num_threads()}",
                                    f"device={self.device}", *overrides])
 
     def paper(self, batch: int, compiled: bool = False, dt: float = 0.005) -> Experiment:
@@ -146,6 +149,16 @@ def same_equations(bench: Bench, reference: ModuleType) -> float:
     gap = reference.weight_gap(bench.compose("batch.size=4", "init.state=[-1,1]", "sim.t_final=0.5"))
     if gap > reference.TOLERANCE:
         raise SystemExit(f"numpy baseline and drcc_torch disagree by {gap:g}: the benchmark compares different equations")
+    return gap
+
+
+def jax_gap(bench: Bench) -> float | None:
+    """How far the JAX port's learned weights are from ours (as :func:`same_equations`); ``None`` without JAX."""
+    if not jax_port.available():
+        return None
+    gap = jax_port.weight_gap(bench.compose("batch.size=4", "init.state=[-1,1]", "sim.t_final=0.5", "sim.compile=false"))
+    if gap > 1e-10:
+        raise SystemExit(f"the JAX port and drcc_torch disagree by {gap:g}: the benchmark compares different equations")
     return gap
 
 
@@ -416,8 +429,8 @@ def header(bench: Bench, gap: float) -> list[str]:
         "baseline is a plain vectorised numpy implementation of the same equations, `tests/reference.py` of the",
         "source checkout, run in the same process; *ratio* = our rate / the baseline's. Both agree on the learned",
         f"weights to {gap:.1e} after 100 steps. *first run* = how much longer the first run took than the others (with",
-        "`sim.compile`: the compilation, paid once per process and shape, less when torch's on-disk compile cache has",
-        "the graph).",
+        "`sim.compile`: the compilation, paid once per process and shape, from a cold cache: the benchmark runs with a",
+        "fresh `TORCHINDUCTOR_CACHE_DIR`; a later process that finds the graph in torch's on-disk cache pays 5–7 s).",
         "",
         f"Machine: {platform.machine()}, {os.cpu_count()} cores ({platform.processor() or 'cpu'}), torch {torch.__version__},"
         f" numpy {np.__version__}, {bench.threads} torch thread(s) unless a row says otherwise (numpy: one), float64; our runs"
@@ -483,6 +496,8 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--paper-only", action="store_true", help="time only the paper scenario's rows; docs not written")
     ap.add_argument("--sweep-only", action="store_true",
                     help="time only the 64-job sweep under hydra/launcher=batched against joblib; docs not written")
+    ap.add_argument("--time-to-result-only", action="store_true",
+                    help="time only drcc-train's defaults process to results.json and the loop against numpy and JAX; docs not written")
     ap.add_argument("--critics-only", action="store_true",
                     help="time only critic=module against the hand-batched MLP; docs not written")
     args = ap.parse_args(argv)
@@ -499,6 +514,9 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> None:
     """Times every case, prints the table and the figures below it, and (a full run) writes ``--out``."""
     args = parse(argv)
+    # every compilation timed from a cold cache: a fresh torch cache folder for this process and its children
+    cache = tempfile.TemporaryDirectory(prefix="drcc-bench-cache-")
+    os.environ["TORCHINDUCTOR_CACHE_DIR"] = cache.name
     reference = load_reference()
     bench = Bench(args.device, args.quick, args.compile, args.threads)
     torch.set_num_threads(args.threads)
@@ -507,6 +525,9 @@ def main(argv: list[str] | None = None) -> None:
         return
     if args.sweep_only:
         print(sweep_line(bench))
+        return
+    if args.time_to_result_only:
+        print("\n".join(time_to_result.section(bench, reference, jax_gap(bench))))
         return
     gap = same_equations(bench, reference)
     table = Table(bench, reference)
@@ -519,7 +540,8 @@ def main(argv: list[str] | None = None) -> None:
         costs = law_costs(bench)
         extrapolation = costs["extrapolation (M = 25)"][0]
         tail += [ring_line(ring), logging, api_line(bench), mlp_line(bench), laws_line(costs, bench),
-                 module_line(module_costs(bench), bench), sweep_line(bench), ""]
+                 module_line(module_costs(bench), bench), sweep_line(bench), "",
+                 *time_to_result.section(bench, reference, jax_gap(bench))]
     tail += [*targets(table, ring[True] if ring else None, share, extrapolation), "", *gpu_note(bench), ""]
     if not (args.quick or args.paper_only):
         args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,156 @@
+"""The benchmark's "time to result" section: how long a user waits for one run and for small batches.
+
+Two measurements. (1) ``drcc-train`` at its defaults (the paper experiment, 30 s), process start to the run
+folder's ``results.json``: eager, compiled from a cold cache, compiled again (torch's on-disk caches warm),
+and ``sim.compile=auto`` with either cache. Each case runs in a fresh process with its own
+``TORCHINDUCTOR_CACHE_DIR``. (2) The loop alone — 6000 steps at ``B = 1`` and ``B = 64``, 200 at
+``B = 16384`` — ours eager and compiled, the numpy baseline, and a JAX port of the same equations
+(:mod:`drcc_torch.studies.jax_port`) where JAX is installed, each with its first call's extra time.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from types import ModuleType
+
+from drcc_torch.studies import jax_port
+
+__all__ = ["LOOP_CASES", "process_times", "loop_times", "section"]
+
+#: (batch, steps) of the loop comparison
+LOOP_CASES = ((1, 6000), (64, 6000), (16384, 200))
+
+
+def _to_results(overrides: list[str], cache: Path, out: Path) -> tuple[float, float]:
+    """Seconds from process start to ``results.json``, and to the process's exit, of ``drcc-train``."""
+    env = {**os.environ, "TORCHINDUCTOR_CACHE_DIR": str(cache)}
+    cmd = [sys.executable, "-m", "drcc_torch", f"hydra.run.dir={out}", "progress=false", *overrides]
+    start = time.time()
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    total = time.time() - start
+    if proc.returncode != 0:
+        raise SystemExit(f"drcc-train {' '.join(overrides)} failed:\n{proc.stderr[-2000:]}")
+    return (out / "results.json").stat().st_mtime - start, total
+
+
+def process_times(quick: bool = False) -> dict[str, tuple[float, float]]:
+    """``drcc-train`` defaults (``sim.t_final=3`` with ``quick``) in each case, process start to results.json
+    and to exit."""
+    base = ["sim.t_final=3"] if quick else []
+    out: dict[str, tuple[float, float]] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        cold, fresh = root / "cache", root / "fresh"
+        cases = [("eager", ["sim.compile=false"], fresh), ("compiled, cold cache", ["sim.compile=true"], cold),
+                 ("compiled, warm cache", ["sim.compile=true"], cold), ("auto, cold cache", [], root / "empty"),
+                 ("auto, warm cache", [], cold)]
+        for k, (name, overrides, cache) in enumerate(cases):
+            out[name] = _to_results(base + overrides, cache, root / f"run{k}")
+    return out
+
+
+def _median_and_first(run: Callable[[], object], repeats: int) -> tuple[float, float]:
+    """Median wall time of ``run()`` after a first call, and the first call's extra time."""
+    t0 = time.perf_counter()
+    run()
+    first = time.perf_counter() - t0
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - t0)
+    median = statistics.median(times)
+    return median, max(first - median, 0.0)
+
+
+def loop_times(bench, reference: ModuleType, quick: bool = False) -> dict[tuple[int, int], dict[str, tuple[float, float]]]:
+    """For each of :data:`LOOP_CASES` (a tenth of the steps with ``quick``): ``{"eager" | "compiled" | "numpy" |
+    "jax": (loop seconds, first call's extra seconds)}``; ``jax`` where JAX is installed."""
+    out = {}
+    previous = os.environ.get("TORCHINDUCTOR_CACHE_DIR")
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["TORCHINDUCTOR_CACHE_DIR"] = tmp  # every compilation timed from a cold cache
+        try:
+            for batch, steps in LOOP_CASES:
+                out[(batch, max(5, steps // 10) if quick else steps)] = _loop_row(bench, reference, batch, quick, steps)
+        finally:
+            if previous is None:
+                os.environ.pop("TORCHINDUCTOR_CACHE_DIR", None)
+            else:
+                os.environ["TORCHINDUCTOR_CACHE_DIR"] = previous
+    return out
+
+
+def _loop_row(bench, reference: ModuleType, batch: int, quick: bool, steps: int) -> dict[str, tuple[float, float]]:
+    """One case of :func:`loop_times`."""
+    from drcc_torch.studies.benchmark import with_steps
+
+    steps = max(5, steps // 10) if quick else steps
+    row = {}
+    for compiled in (False, True):
+        exp = with_steps(bench.paper(batch, compiled), steps)
+        row["compiled" if compiled else "eager"] = _median_and_first(exp.run, 1)
+    exp = with_steps(bench.paper(batch, False), steps)
+    model = reference.NumpyDRCC(exp.field.topology.adjacency_np, exp.field.topology.pinning_np)
+    x, W = exp.x_init.cpu().numpy(), exp.params_init.cpu().numpy()
+    row["numpy"] = _median_and_first(lambda: model.run(x, W, steps, exp.settings.dt), 1)
+    if jax_port.available():
+        row["jax"] = jax_port.timed(exp, steps, 3)
+    print(f"loop B = {batch}, {steps} steps: " + ", ".join(f"{k} {v[0]:.3g} s (+{v[1]:.1f})" for k, v in row.items()), flush=True)
+    return row
+
+
+def section(bench, reference: ModuleType, gap: float | None) -> list[str]:
+    """The section's markdown lines and the targets of the issue "Time to first result"."""
+    quick = bench.quick
+    proc = process_times(quick)
+    loops = loop_times(bench, reference, quick)
+    has_jax = all("jax" in row for row in loops.values())
+    lines = ["## Time to result", "",
+             f"`drcc-train` at its defaults{' (sim.t_final=3: --quick)' if quick else ''}, a fresh process each, "
+             "process start to `results.json` (to the process's exit, figures and TensorBoard written):", "",
+             "| case | to results.json (s) | to exit (s) |", "|---|---|---|",
+             *[f"| {name} | {a:.1f} | {b:.1f} |" for name, (a, b) in proc.items()], "",
+             "The loop alone (one process, one thread, float64; *+s* = the first call's extra time: compilation):", "",
+             "| case | ours eager | ours sim.compile | numpy | JAX |", "|---|---|---|---|---|"]
+    for (batch, steps), row in loops.items():
+        cells = [f"{row[k][0]:.3g} s" + (f" (+{row[k][1]:.1f} s)" if k in ("compiled", "jax") else "")
+                 for k in ("eager", "compiled", "numpy")]
+        jax_cell = f"{row['jax'][0]:.3g} s (+{row['jax'][1]:.1f} s)" if "jax" in row else "not installed"
+        lines.append(f"| B = {batch}, {steps} steps | " + " | ".join(cells) + f" | {jax_cell} |")
+    lines.append("")
+    if has_jax and gap is not None:
+        lines += [f"The JAX port (`drcc_torch/studies/jax_port.py`, `jax.jit` over a `lax.fori_loop` of RK4 steps) agrees "
+                  f"with our weights to {gap:.1e} after 100 steps.", ""]
+    elif not has_jax:
+        lines += ["JAX column: `pip install -e \".[bench]\"` installs JAX for it.", ""]
+    if quick:
+        return lines
+    (b1, s1), (_, _), (big, sbig) = LOOP_CASES
+    one, huge = loops[(b1, s1)], loops[(big, sbig)]
+    rate = {k: big * 3 * sbig / v[0] for k, v in huge.items()}
+    warm = proc["compiled, warm cache"][0]
+    lines += [
+        "Targets of \"Time to first result\" (figures of this run):", "",
+        _verdict("`drcc-train` defaults to results.json on a warm cache ≤ 4 s",
+                 min(warm, proc["auto, warm cache"][0]), 4.0, "{:.1f} s"),
+        _verdict(f"compiled loop at B = 1, {s1} steps ≤ 0.05 s", one["compiled"][0], 0.05, "{:.3f} s"),
+        _verdict("first compile ≤ 10 s", one["compiled"][1], 10.0, "{:.1f} s"),
+        _verdict(f"eager loop at B = 1, {s1} steps ≤ 4 s", one["eager"][0], 4.0, "{:.2f} s"),
+        _verdict(f"B = {big} compiled ≥ 7.5× numpy", rate["compiled"] / rate["numpy"], 7.5, "{:.2f}×", above=True),
+    ]
+    if has_jax:
+        lines.append(_verdict(f"B = {big} compiled ≥ 4× JAX", rate["compiled"] / rate["jax"], 4.0, "{:.2f}×", above=True))
+    return lines + [""]
+
+
+def _verdict(goal: str, value: float, bound: float, form: str, above: bool = False) -> str:
+    ok = value >= bound if above else value <= bound
+    return f"- {goal}: {form.format(value)} — {'**met**' if ok else '**not met**'}."
