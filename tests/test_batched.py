@@ -172,3 +172,21 @@ def test_the_plugin_is_found_by_hydra_on_its_own():
             "print([p.__module__ for p in Plugins.instance().discover(Launcher)])")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert "hydra_plugins.drcc_torch_launcher.batched_launcher" in out.stdout, out.stderr
+
+
+def test_figures_drawn_in_worker_processes_equal_those_drawn_here():
+    """A group's figures are drawn in spawned workers (plots.draw_runs from PARALLEL_FROM jobs on): the same pixels
+    as drawing each run in this process, in the jobs' order."""
+    from drcc_torch.workflow import plots
+
+    rollout = build_experiment(make_cfg(["logger=none", "sim.t_final=0.5", "batch.size=4", "init.state=[-1,1]",
+                                         "ablation.frozen=false"])).run()
+    trajectories = [{k: v.numpy() for k, v in rollout.select(slice(b, b + 1)).trajectory().items()} for b in range(4)]
+    assert len(trajectories) >= plots.PARALLEL_FROM
+    here = [plots.draw_run(t, ["a", "b", "c"]) for t in trajectories]
+    there = list(plots.draw_runs(trajectories, ["a", "b", "c"]))
+    assert [sorted(d) for d in there] == [sorted(d) for d in here]
+    for a, b in zip(here, there):
+        for name in a:
+            np.testing.assert_array_equal(a[name], b[name])
+    assert not np.array_equal(here[0]["fig2_tracking"], here[1]["fig2_tracking"])  # the runs differ, so does the order

@@ -41,7 +41,8 @@ from drcc_torch.sim.state import take
 from drcc_torch.workflow.config import apply_runtime, build_experiment, read_settings
 from drcc_torch.workflow.io import write_status
 from drcc_torch.workflow.progress import ProgressBar
-from drcc_torch.workflow.train import claim_folder, describe, finish_run, mark_status, run_logger
+from drcc_torch.workflow.plots import draw_runs
+from drcc_torch.workflow.train import claim_folder, critic_basis, describe, finish_run, mark_status, run_logger
 
 __all__ = ["BatchedLauncher", "PER_ELEMENT", "CAPTURED", "group_key", "merge", "NotMergeable"]
 
@@ -136,12 +137,12 @@ class _Job:
 
 def _write(payload: tuple, cfg: DictConfig) -> None:
     """``run_job``'s task function for a job of a batched group: the end of a separate run, from its share."""
-    experiment, rollout, logger = payload
+    experiment, rollout, logger, images = payload
     hc = HydraConfig.get()
     out_dir = Path(hc.runtime.output_dir)
     log.info(describe(experiment, out_dir, None) + " (run in a batched group)")  # the job's train.log, as a separate run's
     try:
-        finish_run(cfg, out_dir, experiment, rollout, logger, list(hc.overrides.task))
+        finish_run(cfg, out_dir, experiment, rollout, logger, list(hc.overrides.task), images=images)
     except BaseException as exc:
         settings = experiment.settings
         mark_status(out_dir, "failed", f"{type(exc).__name__}: {exc}", settings.num_steps * settings.dt)
@@ -268,11 +269,11 @@ class BatchedLauncher(Launcher):
         finally:
             bar.close()
         returns = dict(refused)
-        for job, part, logger in zip(jobs, slices, loggers):
-            if logger is None:
-                continue
-            payload = (job.experiment, rollout.select(part), logger)
-            returns[job.index] = self._run_job(job, functools.partial(_write, payload))
+        written = [(job, rollout.select(part), logger) for job, part, logger in zip(jobs, slices, loggers) if logger is not None]
+        trajectories = [{k: v.cpu().numpy() for k, v in share.trajectory().items()} for _, share, _ in written]
+        basis = critic_basis(jobs[0].experiment)
+        for (job, share, logger), images in zip(written, draw_runs(trajectories, basis)):
+            returns[job.index] = self._run_job(job, functools.partial(_write, (job.experiment, share, logger, images)))
         return returns
 
 

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import os
+from collections.abc import Iterator, Sequence
 
 import matplotlib
 
@@ -12,9 +13,11 @@ import numpy as np  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-__all__ = ["paper_figures", "render", "FIG_DPI"]
+__all__ = ["paper_figures", "render", "draw_run", "draw_runs", "FIG_DPI", "PARALLEL_FROM"]
 
 FIG_DPI = 110  # a run's figures, as PNG and in TensorBoard
+#: :func:`draw_runs` draws in worker processes from this many runs on (each worker starts in about 2 s)
+PARALLEL_FROM = 4
 
 
 def _layout(fig: Figure) -> None:
@@ -117,3 +120,36 @@ def render(fig: Figure, dpi: float = FIG_DPI) -> np.ndarray:
     canvas = FigureCanvasAgg(fig)
     canvas.draw()
     return np.asarray(canvas.buffer_rgba()).copy()
+
+
+def draw_run(traj: dict, basis: Sequence[str] | None = None) -> dict[str, np.ndarray]:
+    """A run's five figures (its batch element 0) drawn: ``name -> (H, W, 4)`` RGBA ``uint8``, for the PNG files
+    and TensorBoard; the figures are closed. A plain function of arrays, so sweeps can draw jobs in parallel."""
+    figures = paper_figures(traj, batch=0, basis=basis)
+    images = {name: render(fig) for name, fig in figures.items()}  # each drawn once, for the file and TensorBoard
+    for fig in figures.values():
+        plt.close(fig)
+    return images
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def draw_runs(trajectories: Sequence[dict], basis: Sequence[str] | None = None) -> Iterator[dict[str, np.ndarray]]:
+    """:func:`draw_run` for each trajectory, in order, as they are ready: from :data:`PARALLEL_FROM` runs on, in one
+    worker process per core (drawing is most of a sweep job's writing, and the caller writes one job's files
+    while the workers draw the next ones). Workers are spawned, not forked: the caller holds TensorBoard's
+    writer threads."""
+    workers = min(_cores(), len(trajectories))
+    if workers < 2 or len(trajectories) < PARALLEL_FROM:
+        yield from (draw_run(t, basis) for t in trajectories)
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        yield from pool.map(draw_run, trajectories, [basis] * len(trajectories))

@@ -23,13 +23,13 @@ from drcc_torch.workflow.io import (
     write_atomic, write_run, write_status,
 )
 from drcc_torch.workflow.trust import check_targets, config_diff
-from drcc_torch.workflow.plots import FIG_DPI, paper_figures, render
+from drcc_torch.workflow.plots import FIG_DPI, draw_run
 from drcc_torch.workflow.progress import ProgressBar
 from drcc_torch.workflow.report import summary_table
 from drcc_torch.sim.rollout import Rollout
 from drcc_torch.sim.state import RunState, take
 
-__all__ = ["run_training", "finish_run", "claim_folder", "run_logger", "mark_status", "describe", "fail", "final_metrics",
+__all__ = ["run_training", "finish_run", "critic_basis", "claim_folder", "run_logger", "mark_status", "describe", "fail", "final_metrics",
            "parse_overrides", "Interrupted", "RESUMABLE_KEYS"]
 
 log = logging.getLogger("drcc_torch.train")
@@ -125,7 +125,7 @@ def final_metrics(rollout: Rollout) -> dict[str, float]:
     return out
 
 
-def _basis(experiment: Experiment) -> list[str] | None:
+def critic_basis(experiment: Experiment) -> list[str] | None:
     """The names of the critic's parameters, where it has them."""
     critic = experiment.field.critic
     return critic.basis_names() if hasattr(critic, "basis_names") else None
@@ -135,7 +135,7 @@ def run_logger(cfg: DictConfig, out_dir: Path, experiment: Experiment):
     """The ``logger`` group's logger (``_partial_``), given this run's folder, basis and end time."""
     s = experiment.settings
     make = build_logger(cfg)
-    return make(log_dir=out_dir / "tensorboard", basis=_basis(experiment), t_final=s.num_steps * s.dt)
+    return make(log_dir=out_dir / "tensorboard", basis=critic_basis(experiment), t_final=s.num_steps * s.dt)
 
 
 def _resume_point(resume: str | None, experiment: Experiment) -> tuple[RunState | None, dict | None, dict | None]:
@@ -300,12 +300,13 @@ def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = N
 
 def finish_run(
     cfg: DictConfig, out_dir: Path, experiment: Experiment, rollout: Rollout, logger, overrides: list[str] | None,
-    previous: dict | None = None,
+    previous: dict | None = None, images: dict | None = None,
 ) -> dict[str, Path]:
     """The end of a run that reached its end: DESIGN §6's files, figures, hparams and the table, then
-    ``status.json`` ``complete`` (also for each job of a batched sweep, :mod:`drcc_torch.workflow.batched`)."""
+    ``status.json`` ``complete`` (also for each job of a batched sweep, :mod:`drcc_torch.workflow.batched`,
+    which hands in the figures it drew in parallel as ``images``)."""
     paths = write_run(out_dir, experiment, rollout, previous=previous, status="running", reason="writing figures")
-    _report(cfg, out_dir, experiment, rollout, logger, overrides)
+    _report(cfg, out_dir, experiment, rollout, logger, overrides, images)
     settings = experiment.settings
     write_status(out_dir, "complete", t=float(rollout.t[-1]), t_final=settings.num_steps * settings.dt)
     s = rollout.stats
@@ -321,17 +322,16 @@ def mark_status(out_dir: Path, status: str, reason: str, t_final: float) -> None
         pass
 
 
-def _report(cfg: DictConfig, out_dir: Path, experiment: Experiment, rollout: Rollout, logger, overrides: list[str] | None) -> None:
-    """Figures (files and TensorBoard), hparams, and the end-of-run table."""
+def _report(cfg: DictConfig, out_dir: Path, experiment: Experiment, rollout: Rollout, logger, overrides: list[str] | None,
+            images: dict | None = None) -> None:
+    """Figures (files and TensorBoard; ``images``: already drawn by :func:`~drcc_torch.workflow.plots.draw_run`
+    from this run's trajectory), hparams, and the end-of-run table."""
     critic = experiment.field.critic
-    basis = _basis(experiment)
-    traj = read_trajectory(out_dir)
-    figures = paper_figures(traj, batch=0, basis=basis)
+    basis = critic_basis(experiment)
+    if images is None:
+        images = draw_run(read_trajectory(out_dir), basis)
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
-    images = {name: render(fig) for name, fig in figures.items()}  # each drawn once, for the file and TensorBoard
-    for fig in figures.values():
-        plt.close(fig)
     for name, rgba in images.items():
         write_atomic(fig_dir / f"{name}.png", lambda tmp, rgba=rgba: plt.imsave(tmp, rgba, format="png", dpi=FIG_DPI))
     logger.figures(images, experiment.settings.num_steps * experiment.settings.dt)
