@@ -187,3 +187,31 @@ def test_a_seed_sweep_over_fixed_initial_states_warns(tmp_path):
 def test_a_seed_sweep_over_random_states_does_not_warn(joblib_sweep):
     proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "summarize.py"), str(joblib_sweep)], capture_output=True, text=True)
     assert proc.returncode == 0 and "changed nothing" not in proc.stderr
+
+
+def test_custom_scalars_put_every_follower_of_a_quantity_in_one_chart(tmp_path):
+    """The CUSTOM SCALARS layout read back from the event file: its charts' tag patterns match exactly the
+    logged tags of their quantity, every follower's (B = 1 plain tags; B > 1 the batch means)."""
+    import re
+
+    from tensorboard.plugins.custom_scalar import layout_pb2
+    from drcc_torch.workflow.train import run_training
+    from conftest import make_cfg
+
+    for batch in (1, 3):
+        out = tmp_path / f"b{batch}"
+        run_training(make_cfg(["sim.t_final=0.2", f"batch.size={batch}", "init.state=[-1,1]", "checkpoint.every=null"]), out)
+        ea = EventAccumulator(str(out / "tensorboard"), size_guidance={"tensors": 0})
+        ea.Reload()
+        layout = layout_pb2.Layout.FromString(ea.Tensors("custom_scalars__config__")[0].tensor_proto.string_val[0])
+        charts = {c.title: list(c.multiline.tag) for cat in layout.category for c in cat.chart}
+        tags = ea.Tags()["scalars"]
+
+        def matched(title):
+            return sorted(t for t in tags if any(re.search(p, t) for p in charts[title]))
+
+        tail = "" if batch == 1 else "/mean"
+        assert matched("tracking error ‖x_i − x_0‖") == [f"tracking/agent{i}{tail}" for i in (1, 2, 3)]
+        assert matched("HJB residual e_i (22)") == [f"hjb/agent{i}{tail}" for i in (1, 2, 3)]
+        assert matched("critic weight E1^2") == [f"critic/agent{i}/E1^2{tail}" for i in (1, 2, 3)]
+        assert len(charts) == 4 + 3  # four quantities and the three weights of the quadratic basis

@@ -10,6 +10,8 @@ sit at the run's last step.
 
 from __future__ import annotations
 
+import re
+
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -20,7 +22,7 @@ from torch.utils.tensorboard.summary import hparams as hparams_summary
 from drcc_torch.sim.field import Signals
 from drcc_torch.errors import ConfigError
 
-__all__ = ["TensorBoardLogger", "NullLogger", "MAX_WEIGHTS"]
+__all__ = ["TensorBoardLogger", "NullLogger", "MAX_WEIGHTS", "followers_layout"]
 
 MAX_WEIGHTS = 32  # critics with more parameters log ``critic/agent{i}/norm`` instead of every weight
 
@@ -53,6 +55,29 @@ def time_step(t: float) -> int:
     return int(round(1000.0 * t))
 
 
+#: the CUSTOM SCALARS tab's charts, each with every follower's curve: (title, the tags' group, what follows
+#: ``agent{i}``); with ``B > 1`` the curves are the batch means
+_FOLLOWER_CHARTS = (
+    ("tracking error ‖x_i − x_0‖", "tracking", ""),
+    ("consensus error ‖E_i‖ (3)", "consensus", ""),
+    ("control u_i (21)", "control", "(/u[0-9]+)?"),
+    ("HJB residual e_i (22)", "hjb", ""),
+)
+
+
+def followers_layout(basis: Sequence[str] | None = None) -> dict[str, dict[str, list]]:
+    """TensorBoard's custom-scalars layout (``SummaryWriter.add_custom_scalars``): one chart per quantity with all
+    followers in it (the SCALARS tab has one chart per follower), the critic's weights one chart per basis
+    function (or the norm, for a network). Tags are regular expressions: ``tracking/agent[0-9]+(/mean)?$``."""
+    charts = {title: ["Multiline", [f"^{group}/agent[0-9]+{tail}(/mean)?$"]] for title, group, tail in _FOLLOWER_CHARTS}
+    if basis and len(basis) <= MAX_WEIGHTS:
+        for name in basis:
+            charts[f"critic weight {name}"] = ["Multiline", [f"^critic/agent[0-9]+/{re.escape(name)}(/mean)?$"]]
+    else:  # a network's parameter norm per follower (or its weights w1, w2, …, where it has few)
+        charts["critic parameters"] = ["Multiline", ["^critic/agent[0-9]+/(norm|w[0-9]+)(/mean)?$"]]
+    return {"followers side by side": charts}
+
+
 class TensorBoardLogger:
     """Writes to ``log_dir``; call it as the run's ``on_log`` callback.
 
@@ -78,6 +103,7 @@ class TensorBoardLogger:
         self.every = every
         self.t_final = t_final
         self._calls = 0
+        self.writer.add_custom_scalars(followers_layout(self.basis))
 
     def _columns(self, B: int) -> list[str]:
         if B == 1:
