@@ -63,20 +63,46 @@ def fig_consensus(t, error) -> Figure:
     return _per_component(t, error, lambda j, k: f"$E_{{i,{j + 1}}}$", "Local neighbourhood consensus errors (3) (Fig. 3)")
 
 
+#: Fig. 5's vertical range is the controls' after this time: the start-up peak (a hundred times larger in the
+#: paper run) would flatten the rest into a line; the panel says where it went
+CONTROL_SETTLE = 0.5
+
+
 def fig_control(t, u) -> Figure:
-    return _per_component(t, u, lambda j, k: f"$u_{{i,{j + 1}}}$" if k > 1 else "$u_i$", "Control inputs (21) (Fig. 5)")
+    fig = _per_component(t, u, lambda j, k: f"$u_{{i,{j + 1}}}$" if k > 1 else "$u_i$", "Control inputs (21) (Fig. 5)")
+    later = t >= CONTROL_SETTLE
+    if later.sum() < 2 or t[-1] < 4 * CONTROL_SETTLE:
+        return fig
+    for j, ax in enumerate(fig.axes):
+        rest, peak = u[later, :, j], np.abs(u[:, :, j]).max()
+        low, high = float(np.nanmin(rest)), float(np.nanmax(rest))
+        if not (np.isfinite(low) and np.isfinite(high)) or peak <= 2 * max(abs(low), abs(high), 1e-12):
+            continue  # nothing to clip
+        pad = 0.08 * (high - low or 1.0)
+        ax.set_ylim(low - pad, high + pad)
+        ax.text(0.01, 0.96, f"t < {CONTROL_SETTLE:g} s: |u| up to {peak:.0f} (off the scale)" if peak >= 100 else
+                f"t < {CONTROL_SETTLE:g} s: |u| up to {peak:.3g} (off the scale)", transform=ax.transAxes,
+                fontsize=7, va="top", ha="left", color="0.3")
+    return fig
+
+
+def math_name(name: str) -> str:
+    """A basis function's name as math text: ``E1^2`` -> ``$E_{1}^2$``, ``E1E2`` -> ``$E_{1}E_{2}$``."""
+    import re
+
+    return "$" + re.sub(r"([A-Za-z])(\d+)", r"\1_{\2}", name) + "$" if re.fullmatch(r"[A-Za-z0-9^]+", name) else name
 
 
 def fig_weights(t, params, basis: Sequence[str] | None = None) -> Figure:
     N, p = params.shape[1], params.shape[2]
     fig, axes = plt.subplots(N, 1, figsize=(7, 2.0 * N + 0.6), sharex=True, squeeze=False)
-    names = list(basis) if basis and len(basis) == p else [f"w{k + 1}" for k in range(p)]
+    names = [math_name(b) for b in basis] if basis and len(basis) == p else [f"$w_{{{k + 1}}}$" for k in range(p)]
     for i, ax in enumerate(axes[:, 0]):
         for k in range(min(p, 12)):
             ax.plot(t, params[:, i, k], lw=1.2, label=names[k])
         ax.set_ylabel(f"$\\hat W_{{{i + 1}c}}$")
         ax.grid(alpha=0.3)
-        ax.legend(loc="upper right", fontsize=7, ncol=min(p, 6))
+    axes[0, 0].legend(loc="upper right", fontsize=7, ncol=min(p, 6))  # the same weights in every panel: one legend
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle("Critic weights, law (23) (Fig. 4)")
     _layout(fig)
