@@ -188,5 +188,6 @@ def test_figures_drawn_in_worker_processes_equal_those_drawn_here():
     assert [sorted(d) for d in there] == [sorted(d) for d in here]
     for a, b in zip(here, there):
         for name in a:
-            np.testing.assert_array_equal(a[name], b[name])
-    assert not np.array_equal(here[0]["fig2_tracking"], here[1]["fig2_tracking"])  # the runs differ, so does the order
+            np.testing.assert_array_equal(a[name].rgba, b[name].rgba)
+            assert a[name].pdf == b[name].pdf and a[name].pdf.startswith(b"%PDF")
+    assert not np.array_equal(here[0]["fig2_tracking"].rgba, here[1]["fig2_tracking"].rgba)  # the runs differ, so does the order

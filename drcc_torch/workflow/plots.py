@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import io
 import os
 from collections.abc import Iterator, Sequence
+from typing import NamedTuple
 
 import matplotlib
 
@@ -13,7 +15,7 @@ import numpy as np  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-__all__ = ["paper_figures", "render", "draw_run", "draw_runs", "FIG_DPI", "PARALLEL_FROM"]
+__all__ = ["paper_figures", "render", "draw_run", "draw_runs", "Drawn", "FIG_DPI", "PARALLEL_FROM"]
 
 FIG_DPI = 110  # a run's figures, as PNG and in TensorBoard
 #: :func:`draw_runs` draws in worker processes from this many runs on (each worker starts in about 2 s)
@@ -148,14 +150,28 @@ def render(fig: Figure, dpi: float = FIG_DPI) -> np.ndarray:
     return np.asarray(canvas.buffer_rgba()).copy()
 
 
-def draw_run(traj: dict, basis: Sequence[str] | None = None) -> dict[str, np.ndarray]:
-    """A run's five figures (its batch element 0) drawn: ``name -> (H, W, 4)`` RGBA ``uint8``, for the PNG files
-    and TensorBoard; the figures are closed. A plain function of arrays, so sweeps can draw jobs in parallel."""
+class Drawn(NamedTuple):
+    """A figure drawn: ``rgba`` ``(H, W, 4)`` ``uint8`` at :data:`FIG_DPI` (the PNG file and TensorBoard) and
+    ``pdf``, the vector file's bytes (for papers; no creation date, so the same figure gives the same bytes)."""
+
+    rgba: np.ndarray
+    pdf: bytes
+
+
+def _pdf(fig: Figure) -> bytes:
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="pdf", metadata={"CreationDate": None})
+    return buffer.getvalue()
+
+
+def draw_run(traj: dict, basis: Sequence[str] | None = None) -> dict[str, Drawn]:
+    """A run's five figures (its batch element 0), each drawn once as pixels and once as a PDF; the figures
+    are closed. A plain function of arrays, so sweeps can draw jobs in parallel (:func:`draw_runs`)."""
     figures = paper_figures(traj, batch=0, basis=basis)
-    images = {name: render(fig) for name, fig in figures.items()}  # each drawn once, for the file and TensorBoard
+    drawn = {name: Drawn(render(fig), _pdf(fig)) for name, fig in figures.items()}
     for fig in figures.values():
         plt.close(fig)
-    return images
+    return drawn
 
 
 def _cores() -> int:
@@ -165,7 +181,7 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
-def draw_runs(trajectories: Sequence[dict], basis: Sequence[str] | None = None) -> Iterator[dict[str, np.ndarray]]:
+def draw_runs(trajectories: Sequence[dict], basis: Sequence[str] | None = None) -> Iterator[dict[str, Drawn]]:
     """:func:`draw_run` for each trajectory, in order, as they are ready: from :data:`PARALLEL_FROM` runs on, in one
     worker process per core (drawing is most of a sweep job's writing, and the caller writes one job's files
     while the workers draw the next ones). Workers are spawned, not forked: the caller holds TensorBoard's

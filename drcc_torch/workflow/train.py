@@ -332,9 +332,10 @@ def _report(cfg: DictConfig, out_dir: Path, experiment: Experiment, rollout: Rol
         images = draw_run(read_trajectory(out_dir), basis)
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
-    for name, rgba in images.items():
-        write_atomic(fig_dir / f"{name}.png", lambda tmp, rgba=rgba: plt.imsave(tmp, rgba, format="png", dpi=FIG_DPI))
-    logger.figures(images, experiment.settings.num_steps * experiment.settings.dt)
+    for name, drawn in images.items():  # the pixels for the PNG file and TensorBoard, the PDF for a paper
+        write_atomic(fig_dir / f"{name}.png", lambda tmp, rgba=drawn.rgba: plt.imsave(tmp, rgba, format="png", dpi=FIG_DPI))
+        write_atomic(fig_dir / f"{name}.pdf", lambda tmp, data=drawn.pdf: tmp.write_bytes(data))
+    logger.figures({name: drawn.rgba for name, drawn in images.items()}, experiment.settings.num_steps * experiment.settings.dt)
     logger.hparams(parse_overrides(overrides or []), final_metrics(rollout))
     logger.close()
 
