@@ -497,7 +497,8 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--sweep-only", action="store_true",
                     help="time only the 64-job sweep under hydra/launcher=batched against joblib; docs not written")
     ap.add_argument("--time-to-result-only", action="store_true",
-                    help="time only drcc-train's defaults process to results.json and the loop against numpy and JAX; docs not written")
+                    help="time only drcc-train's defaults process to results.json and the loop against numpy and JAX; "
+                         "rewrites that section of --out (not with --quick)")
     ap.add_argument("--critics-only", action="store_true",
                     help="time only critic=module against the hand-batched MLP; docs not written")
     args = ap.parse_args(argv)
@@ -526,8 +527,11 @@ def main(argv: list[str] | None = None) -> None:
     if args.sweep_only:
         print(sweep_line(bench))
         return
-    if args.time_to_result_only:
-        print("\n".join(time_to_result.section(bench, reference, jax_gap(bench))))
+    if args.time_to_result_only:  # a full run (not --quick) rewrites that section of --out
+        lines = time_to_result.section(bench, reference, jax_gap(bench))
+        print("\n".join(lines))
+        if not args.quick and args.out.is_file():
+            args.out.write_text(time_to_result.replace_section(args.out.read_text(), lines))
         return
     gap = same_equations(bench, reference)
     table = Table(bench, reference)

@@ -20,9 +20,14 @@ from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
 
+import torch
+
 from drcc_torch.studies import jax_port
 
-__all__ = ["LOOP_CASES", "process_times", "loop_times", "section"]
+__all__ = ["LOOP_CASES", "process_times", "loop_times", "section", "replace_section", "HEADING", "NEXT"]
+
+HEADING = "## Time to result"
+NEXT = "Targets (figures of this run):"  # what follows the section in docs/performance.md
 
 #: (batch, steps) of the loop comparison
 LOOP_CASES = ((1, 6000), (64, 6000), (16384, 200))
@@ -96,6 +101,8 @@ def _loop_row(bench, reference: ModuleType, batch: int, quick: bool, steps: int)
     row = {}
     for compiled in (False, True):
         exp = with_steps(bench.paper(batch, compiled), steps)
+        if compiled:  # what this process compiled before (the table's rows) would otherwise serve the first call
+            torch._dynamo.reset()
         row["compiled" if compiled else "eager"] = _median_and_first(exp.run, 1)
     exp = with_steps(bench.paper(batch, False), steps)
     model = reference.NumpyDRCC(exp.field.topology.adjacency_np, exp.field.topology.pinning_np)
@@ -113,7 +120,7 @@ def section(bench, reference: ModuleType, gap: float | None) -> list[str]:
     proc = process_times(quick)
     loops = loop_times(bench, reference, quick)
     has_jax = all("jax" in row for row in loops.values())
-    lines = ["## Time to result", "",
+    lines = [HEADING, "",
              f"`drcc-train` at its defaults{' (sim.t_final=3: --quick)' if quick else ''}, a fresh process each, "
              "process start to `results.json` (to the process's exit, figures and TensorBoard written):", "",
              "| case | to results.json (s) | to exit (s) |", "|---|---|---|",
@@ -154,3 +161,14 @@ def section(bench, reference: ModuleType, gap: float | None) -> list[str]:
 def _verdict(goal: str, value: float, bound: float, form: str, above: bool = False) -> str:
     ok = value >= bound if above else value <= bound
     return f"- {goal}: {form.format(value)} — {'**met**' if ok else '**not met**'}."
+
+
+def replace_section(text: str, lines: list[str]) -> str:
+    """``docs/performance.md``'s text with its time-to-result section replaced by ``lines`` (appended where it
+    has none), so that ``--time-to-result-only`` regenerates that section alone."""
+    new = "\n".join(lines).rstrip("\n") + "\n\n"
+    start = text.find(HEADING)
+    if start < 0:
+        return text.rstrip("\n") + "\n\n" + new
+    end = text.find(NEXT, start)
+    return text[:start] + new + (text[end:] if end >= 0 else "")
