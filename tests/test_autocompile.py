@@ -4,6 +4,7 @@ run makes and records."""
 from __future__ import annotations
 
 import logging
+import os
 
 import pytest
 import torch
@@ -85,8 +86,6 @@ def test_a_compiled_run_leaves_the_marker_and_auto_then_compiles(tmp_path, monke
     first = build_experiment(make_cfg([*common, "sim.t_final=0.1", "sim.compile=true"]))
     first.run()
     marker = first.settings.compile_marker
-    import os
-
     assert os.path.exists(marker)
     long = build_experiment(make_cfg([*common, "sim.t_final=20"]))
     assert long.settings.compile_marker == marker

@@ -8,12 +8,12 @@ RK4 steps, float64. :func:`weight_gap` checks it against our run before anything
 
 from __future__ import annotations
 
-import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-__all__ = ["available", "JaxDRCC", "weight_gap", "timed"]
+__all__ = ["available", "JaxDRCC", "weight_gap", "runner"]
 
 
 def available() -> bool:
@@ -99,19 +99,10 @@ def weight_gap(experiment) -> float:
     return float(np.abs(W - learned).max())
 
 
-def timed(experiment, steps: int, repeats: int) -> tuple[float, float]:
-    """The JAX port from the experiment's initial conditions over ``steps`` steps: the median wall time of
-    the loop, and the first call's extra time (tracing and XLA compilation)."""
+def runner(experiment, steps: int) -> Callable[[], object]:
+    """The JAX port's run of ``steps`` steps from the experiment's initial conditions, as a call to time (its
+    first call traces and compiles)."""
     topology = experiment.field.topology
     model = JaxDRCC(topology.adjacency_np, topology.pinning_np)
     x, W, dt = experiment.x_init.cpu().numpy(), experiment.params_init.cpu().numpy(), experiment.settings.dt
-    t0 = time.perf_counter()
-    model.run(x, W, steps, dt)
-    first = time.perf_counter() - t0
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        model.run(x, W, steps, dt)
-        times.append(time.perf_counter() - t0)
-    median = float(np.median(times))
-    return median, max(first - median, 0.0)
+    return lambda: model.run(x, W, steps, dt)

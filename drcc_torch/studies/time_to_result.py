@@ -75,16 +75,17 @@ def _median_and_first(run: Callable[[], object], repeats: int) -> tuple[float, f
     return median, max(first - median, 0.0)
 
 
-def loop_times(bench, reference: ModuleType, quick: bool = False) -> dict[tuple[int, int], dict[str, tuple[float, float]]]:
-    """For each of :data:`LOOP_CASES` (a tenth of the steps with ``quick``): ``{"eager" | "compiled" | "numpy" |
+def loop_times(bench, reference: ModuleType) -> dict[tuple[int, int], dict[str, tuple[float, float]]]:
+    """For each of :data:`LOOP_CASES` (a tenth of the steps with ``--quick``): ``{"eager" | "compiled" | "numpy" |
     "jax": (loop seconds, first call's extra seconds)}``; ``jax`` where JAX is installed."""
     out = {}
     previous = os.environ.get("TORCHINDUCTOR_CACHE_DIR")
     with tempfile.TemporaryDirectory() as tmp:
         os.environ["TORCHINDUCTOR_CACHE_DIR"] = tmp  # every compilation timed from a cold cache
         try:
-            for batch, steps in LOOP_CASES:
-                out[(batch, max(5, steps // 10) if quick else steps)] = _loop_row(bench, reference, batch, quick, steps)
+            for batch, full in LOOP_CASES:
+                steps = bench.steps(full, least=5)
+                out[(batch, steps)] = _loop_row(bench, reference, batch, steps)
         finally:
             if previous is None:
                 os.environ.pop("TORCHINDUCTOR_CACHE_DIR", None)
@@ -93,23 +94,21 @@ def loop_times(bench, reference: ModuleType, quick: bool = False) -> dict[tuple[
     return out
 
 
-def _loop_row(bench, reference: ModuleType, batch: int, quick: bool, steps: int) -> dict[str, tuple[float, float]]:
+def _loop_row(bench, reference: ModuleType, batch: int, steps: int) -> dict[str, tuple[float, float]]:
     """One case of :func:`loop_times`."""
-    from drcc_torch.studies.benchmark import with_steps
+    from drcc_torch.studies.benchmark import time_ours, with_steps
 
-    steps = max(5, steps // 10) if quick else steps
     row = {}
     for compiled in (False, True):
-        exp = with_steps(bench.paper(batch, compiled), steps)
         if compiled:  # what this process compiled before (the table's rows) would otherwise serve the first call
             torch._dynamo.reset()
-        row["compiled" if compiled else "eager"] = _median_and_first(exp.run, 1)
+        row["compiled" if compiled else "eager"] = time_ours(bench, bench.paper(batch, compiled), steps, 1)
     exp = with_steps(bench.paper(batch, False), steps)
     model = reference.NumpyDRCC(exp.field.topology.adjacency_np, exp.field.topology.pinning_np)
     x, W = exp.x_init.cpu().numpy(), exp.params_init.cpu().numpy()
     row["numpy"] = _median_and_first(lambda: model.run(x, W, steps, exp.settings.dt), 1)
     if jax_port.available():
-        row["jax"] = jax_port.timed(exp, steps, 3)
+        row["jax"] = _median_and_first(jax_port.runner(exp, steps), 3)
     print(f"loop B = {batch}, {steps} steps: " + ", ".join(f"{k} {v[0]:.3g} s (+{v[1]:.1f})" for k, v in row.items()), flush=True)
     return row
 
@@ -118,7 +117,7 @@ def section(bench, reference: ModuleType, gap: float | None) -> list[str]:
     """The section's markdown lines and the targets of the issue "Time to first result"."""
     quick = bench.quick
     proc = process_times(quick)
-    loops = loop_times(bench, reference, quick)
+    loops = loop_times(bench, reference)
     has_jax = all("jax" in row for row in loops.values())
     lines = [HEADING, "",
              f"`drcc-train` at its defaults{' (sim.t_final=3: --quick)' if quick else ''}, a fresh process each, "

@@ -38,6 +38,7 @@ from drcc_torch.models.learning import NormalizedGradient
 from drcc_torch.models.uncertainty import PaperUncertainty
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.sim.state import take
+from drcc_torch.workflow.compile_cache import config_without
 from drcc_torch.workflow.config import apply_runtime, build_experiment, read_settings
 from drcc_torch.workflow.io import write_status
 from drcc_torch.workflow.progress import ProgressBar
@@ -57,15 +58,6 @@ class NotMergeable(Exception):
     """The jobs of a group cannot share one batched program (they then run one by one)."""
 
 
-def _drop(tree: dict, dotted: str) -> None:
-    *parents, leaf = dotted.split(".")
-    for key in parents:
-        tree = tree.get(key)
-        if not isinstance(tree, dict):
-            return
-    tree.pop(leaf, None)
-
-
 #: keys that interpolate a per-element key and only shape the initial parameters, which each job's experiment
 #: holds (``critic.seed: ${seed}``, ``critic.init_weights: ${init.weights}``)
 CAPTURED = ("critic.seed", "critic.init_weights")
@@ -75,11 +67,7 @@ def group_key(cfg: DictConfig) -> str:
     """What a job's task config says beyond :data:`PER_ELEMENT` and :data:`CAPTURED`, resolved (so a component
     of the user's that interpolates ``${seed}`` keeps its jobs apart): jobs with the same key may run as one
     batched program. Call it with the job's Hydra config set."""
-    tree = OmegaConf.to_container(cfg, resolve=True)
-    tree.pop("hydra", None)
-    for key in (*PER_ELEMENT, *CAPTURED):
-        _drop(tree, key)
-    return json.dumps(tree, sort_keys=True, default=str)
+    return json.dumps(config_without(cfg, ("hydra", *PER_ELEMENT, *CAPTURED)), sort_keys=True, default=str)
 
 
 def _per_element(values: Sequence[object], sizes: Sequence[int], like: torch.Tensor) -> torch.Tensor:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import os
+import re
 from collections.abc import Iterator, Sequence
 from typing import NamedTuple
 
@@ -82,16 +83,14 @@ def fig_control(t, u) -> Figure:
             continue  # nothing to clip
         pad = 0.08 * (high - low or 1.0)
         ax.set_ylim(low - pad, high + pad)
-        ax.text(0.01, 0.96, f"t < {CONTROL_SETTLE:g} s: |u| up to {peak:.0f} (off the scale)" if peak >= 100 else
-                f"t < {CONTROL_SETTLE:g} s: |u| up to {peak:.3g} (off the scale)", transform=ax.transAxes,
+        shown = f"{peak:.0f}" if peak >= 100 else f"{peak:.3g}"
+        ax.text(0.01, 0.96, f"t < {CONTROL_SETTLE:g} s: |u| up to {shown} (off the scale)", transform=ax.transAxes,
                 fontsize=7, va="top", ha="left", color="0.3")
     return fig
 
 
 def math_name(name: str) -> str:
     """A basis function's name as math text: ``E1^2`` -> ``$E_{1}^2$``, ``E1E2`` -> ``$E_{1}E_{2}$``."""
-    import re
-
     return "$" + re.sub(r"([A-Za-z])(\d+)", r"\1_{\2}", name) + "$" if re.fullmatch(r"[A-Za-z0-9^]+", name) else name
 
 
