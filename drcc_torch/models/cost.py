@@ -4,6 +4,7 @@ belongs to: discounted or not, with or without a feedforward (docs/learning.md).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import torch
 
@@ -39,6 +40,10 @@ class Cost:
     the HJB of the greedy ``μ_i``; ``c ≥`` :attr:`~drcc_torch.models.topology.Topology.min_coupling_gain`
     gives the network the gain margin a follower's own design assumes (docs/learning.md). 1 is the paper's.
     """
+
+    #: constants that may hold one value per batch element (:mod:`drcc_torch.models.per_element`): a matrix
+    #: ``(n, n, B)``, a number ``(B,)``
+    per_element: ClassVar[tuple[str, ...]] = ("Q", "R_self", "R_neighbor", "discount", "coupling_gain", "observer_gain")
 
     Q: torch.Tensor
     R_self: torch.Tensor

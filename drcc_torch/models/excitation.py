@@ -45,6 +45,8 @@ class SumOfSinusoids(Excitation):
     """
 
     active = True
+    #: constants that may hold one value per batch element (:mod:`drcc_torch.models.per_element`)
+    per_element = ("amplitude",)
 
     def __init__(self, amplitude: float = 1.0, t_end: float = math.inf) -> None:
         super().__init__()
@@ -59,10 +61,11 @@ class SumOfSinusoids(Excitation):
         self.t_end = float(t_end)
 
     def forward(self, t: torch.Tensor | float) -> torch.Tensor:
-        return torch.tensor(self.value(float(t)), dtype=torch.float64)
+        return torch.as_tensor(self.value(float(t)), dtype=torch.float64)
 
     def value(self, t: float | torch.Tensor) -> float | torch.Tensor:
-        """The probe at time ``t``: a number for a number, a 0-d tensor for a tensor (compiled graphs)."""
+        """The probe at time ``t``: a number for a number, a 0-d tensor for a tensor (compiled graphs); ``(B,)``
+        with per-element amplitudes."""
         sin, cos = (torch.sin, torch.cos) if torch.is_tensor(t) else (math.sin, math.cos)
         s = sin(t) ** 2 * cos(t) + sin(2 * t) ** 2 * cos(0.1 * t) + sin(-1.2 * t) ** 2 * cos(0.5 * t) + sin(t) ** 5
         if torch.is_tensor(t):

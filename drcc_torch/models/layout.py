@@ -34,8 +34,11 @@ Vec = Sequence[Entry]
 
 
 def per_agent(v: torch.Tensor | float) -> torch.Tensor | float:
-    """A scalar or per-agent ``(N,)`` parameter shaped to broadcast against ``(N, B)`` components."""
+    """A scalar or per-agent ``(N,)`` parameter shaped to broadcast against ``(N, B)`` components; one with a
+    value per batch element, ``(1, B)`` or ``(N, B)`` (:mod:`~drcc_torch.models.per_element`), as it is."""
     if not torch.is_tensor(v):
+        return v
+    if v.ndim == 2:
         return v
     return v.view(-1, 1) if v.ndim == 1 else v.view(1, 1)
 
@@ -135,10 +138,11 @@ def lin_t(M: Sequence[Vec], v: Vec) -> tuple[Entry, ...]:
 
 
 def quad(v: Vec, M: Sequence[Sequence[float]]) -> Entry:
-    """``vᵀ M v`` for a matrix of numbers, each pair's coefficient computed once."""
+    """``vᵀ M v`` for a matrix of numbers (an entry may be a per-element ``(B,)`` tensor), each pair's
+    coefficient computed once, numeric zeros skipped."""
     n = len(v)
     coef = {(k, l): M[k][l] + (M[l][k] if l != k else 0.0) for k in range(n) for l in range(k, n)}  # k ≤ l
-    return total([times(a, v[k] * v[l]) for (k, l), a in coef.items() if a != 0])
+    return total([times(a, v[k] * v[l]) for (k, l), a in coef.items() if torch.is_tensor(a) or a != 0])
 
 
 def tile(v: Entry, count: int, batch: int) -> Entry:

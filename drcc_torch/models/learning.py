@@ -3,7 +3,6 @@ squares with a gain matrix and Bellman-error extrapolation (LEARNING.md §3, doc
 
 from __future__ import annotations
 
-import copy
 from typing import NamedTuple
 
 import torch
@@ -89,23 +88,15 @@ class NormalizedGradient(LearningLaw):
             step); weight_bound: keep ``‖θ_i‖ ≤ weight_bound`` (scaled back after each step); ``None``: off.
     """
 
+    #: constants that may hold one value per batch element (:mod:`drcc_torch.models.per_element`)
+    per_element = ("alpha",)
+
     def __init__(
         self, alpha: float = 1.0, include_gamma: bool = True, regressor: str = "auto",
         projection: float | None = None, weight_bound: float | None = None,
     ) -> None:
         self.alpha = _positive("alpha", alpha)
         self._common(include_gamma, regressor, projection, weight_bound)
-
-    def per_element(self, alpha: torch.Tensor) -> "NormalizedGradient":
-        """This law with one learning rate per batch element, ``alpha (B,)`` (a batched sweep's jobs side by
-        side, :mod:`drcc_torch.workflow.batched`); the same numbers as ``B`` laws with scalar rates."""
-        law = copy.copy(self)
-        law.alpha = alpha
-        return law
-
-    def tile_batch(self, count: int) -> "NormalizedGradient":
-        """This law for ``count`` copies of the batch side by side (per-element rates repeated)."""
-        return self if not torch.is_tensor(self.alpha) else self.per_element(torch.cat([self.alpha] * count))
 
     def param_rate(self, residual: torch.Tensor, regressor: Vec) -> Vec:
         """(23)."""
@@ -124,6 +115,8 @@ class Adam(LearningLaw):
     """
 
     discrete = True
+    #: constants that may hold one value per batch element (:mod:`drcc_torch.models.per_element`)
+    per_element = ("lr", "eps")
 
     def __init__(
         self, lr: float = 1e-3, betas: tuple[float, float] = (0.9, 0.999), eps: float = 1e-8,
@@ -205,6 +198,8 @@ class LeastSquares(LearningLaw):
 
     eta_points: float = 0.0  # the extrapolated residuals' gain (:class:`Extrapolation`)
     has_gain = True
+    #: constants that may hold one value per batch element (:mod:`drcc_torch.models.per_element`)
+    per_element = ("eta", "nu", "beta", "gain_bound")
 
     def __init__(
         self, eta: float = 1.0, nu: float = 0.005, beta: float = 1.0, gain_init: float = 1.0, gain_bound: float = 10.0,
@@ -277,6 +272,9 @@ class Extrapolation(LeastSquares):
         points: ``M``; radius: the box's half-width; center: ``leader`` | ``state``; eta_points: the gain
             ``η_points`` on the extrapolated residuals; the others as :class:`LeastSquares`.
     """
+
+    #: per element as for :class:`LeastSquares`, but ``eta`` (it weighs the state's tile of the points)
+    per_element = ("nu", "beta", "gain_bound")
 
     def __init__(
         self, points: int = 25, radius: float = 1.0, center: str = "leader", eta_points: float = 5.0,

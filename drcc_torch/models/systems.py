@@ -66,6 +66,8 @@ class SingleLinkArm(System):
 
     state_dim = 2
     input_dim = 1
+    #: constants that may hold one value per batch element (:mod:`drcc_torch.models.per_element`)
+    per_element = ("gravity", "damping", "gain")
 
     def __init__(self, gravity: Scalar = 4.905, damping: Scalar = 0.2, gain: Scalar = 0.1) -> None:
         super().__init__()

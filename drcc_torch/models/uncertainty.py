@@ -38,6 +38,9 @@ class PaperUncertainty(Uncertainty):
     (DESIGN §7.7); ``bound_scale = 5`` satisfies it. ``scale`` multiplies the uncertainty only.
     """
 
+    #: constants that may hold one value per batch element (:mod:`drcc_torch.models.per_element`)
+    per_element = ("scale", "bound_scale")
+
     def __init__(self, scale: float | list[float] = 1.0, bound_scale: float = 1.0) -> None:
         super().__init__()
         if isinstance(scale, (int, float)) and not isinstance(scale, bool):
@@ -46,18 +49,17 @@ class PaperUncertainty(Uncertainty):
             self.scale = float(scale)
         else:  # one scale per batch element: (B,), the state-first layout's last axis
             try:
-                self.register_buffer("scale", torch.as_tensor(scale, dtype=torch.float64).reshape(-1))
+                per = torch.as_tensor(scale, dtype=torch.float64).reshape(-1)
             except (TypeError, ValueError, RuntimeError):
                 raise ConfigError("scale", f"must be a number or a list (one per batch element), got {scale!r}") from None
-            if not torch.is_tensor(scale) and not bool(torch.isfinite(self.scale).all()):  # (a tensor: tile_batch's)
+            if not bool(torch.isfinite(per).all()):
                 raise ConfigError("scale", f"entries must be finite numbers, got {scale!r}")
+            if per.numel() == 1:
+                self.scale = float(per[0])
+            else:
+                self.register_buffer("scale", per)
+                self._stacked = frozenset({"scale"})
         self.bound_scale = _bound_scale(bound_scale)
-
-    def tile_batch(self, count: int) -> "PaperUncertainty":
-        """This uncertainty for ``count`` copies of the batch side by side (per-element scales repeated)."""
-        if not torch.is_tensor(self.scale) or self.scale.numel() == 1:
-            return self
-        return PaperUncertainty(self.scale.repeat(count), self.bound_scale)
 
     def perturbation_sf(self, x: Vec) -> Vec:
         return (self.scale * 5.0 * torch.sin(x[0]) * torch.cos(x[1]),)

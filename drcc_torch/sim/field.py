@@ -23,6 +23,7 @@ from drcc_torch.models.excitation import Excitation
 from drcc_torch.models.layout import Vec, add, as_vec, dot, full, join, lin, lin_t, per_agent, quad, scale, tile
 from drcc_torch.models.leaders import Leader
 from drcc_torch.models.learning import LearningLaw, Points
+from drcc_torch.models.per_element import entries, inverse, scalar, tile as tile_constants
 from drcc_torch.models.systems import System
 from drcc_torch.models.topology import Topology
 from drcc_torch.models.uncertainty import Uncertainty, gamma
@@ -34,14 +35,13 @@ SPARSE_FROM = 64  # sim.sparse=auto: edge lists from this many followers on (and
 State = tuple  # (x, θ, z, q, h): components of x, of θ, the tensor z (k, B), components of q, a law's own state
 
 
-#: the components whose constants may differ per batch element
-TILED = ("system", "leader", "uncertainty", "excitation", "learning")
+#: the components whose constants may differ per batch element (:mod:`drcc_torch.models.per_element`)
+TILED = ("system", "leader", "uncertainty", "excitation", "learning", "cost")
 
 
-def tile_component(component: object, count: int) -> object:
-    """``component.tile_batch(count)`` where it has per-element constants to repeat, else the component."""
-    tile_batch = getattr(component, "tile_batch", None)
-    return component if tile_batch is None else tile_batch(count)
+def _nonzero(v: float | torch.Tensor) -> bool:
+    """Whether a constant's term is computed: a number unless 0, per-element values always."""
+    return torch.is_tensor(v) or v != 0
 
 
 def auto_sparse(topology: Topology) -> bool:
@@ -139,15 +139,16 @@ class ClosedLoop:
         derived = {
             "graph": self.topology.ops(self.dtype, self.device, self.sparse),
             # the cost matrices as numbers: constants of the equations (folded into compiled code, zeros skipped)
-            "Q": self.cost.Q.tolist(),
-            "R_self": self.cost.R_self.tolist(),
-            "R_neighbor": self.cost.R_neighbor.tolist(),
-            "minus_R_inv": (-torch.linalg.inv(self.cost.R_self)).tolist(),  # −R⁻¹ of (21)
-            "discount": self.cost.discount,
+            # (an entry that differs between batch elements as its (B,) tensor: a batched sweep's per-element cost)
+            "Q": entries(self.cost.Q),
+            "R_self": entries(self.cost.R_self),
+            "R_neighbor": entries(self.cost.R_neighbor),
+            "minus_R_inv": entries(-inverse(self.cost.R_self)),  # −R⁻¹ of (21)
+            "discount": scalar(self.cost.discount),
             "_feedforward": self.cost.feedforward != "none",
-            "coupling_gain": self.cost.coupling_gain,
+            "coupling_gain": scalar(self.cost.coupling_gain),
             # the distributed leader observer's gain κ (cost.feedforward=observer), else None
-            "_kappa": self.cost.observer_gain if self.cost.feedforward == "observer" else None,
+            "_kappa": scalar(self.cost.observer_gain) if self.cost.feedforward == "observer" else None,
             "input_bound_sq": per_agent(torch.as_tensor(self.system.input_bound).to(**kw)) ** 2,
             "_mask": None if self.learn_mask is None else torch.as_tensor(self.learn_mask).to(**kw),
             # the extrapolation points' offsets, n components (N, M), each its own storage (compiled loops
@@ -155,7 +156,7 @@ class ClosedLoop:
             "_offsets": (tuple(o.clone() for o in self.learning.offsets(self.num_agents, n, self.dtype, self.device))
                          if self.learning.points else None),
             # the plant's components for the batch tiled over the extrapolation points
-            "_point_components": tuple(tile_component(c, self.learning.points + 1).to(**kw) if self.learning.points else c
+            "_point_components": tuple(tile_constants(c, self.learning.points + 1).to(**kw) if self.learning.points else c
                                        for c in (self.system, self.uncertainty)),
         }
         for key, value in derived.items():
@@ -166,10 +167,10 @@ class ClosedLoop:
         return dataclasses.replace(self, **changes)
 
     def tiled(self, count: int) -> "ClosedLoop":
-        """This field for ``count`` copies of the batch side by side (element ``m·B + b`` is ``b``): components
-        with per-element constants implement ``tile_batch(count)`` (:class:`~drcc_torch.models.uncertainty.
-        PaperUncertainty`'s per-element scales); the others are shared."""
-        return self.replace(**{name: tile_component(getattr(self, name), count) for name in TILED})
+        """This field for ``count`` copies of the batch side by side (element ``m·B + b`` is ``b``): the
+        components' per-element constants repeated (:func:`~drcc_torch.models.per_element.tile`); the others
+        shared."""
+        return self.replace(**{name: tile_constants(getattr(self, name), count) for name in TILED})
 
     @property
     def state_dim(self) -> int:
@@ -254,10 +255,10 @@ class ClosedLoop:
         control_cost = quad(mu, self.R_self) + self.graph.mix_mask(quad(mu_nb, self.R_neighbor))
         cost = state_cost + control_cost
         residual = cost + dot(grad_v, error_rate)
-        if self.discount:
+        if _nonzero(self.discount):
             residual = residual - self.discount * self.critic.value_sf(error, params)
         c = self.coupling_gain
-        if c != 1.0:  # the plant receives c·μ: its control and the cost it pays; the residual stays greedy
+        if torch.is_tensor(c) or c != 1.0:  # the plant receives c·μ: its control and the cost it pays; the residual stays greedy
             u = tuple(c * a for a in mu) if u_ff is None else tuple(c * a + b for a, b in zip(mu, u_ff))
             cost = state_cost + (c * c) * control_cost
         return Terms(residual if gam is None else residual + gam, u, error_rate, cost)
@@ -272,7 +273,7 @@ class ClosedLoop:
         if mode == "analytic":
             residual, u, error_rate, cost = self.residual(error, params, F, G, x0_rate, gam, u_ff=u_ff)
             regressor = self.critic.feature_jvp_sf(error, error_rate)
-            if self.discount:
+            if _nonzero(self.discount):
                 regressor = [a - self.discount * b for a, b in zip(regressor, self.critic.features_sf(error))]
             return Terms(residual, u, regressor, cost)
 

@@ -2,8 +2,10 @@
 
 The launcher (:class:`BatchedLauncher`, registered by the ``hydra_plugins.drcc_torch_launcher`` plugin) composes
 every job of the sweep, groups the jobs whose configs differ only in values that can differ per batch element
-(:data:`PER_ELEMENT`), and runs each group as one batched run: the jobs' batch elements side by side, with the
-per-element constants held as tensors (one learning rate, one uncertainty scale per element). Each job's folder
+(:data:`PER_ELEMENT`: seeds, initial conditions; and every constant a component declares per element,
+:func:`per_element_keys`: the arm's constants, cost matrices, a learning law's gains, uncertainty and excitation
+amplitudes), and runs each group as one batched run: the jobs' batch elements side by side, with the differing
+constants held as tensors (:mod:`drcc_torch.models.per_element`). Each job's folder
 is then written through Hydra's own ``run_job`` — ``.hydra/``, ``train.log``, the job's return value — by the
 same code that ends a separate run (:func:`~drcc_torch.workflow.train.finish_run`): results.json,
 trajectory.npz, checkpoint.pt, figures and TensorBoard events (logged live, per job, while the group runs).
@@ -31,13 +33,15 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.core.utils import JobReturn, configure_log, filter_overrides, run_job, setup_globals
 from hydra.plugins.launcher import Launcher
 from hydra.types import HydraContext, TaskFunction
+from hydra.utils import get_object
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from drcc_torch.errors import ConfigError
-from drcc_torch.models.learning import NormalizedGradient
-from drcc_torch.models.uncertainty import PaperUncertainty
+from drcc_torch.models.layout import flip
+from drcc_torch.models.per_element import NotStackable, side_by_side
 from drcc_torch.sim.experiment import Experiment
-from drcc_torch.sim.state import take
+from drcc_torch.sim.field import TILED
+from drcc_torch.sim.state import RunState, joint_public, take
 from drcc_torch.workflow.compile_cache import config_without
 from drcc_torch.workflow.config import apply_runtime, build_experiment, read_settings
 from drcc_torch.workflow.io import write_status
@@ -45,13 +49,16 @@ from drcc_torch.workflow.progress import ProgressBar
 from drcc_torch.workflow.plots import draw_runs
 from drcc_torch.workflow.train import claim_folder, critic_basis, describe, finish_run, mark_status, run_logger
 
-__all__ = ["BatchedLauncher", "PER_ELEMENT", "CAPTURED", "group_key", "merge", "NotMergeable"]
+__all__ = ["BatchedLauncher", "PER_ELEMENT", "CAPTURED", "group_key", "per_element_keys", "merge", "NotMergeable"]
 
 log = logging.getLogger("drcc_torch.batched")
 
-#: config keys whose values may differ between the jobs of one batched group: they only change the initial
-#: conditions (held per element anyway) or constants that :func:`merge` holds per element
-PER_ELEMENT = ("seed", "init.state", "init.weights", "learning.alpha", "uncertainty.scale", "batch.size")
+#: config keys whose values may differ between the jobs of one batched group besides the components' declared
+#: per-element constants (:func:`per_element_keys`): they only change the initial conditions, held per element
+PER_ELEMENT = ("seed", "init.state", "init.weights", "batch.size")
+
+#: the config nodes of the components whose constants may differ per element
+COMPONENT_NODES = TILED
 
 
 class NotMergeable(Exception):
@@ -62,55 +69,92 @@ class NotMergeable(Exception):
 #: holds (``critic.seed: ${seed}``, ``critic.init_weights: ${init.weights}``)
 CAPTURED = ("critic.seed", "critic.init_weights")
 
+#: the time at which :func:`merge` compares the batched field with each job's (not 0, where sines vanish)
+PROBE_TIME = 0.123
+
+
+def per_element_keys(cfg: DictConfig) -> list[str]:
+    """The config keys of the constants that ``cfg``'s components declare per element (each class's
+    ``per_element``, :mod:`drcc_torch.models.per_element`): ``system.gravity``, ``cost.Q``, ``learning.alpha``, …"""
+    keys = []
+    for node in COMPONENT_NODES:
+        target = OmegaConf.select(cfg, f"{node}._target_", default=None)
+        if not isinstance(target, str):
+            continue
+        try:
+            obj = get_object(target)
+        except Exception:  # noqa: BLE001 - not importable: the job fails when it is built, alone
+            continue
+        cls = obj if isinstance(obj, type) else getattr(obj, "__self__", None)  # a class or its factory method
+        keys += [f"{node}.{k}" for k in getattr(cls, "per_element", ())]
+    return keys
+
 
 def group_key(cfg: DictConfig) -> str:
-    """What a job's task config says beyond :data:`PER_ELEMENT` and :data:`CAPTURED`, resolved (so a component
-    of the user's that interpolates ``${seed}`` keeps its jobs apart): jobs with the same key may run as one
-    batched program. Call it with the job's Hydra config set."""
-    return json.dumps(config_without(cfg, ("hydra", *PER_ELEMENT, *CAPTURED)), sort_keys=True, default=str)
-
-
-def _per_element(values: Sequence[object], sizes: Sequence[int], like: torch.Tensor) -> torch.Tensor:
-    """One job's scalar (or ``(B_j,)`` tensor) per element, the jobs side by side: ``(Σ B_j,)``."""
-    parts = []
-    for v, B in zip(values, sizes):
-        t = torch.as_tensor(v, dtype=like.dtype, device=like.device).reshape(-1)
-        parts.append(t.expand(B) if t.numel() == 1 else t)
-    return torch.cat(parts)
+    """What a job's task config says beyond :data:`PER_ELEMENT`, the declared per-element constants and
+    :data:`CAPTURED`, resolved (so a component of the user's that interpolates ``${seed}`` keeps its jobs apart):
+    jobs with the same key may run as one batched program. Call it with the job's Hydra config set."""
+    drop = ("hydra", *PER_ELEMENT, *per_element_keys(cfg), *CAPTURED)
+    return json.dumps(config_without(cfg, drop), sort_keys=True, default=str)
 
 
 def merge(experiments: Sequence[Experiment]) -> Experiment:
     """The jobs' experiments as one batched experiment, their elements side by side in order (job ``j``'s
-    elements at ``Σ_{k<j} B_k …``): initial states and parameters concatenated, per-element learning rates
-    (law (23)) and uncertainty scales as tensors. :class:`NotMergeable` where the runs differ otherwise."""
+    elements at ``Σ_{k<j} B_k …``): initial states and parameters concatenated, each component's declared
+    constants that differ between the jobs held per element (:func:`~drcc_torch.models.per_element.side_by_side`).
+    The batched field is checked against every job's own at the initial states (:data:`PROBE_TIME`), so a
+    component whose maps do not broadcast its per-element constants cannot give other numbers than separate
+    runs. :class:`NotMergeable` where the runs differ otherwise or the check fails."""
     first = experiments[0]
     settings = [dataclasses.replace(e.settings, compile_marker=None) for e in experiments]  # the marker names a job's graph
     if any(s != settings[0] for s in settings):
         raise NotMergeable("the runs' settings differ (sim.*, metrics, ablation)")
     f = first.field
     sizes = [e.batch_size for e in experiments]
-    like = torch.zeros((), dtype=f.dtype, device=f.device)
     changes: dict[str, object] = {}
-    laws = [e.field.learning for e in experiments]
-    if isinstance(f.learning, NormalizedGradient):
-        alphas = [law.alpha for law in laws]
-        if any(a != alphas[0] for a in alphas):
-            changes["learning"] = f.learning.per_element(_per_element(alphas, sizes, like))
-    elif any(vars(law) != vars(laws[0]) for law in laws):
-        raise NotMergeable(f"{type(f.learning).__name__}'s constants differ")
-    uncertainties = [e.field.uncertainty for e in experiments]
-    if any(type(u) is not type(f.uncertainty) for u in uncertainties):
-        raise NotMergeable("the uncertainty classes differ")
-    if isinstance(f.uncertainty, PaperUncertainty):
-        scales = [u.scale for u in uncertainties]
-        if any(not torch.equal(torch.as_tensor(s), torch.as_tensor(scales[0])) for s in scales):
-            per = _per_element(scales, sizes, like)
-            changes["uncertainty"] = PaperUncertainty(per.cpu().tolist(), f.uncertainty.bound_scale)
+    for name in TILED:
+        parts = [getattr(e.field, name) for e in experiments]
+        try:
+            merged = side_by_side(parts, sizes, f.dtype, f.device)
+        except NotStackable as exc:
+            raise NotMergeable(f"{name}: {exc}") from None
+        if merged is not parts[0]:
+            changes[name] = merged
     field_ = f.replace(**changes) if changes else f
     marker = first.settings.compile_marker  # the group's graph: the first job's, batched and with its tensors
     group_settings = dataclasses.replace(first.settings, compile_marker=marker and f"{marker}-group-{sum(sizes)}-{'-'.join(sorted(changes))}")
-    return Experiment(field_, torch.cat([e.x_init for e in experiments]), torch.cat([e.params_init for e in experiments]),
-                      first.integrator, group_settings, config={})
+    batch = Experiment(field_, torch.cat([e.x_init for e in experiments]), torch.cat([e.params_init for e in experiments]),
+                       first.integrator, group_settings, config={})
+    if changes:
+        _check(batch, experiments)
+    return batch
+
+
+def _rates(experiment: Experiment) -> tuple[torch.Tensor, ...]:
+    """The field's rates and recorded signals at the initial state, batch first."""
+    law = experiment.field.learning
+    y0 = experiment.initial_state()
+    start = RunState.initial(y0, law.init_state(y0[1]) if law.discrete else ()).internal()
+    with torch.no_grad():
+        rates, signals = experiment.field(PROBE_TIME, start.y)
+    public = joint_public(rates)
+    return (*public[:-1], *public[-1], *(flip(v) for v in (signals.residual, signals.uncertainty, signals.bound)))
+
+
+def _check(batch: Experiment, experiments: Sequence[Experiment]) -> None:
+    try:
+        together = _rates(batch)
+    except (RuntimeError, TypeError, ValueError) as exc:  # constants that do not broadcast over the batch
+        raise NotMergeable(f"the batched field does not evaluate ({type(exc).__name__}: {exc})") from None
+    start = 0
+    tol = 1e-10 if batch.field.dtype == torch.float64 else 1e-4
+    for j, e in enumerate(experiments):
+        part = slice(start, start + e.batch_size)
+        for k, (a, b) in enumerate(zip(take(together, part), _rates(e))):
+            if a.shape != b.shape or not torch.allclose(a, b, rtol=tol, atol=tol, equal_nan=True):
+                raise NotMergeable(f"the batched field differs from job {j}'s own (quantity {k}) at t = {PROBE_TIME}: "
+                                   "a component's per-element constants do not broadcast over the batch")
+        start += e.batch_size
 
 
 @dataclasses.dataclass
