@@ -97,6 +97,23 @@ def test_a_group_over_every_kind_of_constant_runs_as_its_jobs_run(law):
     assert not torch.equal(together.x[:, 0], together.x[:, 1])  # the constants made a difference
 
 
+def test_a_group_over_the_leaders_initial_state_with_the_leader_observer():
+    """An exosystem leader's initial state per element (the trajectory's phase), with the distributed observer
+    estimating it: each job's share equals its own run."""
+    common = ["logger=none", "sim.t_final=0.3", "init.state=[-1,1]", "leader=paper_exosystem",
+              "cost.feedforward=observer"]
+    cfgs = [make_cfg(common + [f"leader.initial=[{s},{c},0.0,1.0]", f"cost.observer_gain={k}", f"batch.size={k}"])
+            for s, c, k in ((0.0, 1.0, 1), (1.0, 0.0, 2))]
+    assert group_key(cfgs[0]) == group_key(cfgs[1])
+    exps = [build_experiment(c) for c in cfgs]
+    together = merge(exps).run()
+    assert not torch.allclose(together.x0[:, 0], together.x0[:, 1])  # two leader trajectories
+    for e, part in zip(exps, (slice(0, 1), slice(1, 3))):
+        alone = e.run()
+        for name in ("x", "params", "x0"):
+            torch.testing.assert_close(getattr(together, name)[:, part], getattr(alone, name), rtol=0, atol=1e-12)
+
+
 def test_per_element_keys_come_from_the_classes():
     keys = per_element_keys(make_cfg(COMMON + ["learning=least_squares"]))
     assert {"system.gravity", "cost.Q", "cost.discount", "learning.eta", "excitation.amplitude",

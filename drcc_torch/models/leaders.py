@@ -113,6 +113,10 @@ class LinearLeader(Leader):
             entry finite.
     """
 
+    #: constants that may hold one value per batch element (:mod:`drcc_torch.models.per_element`): the
+    #: exosystem's initial state, ``(k, B)``
+    per_element = ("initial",)
+
     def __init__(
         self, S: Sequence[Sequence[float]], initial: Sequence[float], C: Sequence[Sequence[float]] | None = None,
     ) -> None:
@@ -144,7 +148,10 @@ class LinearLeader(Leader):
         self.CS_rows: list[list[float]] = (c @ s).tolist()
 
     def init_state(self, batch_size: int, dtype: torch.dtype, device: torch.device | str) -> torch.Tensor:
-        return self.initial.to(dtype=dtype, device=device).expand(batch_size, -1).clone()
+        initial = self.initial.to(dtype=dtype, device=device)
+        if initial.ndim == 2:  # one per batch element, (k, B)
+            return initial.T.contiguous()
+        return initial.expand(batch_size, -1).clone()
 
     def exo_state(self, t: torch.Tensor | float) -> torch.Tensor:
         """``v0(t) = expm(S t) v0(0)`` in closed form."""
