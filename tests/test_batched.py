@@ -60,7 +60,7 @@ def sweeps(tmp_path_factory):
 
 
 def _jobs(sweep: Path) -> list[Path]:
-    return sorted(p for p in sweep.iterdir() if p.is_dir())
+    return sorted(p for p in sweep.iterdir() if p.is_dir() and not p.name.startswith("."))  # (.groups: not jobs)
 
 
 def test_batched_sweep_writes_what_the_basic_launcher_writes(sweeps):
@@ -163,6 +163,45 @@ def test_grouping_and_merging():
         start += e.batch_size
     with pytest.raises(NotMergeable):
         merge([exps[0], build_experiment(make_cfg(common + ["sim.t_final=0.2"]))])
+
+
+#: two groups (the critic is not per element) of two seeds each
+TWO_GROUPS = ["critic=quadratic,polynomial", "seed=0,1", "init.state=[-1,1]", "sim.t_final=0.3", "logger=none",
+              "checkpoint.every=null"]
+
+
+def test_groups_handed_to_joblib_write_what_the_basic_launcher_writes(tmp_path):
+    """``hydra/launcher=batched_joblib``: each group one joblib job (its log under .groups/K), every job folder
+    equal to the basic launcher's; summarize and the sweep report see the four jobs only."""
+    basic = train(tmp_path / "basic", *TWO_GROUPS, multirun=True)
+    inner = train(tmp_path / "inner", "hydra/launcher=batched_joblib", *TWO_GROUPS, multirun=True)
+    assert basic.returncode == 0 and inner.returncode == 0, inner.stderr[-3000:]
+    assert "the groups as jobs of JoblibLauncher" in inner.stdout + inner.stderr
+    logs = sorted((tmp_path / "inner" / ".groups").glob("*/train.log"))
+    assert len(logs) == 2 and all("2 jobs as one run of 2 elements" in p.read_text() for p in logs)
+    jobs = _jobs(tmp_path / "basic")
+    assert [p.name for p in _jobs(tmp_path / "inner")] == [p.name for p in jobs] and len(jobs) == 4
+    for job in jobs:
+        other = tmp_path / "inner" / job.name
+        _close(*(json.loads((d / "results.json").read_text()) for d in (job, other)), job.name)
+        ta, tb = np.load(job / "trajectory.npz"), np.load(other / "trajectory.npz")
+        for k in ta.files:
+            np.testing.assert_allclose(tb[k], ta[k], rtol=0, atol=1e-12, err_msg=f"{job.name}: {k}")
+        assert "run in a batched group" in (other / "train.log").read_text()
+    rows = collect(tmp_path / "inner")
+    assert len(rows) == 4 and {r["status"] for r in rows} == {"complete"}
+
+
+def test_the_slurm_preset_hands_groups_to_submitit():
+    """``hydra/launcher=batched_slurm``: the batched launcher with hydra/launcher=slurm's settings as its inner
+    launcher (not run here: no cluster)."""
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose("config", overrides=["hydra/launcher=batched_slurm"], return_hydra_config=True)
+    launcher = cfg.hydra.launcher
+    assert launcher._target_.endswith("BatchedLauncher") and launcher._recursive_ is False
+    assert launcher.groups_on._target_.endswith("SlurmLauncher") and launcher.groups_on.cpus_per_task == 1
 
 
 def test_the_plugin_is_found_by_hydra_on_its_own():

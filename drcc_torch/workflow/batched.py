@@ -15,6 +15,11 @@ A job that fails validation runs alone through the ordinary task function and fa
 launcher (its folder says why); a job that diverges is frozen where it diverged, as in any batch, and leaves the
 others untouched. A group of one job runs as the basic launcher would run it. Not checkpointed while a group
 runs (only at its end); ``resume=`` continues a job's folder as a separate run.
+
+With ``hydra.launcher.groups_on`` set to another launcher's config (``hydra/launcher=batched_joblib``,
+``batched_slurm``), the groups are that launcher's jobs, one batched group per job (in parallel on this
+machine's cores, or one cluster job each): a group job composes and runs its member jobs where it runs, and
+keeps its own Hydra folder and log under :data:`GROUPS` in the sweep folder.
 """
 
 from __future__ import annotations
@@ -30,7 +35,8 @@ from pathlib import Path
 
 import torch
 from hydra.core.hydra_config import HydraConfig
-from hydra.core.utils import JobReturn, configure_log, filter_overrides, run_job, setup_globals
+from hydra.core.plugins import Plugins
+from hydra.core.utils import JobReturn, JobStatus, configure_log, filter_overrides, run_job, setup_globals
 from hydra.plugins.launcher import Launcher
 from hydra.types import HydraContext, TaskFunction
 from hydra.utils import get_object
@@ -47,6 +53,7 @@ from drcc_torch.workflow.config import apply_runtime, build_experiment, read_set
 from drcc_torch.workflow.io import write_status
 from drcc_torch.workflow.progress import ProgressBar
 from drcc_torch.workflow.plots import draw_runs
+from drcc_torch.workflow.summary import GROUPS
 from drcc_torch.workflow.train import claim_folder, critic_basis, describe, finish_run, mark_status, run_logger
 
 __all__ = ["BatchedLauncher", "PER_ELEMENT", "CAPTURED", "group_key", "per_element_keys", "merge", "NotMergeable"]
@@ -181,11 +188,43 @@ def _write(payload: tuple, cfg: DictConfig) -> None:
         raise
 
 
-class BatchedLauncher(Launcher):
-    """Hydra launcher: every group of compatible jobs as one batched run (the module docstring)."""
+@dataclasses.dataclass
+class _Groups:
+    """What a group job needs where it runs (pickled to a worker or a cluster node): the sweep's context and
+    config, the task function, and each group's jobs as ``(index, overrides)``."""
 
-    def __init__(self) -> None:
+    hydra_context: HydraContext
+    config: DictConfig
+    task_function: TaskFunction
+    members: list[list[tuple[int, list[str]]]]
+
+
+def _group_task(groups: _Groups, cfg: DictConfig) -> dict[int, JobReturn]:
+    """The task function of a group job under ``groups_on``: group ``hydra.job.num``'s jobs, composed and run
+    as one batched group here; the jobs' returns by index."""
+    k = HydraConfig.get().job.num
+    launcher = BatchedLauncher()
+    launcher.setup(hydra_context=groups.hydra_context, task_function=groups.task_function, config=groups.config)
+    jobs = [launcher._job(index, overrides) for index, overrides in groups.members[k]]
+    log.info(f"group {k}: jobs {', '.join(f'#{job.index}' for job in jobs)}")
+    returns = launcher._launch_group(jobs)
+    here = HydraConfig.get()  # the group job's own (run_job restored it)
+    configure_log(here.job_logging, here.verbose)  # back to the group's log
+    log.info(f"group {k}: done")
+    return returns
+
+
+class BatchedLauncher(Launcher):
+    """Hydra launcher: every group of compatible jobs as one batched run (the module docstring).
+
+    Args:
+        groups_on: another launcher's config (``_target_`` and its settings): each group is one of its jobs;
+            ``None``: the groups run one after the other in this process.
+    """
+
+    def __init__(self, groups_on: DictConfig | dict | None = None) -> None:
         super().__init__()
+        self.groups_on = groups_on
         self.config: DictConfig | None = None
         self.task_function: TaskFunction | None = None
         self.hydra_context: HydraContext | None = None
@@ -200,6 +239,10 @@ class BatchedLauncher(Launcher):
             cfg.hydra.job.num = index
         return cfg
 
+    def _job(self, index: int, overrides: Sequence[str]) -> _Job:
+        cfg = self._job_config(overrides, index)
+        return _Job(index, list(overrides), cfg, _task_config(cfg))
+
     def _run_job(self, job: _Job, task_function: TaskFunction) -> JobReturn:
         """Hydra's ``run_job`` for ``job`` in its sweep folder (as the basic launcher calls it)."""
         return run_job(hydra_context=self.hydra_context, task_function=task_function, config=job.config,
@@ -212,10 +255,7 @@ class BatchedLauncher(Launcher):
         setup_globals()
         configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
         Path(str(self.config.hydra.sweep.dir)).mkdir(parents=True, exist_ok=True)
-        jobs = []
-        for k, overrides in enumerate(job_overrides):
-            cfg = self._job_config(overrides, initial_job_idx + k)
-            jobs.append(_Job(initial_job_idx + k, list(overrides), cfg, _task_config(cfg)))
+        jobs = [self._job(initial_job_idx + k, overrides) for k, overrides in enumerate(job_overrides)]
         groups: dict[str, list[_Job]] = {}
         for job in jobs:
             HydraConfig.instance().set_config(job.config)  # a job's interpolations resolve in its own context
@@ -226,10 +266,34 @@ class BatchedLauncher(Launcher):
             groups.setdefault(key, []).append(job)
         log.info(f"Launching {len(jobs)} jobs as {len(groups)} batched group(s)")
         returns: dict[int, JobReturn] = {}
-        for members in groups.values():
-            returns.update(self._launch_group(members))
-            configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
+        if self.groups_on is not None:
+            returns = self._launch_on_inner(list(groups.values()))
+        else:
+            for members in groups.values():
+                returns.update(self._launch_group(members))
+                configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
         return [returns[job.index] for job in jobs]
+
+    def _launch_on_inner(self, groups: list[list[_Job]]) -> dict[int, JobReturn]:
+        """Each group as one job of the ``groups_on`` launcher (its folder ``GROUPS/k``, its number ``k``)."""
+        inner = copy.deepcopy(self.config)
+        with open_dict(inner):
+            inner.hydra.launcher = self.groups_on
+        members = [[(job.index, job.overrides) for job in group] for group in groups]
+        task = functools.partial(_group_task, _Groups(self.hydra_context, self.config, self.task_function, members))
+        launcher = Plugins.instance().instantiate_launcher(hydra_context=self.hydra_context, task_function=task, config=inner)
+        log.info(f"\tthe groups as jobs of {type(launcher).__name__}")
+        overrides = [[*group[0].overrides, f"hydra.sweep.subdir={GROUPS}/{k}"] for k, group in enumerate(groups)]
+        returns: dict[int, JobReturn] = {}
+        for group, ret in zip(groups, launcher.launch(overrides, initial_job_idx=0)):
+            if ret.status == JobStatus.COMPLETED:
+                returns.update(ret.return_value)
+                continue
+            for job in group:  # the group job itself failed: each of its jobs fails with its error
+                returns[job.index] = JobReturn(overrides=job.overrides, cfg=job.task, hydra_cfg=job.config,
+                                               working_dir=str(_output_dir(job.config)), task_name=ret.task_name,
+                                               status=JobStatus.FAILED, _return_value=ret._return_value)
+        return returns
 
     def _launch_group(self, members: list[_Job]) -> dict[int, JobReturn]:
         out: dict[int, JobReturn] = {}

@@ -37,7 +37,7 @@ from omegaconf import OmegaConf
 
 from drcc_torch.workflow.io import write_atomic
 
-__all__ = ["collect", "write_csv", "format_table", "problems", "override_values", "STATUSES"]
+__all__ = ["collect", "write_csv", "format_table", "problems", "override_values", "STATUSES", "GROUPS"]
 
 HIDDEN = {"progress", "logger", "torch_threads"}  # overrides that do not change the numbers
 COLUMNS = (
@@ -47,6 +47,9 @@ COLUMNS = (
 STATUSES = ("complete", "running", "interrupted", "failed", "incomplete", "corrupt")
 _RUN_STATUSES = ("running", "complete", "interrupted", "failed")  # what status.json may say
 _MARKERS = ("results.json", "status.json")
+#: the folder of a sweep under which the batched launcher's group jobs keep their own Hydra folders and logs
+#: (``hydra.launcher.groups_on``); not jobs of the sweep
+GROUPS = ".groups"
 
 
 class _Bad(Exception):
@@ -149,7 +152,7 @@ def _job_folders(root: Path) -> list[Path]:
     for here, dirs, files in os.walk(root):
         if _is_job(Path(here), [*files, *dirs]):
             jobs.append(Path(here))
-        dirs[:] = [d for d in dirs if d != ".hydra"]  # Hydra's own folder holds no jobs
+        dirs[:] = [d for d in dirs if d not in (".hydra", GROUPS)]  # Hydra's own folder, the batched groups' folders
     return sorted(jobs, key=lambda p: p.relative_to(root).parts)
 
 
