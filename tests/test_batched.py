@@ -192,6 +192,18 @@ def test_groups_handed_to_joblib_write_what_the_basic_launcher_writes(tmp_path):
     assert len(rows) == 4 and {r["status"] for r in rows} == {"complete"}
 
 
+@pytest.mark.slow
+def test_groups_handed_to_submitit_run_in_its_processes(tmp_path):
+    """The SLURM path without a cluster: submitit's local executor pickles each group job to its own process."""
+    proc = train(tmp_path, "hydra/launcher=batched", "+hydra/launcher@hydra.launcher.groups_on=submitit_local",
+                 *TWO_GROUPS, multirun=True)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "the groups as jobs of LocalLauncher" in proc.stdout + proc.stderr
+    assert len(list((tmp_path / ".groups").glob("*/train.log"))) == 2
+    rows = collect(tmp_path)
+    assert len(rows) == 4 and {r["status"] for r in rows} == {"complete"}
+
+
 def test_the_slurm_preset_hands_groups_to_submitit():
     """``hydra/launcher=batched_slurm``: the batched launcher with hydra/launcher=slurm's settings as its inner
     launcher (not run here: no cluster)."""
