@@ -119,6 +119,30 @@ def test_sigterm_then_resume_equals_the_uninterrupted_run(tmp_path, uninterrupte
     _same_run(uninterrupted, resumed)
 
 
+def test_a_batched_group_is_checkpointed_interrupted_and_each_job_resumes(tmp_path, uninterrupted):
+    """``hydra/launcher=batched``: periodic checkpoints in every job's folder while the group runs, SIGTERM stops
+    it with each folder interrupted (exit 143), and a job resumed as a separate run equals its own uninterrupted
+    run (``uninterrupted`` is the first job of this sweep)."""
+    sweep = tmp_path / "sweep"
+    cmd = [sys.executable, str(ROOT / "scripts" / "train.py"), "-m", "hydra/launcher=batched", f"hydra.sweep.dir={sweep}",
+           "progress=false", *RUN, "init.weights=100,50"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    job = sweep / "init.weights=100,sim.t_final=4"
+    if _running_at(job, 1.0, lambda: proc.poll() is None):
+        proc.send_signal(signal.SIGTERM)
+    _, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 143, stderr[-3000:]
+    assert "Traceback" not in stderr and "every job's folder checkpointed" in stderr
+    statuses = [read_status(d) for d in sorted(sweep.iterdir()) if d.is_dir() and d.name[0] != "."]
+    assert len(statuses) == 2 and len({s["t"] for s in statuses}) == 1  # one program: stopped at one time
+    for status in statuses:
+        assert status["status"] == "interrupted" and "SIGTERM" in status["reason"] and 1.0 <= status["t"] < 4.0
+    resumed = tmp_path / "resumed"
+    proc = subprocess.run(_cmd(resumed, f"resume={job}"), cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    _same_run(uninterrupted, resumed)
+
+
 def test_a_killed_run_continues_in_place_from_its_periodic_checkpoint(tmp_path, uninterrupted):
     """A run killed outright (SIGKILL: no chance to write) leaves its last periodic checkpoint; the same
     command with ``resume=auto`` (a requeued cluster job) continues it in its own folder."""

@@ -13,8 +13,10 @@ The numbers are a separate run's: every operation of the vector field is element
 
 A job that fails validation runs alone through the ordinary task function and fails as it would under the basic
 launcher (its folder says why); a job that diverges is frozen where it diverged, as in any batch, and leaves the
-others untouched. A group of one job runs as the basic launcher would run it. Not checkpointed while a group
-runs (only at its end); ``resume=`` continues a job's folder as a separate run.
+others untouched. A group of one job runs as the basic launcher would run it. Every ``checkpoint.every`` simulated
+seconds each job's folder is brought up to date (status ``running``); SIGINT or SIGTERM stops the group at its
+next recorded step with every job's folder ``interrupted`` and checkpointed, as a separate run stops.
+``resume=`` continues a job's folder as a separate run.
 
 With ``hydra.launcher.groups_on`` set to another launcher's config (``hydra/launcher=batched_joblib``,
 ``batched_slurm``), the groups are that launcher's jobs, one batched group per job (in parallel on this
@@ -30,6 +32,8 @@ import functools
 import json
 import logging
 import os
+import signal
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -50,11 +54,13 @@ from drcc_torch.sim.field import TILED
 from drcc_torch.sim.state import RunState, joint_public, take
 from drcc_torch.workflow.compile_cache import config_without
 from drcc_torch.workflow.config import apply_runtime, build_experiment, read_settings
-from drcc_torch.workflow.io import write_status
+from drcc_torch.workflow.io import write_run, write_status
 from drcc_torch.workflow.progress import ProgressBar
 from drcc_torch.workflow.plots import draw_runs
 from drcc_torch.workflow.summary import GROUPS
-from drcc_torch.workflow.train import claim_folder, critic_basis, describe, finish_run, mark_status, run_logger
+from drcc_torch.workflow.train import (
+    Interrupted, StopSignals, checkpoint_control, claim_folder, critic_basis, describe, finish_run, mark_status, run_logger,
+)
 
 __all__ = ["BatchedLauncher", "PER_ELEMENT", "CAPTURED", "group_key", "per_element_keys", "merge", "NotMergeable"]
 
@@ -341,6 +347,7 @@ class BatchedLauncher(Launcher):
                 loggers.append(None)
                 continue
             write_status(job.out_dir, "running", t_final=t_final)
+            _save_hydra_files(job)
             HydraConfig.instance().set_config(job.config)
             loggers.append(run_logger(job.task, job.out_dir, job.experiment))
         top = read_settings(jobs[0].task).top
@@ -352,10 +359,24 @@ class BatchedLauncher(Launcher):
                 if logger is not None:
                     logger(k, t, *take((y, s), part))
 
+        def write_shares(rollout, status: str, reason: str) -> None:
+            for job, part, logger in zip(jobs, slices, loggers):
+                if logger is not None:
+                    write_run(job.out_dir, job.experiment, rollout.select(part), status=status, reason=reason)
+
         doubled = " (twice that with the frozen ablation)" if settings.frozen_ablation and batch.field.learning.learns else ""
         log.info(f"\t{len(jobs)} jobs as one run of {batch.batch_size} elements{doubled}")
+        stopped = None
         try:
-            rollout = batch.run(on_log=on_log)
+            with StopSignals() as signals:
+                rollout = batch.run(on_log=on_log, control=checkpoint_control(signals, read_settings(jobs[0].task).checkpoint.every),
+                                    on_snapshot=lambda partial: write_shares(partial, "running", "periodic checkpoint (batched group)"))
+                if rollout.stats["stopped"]:
+                    name, t = signal.Signals(signals.received).name, float(rollout.t[-1])
+                    write_shares(rollout, "interrupted", f"{name} at t = {t:g} s of {t_final:g} (in a batched group)")
+                    stopped = (signals.received, name, signals.chained())
+                    print(f"interrupted by {name} at t = {t:g} s of {t_final:g}; every job's folder checkpointed\n"
+                          "continue a job with: drcc-train resume=ITS_FOLDER", file=sys.stderr)
         except BaseException as exc:
             status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
             for job, logger in zip(jobs, loggers):
@@ -364,6 +385,14 @@ class BatchedLauncher(Launcher):
             raise
         finally:
             bar.close()
+        if stopped is not None:  # as a separate run stops: the launcher's own handler (a requeue), then the exit code
+            for logger in loggers:
+                if logger is not None:
+                    logger.close()
+            signum, name, chained = stopped
+            if chained is not None:
+                chained(signum, None)
+            sys.exit(Interrupted(signum, name).exit_code)
         returns = dict(refused)
         written = [(job, rollout.select(part), logger) for job, part, logger in zip(jobs, slices, loggers) if logger is not None]
         trajectories = [{k: v.cpu().numpy() for k, v in share.trajectory().items()} for _, share, _ in written]
@@ -371,6 +400,18 @@ class BatchedLauncher(Launcher):
         for (job, share, logger), images in zip(written, draw_runs(trajectories, basis)):
             returns[job.index] = self._run_job(job, functools.partial(_write, (job.experiment, share, logger, images)))
         return returns
+
+
+def _save_hydra_files(job: _Job) -> None:
+    """The job's ``.hydra/config.yaml`` and ``overrides.yaml`` as ``run_job`` writes them (it writes them again,
+    with ``hydra.yaml``, when the group has run), so that an interrupted job's folder can be resumed."""
+    subdir = OmegaConf.select(job.config, "hydra.output_subdir")
+    if subdir is None:
+        return
+    folder = job.out_dir / str(subdir)
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, cfg in (("config.yaml", job.task), ("overrides.yaml", job.config.hydra.overrides.task)):
+        (folder / name).write_text(OmegaConf.to_yaml(cfg), encoding="utf-8")
 
 
 def _task_config(cfg: DictConfig) -> DictConfig:

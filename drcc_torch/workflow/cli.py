@@ -49,7 +49,7 @@ def _with_resumed_overrides(argv: list[str]) -> list[str]:
     resume = [a for a in argv if a.startswith("resume=")]
     if not resume or resume[-1] in ("resume=null", "resume=", "resume=auto"):
         return argv
-    run_dir = resume[-1].split("=", 1)[1]
+    run_dir = _unquoted(resume[-1].split("=", 1)[1])
     if not (Path(run_dir) / ".hydra" / "overrides.yaml").is_file():
         print(f"error: invalid config: resume: {run_dir} is not a run folder of scripts/train.py", file=sys.stderr)
         sys.exit(2)
@@ -63,7 +63,20 @@ def _with_resumed_overrides(argv: list[str]) -> list[str]:
         print(f"error: invalid config: resume: {run_dir} sets {hydra_keys[0]!r}, which a run folder may not; refused",
               file=sys.stderr)
         sys.exit(2)
-    return argv[:1] + previous + argv[1:]
+    # a sweep job's folder is named by its overrides (``init.weights=100,seed=0``): quoted, Hydra reads it as a path
+    rest = [f"resume={_quoted(run_dir)}" if a.startswith("resume=") else a for a in argv[1:]]
+    return argv[:1] + previous + rest
+
+
+def _unquoted(value: str) -> str:
+    """A value as given, less one pair of surrounding quotes."""
+    return value[1:-1] if len(value) >= 2 and value[0] == value[-1] and value[0] in "'\"" else value
+
+
+def _quoted(value: str) -> str:
+    """``value`` as a quoted Hydra override value (any characters but its quote, which is escaped)."""
+    quote = "'" if "'" not in value else '"'
+    return quote + value.replace(quote, "\\" + quote) + quote
 
 
 def _first_job(args: list[str]) -> list[str] | None:

@@ -7,6 +7,7 @@ import os
 import signal
 import sys
 import threading
+from collections.abc import Callable
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -30,7 +31,7 @@ from drcc_torch.sim.rollout import Rollout
 from drcc_torch.sim.state import RunState, take
 
 __all__ = ["run_training", "finish_run", "critic_basis", "claim_folder", "run_logger", "mark_status", "describe", "fail", "final_metrics",
-           "parse_overrides", "Interrupted", "RESUMABLE_KEYS"]
+           "parse_overrides", "Interrupted", "RESUMABLE_KEYS", "StopSignals", "checkpoint_control"]
 
 log = logging.getLogger("drcc_torch.train")
 
@@ -55,7 +56,7 @@ class Interrupted(Exception):
         self.exit_code = 128 + signum
 
 
-class _Signals:
+class StopSignals:
     """SIGINT and SIGTERM (and SIGUSR2 where a launcher such as submitit handles it) set a flag that the
     run reads at its next recorded step; the previous handlers come back on exit."""
 
@@ -65,7 +66,7 @@ class _Signals:
         self.received: int | None = None
         self.previous: dict[int, object] = {}
 
-    def __enter__(self) -> "_Signals":
+    def __enter__(self) -> "StopSignals":
         if threading_main():
             for name in self.NAMES:
                 sig = getattr(signal, name, None)
@@ -91,6 +92,23 @@ class _Signals:
     def __exit__(self, *exc: object) -> None:
         for sig, prev in self.previous.items():
             signal.signal(sig, prev)
+
+
+def checkpoint_control(signals: StopSignals, every: float | None) -> Callable[[int, float], str | None]:
+    """A run's ``control`` (:func:`~drcc_torch.sim.rollout.simulate`): ``stop`` once a signal came, ``snapshot``
+    every ``every`` simulated seconds (``None``: never)."""
+    due = [every] if every else None
+
+    def control(k: int, t: float) -> str | None:
+        if signals.received is not None:
+            return "stop"
+        if due is not None and t >= due[0] - 1e-9:
+            while due[0] <= t + 1e-9:
+                due[0] += every
+            return "snapshot"
+        return None
+
+    return control
 
 
 def threading_main() -> bool:
@@ -254,21 +272,11 @@ def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = N
             bar(k, t, y, s)
             logger(k, t, y, s)
 
-        due = [every] if every else None
-
-        def control(k: int, t: float) -> str | None:
-            if signals.received is not None:
-                return "stop"
-            if due is not None and t >= due[0] - 1e-9:
-                while due[0] <= t + 1e-9:
-                    due[0] += every
-                return "snapshot"
-            return None
-
         def snapshot(partial: Rollout) -> None:
             write_run(out_dir, experiment, partial, previous=previous, status="running", reason="periodic checkpoint")
 
-        with _Signals() as signals:
+        with StopSignals() as signals:
+            control = checkpoint_control(signals, every)
             rollout = experiment.run(on_log=on_log, start=start, history=history, control=control, on_snapshot=snapshot)
             bar.close()
             if rollout.stats["stopped"]:
