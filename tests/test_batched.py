@@ -226,8 +226,8 @@ def test_the_plugin_is_found_by_hydra_on_its_own():
 
 
 def test_figures_drawn_in_worker_processes_equal_those_drawn_here():
-    """A group's figures are drawn in spawned workers (plots.draw_runs from PARALLEL_FROM jobs on): the same pixels
-    as drawing each run in this process, in the jobs' order."""
+    """A group's figures are drawn in spawned workers (plots.draw_runs from PARALLEL_FROM jobs on): the same PNG
+    and PDF bytes as drawing each run in this process, in the jobs' order."""
     from drcc_torch.workflow import plots
 
     rollout = build_experiment(make_cfg(["logger=none", "sim.t_final=0.5", "batch.size=4", "init.state=[-1,1]",
@@ -239,6 +239,6 @@ def test_figures_drawn_in_worker_processes_equal_those_drawn_here():
     assert [sorted(d) for d in there] == [sorted(d) for d in here]
     for a, b in zip(here, there):
         for name in a:
-            np.testing.assert_array_equal(a[name].rgba, b[name].rgba)
+            assert a[name].png == b[name].png and a[name].png.startswith(b"\x89PNG")
             assert a[name].pdf == b[name].pdf and a[name].pdf.startswith(b"%PDF")
-    assert not np.array_equal(here[0]["fig2_tracking"].rgba, here[1]["fig2_tracking"].rgba)  # the runs differ, so does the order
+    assert here[0]["fig2_tracking"].png != here[1]["fig2_tracking"].png  # the runs differ, so does the order

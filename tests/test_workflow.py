@@ -52,6 +52,8 @@ def test_joblib_multirun_writes_runs_with_tensorboard_and_hparams(joblib_sweep):
         assert final.value == pytest.approx(np.mean(res["metrics"]["tracking_error_final"]), rel=1e-6)
         assert final.step == 1000  # at the run's last step, not at 0
         assert len(list((job / "figures").glob("*.png"))) == 5
+        image = ea.Images("figures/fig2_tracking")[-1]  # the folder's PNG, encoded once
+        assert image.step == 1000 and image.encoded_image_string == (job / "figures" / "fig2_tracking.png").read_bytes()
         assert sorted(f.stem for f in (job / "figures").glob("*.pdf")) == sorted(f.stem for f in (job / "figures").glob("*.png"))
     assert finals[0] != finals[1]  # the seeds drew different initial states
 

@@ -220,6 +220,22 @@ def _group_task(groups: _Groups, cfg: DictConfig) -> dict[int, JobReturn]:
     return returns
 
 
+class _Compositions:
+    """The config loader's ``load_sweep_config``, remembered for the sweep: Hydra's sweeper composes every job of
+    a batch to check it (``validate_batch_is_legal``) just before the launcher composes each again, and a
+    composition costs about 0.3 s; the second is then a copy of the first."""
+
+    def __init__(self, load) -> None:
+        self.load = load
+        self.seen: dict[tuple, DictConfig] = {}
+
+    def __call__(self, master_config: DictConfig, sweep_overrides: list[str]) -> DictConfig:
+        key = (id(master_config), tuple(sweep_overrides))
+        if key not in self.seen:
+            self.seen[key] = self.load(master_config, sweep_overrides)
+        return copy.deepcopy(self.seen[key])
+
+
 class BatchedLauncher(Launcher):
     """Hydra launcher: every group of compatible jobs as one batched run (the module docstring).
 
@@ -237,6 +253,9 @@ class BatchedLauncher(Launcher):
 
     def setup(self, *, hydra_context: HydraContext, task_function: TaskFunction, config: DictConfig) -> None:
         self.config, self.hydra_context, self.task_function = config, hydra_context, task_function
+        loader = hydra_context.config_loader
+        if not isinstance(loader.load_sweep_config, _Compositions):
+            loader.load_sweep_config = _Compositions(loader.load_sweep_config)
 
     def _job_config(self, overrides: Sequence[str], index: int) -> DictConfig:
         cfg = self.hydra_context.config_loader.load_sweep_config(self.config, list(overrides))

@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import torch
+from tensorboard.compat.proto.summary_pb2 import Summary
 from torch.utils.tensorboard import SummaryWriter
 from torch.utils.tensorboard.summary import hparams as hparams_summary
 
@@ -127,14 +128,16 @@ class TensorBoardLogger:
         }
         cols = self._columns(B)
         k = len(cols) - 1 if B > 1 else 0
+        values = []  # one event per recorded point with all its scalars (what add_scalar writes one event each for)
         for group, v in groups.items():  # v: (B, N, c)
             rows = v if B == 1 else torch.cat((v.mean(0, keepdim=True), v[:k]), 0)
-            values = rows.cpu().tolist()
             c = v.shape[-1]
-            for col, per_col in zip(cols, values):
+            for col, per_col in zip(cols, rows.cpu().tolist()):
                 for i in range(N):
                     for j in range(c):
-                        self.writer.add_scalar(f"{group}/agent{i + 1}{self._suffix(group, j, c)}{col}", per_col[i][j], at)
+                        tag = f"{group}/agent{i + 1}{self._suffix(group, j, c)}{col}"
+                        values.append(Summary.Value(tag=tag, simple_value=per_col[i][j]))
+        self.writer._get_file_writer().add_summary(Summary(value=values), at)
 
     def _suffix(self, group: str, j: int, c: int) -> str:
         if group == "critic" and c == 1 and (not self.basis or len(self.basis) != 1):
@@ -146,9 +149,13 @@ class TensorBoardLogger:
         return ""
 
     def figures(self, images: dict, t: float) -> None:
-        """The run's figures, rendered (``name -> (H, W, 4)`` RGBA ``uint8``), at simulated time ``t`` (its end)."""
-        for name, rgba in images.items():
-            self.writer.add_image(f"figures/{name}", rgba[..., :3], global_step=time_step(t), dataformats="HWC")
+        """The run's figures (``name ->`` :class:`~drcc_torch.workflow.plots.Drawn`: its PNG, as the run folder's)
+        at simulated time ``t`` (its end)."""
+        for name, drawn in images.items():
+            (height, width), png = drawn.size, drawn.png
+            image = Summary.Image(height=height, width=width, colorspace=4, encoded_image_string=png)
+            self.writer._get_file_writer().add_summary(Summary(value=[Summary.Value(tag=f"figures/{name}", image=image)]),
+                                                       time_step(t))
 
     def hparams(self, hparams: dict, metrics: dict) -> None:
         """Writes the HPARAMS entry into this run's own event file (not a sub-run, unlike ``add_hparams``)."""

@@ -150,11 +150,19 @@ def render(fig: Figure, dpi: float = FIG_DPI) -> np.ndarray:
 
 
 class Drawn(NamedTuple):
-    """A figure drawn: ``rgba`` ``(H, W, 4)`` ``uint8`` at :data:`FIG_DPI` (the PNG file and TensorBoard) and
-    ``pdf``, the vector file's bytes (for papers; no creation date, so the same figure gives the same bytes)."""
+    """A figure drawn: ``png``, the PNG file's bytes at :data:`FIG_DPI` (also TensorBoard's image: encoded once,
+    where it was drawn), its ``size`` ``(H, W)``, and ``pdf``, the vector file's bytes (for papers; no creation
+    date, so the same figure gives the same bytes)."""
 
-    rgba: np.ndarray
+    png: bytes
+    size: tuple[int, int]
     pdf: bytes
+
+
+def _png(rgba: np.ndarray) -> bytes:
+    buffer = io.BytesIO()
+    plt.imsave(buffer, rgba, format="png", dpi=FIG_DPI)
+    return buffer.getvalue()
 
 
 def _pdf(fig: Figure) -> bytes:
@@ -167,7 +175,10 @@ def draw_run(traj: dict, basis: Sequence[str] | None = None) -> dict[str, Drawn]
     """A run's five figures (its batch element 0), each drawn once as pixels and once as a PDF; the figures
     are closed. A plain function of arrays, so sweeps can draw jobs in parallel (:func:`draw_runs`)."""
     figures = paper_figures(traj, batch=0, basis=basis)
-    drawn = {name: Drawn(render(fig), _pdf(fig)) for name, fig in figures.items()}
+    drawn = {}
+    for name, fig in figures.items():
+        rgba = render(fig)
+        drawn[name] = Drawn(_png(rgba), rgba.shape[:2], _pdf(fig))
     for fig in figures.values():
         plt.close(fig)
     return drawn

@@ -10,7 +10,6 @@ import threading
 from collections.abc import Callable
 from pathlib import Path
 
-import matplotlib.pyplot as plt
 import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
@@ -24,7 +23,7 @@ from drcc_torch.workflow.io import (
     write_atomic, write_run, write_status,
 )
 from drcc_torch.workflow.trust import check_targets, config_diff
-from drcc_torch.workflow.plots import FIG_DPI, draw_run
+from drcc_torch.workflow.plots import draw_run
 from drcc_torch.workflow.progress import ProgressBar
 from drcc_torch.workflow.report import summary_table
 from drcc_torch.sim.rollout import Rollout
@@ -340,10 +339,10 @@ def _report(cfg: DictConfig, out_dir: Path, experiment: Experiment, rollout: Rol
         images = draw_run(read_trajectory(out_dir), basis)
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
-    for name, drawn in images.items():  # the pixels for the PNG file and TensorBoard, the PDF for a paper
-        write_atomic(fig_dir / f"{name}.png", lambda tmp, rgba=drawn.rgba: plt.imsave(tmp, rgba, format="png", dpi=FIG_DPI))
+    for name, drawn in images.items():  # the PNG for the folder and TensorBoard, the PDF for a paper
+        write_atomic(fig_dir / f"{name}.png", lambda tmp, data=drawn.png: tmp.write_bytes(data))
         write_atomic(fig_dir / f"{name}.pdf", lambda tmp, data=drawn.pdf: tmp.write_bytes(data))
-    logger.figures({name: drawn.rgba for name, drawn in images.items()}, experiment.settings.num_steps * experiment.settings.dt)
+    logger.figures(images, experiment.settings.num_steps * experiment.settings.dt)
     logger.hparams(parse_overrides(overrides or []), final_metrics(rollout))
     logger.close()
 
