@@ -72,6 +72,11 @@ def test_a_16_job_sweep_over_every_per_element_key_equals_the_basic_launchers(tm
     _same_folders(_both(tmp_path, SWEEP), 16)
 
 
+def _names(folder: Path) -> list[str]:
+    """A job folder's entries, TensorBoard's event files (named by time and process) as one name."""
+    return sorted("events.out.tfevents.*" if p.name.startswith("events.out.tfevents.") else p.name for p in folder.iterdir())
+
+
 def _same_folders(sweeps: dict, count: int) -> None:
     """Every job folder of the batched sweep holds what the basic launcher's does, to 1e-12; half diverge."""
     (basic, _), (batched, proc) = sweeps["basic"], sweeps["batched"]
@@ -81,7 +86,7 @@ def _same_folders(sweeps: dict, count: int) -> None:
     diverged = 0
     for job in jobs:
         other = batched / job.name
-        assert sorted(p.name for p in other.iterdir()) == sorted(p.name for p in job.iterdir())
+        assert _names(other) == _names(job)
         a, b = (json.loads((d / "results.json").read_text()) for d in (job, other))
         _close(a, b, job.name)
         diverged += any(a["diverged"])
@@ -113,7 +118,7 @@ def test_batched_sweep_folders_read_back_unchanged(sweeps):
     job = next(p.name for p in _jobs(basic) if "init.weights=1," in p.name and "seed=1" in p.name)
     events = {}
     for name, sweep in (("basic", basic), ("batched", batched)):
-        acc = EventAccumulator(str(sweep / job / "tensorboard"))
+        acc = EventAccumulator(str(sweep / job))
         acc.Reload()
         events[name] = acc
     tags = events["basic"].Tags()["scalars"]
@@ -241,4 +246,4 @@ def test_figures_drawn_in_worker_processes_equal_those_drawn_here():
         for name in a:
             assert a[name].png == b[name].png and a[name].png.startswith(b"\x89PNG")
             assert a[name].pdf == b[name].pdf and a[name].pdf.startswith(b"%PDF")
-    assert here[0]["fig2_tracking"].png != here[1]["fig2_tracking"].png  # the runs differ, so does the order
+    assert here[0]["tracking"].png != here[1]["tracking"].png  # the runs differ, so does the order

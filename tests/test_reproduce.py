@@ -33,4 +33,8 @@ def test_reproduce_quick(tmp_path):
     verdicts = re.findall(r"\| (reproduced only by the initial weights|not reproduced|reproduced) \|$", claims, re.M)
     assert len(verdicts) == 6  # one per claim row: three behaviours, three weight vectors
     assert "learning_variants.png" in pngs
+    assert sorted(p.stem for p in tmp_path.glob("*.pdf")) == sorted(p[:-4] for p in pngs)  # each also as a PDF
+    from PIL import Image
+    with Image.open(tmp_path / "fig2_tracking.png") as im:  # 200 dpi
+        assert round(im.info["dpi"][0]) == 200
     assert (tmp_path / "sweep" / "summary.csv").read_text().count("\n") == 1 + 3  # header + one row per job

@@ -38,7 +38,7 @@ def test_joblib_multirun_writes_runs_with_tensorboard_and_hparams(joblib_sweep):
     for job in jobs:
         res = json.loads((job / "results.json").read_text())
         finals.append(res["critic_params"])
-        ea = EventAccumulator(str(job / "tensorboard"))
+        ea = EventAccumulator(str(job))
         ea.Reload()
         tags = ea.Tags()["scalars"]
         assert {"consensus/agent1", "consensus/agent3", "critic/agent1/E1^2", "critic/agent3/E1E2", "hjb/agent2"} <= set(tags)
@@ -47,13 +47,16 @@ def test_joblib_multirun_writes_runs_with_tensorboard_and_hparams(joblib_sweep):
         assert steps == [0, 250, 500, 750, 1000]
         w_last = ea.Scalars("critic/agent2/E2^2")[-1].value
         assert w_last == pytest.approx(res["critic_params"][0][1][1], rel=1e-6)
-        assert "_hparams_/experiment" in ea.PluginTagToContent("hparams")
+        hparams = ea.PluginTagToContent("hparams")
+        assert "_hparams_/experiment" in hparams
+        start = hparams["_hparams_/session_start_info"]
+        assert b"seed" in start and b"progress" not in start  # progress=false changes no number: not a hyperparameter
         final = ea.Scalars("final/tracking_error_final")[-1]
         assert final.value == pytest.approx(np.mean(res["metrics"]["tracking_error_final"]), rel=1e-6)
         assert final.step == 1000  # at the run's last step, not at 0
         assert len(list((job / "figures").glob("*.png"))) == 5
-        image = ea.Images("figures/fig2_tracking")[-1]  # the folder's PNG, encoded once
-        assert image.step == 1000 and image.encoded_image_string == (job / "figures" / "fig2_tracking.png").read_bytes()
+        image = ea.Images("figures/tracking")[-1]  # the folder's PNG, encoded once
+        assert image.step == 1000 and image.encoded_image_string == (job / "figures" / "tracking.png").read_bytes()
         assert sorted(f.stem for f in (job / "figures").glob("*.pdf")) == sorted(f.stem for f in (job / "figures").glob("*.png"))
     assert finals[0] != finals[1]  # the seeds drew different initial states
 
@@ -66,7 +69,7 @@ def test_runs_with_different_dt_share_the_tensorboard_time_axis(tmp_path):
     for dt in (0.005, 0.01):
         out = tmp_path / f"dt{dt}"
         run_training(make_cfg(["sim.t_final=1", f"sim.dt={dt}", "checkpoint.every=null"]), out)
-        ea = EventAccumulator(str(out / "tensorboard"))
+        ea = EventAccumulator(str(out))
         ea.Reload()
         axes[dt] = [e.step for e in ea.Scalars("tracking/agent1")]
     assert axes[0.005] == [0, 250, 500, 750, 1000] and axes[0.01] == [0, 500, 1000]  # one axis: milliseconds
@@ -84,6 +87,25 @@ def test_summarize_writes_one_row_per_job(joblib_sweep):
         assert float(row["tracking_error_final"]) == pytest.approx(np.mean(res["metrics"]["tracking_error_final"]))
         assert row["diverged"] == "0"
     assert "seed=0" in proc.stdout and "seed=1" in proc.stdout
+    report = (joblib_sweep / "summary.md").read_text()  # the tables and the comparison figures
+    for row in rows:
+        assert f"| {row['overrides']} | {float(row['tracking_error_final']):.4e} |" in report
+    for name in ("summary_tracking", "summary_vs_seed"):
+        assert f"]({name}.png)" in report and (joblib_sweep / f"{name}.pdf").is_file()
+
+
+def test_the_sweep_reports_overlay_is_each_jobs_worst_tracking_error(joblib_sweep):
+    from drcc_torch.workflow.io import read_trajectory
+    from drcc_torch.workflow.sweep_report import tracking_overlay, worst_tracking_error
+
+    curves = {job.name: worst_tracking_error(read_trajectory(job)) for job in _jobs(joblib_sweep)}
+    lines = tracking_overlay(curves).axes[0].get_lines()
+    assert [line.get_label() for line in lines] == list(curves)
+    for job, line in zip(_jobs(joblib_sweep), lines):
+        traj = np.load(job / "trajectory.npz")  # by hand: max over followers of ‖x_i − x0‖, B = 1
+        expected = np.sqrt(((traj["x"][:, 0] - traj["x0"][:, 0, None, :]) ** 2).sum(-1)).max(-1)
+        np.testing.assert_allclose(line.get_ydata(), expected, rtol=1e-12)
+        np.testing.assert_array_equal(line.get_xdata(), traj["t"])
 
 
 @pytest.mark.slow
@@ -156,8 +178,9 @@ def test_huge_alpha_diverges_flagged_and_run_completes(tmp_path):
     assert res["diverged"] == [True, True]
     assert all(t is not None and 0 < t <= 2 for t in res["diverged_at"])
     assert "WARNING: batch elements [0, 1] diverged" in proc.stderr
-    for name in ("trajectory.npz", "checkpoint.pt", "tensorboard", "figures/fig2_tracking.png"):
+    for name in ("trajectory.npz", "checkpoint.pt", "figures/tracking.png"):
         assert (tmp_path / name).exists(), name
+    assert list(tmp_path.glob("events.out.tfevents.*"))
 
 
 def test_evaluate_paper_run_batch_256(paper_run):
@@ -204,7 +227,7 @@ def test_custom_scalars_put_every_follower_of_a_quantity_in_one_chart(tmp_path):
     for batch in (1, 3):
         out = tmp_path / f"b{batch}"
         run_training(make_cfg(["sim.t_final=0.2", f"batch.size={batch}", "init.state=[-1,1]", "checkpoint.every=null"]), out)
-        ea = EventAccumulator(str(out / "tensorboard"), size_guidance={"tensors": 0})
+        ea = EventAccumulator(str(out), size_guidance={"tensors": 0})
         ea.Reload()
         layout = layout_pb2.Layout.FromString(ea.Tensors("custom_scalars__config__")[0].tensor_proto.string_val[0])
         charts = {c.title: list(c.multiline.tag) for cat in layout.category for c in cat.chart}

@@ -34,6 +34,9 @@ class System(nn.Module):
 
     state_dim: int
     input_dim: int
+    #: the units of the state's and the input's components for the figures' axes (``None``: none shown)
+    state_units: tuple[str, ...] | None = None
+    input_units: tuple[str, ...] | None = None
 
     @property
     def input_bound(self) -> torch.Tensor:
@@ -66,6 +69,8 @@ class SingleLinkArm(System):
 
     state_dim = 2
     input_dim = 1
+    state_units = ("rad", "rad/s")  # the joint angle q and its rate
+    input_units = ("N·m",)  # the motor torque of (30)
     #: constants that may hold one value per batch element (:mod:`drcc_torch.models.per_element`)
     per_element = ("gravity", "damping", "gain")
 

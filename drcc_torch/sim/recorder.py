@@ -14,9 +14,11 @@ import torch
 from drcc_torch.models.layout import Vec, flip, join
 from drcc_torch.sim.field import Signals
 
-__all__ = ["Recorder", "TRAJECTORY_KEYS"]
+__all__ = ["Recorder", "TRAJECTORY_KEYS", "ADDED_KEYS"]
 
-TRAJECTORY_KEYS = ("t", "x", "x0", "error", "u", "params", "residual", "uncertainty")
+TRAJECTORY_KEYS = ("t", "x", "x0", "error", "u", "params", "residual", "uncertainty", "bound")
+#: keys that runs written by earlier versions lack (read as NaN): ``bound``, the uncertainty's bound Π̄_i(x_i)
+ADDED_KEYS = ("bound",)
 
 OnLog = Callable[[int, float, tuple[torch.Tensor, ...], Signals], None]
 
@@ -46,7 +48,7 @@ class Recorder:
             "x": like.new_empty(size, n, N, B), "x0": like.new_empty(size, n, B),
             "error": like.new_empty(size, n, N, B), "u": like.new_empty(size, m, N, B),
             "params": like.new_empty(size, p, N, B), "residual": like.new_empty(size, N, B),
-            "uncertainty": like.new_empty(size, N, B),
+            "uncertainty": like.new_empty(size, N, B), "bound": like.new_empty(size, N, B),
         }
         self.on_log = on_log
         self.count = 0
@@ -58,10 +60,10 @@ class Recorder:
             _store(b[name][i], v)
         b["residual"][i].copy_(sig.residual)
         b["uncertainty"][i].copy_(sig.uncertainty)
+        b["bound"][i].copy_(sig.bound)
         if self.on_log is not None:
             public_y = (flip(b["x"][i]), flip(b["params"][i]), flip(y[2]), flip(join(y[3])))
-            public_sig = Signals(*(flip(b[name][i]) for name in ("x0", "error", "u", "residual", "uncertainty")),
-                                 flip(sig.bound))
+            public_sig = Signals(*(flip(b[name][i]) for name in ("x0", "error", "u", "residual", "uncertainty", "bound")))
             self.on_log(k, t, public_y, public_sig)
         self.count += 1
 

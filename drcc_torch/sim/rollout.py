@@ -63,6 +63,7 @@ class Rollout:
     params: torch.Tensor
     residual: torch.Tensor
     uncertainty: torch.Tensor
+    bound: torch.Tensor  # Π̄_i(x_i), the uncertainty's bound (Assumption 1)
     final: RunState
     metrics: dict[str, torch.Tensor]
     stats: dict[str, float] = field(default_factory=dict)

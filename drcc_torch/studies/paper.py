@@ -37,7 +37,7 @@ from drcc_torch.workflow.plots import (  # noqa: E402
     fig_consensus, fig_control, fig_tracking, fig_uncertainty_tracking, fig_weights,
 )
 from drcc_torch.workflow.summary import collect, write_csv  # noqa: E402
-from drcc_torch.workflow.train import frozen_rollout  # noqa: E402
+from drcc_torch.workflow.train import frozen_rollout, plot_units  # noqa: E402
 
 __all__ = [
     "Plan", "QUICK", "Figures", "PaperRuns", "run_paper", "draw_paper_figures", "header", "claims_section",
@@ -82,15 +82,21 @@ QUICK = Plan(quick=True, t_final=4.0, settle=2.0, robust_t_final=3.0, robust_bat
              sweep_alphas=("1",), sweep_seeds=("0",), sweep_batch=2, sweep_t_final=4.0)
 
 
+#: the report's figures: PNG (what REPORT.md shows) at this resolution, and each also as a PDF for a paper
+REPORT_DPI = 200
+
+
 class Figures:
-    """The study's figures, saved into ``out`` and listed by the report in the order drawn."""
+    """The study's figures, saved into ``out`` (PNG at :data:`REPORT_DPI` and PDF) and listed by the report in
+    the order drawn."""
 
     def __init__(self, out: Path) -> None:
         self.out = out
         self.names: list[str] = []
 
     def save(self, fig: Figure, name: str) -> None:
-        fig.savefig(self.out / f"{name}.png", dpi=110)
+        fig.savefig(self.out / f"{name}.png", dpi=REPORT_DPI)
+        fig.savefig(self.out / f"{name}.pdf", metadata={"CreationDate": None})
         plt.close(fig)
         self.names.append(f"{name}.png")
 
@@ -115,7 +121,7 @@ def compose(overrides: Sequence[str]) -> Experiment:
 
 def trajectory(rollout: Rollout, b: int = 0) -> dict[str, np.ndarray]:
     """Batch element ``b`` of a run's recorded arrays, time first."""
-    keys = ("x", "x0", "error", "u", "params", "uncertainty")
+    keys = ("x", "x0", "error", "u", "params", "uncertainty", "bound")
     return {"t": rollout.t.cpu().numpy(), **{k: getattr(rollout, k)[:, b].cpu().numpy() for k in keys}}
 
 
@@ -160,13 +166,17 @@ def draw_paper_figures(runs: PaperRuns, figures: Figures) -> None:
     tr, trn = runs.traj, runs.nominal_traj
     basis = runs.experiment.field.critic.basis_names()
     nominal_title = "Trajectories tracking, nominal plant (Fig. 2)"
-    figures.save(fig_tracking(trn["t"], trn["x"], trn["x0"], nominal_title), "fig2_tracking")
-    figures.save(fig_consensus(tr["t"], tr["error"]), "fig3_consensus_errors")
-    figures.save(fig_weights(tr["t"], tr["params"], basis), "fig4_critic_weights")
-    figures.save(fig_control(tr["t"], tr["u"]), "fig5_control_inputs")
+    figures.save(fig_tracking(trn["t"], trn["x"], trn["x0"], nominal_title, plot_units(runs.experiment)[0]), "fig2_tracking")
+    state_units, input_units = plot_units(runs.experiment)
+    figures.save(fig_consensus(tr["t"], tr["error"], "Local neighbourhood consensus errors (3) (Fig. 3)", state_units),
+                 "fig3_consensus_errors")
+    figures.save(fig_weights(tr["t"], tr["params"], basis, "Critic weights, law (23) (Fig. 4)"), "fig4_critic_weights")
+    figures.save(fig_control(tr["t"], tr["u"], "Control inputs (21) (Fig. 5)", input_units), "fig5_control_inputs")
     title = "Trajectories tracking with matched uncertainties (Fig. 6)"
-    figures.save(fig_tracking(tr["t"], tr["x"], tr["x0"], title), "fig6_tracking_uncertainty")
-    figures.save(fig_uncertainty_tracking(tr["t"], tr["x"], tr["x0"], tr["uncertainty"]), "fig6b_tracking_error_uncertainty")
+    figures.save(fig_tracking(tr["t"], tr["x"], tr["x0"], title, state_units), "fig6_tracking_uncertainty")
+    figures.save(fig_uncertainty_tracking(tr["t"], tr["x"], tr["x0"], tr["uncertainty"], tr.get("bound"),
+                                          "Tracking error and the matched uncertainty with its bound (Fig. 6)"),
+                 "fig6b_tracking_error_uncertainty")
 
 
 # ---------------------------------------------------------------------------------------------- sections
@@ -285,7 +295,7 @@ def run_sweep(plan: Plan, sweep_dir: Path) -> list[dict]:
     """The Hydra multirun initial weights × α × seeds (``python -m drcc_torch -m``); its summary rows."""
     reported = "[" + ",".join("[" + ",".join(f"{v}" for v in row) + "]" for row in REPORTED_OURS) + "]"
     cmd = [
-        sys.executable, "-m", "drcc_torch", "-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
+        sys.executable, "-m", "drcc_torch", "-m", "hydra/launcher=batched",  # one batched program (equal to 1e-12)
         f"hydra.sweep.dir={sweep_dir.resolve()}", f"init.weights={','.join([*plan.sweep_weights, reported])}",
         f"learning.alpha={','.join(plan.sweep_alphas)}", f"batch.size={plan.sweep_batch}", "init.state=[-1,1]",
         f"seed={','.join(plan.sweep_seeds)}", "logger=none", "progress=false", f"sim.t_final={plan.sweep_t_final}",
@@ -323,12 +333,15 @@ def pool_sweep(rows: list[dict], sweep_dir: Path) -> dict[tuple[str, str], tuple
 
 def draw_sensitivity(table: dict[tuple[str, str], tuple[float, float, float]], labels: list[str],
                      alphas: Sequence[str], figures: Figures) -> None:
-    """Share of stable runs and their median error against the initial weights, one line per α."""
+    """Share of stable runs and their median error per initial weights (categories: grouped bars, one per α)."""
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
     xs = np.arange(len(labels))
-    for a in alphas:
-        ax[0].plot(xs, [table[(w, a)][0] for w in labels], "o-", label=f"α = {a}")
-        ax[1].semilogy(xs, [table[(w, a)][1] for w in labels], "o-", label=f"α = {a}")
+    width = 0.8 / len(alphas)
+    for k, a in enumerate(alphas):
+        at = xs + (k - (len(alphas) - 1) / 2) * width
+        ax[0].bar(at, [table[(w, a)][0] for w in labels], width, label=f"α = {a}")
+        ax[1].bar(at, [table[(w, a)][1] for w in labels], width, label=f"α = {a}")
+    ax[1].set_yscale("log")
     for axis, title in zip(ax, ("share of stable runs", "median max tracking error after settle (stable runs)")):
         axis.set_xticks(xs, labels, rotation=30)
         axis.set_xlabel("initial weights")
@@ -415,13 +428,24 @@ def robust_cell(errors: np.ndarray, diverged: np.ndarray) -> str:
 
 
 def draw_robustness(rob: dict[str, list[tuple[np.ndarray, np.ndarray]]], conditions: list[str], figures: Figures) -> None:
-    """p95 of the settled error per condition, one line per controller."""
-    fig, ax = plt.subplots(figsize=(7, 3.8))
-    for name, cells in rob.items():
-        ax.plot(range(len(conditions)), [np.percentile(m[~d], 95) for m, d in cells], "o-", label=name)
-    ax.set_xticks(range(len(conditions)), conditions, rotation=20)
-    ax.set_ylabel("p95 max tracking error after settle")
-    ax.grid(alpha=0.3)
+    """The settled errors of the runs that did not diverge, per condition (categories) and controller: box plots
+    side by side (the box the middle half, the whiskers 5–95 %), so that no controller hides another."""
+    fig, ax = plt.subplots(figsize=(8, 3.8))
+    xs = np.arange(len(conditions))
+    width = 0.8 / len(rob)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, (name, cells) in enumerate(rob.items()):
+        data = [m[~d] if (~d).any() else np.array([np.nan]) for m, d in cells]
+        at = xs + (k - (len(rob) - 1) / 2) * width
+        color = colors[k % len(colors)]
+        ax.boxplot(data, positions=at, widths=width * 0.85, whis=(5, 95), showfliers=False, patch_artist=True,
+                   boxprops={"facecolor": color, "alpha": 0.5, "edgecolor": color}, medianprops={"color": color},
+                   whiskerprops={"color": color}, capprops={"color": color})
+        ax.plot([], [], "s", color=color, alpha=0.6, label=name)  # the legend's entry
+    ax.set_xticks(xs, conditions, rotation=20)
+    ax.set_yscale("log")
+    ax.set_ylabel("max tracking error after settle")
+    ax.grid(alpha=0.3, axis="y")
     ax.legend(fontsize=8)
     fig.tight_layout()
     figures.save(fig, "robustness")
@@ -559,7 +583,8 @@ def figures_section(figures: Figures, took: float) -> list[str]:
     threads = torch.get_num_threads()
     return [
         "", "## Figures", "", *[f"![{f}]({f})" for f in figures.names], "",
-        f"The script took {took:.0f} s on this machine ({threads} torch thread per process, 2 joblib workers).", "",
+        f"The script took {took:.0f} s on this machine ({threads} torch thread per process; the sweep as one batched "
+        "program, `hydra/launcher=batched`). Every figure is also in this folder as a PDF.", "",
     ]
 
 

@@ -59,7 +59,8 @@ from drcc_torch.workflow.progress import ProgressBar
 from drcc_torch.workflow.plots import draw_runs
 from drcc_torch.workflow.summary import GROUPS
 from drcc_torch.workflow.train import (
-    Interrupted, StopSignals, checkpoint_control, claim_folder, critic_basis, describe, finish_run, mark_status, run_logger,
+    Interrupted, StopSignals, checkpoint_control, claim_folder, critic_basis, describe, finish_run, mark_status, plot_units,
+    run_logger,
 )
 
 __all__ = ["BatchedLauncher", "PER_ELEMENT", "CAPTURED", "group_key", "per_element_keys", "merge", "NotMergeable"]
@@ -415,8 +416,8 @@ class BatchedLauncher(Launcher):
         returns = dict(refused)
         written = [(job, rollout.select(part), logger) for job, part, logger in zip(jobs, slices, loggers) if logger is not None]
         trajectories = [{k: v.cpu().numpy() for k, v in share.trajectory().items()} for _, share, _ in written]
-        basis = critic_basis(jobs[0].experiment)
-        for (job, share, logger), images in zip(written, draw_runs(trajectories, basis)):
+        basis, units = critic_basis(jobs[0].experiment), plot_units(jobs[0].experiment)
+        for (job, share, logger), images in zip(written, draw_runs(trajectories, basis, units)):
             returns[job.index] = self._run_job(job, functools.partial(_write, (job.experiment, share, logger, images)))
         return returns
 

@@ -19,6 +19,7 @@ import torch
 
 from drcc_torch.errors import ConfigError
 from drcc_torch.sim.experiment import Experiment
+from drcc_torch.sim.recorder import ADDED_KEYS
 from drcc_torch.sim.rollout import TRAJECTORY_KEYS, Rollout
 from drcc_torch.sim.state import RunState, concat
 
@@ -132,7 +133,7 @@ def write_run(out_dir: str | Path, experiment: Experiment, rollout: Rollout, pre
     if previous is not None:
         # the previous run's last point is the resume time: off the log grid, or recorded again by this run
         keep = previous["t"] < previous["t"][-1] - 1e-12
-        traj = {k: np.concatenate((previous[k][keep], traj[k])) for k in TRAJECTORY_KEYS}
+        traj = {k: np.concatenate((previous[k][keep], traj[k])) for k in TRAJECTORY_KEYS}  # (read_trajectory fills ADDED_KEYS)
 
     def save_npz(tmp: Path) -> None:
         with open(tmp, "wb") as f:
@@ -228,9 +229,11 @@ def read_trajectory(run_dir: str | Path) -> dict[str, np.ndarray]:
         raise RunFolderError(str(path), "missing") from None
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
         raise RunFolderError(str(path), f"damaged ({type(exc).__name__})") from None
-    missing = [k for k in TRAJECTORY_KEYS if k not in traj]
+    missing = [k for k in TRAJECTORY_KEYS if k not in traj and k not in ADDED_KEYS]
     if missing:
         raise RunFolderError(str(path), f"incomplete: no {', '.join(missing)}")
+    for k in ADDED_KEYS:  # a run written before the key existed: not recorded
+        traj.setdefault(k, np.full_like(traj["residual"], np.nan))
     return traj
 
 

@@ -83,7 +83,7 @@ class TensorBoardLogger:
     """Writes to ``log_dir``; call it as the run's ``on_log`` callback.
 
     Args:
-        log_dir: the event-file folder (``<run>/tensorboard``).
+        log_dir: the event-file folder (the run folder: TensorBoard names the run after it).
         basis: names of the critic's parameters (``critic/agent{i}/{name}``); ``None`` gives ``w{k}``.
         max_elements: single batch elements logged besides the batch mean when ``B > 1``.
         every: log every ``every``-th recorded point (1: each ``sim.log_every`` steps) and the last one.

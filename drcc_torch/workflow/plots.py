@@ -16,7 +16,7 @@ import numpy as np  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-__all__ = ["paper_figures", "render", "draw_run", "draw_runs", "Drawn", "FIG_DPI", "PARALLEL_FROM"]
+__all__ = ["run_figures", "RUN_FIGURES", "render", "draw_run", "draw_runs", "Drawn", "FIG_DPI", "PARALLEL_FROM"]
 
 FIG_DPI = 110  # a run's figures, as PNG and in TensorBoard
 #: :func:`draw_runs` draws in worker processes from this many runs on (each worker starts in about 2 s)
@@ -41,6 +41,11 @@ def _agents(ax, t, values, label, style="-"):
         ax.plot(t, values[:, i], style, lw=1.2, label=f"{label} {i + 1}")
 
 
+def _unit(label: str, units: Sequence[str] | None, j: int) -> str:
+    """``label [unit]`` where the system gives the component's unit (``System.state_units``, ``input_units``)."""
+    return f"{label} [{units[j]}]" if units and j < len(units) and units[j] else label
+
+
 def _per_component(t, values, ylabel, title, reference=None) -> Figure:
     """One panel per component of ``values (T, N, k)``, one line per follower (plus ``reference (T, k)``)."""
     k = values.shape[-1]
@@ -58,12 +63,12 @@ def _per_component(t, values, ylabel, title, reference=None) -> Figure:
     return fig
 
 
-def fig_tracking(t, x, x0, title="Trajectories tracking (Fig. 2)") -> Figure:
-    return _per_component(t, x, lambda j, k: f"$x_{{i,{j + 1}}}$", title, reference=x0)
+def fig_tracking(t, x, x0, title="Followers tracking the leader", units: Sequence[str] | None = None) -> Figure:
+    return _per_component(t, x, lambda j, k: _unit(f"$x_{{i,{j + 1}}}$", units, j), title, reference=x0)
 
 
-def fig_consensus(t, error) -> Figure:
-    return _per_component(t, error, lambda j, k: f"$E_{{i,{j + 1}}}$", "Local neighbourhood consensus errors (3) (Fig. 3)")
+def fig_consensus(t, error, title="Local neighbourhood consensus errors (3)", units: Sequence[str] | None = None) -> Figure:
+    return _per_component(t, error, lambda j, k: _unit(f"$E_{{i,{j + 1}}}$", units, j), title)
 
 
 #: Fig. 5's vertical range is the controls' after this time: the start-up peak (a hundred times larger in the
@@ -71,8 +76,8 @@ def fig_consensus(t, error) -> Figure:
 CONTROL_SETTLE = 0.5
 
 
-def fig_control(t, u) -> Figure:
-    fig = _per_component(t, u, lambda j, k: f"$u_{{i,{j + 1}}}$" if k > 1 else "$u_i$", "Control inputs (21) (Fig. 5)")
+def fig_control(t, u, title="Control inputs (21)", units: Sequence[str] | None = None) -> Figure:
+    fig = _per_component(t, u, lambda j, k: _unit(f"$u_{{i,{j + 1}}}$" if k > 1 else "$u_i$", units, j), title)
     later = t >= CONTROL_SETTLE
     if later.sum() < 2 or t[-1] < 4 * CONTROL_SETTLE:
         return fig
@@ -94,7 +99,7 @@ def math_name(name: str) -> str:
     return "$" + re.sub(r"([A-Za-z])(\d+)", r"\1_{\2}", name) + "$" if re.fullmatch(r"[A-Za-z0-9^]+", name) else name
 
 
-def fig_weights(t, params, basis: Sequence[str] | None = None) -> Figure:
+def fig_weights(t, params, basis: Sequence[str] | None = None, title="Critic weights") -> Figure:
     N, p = params.shape[1], params.shape[2]
     fig, axes = plt.subplots(N, 1, figsize=(7, 2.0 * N + 0.6), sharex=True, squeeze=False)
     names = [math_name(b) for b in basis] if basis and len(basis) == p else [f"$w_{{{k + 1}}}$" for k in range(p)]
@@ -105,12 +110,14 @@ def fig_weights(t, params, basis: Sequence[str] | None = None) -> Figure:
         ax.grid(alpha=0.3)
     axes[0, 0].legend(loc="upper right", fontsize=7, ncol=min(p, 6))  # the same weights in every panel: one legend
     axes[-1, 0].set_xlabel("t [s]")
-    fig.suptitle("Critic weights, law (23) (Fig. 4)")
+    fig.suptitle(title)
     _layout(fig)
     return fig
 
 
-def fig_uncertainty_tracking(t, x, x0, uncertainty) -> Figure:
+def fig_uncertainty_tracking(t, x, x0, uncertainty, bound=None, title="Tracking error and the matched uncertainty") -> Figure:
+    """The tracking errors (log scale) and ``‖Π_i(x_i)‖`` with its bound ``Π̄_i(x_i)`` of Assumption 1 (dashed, in
+    each follower's colour, where recorded): where a solid line rises above its dashed one the assumption fails."""
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5.0), sharex=True)
     err = np.linalg.norm(x - x0[:, None, :], axis=-1)
     _agents(ax1, t, err, "follower")
@@ -118,26 +125,41 @@ def fig_uncertainty_tracking(t, x, x0, uncertainty) -> Figure:
     ax1.set_ylabel("$\\|x_i - x_0\\|$")
     ax1.grid(alpha=0.3, which="both")
     ax1.legend(loc="upper right", fontsize=8, ncol=3)
-    _agents(ax2, t, uncertainty, "follower")
-    ax2.set_ylabel("$\\|\\Pi_i(x_i)\\|$")
+    _agents(ax2, t, uncertainty, "$\\|\\Pi_i\\|$, follower")
+    if bound is not None and np.isfinite(bound).any():
+        colors = [line.get_color() for line in ax2.get_lines()]
+        for i in range(bound.shape[1]):
+            ax2.plot(t, bound[:, i], "--", lw=1.0, color=colors[i % len(colors)],
+                     label="bound $\\bar\\Pi_i(x_i)$" if i == 0 else None)
+        ax2.legend(loc="upper right", fontsize=7, ncol=2)
+    ax2.set_ylabel("$\\|\\Pi_i(x_i)\\|$ and $\\bar\\Pi_i(x_i)$")
     ax2.set_xlabel("t [s]")
     ax2.grid(alpha=0.3)
-    fig.suptitle("Tracking under the matched uncertainty (Fig. 6)")
+    fig.suptitle(title)
     _layout(fig)
     return fig
 
 
-def paper_figures(traj: dict, batch: int = 0, basis: Sequence[str] | None = None) -> dict[str, Figure]:
-    """The five figures for batch element ``batch`` of a trajectory dict (tensors or arrays, time first)."""
+#: a run folder's figures (``figures/{name}.png`` and ``.pdf``, TensorBoard's ``figures/{name}``), named by what they
+#: show: a run is any configuration, so the paper's figure numbers are left to the reproduction report
+RUN_FIGURES = ("tracking", "consensus_errors", "critic_weights", "control_inputs", "tracking_error_uncertainty")
+
+
+def run_figures(traj: dict, batch: int = 0, basis: Sequence[str] | None = None,
+                units: tuple[Sequence[str] | None, Sequence[str] | None] = (None, None)) -> dict[str, Figure]:
+    """:data:`RUN_FIGURES` for batch element ``batch`` of a trajectory dict (tensors or arrays, time first);
+    ``units``: the system's state and input units (:func:`~drcc_torch.workflow.train.plot_units`)."""
     t = _np(traj, "t", batch)
     x, x0 = _np(traj, "x", batch), _np(traj, "x0", batch)
-    return {
-        "fig2_tracking": fig_tracking(t, x, x0),
-        "fig3_consensus_errors": fig_consensus(t, _np(traj, "error", batch)),
-        "fig4_critic_weights": fig_weights(t, _np(traj, "params", batch), basis),
-        "fig5_control_inputs": fig_control(t, _np(traj, "u", batch)),
-        "fig6_tracking_uncertainty": fig_uncertainty_tracking(t, x, x0, _np(traj, "uncertainty", batch)),
-    }
+    state_units, input_units = units
+    bound = _np(traj, "bound", batch) if "bound" in traj else None
+    return dict(zip(RUN_FIGURES, (
+        fig_tracking(t, x, x0, units=state_units),
+        fig_consensus(t, _np(traj, "error", batch), units=state_units),
+        fig_weights(t, _np(traj, "params", batch), basis),
+        fig_control(t, _np(traj, "u", batch), units=input_units),
+        fig_uncertainty_tracking(t, x, x0, _np(traj, "uncertainty", batch), bound),
+    )))
 
 
 def render(fig: Figure, dpi: float = FIG_DPI) -> np.ndarray:
@@ -171,10 +193,10 @@ def _pdf(fig: Figure) -> bytes:
     return buffer.getvalue()
 
 
-def draw_run(traj: dict, basis: Sequence[str] | None = None) -> dict[str, Drawn]:
+def draw_run(traj: dict, basis: Sequence[str] | None = None, units: tuple = (None, None)) -> dict[str, Drawn]:
     """A run's five figures (its batch element 0), each drawn once as pixels and once as a PDF; the figures
     are closed. A plain function of arrays, so sweeps can draw jobs in parallel (:func:`draw_runs`)."""
-    figures = paper_figures(traj, batch=0, basis=basis)
+    figures = run_figures(traj, batch=0, basis=basis, units=units)
     drawn = {}
     for name, fig in figures.items():
         rgba = render(fig)
@@ -191,17 +213,18 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
-def draw_runs(trajectories: Sequence[dict], basis: Sequence[str] | None = None) -> Iterator[dict[str, Drawn]]:
+def draw_runs(trajectories: Sequence[dict], basis: Sequence[str] | None = None,
+              units: tuple = (None, None)) -> Iterator[dict[str, Drawn]]:
     """:func:`draw_run` for each trajectory, in order, as they are ready: from :data:`PARALLEL_FROM` runs on, in one
     worker process per core (drawing is most of a sweep job's writing, and the caller writes one job's files
     while the workers draw the next ones). Workers are spawned, not forked: the caller holds TensorBoard's
     writer threads."""
     workers = min(_cores(), len(trajectories))
     if workers < 2 or len(trajectories) < PARALLEL_FROM:
-        yield from (draw_run(t, basis) for t in trajectories)
+        yield from (draw_run(t, basis, units) for t in trajectories)
         return
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        yield from pool.map(draw_run, trajectories, [basis] * len(trajectories))
+        yield from pool.map(draw_run, trajectories, [basis] * len(trajectories), [units] * len(trajectories))

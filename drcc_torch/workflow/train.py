@@ -26,10 +26,11 @@ from drcc_torch.workflow.trust import check_targets, config_diff
 from drcc_torch.workflow.plots import draw_run
 from drcc_torch.workflow.progress import ProgressBar
 from drcc_torch.workflow.report import summary_table
+from drcc_torch.workflow.summary import HIDDEN
 from drcc_torch.sim.rollout import Rollout
 from drcc_torch.sim.state import RunState, take
 
-__all__ = ["run_training", "finish_run", "critic_basis", "claim_folder", "run_logger", "mark_status", "describe", "fail", "final_metrics",
+__all__ = ["run_training", "finish_run", "critic_basis", "plot_units", "claim_folder", "run_logger", "mark_status", "describe", "fail", "final_metrics",
            "parse_overrides", "Interrupted", "RESUMABLE_KEYS", "StopSignals", "checkpoint_control"]
 
 log = logging.getLogger("drcc_torch.train")
@@ -131,6 +132,12 @@ def parse_overrides(overrides: list[str]) -> dict[str, object]:
     return out
 
 
+def plot_units(experiment: Experiment) -> tuple[tuple[str, ...] | None, tuple[str, ...] | None]:
+    """The system's state and input units for the figures' axes (``System.state_units``, ``input_units``)."""
+    system = experiment.field.system
+    return getattr(system, "state_units", None), getattr(system, "input_units", None)
+
+
 def final_metrics(rollout: Rollout) -> dict[str, float]:
     """Scalar summaries for hparams and sweeps: each metric's mean over batch and agents, plus the share diverged."""
     out = {f"final/{k}": float(v.double().mean()) for k, v in rollout.metrics.items()}
@@ -152,7 +159,9 @@ def run_logger(cfg: DictConfig, out_dir: Path, experiment: Experiment):
     """The ``logger`` group's logger (``_partial_``), given this run's folder, basis and end time."""
     s = experiment.settings
     make = build_logger(cfg)
-    return make(log_dir=out_dir / "tensorboard", basis=critic_basis(experiment), t_final=s.num_steps * s.dt)
+    # the events in the run folder itself: TensorBoard names a run by the folder its events are in, so a sweep's
+    # runs are its jobs' folders (``seed=1,learning.alpha=3``), not ``…/tensorboard``
+    return make(log_dir=out_dir, basis=critic_basis(experiment), t_final=s.num_steps * s.dt)
 
 
 def _resume_point(resume: str | None, experiment: Experiment) -> tuple[RunState | None, dict | None, dict | None]:
@@ -336,14 +345,16 @@ def _report(cfg: DictConfig, out_dir: Path, experiment: Experiment, rollout: Rol
     critic = experiment.field.critic
     basis = critic_basis(experiment)
     if images is None:
-        images = draw_run(read_trajectory(out_dir), basis)
+        images = draw_run(read_trajectory(out_dir), basis, plot_units(experiment))
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
     for name, drawn in images.items():  # the PNG for the folder and TensorBoard, the PDF for a paper
         write_atomic(fig_dir / f"{name}.png", lambda tmp, data=drawn.png: tmp.write_bytes(data))
         write_atomic(fig_dir / f"{name}.pdf", lambda tmp, data=drawn.pdf: tmp.write_bytes(data))
     logger.figures(images, experiment.settings.num_steps * experiment.settings.dt)
-    logger.hparams(parse_overrides(overrides or []), final_metrics(rollout))
+    # HPARAMS: the overrides that change the numbers (not progress=false, logger=…: summary.HIDDEN)
+    hparams = {k: v for k, v in parse_overrides(overrides or []).items() if k.lstrip("+~") not in HIDDEN}
+    logger.hparams(hparams, final_metrics(rollout))
     logger.close()
 
     system = experiment.field.system
