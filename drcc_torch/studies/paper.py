@@ -299,7 +299,7 @@ def run_sweep(plan: Plan, sweep_dir: Path) -> list[dict]:
         f"hydra.sweep.dir={sweep_dir.resolve()}", f"init.weights={','.join([*plan.sweep_weights, reported])}",
         f"learning.alpha={','.join(plan.sweep_alphas)}", f"batch.size={plan.sweep_batch}", "init.state=[-1,1]",
         f"seed={','.join(plan.sweep_seeds)}", "logger=none", "progress=false", f"sim.t_final={plan.sweep_t_final}",
-        f"metrics.settle_time={plan.settle}",
+        f"metrics.settle_time={plan.settle}", "overwrite=true",  # a study run again writes over its sweep
     ]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     rows = collect(sweep_dir)
@@ -346,9 +346,9 @@ def draw_sensitivity(table: dict[tuple[str, str], tuple[float, float, float]], l
         axis.set_xticks(xs, labels, rotation=30)
         axis.set_xlabel("initial weights")
         axis.set_title(title)
-        axis.grid(alpha=0.3)
-        axis.legend()
-    fig.tight_layout()
+        axis.grid(alpha=0.3, axis="y")
+    fig.tight_layout(rect=(0, 0, 1, 0.9))
+    fig.legend(*ax[0].get_legend_handles_labels(), loc="upper center", ncol=len(alphas), frameon=False)  # above the bars
     figures.save(fig, "sensitivity")
 
 

@@ -5,53 +5,56 @@ hydra:
     dir: /work/main/reports/paper/sweep
     subdir: ${hydra.job.override_dirname}
   launcher:
-    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
-    n_jobs: 2
-    backend: null
-    prefer: processes
-    require: null
-    verbose: 0
-    timeout: null
-    pre_dispatch: 2*n_jobs
-    batch_size: auto
-    temp_folder: null
-    max_nbytes: null
-    mmap_mode: r
+    _target_: hydra_plugins.drcc_torch_launcher.batched_launcher.BatchedLauncher
+    groups_on: null
+    _recursive_: false
   sweeper:
     _target_: hydra._internal.core_plugins.basic_sweeper.BasicSweeper
     max_batch_size: null
     params: null
   help:
-    app_name: ${hydra.job.name}
-    header: '${hydra.help.app_name} is powered by Hydra.
+    app_name: drcc-train
+    header: 'drcc-train: learn distributed robust consensus controllers for nonlinear
+      multi-agent systems by online
+
+      adaptive dynamic programming (the critics learn while the plant runs), and write
+      results.json,
+
+      trajectory.npz, checkpoint.pt, figures and TensorBoard events to the run''s
+      folder. The default is the
+
+      paper''s experiment: three single-link arms on the paper''s graph following
+      the leader (31), 20 s.
 
       '
-    footer: 'Powered by Hydra (https://hydra.cc)
+    footer: 'Docs: README.md (configuration, sweeps, resume), docs/learning.md (which
+      law and formulation when),
 
-      Use --hydra-help to view Hydra specific help
-
-      '
-    template: '${hydra.help.header}
-
-      == Configuration groups ==
-
-      Compose your configuration from those groups (group=option)
-
-
-      $APP_CONFIG_GROUPS
-
-
-      == Config ==
-
-      Override anything in the config (foo.bar=value)
-
-
-      $CONFIG
-
-
-      ${hydra.help.footer}
+      docs/custom_critic.md (your own nn.Module as the critic). Hydra''s own flags:
+      --hydra-help.
 
       '
+    template: "${hydra.help.header}\n== Config groups ==\n  experiment   presets:\
+      \ the paper's experiment (default), its feedforward formulations, a known optimum\n\
+      \  system       the followers' dynamics\n  topology     the communication graph\
+      \ and pinning gains\n  leader       the leader's trajectory (31), or an exosystem\
+      \ the followers may estimate\n  uncertainty  the matched uncertainty Pi_i and\
+      \ its bound\n  critic       the value-function approximator; module: any nn.Module\
+      \ (critic.net._target_)\n  cost         the utility (7) and the formulation\
+      \ (discount, feedforward, coupling gain)\n  learning     the critic's learning\
+      \ law: (23), least squares, Bellman-error extrapolation, Adam\n  excitation\
+      \   a probing signal added to the control\n  integrator   the fixed-step scheme\n\
+      \  logger       TensorBoard or none\n\nOptions (group=option):\n$APP_CONFIG_GROUPS\n\
+      \n== Examples ==\n  python scripts/train.py                                \
+      \        # the paper's experiment, with plots\n  python scripts/train.py experiment=vl2010\
+      \ learning=extrapolation excitation=none   # a known optimum\n  python scripts/train.py\
+      \ critic=module critic.net._target_=my_nets.Net            # your own nn.Module\n\
+      \  python scripts/train.py -m hydra/launcher=batched init.state=[-1,1] seed=0,1,2\
+      \ learning.alpha=0.3,1\n  python scripts/train.py resume=outputs/DATE/TIME sim.t_final=60\
+      \               # continue a run\n\nAny key can be overridden (sim.t_final=30,\
+      \ batch.size=64, device=cuda); `--cfg job` prints the whole\nresolved config.\
+      \ Tab completion: eval \"$$(python scripts/train.py -sc install=bash)\".\n\n\
+      ${hydra.help.footer}\n"
   hydra_help:
     template: 'Hydra (${hydra.runtime.version})
 
@@ -123,8 +126,7 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
-    - hydra/launcher=joblib
-    - hydra.launcher.n_jobs=2
+    - hydra/launcher=batched
     - hydra.sweep.dir=/work/main/reports/paper/sweep
     - hydra.mode=MULTIRUN
     task:
@@ -137,6 +139,7 @@ hydra:
     - progress=false
     - sim.t_final=15.0
     - metrics.settle_time=10.0
+    - overwrite=true
   job:
     name: train
     chdir: false
@@ -194,9 +197,9 @@ hydra:
       hydra/job_logging: default
       hydra/hydra_logging: default
       hydra/hydra_help: default
-      hydra/help: default
+      hydra/help: drcc
       hydra/sweeper: basic
-      hydra/launcher: joblib
+      hydra/launcher: batched
       hydra/output: default
   verbose: false
 system:
@@ -238,6 +241,7 @@ cost:
   R_neighbor: 0.05
   discount: 0.0
   feedforward: none
+  observer_gain: 5.0
   coupling_gain: 1.0
   state_dim: ???
   input_dim: ???
@@ -260,7 +264,7 @@ device: cpu
 torch_threads: 1
 progress: false
 resume: null
-overwrite: false
+overwrite: true
 trust: []
 checkpoint:
   every: 10.0
@@ -271,7 +275,7 @@ sim:
   dt: 0.005
   log_every: 10
   divergence_bound: 1000000.0
-  compile: false
+  compile: auto
   dtype: float64
   sparse: auto
 metrics:
