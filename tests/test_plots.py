@@ -49,6 +49,7 @@ def test_run_figures_are_named_by_content_with_units_and_the_bound():
     figs = plots.run_figures(_trajectory(), units=(arm.state_units, arm.input_units))
     assert list(figs) == list(plots.RUN_FIGURES) and "tracking_error_uncertainty" in figs
     assert not any("Fig." in f._suptitle.get_text() for f in figs.values())
+    assert all(sum(ax.get_legend() is not None for ax in f.axes) == 1 for f in figs.values())  # one legend each
     assert [ax.get_ylabel() for ax in figs["tracking"].axes] == ["$x_{i,1}$ [rad]", "$x_{i,2}$ [rad/s]"]
     assert figs["control_inputs"].axes[0].get_ylabel() == "$u_i$ [N·m]"
     panel = figs["tracking_error_uncertainty"].axes[1]
@@ -61,6 +62,9 @@ def test_run_figures_are_named_by_content_with_units_and_the_bound():
     panel = plots.run_figures(old)["tracking_error_uncertainty"].axes[1]
     assert all(line.get_linestyle() == "-" for line in panel.get_lines())
     assert plots.run_figures(old)["tracking"].axes[0].get_ylabel() == "$x_{i,1}$"  # no units given: none shown
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
 
 
 def test_the_bound_is_recorded():
@@ -70,3 +74,23 @@ def test_the_bound_is_recorded():
     expected = 5.0 * np.linalg.norm(rollout.x.numpy(), axis=-1)
     np.testing.assert_allclose(rollout.bound.numpy(), expected, rtol=1e-12)
     assert rollout.bound.shape == rollout.uncertainty.shape
+
+
+def test_one_style_for_every_figure(tmp_path):
+    """workflow/style.py: a run's figures and the reports' are drawn in the same matplotlib style, which does not
+    leak into the caller's; a report's figure is saved as PNG at 200 dpi and as PDF with TrueType text."""
+    import matplotlib.pyplot as plt
+    from PIL import Image
+
+    from drcc_torch.workflow import style
+
+    before = dict(plt.rcParams)
+    with style.styled():
+        fig = plots.fig_tracking(np.linspace(0, 1, 5), np.zeros((5, 2, 2)), np.zeros((5, 2)))
+        assert fig.axes[0].xaxis.get_gridlines()[0].get_visible() and plt.rcParams["pdf.fonttype"] == 42
+        name = style.save_figure(fig, tmp_path, "f")
+    assert dict(plt.rcParams) == before
+    assert name == "f.png" and (tmp_path / "f.pdf").read_bytes().startswith(b"%PDF")
+    with Image.open(tmp_path / "f.png") as im:
+        assert round(im.info["dpi"][0]) == style.REPORT_DPI == 200
+    assert b"/FontFile2" in (tmp_path / "f.pdf").read_bytes()  # TrueType (Type 42), not Type 3 glyphs

@@ -36,6 +36,7 @@ from drcc_torch.studies.analysis import (  # noqa: E402
 from drcc_torch.workflow.plots import (  # noqa: E402
     fig_consensus, fig_control, fig_tracking, fig_uncertainty_tracking, fig_weights,
 )
+from drcc_torch.workflow.style import save_figure, styled  # noqa: E402
 from drcc_torch.workflow.summary import collect, write_csv  # noqa: E402
 from drcc_torch.workflow.train import frozen_rollout, plot_units  # noqa: E402
 
@@ -82,23 +83,16 @@ QUICK = Plan(quick=True, t_final=4.0, settle=2.0, robust_t_final=3.0, robust_bat
              sweep_alphas=("1",), sweep_seeds=("0",), sweep_batch=2, sweep_t_final=4.0)
 
 
-#: the report's figures: PNG (what REPORT.md shows) at this resolution, and each also as a PDF for a paper
-REPORT_DPI = 200
-
-
 class Figures:
-    """The study's figures, saved into ``out`` (PNG at :data:`REPORT_DPI` and PDF) and listed by the report in
-    the order drawn."""
+    """The study's figures, saved into ``out`` (:func:`~drcc_torch.workflow.style.save_figure`: PNG at 200 dpi and
+    PDF) and listed by the report in the order drawn."""
 
     def __init__(self, out: Path) -> None:
         self.out = out
         self.names: list[str] = []
 
     def save(self, fig: Figure, name: str) -> None:
-        fig.savefig(self.out / f"{name}.png", dpi=REPORT_DPI)
-        fig.savefig(self.out / f"{name}.pdf", metadata={"CreationDate": None})
-        plt.close(fig)
-        self.names.append(f"{name}.png")
+        self.names.append(save_figure(fig, self.out, name))
 
 
 @dataclass
@@ -600,14 +594,15 @@ def main(argv: list[str] | None = None) -> None:
     plan = QUICK if args.quick else Plan()
     figures = Figures(args.out)
     runs = run_paper(plan)
-    draw_paper_figures(runs, figures)
-    md = header(plan, args.out)
-    md += claims_section(runs, plan)
-    md += errata_section(runs, plan)
-    md += sensitivity_section(plan, args.out, figures)
-    md += robustness_section(runs, plan, figures)
-    md += theorem1_section(runs, plan, figures)
-    md += learning_section(runs, plan, figures)
+    with styled():  # every figure of the report in the project's style (workflow/style.py)
+        draw_paper_figures(runs, figures)
+        md = header(plan, args.out)
+        md += claims_section(runs, plan)
+        md += errata_section(runs, plan)
+        md += sensitivity_section(plan, args.out, figures)
+        md += robustness_section(runs, plan, figures)
+        md += theorem1_section(runs, plan, figures)
+        md += learning_section(runs, plan, figures)
     md += figures_section(figures, time.perf_counter() - start)
     (args.out / "REPORT.md").write_text("\n".join(md))
     print("\n".join(md))

@@ -16,9 +16,10 @@ import numpy as np  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from drcc_torch.workflow.style import FIG_DPI, styled  # noqa: E402
+
 __all__ = ["run_figures", "RUN_FIGURES", "render", "draw_run", "draw_runs", "Drawn", "FIG_DPI", "PARALLEL_FROM"]
 
-FIG_DPI = 110  # a run's figures, as PNG and in TensorBoard
 #: :func:`draw_runs` draws in worker processes from this many runs on (each worker starts in about 2 s)
 PARALLEL_FROM = 4
 
@@ -55,7 +56,6 @@ def _per_component(t, values, ylabel, title, reference=None) -> Figure:
         if reference is not None:
             ax.plot(t, reference[:, j], "k--", lw=1.5, label="leader")
         ax.set_ylabel(ylabel(j, k))
-        ax.grid(alpha=0.3)
     axes[0, 0].legend(loc="upper right", fontsize=8, ncol=4)
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle(title)
@@ -107,7 +107,6 @@ def fig_weights(t, params, basis: Sequence[str] | None = None, title="Critic wei
         for k in range(min(p, 12)):
             ax.plot(t, params[:, i, k], lw=1.2, label=names[k])
         ax.set_ylabel(f"$\\hat W_{{{i + 1}c}}$")
-        ax.grid(alpha=0.3)
     axes[0, 0].legend(loc="upper right", fontsize=7, ncol=min(p, 6))  # the same weights in every panel: one legend
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle(title)
@@ -123,18 +122,18 @@ def fig_uncertainty_tracking(t, x, x0, uncertainty, bound=None, title="Tracking 
     _agents(ax1, t, err, "follower")
     ax1.set_yscale("log")
     ax1.set_ylabel("$\\|x_i - x_0\\|$")
-    ax1.grid(alpha=0.3, which="both")
-    ax1.legend(loc="upper right", fontsize=8, ncol=3)
-    _agents(ax2, t, uncertainty, "$\\|\\Pi_i\\|$, follower")
+    ax1.grid(True, which="both")
+    _agents(ax2, t, uncertainty, "follower")
+    handles, labels = ax1.get_legend_handles_labels()
     if bound is not None and np.isfinite(bound).any():
         colors = [line.get_color() for line in ax2.get_lines()]
         for i in range(bound.shape[1]):
-            ax2.plot(t, bound[:, i], "--", lw=1.0, color=colors[i % len(colors)],
-                     label="bound $\\bar\\Pi_i(x_i)$" if i == 0 else None)
-        ax2.legend(loc="upper right", fontsize=7, ncol=2)
+            ax2.plot(t, bound[:, i], "--", lw=1.0, color=colors[i % len(colors)])
+        handles.append(plt.Line2D([], [], color="0.3", ls="--", lw=1.0))
+        labels.append("bound $\\bar\\Pi_i(x_i)$ (below)")
+    ax1.legend(handles, labels, loc="upper right", fontsize=8, ncol=4)  # one legend: the followers' colours
     ax2.set_ylabel("$\\|\\Pi_i(x_i)\\|$ and $\\bar\\Pi_i(x_i)$")
     ax2.set_xlabel("t [s]")
-    ax2.grid(alpha=0.3)
     fig.suptitle(title)
     _layout(fig)
     return fig
@@ -196,11 +195,12 @@ def _pdf(fig: Figure) -> bytes:
 def draw_run(traj: dict, basis: Sequence[str] | None = None, units: tuple = (None, None)) -> dict[str, Drawn]:
     """A run's five figures (its batch element 0), each drawn once as pixels and once as a PDF; the figures
     are closed. A plain function of arrays, so sweeps can draw jobs in parallel (:func:`draw_runs`)."""
-    figures = run_figures(traj, batch=0, basis=basis, units=units)
     drawn = {}
-    for name, fig in figures.items():
-        rgba = render(fig)
-        drawn[name] = Drawn(_png(rgba), rgba.shape[:2], _pdf(fig))
+    with styled():
+        figures = run_figures(traj, batch=0, basis=basis, units=units)
+        for name, fig in figures.items():
+            rgba = render(fig)
+            drawn[name] = Drawn(_png(rgba), rgba.shape[:2], _pdf(fig))
     for fig in figures.values():
         plt.close(fig)
     return drawn

@@ -17,12 +17,11 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from drcc_torch.workflow.groups import group_rows  # noqa: E402
 from drcc_torch.workflow.io import RunFolderError, read_trajectory, write_atomic  # noqa: E402
+from drcc_torch.workflow.style import save_figure, styled  # noqa: E402
 from drcc_torch.workflow.summary import COLUMNS, override_values  # noqa: E402
 
 __all__ = ["write_report", "tracking_overlay", "metrics_against", "swept_keys", "worst_tracking_error"]
 
-#: the report's figures' resolution (PNG; each also as PDF)
-REPORT_DPI = 200
 #: an overlay names every job in its legend up to this many jobs
 LEGEND_UP_TO = 12
 
@@ -54,7 +53,7 @@ def tracking_overlay(curves: dict[str, tuple[np.ndarray, np.ndarray]]) -> Figure
     ax.set_xlabel("t [s]")
     ax.set_ylabel("worst follower's $\\|x_i - x_0\\|$ (batch mean)")
     ax.set_title("Tracking error of every job")
-    ax.grid(alpha=0.3, which="both")
+    ax.grid(True, which="both")
     if 0 < len(curves) <= LEGEND_UP_TO:
         ax.legend(fontsize=6, loc="upper right")
     fig.tight_layout()
@@ -93,18 +92,10 @@ def metrics_against(rows: Sequence[dict], key: str) -> Figure:
             ax.set_yscale("log")
         ax.set_title(column, fontsize=9)
         ax.set_xlabel(key, fontsize=8)
-        ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=7)
     fig.suptitle(f"Final metrics against {key} (points: jobs, mean over batch elements and agents)")
     fig.tight_layout()
     return fig
-
-
-def _save(fig: Figure, folder: Path, name: str) -> str:
-    write_atomic(folder / f"{name}.png", lambda tmp: fig.savefig(tmp, format="png", dpi=REPORT_DPI))
-    write_atomic(folder / f"{name}.pdf", lambda tmp: fig.savefig(tmp, format="pdf", metadata={"CreationDate": None}))
-    plt.close(fig)
-    return f"{name}.png"
 
 
 def _cell(v: object) -> str:
@@ -141,11 +132,12 @@ def write_report(sweep_dir: str | Path, rows: Sequence[dict], group_by: Sequence
         except RunFolderError:
             continue
     md += ["", "## Figures", ""]
-    if curves:
-        md += [f"![tracking error of every job]({_save(tracking_overlay(curves), root, 'summary_tracking')})", ""]
-    for key in swept_keys(rows):
-        name = "summary_vs_" + "".join(ch if ch.isalnum() else "_" for ch in key)
-        md += [f"![final metrics against {key}]({_save(metrics_against(rows, key), root, name)})", ""]
+    with styled():
+        if curves:
+            md += [f"![tracking error of every job]({save_figure(tracking_overlay(curves), root, 'summary_tracking')})", ""]
+        for key in swept_keys(rows):
+            name = "summary_vs_" + "".join(ch if ch.isalnum() else "_" for ch in key)
+            md += [f"![final metrics against {key}]({save_figure(metrics_against(rows, key), root, name)})", ""]
     path = root / "summary.md"
     write_atomic(path, lambda tmp: tmp.write_text("\n".join(md) + "\n"))
     return path
