@@ -121,7 +121,7 @@ class Experiment:
         With ``settings.frozen_ablation`` (and a law that learns), every batch element runs a second time
         in the same batch with its critic frozen at its initial parameters; the result's ``frozen`` holds
         those runs — as a second run instead where a component's per-element constants cannot be repeated
-        for the doubled batch (it has no ``tile_batch``: :meth:`ClosedLoop.tiled`) — (``start`` then has ``2B`` elements: a checkpoint of such a run, learned half first; a
+        for the doubled batch (undeclared per-element constants: :meth:`ClosedLoop.tiled`) — (``start`` then has ``2B`` elements: a checkpoint of such a run, learned half first; a
         ``start`` of ``B`` elements continues without the ablation). ``on_log`` sees the learned half; ``history``: the
         checkpoint's ``Rollout.history`` when ``start`` continues a run (of ``start``'s batch size).
         ``control`` and ``on_snapshot``: :func:`~drcc_torch.sim.rollout.simulate`'s (snapshots are not taken
@@ -143,7 +143,7 @@ class Experiment:
             snap = None if on_snapshot is None else (lambda r: on_snapshot(r.split(B)))
             return simulate(field_, start, self.integrator, self.settings, on_log=log, history=history,
                             control=control, on_snapshot=snap).split(B)
-        # a component's per-element constants do not stretch to the doubled batch (no tile_batch): two runs
+        # a component's per-element constants do not stretch to the doubled batch (not declared): two runs
         halves = [take(start, part) for part in (slice(0, B), slice(B, 2 * B))]
         hist = [take(history, part) for part in (slice(0, B), slice(B, 2 * B))]
         stop_only = None if control is None else (lambda k, t: "stop" if control(k, t) == "stop" else None)
