@@ -51,6 +51,12 @@ class SimSettings:
         return max(1, int(round(self.t_final / self.dt)))
 
 
+def _ordinary(v: object) -> object:
+    """A tensor made under ``torch.inference_mode`` copied to an ordinary one (which takes in-place updates and
+    autograd afterwards); anything else as it is. Call it outside inference mode."""
+    return v.clone() if torch.is_tensor(v) and v.is_inference() else v
+
+
 @dataclass
 class Rollout:
     """The result of one run. Trajectory tensors have the time axis first: ``(T, B, ...)``."""
@@ -193,7 +199,8 @@ def simulate(
         settled_window = end * dt >= settings.settle_time - 1e-12
         if settled_window:
             s = s._replace(track_max=torch.maximum(s.track_max, track))
-        final = s.public()
+        with torch.inference_mode(False):  # results that outlive the loop: ordinary tensors (see `grad_free` below)
+            final = s.public().map(_ordinary)
         settled = cost_settle
         if end <= settle_step:  # the run ends before metrics.settle_time: no running cost yet
             settled = final.y[3][..., 2]
@@ -217,11 +224,15 @@ def simulate(
             "weight_travel": torch.linalg.vector_norm(final.y[1] - origin, dim=-1),  # ‖θ_i(T) − θ_i(0)‖
             **diagnose.metrics(),
         }
+        with torch.inference_mode(False):
+            metrics = {k: _ordinary(v) for k, v in metrics.items()}
+            history = {k: _ordinary(v) for k, v in {"origin": origin.clone(), "cost_settle": settled.clone(),
+                                                    **diagnose.history()}.items()}
         return Rollout(
             **trajectory,
             final=final,
             metrics=metrics,
-            history={"origin": origin.clone(), "cost_settle": settled.clone(), **diagnose.history()},
+            history=history,
             stats={
                 "steps": end - k0,
                 "evaluations": (end - k0) * integrator.stages + 1,
@@ -232,7 +243,12 @@ def simulate(
             },
         )
 
-    with torch.no_grad():
+    # an eager run whose derivatives are all analytic (a linear-in-parameter critic's regressor, the default) needs
+    # no autograd at all: inference mode spares every operation the version counters and autograd bookkeeping
+    # that no_grad still keeps (the default paper run: 11.6-11.9 s against 13.1-14.3 s); runs with the autograd
+    # regressor (network critics, critic=module) and compiled runs keep no_grad
+    grad_free = not compile_ and field_.regressor == "analytic"
+    with torch.inference_mode() if grad_free else torch.no_grad():
         s = start.internal()
         while s.step < steps:
             k = s.step
