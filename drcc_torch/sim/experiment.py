@@ -108,6 +108,13 @@ class Experiment:
             law.init_gain(params) if law.learns and not law.discrete else (),
         )
 
+    def start_state(self) -> RunState:
+        """The public :class:`~drcc_torch.sim.state.RunState` at step 0: :meth:`initial_state` with a discrete
+        law's own state (Adam's moments) and the safeguard counts where the law has safeguards."""
+        law = self.field.learning
+        y0 = self.initial_state()
+        return RunState.initial(y0, law.init_state(y0[1]) if law.discrete else (), law.safeguarded)
+
     def run(
         self,
         on_log: Callable[[int, float, tuple[torch.Tensor, ...], Signals], None] | None = None,
@@ -128,8 +135,7 @@ class Experiment:
         where the ablation runs as a second run; a stop ends both at the same time)."""
         B, law = self.batch_size, self.field.learning
         if start is None:
-            y0 = self.initial_state()
-            start = RunState.initial(y0, law.init_state(y0[1]) if law.discrete else (), law.safeguarded)
+            start = self.start_state()
             if self.settings.frozen_ablation and law.learns:
                 start = start.cat(start)
         if start.batch_size == B:

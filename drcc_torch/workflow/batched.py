@@ -51,7 +51,7 @@ from drcc_torch.models.layout import flip
 from drcc_torch.models.per_element import NotStackable, side_by_side
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.sim.field import TILED
-from drcc_torch.sim.state import RunState, joint_public, take
+from drcc_torch.sim.state import joint_public, take
 from drcc_torch.workflow.compile_cache import config_without
 from drcc_torch.workflow.config import apply_runtime, build_experiment, read_settings
 from drcc_torch.workflow.io import write_run, write_status
@@ -71,10 +71,6 @@ log = logging.getLogger("drcc_torch.batched")
 #: per-element constants (:func:`per_element_keys`): they only change the initial conditions, held per element
 PER_ELEMENT = ("seed", "init.state", "init.weights", "batch.size")
 
-#: the config nodes of the components whose constants may differ per element
-COMPONENT_NODES = TILED
-
-
 class NotMergeable(Exception):
     """The jobs of a group cannot share one batched program (they then run one by one)."""
 
@@ -91,7 +87,7 @@ def per_element_keys(cfg: DictConfig) -> list[str]:
     """The config keys of the constants that ``cfg``'s components declare per element (each class's
     ``per_element``, :mod:`drcc_torch.models.per_element`): ``system.gravity``, ``cost.Q``, ``learning.alpha``, …"""
     keys = []
-    for node in COMPONENT_NODES:
+    for node in TILED:  # the config nodes of the components whose constants may differ per element
         target = OmegaConf.select(cfg, f"{node}._target_", default=None)
         if not isinstance(target, str):
             continue
@@ -146,9 +142,7 @@ def merge(experiments: Sequence[Experiment]) -> Experiment:
 
 def _rates(experiment: Experiment) -> tuple[torch.Tensor, ...]:
     """The field's rates and recorded signals at the initial state, batch first."""
-    law = experiment.field.learning
-    y0 = experiment.initial_state()
-    start = RunState.initial(y0, law.init_state(y0[1]) if law.discrete else ()).internal()
+    start = experiment.start_state().internal()
     with torch.no_grad():
         rates, signals = experiment.field(PROBE_TIME, start.y)
     public = joint_public(rates)
@@ -258,15 +252,12 @@ class BatchedLauncher(Launcher):
         if not isinstance(loader.load_sweep_config, _Compositions):
             loader.load_sweep_config = _Compositions(loader.load_sweep_config)
 
-    def _job_config(self, overrides: Sequence[str], index: int) -> DictConfig:
+    def _job(self, index: int, overrides: Sequence[str]) -> _Job:
+        """Job ``index`` composed (``hydra.job.id`` and ``num`` its index, as the basic launcher sets them)."""
         cfg = self.hydra_context.config_loader.load_sweep_config(self.config, list(overrides))
         with open_dict(cfg):
             cfg.hydra.job.id = index
             cfg.hydra.job.num = index
-        return cfg
-
-    def _job(self, index: int, overrides: Sequence[str]) -> _Job:
-        cfg = self._job_config(overrides, index)
         return _Job(index, list(overrides), cfg, _task_config(cfg))
 
     def _run_job(self, job: _Job, task_function: TaskFunction) -> JobReturn:

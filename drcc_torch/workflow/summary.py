@@ -37,7 +37,7 @@ from omegaconf import OmegaConf
 
 from drcc_torch.workflow.io import write_atomic
 
-__all__ = ["collect", "write_csv", "format_table", "problems", "override_values", "STATUSES", "GROUPS"]
+__all__ = ["collect", "write_csv", "format_table", "problems", "override_values", "swept_keys", "STATUSES", "GROUPS"]
 
 HIDDEN = {"progress", "logger", "torch_threads"}  # overrides that do not change the numbers
 COLUMNS = (
@@ -231,9 +231,8 @@ def keys_without_effect(sweep_dir: str | Path, rows: list[dict]) -> list[str]:
             continue
         kv = override_values(r["overrides"])
         parsed.append((kv, json.dumps([res.get(k) for k in ("critic_params", "metrics", "diverged")], sort_keys=True)))
-    swept = sorted({k for kv, _ in parsed for k in kv if len({p[0].get(k) for p in parsed}) > 1})
     quiet = []
-    for key in swept:
+    for key in swept_keys(rows):
         groups: dict[tuple, dict] = {}
         for kv, res in parsed:
             rest = tuple(sorted((a, b) for a, b in kv.items() if a != key))
@@ -242,6 +241,13 @@ def keys_without_effect(sweep_dir: str | Path, rows: list[dict]) -> list[str]:
         if compared and all(len(set(g.values())) == 1 for g in compared):
             quiet.append(key)
     return quiet
+
+
+def swept_keys(rows: list[dict]) -> list[str]:
+    """The override keys whose values differ between the complete jobs (a key a job lacks counting as one more
+    value), sorted."""
+    values = [override_values(r["overrides"]) for r in rows if r.get("status") == "complete"]
+    return sorted({k for kv in values for k in kv if len({other.get(k) for other in values}) > 1})
 
 
 def no_effect_warning(key: str) -> str:

@@ -18,22 +18,12 @@ from matplotlib.figure import Figure  # noqa: E402
 from drcc_torch.workflow.groups import group_rows  # noqa: E402
 from drcc_torch.workflow.io import RunFolderError, read_trajectory, write_atomic  # noqa: E402
 from drcc_torch.workflow.style import save_figure, styled  # noqa: E402
-from drcc_torch.workflow.summary import COLUMNS, override_values  # noqa: E402
+from drcc_torch.workflow.summary import COLUMNS, override_values, swept_keys  # noqa: E402
 
-__all__ = ["write_report", "tracking_overlay", "metrics_against", "swept_keys", "worst_tracking_error"]
+__all__ = ["write_report", "tracking_overlay", "metrics_against", "worst_tracking_error"]
 
 #: an overlay names every job in its legend up to this many jobs
 LEGEND_UP_TO = 12
-
-
-def swept_keys(rows: Sequence[dict]) -> list[str]:
-    """The override keys whose values differ between the complete jobs, in first-seen order."""
-    values: dict[str, set] = {}
-    for row in rows:
-        if row.get("status") == "complete":
-            for k, v in override_values(row["overrides"]).items():
-                values.setdefault(k, set()).add(v)
-    return [k for k, v in values.items() if len(v) > 1]
 
 
 def worst_tracking_error(traj: dict) -> tuple[np.ndarray, np.ndarray]:
