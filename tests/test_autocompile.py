@@ -1,11 +1,9 @@
-"""``sim.compile=auto``: the cost model's arithmetic, the operation count, the cache marker's key, the choice a
-run makes and records."""
+"""``sim.compile=auto``: the cost model's arithmetic, the operation count, the compiled package's name, the
+choice a run makes and records."""
 
 from __future__ import annotations
 
 import logging
-import os
-
 import pytest
 import torch
 
@@ -13,22 +11,23 @@ from conftest import make_cfg
 from drcc_torch.sim import autocompile as ac
 from drcc_torch.sim.state import RunState
 from drcc_torch.sim.stepper import Stepper
-from drcc_torch.workflow.compile_cache import graph_key, marker_path
+from drcc_torch.sim.packaged import package_path
+from drcc_torch.sim.rollout import segment_package
 from drcc_torch.workflow.config import build_experiment
 
 
 def test_the_cost_model_by_hand():
     """The paper run's numbers written out: 538 operations, 6000 steps, B = 2."""
     eager = 6000 * 538 * (4.5e-6 + 2 * 3e-9)
-    cold = 10.0 + 538 * 0.05 + 6000 * (4e-5 + 538 * 2 * 5e-10)
-    warm = 2.0 + 538 * 0.008 + 6000 * (4e-5 + 538 * 2 * 5e-10)
+    cold = 16.0 + 538 * 0.05 + 6000 * (2.5e-5 + 538 * 2 * 5e-10)
+    warm = 0.3 + 6000 * (2.5e-5 + 538 * 2 * 5e-10)
     c = ac.choose(538, 6000, 2, warm=False)
     assert c.eager_s == pytest.approx(eager, rel=1e-12) and c.compiled_s == pytest.approx(cold, rel=1e-12)
-    assert not c.compile  # 36.9 s compiled against 14.6 s eager
+    assert not c.compile  # 43.1 s compiled against 14.6 s eager
     w = ac.choose(538, 6000, 2, warm=True)
-    assert w.compiled_s == pytest.approx(warm, rel=1e-12) and w.compile  # 6.5 s against 14.6 s
+    assert w.compiled_s == pytest.approx(warm, rel=1e-12) and w.compile  # 0.46 s against 14.6 s
     # a short run never pays, a long large batch does from a cold cache
-    assert not ac.choose(538, 100, 2, warm=True).compile
+    assert not ac.choose(538, 20, 2, warm=True).compile
     assert ac.choose(538, 20000, 1024, warm=False).compile
     assert "eager" in c.describe() and "cold cache" in c.describe() and "compiled" in w.describe()
 
@@ -55,40 +54,46 @@ def test_operation_count_is_a_property_of_the_config():
     assert more > a
 
 
-def test_marker_key_ignores_what_does_not_reach_the_graph():
-    base = make_cfg([])
-    assert graph_key(make_cfg(["seed=3", "sim.t_final=5", "init.state=[-1,1]", "progress=true"])) == graph_key(base)
-    for change in ("learning.alpha=2", "sim.dt=0.01", "batch.size=4", "critic=polynomial", "metrics.settle_time=5"):
-        assert graph_key(make_cfg([change])) != graph_key(base), change
-    assert marker_path(base).endswith(graph_key(base))
+def _package_name(overrides):
+    exp = build_experiment(make_cfg(["logger=none", "ablation.frozen=false", *overrides]))
+    return segment_package(exp.field, exp.start_state(), exp.integrator, exp.settings).name
+
+
+def test_package_name_ignores_what_does_not_reach_the_graph():
+    """Seeds, initial states and weights, the run's length and options enter the chunk as tensors or not at
+    all: one package serves them; a constant of the equations, the batch's shape or the critic do not share it."""
+    base = _package_name([])
+    same = ["seed=3", "sim.t_final=5", "init.state=[-1,1]", "progress=true", "init.weights=2", "logger=tensorboard"]
+    assert _package_name(same) == base
+    for change in ("learning.alpha=2", "sim.dt=0.01", "batch.size=4", "critic=polynomial", "system.damping=0.3",
+                   "sim.dtype=float32"):
+        assert _package_name([change]) != base, change
 
 
 def test_auto_runs_eagerly_where_compiling_does_not_pay_and_says_so(tmp_path, monkeypatch, caplog):
-    """A short run picks eager even with a warm marker; its stats say so, and the log gives the predictions."""
+    """A short run from a cold cache picks eager; its stats say so, and the log gives the predictions."""
     monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", str(tmp_path))
     exp = build_experiment(make_cfg(["logger=none", "sim.t_final=0.5"]))
-    assert exp.settings.compile == "auto" and exp.settings.compile_marker.startswith(str(tmp_path))
+    assert exp.settings.compile == "auto"
     with caplog.at_level(logging.INFO, logger="drcc_torch.sim"):
         r = exp.run()
     assert r.stats["compiled"] is False
     assert any("sim.compile=auto: eager" in m and "cold cache" in m for m in caplog.messages)
     eager = build_experiment(make_cfg(["logger=none", "sim.t_final=0.5", "sim.compile=false"])).run()
     torch.testing.assert_close(r.params, eager.params, rtol=0, atol=0)
-    assert build_experiment(make_cfg(["sim.compile=false"])).settings.compile_marker is None
+    assert not any(tmp_path.rglob("*.pt2"))  # nothing compiled, nothing written
 
 
-@pytest.mark.slow  # one compilation, about 40 s
-def test_a_compiled_run_leaves_the_marker_and_auto_then_compiles(tmp_path, monkeypatch, caplog):
-    """``sim.compile=true`` creates the marker of its config; a longer run of the same config then finds the
-    cache warm, compiles, and gives the eager numbers to 1e-10."""
+@pytest.mark.slow  # one compilation, about 35 s
+def test_a_compiled_run_leaves_its_package_and_auto_then_compiles(tmp_path, monkeypatch, caplog):
+    """``sim.compile=true`` writes its chunk's package under TORCHINDUCTOR_CACHE_DIR; a longer run of the same
+    config then finds it, compiles, and gives the eager numbers to 1e-10."""
     monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", str(tmp_path))
     common = ["logger=none", "ablation.frozen=false"]
-    first = build_experiment(make_cfg([*common, "sim.t_final=0.1", "sim.compile=true"]))
-    first.run()
-    marker = first.settings.compile_marker
-    assert os.path.exists(marker)
+    build_experiment(make_cfg([*common, "sim.t_final=0.1", "sim.compile=true"])).run()
+    name = _package_name([])
+    assert package_path(name).exists() and package_path(name).is_relative_to(tmp_path)
     long = build_experiment(make_cfg([*common, "sim.t_final=20"]))
-    assert long.settings.compile_marker == marker
     with caplog.at_level(logging.INFO, logger="drcc_torch.sim"):
         r = long.run()
     assert r.stats["compiled"] is True

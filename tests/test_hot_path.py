@@ -87,19 +87,19 @@ def test_compiled_equals_eager_on_vl2010_with_probing():
 _CACHED_RUN = """
 import json, sys
 import torch
-from torch._dynamo.utils import counters
 import drcc_torch
+from drcc_torch.sim.packaged import package_dir
 r = drcc_torch.compose(["sim.t_final=0.2", "sim.compile=true", "learning.alpha=" + sys.argv[1]]).run()
-print(json.dumps({"hit": counters["inductor"]["fxgraph_cache_hit"], "miss": counters["inductor"]["fxgraph_cache_miss"],
+print(json.dumps({"compiler": "torch._inductor" in sys.modules, "packages": len(list(package_dir().glob("*.pt2"))),
                   "params": r.params[-1].tolist()}))
 """
 
 
-@pytest.mark.slow  # two cold compilations in fresh processes, about 80 s
+@pytest.mark.slow  # two cold compilations in fresh processes, about 70 s
 def test_a_second_process_loads_the_compiled_chunk_and_a_changed_constant_misses(tmp_path):
-    """The ``while_loop`` chunk goes through torch's on-disk caches (stepper.cacheable_loops): the same run in a
-    new process is a cache hit with the same numbers; a learning rate changed inside the loop's body misses
-    and gives the eager run's numbers, not the cached graph's."""
+    """The compiled chunk is kept as a package (sim/packaged.py): the same run in a new process loads it
+    without importing the compiler, with the same numbers; a learning rate changed inside the loop's body
+    builds a second package and gives the eager run's numbers, not the first package's."""
     import json
     import os
     import subprocess
@@ -112,10 +112,10 @@ def test_a_second_process_loads_the_compiled_chunk_and_a_changed_constant_misses
         return json.loads(out.stdout.strip().splitlines()[-1])
 
     first, again, other = run("1.0"), run("1.0"), run("2.0")
-    assert (first["miss"], first["hit"]) == (1, 0)
-    assert (again["miss"], again["hit"]) == (0, 1)
+    assert first["compiler"] and first["packages"] == 1
+    assert not again["compiler"] and again["packages"] == 1
     assert again["params"] == first["params"]
-    assert (other["miss"], other["hit"]) == (1, 0)
+    assert other["compiler"] and other["packages"] == 2
     import drcc_torch
 
     eager = drcc_torch.compose(["sim.t_final=0.2", "learning.alpha=2.0"]).run()

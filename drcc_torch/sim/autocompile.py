@@ -7,13 +7,15 @@ measured on a 2-core x86 CPU with torch 2.13, float64 (the paper run: 526 operat
 
 - eager step: ``ops · (EAGER_OP_S + B · EAGER_ELEMENT_OP_S)`` (per-operation overhead, then the arithmetic);
 - compiled step: ``COMPILED_STEP_S + ops · B · COMPILED_ELEMENT_OP_S`` (one loop iteration of generated code);
-- compilation: ``COMPILE_BASE_S + ops · COMPILE_OP_S`` cold, ``WARM_BASE_S + ops · WARM_OP_S`` when torch's
-  on-disk caches hold the chunk (Dynamo still traces it; :func:`~drcc_torch.sim.stepper.cacheable_loops`).
+- compilation: ``COMPILE_BASE_S + ops · COMPILE_OP_S`` cold (exporting the chunk and building its package),
+  :data:`WARM_S` where the package is on disk (:mod:`~drcc_torch.sim.packaged`: loading it and checking its
+  first call against the eager step).
 
-Measured: the paper run (B = 2 with its ablation, 6000 steps) takes 14–19 s eager, 36–38 s compiled from a cold
-cache and 6–7 s from a warm one; the model predicts 14 s, 36 s and 6.5 s, so ``auto`` runs it eagerly until a
-compiled run of the same config has filled the cache, and compiled from then on. A chunk compiles only
-where it saves at least :data:`MARGIN` of the eager time, so a misprediction costs little either way.
+Measured: the paper run (B = 2 with its ablation, 6000 steps) takes 14–19 s eager, about 45 s compiled with the
+package to build and under 1 s with it on disk; the model predicts 14.5 s, 43 s and 0.5 s, so ``auto`` runs it
+eagerly until a compiled run of the same field and shapes has built the package, and compiled from then on.
+A chunk compiles only where it saves at least :data:`MARGIN` of the eager time, so a misprediction costs
+little either way.
 """
 
 from __future__ import annotations
@@ -24,14 +26,14 @@ import torch
 from torch.utils._python_dispatch import TorchDispatchMode
 
 __all__ = ["Choice", "choose", "count_ops", "EAGER_OP_S", "EAGER_ELEMENT_OP_S", "COMPILED_STEP_S",
-           "COMPILED_ELEMENT_OP_S", "COMPILE_BASE_S", "COMPILE_OP_S", "WARM_BASE_S", "WARM_OP_S", "MARGIN"]
+           "COMPILED_ELEMENT_OP_S", "COMPILE_BASE_S", "COMPILE_OP_S", "WARM_S", "MARGIN"]
 
 EAGER_OP_S = 4.5e-6  # per operation at small batch, Python included (measured 4.5 µs for the paper step)
 EAGER_ELEMENT_OP_S = 3e-9  # per operation and batch element (B = 1024: 6.4 µs per operation; B = 16384: 62)
-COMPILED_STEP_S = 4e-5  # one step of the compiled loop at B = 1 (37–75 µs measured)
+COMPILED_STEP_S = 2.5e-5  # one step of the compiled loop at B = 1 (22–24 µs measured)
 COMPILED_ELEMENT_OP_S = 5e-10  # B = 16384: 4.7 ms per compiled step
-COMPILE_BASE_S, COMPILE_OP_S = 10.0, 0.05  # cold: 36–38 s for the paper step
-WARM_BASE_S, WARM_OP_S = 2.0, 0.008  # the chunk in torch's caches: 5–7 s for the paper step
+COMPILE_BASE_S, COMPILE_OP_S = 16.0, 0.05  # cold: 43–44 s for the paper step (export and package build)
+WARM_S = 0.3  # the package on disk: loaded in 5 ms, its first call checked against 10 eager steps
 #: compile only where the compiled run is predicted to take at most this share of the eager one
 MARGIN = 0.75
 
@@ -74,8 +76,8 @@ class Choice:
 
 def choose(ops: int, steps: int, batch: int, warm: bool) -> Choice:
     """The choice for a run of ``steps`` steps of ``ops`` operations each over ``batch`` elements, ``warm``
-    when torch's caches hold its compiled chunk."""
+    when its compiled chunk's package is on disk."""
     eager = steps * ops * (EAGER_OP_S + batch * EAGER_ELEMENT_OP_S)
-    compile_s = (WARM_BASE_S + ops * WARM_OP_S) if warm else (COMPILE_BASE_S + ops * COMPILE_OP_S)
+    compile_s = WARM_S if warm else (COMPILE_BASE_S + ops * COMPILE_OP_S)
     compiled = compile_s + steps * (COMPILED_STEP_S + ops * batch * COMPILED_ELEMENT_OP_S)
     return Choice(compiled <= MARGIN * eager, ops, eager, compiled, warm)

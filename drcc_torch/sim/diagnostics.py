@@ -10,10 +10,26 @@ import torch
 from drcc_torch.models.layout import flip, join
 from drcc_torch.sim.field import ClosedLoop, Signals
 
-__all__ = ["Diagnostics", "GRAM_MAX"]
+__all__ = ["Diagnostics", "GRAM_MAX", "note"]
 
 #: the Gram matrices ``Φ_iΦ_iᵀ`` are summed while ``p²·N·B`` stays below this many entries (32 MB in float64)
 GRAM_MAX = 1 << 22
+
+
+def note(field: ClosedLoop, t: float | torch.Tensor, y: tuple, sig: Signals, gram: torch.Tensor | None,
+         min_eig: torch.Tensor | None, weight: float | torch.Tensor = 1.0) -> None:
+    """The point ``(y, sig)`` (state-first) into the sums ``gram`` (``Σ Φ_iΦ_iᵀ``, ``(p, p, N, B)``) and ``min_eig``
+    (``(N, B)``), updated in place (``None``: not kept); ``weight`` 0 leaves them as they are. Eagerly, or inside
+    a compiled segment with a 0-d tensor ``weight`` (:meth:`~drcc_torch.sim.stepper.Stepper.segment`)."""
+    if gram is not None:
+        phi = sig.regressor
+        if phi is None:  # a frozen or discrete law's evaluation did not compute Φ
+            phi = field.regressor_at(t, y, field.regressor)
+        phi = join(phi, gram[0, 0])
+        gram.add_(phi.unsqueeze(1) * phi.unsqueeze(0) * weight)
+    if min_eig is not None:
+        low = torch.minimum(min_eig, field.critic.value_min_eig(y[1]))
+        min_eig.copy_(low if isinstance(weight, float) else torch.where(weight > 0, low, min_eig))
 
 
 class Diagnostics:
@@ -41,29 +57,23 @@ class Diagnostics:
             self.gram += flip(history["gram"]).to(like)
             self.count = int(history["gram_count"])
         if self.min_eig is not None and "min_eig" in history:
-            self.min_eig = flip(history["min_eig"]).to(like).clone()
+            self.min_eig = flip(history["min_eig"]).to(like).clone(memory_format=torch.contiguous_format)
 
     def history(self) -> dict[str, torch.Tensor]:
         """The accumulated sums, public (batch first), for a checkpoint: a continued run goes on from them."""
         out: dict[str, torch.Tensor] = {}
         if self.gram is not None:
-            out["gram"], out["gram_count"] = flip(self.gram).contiguous(), torch.tensor(self.count)
+            out["gram"], out["gram_count"] = flip(self.gram).clone(memory_format=torch.contiguous_format), torch.tensor(self.count)
         if self.min_eig is not None:
-            out["min_eig"] = flip(self.min_eig).contiguous()
+            out["min_eig"] = flip(self.min_eig).clone(memory_format=torch.contiguous_format)  # not a view: updated in place
         return out
 
     def __call__(self, t: float, y: tuple, sig: Signals, last: bool = False) -> None:
         """At a recorded point; ``last``: the run's final point, which the Gram sum leaves out (it is the
         first point of a run that continues this one: each point counted once)."""
+        note(self.field, t, y, sig, self.gram if not last else None, self.min_eig)
         if self.gram is not None and not last:
-            phi = sig.regressor
-            if phi is None:  # a frozen or discrete law's evaluation did not compute Φ
-                phi = self.field.regressor_at(t, y, self.field.regressor)
-            phi = join(phi, self.gram[0, 0])
-            self.gram += phi.unsqueeze(1) * phi.unsqueeze(0)
             self.count += 1
-        if self.min_eig is not None:
-            self.min_eig = torch.minimum(self.min_eig, self.field.critic.value_min_eig(y[1]))
 
     def metrics(self) -> dict[str, torch.Tensor]:
         """The diagnostics, public ``(B, N)``."""

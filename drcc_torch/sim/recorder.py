@@ -11,10 +11,10 @@ from collections.abc import Callable
 
 import torch
 
-from drcc_torch.models.layout import Vec, flip, join
+from drcc_torch.models.layout import flip, join
 from drcc_torch.sim.field import Signals
 
-__all__ = ["Recorder", "TRAJECTORY_KEYS", "ADDED_KEYS"]
+__all__ = ["Recorder", "TRAJECTORY_KEYS", "ADDED_KEYS", "ROWS", "put"]
 
 TRAJECTORY_KEYS = ("t", "x", "x0", "error", "u", "params", "residual", "uncertainty", "bound")
 #: keys that runs written by earlier versions lack (read as NaN): ``bound``, the uncertainty's bound Π̄_i(x_i)
@@ -23,46 +23,64 @@ ADDED_KEYS = ("bound",)
 OnLog = Callable[[int, float, tuple[torch.Tensor, ...], Signals], None]
 
 
-def _store(dst: torch.Tensor, v: Vec) -> None:
-    """The components of ``v`` into the rows of ``dst`` (numbers and broadcasting tensors alike)."""
-    if torch.is_tensor(v):
-        dst.copy_(v)
-        return
-    for row, c in zip(dst, v):
-        row.copy_(c) if torch.is_tensor(c) else row.fill_(c)
+#: the rows a recorded point writes: the trajectory's arrays less ``t``
+ROWS = TRAJECTORY_KEYS[1:]
+
+
+def put(rows: dict[str, torch.Tensor], i: int | torch.Tensor, y: tuple, sig: Signals) -> None:
+    """The point ``(y, sig)`` (state-first) into row ``i`` of each of ``rows`` (``(T, …)`` buffers), in place;
+    ``i`` a number eagerly or a 0-d tensor inside a compiled segment (:meth:`~drcc_torch.sim.stepper.Stepper.segment`)."""
+    index = (torch.as_tensor(i, device=rows["x"].device).view(1),)
+    values = {"x": y[0], "params": y[1], "error": sig.error, "u": sig.u, "x0": sig.x0, "residual": sig.residual,
+              "uncertainty": sig.uncertainty, "bound": sig.bound}
+    for name, v in values.items():
+        dst = rows[name]
+        row = v if torch.is_tensor(v) else join(v, dst[0, 0])
+        dst.index_put_(index, row.expand(dst.shape[1:]).unsqueeze(0))
 
 
 class Recorder:
     """``recorder(k, t, y, signals)`` at each recorded step (state-first ``y`` and signals).
 
     Args:
-        size: the number of points to record; shape: ``(B, N)``; dims: ``(n, m, p)``;
-        on_log: called at every point with ``(k, t, y, signals)`` in public layout (views of the buffers).
+        size: the number of points to record; shape: ``(B, N)``; dims: ``(n, m, p)``; like: a state tensor
+        (dtype, device); spare: rows past ``size`` that a segment may write into (:meth:`window`);
+        on_log: called at every point with ``(k, t, (x, θ), signals)`` in public layout (views of the buffers).
     """
 
     def __init__(self, size: int, shape: tuple[int, int], dims: tuple[int, int, int], like: torch.Tensor,
-                 on_log: OnLog | None = None) -> None:
+                 on_log: OnLog | None = None, spare: int = 0) -> None:
         (B, N), (n, m, p) = shape, dims
-        self.t = like.new_empty(size)
+        rows = size + spare
+        self.t = like.new_empty(rows)
         self.buffers = {
-            "x": like.new_empty(size, n, N, B), "x0": like.new_empty(size, n, B),
-            "error": like.new_empty(size, n, N, B), "u": like.new_empty(size, m, N, B),
-            "params": like.new_empty(size, p, N, B), "residual": like.new_empty(size, N, B),
-            "uncertainty": like.new_empty(size, N, B), "bound": like.new_empty(size, N, B),
+            "x": like.new_empty(rows, n, N, B), "x0": like.new_empty(rows, n, B),
+            "error": like.new_empty(rows, n, N, B), "u": like.new_empty(rows, m, N, B),
+            "params": like.new_empty(rows, p, N, B), "residual": like.new_empty(rows, N, B),
+            "uncertainty": like.new_empty(rows, N, B), "bound": like.new_empty(rows, N, B),
         }
         self.on_log = on_log
         self.count = 0
 
     def __call__(self, k: int, t: float, y: tuple, sig: Signals) -> None:
+        put(self.buffers, self.count, y, sig)
+        self.wrote(k, t)
+
+    def row_bytes(self) -> int:
+        """The memory one recorded point takes."""
+        return sum(b[0].numel() * b.element_size() for b in self.buffers.values())
+
+    def window(self, length: int) -> dict[str, torch.Tensor]:
+        """The next ``length`` rows of every buffer (views, the same shapes and strides at every call): where
+        a compiled segment writes its points, :meth:`wrote` then counting each."""
+        return {name: b[self.count: self.count + length] for name, b in self.buffers.items()}
+
+    def wrote(self, k: int, t: float) -> None:
+        """The row at :attr:`count` holds the point of step ``k`` (time ``t``): counted, and passed to ``on_log``."""
         i, b = self.count, self.buffers
         self.t[i] = t
-        for name, v in (("x", y[0]), ("params", y[1]), ("error", sig.error), ("u", sig.u), ("x0", sig.x0)):
-            _store(b[name][i], v)
-        b["residual"][i].copy_(sig.residual)
-        b["uncertainty"][i].copy_(sig.uncertainty)
-        b["bound"][i].copy_(sig.bound)
         if self.on_log is not None:
-            public_y = (flip(b["x"][i]), flip(b["params"][i]), flip(y[2]), flip(join(y[3])))
+            public_y = (flip(b["x"][i]), flip(b["params"][i]))
             public_sig = Signals(*(flip(b[name][i]) for name in ("x0", "error", "u", "residual", "uncertainty", "bound")))
             self.on_log(k, t, public_y, public_sig)
         self.count += 1

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -23,13 +22,42 @@ from drcc_torch.sim.autocompile import choose, count_ops
 from drcc_torch.sim.diagnostics import Diagnostics
 from drcc_torch.sim.field import ClosedLoop, Signals, tracking_error
 from drcc_torch.sim.integrators import Integrator
+from drcc_torch.sim.packaged import Packaged
 from drcc_torch.sim.recorder import TRAJECTORY_KEYS, Recorder
 from drcc_torch.sim.state import RunState, take
 from drcc_torch.sim.stepper import Stepper
 
-__all__ = ["Control", "Rollout", "SimSettings", "simulate", "TRAJECTORY_KEYS"]
+__all__ = ["Control", "Rollout", "SimSettings", "simulate", "segment_rows", "segment_package", "TRAJECTORY_KEYS", "SEGMENT", "SEGMENT_S",
+           "SEGMENT_BYTES"]
 
 log = logging.getLogger("drcc_torch.sim")
+
+
+#: a compiled run's recorded points per compiled call at most: each call writes its points into the recorder's
+#: buffers and the diagnostics' sums in place, and ``on_log`` and ``control`` see them after the call, so a call
+#: spans at most about SEGMENT_S seconds (measured per call) and SEGMENT_BYTES of recorded rows
+SEGMENT, SEGMENT_S, SEGMENT_BYTES = 50, 0.5, 64 << 20
+
+
+def segment_rows(batch: int, agents: int, dims: tuple[int, int, int], element_size: int) -> int:
+    """How many recorded points one compiled call may write: :data:`SEGMENT`, fewer where their rows would take
+    more than :data:`SEGMENT_BYTES` (``dims``: ``(n, m, p)``, the rows of :class:`~drcc_torch.sim.recorder.Recorder`)."""
+    n, m, p = dims
+    row = element_size * batch * (n + agents * (2 * n + m + p + 3))
+    return max(1, min(SEGMENT, SEGMENT_BYTES // max(row, 1)))
+
+
+def segment_package(field_: ClosedLoop, start: RunState, integrator: Integrator, settings: "SimSettings") -> Packaged:
+    """The package a compiled run from ``start`` (public layout) runs its segments with; its ``on_disk`` says
+    whether it is built (``sim.compile=auto``'s warm cache). Made from small buffers of the run's shapes."""
+    x, p = start.y[0], start.y[1].shape[-1]
+    (B, N), dims = x.shape[:2], (field_.state_dim, field_.input_dim, p)
+    rows = segment_rows(B, N, dims, x.element_size())
+    window = Recorder(0, (B, N), dims, x, spare=rows).window(rows)
+    diagnose = Diagnostics(field_, (B, N), p, x)
+    stepper = Stepper(field_, integrator, settings.dt, settings.divergence_bound, settings.settle_time)
+    every = settings.log_every
+    return stepper.package(start.internal(), 1, every, every, True, window, (diagnose.gram, diagnose.min_eig))
 
 
 @dataclass
@@ -43,7 +71,6 @@ class SimSettings:
     divergence_bound: float = 1e6
     settle_time: float = 10.0
     compile: bool | str = False  # or "auto": :mod:`drcc_torch.sim.autocompile` decides per run
-    compile_marker: str | None = None  # a file that exists once this config's chunk is in torch's caches
     frozen_ablation: bool = False  # also run every element with its critic frozen (Experiment.run)
 
     @property
@@ -143,17 +170,20 @@ def simulate(
     ``settings.num_steps``.
 
     Time is ``t = k·dt`` at step ``k``, so a run continued from a checkpoint sees the same times as an
-    uninterrupted one. The steps between two recorded points form one chunk of the
-    :class:`~drcc_torch.sim.stepper.Stepper` (compiled with ``settings.compile``), which runs state-first;
-    the state is turned at the start and the end, the recorded points as they are written. Recorded: every
+    uninterrupted one. The steps between two recorded points form one chunk, and consecutive chunks one
+    segment of the :class:`~drcc_torch.sim.stepper.Stepper`, which writes each point into the recorder's
+    buffers as it runs (state-first): eagerly one point per segment, compiled (``settings.compile``) up to
+    :data:`SEGMENT` points per compiled call. The state is turned at the start and the end. Recorded: every
     step with ``k % log_every == 0`` and the last.
 
     Args:
-        on_log: called at every recorded step with ``(k, t, y, signals)`` in public layout.
+        on_log: called at every recorded step with ``(k, t, (x, θ), signals)`` in public layout (compiled:
+            for a segment's points after it ran).
         history: what the run being continued accumulated (its ``Rollout.history``: the parameters
             ``θ(0)`` of ``weight_travel``, the sums of :class:`~drcc_torch.sim.diagnostics.Diagnostics`);
             default: none, ``θ(0)`` being ``start``'s.
-        control: :data:`Control`, asked at every recorded step (interruption, periodic checkpoints); a
+        control: :data:`Control`, asked at every recorded step that starts a segment (interruption, periodic
+            checkpoints; compiled, every :data:`SEGMENT_S` seconds or so); a
             stopped or snapshot rollout continued with ``start=rollout.final, history=rollout.history``
             gives the uninterrupted run's numbers. ``stats["stopped"]`` says whether the run was stopped.
         on_snapshot: receives the rollouts ``control`` asks for.
@@ -163,19 +193,21 @@ def simulate(
     if k0 > steps:
         raise ConfigError("sim.t_final", f"the run to continue is already at t = {k0 * dt:g}, beyond {steps * dt:g}")
     x, params = start.y[0], start.y[1]
-    compile_ = settings.compile
-    if compile_ == "auto":
-        probe = Stepper(field_, integrator, dt, settings.divergence_bound, settings.settle_time)
-        warm = settings.compile_marker is not None and os.path.exists(settings.compile_marker)
-        choice = choose(count_ops(probe.step, start.internal()), steps - k0, x.shape[0], warm)
-        log.info(choice.describe())
-        compile_ = choice.compile
-    stepper = Stepper(field_, integrator, dt, settings.divergence_bound, settings.settle_time, bool(compile_),
-                      marker=settings.compile_marker)
     num_logs = len(range(-(-k0 // every) * every, steps, every)) + 1
     B, N = x.shape[:2]
-    record = Recorder(num_logs, (B, N), (field_.state_dim, field_.input_dim, params.shape[-1]), x, on_log)
     diagnose = Diagnostics(field_, (B, N), params.shape[-1], x, history)
+    sums = (diagnose.gram, diagnose.min_eig)
+    compile_ = settings.compile
+    rows = 1 if compile_ is False else segment_rows(B, N, (field_.state_dim, field_.input_dim, params.shape[-1]), x.element_size())
+    record = Recorder(num_logs, (B, N), (field_.state_dim, field_.input_dim, params.shape[-1]), x, on_log, spare=rows)
+    if compile_ == "auto":
+        probe = Stepper(field_, integrator, dt, settings.divergence_bound, settings.settle_time)
+        package = segment_package(field_, start, integrator, settings)
+        ops = package.remembered("ops", lambda: count_ops(probe.step, start.internal()))
+        choice = choose(ops, steps - k0, x.shape[0], package.on_disk)
+        log.info(choice.describe())
+        compile_ = choice.compile
+    stepper = Stepper(field_, integrator, dt, settings.divergence_bound, settings.settle_time, bool(compile_))
     origin = params if history is None or "origin" not in history else history["origin"].to(params)
 
     # the running cost counts from the first step at or after metrics.settle_time: a chunk ends there, where
@@ -250,6 +282,8 @@ def simulate(
     grad_free = not compile_ and field_.regressor == "analytic"
     with torch.inference_mode() if grad_free else torch.no_grad():
         s = start.internal()
+        span = rows if stepper.compile else 1  # recorded points per segment (one compiled call)
+        calls = 0
         while s.step < steps:
             k = s.step
             if k == settle_step:
@@ -260,10 +294,22 @@ def simulate(
                     return finish(s, k, snapshot=False)
                 if action == "snapshot" and on_snapshot is not None:
                     on_snapshot(finish(s, k, snapshot=True))
-            y_start = s.y
-            n = min(every - k % every, steps - k)  # up to the next recorded step
-            s, sig = stepper.chunk(s, settle_step - k if k < settle_step < k + n else n)
-            if k % every == 0:
-                record(k, k * dt, y_start, sig)
-                diagnose(k * dt, y_start, sig)
+            # chunks up to the next recorded step each, none past metrics.settle_time's step or the run's end
+            end = steps if k >= settle_step else min(steps, settle_step)
+            recorded = k % every == 0
+            if recorded:
+                points = max(1, min(span, (end - k) // every))
+                last = min(every, end - k - every * (points - 1))
+            else:
+                points, last = 1, min(every - k % every, end - k)
+            began = time.perf_counter()
+            s = stepper.segment(s, points, every, last, recorded, record.window(rows), sums)
+            if recorded:
+                for j in range(points):
+                    record.wrote(k + j * every, (k + j * every) * dt)
+                if diagnose.gram is not None:
+                    diagnose.count += points
+            calls += 1
+            if stepper.compile and calls > 1:  # a segment of about SEGMENT_S seconds (the first one compiled)
+                span = max(1, min(rows, int(points * SEGMENT_S / max(time.perf_counter() - began, 1e-9))))
         return finish(s, steps, snapshot=False)

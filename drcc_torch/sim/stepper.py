@@ -1,4 +1,4 @@
-"""The hot path: ``n`` integrator steps of the joint system as pure tensor functions (DESIGN §3).
+"""The hot path: integrator steps of the joint system as pure tensor functions (DESIGN §3).
 
 A step advances the state-first :class:`~drcc_torch.sim.state.RunState` with the integrator, updates the
 running metrics, and masks diverged batch elements, all with tensor operations (no host synchronisation), so
@@ -8,7 +8,7 @@ numbers eagerly. The batch is the last axis of every tensor, so one ``torch.wher
 
 from __future__ import annotations
 
-import os
+import logging
 
 import torch
 from torch._higher_order_ops.while_loop import while_loop
@@ -16,19 +16,25 @@ from torch.utils._pytree import tree_flatten, tree_unflatten
 
 from drcc_torch.models.layout import abs_max, as_vec, join
 
+from drcc_torch.sim.diagnostics import note
 from drcc_torch.sim.field import ClosedLoop, Signals, tracking_error
+from drcc_torch.sim.fingerprint import fingerprint
 from drcc_torch.sim.integrators import Integrator, flatten, unflatten
+from drcc_torch.sim.packaged import Packaged, source_digest
+from drcc_torch.sim.recorder import put
 from drcc_torch.sim.state import RunState
 
 __all__ = ["Stepper", "RECOMPILE_LIMIT", "WHILE_LOOP", "cacheable_loops"]
 
-#: torch.compile keeps one cache of graphs per function, and every experiment whose numbers differ as
+log = logging.getLogger("drcc_torch.sim")
+
+#: (the fallback of a chunk that cannot be packaged, :meth:`Stepper.chunk`) torch.compile keeps one cache of graphs per function, and every experiment whose numbers differ as
 #: Python constants (``learning.alpha``, ``sim.dt``, a system parameter, …) adds a graph to it. Past
 #: dynamo's default of 8, ``fullgraph=True`` fails the run; a sweep inside one process (a reused joblib
 #: worker, a notebook) gets there quickly, so ``sim.compile`` raises the limit to this.
 RECOMPILE_LIMIT = 256
 
-#: the compiled chunk's loop: torch's on-disk FX-graph and AOT caches skip every graph holding a higher-order
+#: (the fallback) the compiled chunk's loop: torch's on-disk FX-graph and AOT caches skip every graph holding a higher-order
 #: op not marked cacheable, and ``while_loop`` is not marked in torch 2.13, so each process compiled the chunk
 #: afresh (about 35 s for the paper run). Both caches hash a graph module with its submodules' code, which
 #: for ``while_loop`` are its condition and body with their constants (``learning.alpha``, ``sim.dt``, …), so
@@ -47,16 +53,6 @@ def cacheable_loops() -> None:
         inductor.unsafe_marked_cacheable_functions = {**marked, WHILE_LOOP: torch.__version__}
 
 
-def _touch(path: str) -> None:
-    """Creates ``path`` (and its folder); a cache folder that cannot be written is no error."""
-    try:
-        os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
-        with open(path, "a"):
-            pass
-    except OSError:
-        pass
-
-
 class Stepper:
     """``chunk(state, n) -> (state, signals at its first step)``: ``n`` consecutive steps.
 
@@ -64,21 +60,21 @@ class Stepper:
         field: the closed-loop vector field; integrator: the fixed-step scheme; dt: the step;
         divergence_bound: the ∞-norm bound on states and weights; settle_time: start of the
         ``tracking_error_max_after_settle`` window.
-        compile: run each chunk as one ``torch.compile`` graph: the signals at the chunk's first step
-            (one extra evaluation of the vector field, for the recorder) and a ``while_loop`` over its
-            steps, with the step count and the step index as 0-d tensors, so one compilation serves every
-            chunk length and the loop runs inside the generated code (no guard check and no Python per
-            step). The generated code's driver is C++ as well (``cpp_wrapper``). An unrolled chunk was
-            measured before: about 4 minutes to compile 10 RK4 steps. Experiments that differ only in
-            tensors (initial states and weights, seeds) reuse the compiled graph; see :data:`RECOMPILE_LIMIT`.
-            Torch's on-disk caches keep the compiled chunk for the next process (:func:`cacheable_loops`).
-        marker: a file created once the first compiled chunk has run (``sim.compile=auto`` reads it as "the
-            caches hold this chunk").
+        compile: run each segment (:meth:`segment`: recorded points and the chunks of steps after each) as
+            one compiled graph: a ``while_loop`` over the points, each writing its row into the recorder's
+            buffers and the diagnostics' sums in place, with an inner ``while_loop`` over the chunk's steps;
+            the counts and the step index are 0-d tensors, so one compilation serves every segment, and the
+            loops run inside the generated C++ code (no Python per step or point). An unrolled chunk was
+            measured before: about 4 minutes to compile 10 RK4 steps. The graph is exported and compiled
+            into a package on disk (:mod:`~drcc_torch.sim.packaged`) named by its content, so a later process
+            with the same field, settings and shapes loads it without tracing; runs that differ only in
+            their initial states and weights (seeds) or their length share it. Where the segment cannot be
+            exported, it is compiled in the process by ``torch.compile`` instead (a warning says so).
     """
 
     def __init__(
         self, field: ClosedLoop, integrator: Integrator, dt: float, divergence_bound: float, settle_time: float,
-        compile: bool = False, marker: str | None = None,
+        compile: bool = False,
     ) -> None:
         self.field = field
         self.integrator = integrator
@@ -86,9 +82,11 @@ class Stepper:
         self.bound = float(divergence_bound)
         self.settle = float(settle_time)
         self.compile = compile
-        self.marker = marker
         self._compiled = None
         self._counts: dict[int, torch.Tensor] = {}  # chunk lengths as device tensors, made once
+        # a recorded point's weight in the diagnostics' sums, and an unrecorded one's, as compiled inputs
+        self._weights = {flag: torch.tensor(float(flag), dtype=field.dtype, device=field.device) for flag in (False, True)}
+        self._none = tuple(torch.zeros(0, dtype=field.dtype, device=field.device) for _ in range(2))
         self._dense_outputs: bool | None = None
 
     def time(self, step: int | torch.Tensor) -> float | torch.Tensor:
@@ -134,49 +132,114 @@ class Stepper:
             active, diverged_at, clipped, opt,
         ), sig
 
-    def _chunk(self, s: RunState, n: int) -> tuple[RunState, Signals]:
-        s, first = self.step(s)
-        for _ in range(1, n):
-            s, _ = self.step(s)
-        return s, first
+    # ------------------------------------------------------------------ segments: recorded points and their chunks
+    def _note(self, s: RunState, rows: dict, sums: tuple, i, weight) -> None:
+        """The point at ``s`` into row ``i`` of ``rows`` and into the diagnostics' ``sums`` (``weight`` 0: not
+        a recorded point's, left out of the sums)."""
+        t = self.time(s.step)
+        _, sig = self.field(t, s.y)
+        put(rows, i, s.y, sig)
+        note(self.field, t, s.y, sig, *(v if v is not None and v.numel() else None for v in sums), weight)
 
-    def _loop(self, s: RunState, n: torch.Tensor) -> tuple[RunState, Signals]:
-        """The compiled chunk: signals at ``s.step``, then ``n`` steps in a ``while_loop``."""
-        _, first = self.field(self.time(s.step), s.y)
+    def _segment_eager(self, s: RunState, points: int, every: int, last: int, weight: float, rows: dict, sums: tuple) -> RunState:
+        for j in range(points):
+            self._note(s, rows, sums, j, weight)
+            for _ in range(every if j < points - 1 else last):
+                s, _ = self.step(s)
+        return s
+
+    def _segment_graph(self, s: RunState, points: torch.Tensor, every: torch.Tensor, last: torch.Tensor,
+                       weight: torch.Tensor, rows: dict, sums: tuple) -> RunState:
+        """:meth:`_segment_eager` as the compiled graph: a ``while_loop`` over the points, each recording its
+        row (``rows`` and ``sums`` are updated in place) and running its chunk as an inner ``while_loop``."""
         leaves, spec = tree_flatten(s)
 
-        def cond(left, *flat):
-            return left > 0
-
-        def body(left, *flat):
-            new = tree_flatten(self.step(tree_unflatten(list(flat), spec))[0])[0]
+        def fresh(new, flat):
             # while_loop requires the carry's strides unchanged (they differ at most on size-1 axes) and no output
             # that is its input (a metric a step leaves alone, e.g. the safeguard count without safeguards)
-            return (left - 1, *(v if v.stride() == old.stride() and v is not old
-                                else v.clone(memory_format=torch.contiguous_format) for v, old in zip(new, flat)))
+            return tuple(v if v.stride() == old.stride() and v is not old else v.clone(memory_format=torch.contiguous_format)
+                         for v, old in zip(new, flat))
 
-        out = while_loop(cond, body, (n.clone(), *leaves))
-        return tree_unflatten(list(out[1:]), spec), first
+        def steps_left(left, *flat):
+            return left > 0
 
-    def chunk(self, s: RunState, n: int) -> tuple[RunState, Signals]:
-        """``n`` steps from ``s``; with ``compile``, the whole chunk is one compiled graph."""
+        def one_step(left, *flat):
+            return (left - 1, *fresh(tree_flatten(self.step(tree_unflatten(list(flat), spec))[0])[0], flat))
+
+        def points_left(left, i, *flat):
+            return left > 0
+
+        def one_point(left, i, *flat):
+            self._note(tree_unflatten(list(flat), spec), rows, sums, i, weight)
+            out = while_loop(steps_left, one_step, (torch.where(left > 1, every, last).clone(), *flat))
+            return (left - 1, i + 1, *fresh(out[1:], flat))
+
+        out = while_loop(points_left, one_point, (points.clone(), torch.zeros_like(points), *leaves))
+        return tree_unflatten(list(out[2:]), spec)
+
+    def _reference(self, s, points, every, last, weight, rows, sums) -> RunState:
+        """What the compiled segment computes, eagerly (a package's first call is checked against it)."""
+        k = int(s.step)
+        out = self._segment_eager(s._replace(step=k), int(points), int(every), int(last), float(weight), rows, sums)
+        return out._replace(step=torch.tensor(out.step, dtype=torch.int64, device=s.step.device))
+
+    def _tensors(self, *numbers: int) -> tuple[torch.Tensor, ...]:
+        """Integers as 0-d int64 tensors on the run's device, each made once."""
+        out = []
+        for n in numbers:
+            if n not in self._counts:
+                self._counts[n] = torch.tensor(n, dtype=torch.int64, device=self.field.device)
+            out.append(self._counts[n])
+        return tuple(out)
+
+    def _graph_args(self, s: RunState, points: int, every: int, last: int, recorded: bool, rows: dict, sums: tuple) -> tuple:
+        k = torch.tensor(s.step, dtype=torch.int64, device=self.field.device)
+        sums = tuple(e if v is None else v for v, e in zip(sums, self._none))  # a sum not kept: an empty graph input
+        return (s._replace(step=k), *self._tensors(points, every, last), self._weights[recorded], rows, sums)
+
+    def package(self, s: RunState, points: int, every: int, last: int, recorded: bool, rows: dict, sums: tuple) -> Packaged:
+        """The packaged segment for arguments shaped as these (named by everything it bakes in, see
+        :mod:`~drcc_torch.sim.packaged`)."""
+        leaves, spec = tree_flatten(self._graph_args(s, points, every, last, recorded, rows, sums))
+        shapes = [(v.dtype, tuple(v.shape), tuple(v.stride()), v.device.type) for v in leaves]
+        name = fingerprint(self.field, self.integrator, self.dt, self.bound, self.settle, shapes, str(spec), source_digest())
+        return Packaged(self._segment_graph, name, self._reference, trial=self._trial)
+
+    def _trial(self, args: tuple) -> tuple:
+        """A package's check: one point of a two-step chunk from the first call's state (the reference runs eagerly)."""
+        s, _, every, _, weight, rows, sums = args
+        one, two = self._tensors(1, 2)
+        return (s, one, every, two, weight, rows, sums)
+
+    def _torch_compiled(self):
+        cfg = torch._dynamo.config
+        cfg.recompile_limit = max(cfg.recompile_limit, RECOMPILE_LIMIT)
+        cfg.accumulated_recompile_limit = max(cfg.accumulated_recompile_limit, RECOMPILE_LIMIT)
+        cacheable_loops()
+        return torch.compile(self._segment_graph, dynamic=False, fullgraph=True, options={"cpp_wrapper": True})
+
+    def segment(self, s: RunState, points: int, every: int, last: int, recorded: bool, rows: dict, sums: tuple) -> RunState:
+        """``points`` chunks from ``s``: ``every`` steps each, the last ``last`` steps; before each, the point at
+        its first step is written into row ``j`` of ``rows`` (:func:`~drcc_torch.sim.recorder.put`) and, where
+        ``recorded``, into the diagnostics' ``sums`` (:func:`~drcc_torch.sim.diagnostics.note`). With
+        ``compile``, the whole segment is one compiled call."""
         if not self.compile:
-            return self._chunk(s, n)
+            return self._segment_eager(s, points, every, last, 1.0 if recorded else 0.0, rows, sums)
         if self._compiled is None:
-            cfg = torch._dynamo.config
-            cfg.recompile_limit = max(cfg.recompile_limit, RECOMPILE_LIMIT)
-            cfg.accumulated_recompile_limit = max(cfg.accumulated_recompile_limit, RECOMPILE_LIMIT)
-            cacheable_loops()
-            self._compiled = torch.compile(self._loop, dynamic=False, fullgraph=True, options={"cpp_wrapper": True})
-        device = s.y[0][0].device
+            self._compiled = self.package(s, points, every, last, recorded, rows, sums)
         k = s.step
-        if n not in self._counts:
-            self._counts[n] = torch.tensor(n, dtype=torch.int64, device=device)
-        out, first = self._compiled(s._replace(step=torch.tensor(k, dtype=torch.int64, device=device)), self._counts[n])
-        # canonical strides, as the chunk's inputs had: the next chunk then reuses this compilation (the graph's
+        args = self._graph_args(s, points, every, last, recorded, rows, sums)
+        try:
+            out = self._compiled(*args)
+        except Exception as exc:  # an operation torch.export or AOTInductor does not take: compile in-process
+            if not isinstance(self._compiled, Packaged):
+                raise
+            log.warning("sim.compile: the chunk could not be packaged (%s: %s); compiling it with torch.compile in this "
+                        "process instead", type(exc).__name__, str(exc).splitlines()[0] if str(exc) else "")
+            self._compiled = self._torch_compiled()
+            out = self._compiled(*args)
+        # canonical strides, as the segment's inputs had: the next segment then reuses this compilation (the graph's
         # outputs have the same strides at every call, so they are checked once)
         if self._dense_outputs is None:
             self._dense_outputs = out.is_dense()
-            if self.marker is not None:
-                _touch(self.marker)
-        return (out if self._dense_outputs else out.dense())._replace(step=k + n), first
+        return (out if self._dense_outputs else out.dense())._replace(step=k + every * (points - 1) + last)

@@ -429,8 +429,8 @@ def header(bench: Bench, gap: float) -> list[str]:
         "baseline is a plain vectorised numpy implementation of the same equations, `tests/reference.py` of the",
         "source checkout, run in the same process; *ratio* = our rate / the baseline's. Both agree on the learned",
         f"weights to {gap:.1e} after 100 steps. *first run* = how much longer the first run took than the others (with",
-        "`sim.compile`: the compilation, paid once per process and shape, from a cold cache: the benchmark runs with a",
-        "fresh `TORCHINDUCTOR_CACHE_DIR`; a later process that finds the graph in torch's on-disk cache pays 5–7 s).",
+        "`sim.compile`: exporting and compiling the run's package, from a cold cache: the benchmark runs with a fresh",
+        "`TORCHINDUCTOR_CACHE_DIR`; a later process loads the package in under a second).",
         "",
         f"Machine: {platform.machine()}, {os.cpu_count()} cores ({platform.processor() or 'cpu'}), torch {torch.__version__},"
         f" numpy {np.__version__}, {bench.threads} torch thread(s) unless a row says otherwise (numpy: one), float64; our runs"

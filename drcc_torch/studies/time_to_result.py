@@ -20,8 +20,7 @@ from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
 
-import torch
-
+from drcc_torch.sim.packaged import forget as forget_packages
 from drcc_torch.studies import jax_port
 
 __all__ = ["LOOP_CASES", "process_times", "loop_times", "section", "replace_section", "HEADING", "NEXT"]
@@ -101,7 +100,7 @@ def _loop_row(bench, reference: ModuleType, batch: int, steps: int) -> dict[str,
     row = {}
     for compiled in (False, True):
         if compiled:  # what this process compiled before (the table's rows) would otherwise serve the first call
-            torch._dynamo.reset()
+            forget_packages()
         row["compiled" if compiled else "eager"] = time_ours(bench, bench.paper(batch, compiled), steps, 1)
     exp = with_steps(bench.paper(batch, False), steps)
     model = reference.NumpyDRCC(exp.field.topology.adjacency_np, exp.field.topology.pinning_np)

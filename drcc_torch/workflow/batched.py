@@ -34,7 +34,7 @@ import logging
 import os
 import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import torch
@@ -52,7 +52,6 @@ from drcc_torch.models.per_element import NotStackable, side_by_side
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.sim.field import TILED
 from drcc_torch.sim.state import joint_public, take
-from drcc_torch.workflow.compile_cache import config_without
 from drcc_torch.workflow.config import apply_runtime, build_experiment, read_settings
 from drcc_torch.workflow.io import write_run, write_status
 from drcc_torch.workflow.progress import ProgressBar
@@ -105,7 +104,20 @@ def group_key(cfg: DictConfig) -> str:
     :data:`CAPTURED`, resolved (so a component of the user's that interpolates ``${seed}`` keeps its jobs apart):
     jobs with the same key may run as one batched program. Call it with the job's Hydra config set."""
     drop = ("hydra", *PER_ELEMENT, *per_element_keys(cfg), *CAPTURED)
-    return json.dumps(config_without(cfg, drop), sort_keys=True, default=str)
+    return json.dumps(_config_without(cfg, drop), sort_keys=True, default=str)
+
+
+def _config_without(cfg: DictConfig, keys: Iterable[str]) -> dict:
+    """``cfg`` resolved to plain containers, less the dotted ``keys`` (``init.state``) it has."""
+    tree = OmegaConf.to_container(cfg, resolve=True)
+    for key in keys:
+        *parents, leaf = key.split(".")
+        node = tree
+        for part in parents:
+            node = node.get(part) if isinstance(node, dict) else None
+        if isinstance(node, dict):
+            node.pop(leaf, None)
+    return tree
 
 
 def merge(experiments: Sequence[Experiment]) -> Experiment:
@@ -116,7 +128,7 @@ def merge(experiments: Sequence[Experiment]) -> Experiment:
     component whose maps do not broadcast its per-element constants cannot give other numbers than separate
     runs. :class:`NotMergeable` where the runs differ otherwise or the check fails."""
     first = experiments[0]
-    settings = [dataclasses.replace(e.settings, compile_marker=None) for e in experiments]  # the marker names a job's graph
+    settings = [e.settings for e in experiments]
     if any(s != settings[0] for s in settings):
         raise NotMergeable("the runs' settings differ (sim.*, metrics, ablation)")
     f = first.field
@@ -131,10 +143,8 @@ def merge(experiments: Sequence[Experiment]) -> Experiment:
         if merged is not parts[0]:
             changes[name] = merged
     field_ = f.replace(**changes) if changes else f
-    marker = first.settings.compile_marker  # the group's graph: the first job's, batched and with its tensors
-    group_settings = dataclasses.replace(first.settings, compile_marker=marker and f"{marker}-group-{sum(sizes)}-{'-'.join(sorted(changes))}")
     batch = Experiment(field_, torch.cat([e.x_init for e in experiments]), torch.cat([e.params_init for e in experiments]),
-                       first.integrator, group_settings, config={})
+                       first.integrator, first.settings, config={})
     if changes:
         _check(batch, experiments)
     return batch

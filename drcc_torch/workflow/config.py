@@ -36,7 +36,6 @@ from drcc_torch.sim.experiment import Experiment, initial_states
 from drcc_torch.sim.field import ClosedLoop, auto_regressor, auto_sparse
 from drcc_torch.sim.integrators import Integrator
 from drcc_torch.sim.rollout import SimSettings
-from drcc_torch.workflow.compile_cache import marker_path
 from drcc_torch.workflow.preflight import RunSize, recorded_points, require_memory
 from drcc_torch.workflow.settings import (
     COMPONENT_GROUPS, DTYPES, AblationConfig, BatchConfig, CheckpointConfig, ConfigGroup, InitConfig, MetricsConfig,
@@ -228,6 +227,4 @@ def build_experiment(cfg: DictConfig) -> Experiment:
         params_init = critic.initial_params(s.batch.size, N)
     config = OmegaConf.to_container(cfg, resolve=True)
     settings = _sim_settings(s)
-    if settings.compile:  # "auto" or true: compiled runs leave a marker that auto reads
-        settings.compile_marker = marker_path(cfg)
     return Experiment(field, x_init, params_init, integrator, settings, config)

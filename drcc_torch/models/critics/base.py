@@ -24,6 +24,10 @@ class Critic(nn.Module):
     state_dim: int
     num_params: int
     linear_in_params: bool = False
+    #: attributes read only by :meth:`initial_params`, never by the maps: a compiled chunk does not depend
+    #: on them (:func:`~drcc_torch.sim.fingerprint.fingerprint` skips them, so runs from other initial
+    #: weights or seeds share one compiled package)
+    untraced: tuple[str, ...] = ("init_weights", "seed")
 
     def initial_params(self, batch_size: int, num_agents: int) -> torch.Tensor:
         """Default initial parameters ``(B, N, p)``."""

@@ -1,0 +1,212 @@
+"""The compiled chunk kept on disk as an AOTInductor package: compiled once, loaded by every later process.
+
+``torch.compile`` keeps its generated code in on-disk caches, but a new process must still trace the chunk
+with Dynamo before it can look the code up (5–7 s for the paper run, more than the whole loop). A package
+made by ``torch.export`` and ``torch._inductor.aoti_compile_and_package`` is a shared library with the
+chunk's graph and constants, which ``aoti_load_package`` loads without tracing (under a second).
+
+A package is named by :func:`~drcc_torch.sim.fingerprint.fingerprint` of everything the traced graph bakes
+in (the field with its numbers and tensors, the integrator, the step's settings, the inputs' shapes, dtypes
+and strides), with this package's source files and torch's version. The first call of a loaded package is
+also checked against the eager step (:data:`RTOL`), so that a package whose name missed a change is
+rebuilt, not used. Packages live in ``<torch's inductor cache dir>/drcc_torch/packages`` (the cache dir is
+``TORCHINDUCTOR_CACHE_DIR``, default ``/tmp/torchinductor_$USER``); a package is written to a temporary
+file and renamed into place, so parallel jobs never read a partial one.
+"""
+
+from __future__ import annotations
+
+import getpass
+import hashlib
+import logging
+import os
+import re
+import tempfile
+import warnings
+from collections.abc import Callable
+from functools import lru_cache
+from pathlib import Path
+
+import torch
+from torch.utils._pytree import tree_flatten, tree_unflatten
+
+__all__ = ["package_dir", "package_path", "source_digest", "Packaged", "forget", "INDUCTOR_CONFIGS", "RTOL", "ATOL"]
+
+log = logging.getLogger("drcc_torch.sim")
+
+#: inductor settings of a package: 0-d tensor constants kept as tensors (inductor 2.13 folds them into
+#: numbers that its reshape lowering then rejects), and the driver code (the loops, and per step the buffers
+#: the step's one fused kernel writes) compiled at -O1, torch's default: at -O0 a step of the paper run at
+#: B = 1 took 42 µs instead of 22, for no shorter build
+INDUCTOR_CONFIGS = {"always_keep_tensor_constants": True, "aot_inductor.compile_wrapper_opt_level": "O1"}
+#: a loaded package's first step agrees with the eager step to within these (compiled code reorders sums)
+RTOL, ATOL = 1e-9, 1e-12
+
+_LOADED: dict[str, tuple[Callable, object]] = {}  # this process's loaded and checked packages by name: (runner, out spec)
+_FAILED: set[str] = set()  # names whose export or build failed in this process (not tried again)
+
+
+def package_dir() -> Path:
+    """Where packages are kept: under torch's inductor cache dir (``TORCHINDUCTOR_CACHE_DIR``, else
+    ``<tmp>/torchinductor_<user>`` as torch names it; found without importing ``torch._inductor``, which takes
+    2 s, and loading a package does not need it)."""
+    root = os.environ.get("TORCHINDUCTOR_CACHE_DIR")
+    if root is None:
+        try:
+            user = getpass.getuser()
+        except (KeyError, ModuleNotFoundError, OSError):
+            user = f"uid_{os.getuid()}" if hasattr(os, "getuid") else "unknown_user"
+        root = os.path.join(tempfile.gettempdir(), "torchinductor_" + re.sub(r'[\\/:*?"<>|]', "_", user))
+    return Path(os.path.abspath(root)) / "drcc_torch" / "packages"
+
+
+def package_path(name: str) -> Path:
+    return package_dir() / f"{name}.pt2"
+
+
+@lru_cache(maxsize=1)
+def source_digest() -> str:
+    """A hash of this package's Python sources and torch's version: a package built by other code never loads."""
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256(torch.__version__.encode())
+    for path in sorted(root.rglob("*.py")):
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def forget() -> None:
+    """Drops this process's loaded packages (the next call loads or builds again; the benchmark's cold timings)."""
+    _LOADED.clear()
+    _FAILED.clear()
+
+
+class _Flat(torch.nn.Module):
+    """``fn`` over flat tensor arguments and results, as ``torch.export`` and the package runner take them."""
+
+    def __init__(self, fn: Callable, in_spec) -> None:
+        super().__init__()
+        self.fn, self.in_spec = fn, in_spec
+
+    def forward(self, *flat):
+        return tuple(tree_flatten(self.fn(*tree_unflatten(list(flat), self.in_spec)))[0])
+
+
+def _leaves(v: object, out: list) -> list:
+    """The tensors of nested tuples (named or not) and dicts, in ``tree_flatten``'s order: the per-call flattening,
+    without the pytree registry's cost (0.2 ms a call for the run state)."""
+    if isinstance(v, tuple):
+        for item in v:
+            _leaves(item, out)
+    elif isinstance(v, dict):  # in insertion order, as tree_flatten
+        for item in v.values():
+            _leaves(item, out)
+    elif v is not None:
+        out.append(v)
+    return out
+
+
+class Packaged:
+    """``fn(*args)`` (tensors in a pytree, a tuple of pytrees out) run by a package named ``name``.
+
+    Args:
+        fn: what to export (the stepper's segment); name: the package's content hash;
+        reference: ``reference(*args)`` computes what ``fn`` does eagerly, for the check of a package when this
+            process first loads it; trial: ``trial(args)``, the arguments of that check made from the first
+            call's (a shorter segment: the check runs the reference eagerly).
+    """
+
+    def __init__(self, fn: Callable, name: str, reference: Callable, trial: Callable[[tuple], tuple] = lambda a: a) -> None:
+        self.fn, self.name, self.reference, self.trial = fn, name, reference, trial
+        self._run: Callable | None = None
+        self._out_spec = None
+
+    @property
+    def on_disk(self) -> bool:
+        """Whether this process or the disk holds the package already (no build needed)."""
+        return self.name in _LOADED or package_path(self.name).exists()
+
+    def remembered(self, key: str, compute: Callable[[], int]) -> int:
+        """A number about this package's run (``key``: ``ops``, its eager operation count), kept beside the
+        package: computed once, then read by later processes (``sim.compile=auto``'s operation count needs a
+        dispatch mode, whose first use imports Dynamo: 1.4 s)."""
+        path = package_path(self.name).with_suffix(f".{key}")
+        try:
+            return int(path.read_text())
+        except (OSError, ValueError):
+            pass
+        value = int(compute())
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+            tmp.write_text(str(value))
+            os.replace(tmp, path)
+        except OSError:  # a cache folder that cannot be written: counted again next time
+            pass
+        return value
+
+    def _build(self, flat: list[torch.Tensor], in_spec) -> Path:
+        path = package_path(self.name)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with warnings.catch_warnings():  # torch.export's own use of a pytree API it deprecates (torch 2.13)
+            warnings.filterwarnings("ignore", message=".*LeafSpec.*", category=FutureWarning)
+            program = torch.export.export(_Flat(self.fn, in_spec), tuple(flat), strict=False)
+        tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp.pt2")
+        try:
+            torch._inductor.aoti_compile_and_package(program, package_path=str(tmp), inductor_configs=INDUCTOR_CONFIGS)
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
+        return path
+
+    def __call__(self, *args):
+        if self._run is None:
+            if self.name in _FAILED:
+                raise RuntimeError("building this package failed before in this process")
+            if self.name not in _LOADED:
+                try:
+                    self._start(self.trial(args))
+                except Exception:
+                    _FAILED.add(self.name)
+                    raise
+            self._run, self._out_spec = _LOADED[self.name]
+        return tree_unflatten(self._run(_leaves(args, [])), self._out_spec)
+
+    def _start(self, args: tuple) -> None:
+        """Loads (or builds) the package and checks a call on ``args`` against ``reference`` — its results and
+        the inputs it updates in place, each run on copies of the inputs; a package that disagrees is built
+        again (its name missed a change: code outside this package's sources)."""
+        flat, in_spec = tree_flatten(args)
+        given = [v.clone() for v in flat]
+        want, out_spec = tree_flatten(self.reference(*tree_unflatten(given, in_spec)))
+        for attempt in (0, 1):
+            path, built = package_path(self.name), False
+            if not path.exists():
+                path, built = self._build(flat, in_spec), True
+            # the loader itself (aoti_load_package would import torch._inductor: 2 s), one thread calling it
+            run = torch._C._aoti.AOTIModelPackageLoader(str(path), "model", True, 1, -1).run
+            trial = [v.clone() for v in flat]
+            gap = _gap([*run(trial), *trial], [*want, *given])
+            if gap is None:
+                _LOADED[self.name] = (run, out_spec)
+                return
+            if built or attempt:
+                raise RuntimeError(f"the compiled chunk disagrees with the eager step ({gap})")
+            log.warning("packaged chunk %s disagrees with the eager step (%s): building it again", self.name, gap)
+            path.unlink(missing_ok=True)
+
+
+def _gap(got: list[torch.Tensor], want: list[torch.Tensor]) -> str | None:
+    """Where ``got`` and ``want`` differ beyond :data:`RTOL` / :data:`ATOL` (``None``: nowhere)."""
+    if len(got) != len(want):
+        return f"{len(got)} outputs, {len(want)} expected"
+    for k, (a, b) in enumerate(zip(got, want)):
+        b = torch.as_tensor(b, device=a.device)
+        if a.shape != b.shape:
+            return f"output {k}: shape {tuple(a.shape)}, {tuple(b.shape)} expected"
+        if a.dtype.is_floating_point:
+            if not torch.allclose(a, b.to(a.dtype), rtol=RTOL, atol=ATOL, equal_nan=True):
+                return f"output {k}: max difference {(a - b).abs().max().item():.3g}"
+        elif not torch.equal(a, b.to(a.dtype)):
+            return f"output {k}: differs"
+    return None

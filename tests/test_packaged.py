@@ -1,0 +1,76 @@
+"""The compiled chunk's package (sim/packaged.py) and its name (sim/fingerprint.py): what changes the name,
+and that a package whose name missed a change is rebuilt, not used."""
+
+from __future__ import annotations
+
+import logging
+
+import torch
+
+from drcc_torch.sim import packaged
+from drcc_torch.sim.fingerprint import fingerprint
+
+
+class _Gain(torch.nn.Module):
+    def __init__(self, gain: float, init_weights: float = 0.0) -> None:
+        super().__init__()
+        self.register_buffer("gain", torch.tensor([gain, 2.0]))
+        self.init_weights = init_weights
+
+    untraced = ("init_weights",)
+
+
+def _scaled(x: torch.Tensor) -> torch.Tensor:
+    return 2 * x
+
+
+def _shifted(x: torch.Tensor) -> torch.Tensor:
+    return 2 * x + 1
+
+
+def test_the_name_follows_values_shapes_and_code_not_identity():
+    a = _Gain(1.5)
+    assert fingerprint(a) == fingerprint(_Gain(1.5))  # another object computing the same
+    assert fingerprint(a) != fingerprint(_Gain(1.25))  # a tensor's value
+    assert fingerprint(a) == fingerprint(_Gain(1.5, init_weights=3.0))  # an attribute the class calls untraced
+    assert fingerprint(torch.zeros(2, 3)) != fingerprint(torch.zeros(3, 2))  # a shape
+    assert fingerprint(torch.zeros(2, dtype=torch.float64)) != fingerprint(torch.zeros(2, dtype=torch.float32))  # a dtype
+    assert fingerprint(torch.zeros(3, 2).t()) != fingerprint(torch.zeros(2, 3))  # strides
+    assert fingerprint(_scaled) != fingerprint(_shifted)  # a function's code
+    assert fingerprint({"a": 1, "b": 0.5}) == fingerprint({"b": 0.5, "a": 1})  # no dict order
+    assert fingerprint(0.3) != fingerprint(0.1 + 0.2)  # numbers exactly (0.30000000000000004)
+    loop: list = [1]
+    loop.append(loop)  # a cycle ends
+    assert fingerprint(loop) == fingerprint(loop)
+
+
+def _gain_of(k):
+    def fn(x):
+        return (x * k, x.sum())
+    return fn
+
+
+def test_a_package_that_disagrees_with_its_reference_is_rebuilt(tmp_path, monkeypatch, caplog):
+    """A package built for ``3x`` found under the name of ``2x`` (as if the name missed a change): the first call
+    checks it against the eager function, warns, builds ``2x``'s package and gives its numbers."""
+    monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", str(tmp_path))
+    x = torch.arange(4.0, dtype=torch.float64)
+    packaged.forget()
+    three = packaged.Packaged(_gain_of(3.0), "shared", _gain_of(3.0))
+    assert not three.on_disk
+    torch.testing.assert_close(three(x)[0], 3 * x, rtol=0, atol=0)
+    assert three.on_disk and packaged.package_path("shared").is_relative_to(tmp_path)
+    packaged.forget()
+    two = packaged.Packaged(_gain_of(2.0), "shared", _gain_of(2.0))
+    with caplog.at_level(logging.WARNING, logger="drcc_torch.sim"):
+        got = two(x)
+    assert any("disagrees with the eager step" in m for m in caplog.messages)
+    torch.testing.assert_close(got[0], 2 * x, rtol=0, atol=0)
+    torch.testing.assert_close(got[1], x.sum(), rtol=0, atol=0)
+    packaged.forget()
+    again = packaged.Packaged(_gain_of(2.0), "shared", _gain_of(2.0))  # the rebuilt package serves the next process
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="drcc_torch.sim"):
+        torch.testing.assert_close(again(x)[0], 2 * x, rtol=0, atol=0)
+    assert not caplog.messages
+    packaged.forget()
