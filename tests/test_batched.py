@@ -175,6 +175,7 @@ TWO_GROUPS = ["critic=quadratic,polynomial", "seed=0,1", "init.state=[-1,1]", "s
               "checkpoint.every=null"]
 
 
+@pytest.mark.slow  # two sweeps through joblib's worker processes, 30-80 s
 def test_groups_handed_to_joblib_write_what_the_basic_launcher_writes(tmp_path):
     """``hydra/launcher=batched_joblib``: each group one joblib job (its log under .groups/K), every job folder
     equal to the basic launcher's; summarize and the sweep report see the four jobs only."""

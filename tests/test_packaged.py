@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 
+import pytest
 import torch
 
 from drcc_torch.sim import packaged
@@ -73,4 +74,29 @@ def test_a_package_that_disagrees_with_its_reference_is_rebuilt(tmp_path, monkey
     with caplog.at_level(logging.WARNING, logger="drcc_torch.sim"):
         torch.testing.assert_close(again(x)[0], 2 * x, rtol=0, atol=0)
     assert not caplog.messages
+    packaged.forget()
+
+
+@pytest.mark.slow  # one torch.compile of the paper segment, about 60 s
+def test_a_segment_that_cannot_be_packaged_is_compiled_in_the_process(tmp_path, monkeypatch, caplog):
+    """torch.export failing (an operation it does not take) costs a warning, not the run: the segment is
+    compiled by torch.compile instead, once per process, with the eager numbers."""
+    import drcc_torch
+
+    monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", str(tmp_path))
+    packaged.forget()
+
+    def refuse(*args, **kwargs):
+        raise NotImplementedError("an operation export does not take")
+
+    monkeypatch.setattr(torch.export, "export", refuse)
+    common = ["logger=none", "ablation.frozen=false", "sim.t_final=0.5"]
+    with caplog.at_level(logging.WARNING, logger="drcc_torch.sim"):
+        runs = [drcc_torch.compose([*common, "sim.compile=true"]).run() for _ in range(2)]
+    assert sum("could not be packaged" in m for m in caplog.messages) == 1
+    assert not any(tmp_path.rglob("*.pt2"))
+    eager = drcc_torch.compose([*common, "sim.compile=false"]).run()
+    for r in runs:
+        assert r.stats["compiled"]
+        torch.testing.assert_close(r.params, eager.params, rtol=0, atol=1e-10)
     packaged.forget()

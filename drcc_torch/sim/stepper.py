@@ -28,6 +28,8 @@ __all__ = ["Stepper", "RECOMPILE_LIMIT", "WHILE_LOOP", "cacheable_loops"]
 
 log = logging.getLogger("drcc_torch.sim")
 
+_FALLBACKS: dict[str, object] = {}  # torch.compile'd segments that could not be packaged, by package name
+
 #: (the fallback of a chunk that cannot be packaged, :meth:`Stepper.chunk`) torch.compile keeps one cache of graphs per function, and every experiment whose numbers differ as
 #: Python constants (``learning.alpha``, ``sim.dt``, a system parameter, …) adds a graph to it. Past
 #: dynamo's default of 8, ``fullgraph=True`` fails the run; a sweep inside one process (a reused joblib
@@ -211,12 +213,17 @@ class Stepper:
         one, two = self._tensors(1, 2)
         return (s, one, every, two, weight, rows, sums)
 
-    def _torch_compiled(self):
+    def _torch_compiled(self, name: str):
+        """The fallback: ``torch.compile`` of the segment, one per package name in this process (a later stepper
+        with the same name computes the same, so it reuses the first one's compiled code)."""
+        if name in _FALLBACKS:
+            return _FALLBACKS[name]
         cfg = torch._dynamo.config
         cfg.recompile_limit = max(cfg.recompile_limit, RECOMPILE_LIMIT)
         cfg.accumulated_recompile_limit = max(cfg.accumulated_recompile_limit, RECOMPILE_LIMIT)
         cacheable_loops()
-        return torch.compile(self._segment_graph, dynamic=False, fullgraph=True, options={"cpp_wrapper": True})
+        return _FALLBACKS.setdefault(name, torch.compile(self._segment_graph, dynamic=False, fullgraph=True,
+                                                        options={"cpp_wrapper": True}))
 
     def segment(self, s: RunState, points: int, every: int, last: int, recorded: bool, rows: dict, sums: tuple) -> RunState:
         """``points`` chunks from ``s``: ``every`` steps each, the last ``last`` steps; before each, the point at
@@ -234,9 +241,10 @@ class Stepper:
         except Exception as exc:  # an operation torch.export or AOTInductor does not take: compile in-process
             if not isinstance(self._compiled, Packaged):
                 raise
-            log.warning("sim.compile: the chunk could not be packaged (%s: %s); compiling it with torch.compile in this "
-                        "process instead", type(exc).__name__, str(exc).splitlines()[0] if str(exc) else "")
-            self._compiled = self._torch_compiled()
+            if self._compiled.name not in _FALLBACKS:
+                log.warning("sim.compile: the segment could not be packaged (%s: %s); compiling it with torch.compile in "
+                            "this process instead", type(exc).__name__, str(exc).splitlines()[0] if str(exc) else "")
+            self._compiled = self._torch_compiled(self._compiled.name)
             out = self._compiled(*args)
         # canonical strides, as the segment's inputs had: the next segment then reuses this compilation (the graph's
         # outputs have the same strides at every call, so they are checked once)
