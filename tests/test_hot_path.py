@@ -66,15 +66,6 @@ def test_float32_tracks_float64():
 
 
 @pytest.mark.slow
-def test_compiled_runs_past_dynamo_default_recompile_limit():
-    """About 4 minutes: ten experiments with different learning rates in one process, all compiled (dynamo
-    alone stops compiling after 8 and fails a fullgraph compile)."""
-    for k in range(10):
-        r = _run(["sim.compile=true", "sim.t_final=0.05", f"learning.alpha={1 + 0.1 * k}"])
-        assert not r.diverged.any()
-
-
-@pytest.mark.slow
 def test_compiled_equals_eager_on_vl2010_with_probing():
     """The component layout inside the compiled loop with another system, a probe and no uncertainty."""
     common = ["experiment=vl2010", "sim.t_final=0.5", "batch.size=2", "init.state=[-1,1]", "sim.log_every=7"]

@@ -282,7 +282,7 @@ def simulate(
     grad_free = not compile_ and field_.regressor == "analytic"
     with torch.inference_mode() if grad_free else torch.no_grad():
         s = start.internal()
-        span = rows if stepper.compile else 1  # recorded points per segment (one compiled call)
+        span = rows if stepper.compile and stepper.records_inside else 1  # recorded points per segment (one compiled call)
         calls = 0
         while s.step < steps:
             k = s.step

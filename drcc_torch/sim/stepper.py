@@ -84,6 +84,10 @@ class Stepper:
         self.bound = float(divergence_bound)
         self.settle = float(settle_time)
         self.compile = compile
+        # whether a compiled segment records its points itself: not where the field differentiates a network
+        # (torch.func inside the loop): torch 2.13 cannot functionalize that beside buffers updated in place,
+        # so such a segment is one chunk that returns its first point's signals, recorded here
+        self.records_inside = field.regressor == "analytic"
         self._compiled = None
         self._counts: dict[int, torch.Tensor] = {}  # chunk lengths as device tensors, made once
         # a recorded point's weight in the diagnostics' sums, and an unrecorded one's, as compiled inputs
@@ -143,9 +147,11 @@ class Stepper:
         put(rows, i, s.y, sig)
         note(self.field, t, s.y, sig, *(v if v is not None and v.numel() else None for v in sums), weight)
 
-    def _segment_eager(self, s: RunState, points: int, every: int, last: int, weight: float, rows: dict, sums: tuple) -> RunState:
+    def _segment_eager(self, s: RunState, points: int, every: int, last: int, weight: float, rows: dict, sums: tuple,
+                       record: bool = True) -> RunState:
         for j in range(points):
-            self._note(s, rows, sums, j, weight)
+            if record:
+                self._note(s, rows, sums, j, weight)
             for _ in range(every if j < points - 1 else last):
                 s, _ = self.step(s)
         return s
@@ -155,6 +161,8 @@ class Stepper:
         """:meth:`_segment_eager` as the compiled graph: a ``while_loop`` over the points, each recording its
         row (``rows`` and ``sums`` are updated in place) and running its chunk as an inner ``while_loop``."""
         leaves, spec = tree_flatten(s)
+        if not self.records_inside:  # one chunk: its first point's signals out, the point recorded by the caller
+            _, first = self.field(self.time(s.step), s.y)
 
         def fresh(new, flat):
             # while_loop requires the carry's strides unchanged (they differ at most on size-1 axes) and no output
@@ -176,12 +184,18 @@ class Stepper:
             out = while_loop(steps_left, one_step, (torch.where(left > 1, every, last).clone(), *flat))
             return (left - 1, i + 1, *fresh(out[1:], flat))
 
+        if not self.records_inside:
+            out = while_loop(steps_left, one_step, (last.clone(), *leaves))
+            return tree_unflatten(list(out[1:]), spec), first
         out = while_loop(points_left, one_point, (points.clone(), torch.zeros_like(points), *leaves))
         return tree_unflatten(list(out[2:]), spec)
 
     def _reference(self, s, points, every, last, weight, rows, sums) -> RunState:
         """What the compiled segment computes, eagerly (a package's first call is checked against it)."""
         k = int(s.step)
+        if not self.records_inside:
+            out = self._segment_eager(s._replace(step=k), 1, 0, int(last), 0.0, {}, (None, None), record=False)
+            return out._replace(step=torch.tensor(out.step, dtype=torch.int64, device=s.step.device)), self.field(self.time(k), s.y)[1]
         out = self._segment_eager(s._replace(step=k), int(points), int(every), int(last), float(weight), rows, sums)
         return out._replace(step=torch.tensor(out.step, dtype=torch.int64, device=s.step.device))
 
@@ -204,7 +218,8 @@ class Stepper:
         :mod:`~drcc_torch.sim.packaged`)."""
         leaves, spec = tree_flatten(self._graph_args(s, points, every, last, recorded, rows, sums))
         shapes = [(v.dtype, tuple(v.shape), tuple(v.stride()), v.device.type) for v in leaves]
-        name = fingerprint(self.field, self.integrator, self.dt, self.bound, self.settle, shapes, str(spec), source_digest())
+        name = fingerprint(self.field, self.integrator, self.dt, self.bound, self.settle, self.records_inside, shapes, str(spec),
+                           source_digest())
         return Packaged(self._segment_graph, name, self._reference, trial=self._trial)
 
     def _trial(self, args: tuple) -> tuple:
@@ -246,6 +261,10 @@ class Stepper:
                             "this process instead", type(exc).__name__, str(exc).splitlines()[0] if str(exc) else "")
             self._compiled = self._torch_compiled(self._compiled.name)
             out = self._compiled(*args)
+        if not self.records_inside:  # one chunk (points = 1): its first point recorded here
+            out, first = out
+            put(rows, 0, s.y, first)
+            note(self.field, self.time(k), s.y, first, *sums, 1.0 if recorded else 0.0)
         # canonical strides, as the segment's inputs had: the next segment then reuses this compilation (the graph's
         # outputs have the same strides at every call, so they are checked once)
         if self._dense_outputs is None:
