@@ -30,7 +30,7 @@ from pathlib import Path
 import torch
 from torch.utils._pytree import tree_flatten, tree_unflatten
 
-__all__ = ["package_dir", "package_path", "source_digest", "Packaged", "forget", "INDUCTOR_CONFIGS", "RTOL", "ATOL"]
+__all__ = ["package_dir", "package_path", "source_digest", "Packaged", "Refused", "forget", "INDUCTOR_CONFIGS", "RTOL", "ATOL"]
 
 log = logging.getLogger("drcc_torch.sim")
 
@@ -124,7 +124,13 @@ class Packaged:
     @property
     def on_disk(self) -> bool:
         """Whether this process or the disk holds the package already (no build needed)."""
-        return self.name in _LOADED or package_path(self.name).exists()
+        return self.name in _LOADED or (package_path(self.name).exists() and not self.refused)
+
+    @property
+    def refused(self) -> bool:
+        """Whether a build of this package disagreed with its reference (kept on disk beside it: later
+        processes then do not build it again)."""
+        return package_path(self.name).with_suffix(".refused").exists()
 
     def remembered(self, key: str, compute: Callable[[], int]) -> int:
         """A number about this package's run (``key``: ``ops``, its eager operation count), kept beside the
@@ -138,11 +144,9 @@ class Packaged:
         value = int(compute())
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
-            tmp.write_text(str(value))
-            os.replace(tmp, path)
-        except OSError:  # a cache folder that cannot be written: counted again next time
+        except OSError:
             pass
+        _mark(path, str(value))  # a cache folder that cannot be written: counted again next time
         return value
 
     def _build(self, flat: list[torch.Tensor], in_spec) -> Path:
@@ -161,8 +165,8 @@ class Packaged:
 
     def __call__(self, *args):
         if self._run is None:
-            if self.name in _FAILED:
-                raise RuntimeError("building this package failed before in this process")
+            if self.name in _FAILED or self.refused:
+                raise Refused("a build of this package failed or disagreed with the eager run before")
             if self.name not in _LOADED:
                 try:
                     self._start(self.trial(args))
@@ -191,9 +195,24 @@ class Packaged:
                 _LOADED[self.name] = (run, out_spec)
                 return
             if built or attempt:
-                raise RuntimeError(f"the compiled chunk disagrees with the eager step ({gap})")
+                _mark(package_path(self.name).with_suffix(".refused"), gap)
+                raise Refused(f"the compiled segment disagrees with the eager one ({gap})")
             log.warning("packaged chunk %s disagrees with the eager step (%s): building it again", self.name, gap)
             path.unlink(missing_ok=True)
+
+
+class Refused(RuntimeError):
+    """A package that failed to build or disagreed with its reference."""
+
+
+def _mark(path: Path, text: str) -> None:
+    """Writes ``text`` to ``path`` (a cache folder that cannot be written is no error)."""
+    try:
+        tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    except OSError:
+        pass
 
 
 def _gap(got: list[torch.Tensor], want: list[torch.Tensor]) -> str | None:

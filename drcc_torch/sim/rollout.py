@@ -56,8 +56,12 @@ def segment_package(field_: ClosedLoop, start: RunState, integrator: Integrator,
     window = Recorder(0, (B, N), dims, x, spare=rows).window(rows)
     diagnose = Diagnostics(field_, (B, N), p, x)
     stepper = Stepper(field_, integrator, settings.dt, settings.divergence_bound, settings.settle_time)
-    every = settings.log_every
-    return stepper.package(start.internal(), 1, every, every, True, window, (diagnose.gram, diagnose.min_eig))
+    every, sums = settings.log_every, (diagnose.gram, diagnose.min_eig)
+    package = stepper.package(start.internal(), 1, every, every, True, window, sums)
+    if package.refused:  # its segments record outside the graph (Stepper.records_inside)
+        stepper.records_inside = False
+        package = stepper.package(start.internal(), 1, every, every, True, window, sums)
+    return package
 
 
 @dataclass
@@ -282,7 +286,7 @@ def simulate(
     grad_free = not compile_ and field_.regressor == "analytic"
     with torch.inference_mode() if grad_free else torch.no_grad():
         s = start.internal()
-        span = rows if stepper.compile and stepper.records_inside else 1  # recorded points per segment (one compiled call)
+        span = rows if stepper.compile else 1  # recorded points per segment (one compiled call where it records inside)
         calls = 0
         while s.step < steps:
             k = s.step

@@ -86,7 +86,9 @@ class Stepper:
         self.compile = compile
         # whether a compiled segment records its points itself: not where the field differentiates a network
         # (torch.func inside the loop): torch 2.13 cannot functionalize that beside buffers updated in place,
-        # so such a segment is one chunk that returns its first point's signals, recorded here
+        # so such a segment is one chunk that returns its first point's signals, recorded here; nor can
+        # torch.export take it, so it is compiled by torch.compile in the process (Dynamo traces it again in
+        # every process; torch's on-disk caches then serve its code, cacheable_loops)
         self.records_inside = field.regressor == "analytic"
         self._compiled = None
         self._counts: dict[int, torch.Tensor] = {}  # chunk lengths as device tensors, made once
@@ -216,17 +218,21 @@ class Stepper:
     def package(self, s: RunState, points: int, every: int, last: int, recorded: bool, rows: dict, sums: tuple) -> Packaged:
         """The packaged segment for arguments shaped as these (named by everything it bakes in, see
         :mod:`~drcc_torch.sim.packaged`)."""
-        leaves, spec = tree_flatten(self._graph_args(s, points, every, last, recorded, rows, sums))
+        return self._package_for(self._graph_args(s, points, every, last, recorded, rows, sums))
+
+    def _package_for(self, args: tuple) -> Packaged:
+        leaves, spec = tree_flatten(args)
         shapes = [(v.dtype, tuple(v.shape), tuple(v.stride()), v.device.type) for v in leaves]
         name = fingerprint(self.field, self.integrator, self.dt, self.bound, self.settle, self.records_inside, shapes, str(spec),
                            source_digest())
         return Packaged(self._segment_graph, name, self._reference, trial=self._trial)
 
     def _trial(self, args: tuple) -> tuple:
-        """A package's check: one point of a two-step chunk from the first call's state (the reference runs eagerly)."""
-        s, _, every, _, weight, rows, sums = args
+        """A package's check: two points of two steps each from the first call's state (the reference runs
+        eagerly); one point where the segment records outside the graph."""
+        s, _, _, _, weight, rows, sums = args
         one, two = self._tensors(1, 2)
-        return (s, one, every, two, weight, rows, sums)
+        return (s, two if self.records_inside else one, two, two, weight, rows, sums)
 
     def _torch_compiled(self, name: str):
         """The fallback: ``torch.compile`` of the segment, one per package name in this process (a later stepper
@@ -244,29 +250,52 @@ class Stepper:
         """``points`` chunks from ``s``: ``every`` steps each, the last ``last`` steps; before each, the point at
         its first step is written into row ``j`` of ``rows`` (:func:`~drcc_torch.sim.recorder.put`) and, where
         ``recorded``, into the diagnostics' ``sums`` (:func:`~drcc_torch.sim.diagnostics.note`). With
-        ``compile``, the whole segment is one compiled call."""
+        ``compile``, the whole segment is one compiled call (where the segment records inside the graph)."""
+        weight = 1.0 if recorded else 0.0
         if not self.compile:
-            return self._segment_eager(s, points, every, last, 1.0 if recorded else 0.0, rows, sums)
-        if self._compiled is None:
-            self._compiled = self.package(s, points, every, last, recorded, rows, sums)
-        k = s.step
-        args = self._graph_args(s, points, every, last, recorded, rows, sums)
-        try:
-            out = self._compiled(*args)
-        except Exception as exc:  # an operation torch.export or AOTInductor does not take: compile in-process
-            if not isinstance(self._compiled, Packaged):
-                raise
-            if self._compiled.name not in _FALLBACKS:
-                log.warning("sim.compile: the segment could not be packaged (%s: %s); compiling it with torch.compile in "
-                            "this process instead", type(exc).__name__, str(exc).splitlines()[0] if str(exc) else "")
-            self._compiled = self._torch_compiled(self._compiled.name)
-            out = self._compiled(*args)
-        if not self.records_inside:  # one chunk (points = 1): its first point recorded here
-            out, first = out
-            put(rows, 0, s.y, first)
-            note(self.field, self.time(k), s.y, first, *sums, 1.0 if recorded else 0.0)
-        # canonical strides, as the segment's inputs had: the next segment then reuses this compilation (the graph's
-        # outputs have the same strides at every call, so they are checked once)
+            return self._segment_eager(s, points, every, last, weight, rows, sums)
+        if self.records_inside:
+            out = self._call(self._graph_args(s, points, every, last, recorded, rows, sums))
+            if out is not None:
+                return self._canonical(out)._replace(step=s.step + every * (points - 1) + last)
+        for j in range(points):  # one compiled chunk per point, the point recorded here
+            n = every if j < points - 1 else last
+            out, first = self._call(self._graph_args(s, 1, every, n, recorded, rows, sums))
+            put(rows, j, s.y, first)
+            note(self.field, self.time(s.step), s.y, first, *sums, weight)
+            s = self._canonical(out)._replace(step=s.step + n)
+        return s
+
+    def _canonical(self, out: RunState) -> RunState:
+        """Canonical strides, as the segment's inputs had: the next call then reuses this compilation (the
+        graph's outputs have the same strides at every call, so they are checked once)."""
         if self._dense_outputs is None:
             self._dense_outputs = out.is_dense()
-        return (out if self._dense_outputs else out.dense())._replace(step=k + every * (points - 1) + last)
+        return out if self._dense_outputs else out.dense()
+
+    def _call(self, args: tuple):
+        """The compiled segment on ``args``; ``None`` where a segment that records inside the graph cannot be
+        packaged or disagrees with the eager one, after which segments record outside it (``records_inside``
+        false: a plain loop of steps, the form compiled before segments recorded themselves)."""
+        if self._compiled is None:
+            package = self._package_for(args)
+            # torch.export does not take torch.func inside a while_loop (torch 2.13): such a field compiles in-process
+            self._compiled = package if self.field.regressor == "analytic" else self._torch_compiled(package.name)
+        known = isinstance(self._compiled, Packaged) and self._compiled.refused
+        try:
+            return self._compiled(*args)
+        except Exception as exc:  # an operation torch.export or AOTInductor does not take, or a disagreement
+            if not isinstance(self._compiled, Packaged):
+                raise
+            reason = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+            if self.records_inside:
+                (log.info if known else log.warning)(
+                    "sim.compile: the segment that records its points could not be packaged (%s); compiling chunks "
+                    "that return their first point instead", reason)
+                self.records_inside, self._compiled, self._dense_outputs = False, None, None
+                return None
+            if self._compiled.name not in _FALLBACKS:
+                log.warning("sim.compile: the segment could not be packaged (%s); compiling it with torch.compile in "
+                            "this process instead", reason)
+            self._compiled = self._torch_compiled(self._compiled.name)
+            return self._compiled(*args)
