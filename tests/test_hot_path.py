@@ -16,8 +16,12 @@ def _run(overrides):
 
 
 def test_compiled_equals_eager():
-    eager = _run(["sim.compile=false"])
-    compiled = _run(["sim.compile=true"])
+    """Over segments whose counts all differ (points, steps per point, the last chunk's, a chunk split at
+    metrics.settle_time's step 46 and an unrecorded one after it: 100 steps recorded every 7)."""
+    common = ["sim.log_every=7", "metrics.settle_time=0.23"]
+    eager = _run([*common, "sim.compile=false"])
+    compiled = _run([*common, "sim.compile=true"])
+    assert compiled.stats["compiled"] and compiled.t.numel() == 16
     for name in ("x", "params", "u", "residual"):
         torch.testing.assert_close(compiled.trajectory()[name], eager.trajectory()[name], rtol=0, atol=1e-10)
     for key, value in eager.metrics.items():

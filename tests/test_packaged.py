@@ -100,3 +100,26 @@ def test_a_segment_that_cannot_be_packaged_is_compiled_in_the_process(tmp_path, 
         assert r.stats["compiled"]
         torch.testing.assert_close(r.params, eager.params, rtol=0, atol=1e-10)
     packaged.forget()
+
+
+@pytest.mark.slow  # two package builds and a torch.compile, about 3 minutes
+def test_a_segment_that_records_wrongly_is_refused_and_recorded_outside(tmp_path, monkeypatch):
+    """vl2010 with the quartic polynomial critic and probing: inductor miscompiles the segment that records its
+    points in place (1e-4 after two steps). The package's check refuses it, marks it so that later processes do
+    not build it again, and the run records outside the graph, with the eager numbers."""
+    import drcc_torch
+    from drcc_torch.sim.rollout import segment_package
+
+    monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", str(tmp_path))
+    packaged.forget()
+    common = ["logger=none", "experiment=vl2010", "critic=polynomial", "critic.degree=4", "init.state=[[0.3,0.3]]",
+              "excitation.amplitude=1.5", "learning.alpha=20", "sim.t_final=2"]
+    run = drcc_torch.compose([*common, "sim.compile=true"])
+    compiled = run.run()
+    assert list(tmp_path.rglob("*.refused"))
+    eager = drcc_torch.compose([*common, "sim.compile=false"]).run()
+    torch.testing.assert_close(compiled.params, eager.params, rtol=0, atol=1e-10)
+    torch.testing.assert_close(compiled.x, eager.x, rtol=0, atol=1e-10)
+    package = segment_package(run.field, run.start_state(), run.integrator, run.settings)
+    assert not package.refused  # auto's warm check now names the segment that records outside
+    packaged.forget()

@@ -152,6 +152,7 @@ class Packaged:
     def _build(self, flat: list[torch.Tensor], in_spec) -> Path:
         path = package_path(self.name)
         path.parent.mkdir(parents=True, exist_ok=True)
+        flat = [v.clone() for v in flat]  # no input passed twice: export would make the two one input
         with warnings.catch_warnings():  # torch.export's own use of a pytree API it deprecates (torch 2.13)
             warnings.filterwarnings("ignore", message=".*LeafSpec.*", category=FutureWarning)
             program = torch.export.export(_Flat(self.fn, in_spec), tuple(flat), strict=False)

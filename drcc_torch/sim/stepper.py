@@ -91,7 +91,7 @@ class Stepper:
         # every process; torch's on-disk caches then serve its code, cacheable_loops)
         self.records_inside = field.regressor == "analytic"
         self._compiled = None
-        self._counts: dict[int, torch.Tensor] = {}  # chunk lengths as device tensors, made once
+        self._counts: dict[tuple[int, int], torch.Tensor] = {}  # counts as device tensors, made once per position
         # a recorded point's weight in the diagnostics' sums, and an unrecorded one's, as compiled inputs
         self._weights = {flag: torch.tensor(float(flag), dtype=field.dtype, device=field.device) for flag in (False, True)}
         self._none = tuple(torch.zeros(0, dtype=field.dtype, device=field.device) for _ in range(2))
@@ -202,12 +202,13 @@ class Stepper:
         return out._replace(step=torch.tensor(out.step, dtype=torch.int64, device=s.step.device))
 
     def _tensors(self, *numbers: int) -> tuple[torch.Tensor, ...]:
-        """Integers as 0-d int64 tensors on the run's device, each made once."""
+        """Integers as 0-d int64 tensors on the run's device, each made once per position (distinct objects even
+        where the numbers are equal: torch.export would take one tensor passed twice for one input)."""
         out = []
-        for n in numbers:
-            if n not in self._counts:
-                self._counts[n] = torch.tensor(n, dtype=torch.int64, device=self.field.device)
-            out.append(self._counts[n])
+        for slot, n in enumerate(numbers):
+            if (slot, n) not in self._counts:
+                self._counts[(slot, n)] = torch.tensor(n, dtype=torch.int64, device=self.field.device)
+            out.append(self._counts[(slot, n)])
         return tuple(out)
 
     def _graph_args(self, s: RunState, points: int, every: int, last: int, recorded: bool, rows: dict, sums: tuple) -> tuple:
@@ -231,8 +232,7 @@ class Stepper:
         """A package's check: two points of two steps each from the first call's state (the reference runs
         eagerly); one point where the segment records outside the graph."""
         s, _, _, _, weight, rows, sums = args
-        one, two = self._tensors(1, 2)
-        return (s, two if self.records_inside else one, two, two, weight, rows, sums)
+        return (s, *self._tensors(2 if self.records_inside else 1, 2, 2), weight, rows, sums)
 
     def _torch_compiled(self, name: str):
         """The fallback: ``torch.compile`` of the segment, one per package name in this process (a later stepper
