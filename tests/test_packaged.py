@@ -91,9 +91,14 @@ def test_a_segment_that_cannot_be_packaged_is_compiled_in_the_process(tmp_path, 
 
     monkeypatch.setattr(torch.export, "export", refuse)
     common = ["logger=none", "ablation.frozen=false", "sim.t_final=0.5"]
-    with caplog.at_level(logging.WARNING, logger="drcc_torch.sim"):
-        runs = [drcc_torch.compose([*common, "sim.compile=true"]).run() for _ in range(2)]
-    assert sum("could not be packaged" in m for m in caplog.messages) == 1
+    runs = []
+    for _ in range(2):
+        caplog.clear()
+        with caplog.at_level(logging.WARNING, logger="drcc_torch.sim"):
+            runs.append(drcc_torch.compose([*common, "sim.compile=true"]).run())
+        warned = [m for m in caplog.messages if "could not be packaged" in m]
+        assert warned if not runs[1:] else not warned  # the first run says so (the segment, then its chunks); the second not
+
     assert not any(tmp_path.rglob("*.pt2"))
     eager = drcc_torch.compose([*common, "sim.compile=false"]).run()
     for r in runs:

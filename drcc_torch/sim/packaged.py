@@ -127,6 +127,11 @@ class Packaged:
         return self.name in _LOADED or (package_path(self.name).exists() and not self.refused)
 
     @property
+    def failed(self) -> bool:
+        """Whether building this package failed in this process or disagreed with its reference before."""
+        return self.name in _FAILED or self.refused
+
+    @property
     def refused(self) -> bool:
         """Whether a build of this package disagreed with its reference (kept on disk beside it: later
         processes then do not build it again)."""

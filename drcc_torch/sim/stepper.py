@@ -281,7 +281,7 @@ class Stepper:
             package = self._package_for(args)
             # torch.export does not take torch.func inside a while_loop (torch 2.13): such a field compiles in-process
             self._compiled = package if self.field.regressor == "analytic" else self._torch_compiled(package.name)
-        known = isinstance(self._compiled, Packaged) and self._compiled.refused
+        known = isinstance(self._compiled, Packaged) and self._compiled.failed  # said before: not warned again
         try:
             return self._compiled(*args)
         except Exception as exc:  # an operation torch.export or AOTInductor does not take, or a disagreement
