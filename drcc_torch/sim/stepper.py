@@ -144,16 +144,17 @@ class Stepper:
     def _note(self, s: RunState, rows: dict, sums: tuple, i, weight) -> None:
         """The point at ``s`` into row ``i`` of ``rows`` and into the diagnostics' ``sums`` (``weight`` 0: not
         a recorded point's, left out of the sums)."""
-        t = self.time(s.step)
-        _, sig = self.field(t, s.y)
-        put(rows, i, s.y, sig)
-        note(self.field, t, s.y, sig, *(v if v is not None and v.numel() else None for v in sums), weight)
+        self._record(s, self.field(self.time(s.step), s.y)[1], rows, sums, i, weight)
 
-    def _segment_eager(self, s: RunState, points: int, every: int, last: int, weight: float, rows: dict, sums: tuple,
-                       record: bool = True) -> RunState:
+    def _record(self, s: RunState, sig: Signals, rows: dict, sums: tuple, i, weight) -> None:
+        """The point at ``s`` with its signals ``sig`` into row ``i`` of ``rows`` and into ``sums`` (an empty
+        tensor or ``None``: a sum not kept)."""
+        put(rows, i, s.y, sig)
+        note(self.field, self.time(s.step), s.y, sig, *(v if v is not None and v.numel() else None for v in sums), weight)
+
+    def _segment_eager(self, s: RunState, points: int, every: int, last: int, weight: float, rows: dict, sums: tuple) -> RunState:
         for j in range(points):
-            if record:
-                self._note(s, rows, sums, j, weight)
+            self._note(s, rows, sums, j, weight)
             for _ in range(every if j < points - 1 else last):
                 s, _ = self.step(s)
         return s
@@ -195,8 +196,10 @@ class Stepper:
     def _reference(self, s, points, every, last, weight, rows, sums) -> RunState:
         """What the compiled segment computes, eagerly (a package's first call is checked against it)."""
         k = int(s.step)
-        if not self.records_inside:
-            out = self._segment_eager(s._replace(step=k), 1, 0, int(last), 0.0, {}, (None, None), record=False)
+        if not self.records_inside:  # one chunk of `last` steps, and the signals at its first
+            out = s._replace(step=k)
+            for _ in range(int(last)):
+                out, _ = self.step(out)
             return out._replace(step=torch.tensor(out.step, dtype=torch.int64, device=s.step.device)), self.field(self.time(k), s.y)[1]
         out = self._segment_eager(s._replace(step=k), int(points), int(every), int(last), float(weight), rows, sums)
         return out._replace(step=torch.tensor(out.step, dtype=torch.int64, device=s.step.device))
@@ -237,14 +240,13 @@ class Stepper:
     def _torch_compiled(self, name: str):
         """The fallback: ``torch.compile`` of the segment, one per package name in this process (a later stepper
         with the same name computes the same, so it reuses the first one's compiled code)."""
-        if name in _FALLBACKS:
-            return _FALLBACKS[name]
-        cfg = torch._dynamo.config
-        cfg.recompile_limit = max(cfg.recompile_limit, RECOMPILE_LIMIT)
-        cfg.accumulated_recompile_limit = max(cfg.accumulated_recompile_limit, RECOMPILE_LIMIT)
-        cacheable_loops()
-        return _FALLBACKS.setdefault(name, torch.compile(self._segment_graph, dynamic=False, fullgraph=True,
-                                                        options={"cpp_wrapper": True}))
+        if name not in _FALLBACKS:
+            cfg = torch._dynamo.config
+            cfg.recompile_limit = max(cfg.recompile_limit, RECOMPILE_LIMIT)
+            cfg.accumulated_recompile_limit = max(cfg.accumulated_recompile_limit, RECOMPILE_LIMIT)
+            cacheable_loops()
+            _FALLBACKS[name] = torch.compile(self._segment_graph, dynamic=False, fullgraph=True, options={"cpp_wrapper": True})
+        return _FALLBACKS[name]
 
     def segment(self, s: RunState, points: int, every: int, last: int, recorded: bool, rows: dict, sums: tuple) -> RunState:
         """``points`` chunks from ``s``: ``every`` steps each, the last ``last`` steps; before each, the point at
@@ -261,8 +263,7 @@ class Stepper:
         for j in range(points):  # one compiled chunk per point, the point recorded here
             n = every if j < points - 1 else last
             out, first = self._call(self._graph_args(s, 1, every, n, recorded, rows, sums))
-            put(rows, j, s.y, first)
-            note(self.field, self.time(s.step), s.y, first, *sums, weight)
+            self._record(s, first, rows, sums, j, weight)
             s = self._canonical(out)._replace(step=s.step + n)
         return s
 
