@@ -53,6 +53,10 @@ hydra:
   sweep:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
     subdir: ${hydra.job.override_dirname}
+  job_logging:
+    loggers:
+      fontTools:      # matplotlib's PDF writer subsets fonts through fontTools, which logs each step at INFO
+        level: WARNING
   callbacks:
     sweep_report:     # a multirun lists its failed jobs and exits 1
       _target_: drcc_torch.workflow.sweep.SweepReport

@@ -4,6 +4,12 @@ choice a run makes and records."""
 from __future__ import annotations
 
 import logging
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
 import pytest
 import torch
 
@@ -52,6 +58,19 @@ def test_operation_count_is_a_property_of_the_config():
     assert all(torch.equal(x, y) for x, y in zip(before, s.y[0]))
     more, _, _ = _probe(["learning=extrapolation"])
     assert more > a
+
+
+def test_counting_does_not_import_dynamo():
+    """``auto`` decides a cold run in a blink: a dispatch mode imports Dynamo (1.5-2 s) unless told it never runs
+    under compilation, and nothing else of an eager run needs it."""
+    code = ("import sys, drcc_torch\n"
+            "exp = drcc_torch.compose(['logger=none', 'progress=false', 'sim.compile=auto', 'sim.t_final=0.1'])\n"
+            "exp.run()\n"
+            "print(sorted(m for m in sys.modules if m.startswith('torch._dynamo'))[:3])\n")
+    env = {**os.environ, "TORCHINDUCTOR_CACHE_DIR": str(Path(tempfile.mkdtemp()))}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().splitlines()[-1] == "[]", out.stdout
 
 
 def _package_name(overrides):

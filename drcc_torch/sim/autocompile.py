@@ -45,6 +45,13 @@ class _Counter(TorchDispatchMode):
         super().__init__()
         self.count = 0
 
+    @classmethod
+    def _should_skip_dynamo(cls) -> bool:
+        # torch wraps a dispatch mode's __torch_dispatch__ to keep Dynamo out of it, and that wrapper imports
+        # Dynamo on its first call (1.5-2 s, the whole of auto's extra time on a cold cache); this counter never
+        # runs under compilation, so it goes without the wrapper
+        return False
+
     def __torch_dispatch__(self, func, types, args=(), kwargs=None):
         self.count += 1
         return func(*args, **(kwargs or {}))

@@ -139,8 +139,8 @@ class Packaged:
 
     def remembered(self, key: str, compute: Callable[[], int]) -> int:
         """A number about this package's run (``key``: ``ops``, its eager operation count), kept beside the
-        package: computed once, then read by later processes (``sim.compile=auto``'s operation count needs a
-        dispatch mode, whose first use imports Dynamo: 1.4 s)."""
+        package: computed once, then read by later processes (``sim.compile=auto``'s operation count: one eager
+        step under a dispatch mode)."""
         path = package_path(self.name).with_suffix(f".{key}")
         try:
             return int(path.read_text())
