@@ -114,6 +114,27 @@ def test_consensus_error_random_states_match_loop() -> None:
     )
 
 
+@pytest.mark.parametrize("sparse", [False, True])
+def test_every_form_of_the_state_first_error_is_equation_3(sparse: bool) -> None:
+    """``GraphOps.error``'s forms — the map of (3) as one neighbour sum with the leader's components as numbers
+    (an eager step's) or ``(B,)`` tensors (a compiled one's), and the separate sums with other neighbour
+    values — all give (3) computed literally, dense and sparse, on a random weighted graph."""
+    topo = Topology.random_bounded(7, max_in_degree=3, seed=4, pinned_share=0.3)
+    a, c = (torch.as_tensor(v, dtype=torch.float64) for v in (topo.adjacency_np, topo.pinning_np))
+    ops = topo.ops(torch.float64, "cpu", sparse)
+    g = torch.Generator().manual_seed(2)
+    x = torch.randn(5, 7, 2, generator=g, dtype=torch.float64)  # (B, N, n)
+    x0 = torch.randn(5, 2, generator=g, dtype=torch.float64)
+    comps = tuple(x[..., k].T.contiguous() for k in range(2))  # state-first (N, B) components
+    expected = _consensus_error_loop(x, x0, a, c)
+    as_tensors = ops.error(comps, tuple(x0[:, k] for k in range(2)))
+    separate = ops.error(comps, tuple(x0[:, k] for k in range(2)), tuple(v.clone() for v in comps))
+    for got in (as_tensors, separate):
+        torch.testing.assert_close(torch.stack(got, -1).permute(1, 0, 2), expected, rtol=0, atol=1e-12)
+    one = ops.error(tuple(v[:, :1] for v in comps), tuple(float(x0[0, k]) for k in range(2)))  # numbers: B = 1
+    torch.testing.assert_close(torch.stack(one, -1).permute(1, 0, 2), expected[:1], rtol=0, atol=1e-12)
+
+
 def test_consensus_error_zero_at_consensus() -> None:
     a, c = _paper_tensors()
     x0 = torch.tensor([[0.7, -1.3]], dtype=torch.float64)

@@ -36,11 +36,9 @@ Vec = Sequence[Entry]
 def per_agent(v: torch.Tensor | float) -> torch.Tensor | float:
     """A scalar or per-agent ``(N,)`` parameter shaped to broadcast against ``(N, B)`` components; one with a
     value per batch element, ``(1, B)`` or ``(N, B)`` (:mod:`~drcc_torch.models.per_element`), as it is."""
-    if not torch.is_tensor(v):
+    if not torch.is_tensor(v) or v.ndim != 1:  # a number, a 0-d tensor (it broadcasts as it is), (1, B), (N, B)
         return v
-    if v.ndim == 2:
-        return v
-    return v.view(-1, 1) if v.ndim == 1 else v.view(1, 1)
+    return v.view(-1, 1)
 
 
 def flip(v: torch.Tensor) -> torch.Tensor:

@@ -183,6 +183,7 @@ class NeighborSum:
             self.w = weights[self.dst, self.src][:, None]
         else:
             self.weights = weights
+            self.broadcast = weights[:, :, None].contiguous()  # (N, N, 1), made once: one operation less per sum
 
     def __call__(self, v: torch.Tensor | float) -> torch.Tensor:
         if not torch.is_tensor(v):
@@ -190,7 +191,7 @@ class NeighborSum:
         if not self.sparse:
             w = self.weights
             if w.shape[0] <= SMALL:  # broadcast and sum: fuses in a compiled graph, and every scenario gets the
-                return (w[:, :, None] * v[..., None, :, :]).sum(-2)  # same arithmetic whatever B (unlike a matmul)
+                return (self.broadcast * v.unsqueeze(-3)).sum(-2)  # same arithmetic whatever B (unlike a matmul)
             return torch.matmul(w, v)
         contrib = v.index_select(-2, self.src) * self.w
         return torch.zeros_like(v).index_add_(-2, self.dst, contrib)
@@ -201,7 +202,8 @@ class GraphOps:
 
     Attributes:
         lc: ``d_i + c_i``; pinning: ``c_i``; num_neighbors: ``|N_i|``; mix: ``Σ_j a_ij v_j``; mix_mask:
-        ``Σ_{j∈N_i} v_j``; mix_sq: ``Σ_j a_ij² v_j``.
+        ``Σ_{j∈N_i} v_j``; mix_sq: ``Σ_j a_ij² v_j``; lca: ``(d_i + c_i) v_i − Σ_j a_ij v_j``, the map of (3) as
+        one neighbour sum.
     """
 
     def __init__(self, topology: Topology, dtype: torch.dtype, device: str | torch.device, sparse: bool) -> None:
@@ -219,8 +221,15 @@ class GraphOps:
         self.half_num_neighbors = 0.5 * self.num_neighbors
         edges = tuple(torch.as_tensor(i, device=device) for i in np.nonzero(a))  # a_ij > 0
         self.mix = NeighborSum(self.adjacency, sparse, edges)
+        # (3) as one neighbour sum: E = (D + C − A) x − C x0, the diagonal joining the edges
+        lca = np.diag(topology.degree_np + topology.pinning_np) - a
+        self.lca = NeighborSum(t(lca), sparse, tuple(torch.as_tensor(i, device=device) for i in np.nonzero(lca)))
         self.mix_mask = NeighborSum(t((a > 0).astype(np.float64)), sparse, edges)
         self.mix_sq = NeighborSum(self.adjacency**2, sparse, edges)
+
+    def _pinned(self, lx: torch.Tensor, x0k: torch.Tensor | float) -> torch.Tensor:
+        """``lx − C x0k``: one operation where the leader's component is a number (an eager step's)."""
+        return torch.sub(lx, self.pinning, alpha=x0k) if isinstance(x0k, (int, float)) else lx - self.pinning * x0k
 
     def error(self, x: Vec, x0: Vec, x_neighbors: Vec | None = None) -> tuple[torch.Tensor, ...]:
         """(3): ``E = (D + C) x − A x − C x0`` for the components of ``x`` (``(N, B)`` each) and ``x0``
@@ -229,5 +238,6 @@ class GraphOps:
         The same linear map gives the error rate (6) from the followers' and the leader's rates;
         ``x_neighbors`` is what the neighbours contribute when it differs from ``x`` (their controls held
         fixed for the regressor of (23))."""
-        x_nb = x if x_neighbors is None else x_neighbors
-        return tuple(self.lc * xk - self.mix(nk) - self.pinning * x0k for xk, nk, x0k in zip(x, x_nb, x0))
+        if x_neighbors is None or x_neighbors is x:
+            return tuple(self._pinned(self.lca(xk), x0k) for xk, x0k in zip(x, x0))
+        return tuple(self.lc * xk - self.mix(nk) - self.pinning * x0k for xk, nk, x0k in zip(x, x_neighbors, x0))

@@ -14,7 +14,7 @@ import torch
 from torch import nn
 
 from drcc_torch.errors import ConfigError
-from drcc_torch.models.layout import Adapted, Vec, dot
+from drcc_torch.models.layout import Adapted, Vec, dot, times
 from drcc_torch.models.topology import GraphOps
 
 __all__ = ["Uncertainty", "PaperUncertainty", "NoUncertainty", "RandomSinusoidalUncertainty", "gamma"]
@@ -65,7 +65,7 @@ class PaperUncertainty(Uncertainty):
         return (self.scale * 5.0 * torch.sin(x[0]) * torch.cos(x[1]),)
 
     def bound_sf(self, x: Vec) -> torch.Tensor:
-        return self.bound_scale * torch.sqrt(dot(x, x))
+        return times(self.bound_scale, torch.sqrt(dot(x, x)))
 
 
 class NoUncertainty(Uncertainty):
@@ -121,7 +121,7 @@ class RandomSinusoidalUncertainty(Uncertainty):
         return (self.rho * torch.sqrt(dot(x, x)) * torch.sin(dot(self.omega, x) + self.phase),)
 
     def bound_sf(self, x: Vec) -> torch.Tensor:
-        return self.bound_scale * torch.sqrt(dot(x, x))
+        return times(self.bound_scale, torch.sqrt(dot(x, x)))
 
 
 def _bound_scale(value: object) -> float:

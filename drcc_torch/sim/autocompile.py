@@ -3,7 +3,7 @@ to finish well before the eager one.
 
 The prediction counts the tensor operations of one eager step of the run (a dispatch mode over one probe
 step from the start state: deterministic for a config, unlike a timing) and prices them with constants
-measured on a 2-core x86 CPU with torch 2.13, float64 (the paper run: 526 operations per step):
+measured on a 2-core x86 CPU with torch 2.13, float64 (the paper run with its ablation: 450 operations per step):
 
 - eager step: ``ops · (EAGER_OP_S + B · EAGER_ELEMENT_OP_S)`` (per-operation overhead, then the arithmetic);
 - compiled step: ``COMPILED_STEP_S + ops · B · COMPILED_ELEMENT_OP_S`` (one loop iteration of generated code);
@@ -11,8 +11,8 @@ measured on a 2-core x86 CPU with torch 2.13, float64 (the paper run: 526 operat
   :data:`WARM_S` where the package is on disk (:mod:`~drcc_torch.sim.packaged`: loading it and checking its
   first call against the eager step).
 
-Measured: the paper run (B = 2 with its ablation, 6000 steps) takes 14–19 s eager, about 45 s compiled with the
-package to build and under 1 s with it on disk; the model predicts 14.5 s, 43 s and 0.5 s, so ``auto`` runs it
+Measured: the paper run (B = 2 with its ablation, 6000 steps) takes 10–12 s eager, about 45 s compiled with the
+package to build and under 1 s with it on disk; the model predicts 12.2 s, 39 s and 0.4 s, so ``auto`` runs it
 eagerly until a compiled run of the same field and shapes has built the package, and compiled from then on.
 A chunk compiles only where it saves at least :data:`MARGIN` of the eager time, so a misprediction costs
 little either way.
