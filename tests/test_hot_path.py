@@ -35,6 +35,7 @@ def test_compiled_equals_eager_for_an_mlp_critic():
               "sim.dt=0.02", "sim.log_every=4", "batch.size=2", "init.state=[-1,1]"]
     eager = build_experiment(make_cfg(common)).run()
     compiled = build_experiment(make_cfg([*common, "sim.compile=true"])).run()
+    assert compiled.stats["compiled"]  # the torch.compile'd chunk passed its check against the eager steps
     assert (eager.params[-1] - eager.params[0]).abs().max() > 1e-4  # the critic learned something
     for name in ("x", "params", "u", "residual"):
         torch.testing.assert_close(compiled.trajectory()[name], eager.trajectory()[name], rtol=0, atol=1e-10)

@@ -128,3 +128,34 @@ def test_a_segment_that_records_wrongly_is_refused_and_recorded_outside(tmp_path
     package = segment_package(run.field, run.start_state(), run.integrator, run.settings)
     assert not package.refused  # auto's warm check now names the segment that records outside
     packaged.forget()
+
+
+@pytest.mark.parametrize("honest", [True, False])
+def test_the_torch_compile_fallback_is_checked_against_the_eager_steps(honest, monkeypatch, caplog):
+    """A network critic's segment goes to torch.compile (not packaged); its first call in the process is checked
+    against the eager steps as a package's is. Here ``torch.compile`` is replaced by the segment's eager reference
+    (honest) or by one whose first-point residual is off by 1e-6: the first runs compiled, the second warns and goes on
+    eagerly, and both give the eager run's numbers exactly."""
+    import drcc_torch
+    from drcc_torch.sim import stepper as stepper_module
+
+    monkeypatch.setattr(stepper_module, "_FALLBACKS", {})
+    monkeypatch.setattr(stepper_module, "_CHECKED", {})
+
+    def fake_compile(fn, **kwargs):  # fn: the stepper's segment graph; its eager reference stands in for its code
+        def run(*args):
+            state, first = fn.__self__._reference(*args)
+            return state, (first if honest else first._replace(residual=first.residual + 1e-6))
+        return run
+
+    monkeypatch.setattr(torch, "compile", fake_compile)
+    common = ["logger=none", "experiment=vl2010", "critic=mlp_pd", "critic.hidden=[5]", "critic.output_dim=3",
+              "sim.t_final=0.3", "sim.dt=0.02", "sim.log_every=4", "batch.size=2", "init.state=[-1,1]"]
+    eager = drcc_torch.compose([*common, "sim.compile=false"]).run()
+    with caplog.at_level(logging.WARNING, logger="drcc_torch.sim"):
+        compiled = drcc_torch.compose([*common, "sim.compile=true"]).run()
+    warned = [m for m in caplog.messages if "disagrees with the eager steps" in m]
+    assert compiled.stats["compiled"] is honest and bool(warned) is not honest
+    assert (eager.params[-1] - eager.params[0]).abs().max() > 1e-4  # the critic learned something
+    for name in ("x", "params", "u", "residual"):
+        torch.testing.assert_close(compiled.trajectory()[name], eager.trajectory()[name], rtol=0, atol=0)

@@ -238,6 +238,6 @@ class GraphOps:
         The same linear map gives the error rate (6) from the followers' and the leader's rates;
         ``x_neighbors`` is what the neighbours contribute when it differs from ``x`` (their controls held
         fixed for the regressor of (23))."""
-        if x_neighbors is None or x_neighbors is x:
+        if x_neighbors is None:
             return tuple(self._pinned(self.lca(xk), x0k) for xk, x0k in zip(x, x0))
         return tuple(self.lc * xk - self.mix(nk) - self.pinning * x0k for xk, nk, x0k in zip(x, x_neighbors, x0))

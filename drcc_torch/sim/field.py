@@ -249,7 +249,7 @@ class ClosedLoop:
         mu_nb = tuple(c.detach() for c in mu) if detach_neighbors else mu
         u, u_nb = (mu, mu_nb) if u_ff is None else (tuple(a + b for a, b in zip(v, u_ff)) for v in (mu, mu_nb))
         own_rate = tuple(add(f, g) for f, g in zip(F, lin(G, u)))  # nominal plant (5)
-        nb_rate = tuple(add(f, g) for f, g in zip(F, lin(G, u_nb))) if detach_neighbors else own_rate
+        nb_rate = tuple(add(f, g) for f, g in zip(F, lin(G, u_nb))) if detach_neighbors else None
         error_rate = self.graph.error(own_rate, x0_rate, nb_rate)  # (6): the derivative of (3)
         state_cost = quad(error, self.Q)
         control_cost = quad(mu, self.R_self) + self.graph.mix_mask(quad(mu_nb, self.R_neighbor))

@@ -30,7 +30,7 @@ from pathlib import Path
 import torch
 from torch.utils._pytree import tree_flatten, tree_unflatten
 
-__all__ = ["package_dir", "package_path", "source_digest", "Packaged", "Refused", "forget", "INDUCTOR_CONFIGS", "RTOL", "ATOL"]
+__all__ = ["package_dir", "package_path", "source_digest", "Packaged", "Refused", "forget", "disagreement", "INDUCTOR_CONFIGS", "RTOL", "ATOL"]
 
 log = logging.getLogger("drcc_torch.sim")
 
@@ -196,7 +196,7 @@ class Packaged:
             # the loader itself (aoti_load_package would import torch._inductor: 2 s), one thread calling it
             run = torch._C._aoti.AOTIModelPackageLoader(str(path), "model", True, 1, -1).run
             trial = [v.clone() for v in flat]
-            gap = _gap([*run(trial), *trial], [*want, *given])
+            gap = disagreement([*run(trial), *trial], [*want, *given])
             if gap is None:
                 _LOADED[self.name] = (run, out_spec)
                 return
@@ -221,11 +221,12 @@ def _mark(path: Path, text: str) -> None:
         pass
 
 
-def _gap(got: list[torch.Tensor], want: list[torch.Tensor]) -> str | None:
+def disagreement(got: list[torch.Tensor], want: list[torch.Tensor]) -> str | None:
     """Where ``got`` and ``want`` differ beyond :data:`RTOL` / :data:`ATOL` (``None``: nowhere)."""
     if len(got) != len(want):
         return f"{len(got)} outputs, {len(want)} expected"
-    for k, (a, b) in enumerate(zip(got, want)):
+    for k, (a, b) in enumerate(zip(got, want)):  # numbers where an eager reference keeps them (the leader at float t)
+        a = torch.as_tensor(a)
         b = torch.as_tensor(b, device=a.device)
         if a.shape != b.shape:
             return f"output {k}: shape {tuple(a.shape)}, {tuple(b.shape)} expected"

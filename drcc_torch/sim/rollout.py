@@ -275,7 +275,7 @@ def simulate(
                 "wall_time_s": wall,
                 "agent_steps_per_s": B * N * (end - k0) / max(wall, 1e-12),
                 "stopped": end < steps,
-                "compiled": bool(compile_),
+                "compiled": stepper.compile,  # false where a compiled chunk disagreed and the run went on eagerly
             },
         )
 

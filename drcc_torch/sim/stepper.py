@@ -20,7 +20,7 @@ from drcc_torch.sim.diagnostics import note
 from drcc_torch.sim.field import ClosedLoop, Signals, tracking_error
 from drcc_torch.sim.fingerprint import fingerprint
 from drcc_torch.sim.integrators import Integrator, flatten, unflatten
-from drcc_torch.sim.packaged import Packaged, source_digest
+from drcc_torch.sim.packaged import Packaged, disagreement, source_digest
 from drcc_torch.sim.recorder import put
 from drcc_torch.sim.state import RunState
 
@@ -29,6 +29,7 @@ __all__ = ["Stepper", "RECOMPILE_LIMIT", "WHILE_LOOP", "cacheable_loops"]
 log = logging.getLogger("drcc_torch.sim")
 
 _FALLBACKS: dict[str, object] = {}  # torch.compile'd segments that could not be packaged, by package name
+_CHECKED: dict[str, str | None] = {}  # of those, how their first call compared with the eager steps (None: agreed)
 
 #: (the fallback of a chunk that cannot be packaged, :meth:`Stepper.chunk`) torch.compile keeps one cache of graphs per function, and every experiment whose numbers differ as
 #: Python constants (``learning.alpha``, ``sim.dt``, a system parameter, …) adds a graph to it. Past
@@ -240,6 +241,7 @@ class Stepper:
     def _torch_compiled(self, name: str):
         """The fallback: ``torch.compile`` of the segment, one per package name in this process (a later stepper
         with the same name computes the same, so it reuses the first one's compiled code)."""
+        self._compiled_name = name
         if name not in _FALLBACKS:
             cfg = torch._dynamo.config
             cfg.recompile_limit = max(cfg.recompile_limit, RECOMPILE_LIMIT)
@@ -262,7 +264,10 @@ class Stepper:
                 return self._canonical(out)._replace(step=s.step + every * (points - 1) + last)
         for j in range(points):  # one compiled chunk per point, the point recorded here
             n = every if j < points - 1 else last
-            out, first = self._call(self._graph_args(s, 1, every, n, recorded, rows, sums))
+            got = self._call(self._graph_args(s, 1, every, n, recorded, rows, sums))
+            if got is None:  # (a first call only) the torch.compile'd chunk disagreed with the eager steps
+                return self._segment_eager(s, points, every, last, weight, rows, sums)
+            out, first = got
             self._record(s, first, rows, sums, j, weight)
             s = self._canonical(out)._replace(step=s.step + n)
         return s
@@ -277,17 +282,18 @@ class Stepper:
     def _call(self, args: tuple):
         """The compiled segment on ``args``; ``None`` where a segment that records inside the graph cannot be
         packaged or disagrees with the eager one, after which segments record outside it (``records_inside``
-        false: a plain loop of steps, the form compiled before segments recorded themselves)."""
+        false: a plain loop of steps, the form compiled before segments recorded themselves), and where the
+        torch.compile fallback disagrees (:meth:`_checked`)."""
         if self._compiled is None:
             package = self._package_for(args)
             # torch.export does not take torch.func inside a while_loop (torch 2.13): such a field compiles in-process
             self._compiled = package if self.field.regressor == "analytic" else self._torch_compiled(package.name)
-        known = isinstance(self._compiled, Packaged) and self._compiled.failed  # said before: not warned again
+        if not isinstance(self._compiled, Packaged):
+            return self._checked(args)
+        known = self._compiled.failed  # said before: not warned again
         try:
             return self._compiled(*args)
         except Exception as exc:  # an operation torch.export or AOTInductor does not take, or a disagreement
-            if not isinstance(self._compiled, Packaged):
-                raise
             reason = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
             if self.records_inside:
                 (log.info if known else log.warning)(
@@ -299,4 +305,24 @@ class Stepper:
                 log.warning("sim.compile: the segment could not be packaged (%s); compiling it with torch.compile in "
                             "this process instead", reason)
             self._compiled = self._torch_compiled(self._compiled.name)
-            return self._compiled(*args)
+        return self._checked(args)
+
+    def _checked(self, args: tuple):
+        """The torch.compile fallback on ``args``, its first call in the process checked as a package's is (two
+        steps from the state against the eager ones); ``None`` where it disagrees: this stepper then runs
+        eagerly, with a warning (once per process and segment)."""
+        name = self._compiled_name
+        if name not in _CHECKED:
+            flat, spec = tree_flatten(self._trial(args))
+            given = [v.clone() for v in flat]
+            want = tree_flatten(self._reference(*tree_unflatten(given, spec)))[0]
+            trial = [v.clone() for v in flat]
+            _CHECKED[name] = disagreement([*tree_flatten(self._compiled(*tree_unflatten(trial, spec)))[0], *trial],
+                                          [*want, *given])
+            if _CHECKED[name] is not None:
+                log.warning("sim.compile: the compiled chunk disagrees with the eager steps (%s); this run goes on "
+                            "eagerly", _CHECKED[name])
+        if _CHECKED[name] is not None:
+            self.compile, self._compiled = False, None
+            return None
+        return self._compiled(*args)
