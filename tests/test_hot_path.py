@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import logging
+
 import pytest
 import torch
 
@@ -15,12 +17,15 @@ def _run(overrides):
     return build_experiment(make_cfg(["sim.t_final=0.5", "batch.size=3", "init.state=[-1,1]", *overrides])).run()
 
 
-def test_compiled_equals_eager():
+def test_compiled_equals_eager(caplog):
     """Over segments whose counts all differ (points, steps per point, the last chunk's, a chunk split at
-    metrics.settle_time's step 46 and an unrecorded one after it: 100 steps recorded every 7)."""
+    metrics.settle_time's step 46 and an unrecorded one after it: 100 steps recorded every 7); the segment
+    packaged as it should be (no fallback: an aliased constant, for one, would send it to torch.compile)."""
     common = ["sim.log_every=7", "metrics.settle_time=0.23"]
     eager = _run([*common, "sim.compile=false"])
-    compiled = _run([*common, "sim.compile=true"])
+    with caplog.at_level(logging.WARNING, logger="drcc_torch.sim"):
+        compiled = _run([*common, "sim.compile=true"])
+    assert not [m for m in caplog.messages if "could not be packaged" in m], caplog.messages
     assert compiled.stats["compiled"] and compiled.t.numel() == 16
     for name in ("x", "params", "u", "residual"):
         torch.testing.assert_close(compiled.trajectory()[name], eager.trajectory()[name], rtol=0, atol=1e-10)

@@ -178,6 +178,7 @@ def test_module_critic_compiled_equals_eager(law):
               "sim.t_final=0.3", "sim.dt=0.02", "sim.log_every=4", "batch.size=2", "init.state=[-1,1]", *law]
     eager = build_experiment(make_cfg(common)).run()
     compiled = build_experiment(make_cfg([*common, "sim.compile=true"])).run()
+    assert compiled.stats["compiled"]  # its torch.compile'd chunk agreed with the eager steps
     assert (eager.params[-1] - eager.params[0]).abs().max() > 1e-4
     for name in ("x", "params", "u", "residual"):
         torch.testing.assert_close(compiled.trajectory()[name], eager.trajectory()[name], rtol=0, atol=1e-10)

@@ -159,3 +159,16 @@ def test_the_torch_compile_fallback_is_checked_against_the_eager_steps(honest, m
     assert (eager.params[-1] - eager.params[0]).abs().max() > 1e-4  # the critic learned something
     for name in ("x", "params", "u", "residual"):
         torch.testing.assert_close(compiled.trajectory()[name], eager.trajectory()[name], rtol=0, atol=0)
+
+
+def test_disagreement_compares_tensors_numbers_and_absent_signals():
+    """The check's comparison: within RTOL of each other agrees; a number stands for its 0-d tensor; a signal
+    absent (None) on both sides agrees, on one side does not; shapes and integer values must match exactly."""
+    x = torch.tensor([[1.0, 2.0]], dtype=torch.float64)
+    assert packaged.disagreement([x, torch.tensor(0.5), None, torch.tensor(3)],
+                                 [x * (1 + 1e-12), 0.5, None, torch.tensor(3)]) is None
+    assert "output 0" in packaged.disagreement([x], [x + 1e-6])
+    assert "output 1" in packaged.disagreement([x, None], [x, x])
+    assert "shape" in packaged.disagreement([x], [x.T])
+    assert "differs" in packaged.disagreement([torch.tensor(2)], [torch.tensor(3)])
+    assert "outputs" in packaged.disagreement([x], [x, x])

@@ -183,7 +183,7 @@ class NeighborSum:
             self.w = weights[self.dst, self.src][:, None]
         else:
             self.weights = weights
-            self.broadcast = weights[:, :, None].contiguous()  # (N, N, 1), made once: one operation less per sum
+            self.broadcast = weights[:, :, None].clone()  # (N, N, 1), made once (its own storage: compiled loops reject aliased constants)
 
     def __call__(self, v: torch.Tensor | float) -> torch.Tensor:
         if not torch.is_tensor(v):

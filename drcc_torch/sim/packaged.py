@@ -226,6 +226,10 @@ def disagreement(got: list[torch.Tensor], want: list[torch.Tensor]) -> str | Non
     if len(got) != len(want):
         return f"{len(got)} outputs, {len(want)} expected"
     for k, (a, b) in enumerate(zip(got, want)):  # numbers where an eager reference keeps them (the leader at float t)
+        if a is None or b is None:  # a signal a law does not compute (a discrete law's regressor)
+            if a is not b:
+                return f"output {k}: {a!r}, {b!r} expected"
+            continue
         a = torch.as_tensor(a)
         b = torch.as_tensor(b, device=a.device)
         if a.shape != b.shape:
