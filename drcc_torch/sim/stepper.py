@@ -92,6 +92,7 @@ class Stepper:
         # every process; torch's on-disk caches then serve its code, cacheable_loops)
         self.records_inside = field.regressor == "analytic"
         self._compiled = None
+        self._compiled_name: str | None = None  # the package name its torch.compile fallback goes by
         self._counts: dict[tuple[int, int], torch.Tensor] = {}  # counts as device tensors, made once per position
         # a recorded point's weight in the diagnostics' sums, and an unrecorded one's, as compiled inputs
         self._weights = {flag: torch.tensor(float(flag), dtype=field.dtype, device=field.device) for flag in (False, True)}
