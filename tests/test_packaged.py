@@ -51,6 +51,7 @@ def _gain_of(k):
     return fn
 
 
+@pytest.mark.filterwarnings("error::FutureWarning")  # torch's own pytree deprecation notices stay inside a build
 def test_a_package_that_disagrees_with_its_reference_is_rebuilt(tmp_path, monkeypatch, caplog):
     """A package built for ``3x`` found under the name of ``2x`` (as if the name missed a change): the first call
     checks it against the eager function, warns, builds ``2x``'s package and gives its numbers."""

@@ -158,15 +158,17 @@ class Packaged:
         path = package_path(self.name)
         path.parent.mkdir(parents=True, exist_ok=True)
         flat = [v.clone() for v in flat]  # no input passed twice: export would make the two one input
-        with warnings.catch_warnings():  # torch.export's own use of a pytree API it deprecates (torch 2.13)
+        tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp.pt2")
+        # torch.export's and AOTInductor's own use of a pytree API they deprecate (torch 2.13; the second
+        # deep-copies the graph's pytree specs): a FutureWarning per build that says nothing about the run
+        with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message=".*LeafSpec.*", category=FutureWarning)
             program = torch.export.export(_Flat(self.fn, in_spec), tuple(flat), strict=False)
-        tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp.pt2")
-        try:
-            torch._inductor.aoti_compile_and_package(program, package_path=str(tmp), inductor_configs=INDUCTOR_CONFIGS)
-            os.replace(tmp, path)
-        finally:
-            tmp.unlink(missing_ok=True)
+            try:
+                torch._inductor.aoti_compile_and_package(program, package_path=str(tmp), inductor_configs=INDUCTOR_CONFIGS)
+                os.replace(tmp, path)
+            finally:
+                tmp.unlink(missing_ok=True)
         return path
 
     def __call__(self, *args):
