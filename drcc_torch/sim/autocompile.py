@@ -11,7 +11,7 @@ measured on a 2-core x86 CPU with torch 2.13, float64 (the paper run with its ab
   :data:`WARM_S` where the package is on disk (:mod:`~drcc_torch.sim.packaged`: loading it and checking its
   first call against the eager step).
 
-Measured: the paper run (B = 2 with its ablation, 6000 steps) takes 10–12 s eager, about 45 s compiled with the
+Measured: the paper run (B = 2 with its ablation, 6000 steps) takes 10–12 s eager, 48–67 s compiled with the
 package to build and under 1 s with it on disk; the model predicts 12.2 s, 39 s and 0.4 s, so ``auto`` runs it
 eagerly until a compiled run of the same field and shapes has built the package, and compiled from then on.
 A chunk compiles only where it saves at least :data:`MARGIN` of the eager time, so a misprediction costs

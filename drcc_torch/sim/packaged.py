@@ -30,7 +30,7 @@ from pathlib import Path
 import torch
 from torch.utils._pytree import tree_flatten, tree_unflatten
 
-__all__ = ["package_dir", "package_path", "source_digest", "Packaged", "Refused", "forget", "disagreement", "INDUCTOR_CONFIGS", "RTOL", "ATOL"]
+__all__ = ["package_dir", "package_path", "source_digest", "Packaged", "Refused", "forget", "expected", "check", "disagreement", "INDUCTOR_CONFIGS", "RTOL", "ATOL"]
 
 log = logging.getLogger("drcc_torch.sim")
 
@@ -189,16 +189,14 @@ class Packaged:
         the inputs it updates in place, each run on copies of the inputs; a package that disagrees is built
         again (its name missed a change: code outside this package's sources)."""
         flat, in_spec = tree_flatten(args)
-        given = [v.clone() for v in flat]
-        want, out_spec = tree_flatten(self.reference(*tree_unflatten(given, in_spec)))
+        want, out_spec, given = expected(self.reference, flat, in_spec)
         for attempt in (0, 1):
             path, built = package_path(self.name), False
             if not path.exists():
                 path, built = self._build(flat, in_spec), True
             # the loader itself (aoti_load_package would import torch._inductor: 2 s), one thread calling it
             run = torch._C._aoti.AOTIModelPackageLoader(str(path), "model", True, 1, -1).run
-            trial = [v.clone() for v in flat]
-            gap = disagreement([*run(trial), *trial], [*want, *given])
+            gap = check(run, flat, want, given)
             if gap is None:
                 _LOADED[self.name] = (run, out_spec)
                 return
@@ -221,6 +219,21 @@ def _mark(path: Path, text: str) -> None:
         os.replace(tmp, path)
     except OSError:
         pass
+
+
+def expected(reference: Callable, flat: list[torch.Tensor], in_spec) -> tuple[list, object, list[torch.Tensor]]:
+    """``reference`` run on copies of the inputs ``flat``: its flat results, their spec, and the copies after it
+    (what it updated in place)."""
+    given = [v.clone() for v in flat]
+    want, out_spec = tree_flatten(reference(*tree_unflatten(given, in_spec)))
+    return want, out_spec, given
+
+
+def check(run: Callable[[list], list], flat: list[torch.Tensor], want: list, given: list[torch.Tensor]) -> str | None:
+    """Where ``run`` (flat inputs to flat results) on copies of ``flat`` differs from a reference's results
+    ``want`` and in-place updates ``given`` (:func:`expected`); ``None``: nowhere."""
+    trial = [v.clone() for v in flat]
+    return disagreement([*run(trial), *trial], [*want, *given])
 
 
 def disagreement(got: list[torch.Tensor], want: list[torch.Tensor]) -> str | None:

@@ -56,12 +56,8 @@ def segment_package(field_: ClosedLoop, start: RunState, integrator: Integrator,
     window = Recorder(0, (B, N), dims, x, spare=rows).window(rows)
     diagnose = Diagnostics(field_, (B, N), p, x)
     stepper = Stepper(field_, integrator, settings.dt, settings.divergence_bound, settings.settle_time)
-    every, sums = settings.log_every, (diagnose.gram, diagnose.min_eig)
-    package = stepper.package(start.internal(), 1, every, every, True, window, sums)
-    if package.refused:  # its segments record outside the graph (Stepper.records_inside)
-        stepper.records_inside = False
-        package = stepper.package(start.internal(), 1, every, every, True, window, sums)
-    return package
+    every = settings.log_every
+    return stepper.package(start.internal(), 1, every, every, True, window, (diagnose.gram, diagnose.min_eig))
 
 
 @dataclass

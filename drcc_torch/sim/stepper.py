@@ -20,7 +20,7 @@ from drcc_torch.sim.diagnostics import note
 from drcc_torch.sim.field import ClosedLoop, Signals, tracking_error
 from drcc_torch.sim.fingerprint import fingerprint
 from drcc_torch.sim.integrators import Integrator, flatten, unflatten
-from drcc_torch.sim.packaged import Packaged, disagreement, source_digest
+from drcc_torch.sim.packaged import Packaged, check, expected, source_digest
 from drcc_torch.sim.recorder import put
 from drcc_torch.sim.state import RunState
 
@@ -223,8 +223,14 @@ class Stepper:
 
     def package(self, s: RunState, points: int, every: int, last: int, recorded: bool, rows: dict, sums: tuple) -> Packaged:
         """The packaged segment for arguments shaped as these (named by everything it bakes in, see
-        :mod:`~drcc_torch.sim.packaged`)."""
-        return self._package_for(self._graph_args(s, points, every, last, recorded, rows, sums))
+        :mod:`~drcc_torch.sim.packaged`): the one a compiled run of this stepper uses, the segment that records
+        outside the graph where the one recording inside was refused (this stepper then records outside)."""
+        args = self._graph_args(s, points, every, last, recorded, rows, sums)
+        package = self._package_for(args)
+        if self.records_inside and package.refused:
+            self.records_inside = False
+            package = self._package_for(args)
+        return package
 
     def _package_for(self, args: tuple) -> Packaged:
         leaves, spec = tree_flatten(args)
@@ -315,11 +321,8 @@ class Stepper:
         name = self._compiled_name
         if name not in _CHECKED:
             flat, spec = tree_flatten(self._trial(args))
-            given = [v.clone() for v in flat]
-            want = tree_flatten(self._reference(*tree_unflatten(given, spec)))[0]
-            trial = [v.clone() for v in flat]
-            _CHECKED[name] = disagreement([*tree_flatten(self._compiled(*tree_unflatten(trial, spec)))[0], *trial],
-                                          [*want, *given])
+            want, _, given = expected(self._reference, flat, spec)
+            _CHECKED[name] = check(lambda xs: tree_flatten(self._compiled(*tree_unflatten(xs, spec)))[0], flat, want, given)
             if _CHECKED[name] is not None:
                 log.warning("sim.compile: the compiled chunk disagrees with the eager steps (%s); this run goes on "
                             "eagerly", _CHECKED[name])
