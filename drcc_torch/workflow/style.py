@@ -14,6 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from drcc_torch.workflow.fonts import font_rc  # noqa: E402
 from drcc_torch.workflow.io import write_atomic  # noqa: E402
 
 __all__ = ["FIG_DPI", "REPORT_DPI", "STYLE", "styled", "save_figure"]
@@ -24,7 +25,8 @@ FIG_DPI = 110
 REPORT_DPI = 200
 
 #: matplotlib settings shared by every figure: a light grid on every panel, the line widths and font sizes of
-#: the figures, and TrueType fonts in the PDFs (text a journal's tools can edit, not Type 3 glyphs)
+#: the figures, and TrueType fonts in the PDFs (text a journal's tools can edit, not Type 3 glyphs); the font
+#: itself is DejaVu Sans cut down to the characters figures use (:func:`~drcc_torch.workflow.fonts.font_rc`)
 STYLE = {
     "axes.grid": True,
     "grid.alpha": 0.3,
@@ -40,8 +42,9 @@ STYLE = {
 
 @contextlib.contextmanager
 def styled() -> Iterator[None]:
-    """:data:`STYLE` for the figures built and saved inside (matplotlib's own defaults outside)."""
-    with plt.rc_context(STYLE):
+    """:data:`STYLE` and the figures' font for the figures built and saved inside (matplotlib's own defaults
+    outside)."""
+    with plt.rc_context({**STYLE, **font_rc()}):
         yield
 
 
