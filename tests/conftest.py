@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -36,9 +38,22 @@ def train(out: Path, *overrides: str, cwd: Path = ROOT, extra: list[str] | None 
 
 @pytest.fixture(scope="session")
 def paper_run(tmp_path_factory):
-    """The default ``python scripts/train.py`` (the paper experiment), run once per test session."""
-    out = tmp_path_factory.mktemp("paper")
-    proc = train(out)
+    """The default ``python scripts/train.py`` (the paper experiment), run once per test session: with parallel
+    workers (pytest-xdist), by the first worker that needs it, the others waiting for it and reading its folder
+    and output (a default run is about 30 s here)."""
+    from filelock import FileLock  # a dependency of torch's
+
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent  # the session's folder, which every worker's own folder is in
+    out, saved = root / "paper_run", root / "paper_run.json"
+    with FileLock(str(root / "paper_run.lock")):
+        if not saved.exists():
+            out.mkdir()
+            proc = train(out)
+            saved.write_text(json.dumps({"returncode": proc.returncode, "stdout": proc.stdout, "stderr": proc.stderr}))
+        done = json.loads(saved.read_text())
+    proc = subprocess.CompletedProcess(["scripts/train.py"], done["returncode"], done["stdout"], done["stderr"])
     assert proc.returncode == 0, proc.stderr
     return out, proc
 

@@ -95,6 +95,7 @@ def _relative_rms(critic, params):
     return float(torch.sqrt(((V - V_star) ** 2).mean() / (V_star**2).mean()))
 
 
+@pytest.mark.slow  # 10 s of an autograd MLP critic, about 50 s (the law on networks in the default suite: test_module_critic)
 def test_extrapolation_network_critic_fits_vl2010_value():
     exp = build_experiment(make_cfg(VL + ["learning=extrapolation", "critic=mlp_pd", "sim.t_final=10"]))
     rollout = exp.run()

@@ -103,6 +103,7 @@ def test_icnn_value_is_zero_at_zero_and_positive_definite():
     assert bool((critic.value(E, theta.expand(500, -1)) >= 0.25 * (E * E).sum(-1) - 1e-12).all())
 
 
+@pytest.mark.slow  # about 25 s (a module critic learning vl2010 in the default suite: the plain-module test)
 def test_icnn_learns_vl2010():
     """Within 5 % relative RMS of V* on [-1, 1]² after 4 s (3.5 %; 2.7 % after 10 s)."""
     exp = build_experiment(make_cfg(VL + ["critic=icnn", "sim.t_final=4"]))
