@@ -71,8 +71,12 @@ def test_wheel_installs_and_trains(tmp_path: Path) -> None:
 
     empty = tmp_path / "cwd"
     empty.mkdir()
+    # the launcher plugin too, found by Hydra's own scan of the installed hydra_plugins namespace
     proc = _run([python, "-c", "import drcc_torch, drcc_torch.workflow.api as api; drcc_torch.compose([]); "
+                 "from hydra.core.plugins import Plugins; from hydra.plugins.launcher import Launcher; "
+                 "print([p.__module__ for p in Plugins.instance().discover(Launcher)]); "
                  "print(drcc_torch.__file__); print(api.config_dir())"], cwd=empty)
+    assert "hydra_plugins.drcc_torch_launcher.batched_launcher" in proc.stdout
     package_file, conf = (Path(line) for line in proc.stdout.strip().splitlines()[-2:])
     assert package_file.resolve().is_relative_to(purelib.resolve()), f"drcc_torch imported from {package_file}, not the wheel"
     assert conf.resolve() == (purelib / "drcc_torch" / "conf").resolve()
@@ -88,10 +92,6 @@ def test_wheel_installs_and_trains(tmp_path: Path) -> None:
 
     _run([bindir / "drcc-evaluate", f"run_dir={run}", "sim.t_final=0.2", f"out={tmp_path / 'evaluation.json'}"], cwd=empty)
     assert (tmp_path / "evaluation.json").is_file()
-    # the launcher plugin, found by Hydra's own scan of the installed hydra_plugins namespace
-    scan = _run([python, "-c", "from hydra.core.plugins import Plugins; from hydra.plugins.launcher import Launcher; "
-                 "print([p.__module__ for p in Plugins.instance().discover(Launcher)])"], cwd=empty)
-    assert "hydra_plugins.drcc_torch_launcher.batched_launcher" in scan.stdout
     sweep = runs / "sweep"
     _run([bindir / "drcc-train", "-m", "hydra/launcher=batched", "seed=0,1", "init.state=[-1,1]", "sim.t_final=0.2",
           f"hydra.sweep.dir={sweep}", "progress=false", "logger=none"], cwd=empty)

@@ -162,13 +162,18 @@ def test_resume_equals_uninterrupted_run(tmp_path):
     np.testing.assert_allclose(tb["x"], ta["x"], atol=1e-9)
 
 
-def test_same_seed_same_results(tmp_path):
-    args = ["sim.t_final=1", "batch.size=4", "init.state=[-1,1]", "seed=7", "logger=none"]
-    assert train(tmp_path / "a", *args).returncode == 0
-    assert train(tmp_path / "b", *args).returncode == 0
-    assert (tmp_path / "a" / "results.json").read_bytes() == (tmp_path / "b" / "results.json").read_bytes()
-    assert train(tmp_path / "c", *args[:-2], "seed=8", "logger=none").returncode == 0
-    assert (tmp_path / "c" / "results.json").read_bytes() != (tmp_path / "a" / "results.json").read_bytes()
+def test_same_seed_same_results():
+    """The same seed draws the same initial states and gives the same run, bit for bit; another seed another run
+    (through the Python API: test_compose_run_equals_command_line holds the command line to it)."""
+    args = ["sim.t_final=1", "batch.size=4", "init.state=[-1,1]", "logger=none"]
+    a, b, c = (drcc_torch.compose([*args, f"seed={seed}"]) for seed in (7, 7, 8))
+    torch.testing.assert_close(a.x_init, b.x_init, rtol=0, atol=0)
+    ra, rb = a.run(), b.run()
+    torch.testing.assert_close(ra.final_params, rb.final_params, rtol=0, atol=0)
+    for key in ra.metrics:
+        torch.testing.assert_close(ra.metrics[key], rb.metrics[key], rtol=0, atol=0, equal_nan=True, msg=key)
+    assert not torch.equal(c.x_init, a.x_init)
+    assert not torch.equal(c.run().final_params, ra.final_params)
 
 
 def test_huge_alpha_diverges_flagged_and_run_completes(tmp_path):
