@@ -20,11 +20,12 @@ from __future__ import annotations
 
 import hashlib
 import logging
-import os
 from functools import lru_cache
 from pathlib import Path
 
 import matplotlib
+
+from drcc_torch.workflow.io import write_atomic
 
 __all__ = ["FAMILY", "RANGES", "FACES", "font_rc"]
 
@@ -32,6 +33,7 @@ log = logging.getLogger("drcc_torch.workflow")
 
 #: the copies' family name (fonts derived from DejaVu Sans carry their own name)
 FAMILY = "DejaVu Sans Figures"
+_STEM = FAMILY.replace(" ", "")  # in file and PostScript names, as DejaVuSans
 #: the characters kept: Latin with Latin-1 and Latin Extended-A, combining accents (math accents), Greek, punctuation, super- and subscripts,
 #: letterlike symbols, arrows, mathematical operators, technical symbols, geometric shapes
 RANGES = ((0x20, 0x7E), (0xA0, 0x17F), (0x300, 0x3FF), (0x2000, 0x206F), (0x2070, 0x209F), (0x2100, 0x214F),
@@ -71,13 +73,8 @@ def _cut(name: str, out: Path) -> None:
     for record in font["name"].names:
         if record.nameID in (1, 3, 4, 6, 16):  # family, unique id, full name, PostScript name, typographic family
             text = record.toUnicode()
-            record.string = text.replace("DejaVu Sans", FAMILY).replace("DejaVuSans", FAMILY.replace(" ", ""))
-    tmp = out.with_name(f"{out.name}.{os.getpid()}.tmp")
-    try:
-        font.save(str(tmp))
-        os.replace(tmp, out)
-    finally:
-        tmp.unlink(missing_ok=True)
+            record.string = text.replace("DejaVu Sans", FAMILY).replace("DejaVuSans", _STEM)
+    write_atomic(out, lambda tmp: font.save(str(tmp)))
 
 
 @lru_cache(maxsize=1)
@@ -90,7 +87,7 @@ def font_rc() -> dict[str, object]:
         folder = Path(matplotlib.get_cachedir()) / "drcc_torch_fonts" / _digest()
         folder.mkdir(parents=True, exist_ok=True)
         for name in FACES:
-            path = folder / name.replace("DejaVuSans", FAMILY.replace(" ", ""))
+            path = folder / name.replace("DejaVuSans", _STEM)
             if not path.exists():
                 _cut(name, path)
             font_manager.fontManager.addfont(str(path))
