@@ -60,17 +60,19 @@ def test_operation_count_is_a_property_of_the_config():
     assert more > a
 
 
-def test_counting_does_not_import_dynamo():
+def test_counting_does_not_import_dynamo_and_a_run_draws_nothing_before_its_results():
     """``auto`` decides a cold run in a blink: a dispatch mode imports Dynamo (1.5-2 s) unless told it never runs
-    under compilation, and nothing else of an eager run needs it."""
-    code = ("import sys, drcc_torch\n"
+    under compilation, and nothing else of an eager run needs it. Nor does the command line import matplotlib
+    (about 0.7 s) before a run has its results: figures are drawn after results.json."""
+    code = ("import sys, drcc_torch, drcc_torch.workflow.cli, hydra_plugins.drcc_torch_launcher.batched_launcher\n"
             "exp = drcc_torch.compose(['logger=none', 'progress=false', 'sim.compile=auto', 'sim.t_final=0.1'])\n"
             "exp.run()\n"
+            "print(sorted(m for m in sys.modules if m.startswith('matplotlib'))[:3])\n"
             "print(sorted(m for m in sys.modules if m.startswith('torch._dynamo'))[:3])\n")
     env = {**os.environ, "TORCHINDUCTOR_CACHE_DIR": str(Path(tempfile.mkdtemp()))}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
-    assert out.stdout.strip().splitlines()[-1] == "[]", out.stdout
+    assert out.stdout.strip().splitlines()[-2:] == ["[]", "[]"], out.stdout
 
 
 def _package_name(overrides):

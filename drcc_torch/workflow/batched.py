@@ -55,7 +55,6 @@ from drcc_torch.sim.state import joint_public, take
 from drcc_torch.workflow.config import apply_runtime, build_experiment, read_settings
 from drcc_torch.workflow.io import write_run, write_status
 from drcc_torch.workflow.progress import ProgressBar
-from drcc_torch.workflow.plots import draw_runs
 from drcc_torch.workflow.summary import GROUPS
 from drcc_torch.workflow.train import (
     Interrupted, StopSignals, checkpoint_control, claim_folder, critic_basis, describe, finish_run, mark_status, plot_units,
@@ -418,6 +417,8 @@ class BatchedLauncher(Launcher):
         written = [(job, rollout.select(part), logger) for job, part, logger in zip(jobs, slices, loggers) if logger is not None]
         trajectories = [{k: v.cpu().numpy() for k, v in share.trajectory().items()} for _, share, _ in written]
         basis, units = critic_basis(jobs[0].experiment), plot_units(jobs[0].experiment)
+        from drcc_torch.workflow.plots import draw_runs  # matplotlib once the group has run
+
         for (job, share, logger), images in zip(written, draw_runs(trajectories, basis, units)):
             returns[job.index] = self._run_job(job, functools.partial(_write, (job.experiment, share, logger, images)))
         return returns

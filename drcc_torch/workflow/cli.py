@@ -29,7 +29,6 @@ from drcc_torch.workflow.config import apply_runtime, build_experiment, read_set
 from drcc_torch.workflow.groups import format_groups, group_rows, write_groups_csv
 from drcc_torch.workflow.io import read_checkpoint, write_json, write_status
 from drcc_torch.workflow.summary import collect, format_table, keys_without_effect, no_effect_warning, problems, write_csv
-from drcc_torch.workflow.sweep_report import write_report
 from drcc_torch.workflow.train import Interrupted, fail, frozen_rollout, run_training
 from drcc_torch.workflow.trust import check_targets
 from hydra_plugins.drcc_torch_launcher.batched_launcher import BatchedLauncher
@@ -260,6 +259,8 @@ def summarize_main(argv: list[str] | None = None) -> None:
         groups = group_rows(rows, args.group_by)
         print("\n" + format_groups(groups, args.group_by))
         print(f"\n{len(groups)} groups; wrote {write_groups_csv(groups, args.group_by, args.sweep_dir / 'summary_grouped.csv')}")
+    from drcc_torch.workflow.sweep_report import write_report  # matplotlib: only this command draws
+
     print(f"wrote {write_report(args.sweep_dir, rows, args.group_by)} (the tables, every job's tracking error, "
           "the metrics against each swept key)")
     for key in keys_without_effect(args.sweep_dir, rows):

@@ -23,7 +23,6 @@ from drcc_torch.workflow.io import (
     write_atomic, write_run, write_status,
 )
 from drcc_torch.workflow.trust import check_targets, config_diff
-from drcc_torch.workflow.plots import draw_run
 from drcc_torch.workflow.progress import ProgressBar
 from drcc_torch.workflow.report import summary_table
 from drcc_torch.workflow.summary import HIDDEN
@@ -345,6 +344,8 @@ def _report(cfg: DictConfig, out_dir: Path, experiment: Experiment, rollout: Rol
     critic = experiment.field.critic
     basis = critic_basis(experiment)
     if images is None:
+        from drcc_torch.workflow.plots import draw_run  # matplotlib (about 0.7 s) once results.json is written
+
         images = draw_run(read_trajectory(out_dir), basis, plot_units(experiment))
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
