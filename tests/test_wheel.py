@@ -2,8 +2,8 @@
 the console scripts and ``python -m drcc_torch`` work from an empty folder.
 
 The wheel is built from a copy of the sources (a stale ``build/`` in the work tree cannot leak into it) with
-this environment's setuptools, and installed with ``--no-deps`` into a fresh venv; the dependencies come
-from this test environment through a ``.pth`` file, so nothing is downloaded.
+this environment's setuptools, and installed with ``--no-deps`` by this environment's pip into a fresh venv
+without pip; the dependencies come from this test environment through a ``.pth`` file, so nothing is downloaded.
 """
 
 from __future__ import annotations
@@ -58,10 +58,10 @@ def test_wheel_installs_and_trains(tmp_path: Path) -> None:
     assert not any(n.startswith("conf/") for n in names), "conf/ must ship as drcc_torch/conf/, not top-level"
 
     env_dir = tmp_path / "venv"
-    venv.EnvBuilder(with_pip=True, symlinks=os.name != "nt").create(env_dir)
+    venv.EnvBuilder(with_pip=False, symlinks=os.name != "nt").create(env_dir)  # this pip installs into it (8 s less)
     bindir = env_dir / ("Scripts" if os.name == "nt" else "bin")
     python = bindir / "python"
-    _run([python, "-m", "pip", "install", "--no-deps", "--no-index", wheel], cwd=tmp_path)
+    _run([sys.executable, "-m", "pip", "--python", python, "install", "--no-deps", "--no-index", wheel], cwd=tmp_path)
     purelib = Path(_run([python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], cwd=tmp_path).stdout.strip())
     # the dependencies (torch, hydra, ...) from this environment; drcc_torch must still come from the wheel
     outer = dict.fromkeys(sysconfig.get_paths()[k] for k in ("purelib", "platlib"))
