@@ -24,13 +24,10 @@ from drcc_torch.workflow.train import run_training
 
 REPO = Path(__file__).resolve().parents[1]
 
-# (override, key the error must name)
-# (override, key the error must name): through the command line in a subprocess, one of each kind of check
+# (override, key the error must name): through the command line in a subprocess, one per stage that can refuse a
+# config (Hydra's parse, a builder, instantiation, the logger, the runtime settings, unknown keys, memory, device)
 CASES = [
     ("sim.dt=abc", "sim.dt"),
-    ("learning.alpha=-1", "learning.alpha"),
-    ("cost.Q=[[1,0],[0,-1]]", "cost.Q"),
-    ("topology.pinning=[0,0,0]", "topology"),
     ("integrator._target_=nope", "integrator"),
     ("logger._target_=nope", "logger"),
     ("progress=abc", "progress"),
@@ -43,6 +40,9 @@ CASES = [
 # the same path in this process (run_training, whose errors the command line prints in one line)
 IN_PROCESS = [
     ("sim.dt=0", "sim.dt"),
+    ("learning.alpha=-1", "learning.alpha"),
+    ("cost.Q=[[1,0],[0,-1]]", "cost.Q"),
+    ("topology.pinning=[0,0,0]", "topology"),
     ("sim.dt=-0.1", "sim.dt"),
     ("learning.alpha=abc", "learning.alpha"),
     ("cost.R_self=0", "cost.R_self"),
