@@ -17,7 +17,7 @@ from conftest import make_cfg
 from drcc_torch.sim import autocompile as ac
 from drcc_torch.sim.state import RunState
 from drcc_torch.sim.stepper import Stepper
-from drcc_torch.sim.packaged import package_path
+from drcc_torch.sim.packaged import INDUCTOR_CONFIGS, LARGE, package_path
 from drcc_torch.sim.rollout import segment_package
 from drcc_torch.workflow.config import build_experiment
 
@@ -76,8 +76,21 @@ def test_counting_does_not_import_dynamo_and_a_run_draws_nothing_before_its_resu
 
 
 def _package_name(overrides):
+    return _package(overrides).name
+
+
+def _package(overrides):
     exp = build_experiment(make_cfg(["logger=none", "ablation.frozen=false", *overrides]))
-    return segment_package(exp.field, exp.start_state(), exp.integrator, exp.settings).name
+    return segment_package(exp.field, exp.start_state(), exp.integrator, exp.settings)
+
+
+def test_a_large_batch_is_built_with_its_reused_intermediates_in_memory():
+    """From N·B = LARGE numbers per state component on, a package realizes every reused intermediate of more than
+    4 operations (measured faster at B = 1024 and 16384, twice as slow at B = 1); below, inductor's own settings."""
+    below, at = (_package([f"batch.size={b}"]) for b in (LARGE // 3 - 1, -(-LARGE // 3)))  # the paper's 3 followers
+    assert below.configs == INDUCTOR_CONFIGS and "realize_opcount_threshold" not in below.configs
+    assert at.configs == {**INDUCTOR_CONFIGS, "realize_opcount_threshold": 4}
+    assert _package(["batch.size=1"]).configs == INDUCTOR_CONFIGS
 
 
 def test_package_name_ignores_what_does_not_reach_the_graph():

@@ -30,7 +30,7 @@ from pathlib import Path
 import torch
 from torch.utils._pytree import tree_flatten, tree_unflatten
 
-__all__ = ["package_dir", "package_path", "source_digest", "Packaged", "Refused", "forget", "expected", "check", "disagreement", "INDUCTOR_CONFIGS", "RTOL", "ATOL"]
+__all__ = ["package_dir", "package_path", "source_digest", "Packaged", "Refused", "forget", "expected", "check", "disagreement", "INDUCTOR_CONFIGS", "LARGE", "inductor_configs", "RTOL", "ATOL"]
 
 log = logging.getLogger("drcc_torch.sim")
 
@@ -39,6 +39,18 @@ log = logging.getLogger("drcc_torch.sim")
 #: the step's one fused kernel writes) compiled at -O1, torch's default: at -O0 a step of the paper run at
 #: B = 1 took 42 µs instead of 22, for no shorter build
 INDUCTOR_CONFIGS = {"always_keep_tensor_constants": True, "aot_inductor.compile_wrapper_opt_level": "O1"}
+#: from this many numbers per component tensor (``N·B``) on, a package writes to memory every intermediate that
+#: several expressions read and that takes more than 4 operations to compute (inductor's
+#: ``realize_opcount_threshold``; on CPU it is 50 by default, and reused ``sin``/``cos``/``sqrt`` are recomputed
+#: in each reader). Measured on the paper segment, one thread, builds alternated: ``N·B = 49152`` (B = 16384) 15-25 %
+#: less time per step (the same at a threshold of 12), 3072 (B = 1024) 7 % less, 192 (B = 64) the same, and 3 (B = 1)
+#: twice the time (a buffer more per intermediate and step: the driver's allocations dominate there)
+LARGE = 2048
+
+
+def inductor_configs(numel: int) -> dict:
+    """The inductor settings of a package whose state's component tensors hold ``numel`` numbers each."""
+    return {**INDUCTOR_CONFIGS, "realize_opcount_threshold": 4} if numel >= LARGE else dict(INDUCTOR_CONFIGS)
 #: a loaded package's first step agrees with the eager step to within these (compiled code reorders sums)
 RTOL, ATOL = 1e-9, 1e-12
 
@@ -116,8 +128,10 @@ class Packaged:
             call's (a shorter segment: the check runs the reference eagerly).
     """
 
-    def __init__(self, fn: Callable, name: str, reference: Callable, trial: Callable[[tuple], tuple] = lambda a: a) -> None:
+    def __init__(self, fn: Callable, name: str, reference: Callable, trial: Callable[[tuple], tuple] = lambda a: a,
+                 configs: dict | None = None) -> None:
         self.fn, self.name, self.reference, self.trial = fn, name, reference, trial
+        self.configs = dict(INDUCTOR_CONFIGS) if configs is None else configs
         self._run: Callable | None = None
         self._out_spec = None
 
@@ -165,7 +179,7 @@ class Packaged:
             warnings.filterwarnings("ignore", message=".*LeafSpec.*", category=FutureWarning)
             program = torch.export.export(_Flat(self.fn, in_spec), tuple(flat), strict=False)
             try:
-                torch._inductor.aoti_compile_and_package(program, package_path=str(tmp), inductor_configs=INDUCTOR_CONFIGS)
+                torch._inductor.aoti_compile_and_package(program, package_path=str(tmp), inductor_configs=self.configs)
                 os.replace(tmp, path)
             finally:
                 tmp.unlink(missing_ok=True)

@@ -20,7 +20,7 @@ from drcc_torch.sim.diagnostics import note
 from drcc_torch.sim.field import ClosedLoop, Signals, tracking_error
 from drcc_torch.sim.fingerprint import fingerprint
 from drcc_torch.sim.integrators import Integrator, flatten, unflatten
-from drcc_torch.sim.packaged import Packaged, check, expected, source_digest
+from drcc_torch.sim.packaged import Packaged, check, expected, inductor_configs, source_digest
 from drcc_torch.sim.recorder import put
 from drcc_torch.sim.state import RunState
 
@@ -235,9 +235,10 @@ class Stepper:
     def _package_for(self, args: tuple) -> Packaged:
         leaves, spec = tree_flatten(args)
         shapes = [(v.dtype, tuple(v.shape), tuple(v.stride()), v.device.type) for v in leaves]
+        configs = inductor_configs(args[0].y[0][0].numel())  # by the size of a state component, (N, B)
         name = fingerprint(self.field, self.integrator, self.dt, self.bound, self.settle, self.records_inside, shapes, str(spec),
-                           source_digest())
-        return Packaged(self._segment_graph, name, self._reference, trial=self._trial)
+                           source_digest(), sorted(configs.items()))
+        return Packaged(self._segment_graph, name, self._reference, trial=self._trial, configs=configs)
 
     def _trial(self, args: tuple) -> tuple:
         """A package's check: two points of two steps each from the first call's state (the reference runs
