@@ -7,7 +7,8 @@ chunk's graph and constants, which ``aoti_load_package`` loads without tracing (
 
 A package is named by :func:`~drcc_torch.sim.fingerprint.fingerprint` of everything the traced graph bakes
 in (the field with its numbers and tensors, the integrator, the step's settings, the inputs' shapes, dtypes
-and strides), with this package's source files and torch's version. The first call of a loaded package is
+and strides) and the inductor settings it is built with (:func:`inductor_configs`: by the batch's size), with
+this package's source files and torch's version. The first call of a loaded package is
 also checked against the eager step (:data:`RTOL`), so that a package whose name missed a change is
 rebuilt, not used. Packages live in ``<torch's inductor cache dir>/drcc_torch/packages`` (the cache dir is
 ``TORCHINDUCTOR_CACHE_DIR``, default ``/tmp/torchinductor_$USER``); a package is written to a temporary
@@ -42,15 +43,18 @@ INDUCTOR_CONFIGS = {"always_keep_tensor_constants": True, "aot_inductor.compile_
 #: from this many numbers per component tensor (``N·B``) on, a package writes to memory every intermediate that
 #: several expressions read and that takes more than 4 operations to compute (inductor's
 #: ``realize_opcount_threshold``; on CPU it is 50 by default, and reused ``sin``/``cos``/``sqrt`` are recomputed
-#: in each reader). Measured on the paper segment, one thread, builds alternated: ``N·B = 49152`` (B = 16384) 15-25 %
-#: less time per step (the same at a threshold of 12), 3072 (B = 1024) 7 % less, 192 (B = 64) the same, and 3 (B = 1)
-#: twice the time (a buffer more per intermediate and step: the driver's allocations dominate there)
+#: in each reader). Measured on the paper segment, one thread, processes with and without it alternated:
+#: ``N·B = 49152`` (B = 16384) 11-53 % less CPU time per run over nine pairs (about 30 % typically; the same at a
+#: threshold of 12), 3072 (B = 1024) 7 % less, 192 (B = 64) the same, and 3 (B = 1) twice the time (a buffer more
+#: per intermediate and step: the driver's allocations dominate there)
 LARGE = 2048
 
 
 def inductor_configs(numel: int) -> dict:
     """The inductor settings of a package whose state's component tensors hold ``numel`` numbers each."""
     return {**INDUCTOR_CONFIGS, "realize_opcount_threshold": 4} if numel >= LARGE else dict(INDUCTOR_CONFIGS)
+
+
 #: a loaded package's first step agrees with the eager step to within these (compiled code reorders sums)
 RTOL, ATOL = 1e-9, 1e-12
 
