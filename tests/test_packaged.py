@@ -4,6 +4,9 @@ and that a package whose name missed a change is rebuilt, not used."""
 from __future__ import annotations
 
 import logging
+import os
+import subprocess
+import sys
 
 import pytest
 import torch
@@ -76,6 +79,24 @@ def test_a_package_that_disagrees_with_its_reference_is_rebuilt(tmp_path, monkey
         torch.testing.assert_close(again(x)[0], 2 * x, rtol=0, atol=0)
     assert not caplog.messages
     packaged.forget()
+    # a process that loads it and ends with the package's owner still referenced (as the builds' caches hold a
+    # stepper) leaves no copy of the package's files behind: the loader unpacks it to a temporary folder that it
+    # removes only when it is freed
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    subprocess.run([sys.executable, "-c", _KEPT_TO_THE_END], check=True, timeout=120,
+                   env={**os.environ, "TORCHINDUCTOR_CACHE_DIR": str(tmp_path), "TMPDIR": str(tmp)})
+    assert not list(tmp.iterdir())
+
+
+_KEPT_TO_THE_END = """
+import ctypes, torch
+from drcc_torch.sim.packaged import Packaged
+fn = lambda x: (x * 2.0, x.sum())
+owner = Packaged(fn, "shared", fn)
+ctypes.pythonapi.Py_IncRef(ctypes.py_object(owner))  # never freed
+assert torch.equal(owner(torch.arange(4.0, dtype=torch.float64))[0], torch.tensor([0.0, 2, 4, 6], dtype=torch.float64))
+"""
 
 
 @pytest.mark.slow  # one torch.compile of the paper segment, about 60 s

@@ -17,6 +17,7 @@ file and renamed into place, so parallel jobs never read a partial one.
 
 from __future__ import annotations
 
+import atexit
 import getpass
 import hashlib
 import logging
@@ -58,7 +59,11 @@ def inductor_configs(numel: int) -> dict:
 #: a loaded package's first step agrees with the eager step to within these (compiled code reorders sums)
 RTOL, ATOL = 1e-9, 1e-12
 
-_LOADED: dict[str, tuple[Callable, object]] = {}  # this process's loaded and checked packages by name: (runner, out spec)
+# this process's loaded and checked packages by name: (loader, out spec). A loader unpacks its package into a
+# temporary folder (3.8 MB for the paper's) that it removes when it is freed; it is kept here alone and dropped at
+# exit, since a build leaves the stepper that owns a package referenced until the interpreter dies
+_LOADED: dict[str, tuple[object, object]] = {}
+atexit.register(_LOADED.clear)
 _FAILED: set[str] = set()  # names whose export or build failed in this process (not tried again)
 
 
@@ -136,8 +141,6 @@ class Packaged:
                  configs: dict | None = None) -> None:
         self.fn, self.name, self.reference, self.trial = fn, name, reference, trial
         self.configs = dict(INDUCTOR_CONFIGS) if configs is None else configs
-        self._run: Callable | None = None
-        self._out_spec = None
 
     @property
     def on_disk(self) -> bool:
@@ -190,17 +193,18 @@ class Packaged:
         return path
 
     def __call__(self, *args):
-        if self._run is None:
+        loaded = _LOADED.get(self.name)
+        if loaded is None:
             if self.name in _FAILED or self.refused:
                 raise Refused("a build of this package failed or disagreed with the eager run before")
-            if self.name not in _LOADED:
-                try:
-                    self._start(self.trial(args))
-                except Exception:
-                    _FAILED.add(self.name)
-                    raise
-            self._run, self._out_spec = _LOADED[self.name]
-        return tree_unflatten(self._run(_leaves(args, [])), self._out_spec)
+            try:
+                self._start(self.trial(args))
+            except Exception:
+                _FAILED.add(self.name)
+                raise
+            loaded = _LOADED[self.name]
+        loader, out_spec = loaded
+        return tree_unflatten(loader.run(_leaves(args, [])), out_spec)
 
     def _start(self, args: tuple) -> None:
         """Loads (or builds) the package and checks a call on ``args`` against ``reference`` — its results and
@@ -213,10 +217,10 @@ class Packaged:
             if not path.exists():
                 path, built = self._build(flat, in_spec), True
             # the loader itself (aoti_load_package would import torch._inductor: 2 s), one thread calling it
-            run = torch._C._aoti.AOTIModelPackageLoader(str(path), "model", True, 1, -1).run
-            gap = check(run, flat, want, given)
+            loader = torch._C._aoti.AOTIModelPackageLoader(str(path), "model", True, 1, -1)
+            gap = check(loader.run, flat, want, given)
             if gap is None:
-                _LOADED[self.name] = (run, out_spec)
+                _LOADED[self.name] = (loader, out_spec)
                 return
             if built or attempt:
                 _mark(package_path(self.name).with_suffix(".refused"), gap)
