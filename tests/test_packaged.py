@@ -99,6 +99,30 @@ assert torch.equal(owner(torch.arange(4.0, dtype=torch.float64))[0], torch.tenso
 """
 
 
+def test_a_build_hands_its_settings_to_aotinductor(tmp_path, monkeypatch):
+    """The settings a package is named with (``Packaged.configs``, e.g. the large-batch one) are the ones its
+    build compiles with; a failed build leaves no file and is not tried again in the process."""
+    import torch._inductor
+
+    monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", str(tmp_path))
+    packaged.forget()
+    seen = []
+
+    def build(program, package_path, inductor_configs):
+        seen.append(dict(inductor_configs))
+        raise RuntimeError("no compiler here")
+
+    monkeypatch.setattr(torch._inductor, "aoti_compile_and_package", build)
+    configs = packaged.inductor_configs(packaged.LARGE)
+    p = packaged.Packaged(_gain_of(2.0), "settings", _gain_of(2.0), configs=configs)
+    for _ in range(2):
+        with pytest.raises((RuntimeError, packaged.Refused)):
+            p(torch.arange(4.0, dtype=torch.float64))
+    assert seen == [configs] and configs["realize_opcount_threshold"] == 4
+    assert p.failed and not list(tmp_path.rglob("*.pt2"))
+    packaged.forget()
+
+
 @pytest.mark.slow  # one torch.compile of the paper segment, about 60 s
 def test_a_segment_that_cannot_be_packaged_is_compiled_in_the_process(tmp_path, monkeypatch, caplog):
     """torch.export failing (an operation it does not take) costs a warning, not the run: the segment is
