@@ -14,7 +14,10 @@ import argparse
 import os
 import shutil
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import NoReturn
 
 import hydra
 import numpy as np
@@ -92,24 +95,54 @@ def _first_job(args: list[str]) -> list[str] | None:
         return None
 
 
+def _invalid(exc: Exception) -> NoReturn:
+    """A composition or override-parsing error of Hydra's as one line, and status 2."""
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()][:2] or [type(exc).__name__]
+    print(f"error: invalid config: {' '.join(lines)}", file=sys.stderr)
+    sys.exit(2)
+
+
 def _check_composes(args: list[str]) -> None:
-    """A run's overrides must compose (a typo such as ``sim.tfinal=2`` or ``critic=mpl``): one line and
-    status 2, as for any other config error, instead of Hydra's exit 1; for a multirun, its first job's.
-    Hydra's own flags (``--help``, ``--cfg`` ...) are left to Hydra."""
+    """A multirun's first job must compose (a typo such as ``sim.tfinal=2`` or ``critic=mpl``): one line and
+    status 2, as for any other config error, instead of Hydra's exit 1 (a single run is checked by
+    :func:`_checked_mode`). Hydra's own flags (``--help``, ``--cfg`` ...) are left to Hydra."""
     flags = [a for a in args if a.startswith("-")]
-    if any(f not in ("-m", "--multirun") for f in flags):
+    if not flags or any(f not in ("-m", "--multirun") for f in flags):
         return
-    overrides = [a for a in args if not a.startswith("-")]
-    if flags:
-        overrides = _first_job(overrides)
-        if overrides is None:
-            return
+    overrides = _first_job([a for a in args if not a.startswith("-")])
+    if overrides is None:
+        return
     try:
         compose_config(overrides)
     except Exception as exc:  # Hydra's composition and override-parsing errors
-        lines = [line.strip() for line in str(exc).splitlines() if line.strip()][:2] or [type(exc).__name__]
-        print(f"error: invalid config: {' '.join(lines)}", file=sys.stderr)
-        sys.exit(2)
+        _invalid(exc)
+
+
+@contextmanager
+def _checked_mode(args: list[str]) -> Iterator[None]:
+    """A single run's overrides checked in the composition Hydra makes first anyway (``Hydra.get_mode``, which
+    reads the mode a config sets and keeps quiet about errors, so that the run's own composition reports them
+    with exit 1): composed as the run is, an error there is one line and status 2. One composition less than
+    a check of our own, 0.2-0.3 s of every run."""
+    if "-m" in args or "--multirun" in args:
+        yield
+        return
+    from hydra._internal.hydra import Hydra
+
+    def get_mode(self, config_name: str | None, overrides: list[str]) -> RunMode | None:
+        try:
+            cfg = self.compose_config(config_name=config_name, overrides=overrides, run_mode=RunMode.RUN,
+                                      with_log_configuration=False)
+        except Exception as exc:
+            _invalid(exc)
+        return cfg.hydra.mode
+
+    hydra_get_mode = Hydra.get_mode
+    Hydra.get_mode = get_mode
+    try:
+        yield
+    finally:
+        Hydra.get_mode = hydra_get_mode
 
 
 def _train(cfg: DictConfig) -> None:
@@ -164,7 +197,8 @@ def train_main() -> None:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(2)
     _check_composes(sys.argv[1:])
-    hydra.main(version_base="1.3", config_path=conf, config_name="config")(_train)()
+    with _checked_mode(sys.argv[1:]):
+        hydra.main(version_base="1.3", config_path=conf, config_name="config")(_train)()
 
 
 # ------------------------------------------------------------------------------------------- evaluate
