@@ -191,7 +191,9 @@ class NeighborSum:
         if not self.sparse:
             w = self.weights
             if w.shape[0] <= SMALL:  # broadcast and sum: fuses in a compiled graph, and every scenario gets the
-                return (self.broadcast * v.unsqueeze(-3)).sum(-2)  # same arithmetic whatever B (unlike a matmul)
+                # same arithmetic whatever B (unlike a matmul); a component (N, B) broadcasts against (N, N, 1)
+                # as it is (one operation fewer per sum eagerly: 24 of the paper step's 438)
+                return (self.broadcast * (v if v.ndim == 2 else v.unsqueeze(-3))).sum(-2)
             return torch.matmul(w, v)
         contrib = v.index_select(-2, self.src) * self.w
         return torch.zeros_like(v).index_add_(-2, self.dst, contrib)

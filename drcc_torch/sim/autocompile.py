@@ -3,7 +3,7 @@ to finish well before the eager one.
 
 The prediction counts the tensor operations of one eager step of the run (a dispatch mode over one probe
 step from the start state: deterministic for a config, unlike a timing) and prices them with constants
-measured on a 2-core x86 CPU with torch 2.13, float64 (the paper run with its ablation: 450 operations per step):
+measured on a 2-core x86 CPU with torch 2.13, float64 (the paper run with its ablation: 426 operations per step):
 
 - eager step: ``ops · (EAGER_OP_S + B · EAGER_ELEMENT_OP_S)`` (per-operation overhead, then the arithmetic);
 - compiled step: ``COMPILED_STEP_S + ops · B · COMPILED_ELEMENT_OP_S`` (one loop iteration of generated code);
@@ -12,7 +12,7 @@ measured on a 2-core x86 CPU with torch 2.13, float64 (the paper run with its ab
   first call against the eager step).
 
 Measured: the paper run (B = 2 with its ablation, 6000 steps) takes 10–12 s eager, 48–67 s compiled with the
-package to build and under 1 s with it on disk; the model predicts 12.2 s, 39 s and 0.4 s, so ``auto`` runs it
+package to build and under 1 s with it on disk; the model predicts 11.5 s, 37 s and 0.45 s, so ``auto`` runs it
 eagerly until a compiled run of the same field and shapes has built the package, and compiled from then on.
 A chunk compiles only where it saves at least :data:`MARGIN` of the eager time, so a misprediction costs
 little either way.
