@@ -61,7 +61,7 @@ RTOL, ATOL = 1e-9, 1e-12
 
 # this process's loaded and checked packages by name: (loader, out spec). A loader unpacks its package into a
 # temporary folder (3.8 MB for the paper's) that it removes when it is freed; it is kept here alone and dropped at
-# exit, since a build leaves the stepper that owns a package referenced until the interpreter dies
+# exit: a process that built a package was seen to keep the package's owner referenced until the interpreter died
 _LOADED: dict[str, tuple[object, object]] = {}
 atexit.register(_LOADED.clear)
 _FAILED: set[str] = set()  # names whose export or build failed in this process (not tried again)
