@@ -79,9 +79,9 @@ def test_a_package_that_disagrees_with_its_reference_is_rebuilt(tmp_path, monkey
         torch.testing.assert_close(again(x)[0], 2 * x, rtol=0, atol=0)
     assert not caplog.messages
     packaged.forget()
-    # a process that loads it and ends with the package's owner still referenced (as the builds' caches hold a
-    # stepper) leaves no copy of the package's files behind: the loader unpacks it to a temporary folder that it
-    # removes only when it is freed
+    # a process that loads it and ends with the package's owner still referenced (as a building process was seen
+    # to keep its stepper) leaves no copy of the package's files behind: the loader unpacks it to a temporary
+    # folder that it removes only when it is freed
     tmp = tmp_path / "tmp"
     tmp.mkdir()
     subprocess.run([sys.executable, "-c", _KEPT_TO_THE_END], check=True, timeout=120,
