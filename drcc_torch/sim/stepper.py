@@ -21,6 +21,7 @@ from drcc_torch.sim.field import ClosedLoop, Signals, tracking_error
 from drcc_torch.sim.fingerprint import fingerprint
 from drcc_torch.sim.integrators import Integrator, flatten, unflatten
 from drcc_torch.sim.packaged import Packaged, check, expected, inductor_configs, source_digest
+from drcc_torch.sim import slices
 from drcc_torch.sim.recorder import put
 from drcc_torch.sim.state import RunState
 
@@ -72,7 +73,9 @@ class Stepper:
             into a package on disk (:mod:`~drcc_torch.sim.packaged`) named by its content, so a later process
             with the same field, settings and shapes loads it without tracing; runs that differ only in
             their initial states and weights (seeds) or their length share it. Where the segment cannot be
-            exported, it is compiled in the process by ``torch.compile`` instead (a warning says so).
+            exported, it is compiled in the process by ``torch.compile`` instead (a warning says so). A large
+            batch on the CPU runs each segment as cache-sized batch slices, one call each
+            (:mod:`~drcc_torch.sim.slices`).
     """
 
     def __init__(
@@ -216,7 +219,7 @@ class Stepper:
             out.append(self._counts[(slot, n)])
         return tuple(out)
 
-    def _graph_args(self, s: RunState, points: int, every: int, last: int, recorded: bool, rows: dict, sums: tuple) -> tuple:
+    def _graph_args(self, s: RunState, rows: dict, sums: tuple, points: int, every: int, last: int, recorded: bool) -> tuple:
         k = torch.tensor(s.step, dtype=torch.int64, device=self.field.device)
         sums = tuple(e if v is None else v for v, e in zip(sums, self._none))  # a sum not kept: an empty graph input
         return (s._replace(step=k), *self._tensors(points, every, last), self._weights[recorded], rows, sums)
@@ -225,12 +228,28 @@ class Stepper:
         """The packaged segment for arguments shaped as these (named by everything it bakes in, see
         :mod:`~drcc_torch.sim.packaged`): the one a compiled run of this stepper uses, the segment that records
         outside the graph where the one recording inside was refused (this stepper then records outside)."""
-        args = self._graph_args(s, points, every, last, recorded, rows, sums)
-        package = self._package_for(args)
+        package = self._package_for(self._graph_args(*self._first_slice(s, rows, sums), points, every, last, recorded))
         if self.records_inside and package.refused:
             self.records_inside = False
-            package = self._package_for(args)
+            package = self._package_for(self._graph_args(s, rows, sums, points, every, last, recorded))
         return package
+
+    def _slices(self, s: RunState) -> tuple[list[tuple[int, int]], int, int] | None:
+        """The batch slices ``[start, stop)`` a compiled segment that records inside runs in, with a slice's size and
+        the batch's (:mod:`~drcc_torch.sim.slices`); ``None``: one call for the whole batch."""
+        if not self.records_inside:
+            return None
+        batch = int(s.active.shape[-1])
+        spans = slices.bounds(self.field, s, batch)
+        return None if spans is None else (spans, spans[0][1], batch)
+
+    def _first_slice(self, s: RunState, rows: dict, sums: tuple) -> tuple[RunState, dict, tuple]:
+        """``(s, rows, sums)`` cut to the segment's first batch slice (as they are where it has one piece)."""
+        sliced = self._slices(s)
+        if sliced is None:
+            return s, rows, sums
+        _, size, batch = sliced
+        return slices.cut(s, 0, size, size, batch), slices.cut(rows, 0, size, size, batch, blank=True), slices.cut(sums, 0, size, size, batch)
 
     def _package_for(self, args: tuple) -> Packaged:
         leaves, spec = tree_flatten(args)
@@ -267,18 +286,40 @@ class Stepper:
         if not self.compile:
             return self._segment_eager(s, points, every, last, weight, rows, sums)
         if self.records_inside:
-            out = self._call(self._graph_args(s, points, every, last, recorded, rows, sums))
+            out = self._inside(s, rows, sums, points, every, last, recorded)
             if out is not None:
-                return self._canonical(out)._replace(step=s.step + every * (points - 1) + last)
+                return out._replace(step=s.step + every * (points - 1) + last)
         for j in range(points):  # one compiled chunk per point, the point recorded here
             n = every if j < points - 1 else last
-            got = self._call(self._graph_args(s, 1, every, n, recorded, rows, sums))
+            got = self._call(self._graph_args(s, rows, sums, 1, every, n, recorded))
             if got is None:  # (a first call only) the torch.compile'd chunk disagreed with the eager steps
                 return self._segment_eager(s, points, every, last, weight, rows, sums)
             out, first = got
             self._record(s, first, rows, sums, j, weight)
             s = self._canonical(out)._replace(step=s.step + n)
         return s
+
+    def _inside(self, s: RunState, rows: dict, sums: tuple, *counts) -> RunState | None:
+        """A segment that records inside the graph (``counts``: points, every, last, recorded): one compiled call,
+        or one per batch slice (:mod:`~drcc_torch.sim.slices`), their rows and sums copied into ``rows`` and
+        ``sums`` once every slice has run; ``None`` as :meth:`_call` (nothing written then)."""
+        sliced = self._slices(s)
+        if sliced is None:
+            out = self._call(self._graph_args(s, rows, sums, *counts))
+            return None if out is None else self._canonical(out)
+        spans, size, batch = sliced
+        outs, written = [], []
+        for a, b in spans:
+            part_s, part_sums = slices.cut((s, sums), a, b, size, batch)
+            part_rows = slices.cut(rows, a, b, size, batch, blank=True)
+            out = self._call(self._graph_args(part_s, part_rows, part_sums, *counts))
+            if out is None:
+                return None
+            outs.append(self._canonical(out))
+            written.append((part_rows, part_sums))
+        for (a, b), part in zip(spans, written):
+            slices.paste((rows, sums), part, a, b, batch)
+        return slices.join(outs, spans, s, batch)
 
     def _canonical(self, out: RunState) -> RunState:
         """Canonical strides, as the segment's inputs had: the next call then reuses this compilation (the
