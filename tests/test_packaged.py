@@ -3,10 +3,13 @@ and that a package whose name missed a change is rebuilt, not used."""
 
 from __future__ import annotations
 
+import ast
 import logging
 import os
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import torch
@@ -46,6 +49,45 @@ def test_the_name_follows_values_shapes_and_code_not_identity():
     loop: list = [1]
     loop.append(loop)  # a cycle ends
     assert fingerprint(loop) == fingerprint(loop)
+
+
+PACKAGE = Path(packaged.__file__).resolve().parents[1]
+
+
+def test_the_code_a_segment_runs_imports_nothing_above_it():
+    """The package name hashes only :data:`~drcc_torch.sim.packaged.GRAPH_SOURCES` (``sim``, ``models``,
+    ``errors.py``), which holds while none of them imports ``workflow``, ``studies`` or the package's top (which
+    imports ``workflow``)."""
+    files = [PACKAGE / "errors.py", *(PACKAGE / "sim").rglob("*.py"), *(PACKAGE / "models").rglob("*.py")]
+    assert len(files) > 25
+    above = []
+    for path in files:
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else (
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            above += [f"{path.name}: {n}" for n in names if n == "drcc_torch" or n.startswith(("drcc_torch.workflow", "drcc_torch.studies"))]
+    assert not above
+
+
+def test_the_digest_follows_the_graph_sources_only(tmp_path):
+    root = tmp_path / "drcc_torch"
+    shutil.copytree(PACKAGE, root, ignore=shutil.ignore_patterns("__pycache__"))
+    base = packaged.digest(root)
+    assert base == packaged.digest(root) and len(base) == 16
+
+    def edited(rel: str) -> str:
+        path = root / rel
+        text = path.read_text()
+        path.write_text(text + "\n# an edit\n")
+        try:
+            return packaged.digest(root)
+        finally:
+            path.write_text(text)
+
+    for rel in ("workflow/cli.py", "workflow/plots.py", "studies/benchmark.py", "__init__.py"):
+        assert edited(rel) == base, rel
+    changed = {edited(rel) for rel in ("sim/field.py", "sim/stepper.py", "models/cost.py", "models/critics/quadratic.py", "errors.py")}
+    assert base not in changed and len(changed) == 5
 
 
 def _gain_of(k):

@@ -8,7 +8,7 @@ chunk's graph and constants, which ``aoti_load_package`` loads without tracing (
 A package is named by :func:`~drcc_torch.sim.fingerprint.fingerprint` of everything the traced graph bakes
 in (the field with its numbers and tensors, the integrator, the step's settings, the inputs' shapes, dtypes
 and strides) and the inductor settings it is built with (:func:`inductor_configs`: by the batch's size), with
-this package's source files and torch's version. The first call of a loaded package is
+the sources of the package's ``sim`` and ``models`` (:data:`GRAPH_SOURCES`) and torch's version. The first call of a loaded package is
 also checked against the eager step (:data:`RTOL`), so that a package whose name missed a change is
 rebuilt, not used. Packages live in ``<torch's inductor cache dir>/drcc_torch/packages`` (the cache dir is
 ``TORCHINDUCTOR_CACHE_DIR``, default ``/tmp/torchinductor_$USER``); a package is written to a temporary
@@ -32,7 +32,7 @@ from pathlib import Path
 import torch
 from torch.utils._pytree import tree_flatten, tree_unflatten
 
-__all__ = ["package_dir", "package_path", "source_digest", "Packaged", "Refused", "forget", "expected", "check", "disagreement", "INDUCTOR_CONFIGS", "LARGE", "inductor_configs", "RTOL", "ATOL"]
+__all__ = ["package_dir", "package_path", "source_digest", "digest", "GRAPH_SOURCES", "Packaged", "Refused", "forget", "expected", "check", "disagreement", "INDUCTOR_CONFIGS", "LARGE", "inductor_configs", "RTOL", "ATOL"]
 
 log = logging.getLogger("drcc_torch.sim")
 
@@ -85,14 +85,27 @@ def package_path(name: str) -> Path:
     return package_dir() / f"{name}.pt2"
 
 
+#: the parts of drcc_torch whose code a compiled segment runs: imports run downward only (``workflow`` and
+#: ``studies`` use ``sim`` and ``models``, never the reverse; tests/test_packaged.py checks it), so an edit to
+#: the CLI, the plots or the benchmark keeps every package (a rebuild of the paper's costs 35-69 s)
+GRAPH_SOURCES = ("errors.py", "models", "sim")
+
+
 @lru_cache(maxsize=1)
 def source_digest() -> str:
-    """A hash of this package's Python sources and torch's version: a package built by other code never loads."""
-    root = Path(__file__).resolve().parents[1]
+    """A hash of the Python sources a compiled segment runs (:data:`GRAPH_SOURCES`) and torch's version: a package
+    built by other code never loads."""
+    return digest(Path(__file__).resolve().parents[1])
+
+
+def digest(root: Path) -> str:
+    """:func:`source_digest` of the package at ``root``."""
     h = hashlib.sha256(torch.__version__.encode())
-    for path in sorted(root.rglob("*.py")):
-        h.update(str(path.relative_to(root)).encode())
-        h.update(path.read_bytes())
+    for part in GRAPH_SOURCES:
+        paths = [root / part] if part.endswith(".py") else sorted((root / part).rglob("*.py"))
+        for path in paths:
+            h.update(path.relative_to(root).as_posix().encode())
+            h.update(path.read_bytes())
     return h.hexdigest()[:16]
 
 
