@@ -59,10 +59,8 @@ def test_cut_pads_with_the_last_element_and_join_and_paste_undo_it():
 
 @pytest.fixture
 def tiny_slices(monkeypatch):
-    """Slices of 3 elements at most (of the paper state, 273 bytes an element), and every compiled call run by the
-    segment's eager reference, which writes the rows and sums in place as the package does: records the calls'
-    batch sizes."""
-    monkeypatch.setattr(slices, "SLICE_BYTES", 3 * 273)
+    """Every compiled call run by the segment's eager reference, which writes the rows and sums in place as the
+    package does: records the calls' batch sizes."""
     sizes = []
 
     def run(self, *args):
@@ -74,11 +72,15 @@ def tiny_slices(monkeypatch):
 
 
 def test_a_run_in_slices_gives_the_numbers_of_the_eager_run(tiny_slices):
-    """B = 7 in slices of 3, 3 and 1 (padded to 3), over segments of several recorded points: the trajectory,
-    the final state, the metrics (the diagnostics' sums included) equal to the eager run's, bit for bit."""
+    """B = 7 in slices of 3, 3 and 1 (padded to 3: ``sim.slice_bytes`` 819 = 3 · 273, the paper state's bytes an
+    element), over segments of several recorded points: the trajectory, the final state, the metrics (the
+    diagnostics' sums included) equal to the eager run's, bit for bit. ``null``: the whole batch in each call."""
     overrides = [*COMMON, "batch.size=7", "sim.t_final=0.6"]
     eager = drcc_torch.compose([*overrides, "sim.compile=false"]).run()
-    sliced = drcc_torch.compose([*overrides, "sim.compile=true"]).run()
+    drcc_torch.compose([*overrides, "sim.compile=true", "sim.slice_bytes=null"]).run()
+    assert tiny_slices and set(tiny_slices) == {7}
+    tiny_slices.clear()
+    sliced = drcc_torch.compose([*overrides, "sim.compile=true", "sim.slice_bytes=819"]).run()
     assert tiny_slices and set(tiny_slices) == {3} and len(tiny_slices) % 3 == 0
     assert (eager.params[-1] - eager.params[0]).abs().max() > 1e-3  # the critics learned
     for name, value in eager.trajectory().items():
@@ -91,9 +93,8 @@ def test_a_run_in_slices_gives_the_numbers_of_the_eager_run(tiny_slices):
 @pytest.mark.slow  # one package build for a slice's shapes, about 60 s
 def test_a_compiled_run_in_slices_agrees_with_the_eager_run(tmp_path, monkeypatch):
     monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", str(tmp_path))
-    monkeypatch.setattr(slices, "SLICE_BYTES", 3 * 273)
     packaged.forget()
-    overrides = [*COMMON, "batch.size=7", "sim.t_final=0.6"]
+    overrides = [*COMMON, "batch.size=7", "sim.t_final=0.6", "sim.slice_bytes=819"]
     eager = drcc_torch.compose([*overrides, "sim.compile=false"]).run()
     sliced = drcc_torch.compose([*overrides, "sim.compile=true"]).run()
     assert sliced.stats["compiled"] and len(list(tmp_path.rglob("*.pt2"))) == 1  # one package for every slice

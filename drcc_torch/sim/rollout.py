@@ -55,7 +55,8 @@ def segment_package(field_: ClosedLoop, start: RunState, integrator: Integrator,
     rows = segment_rows(B, N, dims, x.element_size())
     window = Recorder(0, (B, N), dims, x, spare=rows).window(rows)
     diagnose = Diagnostics(field_, (B, N), p, x)
-    stepper = Stepper(field_, integrator, settings.dt, settings.divergence_bound, settings.settle_time)
+    stepper = Stepper(field_, integrator, settings.dt, settings.divergence_bound, settings.settle_time,
+                      slice_bytes=settings.slice_bytes)
     every = settings.log_every
     return stepper.package(start.internal(), 1, every, every, True, window, (diagnose.gram, diagnose.min_eig))
 
@@ -72,6 +73,9 @@ class SimSettings:
     settle_time: float = 10.0
     compile: bool | str = False  # or "auto": :mod:`drcc_torch.sim.autocompile` decides per run
     frozen_ablation: bool = False  # also run every element with its critic frozen (Experiment.run)
+    #: a compiled CPU batch's slices (:mod:`drcc_torch.sim.slices`): at most this many bytes of loop state each;
+    #: "auto": :data:`~drcc_torch.sim.slices.SLICE_BYTES`; None: the whole batch in one call
+    slice_bytes: int | str | None = "auto"
 
     @property
     def num_steps(self) -> int:
@@ -207,7 +211,8 @@ def simulate(
         choice = choose(ops, steps - k0, x.shape[0], package.on_disk)
         log.info(choice.describe())
         compile_ = choice.compile
-    stepper = Stepper(field_, integrator, dt, settings.divergence_bound, settings.settle_time, bool(compile_))
+    stepper = Stepper(field_, integrator, dt, settings.divergence_bound, settings.settle_time, bool(compile_),
+                      slice_bytes=settings.slice_bytes)
     origin = params if history is None or "origin" not in history else history["origin"].to(params)
 
     # the running cost counts from the first step at or after metrics.settle_time: a chunk ends there, where

@@ -76,11 +76,13 @@ class Stepper:
             exported, it is compiled in the process by ``torch.compile`` instead (a warning says so). A large
             batch on the CPU runs each segment as cache-sized batch slices, one call each
             (:mod:`~drcc_torch.sim.slices`).
+        slice_bytes: those slices' share of the loop state at most (``"auto"``:
+            :data:`~drcc_torch.sim.slices.SLICE_BYTES`; ``None``: the whole batch in one call).
     """
 
     def __init__(
         self, field: ClosedLoop, integrator: Integrator, dt: float, divergence_bound: float, settle_time: float,
-        compile: bool = False,
+        compile: bool = False, slice_bytes: int | str | None = "auto",
     ) -> None:
         self.field = field
         self.integrator = integrator
@@ -88,6 +90,7 @@ class Stepper:
         self.bound = float(divergence_bound)
         self.settle = float(settle_time)
         self.compile = compile
+        self.slice_bytes = slice_bytes
         # whether a compiled segment records its points itself: not where the field differentiates a network
         # (torch.func inside the loop): torch 2.13 cannot functionalize that beside buffers updated in place,
         # so such a segment is one chunk that returns its first point's signals, recorded here; nor can
@@ -237,10 +240,10 @@ class Stepper:
     def _slices(self, s: RunState) -> tuple[list[tuple[int, int]], int, int] | None:
         """The batch slices ``[start, stop)`` a compiled segment that records inside runs in, with a slice's size and
         the batch's (:mod:`~drcc_torch.sim.slices`); ``None``: one call for the whole batch."""
-        if not self.records_inside:
+        if not self.records_inside or self.slice_bytes is None:
             return None
         batch = int(s.active.shape[-1])
-        spans = slices.bounds(self.field, s, batch)
+        spans = slices.bounds(self.field, s, batch, None if self.slice_bytes == "auto" else self.slice_bytes)
         return None if spans is None else (spans, spans[0][1], batch)
 
     def _first_slice(self, s: RunState, rows: dict, sums: tuple) -> tuple[RunState, dict, tuple]:

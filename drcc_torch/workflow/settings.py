@@ -99,6 +99,15 @@ def _auto_or_flag(key: str, value: Any) -> bool | str:
     return value
 
 
+def _slice_bytes(key: str, value: Any) -> int | str | None:
+    """``auto``, ``null`` (no slices) or a positive whole number of bytes."""
+    if value is None or value == "auto":
+        return value
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ConfigError(key, f"must be auto, null or a positive number of bytes, got {value!r}")
+    return value
+
+
 def _dtype(key: str, value: Any) -> str:
     if not isinstance(value, str) or value not in DTYPES:
         raise ConfigError(key, f"must be one of {sorted(DTYPES)}, got {value!r}")
@@ -246,8 +255,10 @@ class SimConfig(ConfigGroup):
     """``sim``: the horizon ``t_final`` and step ``dt`` (both positive, ``dt ≤ t_final``, ``t_final / dt``
     a whole number of steps to :data:`STEP_TOLERANCE`), a recorded point
     every ``log_every`` steps, the ∞-norm ``divergence_bound`` that freezes a batch element,
-    ``compile`` (``torch.compile`` the hot path: ``auto`` | true | false), ``dtype`` (``float64`` | ``float32``) and ``sparse``
-    (``auto`` | true | false: edge-list neighbour sums)."""
+    ``compile`` (``torch.compile`` the hot path: ``auto`` | true | false), ``dtype`` (``float64`` | ``float32``), ``sparse``
+    (``auto`` | true | false: edge-list neighbour sums) and ``slice_bytes`` (``auto`` | null | bytes: the largest
+    share of the loop state of one compiled call on the CPU, :mod:`drcc_torch.sim.slices`; missing from configs
+    saved before it existed, hence a default)."""
 
     group: ClassVar[str] = "sim"
     t_final: float = _setting(_positive)
@@ -257,6 +268,7 @@ class SimConfig(ConfigGroup):
     compile: bool | str = _setting(_auto_or_flag)
     dtype: str = _setting(_dtype)
     sparse: bool | str = _setting(_auto_or_flag)
+    slice_bytes: int | str | None = _setting(_slice_bytes, default="auto")
 
     def __post_init__(self) -> None:
         super().__post_init__()
