@@ -252,7 +252,14 @@ class Stepper:
         if sliced is None:
             return s, rows, sums
         _, size, batch = sliced
-        return slices.cut(s, 0, size, size, batch), slices.cut(rows, 0, size, size, batch, blank=True), slices.cut(sums, 0, size, size, batch)
+        return self._part(s, rows, sums, 0, size, size, batch)
+
+    @staticmethod
+    def _part(s: RunState, rows: dict, sums: tuple, start: int, stop: int, size: int, batch: int) -> tuple[RunState, dict, tuple]:
+        """Batch elements ``[start, stop)`` of a segment's arguments, padded to ``size`` (:func:`~drcc_torch.sim.slices.cut`):
+        the state and the sums copied, the rows (which the segment only writes) fresh."""
+        return (slices.cut(s, start, stop, size, batch), slices.cut(rows, start, stop, size, batch, blank=True),
+                slices.cut(sums, start, stop, size, batch))
 
     def _package_for(self, args: tuple) -> Packaged:
         leaves, spec = tree_flatten(args)
@@ -313,8 +320,7 @@ class Stepper:
         spans, size, batch = sliced
         outs, written = [], []
         for a, b in spans:
-            part_s, part_sums = slices.cut((s, sums), a, b, size, batch)
-            part_rows = slices.cut(rows, a, b, size, batch, blank=True)
+            part_s, part_rows, part_sums = self._part(s, rows, sums, a, b, size, batch)
             out = self._call(self._graph_args(part_s, part_rows, part_sums, *counts))
             if out is None:
                 return None
