@@ -23,13 +23,20 @@ from types import ModuleType
 from drcc_torch.sim.packaged import forget as forget_packages
 from drcc_torch.studies import jax_port
 
-__all__ = ["LOOP_CASES", "process_times", "loop_times", "section", "replace_section", "HEADING", "NEXT"]
+__all__ = ["LOOP_CASES", "FILED", "process_times", "loop_times", "section", "relative", "replace_section", "HEADING",
+           "NEXT"]
 
 HEADING = "## Time to result"
 NEXT = "Targets (figures of this run):"  # what follows the section in docs/performance.md
 
 #: (batch, steps) of the loop comparison
 LOOP_CASES = ((1, 6000), (64, 6000), (16384, 200))
+
+#: the reference loops (B = 1, 6000 steps) that the targets in seconds were set against, on the same kind of
+#: 2-core machine: numpy 1.33 s, JAX 0.012 s after a first call of 0.8 s. That machine's speed has since varied
+#: up to 4× between days (the same numpy loop took 3.5 s on 2026-12-17), so each such target is also read as the
+#: multiple of this run's own reference loop that it was then (:func:`relative`)
+FILED = {"numpy": 1.33, "jax": 0.012, "jax first call": 0.8}
 
 
 def _to_results(overrides: list[str], cache: Path, out: Path) -> tuple[float, float]:
@@ -143,17 +150,32 @@ def section(bench, reference: ModuleType, gap: float | None) -> list[str]:
     rate = {k: big * 3 * sbig / v[0] for k, v in huge.items()}
     warm = proc["compiled, warm cache"][0]
     lines += [
-        "Targets of \"Time to first result\" (figures of this run):", "",
+        "Targets of \"Time to first result\" (figures of this run). A target in seconds is also read against this run's "
+        "numpy or JAX loop: the multiple of it that the target was when it was set, this machine's speed having varied "
+        "up to 4× between days since:", "",
         _verdict("`drcc-train` defaults to results.json on a warm cache ≤ 4 s",
                  min(warm, proc["auto, warm cache"][0]), 4.0, "{:.1f} s"),
         _verdict(f"compiled loop at B = 1, {s1} steps ≤ 0.05 s", one["compiled"][0], 0.05, "{:.3f} s"),
+        *([relative(one["compiled"][0], one["jax"][0], 0.05, "jax")] if has_jax else []),
         _verdict("first compile ≤ 10 s", one["compiled"][1], 10.0, "{:.1f} s"),
+        *([relative(one["compiled"][1], one["jax"][1], 10.0, "jax first call")] if has_jax else []),
         _verdict(f"eager loop at B = 1, {s1} steps ≤ 4 s", one["eager"][0], 4.0, "{:.2f} s"),
+        relative(one["eager"][0], one["numpy"][0], 4.0, "numpy"),
         _verdict(f"B = {big} compiled ≥ 7.5× numpy", rate["compiled"] / rate["numpy"], 7.5, "{:.2f}×", above=True),
     ]
     if has_jax:
         lines.append(_verdict(f"B = {big} compiled ≥ 4× JAX", rate["compiled"] / rate["jax"], 4.0, "{:.2f}×", above=True))
     return lines + [""]
+
+
+def relative(seconds: float, reference_s: float, bound_s: float, reference: str) -> str:
+    """A target of ``bound_s`` seconds read against this run's ``reference`` loop (a key of :data:`FILED`), which
+    took ``reference_s``: met where ``seconds`` is at most the multiple of the reference that ``bound_s`` was when
+    the target was set. A sub-item of the target's line."""
+    ratio, goal = seconds / reference_s, bound_s / FILED[reference]
+    return (f"  - against this run's {reference} ({reference_s:.3g} s): {ratio:.2f}× it; the target was "
+            f"{goal:.2f}× ({bound_s:g} s when it took {FILED[reference]:g} s) — "
+            f"{'**met**' if ratio <= goal else '**not met**'}.")
 
 
 def _verdict(goal: str, value: float, bound: float, form: str, above: bool = False) -> str:
