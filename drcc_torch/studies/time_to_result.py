@@ -108,11 +108,12 @@ def _loop_row(bench, reference: ModuleType, batch: int, steps: int) -> dict[str,
     for compiled in (False, True):
         if compiled:  # what this process compiled before (the table's rows) would otherwise serve the first call
             forget_packages()
-        row["compiled" if compiled else "eager"] = time_ours(bench, bench.paper(batch, compiled), steps, 1)
+        # medians of three runs where one is short (compiled); an eager run of 6000 steps takes 10-20 s here
+        row["compiled" if compiled else "eager"] = time_ours(bench, bench.paper(batch, compiled), steps, 3 if compiled else 1)
     exp = with_steps(bench.paper(batch, False), steps)
     model = reference.NumpyDRCC(exp.field.topology.adjacency_np, exp.field.topology.pinning_np)
     x, W = exp.x_init.cpu().numpy(), exp.params_init.cpu().numpy()
-    row["numpy"] = _median_and_first(lambda: model.run(x, W, steps, exp.settings.dt), 1)
+    row["numpy"] = _median_and_first(lambda: model.run(x, W, steps, exp.settings.dt), 3)
     if jax_port.available():
         row["jax"] = _median_and_first(jax_port.runner(exp, steps), 3)
     print(f"loop B = {batch}, {steps} steps: " + ", ".join(f"{k} {v[0]:.3g} s (+{v[1]:.1f})" for k, v in row.items()), flush=True)
