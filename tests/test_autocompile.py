@@ -17,7 +17,7 @@ from conftest import make_cfg
 from drcc_torch.sim import autocompile as ac
 from drcc_torch.sim.state import RunState
 from drcc_torch.sim.stepper import Stepper
-from drcc_torch.sim.packaged import INDUCTOR_CONFIGS, LARGE, package_path
+from drcc_torch.sim.packaged import INDUCTOR_CONFIGS, LARGE, SCALAR, package_path
 from drcc_torch.sim.rollout import segment_package
 from drcc_torch.workflow.config import build_experiment
 
@@ -90,7 +90,15 @@ def test_a_large_batch_is_built_with_its_reused_intermediates_in_memory():
     below, at = (_package([f"batch.size={b}"]) for b in (LARGE // 3 - 1, -(-LARGE // 3)))  # the paper's 3 followers
     assert below.configs == INDUCTOR_CONFIGS and "realize_opcount_threshold" not in below.configs
     assert at.configs == {**INDUCTOR_CONFIGS, "realize_opcount_threshold": 4}
-    assert _package(["batch.size=1"]).configs == INDUCTOR_CONFIGS
+
+
+def test_a_batch_too_small_for_one_simd_vector_is_built_without_vectors():
+    """Below N·B = SCALAR numbers per state component, a package is built with ``cpp.simdlen = 1``; from it on
+    with inductor's own vectors (the paper's 3 followers: B = 2 gives 6 numbers, B = 3 gives 9)."""
+    assert SCALAR == 8
+    for b in (1, 2):
+        assert _package([f"batch.size={b}"]).configs == {**INDUCTOR_CONFIGS, "cpp.simdlen": 1}
+    assert _package(["batch.size=3"]).configs == INDUCTOR_CONFIGS
 
 
 def test_package_name_ignores_what_does_not_reach_the_graph():

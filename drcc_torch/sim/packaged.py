@@ -32,7 +32,7 @@ from pathlib import Path
 import torch
 from torch.utils._pytree import tree_flatten, tree_unflatten
 
-__all__ = ["package_dir", "package_path", "source_digest", "digest", "GRAPH_SOURCES", "Packaged", "Refused", "forget", "expected", "check", "disagreement", "INDUCTOR_CONFIGS", "LARGE", "inductor_configs", "RTOL", "ATOL"]
+__all__ = ["package_dir", "package_path", "source_digest", "digest", "GRAPH_SOURCES", "Packaged", "Refused", "forget", "expected", "check", "disagreement", "INDUCTOR_CONFIGS", "LARGE", "SCALAR", "inductor_configs", "RTOL", "ATOL"]
 
 log = logging.getLogger("drcc_torch.sim")
 
@@ -49,11 +49,21 @@ INDUCTOR_CONFIGS = {"always_keep_tensor_constants": True, "aot_inductor.compile_
 #: threshold of 12), 3072 (B = 1024) 7 % less, 192 (B = 64) the same, and 3 (B = 1) twice the time (a buffer more
 #: per intermediate and step: the driver's allocations dominate there)
 LARGE = 2048
+#: below this many numbers per component tensor, a package is built without SIMD vectors (inductor's
+#: ``cpp.simdlen = 1``): none of its loops fills one vector of inductor's (8 doubles with AVX2), so the vectorised
+#: code would only run its masked tail. Measured on the paper segment at B = 1 (3 numbers), cold builds, three
+#: alternated pairs: 44.8, 42.9 and 46.0 s to the end of the first run against 47.6, 47.3 and 54.0 s, the kernel's
+#: source 113 KB against 162 KB, and 6000 steps in 0.169, 0.192 and 0.303 s of CPU against 0.181, 0.245 and 0.325 s
+SCALAR = 8
 
 
 def inductor_configs(numel: int) -> dict:
     """The inductor settings of a package whose state's component tensors hold ``numel`` numbers each."""
-    return {**INDUCTOR_CONFIGS, "realize_opcount_threshold": 4} if numel >= LARGE else dict(INDUCTOR_CONFIGS)
+    if numel >= LARGE:
+        return {**INDUCTOR_CONFIGS, "realize_opcount_threshold": 4}
+    if numel < SCALAR:
+        return {**INDUCTOR_CONFIGS, "cpp.simdlen": 1}
+    return dict(INDUCTOR_CONFIGS)
 
 
 #: a loaded package's first step agrees with the eager step to within these (compiled code reorders sums)
