@@ -34,8 +34,8 @@ LOOP_CASES = ((1, 6000), (64, 6000), (16384, 200))
 
 #: the reference loops (B = 1, 6000 steps) that the targets in seconds were set against, on the same kind of
 #: 2-core machine: numpy 1.33 s, JAX 0.012 s after a first call of 0.8 s. That machine's speed has since varied
-#: up to 4× between days (the same numpy loop took 3.5 s on 2026-12-17), so each such target is also read as the
-#: multiple of this run's own reference loop that it was then (:func:`relative`)
+#: up to 4× between days (the same numpy loop took 3.0–5.3 s in three runs on 2026-12-17), so each such target is
+#: also read as the multiple of this run's own reference loop that it was then (:func:`relative`)
 FILED = {"numpy": 1.33, "jax": 0.012, "jax first call": 0.8}
 
 
