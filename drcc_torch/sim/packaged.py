@@ -32,6 +32,8 @@ from pathlib import Path
 import torch
 from torch.utils._pytree import tree_flatten, tree_unflatten
 
+from drcc_torch.sim import unpacked
+
 __all__ = ["package_dir", "package_path", "source_digest", "digest", "GRAPH_SOURCES", "Packaged", "Refused", "forget", "expected", "check", "disagreement", "INDUCTOR_CONFIGS", "LARGE", "SCALAR", "inductor_configs", "RTOL", "ATOL"]
 
 log = logging.getLogger("drcc_torch.sim")
@@ -75,6 +77,17 @@ RTOL, ATOL = 1e-9, 1e-12
 _LOADED: dict[str, tuple[object, object]] = {}
 atexit.register(_LOADED.clear)
 _FAILED: set[str] = set()  # names whose export or build failed in this process (not tried again)
+_swept = False  # whether this process has removed the unpacked folders that ended processes left
+
+
+def _sweep_once() -> None:
+    """At this process's first load: removes the unpacked package folders of ended processes (sim/unpacked.py)."""
+    global _swept
+    if not _swept:
+        _swept = True
+        gone = unpacked.sweep()
+        if gone:
+            log.info("removed %d unpacked package folder(s) that ended processes left", len(gone))
 
 
 def package_dir() -> Path:
@@ -239,8 +252,11 @@ class Packaged:
             path, built = package_path(self.name), False
             if not path.exists():
                 path, built = self._build(flat, in_spec), True
-            # the loader itself (aoti_load_package would import torch._inductor: 2 s), one thread calling it
+            _sweep_once()
+            # the loader itself (aoti_load_package would import torch._inductor: 2 s), one thread calling it; it
+            # unpacks the package into a temporary folder, which this process marks as its own
             loader = torch._C._aoti.AOTIModelPackageLoader(str(path), "model", True, 1, -1)
+            unpacked.mark()
             gap = check(loader.run, flat, want, given)
             if gap is None:
                 _LOADED[self.name] = (loader, out_spec)
