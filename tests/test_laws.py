@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 import pytest
 import scipy.linalg
@@ -10,6 +12,7 @@ import torch
 
 from drcc_torch.errors import ConfigError
 from drcc_torch.models.layout import full, join
+from drcc_torch.sim import packaged
 from drcc_torch.sim.state import joint_internal
 from drcc_torch.workflow.config import build_experiment
 from tests.conftest import make_cfg
@@ -155,9 +158,15 @@ def test_bad_law_settings_name_their_key(override, key):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("law", ["extrapolation", "least_squares"])
-def test_new_laws_compiled_equal_eager(law):
+def test_new_laws_compiled_equal_eager(law, tmp_path, monkeypatch, caplog):
+    """Packaged (kept on disk for later processes, not compiled in the process), with the eager numbers."""
+    monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", str(tmp_path))
+    packaged.forget()
     common = VL + [f"learning={law}", "sim.t_final=0.5", "sim.dt=0.02"]
     eager = _run(common)
-    compiled = _run(common + ["sim.compile=true"])
+    with caplog.at_level(logging.WARNING, logger="drcc_torch.sim"):
+        compiled = _run(common + ["sim.compile=true"])
+    assert not [m for m in caplog.messages if "could not be packaged" in m]
+    assert list(tmp_path.rglob("*.pt2"))
     np.testing.assert_allclose(compiled.params.numpy(), eager.params.numpy(), rtol=0, atol=1e-10)
     np.testing.assert_allclose(compiled.x.numpy(), eager.x.numpy(), rtol=0, atol=1e-10)

@@ -242,9 +242,9 @@ class LeastSquares(LearningLaw):
             M = at_points.count
             e = at_points.residual.view(N, M + 1, B)
             g, _ = self._normalised(G, _stack(at_points.regressor, at_points.residual).view(-1, N, M + 1, B))
-            # the state's residual weighs η, each point's η_points / M
-            weight = e.new_full((M + 1, 1), self.eta_points / M)
-            weight[0] = self.eta
+            # the state's residual weighs η, each point's η_points / M (built without an in-place write: inside
+            # a compiled loop, torch.export 2.13 cannot functionalize the constant such a write assigns)
+            weight = torch.cat((e.new_full((1, 1), self.eta), e.new_full((M, 1), self.eta_points / M)))
             theta_rate = -(g * (e * weight)).sum(2)
             if g.shape[0] <= COMPONENTS:
                 gain_rate = -((g * weight).unsqueeze(1) * g.unsqueeze(0)).sum(3)  # Σ w Γ Φ Φᵀ Γ / ρ²

@@ -18,6 +18,7 @@ file and renamed into place, so parallel jobs never read a partial one.
 from __future__ import annotations
 
 import atexit
+import contextlib
 import getpass
 import hashlib
 import logging
@@ -218,7 +219,7 @@ class Packaged:
         tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp.pt2")
         # torch.export's and AOTInductor's own use of a pytree API they deprecate (torch 2.13; the second
         # deep-copies the graph's pytree specs): a FutureWarning per build that says nothing about the run
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), _quiet_shims():
             warnings.filterwarnings("ignore", message=".*LeafSpec.*", category=FutureWarning)
             program = torch.export.export(_Flat(self.fn, in_spec), tuple(flat), strict=False)
             try:
@@ -270,6 +271,26 @@ class Packaged:
 
 class Refused(RuntimeError):
     """A package that failed to build or disagreed with its reference."""
+
+
+class _NoShimNotes(logging.Filter):
+    """Drops inductor's note that an operation has no C shim and runs through its proxy executor (e.g.
+    ``aten.slice_copy`` in ``learning=extrapolation``'s package): a warning per operation and build that
+    says nothing about the run's numbers, which the package's check against the eager run covers."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "missing a c-shim implementation" not in record.getMessage()
+
+
+@contextlib.contextmanager
+def _quiet_shims():
+    """Inductor's lowering logger without :class:`_NoShimNotes`' notes, for the length of a build."""
+    logger, note = logging.getLogger("torch._inductor.ir"), _NoShimNotes()
+    logger.addFilter(note)
+    try:
+        yield
+    finally:
+        logger.removeFilter(note)
 
 
 def _mark(path: Path, text: str) -> None:
