@@ -6,8 +6,10 @@ from __future__ import annotations
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import torch
@@ -39,7 +41,7 @@ def test_the_folders_are_found_from_the_mapped_files():
         "7ffd-7ffe rw-p 00000000 00:00 0 [stack]\n"
         "7f10-7f11 rw-p 00000000 00:00 0\n"
     )
-    assert unpacked.mapped(maps) == {unpacked.Path("/tmp/aotinductor_AbC123")}
+    assert unpacked.mapped(maps) == {Path("/tmp/aotinductor_AbC123")}
 
 
 def test_a_folder_is_marked_once_with_this_process(tmp_path):
@@ -52,7 +54,7 @@ def test_a_folder_is_marked_once_with_this_process(tmp_path):
 
 
 def test_only_the_marks_of_ended_processes_here_are_swept(tmp_path):
-    here = {"host": unpacked.socket.gethostname(), "ns": os.readlink("/proc/self/ns/pid")}
+    here = {"host": socket.gethostname(), "ns": os.readlink("/proc/self/ns/pid")}
     dead = _folder(tmp_path, "dead", {**here, "pid": _ended_pid()})
     alive = _folder(tmp_path, "alive", {**here, "pid": os.getppid()})
     mine = _folder(tmp_path, "mine", {**here, "pid": os.getpid()})
