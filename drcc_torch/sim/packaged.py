@@ -273,19 +273,17 @@ class Refused(RuntimeError):
     """A package that failed to build or disagreed with its reference."""
 
 
-class _NoShimNotes(logging.Filter):
-    """Drops inductor's note that an operation has no C shim and runs through its proxy executor (e.g.
-    ``aten.slice_copy`` in ``learning=extrapolation``'s package): a warning per operation and build that
-    says nothing about the run's numbers, which the package's check against the eager run covers."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        return "missing a c-shim implementation" not in record.getMessage()
+def _no_shim_note(record: logging.LogRecord) -> bool:
+    """``False`` for inductor's note that an operation has no C shim and runs through its proxy executor (e.g.
+    ``aten.slice_copy`` in ``learning=extrapolation``'s package): a warning per operation and build that says
+    nothing about the run's numbers, which the package's check against the eager run covers."""
+    return "missing a c-shim implementation" not in record.getMessage()
 
 
 @contextlib.contextmanager
 def _quiet_shims():
-    """Inductor's lowering logger without :class:`_NoShimNotes`' notes, for the length of a build."""
-    logger, note = logging.getLogger("torch._inductor.ir"), _NoShimNotes()
+    """Inductor's lowering logger without those notes (:func:`_no_shim_note`), for the length of a build."""
+    logger, note = logging.getLogger("torch._inductor.ir"), _no_shim_note
     logger.addFilter(note)
     try:
         yield

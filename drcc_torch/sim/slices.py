@@ -54,12 +54,12 @@ def _element_bytes(tree: object, batch: int) -> int:
     return 0
 
 
-def bounds(field: ClosedLoop, state: tuple, batch: int, limit: int | None = None) -> list[tuple[int, int]] | None:
+def bounds(field: ClosedLoop, state: tuple, batch: int, limit: int = SLICE_BYTES) -> list[tuple[int, int]] | None:
     """The batch slices ``[start, stop)`` of a compiled segment from the loop's ``state`` (nested tuples of
     batch-last tensors), as equal as can be: the fewest whose share of ``state`` is at most ``limit`` bytes
     each (default :data:`SLICE_BYTES`); ``None`` for one piece: a state within it, a field with per-element
     constants, or a run off the CPU (a GPU wants the whole batch in each kernel; not measured on a GPU yet)."""
-    count = math.ceil(batch * _element_bytes(state, batch) / (SLICE_BYTES if limit is None else limit))
+    count = math.ceil(batch * _element_bytes(state, batch) / limit)
     if count < 2 or not uniform(field) or torch.device(field.device).type != "cpu":
         return None
     size = -(-batch // count)

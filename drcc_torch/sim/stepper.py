@@ -243,7 +243,7 @@ class Stepper:
         if not self.records_inside or self.slice_bytes is None:
             return None
         batch = int(s.active.shape[-1])
-        spans = slices.bounds(self.field, s, batch, None if self.slice_bytes == "auto" else self.slice_bytes)
+        spans = slices.bounds(self.field, s, batch, slices.SLICE_BYTES if self.slice_bytes == "auto" else self.slice_bytes)
         return None if spans is None else (spans, spans[0][1], batch)
 
     def _first_slice(self, s: RunState, rows: dict, sums: tuple) -> tuple[RunState, dict, tuple]:
