@@ -37,6 +37,7 @@ sim:
   dtype: float64        # or float32
   sparse: auto          # neighbour sums by edge lists (true) or dense matmul (false); auto: sparse from 64 followers
   slice_bytes: auto     # a compiled CPU batch whose loop state exceeds this runs in batch slices; auto: 1.25 MiB (docs/design.md §9), null: whole
+  trace: true           # an eager run replays its step traced once (2-3x faster at small batches); false: every step from Python (debuggers)
 
 metrics:
   settle_time: 10.0

@@ -36,6 +36,13 @@ def test_the_cost_model_by_hand():
     assert not ac.choose(538, 20, 2, warm=True).compile
     assert ac.choose(538, 20000, 1024, warm=False).compile
     assert "eager" in c.describe() and "cold cache" in c.describe() and "compiled" in w.describe()
+    # replayed from its trace (sim.trace), the eager run costs a third: still eager against a cold build; a
+    # large batch pays for a cold build later than at Python's price
+    t = ac.choose(538, 6000, 2, warm=False, traced=True)
+    assert t.eager_s == pytest.approx(0.1 + 6000 * 538 * (1.6e-6 + 2 * 3e-9), rel=1e-12) and not t.compile
+    assert "auto: eager, traced" in t.describe() and ac.choose(538, 6000, 2, warm=True, traced=True).compile
+    assert not ac.choose(538, 20000, 1024, warm=False, traced=True).compile  # 48.9 s against 50.3 s
+    assert ac.choose(538, 100000, 1024, warm=False, traced=True).compile  # 73 s against 251 s
 
 
 def _probe(overrides):

@@ -25,12 +25,27 @@ from collections.abc import Callable, Sequence
 
 import torch
 
-__all__ = ["Vec", "COMPONENTS", "per_agent", "flip", "split", "as_vec", "join", "full", "times", "add", "total",
+__all__ = ["Vec", "COMPONENTS", "shape", "per_agent", "flip", "split", "as_vec", "join", "full", "times", "add", "total",
            "dot", "scale", "abs_max", "lin", "lin_t", "quad", "tile", "public_call", "state_first_call", "Adapted"]
 
 Entry = torch.Tensor | float
 #: a vector in the state-first layout: its components, each broadcasting to (N, B), or numbers
 Vec = Sequence[Entry]
+
+
+def shape(v: torch.Tensor) -> torch.Size:
+    """``v.shape``, as plain numbers also while TorchScript's tracer records a step (``sim.trace``,
+    :mod:`~drcc_torch.sim.traced`), where a shape's entries would be traced tensors: a branch on them would
+    be a branch on a tensor, which refuses the trace. A trace serves one set of shapes, so they are constants
+    of it."""
+    state = torch._C._get_tracing_state()
+    if state is None:
+        return v.shape
+    torch._C._set_tracing_state(None)
+    try:
+        return v.shape
+    finally:
+        torch._C._set_tracing_state(state)
 
 
 def per_agent(v: torch.Tensor | float) -> torch.Tensor | float:
@@ -79,7 +94,7 @@ def full(v: Entry, like: torch.Tensor) -> torch.Tensor:
     """``v`` (a number or a broadcastable tensor) as a tensor of ``like``'s shape."""
     if not torch.is_tensor(v):
         return torch.full_like(like, v)
-    return v.expand_as(like) if v.shape != like.shape else v
+    return v.expand_as(like) if shape(v) != shape(like) else v
 
 
 def join(v: Vec, like: torch.Tensor | None = None) -> torch.Tensor:
@@ -122,7 +137,13 @@ def dot(a: Vec, b: Vec) -> Entry:
     """``aᵀ b`` over the components."""
     if torch.is_tensor(a) and torch.is_tensor(b):
         return (a * b).sum(0)
-    return total([times(x, y) for x, y in zip(a, b)])
+    return total([times(x, y) for x, y in zip(_rows(a), _rows(b))])
+
+
+def _rows(v: Vec) -> Vec:
+    """The entries of ``v`` to iterate over (a stacked tensor's rows by ``unbind``, which iterating over it
+    calls too, without the tracer's warning about iterating over a tensor)."""
+    return v.unbind(0) if torch.is_tensor(v) else v
 
 
 def lin(M: Sequence[Vec], v: Vec) -> tuple[Entry, ...]:
@@ -146,7 +167,7 @@ def quad(v: Vec, M: Sequence[Sequence[float]]) -> Entry:
 def tile(v: Entry, count: int, batch: int) -> Entry:
     """``count`` copies of the batch side by side (element ``m·B + b`` is ``b``): a tensor whose last axis is
     the batch ``B`` repeated along it; numbers and broadcasting tensors (``(N, 1)``, 0-d) unchanged."""
-    if not torch.is_tensor(v) or v.ndim == 0 or v.shape[-1] != batch:
+    if not torch.is_tensor(v) or v.ndim == 0 or shape(v)[-1] != batch:
         return v
     return torch.cat([v] * count, -1)  # one op (``repeat`` costs several times more at small sizes)
 

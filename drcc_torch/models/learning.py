@@ -8,7 +8,7 @@ from typing import NamedTuple
 import torch
 
 from drcc_torch.errors import ConfigError
-from drcc_torch.models.layout import COMPONENTS, Vec, dot, scale
+from drcc_torch.models.layout import COMPONENTS, Vec, dot, scale, shape
 from drcc_torch.models.matrices import is_number
 
 __all__ = ["LearningLaw", "NormalizedGradient", "Adam", "Frozen", "LeastSquares", "Extrapolation", "REGRESSORS",
@@ -220,7 +220,7 @@ class LeastSquares(LearningLaw):
 
     def _normalised(self, gain: torch.Tensor, phi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``(Γ Φ / ρ, ρ)`` for ``Φ (p, N, …, B)`` (``…``: the points' axis, if any), ``Γ (p, p, N, B)``."""
-        if phi.shape[0] <= COMPONENTS:  # small p: elementwise products (a few operations, fused when compiled)
+        if shape(phi)[0] <= COMPONENTS:  # small p: elementwise products (a few operations, fused when compiled)
             g = gain.view(*gain.shape[:3], *([1] * (phi.ndim - 3)), gain.shape[-1])
             g_phi = (g * phi.unsqueeze(0)).sum(1)
         else:  # a network's hundreds of weights: a batched matrix product
@@ -246,7 +246,7 @@ class LeastSquares(LearningLaw):
             # a compiled loop, torch.export 2.13 cannot functionalize the constant such a write assigns)
             weight = torch.cat((e.new_full((1, 1), self.eta), e.new_full((M, 1), self.eta_points / M)))
             theta_rate = -(g * (e * weight)).sum(2)
-            if g.shape[0] <= COMPONENTS:
+            if shape(g)[0] <= COMPONENTS:
                 gain_rate = -((g * weight).unsqueeze(1) * g.unsqueeze(0)).sum(3)  # Σ w Γ Φ Φᵀ Γ / ρ²
             else:
                 gain_rate = -torch.einsum("anmz,bnmz->abnz", g * weight, g)

@@ -183,18 +183,18 @@ class NeighborSum:
             self.w = weights[self.dst, self.src][:, None]
         else:
             self.weights = weights
+            self.small = weights.shape[0] <= SMALL  # read once: a shape read in the call would be traced (sim.trace)
             self.broadcast = weights[:, :, None].clone()  # (N, N, 1), made once (its own storage: compiled loops reject aliased constants)
 
     def __call__(self, v: torch.Tensor | float) -> torch.Tensor:
         if not torch.is_tensor(v):
             return self.row_sums * v
         if not self.sparse:
-            w = self.weights
-            if w.shape[0] <= SMALL:  # broadcast and sum: fuses in a compiled graph, and every scenario gets the
+            if self.small:  # broadcast and sum: fuses in a compiled graph, and every scenario gets the
                 # same arithmetic whatever B (unlike a matmul); a component (N, B) broadcasts against (N, N, 1)
                 # as it is (one operation fewer per sum eagerly: 24 of the paper step's 438)
                 return (self.broadcast * (v if v.ndim == 2 else v.unsqueeze(-3))).sum(-2)
-            return torch.matmul(w, v)
+            return torch.matmul(self.weights, v)
         contrib = v.index_select(-2, self.src) * self.w
         return torch.zeros_like(v).index_add_(-2, self.dst, contrib)
 

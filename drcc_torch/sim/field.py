@@ -20,7 +20,7 @@ from drcc_torch.errors import ConfigError
 from drcc_torch.models.cost import Cost
 from drcc_torch.models.critics.base import Critic
 from drcc_torch.models.excitation import Excitation
-from drcc_torch.models.layout import Vec, add, as_vec, dot, full, join, lin, lin_t, per_agent, quad, scale, tile
+from drcc_torch.models.layout import Vec, add, as_vec, dot, full, join, lin, lin_t, per_agent, quad, scale, shape, tile
 from drcc_torch.models.leaders import Leader
 from drcc_torch.models.learning import LearningLaw, Points
 from drcc_torch.models.per_element import entries, inverse, scalar, tile as tile_constants
@@ -304,7 +304,7 @@ class ClosedLoop:
         the state costs where per-operation overhead dominates. ``x0_known``: the leader's state as the followers
         know it (the observer's estimates), the points' centre with ``center=leader`` (default ``x0``)."""
         like = x[0]
-        (N, B), M = like.shape, self.learning.points
+        (N, B), M = shape(like), self.learning.points
         center = x if self.learning.center == "state" else (x0 if x0_known is None else x0_known)
         xs = tuple(torch.cat((xk, (full(c, like).unsqueeze(1) + o.unsqueeze(-1)).reshape(N, M * B)), -1)
                    for xk, c, o in zip(x, center, self._offsets))

@@ -76,6 +76,8 @@ class SimSettings:
     #: a compiled CPU batch's slices (:mod:`drcc_torch.sim.slices`): at most this many bytes of loop state each;
     #: "auto": :data:`~drcc_torch.sim.slices.SLICE_BYTES`; None: the whole batch in one call
     slice_bytes: int | str | None = "auto"
+    #: an eager run replays its step from a trace (:mod:`drcc_torch.sim.traced`); False: every step from Python
+    trace: bool = True
 
     @property
     def num_steps(self) -> int:
@@ -208,11 +210,11 @@ def simulate(
         probe = Stepper(field_, integrator, dt, settings.divergence_bound, settings.settle_time)
         package = segment_package(field_, start, integrator, settings)
         ops = package.remembered("ops", lambda: count_ops(probe.step, start.internal()))
-        choice = choose(ops, steps - k0, x.shape[0], package.on_disk)
+        choice = choose(ops, steps - k0, x.shape[0], package.on_disk, traced=settings.trace and field_.regressor == "analytic")
         log.info(choice.describe())
         compile_ = choice.compile
     stepper = Stepper(field_, integrator, dt, settings.divergence_bound, settings.settle_time, bool(compile_),
-                      slice_bytes=settings.slice_bytes)
+                      slice_bytes=settings.slice_bytes, trace=settings.trace)
     origin = params if history is None or "origin" not in history else history["origin"].to(params)
 
     # the running cost counts from the first step at or after metrics.settle_time: a chunk ends there, where
@@ -277,6 +279,7 @@ def simulate(
                 "agent_steps_per_s": B * N * (end - k0) / max(wall, 1e-12),
                 "stopped": end < steps,
                 "compiled": stepper.compile,  # false where a compiled chunk disagreed and the run went on eagerly
+                "traced": stepper.traced,  # eager steps replayed from a trace (sim.trace)
             },
         )
 

@@ -14,7 +14,7 @@ import torch
 from torch._higher_order_ops.while_loop import while_loop
 from torch.utils._pytree import tree_flatten, tree_unflatten
 
-from drcc_torch.models.layout import abs_max, as_vec, join
+from drcc_torch.models.layout import abs_max, as_vec, join, shape
 
 from drcc_torch.sim.diagnostics import note
 from drcc_torch.sim.field import ClosedLoop, Signals, tracking_error
@@ -24,6 +24,7 @@ from drcc_torch.sim.packaged import Packaged, check, expected, inductor_configs,
 from drcc_torch.sim import slices
 from drcc_torch.sim.recorder import put
 from drcc_torch.sim.state import RunState
+from drcc_torch.sim.traced import Replay, replay_of
 
 __all__ = ["Stepper", "RECOMPILE_LIMIT", "WHILE_LOOP", "cacheable_loops"]
 
@@ -78,11 +79,14 @@ class Stepper:
             (:mod:`~drcc_torch.sim.slices`).
         slice_bytes: those slices' share of the loop state at most (``"auto"``:
             :data:`~drcc_torch.sim.slices.SLICE_BYTES`; ``None``: the whole batch in one call).
+        trace: an eager segment replays the step traced once from the run's first state
+            (:mod:`~drcc_torch.sim.traced`) where the field's derivatives are analytic and the trace is
+            exact; false: every step runs from Python (for a debugger inside a component).
     """
 
     def __init__(
         self, field: ClosedLoop, integrator: Integrator, dt: float, divergence_bound: float, settle_time: float,
-        compile: bool = False, slice_bytes: int | str | None = "auto",
+        compile: bool = False, slice_bytes: int | str | None = "auto", trace: bool = False,
     ) -> None:
         self.field = field
         self.integrator = integrator
@@ -104,6 +108,8 @@ class Stepper:
         self._weights = {flag: torch.tensor(float(flag), dtype=field.dtype, device=field.device) for flag in (False, True)}
         self._none = tuple(torch.zeros(0, dtype=field.dtype, device=field.device) for _ in range(2))
         self._dense_outputs: bool | None = None
+        self.trace = bool(trace) and field.regressor == "analytic"
+        self._replay: Replay | None = None  # made at the first eager segment where `trace`
 
     def time(self, step: int | torch.Tensor) -> float | torch.Tensor:
         """``t = k·dt``: a number for an eager step, a float64 0-d tensor inside a compiled graph (which the
@@ -130,7 +136,7 @@ class Stepper:
                 acted = acted & (self.field._mask > 0)
             guarded = torch.where(acted, guarded, params)
             y_new = (y_new[0], as_vec(guarded, s.y[1]), *y_new[2:])
-            clipped = (clipped if clipped.numel() else torch.zeros_like(params[0])) + acted.to(params.dtype)
+            clipped = (clipped if shape(clipped)[0] else torch.zeros_like(params[0])) + acted.to(params.dtype)
         track = tracking_error(s.y[0], sig.x0)
         # NaN fails `<=`, so one reduction also catches non-finite values
         ok = torch.maximum(abs_max(y_new[0]), abs_max(y_new[1])).amax(0) <= self.bound
@@ -160,10 +166,24 @@ class Stepper:
         put(rows, i, s.y, sig)
         note(self.field, self.time(s.step), s.y, sig, *(v if v is not None and v.numel() else None for v in sums), weight)
 
-    def _segment_eager(self, s: RunState, points: int, every: int, last: int, weight: float, rows: dict, sums: tuple) -> RunState:
+    @property
+    def traced(self) -> bool:
+        """Whether this stepper's eager segments replay a trace of the step."""
+        return self._replay is not None
+
+    def _segment_eager(self, s: RunState, points: int, every: int, last: int, weight: float, rows: dict, sums: tuple,
+                       replay: bool = True) -> RunState:
+        """The segment from Python, its steps replayed from the trace where this stepper traces and ``replay``."""
+        if replay and self.trace and self._replay is None:
+            self._replay = replay_of(self.step, s)
+            self.trace = self._replay is not None  # refused: not tried again
         for j in range(points):
             self._note(s, rows, sums, j, weight)
-            for _ in range(every if j < points - 1 else last):
+            n = every if j < points - 1 else last
+            if replay and self._replay is not None:
+                s = self._replay.run(s, n)
+                continue
+            for _ in range(n):
                 s, _ = self.step(s)
         return s
 
@@ -209,7 +229,8 @@ class Stepper:
             for _ in range(int(last)):
                 out, _ = self.step(out)
             return out._replace(step=torch.tensor(out.step, dtype=torch.int64, device=s.step.device)), self.field(self.time(k), s.y)[1]
-        out = self._segment_eager(s._replace(step=k), int(points), int(every), int(last), float(weight), rows, sums)
+        out = self._segment_eager(s._replace(step=k), int(points), int(every), int(last), float(weight), rows, sums,
+                                  replay=False)
         return out._replace(step=torch.tensor(out.step, dtype=torch.int64, device=s.step.device))
 
     def _tensors(self, *numbers: int) -> tuple[torch.Tensor, ...]:

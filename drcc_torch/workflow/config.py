@@ -181,7 +181,7 @@ def _sim_settings(s: Settings) -> SimSettings:
     return SimSettings(
         t_final=sim.t_final, dt=sim.dt, log_every=sim.log_every, divergence_bound=sim.divergence_bound,
         settle_time=s.metrics.settle_time, compile=sim.compile, frozen_ablation=s.ablation.enabled(s.batch.size),
-        slice_bytes=sim.slice_bytes,
+        slice_bytes=sim.slice_bytes, trace=sim.trace,
     )
 
 

@@ -257,8 +257,9 @@ class SimConfig(ConfigGroup):
     every ``log_every`` steps, the ∞-norm ``divergence_bound`` that freezes a batch element,
     ``compile`` (``torch.compile`` the hot path: ``auto`` | true | false), ``dtype`` (``float64`` | ``float32``), ``sparse``
     (``auto`` | true | false: edge-list neighbour sums) and ``slice_bytes`` (``auto`` | null | bytes: the largest
-    share of the loop state of one compiled call on the CPU, :mod:`drcc_torch.sim.slices`; missing from configs
-    saved before it existed, hence a default)."""
+    share of the loop state of one compiled call on the CPU, :mod:`drcc_torch.sim.slices`) and ``trace`` (true |
+    false: an eager run replays its step from a trace, :mod:`drcc_torch.sim.traced`); the last two are missing
+    from configs saved before they existed, hence defaults."""
 
     group: ClassVar[str] = "sim"
     t_final: float = _setting(_positive)
@@ -269,6 +270,7 @@ class SimConfig(ConfigGroup):
     dtype: str = _setting(_dtype)
     sparse: bool | str = _setting(_auto_or_flag)
     slice_bytes: int | str | None = _setting(_slice_bytes, default="auto")
+    trace: bool = _setting(_flag, default=True)
 
     def __post_init__(self) -> None:
         super().__post_init__()
