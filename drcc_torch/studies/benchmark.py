@@ -87,9 +87,10 @@ class Bench:
 
     def compose(self, *overrides: str) -> Experiment:
         """``drcc_torch.compose`` with what every timed run shares: no logger or progress, eager unless the
-        overrides say ``sim.compile=true``, this process's
+        overrides say ``sim.compile=true``, every eager step from Python (``sim.trace=false``; the time-to-result
+        section times the traced replay as well), this process's
         thread count (``compose`` would reset it to the config's), the benchmark's device."""
-        return drcc_torch.compose(["logger=none", "progress=false", "ablation.frozen=false", "sim.compile=false",
+        return drcc_torch.compose(["logger=none", "progress=false", "ablation.frozen=false", "sim.compile=false", "sim.trace=false",
                                    f"torch_threads={torch.get_num_threads()}",
                                    f"device={self.device}", *overrides])
 

@@ -1,15 +1,17 @@
 """The benchmark's "time to result" section: how long a user waits for one run and for small batches.
 
 Two measurements. (1) ``drcc-train`` at its defaults (the paper experiment, 30 s), process start to the run
-folder's ``results.json``: eager, compiled from a cold cache, compiled again (torch's on-disk caches warm),
-and ``sim.compile=auto`` with either cache. Each case runs in a fresh process with its own
-``TORCHINDUCTOR_CACHE_DIR``. (2) The loop alone — 6000 steps at ``B = 1`` and ``B = 64``, 200 at
-``B = 16384`` — ours eager and compiled, the numpy baseline, and a JAX port of the same equations
+folder's ``results.json``: eager (every step from Python, and replayed from its trace: ``sim.trace``), compiled
+from a cold cache, compiled again (torch's on-disk caches warm), and ``sim.compile=auto`` with either cache.
+Each case runs in a fresh process with its own ``TORCHINDUCTOR_CACHE_DIR``. (2) The loop alone — 6000 steps at
+``B = 1`` and ``B = 64``, 200 at ``B = 16384`` — ours eager (from Python and traced) and compiled, the numpy
+baseline, and a JAX port of the same equations
 (:mod:`drcc_torch.studies.jax_port`) where JAX is installed, each with its first call's extra time.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import statistics
 import subprocess
@@ -59,7 +61,9 @@ def process_times(quick: bool = False) -> dict[str, tuple[float, float]]:
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         cold, fresh = root / "cache", root / "fresh"
-        cases = [("eager", ["sim.compile=false"], fresh), ("compiled, cold cache", ["sim.compile=true"], cold),
+        cases = [("eager, every step from Python", ["sim.compile=false", "sim.trace=false"], fresh),
+                 ("eager, steps replayed from their trace", ["sim.compile=false"], fresh),
+                 ("compiled, cold cache", ["sim.compile=true"], cold),
                  ("compiled, warm cache", ["sim.compile=true"], cold), ("auto, cold cache", [], root / "empty"),
                  ("auto, warm cache", [], cold)]
         for k, (name, overrides, cache) in enumerate(cases):
@@ -82,8 +86,8 @@ def _median_and_first(run: Callable[[], object], repeats: int) -> tuple[float, f
 
 
 def loop_times(bench, reference: ModuleType) -> dict[tuple[int, int], dict[str, tuple[float, float]]]:
-    """For each of :data:`LOOP_CASES` (a tenth of the steps with ``--quick``): ``{"eager" | "compiled" | "numpy" |
-    "jax": (loop seconds, first call's extra seconds)}``; ``jax`` where JAX is installed."""
+    """For each of :data:`LOOP_CASES` (a tenth of the steps with ``--quick``): ``{"eager" | "traced" | "compiled" |
+    "numpy" | "jax": (loop seconds, first call's extra seconds)}``; ``jax`` where JAX is installed."""
     out = {}
     previous = os.environ.get("TORCHINDUCTOR_CACHE_DIR")
     with tempfile.TemporaryDirectory() as tmp:
@@ -111,6 +115,7 @@ def _loop_row(bench, reference: ModuleType, batch: int, steps: int) -> dict[str,
         # medians of three runs where one is short (compiled); an eager run of 6000 steps takes 10-20 s here
         row["compiled" if compiled else "eager"] = time_ours(bench, bench.paper(batch, compiled), steps, 3 if compiled else 1)
     exp = with_steps(bench.paper(batch, False), steps)
+    row["traced"] = time_ours(bench, exp.replace(settings=dataclasses.replace(exp.settings, trace=True)), steps, 3)
     model = reference.NumpyDRCC(exp.field.topology.adjacency_np, exp.field.topology.pinning_np)
     x, W = exp.x_init.cpu().numpy(), exp.params_init.cpu().numpy()
     row["numpy"] = _median_and_first(lambda: model.run(x, W, steps, exp.settings.dt), 3)
@@ -132,10 +137,11 @@ def section(bench, reference: ModuleType, gap: float | None) -> list[str]:
              "| case | to results.json (s) | to exit (s) |", "|---|---|---|",
              *[f"| {name} | {a:.1f} | {b:.1f} |" for name, (a, b) in proc.items()], "",
              "The loop alone (one process, one thread, float64; *+s* = the first call's extra time: compilation):", "",
-             "| case | ours eager | ours sim.compile | numpy | JAX |", "|---|---|---|---|---|"]
+             "| case | ours eager, from Python | ours eager, traced | ours sim.compile | numpy | JAX |",
+             "|---|---|---|---|---|---|"]
     for (batch, steps), row in loops.items():
-        cells = [f"{row[k][0]:.3g} s" + (f" (+{row[k][1]:.1f} s)" if k in ("compiled", "jax") else "")
-                 for k in ("eager", "compiled", "numpy")]
+        cells = [f"{row[k][0]:.3g} s" + (f" (+{row[k][1]:.1f} s)" if k in ("traced", "compiled", "jax") else "")
+                 for k in ("eager", "traced", "compiled", "numpy")]
         jax_cell = f"{row['jax'][0]:.3g} s (+{row['jax'][1]:.1f} s)" if "jax" in row else "not installed"
         lines.append(f"| B = {batch}, {steps} steps | " + " | ".join(cells) + f" | {jax_cell} |")
     lines.append("")
@@ -160,8 +166,11 @@ def section(bench, reference: ModuleType, gap: float | None) -> list[str]:
         *([relative(one["compiled"][0], one["jax"][0], 0.05, "jax")] if has_jax else []),
         _verdict("first compile ≤ 10 s", one["compiled"][1], 10.0, "{:.1f} s"),
         *([relative(one["compiled"][1], one["jax"][1], 10.0, "jax first call")] if has_jax else []),
-        _verdict(f"eager loop at B = 1, {s1} steps ≤ 4 s", one["eager"][0], 4.0, "{:.2f} s"),
-        relative(one["eager"][0], one["numpy"][0], 4.0, "numpy"),
+        _verdict(f"eager loop at B = 1, {s1} steps ≤ 4 s (`sim.compile=false`, its steps replayed from their trace: "
+                 "`sim.trace`'s default)", one["traced"][0], 4.0, "{:.2f} s"),
+        relative(one["traced"][0], one["numpy"][0], 4.0, "numpy"),
+        f"  - every step from Python (`sim.trace=false`, for a debugger inside a component): {one['eager'][0]:.2f} s, "
+        f"{one['eager'][0] / one['numpy'][0]:.2f}× this run's numpy loop.",
         _verdict(f"B = {big} compiled ≥ 7.5× numpy", rate["compiled"] / rate["numpy"], 7.5, "{:.2f}×", above=True),
     ]
     if has_jax:
