@@ -55,7 +55,7 @@ def _to_results(overrides: list[str], cache: Path, out: Path) -> tuple[float, fl
 
 def process_times(quick: bool = False) -> dict[str, tuple[float, float]]:
     """``drcc-train`` defaults (``sim.t_final=3`` with ``quick``) in each case, process start to results.json
-    and to exit."""
+    and to exit (the warm cases: the run of the median time to results.json of three)."""
     base = ["sim.t_final=3"] if quick else []
     out: dict[str, tuple[float, float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -67,7 +67,9 @@ def process_times(quick: bool = False) -> dict[str, tuple[float, float]]:
                  ("compiled, warm cache", ["sim.compile=true"], cold), ("auto, cold cache", [], root / "empty"),
                  ("auto, warm cache", [], cold)]
         for k, (name, overrides, cache) in enumerate(cases):
-            out[name] = _to_results(base + overrides, cache, root / f"run{k}")
+            # a warm case (a few seconds, most of them start-up) as the median of three; a cold one builds once
+            runs = [_to_results(base + overrides, cache, root / f"run{k}-{r}") for r in range(3 if "warm" in name else 1)]
+            out[name] = sorted(runs)[len(runs) // 2]
     return out
 
 
@@ -133,7 +135,8 @@ def section(bench, reference: ModuleType, gap: float | None) -> list[str]:
     has_jax = all("jax" in row for row in loops.values())
     lines = [HEADING, "",
              f"`drcc-train` at its defaults{' (sim.t_final=3: --quick)' if quick else ''}, a fresh process each, "
-             "process start to `results.json` (to the process's exit, figures and TensorBoard written):", "",
+             "process start to `results.json` (to the process's exit, figures and TensorBoard written; a warm case "
+             "is the median of three runs):", "",
              "| case | to results.json (s) | to exit (s) |", "|---|---|---|",
              *[f"| {name} | {a:.1f} | {b:.1f} |" for name, (a, b) in proc.items()], "",
              "The loop alone (one process, one thread, float64; *+s* = the first call's extra time: compilation):", "",

@@ -242,7 +242,7 @@ def describe(experiment: Experiment, out_dir: Path, resume: str | None) -> str:
             f"{getattr(f.critic, 'label', type(f.critic).__name__)} (p = {experiment.params_init.shape[-1]}), {law}"
             f"{' (' + ', '.join(extras) + ')' if extras else ''}; B = {B}"
             f"{' + frozen ablation' if st.frozen_ablation and f.learning.learns else ''}, t = 0…{st.num_steps * st.dt:g} s, "
-            f"dt = {st.dt:g}, {'compile auto' if st.compile == 'auto' else 'compiled' if st.compile else 'eager'}, {str(f.dtype).replace('torch.', '')} on {f.device}"
+            f"dt = {st.dt:g}, {'compile auto' if st.compile == 'auto' else 'compiled' if st.compile else 'eager'}{'' if st.trace else ' (sim.trace=false)'}, {str(f.dtype).replace('torch.', '')} on {f.device}"
             f"{f'; continues {resume}' if resume else ''} → {out_dir}")
 
 
