@@ -59,6 +59,6 @@ def test_a_run_without_a_terminal_logs_progress_to_train_log(tmp_path):
     # and what the run is, at its start
     assert "SingleLinkArm × 3 followers (n = 2, m = 1), PaperLeader, QuadraticCritic (p = 3), NormalizedGradient" in log
     assert f"t = 0…1 s, dt = 0.005, compile auto, float64 on cpu → {tmp_path}" in log
-    assert "sim.compile=auto: eager (" in log  # and what auto chose, with its predictions
+    assert "sim.compile=auto: eager, traced (" in log  # and what auto chose (the steps replayed from a trace), with its predictions
     # and nothing of the libraries writing the figures (fontTools logs every font subset at INFO)
     assert "fontTools" not in log and len(log.splitlines()) < 20, log[:2000]

@@ -50,21 +50,22 @@ class Replay:
         self.fn, self.spec = fn, spec
 
     def run(self, s: RunState, n: int) -> RunState:
-        flat = self.flatten(s)
+        flat, _ = _flat(s)
         for _ in range(n):
             flat = self.fn(*flat)
         return tree_unflatten(list(flat), self.spec)._replace(step=s.step + n)
 
-    def flatten(self, s: RunState) -> tuple[torch.Tensor, ...]:
-        """The traced step's inputs: the state's tensors, its step as a 0-d int64 tensor first."""
-        step = torch.tensor(s.step, dtype=torch.int64, device=s.active.device)
-        return tuple(tree_flatten(s._replace(step=step))[0])
+
+def _flat(s: RunState) -> tuple[tuple[torch.Tensor, ...], object]:
+    """The traced step's inputs, the state's tensors (its step as a 0-d int64 tensor first), and their pytree spec."""
+    leaves, spec = tree_flatten(s._replace(step=torch.tensor(s.step, dtype=torch.int64, device=s.active.device)))
+    return tuple(leaves), spec
 
 
 def replay_of(step: Callable[[RunState], tuple[RunState, Signals]], s: RunState) -> Replay | None:
     """The replay of ``step`` traced from the state-first ``s`` (its ``step`` a number), or ``None`` where the
     trace is refused (module docstring); the reason is logged."""
-    leaves, spec = tree_flatten(s._replace(step=torch.tensor(s.step, dtype=torch.int64, device=s.active.device)))
+    leaves, spec = _flat(s)
 
     def flat_step(*flat: torch.Tensor) -> tuple[torch.Tensor, ...]:
         return tuple(tree_flatten(step(tree_unflatten(list(flat), spec))[0])[0])
@@ -74,9 +75,9 @@ def replay_of(step: Callable[[RunState], tuple[RunState, Signals]], s: RunState)
         warnings.simplefilter("always", torch.jit.TracerWarning)
         warnings.filterwarnings("ignore", message=r".*torch\.jit\.trace. is deprecated", category=DeprecationWarning)
         try:
-            fn = torch.jit.trace(flat_step, tuple(leaves), check_trace=False)
+            fn = torch.jit.trace(flat_step, leaves, check_trace=False)
         except Exception as exc:  # an operation the tracer does not take
-            log.info("sim.trace: the step cannot be traced (%s: %s); this run steps eagerly", type(exc).__name__,
+            log.info("sim.trace: the step cannot be traced (%s: %s); this run steps from Python", type(exc).__name__,
                      str(exc).splitlines()[0] if str(exc) else "")
             return None
     frozen = [w for w in caught if issubclass(w.category, torch.jit.TracerWarning)]
@@ -85,7 +86,7 @@ def replay_of(step: Callable[[RunState], tuple[RunState, Signals]], s: RunState)
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     if frozen:
         w = frozen[0]
-        log.info("sim.trace: the tracer warned at %s:%d (%s); this run steps eagerly",
+        log.info("sim.trace: the tracer warned at %s:%d (%s); this run steps from Python",
                  w.filename, w.lineno, str(w.message).split(".")[0])
         return None
     replay = Replay(fn, spec)
@@ -95,12 +96,12 @@ def replay_of(step: Callable[[RunState], tuple[RunState, Signals]], s: RunState)
     try:
         got = replay.run(s, TRIAL_STEPS)
     except Exception as exc:  # e.g. the interpreter's passes on tensors without data (the meta device)
-        log.info("sim.trace: the traced step does not run (%s: %s); this run steps eagerly", type(exc).__name__,
+        log.info("sim.trace: the traced step does not run (%s: %s); this run steps from Python", type(exc).__name__,
                  str(exc).splitlines()[0] if str(exc) else "")
         return None
     differs = disagreement(tree_flatten(got._replace(step=0))[0], tree_flatten(want._replace(step=0))[0])
     if differs is not None:
-        log.info("sim.trace: the traced step disagrees with the eager one (%s); this run steps eagerly", differs)
+        log.info("sim.trace: the traced step disagrees with the eager one (%s); this run steps from Python", differs)
         return None
     log.debug("sim.trace: step traced and checked in %.3f s", time.perf_counter() - began)
     return replay
