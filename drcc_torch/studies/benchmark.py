@@ -431,7 +431,9 @@ def header(bench: Bench, gap: float) -> list[str]:
         "source checkout, run in the same process; *ratio* = our rate / the baseline's. Both agree on the learned",
         f"weights to {gap:.1e} after 100 steps. *first run* = how much longer the first run took than the others (with",
         "`sim.compile`: exporting and compiling the run's package, from a cold cache: the benchmark runs with a fresh",
-        "`TORCHINDUCTOR_CACHE_DIR`; a later process loads the package in under a second).",
+        "`TORCHINDUCTOR_CACHE_DIR`; a later process loads the package in under a second). An *eager* row steps from",
+        "Python (`sim.trace=false`); the time-to-result section below also times the default eager loop, its steps",
+        "replayed from their trace.",
         "",
         f"Machine: {platform.machine()}, {os.cpu_count()} cores ({platform.processor() or 'cpu'}), torch {torch.__version__},"
         f" numpy {np.__version__}, {bench.threads} torch thread(s) unless a row says otherwise (numpy: one), float64; our runs"
