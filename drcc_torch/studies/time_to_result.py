@@ -55,20 +55,21 @@ def _to_results(overrides: list[str], cache: Path, out: Path) -> tuple[float, fl
 
 def process_times(quick: bool = False) -> dict[str, tuple[float, float]]:
     """``drcc-train`` defaults (``sim.t_final=3`` with ``quick``) in each case, process start to results.json
-    and to exit (the warm cases: the run of the median time to results.json of three)."""
+    and to exit: the run of the median time to results.json of three, each with its own empty cache where the
+    case is cold, except the compiled cold case (one build, which the warm cases then load)."""
     base = ["sim.t_final=3"] if quick else []
     out: dict[str, tuple[float, float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
-        cold, fresh = root / "cache", root / "fresh"
-        cases = [("eager, every step from Python", ["sim.compile=false", "sim.trace=false"], fresh),
-                 ("eager, steps replayed from their trace", ["sim.compile=false"], fresh),
-                 ("compiled, cold cache", ["sim.compile=true"], cold),
-                 ("compiled, warm cache", ["sim.compile=true"], cold), ("auto, cold cache", [], root / "empty"),
-                 ("auto, warm cache", [], cold)]
+        built = root / "cache"
+        cases = [("eager, every step from Python", ["sim.compile=false", "sim.trace=false"], None),
+                 ("eager, steps replayed from their trace", ["sim.compile=false"], None),
+                 ("compiled, cold cache", ["sim.compile=true"], built),
+                 ("compiled, warm cache", ["sim.compile=true"], built), ("auto, cold cache", [], None),
+                 ("auto, warm cache", [], built)]
         for k, (name, overrides, cache) in enumerate(cases):
-            # a warm case (a few seconds, most of them start-up) as the median of three; a cold one builds once
-            runs = [_to_results(base + overrides, cache, root / f"run{k}-{r}") for r in range(3 if "warm" in name else 1)]
+            runs = [_to_results(base + overrides, cache or root / f"empty{k}-{r}", root / f"run{k}-{r}")
+                    for r in range(1 if name == "compiled, cold cache" else 3)]
             out[name] = sorted(runs)[len(runs) // 2]
     return out
 
@@ -135,8 +136,8 @@ def section(bench, reference: ModuleType, gap: float | None) -> list[str]:
     has_jax = all("jax" in row for row in loops.values())
     lines = [HEADING, "",
              f"`drcc-train` at its defaults{' (sim.t_final=3: --quick)' if quick else ''}, a fresh process each, "
-             "process start to `results.json` (to the process's exit, figures and TensorBoard written; a warm case "
-             "is the median of three runs):", "",
+             "process start to `results.json` (to the process's exit, figures and TensorBoard written; the median of "
+             "three runs, a cold one with its own empty cache each, except the one compiled cold run):", "",
              "| case | to results.json (s) | to exit (s) |", "|---|---|---|",
              *[f"| {name} | {a:.1f} | {b:.1f} |" for name, (a, b) in proc.items()], "",
              "The loop alone (one process, one thread, float64; *+s* = the first call's extra time: compilation):", "",
