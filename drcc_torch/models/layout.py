@@ -143,7 +143,7 @@ def dot(a: Vec, b: Vec) -> Entry:
 def _rows(v: Vec) -> Vec:
     """The entries of ``v`` to iterate over (a stacked tensor's rows by ``unbind``, which iterating over it
     calls too, without the tracer's warning about iterating over a tensor)."""
-    return v.unbind(0) if torch.is_tensor(v) else v
+    return split(v) if torch.is_tensor(v) else v
 
 
 def lin(M: Sequence[Vec], v: Vec) -> tuple[Entry, ...]:

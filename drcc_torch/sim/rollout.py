@@ -207,10 +207,10 @@ def simulate(
     rows = 1 if compile_ is False else segment_rows(B, N, (field_.state_dim, field_.input_dim, params.shape[-1]), x.element_size())
     record = Recorder(num_logs, (B, N), (field_.state_dim, field_.input_dim, params.shape[-1]), x, on_log, spare=rows)
     if compile_ == "auto":
-        probe = Stepper(field_, integrator, dt, settings.divergence_bound, settings.settle_time)
+        probe = Stepper(field_, integrator, dt, settings.divergence_bound, settings.settle_time, trace=settings.trace)
         package = segment_package(field_, start, integrator, settings)
         ops = package.remembered("ops", lambda: count_ops(probe.step, start.internal()))
-        choice = choose(ops, steps - k0, x.shape[0], package.on_disk, traced=settings.trace and field_.regressor == "analytic")
+        choice = choose(ops, steps - k0, x.shape[0], package.on_disk, traced=probe.trace)
         log.info(choice.describe())
         compile_ = choice.compile
     stepper = Stepper(field_, integrator, dt, settings.divergence_bound, settings.settle_time, bool(compile_),

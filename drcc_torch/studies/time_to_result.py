@@ -111,13 +111,11 @@ def _loop_row(bench, reference: ModuleType, batch: int, steps: int) -> dict[str,
     """One case of :func:`loop_times`."""
     from drcc_torch.studies.benchmark import time_ours, with_steps
 
-    row = {}
-    for compiled in (False, True):
-        if compiled:  # what this process compiled before (the table's rows) would otherwise serve the first call
-            forget_packages()
-        # medians of three runs where one is short (compiled); an eager run of 6000 steps takes 10-20 s here
-        row["compiled" if compiled else "eager"] = time_ours(bench, bench.paper(batch, compiled), steps, 3 if compiled else 1)
     exp = with_steps(bench.paper(batch, False), steps)
+    # medians of three runs where one is short (traced, compiled); an eager run of 6000 steps from Python takes 10-20 s
+    row = {"eager": time_ours(bench, exp, steps, 1)}
+    forget_packages()  # what this process compiled before (the table's rows) would otherwise serve the first call
+    row["compiled"] = time_ours(bench, bench.paper(batch, True), steps, 3)
     row["traced"] = time_ours(bench, exp.replace(settings=dataclasses.replace(exp.settings, trace=True)), steps, 3)
     model = reference.NumpyDRCC(exp.field.topology.adjacency_np, exp.field.topology.pinning_np)
     x, W = exp.x_init.cpu().numpy(), exp.params_init.cpu().numpy()
