@@ -29,7 +29,8 @@ def _runs(*overrides: str, experiment=None):
 
 def _gap(a, b) -> float:
     """The largest difference between two rollouts' recorded trajectories, final states and metrics."""
-    pairs = [(a.x, b.x), (a.params, b.params), (a.u, b.u), (a.residual, b.residual), *zip(a.final.y[:2], b.final.y[:2]),
+    pairs = [(a.x, b.x), (a.x0, b.x0), (a.error, b.error), (a.params, b.params), (a.u, b.u), (a.residual, b.residual),
+             (a.uncertainty, b.uncertainty), (a.bound, b.bound), *zip(a.final.y[:2], b.final.y[:2]),
              *((a.metrics[k], b.metrics[k]) for k in a.metrics)]
     return max(float((u - v).abs().nan_to_num().max()) for u, v in pairs)
 
@@ -43,6 +44,7 @@ def _gap(a, b) -> float:
     ["leader=paper_exosystem", "cost.feedforward=observer"],
     ["critic=polynomial", "excitation=sum_of_sinusoids"],
     ["sim.sparse=true", "integrator=euler"],
+    ["metrics.settle_time=0.0125"],  # a chunk from step 3, where no point is recorded: its row is not counted
 ])
 def test_a_traced_run_gives_the_eager_numbers(overrides):
     """Every shipped law (least squares and extrapolation on VL2010's problem: on the paper's they diverge
@@ -126,3 +128,24 @@ def test_shape_reads_plain_numbers_while_tracing():
         torch.jit.trace(f, (torch.ones(3, 2),), check_trace=False)
     assert seen == [(torch.Tensor, int)]
     assert shape(torch.ones(4, 5)) == (4, 5)
+
+
+@pytest.mark.parametrize("trace", [False, True])
+def test_a_recorded_point_costs_no_evaluation_of_its_own(trace):
+    """A point is written from the signals of its step's first evaluation (the field at the point), so a run
+    evaluates the field ``stages`` times a step and once more for its last point, as ``stats["evaluations"]``
+    says: RK4 over 100 steps recorded every 10, 401 evaluations, not the 411 of a point evaluated apart.
+    Traced, the traces and their check add their own, once: the replayed steps call no Python."""
+    base = drcc_torch.compose([*BASE, "batch.size=1", "sim.t_final=0.5", f"sim.trace={str(trace).lower()}"])
+    arm = SingleLinkArm()
+    calls = []
+    original = arm.drift_sf
+    arm.drift_sf = lambda x: (calls.append(1), original(x))[1]
+    r = base.replace(system=arm).run()
+    assert r.stats["steps"] == 100 and r.stats["evaluations"] == 401
+    assert r.stats["traced"] is trace
+    if not trace:
+        assert len(calls) == 401
+    else:  # two traces (the step and the recording step, 4 evaluations each), the eager side of their check
+        # (2 steps: 8), the last point (1)
+        assert len(calls) == 4 + 4 + 8 + 1

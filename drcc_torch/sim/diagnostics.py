@@ -29,7 +29,10 @@ def note(field: ClosedLoop, t: float | torch.Tensor, y: tuple, sig: Signals, gra
         gram.add_(phi.unsqueeze(1) * phi.unsqueeze(0) * weight)
     if min_eig is not None:
         low = torch.minimum(min_eig, field.critic.value_min_eig(y[1]))
-        min_eig.copy_(low if isinstance(weight, float) else torch.where(weight > 0, low, min_eig))
+        if not isinstance(weight, float):
+            min_eig.copy_(torch.where(weight > 0, low, min_eig))
+        elif weight > 0:
+            min_eig.copy_(low)
 
 
 class Diagnostics:

@@ -30,7 +30,7 @@ ROWS = TRAJECTORY_KEYS[1:]
 def put(rows: dict[str, torch.Tensor], i: int | torch.Tensor, y: tuple, sig: Signals) -> None:
     """The point ``(y, sig)`` (state-first) into row ``i`` of each of ``rows`` (``(T, …)`` buffers), in place;
     ``i`` a number eagerly or a 0-d tensor inside a compiled segment (:meth:`~drcc_torch.sim.stepper.Stepper.segment`)."""
-    index = (torch.as_tensor(i, device=rows["x"].device).view(1),)
+    index = (i.view(1) if torch.is_tensor(i) else torch.tensor([i], device=rows["x"].device),)
     values = {"x": y[0], "params": y[1], "error": sig.error, "u": sig.u, "x0": sig.x0, "residual": sig.residual,
               "uncertainty": sig.uncertainty, "bound": sig.bound}
     for name, v in values.items():

@@ -160,11 +160,20 @@ class Stepper:
         a recorded point's, left out of the sums)."""
         self._record(s, self.field(self.time(s.step), s.y)[1], rows, sums, i, weight)
 
+    def recording_step(self, s: RunState, rows: dict, sums: tuple, i, weight) -> RunState:
+        """One step from ``s``, the point at ``s`` written first as :meth:`_note` writes it, from the signals of
+        the step's first evaluation (the field at ``s``: the integrator returns them), so that a recorded point
+        costs no evaluation of its own."""
+        out, sig = self.step(s)
+        self._record(s, sig, rows, sums, i, weight)
+        return out
+
     def _record(self, s: RunState, sig: Signals, rows: dict, sums: tuple, i, weight) -> None:
         """The point at ``s`` with its signals ``sig`` into row ``i`` of ``rows`` and into ``sums`` (an empty
         tensor or ``None``: a sum not kept)."""
         put(rows, i, s.y, sig)
-        note(self.field, self.time(s.step), s.y, sig, *(v if v is not None and v.numel() else None for v in sums), weight)
+        note(self.field, self.time(s.step), s.y, sig, *(v if v is not None and 0 not in shape(v) else None for v in sums),
+             weight)
 
     @property
     def traced(self) -> bool:
@@ -175,16 +184,18 @@ class Stepper:
                        replay: bool = True) -> RunState:
         """The segment from Python, its steps replayed from the trace where this stepper traces and ``replay``."""
         if replay and self.trace and self._replay is None:
-            self._replay = replay_of(self.step, s)
+            self._replay = replay_of(self.step, self.recording_step, s, rows, sums, self._weights[bool(weight)])
             self.trace = self._replay is not None  # refused: not tried again
         for j in range(points):
-            self._note(s, rows, sums, j, weight)
             n = every if j < points - 1 else last
-            if replay and self._replay is not None:
-                s = self._replay.run(s, n)
-                continue
-            for _ in range(n):
-                s, _ = self.step(s)
+            if n == 0:  # a point without steps after it
+                self._note(s, rows, sums, j, weight)
+            elif replay and self._replay is not None:
+                s = self._replay.run(s, n, rows, sums, j, self._weights[bool(weight)])
+            else:
+                s = self.recording_step(s, rows, sums, j, weight)
+                for _ in range(n - 1):
+                    s, _ = self.step(s)
         return s
 
     def _segment_graph(self, s: RunState, points: torch.Tensor, every: torch.Tensor, last: torch.Tensor,

@@ -14,6 +14,9 @@ it is exact:
 - its first steps are compared with the eager steps (:func:`~drcc_torch.sim.packaged.disagreement`, to 1e-9),
   and one that disagrees is refused.
 
+A recorded point is the first step of its chunk traced apart, the recording step
+(:meth:`~drcc_torch.sim.stepper.Stepper.recording_step`), which also writes the point into the recorder's rows
+and the diagnostics' sums in place, from the signals of the step's first evaluation; both traces are checked.
 A refused trace leaves the run eager, with an info message saying why. Only fields whose derivatives are all
 analytic are traced (the autograd regressor's backward pass is not the tracer's to record). ``torch.jit.trace``
 is deprecated in torch 2.13 in favour of ``torch.compile`` and ``torch.export``, which compile (seconds to
@@ -33,6 +36,7 @@ from torch.utils._pytree import tree_flatten, tree_unflatten
 
 from drcc_torch.sim.field import Signals
 from drcc_torch.sim.packaged import disagreement
+from drcc_torch.sim.recorder import ROWS
 from drcc_torch.sim.state import RunState
 
 __all__ = ["Replay", "replay_of", "TRIAL_STEPS"]
@@ -44,15 +48,22 @@ TRIAL_STEPS = 2
 
 
 class Replay:
-    """``run(s, n)``: ``n`` steps from ``s`` (its ``step`` a number) by the traced step ``fn`` on the flat state."""
+    """``run(s, n, rows, sums, i, weight)``: ``n ≥ 1`` steps from ``s`` (its ``step`` a number), the first of them
+    the traced recording step (``record``: the point at ``s`` written into row ``i`` of ``rows`` and into the
+    diagnostics' ``sums``), the others the traced step ``step``, both on the flat state."""
 
-    def __init__(self, fn: Callable[..., tuple[torch.Tensor, ...]], spec) -> None:
-        self.fn, self.spec = fn, spec
+    def __init__(self, step: Callable[..., tuple[torch.Tensor, ...]], record: Callable[..., tuple[torch.Tensor, ...]],
+                 spec, kept: tuple[bool, ...]) -> None:
+        self.step, self.record, self.spec, self.kept = step, record, spec, kept
+        self._index: dict[int, torch.Tensor] = {}  # row indices as 0-d int64 tensors, made once each
 
-    def run(self, s: RunState, n: int) -> RunState:
+    def run(self, s: RunState, n: int, rows: dict, sums: tuple, i: int, weight: torch.Tensor) -> RunState:
         flat, _ = _flat(s)
-        for _ in range(n):
-            flat = self.fn(*flat)
+        if i not in self._index:
+            self._index[i] = torch.tensor(i, dtype=torch.int64, device=s.active.device)
+        flat = self.record(*flat, *_point_inputs(rows, sums, self._index[i], weight))
+        for _ in range(n - 1):
+            flat = self.step(*flat)
         return tree_unflatten(list(flat), self.spec)._replace(step=s.step + n)
 
 
@@ -62,22 +73,26 @@ def _flat(s: RunState) -> tuple[tuple[torch.Tensor, ...], object]:
     return tuple(leaves), spec
 
 
-def replay_of(step: Callable[[RunState], tuple[RunState, Signals]], s: RunState) -> Replay | None:
-    """The replay of ``step`` traced from the state-first ``s`` (its ``step`` a number), or ``None`` where the
-    trace is refused (module docstring); the reason is logged."""
-    leaves, spec = _flat(s)
+def _point_inputs(rows: dict, sums: tuple, i: torch.Tensor, weight: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    """The recording step's inputs after the state: the row index, the weight, the rows (in :data:`ROWS`
+    order), the sums kept."""
+    return (i, weight, *(rows[name] for name in ROWS), *(v for v in sums if v is not None))
 
-    def flat_step(*flat: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        return tuple(tree_flatten(step(tree_unflatten(list(flat), spec))[0])[0])
 
-    began = time.perf_counter()
+def _scratch(rows: dict, sums: tuple) -> tuple[dict, tuple]:
+    """Copies of ``rows`` and ``sums`` to write into (a trace and its check run the step for real)."""
+    return {k: v.clone() for k, v in rows.items()}, tuple(None if v is None else v.clone() for v in sums)
+
+
+def _traced(fn: Callable[..., tuple[torch.Tensor, ...]], inputs: tuple[torch.Tensor, ...], what: str):
+    """``fn`` traced on ``inputs``, or ``None`` where the tracer fails or warns (the reason is logged)."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", torch.jit.TracerWarning)
         warnings.filterwarnings("ignore", message=r".*torch\.jit\.trace. is deprecated", category=DeprecationWarning)
         try:
-            fn = torch.jit.trace(flat_step, leaves, check_trace=False)
+            traced = torch.jit.trace(fn, inputs, check_trace=False)
         except Exception as exc:  # an operation the tracer does not take
-            log.info("sim.trace: the step cannot be traced (%s: %s); this run steps from Python", type(exc).__name__,
+            log.info("sim.trace: the %s cannot be traced (%s: %s); this run steps from Python", what, type(exc).__name__,
                      str(exc).splitlines()[0] if str(exc) else "")
             return None
     frozen = [w for w in caught if issubclass(w.category, torch.jit.TracerWarning)]
@@ -89,19 +104,55 @@ def replay_of(step: Callable[[RunState], tuple[RunState, Signals]], s: RunState)
         log.info("sim.trace: the tracer warned at %s:%d (%s); this run steps from Python",
                  w.filename, w.lineno, str(w.message).split(".")[0])
         return None
-    replay = Replay(fn, spec)
-    want = s
-    for _ in range(TRIAL_STEPS):
+    return traced
+
+
+def replay_of(step: Callable[[RunState], tuple[RunState, Signals]], record: Callable[..., RunState], s: RunState,
+              rows: dict, sums: tuple, weight: torch.Tensor) -> Replay | None:
+    """The replay of ``step`` and of the recording step ``record(s, rows, sums, i, weight)`` (one step from ``s``
+    that first writes the point at ``s``), traced from the state-first ``s`` (its ``step`` a number) and segment
+    buffers shaped as ``rows`` and ``sums`` (left as they are); ``None`` where a trace is refused (module
+    docstring), the reason logged."""
+    leaves, spec = _flat(s)
+    kept = tuple(v is not None for v in sums)
+    count, names = len(leaves), ROWS
+
+    def flat_step(*flat: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        return tuple(tree_flatten(step(tree_unflatten(list(flat), spec))[0])[0])
+
+    def flat_record(*flat: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        state, (i, w), rest = tree_unflatten(list(flat[:count]), spec), flat[count:count + 2], flat[count + 2:]
+        row_of = dict(zip(names, rest[:len(names)]))
+        given = iter(rest[len(names):])
+        return tuple(tree_flatten(record(state, row_of, tuple(next(given) if k else None for k in kept), i, w))[0])
+
+    began = time.perf_counter()
+    traced_step = _traced(flat_step, leaves, "step")
+    if traced_step is None:
+        return None
+    index = torch.zeros((), dtype=torch.int64, device=s.active.device)
+    traced_record = _traced(flat_record, (*leaves, *_point_inputs(*_scratch(rows, sums), index, weight)), "recording step")
+    if traced_record is None:
+        return None
+    replay = Replay(traced_step, traced_record, spec, kept)
+    want_rows, want_sums = _scratch(rows, sums)
+    want = record(s, want_rows, want_sums, 0, weight)
+    for _ in range(TRIAL_STEPS - 1):
         want, _ = step(want)
+    got_rows, got_sums = _scratch(rows, sums)
     try:
-        got = replay.run(s, TRIAL_STEPS)
+        got = replay.run(s, TRIAL_STEPS, got_rows, got_sums, 0, weight)
     except Exception as exc:  # e.g. the interpreter's passes on tensors without data (the meta device)
         log.info("sim.trace: the traced step does not run (%s: %s); this run steps from Python", type(exc).__name__,
                  str(exc).splitlines()[0] if str(exc) else "")
         return None
-    differs = disagreement(tree_flatten(got._replace(step=0))[0], tree_flatten(want._replace(step=0))[0])
+
+    def written(state: RunState, rows_: dict, sums_: tuple) -> list[torch.Tensor]:
+        return [*tree_flatten(state._replace(step=0))[0], *(rows_[name] for name in ROWS), *(v for v in sums_ if v is not None)]
+
+    differs = disagreement(written(got, got_rows, got_sums), written(want, want_rows, want_sums))
     if differs is not None:
         log.info("sim.trace: the traced step disagrees with the eager one (%s); this run steps from Python", differs)
         return None
-    log.debug("sim.trace: step traced and checked in %.3f s", time.perf_counter() - began)
+    log.debug("sim.trace: step and recording step traced and checked in %.3f s", time.perf_counter() - began)
     return replay
