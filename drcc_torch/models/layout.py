@@ -26,7 +26,7 @@ from collections.abc import Callable, Sequence
 import torch
 
 __all__ = ["Vec", "COMPONENTS", "shape", "per_agent", "flip", "split", "as_vec", "join", "full", "times", "add", "total",
-           "dot", "scale", "abs_max", "lin", "lin_t", "quad", "tile", "public_call", "state_first_call", "Adapted"]
+           "muladd", "dot", "scale", "abs_max", "lin", "lin_t", "quad", "tile", "public_call", "state_first_call", "Adapted"]
 
 Entry = torch.Tensor | float
 #: a vector in the state-first layout: its components, each broadcasting to (N, B), or numbers
@@ -125,6 +125,25 @@ def add(a: Entry, b: Entry) -> Entry:
     return a + b
 
 
+def muladd(acc: Entry, a: Entry, b: Entry, value: float = 1.0) -> Entry:
+    """``acc + value·a·b`` with numeric zeros and ones folded, one tensor operation where the terms allow
+    (``addcmul`` for two tensors, ``add`` with ``alpha`` for a number times a tensor): at small batches an
+    eager step's time is its count of operations (docs/design.md §9)."""
+    number_a, number_b = isinstance(a, (int, float)), isinstance(b, (int, float))
+    if number_a and number_b:
+        return add(acc, value * a * b)
+    if number_a or number_b:
+        c, v = (value * a, b) if number_a else (value * b, a)
+        if c == 0:
+            return acc
+        if not torch.is_tensor(acc):
+            return add(acc, times(c, v))
+        return acc + v if c == 1 else torch.add(acc, v, alpha=c)
+    if not torch.is_tensor(acc):
+        return add(acc, times(value, a * b))
+    return torch.addcmul(acc, a, b, value=value)
+
+
 def total(terms: Sequence[Entry]) -> Entry:
     """The sum of ``terms`` (``0.0`` for none)."""
     acc: Entry = 0.0
@@ -137,7 +156,10 @@ def dot(a: Vec, b: Vec) -> Entry:
     """``aᵀ b`` over the components."""
     if torch.is_tensor(a) and torch.is_tensor(b):
         return (a * b).sum(0)
-    return total([times(x, y) for x, y in zip(_rows(a), _rows(b))])
+    acc: Entry = 0.0
+    for x, y in zip(_rows(a), _rows(b)):
+        acc = muladd(acc, x, y)
+    return acc
 
 
 def _rows(v: Vec) -> Vec:
@@ -161,7 +183,10 @@ def quad(v: Vec, M: Sequence[Sequence[float]]) -> Entry:
     coefficient computed once, numeric zeros skipped."""
     n = len(v)
     coef = {(k, l): M[k][l] + (M[l][k] if l != k else 0.0) for k in range(n) for l in range(k, n)}  # k ≤ l
-    return total([times(a, v[k] * v[l]) for (k, l), a in coef.items() if torch.is_tensor(a) or a != 0])
+    acc: Entry = 0.0
+    for (k, l), a in coef.items():
+        acc = muladd(acc, v[k], v[l], a) if isinstance(a, (int, float)) else muladd(acc, a, v[k] * v[l])
+    return acc
 
 
 def tile(v: Entry, count: int, batch: int) -> Entry:

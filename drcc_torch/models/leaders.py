@@ -62,11 +62,24 @@ class PaperLeader(Leader):
             raise ConfigError("variant", f"must be 'consistent' or 'literal', got {variant!r}")
         self.variant = variant
         self._s = 1.0 if variant == "consistent" else -1.0
+        # for a tensor t: (31) and its derivative as one product of these with (sin 2t, sin 0.5t, cos 2t, cos 0.5t),
+        # four operations where the terms one by one take twelve (a traced or compiled step meets the leader at
+        # three times); every entry a power of two or zero, so each term is exact and the sums round as before,
+        # and exact in any float dtype the module is cast to
+        self.register_buffer("_frequency", torch.tensor([2.0, 0.5], dtype=torch.float64), persistent=False)
+        s = self._s
+        self.register_buffer("_combination", torch.tensor(
+            [[1.0, 0.0, 0.0, -1.0], [0.0, 0.5 * s, 2.0, 0.0], [0.0, 0.5, 2.0, 0.0], [-4.0, 0.0, 0.0, 0.25 * s]],
+            dtype=torch.float64), persistent=False)
 
     def _values(self, t: float | torch.Tensor) -> tuple[list, list]:
-        """(31) and its derivative; ``t`` a number (eager runs) or a 0-d tensor (compiled graphs)."""
-        sin, cos = (torch.sin, torch.cos) if torch.is_tensor(t) else (math.sin, math.cos)
-        s2, c2, sh, ch = sin(2 * t), cos(2 * t), sin(0.5 * t), cos(0.5 * t)
+        """(31) and its derivative; ``t`` a number (eager runs) or a 0-d tensor (traced and compiled steps)."""
+        if torch.is_tensor(t):
+            angles = t * self._frequency.to(t)
+            values = torch.mv(self._combination.to(t), torch.cat([torch.sin(angles), torch.cos(angles)]))
+            x1, x2, r1, r2 = values.unbind()
+            return [x1, x2], [r1, r2]
+        s2, c2, sh, ch = math.sin(2 * t), math.cos(2 * t), math.sin(0.5 * t), math.cos(0.5 * t)
         state = [s2 - ch, 2 * c2 + self._s * 0.5 * sh]
         rate = [2 * c2 + 0.5 * sh, -4 * s2 + self._s * 0.25 * ch]
         return state, rate

@@ -230,8 +230,8 @@ class GraphOps:
         self.mix_sq = NeighborSum(self.adjacency**2, sparse, edges)
 
     def _pinned(self, lx: torch.Tensor, x0k: torch.Tensor | float) -> torch.Tensor:
-        """``lx − C x0k``: one operation where the leader's component is a number (an eager step's)."""
-        return torch.sub(lx, self.pinning, alpha=x0k) if isinstance(x0k, (int, float)) else lx - self.pinning * x0k
+        """``lx − C x0k``: one operation, the leader's component a number (an eager step's) or a tensor."""
+        return torch.sub(lx, self.pinning, alpha=x0k) if isinstance(x0k, (int, float)) else torch.addcmul(lx, self.pinning, x0k, value=-1.0)
 
     def error(self, x: Vec, x0: Vec, x_neighbors: Vec | None = None) -> tuple[torch.Tensor, ...]:
         """(3): ``E = (D + C) x − A x − C x0`` for the components of ``x`` (``(N, B)`` each) and ``x0``

@@ -14,7 +14,7 @@ import torch
 from torch import nn
 
 from drcc_torch.errors import ConfigError
-from drcc_torch.models.layout import Adapted, Vec, dot, times
+from drcc_torch.models.layout import Adapted, Vec, dot, muladd, times
 from drcc_torch.models.topology import GraphOps
 
 __all__ = ["Uncertainty", "PaperUncertainty", "NoUncertainty", "RandomSinusoidalUncertainty", "gamma"]
@@ -92,7 +92,7 @@ def gamma(bound_sq: torch.Tensor, input_bound_sq: torch.Tensor | float, graph: G
         ``(N, B)``.
     """
     v = input_bound_sq * bound_sq
-    return graph.half_lc_sq * v + graph.half_num_neighbors * graph.mix_sq(v)
+    return muladd(graph.half_lc_sq * v, graph.half_num_neighbors, graph.mix_sq(v))
 
 
 class RandomSinusoidalUncertainty(Uncertainty):

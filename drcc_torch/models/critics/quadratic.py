@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import torch
 
 from drcc_torch.models.critics.base import Critic
-from drcc_torch.models.layout import Vec
+from drcc_torch.models.layout import Vec, muladd
 from drcc_torch.errors import ConfigError
 
 __all__ = ["QuadraticCritic"]
@@ -97,8 +97,8 @@ class QuadraticCritic(Critic):
         n = self.state_dim
         g = [2.0 * params[k] * error[k] for k in range(n)]
         for w, (k, l) in zip(params[n:], self._pairs):
-            g[k] = g[k] + w * error[l]
-            g[l] = g[l] + w * error[k]
+            g[k] = muladd(g[k], w, error[l])
+            g[l] = muladd(g[l], w, error[k])
         return g
 
     def features_sf(self, error: Vec) -> Vec:
@@ -112,7 +112,7 @@ class QuadraticCritic(Critic):
     def feature_jvp_sf(self, error: Vec, error_rate: Vec) -> Vec:
         """``∇σ(E) Ė``: ``2 E_k Ė_k``, then ``E_k Ė_l + E_l Ė_k``."""
         sq = [2.0 * e * r for e, r in zip(error, error_rate)]
-        return [*sq, *[error[k] * error_rate[l] + error[l] * error_rate[k] for k, l in self._pairs]]
+        return [*sq, *[muladd(error[k] * error_rate[l], error[l], error_rate[k]) for k, l in self._pairs]]
 
 
 def _weights_table(value: float | Sequence, num_agents: int, num_params: int) -> torch.Tensor:
