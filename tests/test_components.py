@@ -77,6 +77,21 @@ def test_paper_leader_rate_is_the_derivative(variant):
     assert consistent == (variant == "consistent")
 
 
+@pytest.mark.parametrize("variant", ["consistent", "literal"])
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+def test_paper_leader_at_a_tensor_time_is_its_closed_form(variant, dtype):
+    """At a float64 0-d time (a traced or compiled step's) the leader's values come from one matrix product
+    with (sin 2t, sin 0.5t, cos 2t, cos 0.5t): the numbers of (31) term by term, in float64 also where the
+    module is cast to float32 (its coefficients are powers of two)."""
+    leader = PaperLeader(variant).to(dtype)
+    for t in (0.0, 0.37, 2.5, 29.995):
+        state, rate, _ = leader.evaluate(torch.tensor(t, dtype=torch.float64), torch.zeros(0, 1))
+        want_state, want_rate, _ = leader.evaluate(t, torch.zeros(0, 1))
+        got = [float(v) for v in (*state, *rate)]
+        assert all(v.dtype == torch.float64 and v.ndim == 0 for v in (*state, *rate))
+        np.testing.assert_allclose(got, [*want_state, *want_rate], rtol=0, atol=1e-15)
+
+
 def test_linear_leader_closed_form():
     leader = LinearLeader([[0.0, 1.0], [-1.0, 0.0]], [1.0, 0.0])
     np.testing.assert_allclose(leader.state(math.pi / 2).numpy(), [0.0, -1.0], atol=1e-12)

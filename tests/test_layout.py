@@ -8,7 +8,7 @@ import torch
 
 from conftest import make_cfg
 from test_train import USER_MODULE
-from drcc_torch.models.layout import flip, join, public_call, split, state_first_call
+from drcc_torch.models.layout import flip, join, muladd, public_call, split, state_first_call
 from drcc_torch.models.systems import SingleLinkArm, System
 from drcc_torch.models.uncertainty import PaperUncertainty, Uncertainty
 from drcc_torch.sim.state import joint_internal
@@ -154,3 +154,21 @@ def test_the_readme_system_in_both_conventions():
     torch.testing.assert_close(DoubleIntegratorSF(0.5).input_matrix(x), DoubleIntegrator(0.5).input_matrix(x))
     for name in ("x", "params", "u"):
         torch.testing.assert_close(b.trajectory()[name], a.trajectory()[name], rtol=0, atol=1e-12)
+
+
+def test_muladd_folds_numbers_and_is_one_operation_on_tensors():
+    """``acc + value·a·b``: numeric zeros and ones folded (no operation), one ``addcmul`` for two tensors, one
+    ``add`` with ``alpha`` for a number times a tensor; the numbers of the two-operation form to rounding."""
+    from drcc_torch.sim.autocompile import count_ops
+
+    gen = torch.Generator().manual_seed(0)
+    acc, a, b = (torch.rand(3, 4, generator=gen, dtype=torch.float64) for _ in range(3))
+    assert muladd(acc, 0.0, b) is acc and muladd(acc, a, 2.0, value=0.0) is acc
+    assert muladd(0.0, 1.0, b) is b
+    assert muladd(1.5, 2.0, 3.0, value=0.5) == 4.5
+    torch.testing.assert_close(muladd(acc, a, b, value=-2.0), acc - 2.0 * a * b, rtol=0, atol=1e-15)
+    torch.testing.assert_close(muladd(acc, 3.0, b), acc + 3.0 * b, rtol=0, atol=1e-15)
+    torch.testing.assert_close(muladd(0.0, a, b, value=0.25), 0.25 * (a * b), rtol=0, atol=1e-15)
+    assert count_ops(lambda _: muladd(acc, a, b, value=-2.0), None) == 1
+    assert count_ops(lambda _: muladd(acc, 3.0, b), None) == 1
+    assert count_ops(lambda _: muladd(acc, b, 1.0), None) == 1
