@@ -26,3 +26,24 @@ def test_one_diverging_element_is_frozen_and_flagged():
     alone = exp.with_initial_states(exp.x_init[:1]).run()
     torch.testing.assert_close(alone.x[:, 0], r.x[:, 0], rtol=0, atol=1e-12)
     assert not alone.diverged.any()
+
+
+def test_a_diverging_run_without_safeguards_says_what_to_try():
+    """The extrapolation law on the paper's experiment without a safeguard diverges within the first steps
+    (docs/learning.md); the warning names the element, the time, and the safeguards and the presets that keep
+    the weights bounded; with the safeguards on, the same warning leaves the advice out; a run that does not
+    diverge says nothing."""
+    from drcc_torch.workflow.train import divergence_warning
+
+    base = ["sim.t_final=0.1", "batch.size=1", "learning=extrapolation", "ablation.frozen=false"]
+    exp = build_experiment(make_cfg(base))
+    r = exp.run()
+    assert r.diverged.tolist() == [True] and float(r.diverged_at[0]) < 0.1
+    said = divergence_warning(exp, r)
+    assert said.startswith(f"WARNING: batch elements [0] diverged (at t = [{round(float(r.diverged_at[0]), 4)}])")
+    assert "; Extrapolation ran without a safeguard: " in said
+    assert "learning.projection" in said and "experiment=paper_cooperative" in said
+    guarded = build_experiment(make_cfg([*base, "learning.weight_bound=1e-3"]))
+    assert "safeguard" not in (divergence_warning(guarded, r) or "no warning")
+    healthy = build_experiment(make_cfg(["sim.t_final=0.1", "batch.size=1"]))
+    assert divergence_warning(healthy, healthy.run()) is None

@@ -30,7 +30,7 @@ from drcc_torch.sim.rollout import Rollout
 from drcc_torch.sim.state import RunState, take
 
 __all__ = ["run_training", "finish_run", "critic_basis", "plot_units", "claim_folder", "run_logger", "mark_status", "describe", "fail", "final_metrics",
-           "parse_overrides", "Interrupted", "RESUMABLE_KEYS", "StopSignals", "checkpoint_control"]
+           "parse_overrides", "Interrupted", "RESUMABLE_KEYS", "StopSignals", "checkpoint_control", "divergence_warning"]
 
 log = logging.getLogger("drcc_torch.train")
 
@@ -369,10 +369,25 @@ def _report(cfg: DictConfig, out_dir: Path, experiment: Experiment, rollout: Rol
     if float(rollout.t[-1]) < settle - 1e-12:
         print(f"note: the run ends at t = {float(rollout.t[-1]):g} s, before metrics.settle_time = {settle:g} s: "
               "tracking_error_max_after_settle has no value (null) and running_cost is 0", file=sys.stderr)
-    if bool(rollout.diverged.any()):
-        bad = rollout.diverged.nonzero().flatten().tolist()
-        when = [round(float(rollout.diverged_at[b]), 4) for b in bad]
-        print(f"WARNING: batch elements {bad} diverged (at t = {when}) and were frozen there", file=sys.stderr)
+    said = divergence_warning(experiment, rollout)
+    if said is not None:
+        print(said, file=sys.stderr)
+
+
+def divergence_warning(experiment: Experiment, rollout: Rollout) -> str | None:
+    """What the run says where batch elements diverged (``None``: none did), with what to try where the learning
+    law runs without a safeguard (the stronger laws diverge on the paper's arms without one, docs/learning.md)."""
+    if not bool(rollout.diverged.any()):
+        return None
+    bad = rollout.diverged.nonzero().flatten().tolist()
+    when = [round(float(rollout.diverged_at[b]), 4) for b in bad]
+    said = f"WARNING: batch elements {bad} diverged (at t = {when}) and were frozen there"
+    law = experiment.field.learning
+    if law.learns and not law.safeguarded:
+        said += (f"; {type(law).__name__} ran without a safeguard: learning.projection and learning.weight_bound "
+                 "keep the weights bounded (docs/learning.md: experiment=paper_feedforward is the paper's arms with "
+                 "both, experiment=paper_cooperative a formulation that converges without them)")
+    return said
 
 
 def frozen_rollout(experiment: Experiment, params: torch.Tensor) -> Rollout:
