@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 import os
+import platform
 import subprocess
 import sys
 import tempfile
@@ -17,7 +18,7 @@ from conftest import make_cfg
 from drcc_torch.sim import autocompile as ac
 from drcc_torch.sim.state import RunState
 from drcc_torch.sim.stepper import Stepper
-from drcc_torch.sim.packaged import INDUCTOR_CONFIGS, LARGE, SCALAR, package_path
+from drcc_torch.sim.packaged import INDUCTOR_CONFIGS, INLINE_UNIT_GROWTH, LARGE, SCALAR, _inlining, inductor_configs, package_path
 from drcc_torch.sim.rollout import segment_package
 from drcc_torch.workflow.config import build_experiment
 
@@ -96,7 +97,29 @@ def test_a_large_batch_is_built_with_its_reused_intermediates_in_memory():
     4 operations (measured faster at B = 1024 and 16384, twice as slow at B = 1); below, inductor's own settings."""
     below, at = (_package([f"batch.size={b}"]) for b in (LARGE // 3 - 1, -(-LARGE // 3)))  # the paper's 3 followers
     assert below.configs == INDUCTOR_CONFIGS and "realize_opcount_threshold" not in below.configs
-    assert at.configs == {**INDUCTOR_CONFIGS, "realize_opcount_threshold": 4}
+    assert at.configs == {**INDUCTOR_CONFIGS, "realize_opcount_threshold": 4, **_inlining()}
+
+
+@pytest.mark.skipif(platform.machine() != "x86_64" or not sys.platform.startswith("linux"), reason="g++ on x86-64 Linux")
+def test_a_large_package_raises_gxx_inlining_limit_only_for_gxx(monkeypatch):
+    """A large batch's package passes g++ ``--param=inline-unit-growth`` (its fused kernel then inlines
+    inductor's vector helpers) through ``cpp.march`` beside inductor's own ``native``; not for another compiler,
+    nor where the user chose a ``-march`` (``TORCHINDUCTOR_CPP_MARCH``), and never below LARGE."""
+    monkeypatch.delenv("TORCHINDUCTOR_CPP_MARCH", raising=False)
+    for cxx in (None, "g++", "/usr/bin/x86_64-linux-gnu-g++-12", "gcc"):
+        if cxx is None:
+            monkeypatch.delenv("CXX", raising=False)
+        else:
+            monkeypatch.setenv("CXX", cxx)
+        assert _inlining() == {"cpp.march": f"native --param=inline-unit-growth={INLINE_UNIT_GROWTH}"}
+        assert inductor_configs(LARGE)["cpp.march"] == _inlining()["cpp.march"]
+        assert "cpp.march" not in inductor_configs(LARGE - 1) and "cpp.march" not in inductor_configs(1)
+    for cxx in ("clang++", "/opt/bin/clang++-17", "icpx"):
+        monkeypatch.setenv("CXX", cxx)
+        assert _inlining() == {} and "cpp.march" not in inductor_configs(LARGE)
+    monkeypatch.delenv("CXX")
+    monkeypatch.setenv("TORCHINDUCTOR_CPP_MARCH", "haswell")
+    assert "cpp.march" not in inductor_configs(LARGE)
 
 
 def test_a_batch_too_small_for_one_simd_vector_is_built_without_vectors():

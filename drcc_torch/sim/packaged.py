@@ -23,7 +23,9 @@ import getpass
 import hashlib
 import logging
 import os
+import platform
 import re
+import sys
 import tempfile
 import warnings
 from collections.abc import Callable
@@ -35,7 +37,7 @@ from torch.utils._pytree import tree_flatten, tree_unflatten
 
 from drcc_torch.sim import unpacked
 
-__all__ = ["package_dir", "package_path", "source_digest", "digest", "GRAPH_SOURCES", "Packaged", "Refused", "forget", "expected", "check", "disagreement", "INDUCTOR_CONFIGS", "LARGE", "SCALAR", "inductor_configs", "RTOL", "ATOL"]
+__all__ = ["package_dir", "package_path", "source_digest", "digest", "GRAPH_SOURCES", "Packaged", "Refused", "forget", "expected", "check", "disagreement", "INDUCTOR_CONFIGS", "LARGE", "SCALAR", "INLINE_UNIT_GROWTH", "inductor_configs", "RTOL", "ATOL"]
 
 log = logging.getLogger("drcc_torch.sim")
 
@@ -60,10 +62,31 @@ LARGE = 2048
 SCALAR = 8
 
 
+#: (a LARGE package built by g++ on x86-64 Linux) g++'s limit on how far inlining may grow a translation unit,
+#: in percent (``--param=inline-unit-growth``, 40 by default). A large batch's step is one fused kernel of several
+#: thousand lines, and at the default g++ leaves inductor's vector helpers ``VectorizedN<double, 2>::loadu`` and
+#: ``store`` out of line in it: 131 calls, 11 % of the samples of the B = 16384 run (docs/design.md §9). Raised,
+#: none is left. Measured on that run, one thread, three alternated rounds of five: medians 0.94, 0.89, 0.89 s of
+#: CPU against 1.05, 1.05, 1.00 s; the cold build took 40 s against 37 s
+INLINE_UNIT_GROWTH = 1000
+
+
+def _inlining() -> dict:
+    """The inductor setting that passes :data:`INLINE_UNIT_GROWTH` to g++ (through ``cpp.march``, which inductor
+    2.13 places on the compiler's command line as ``-march=…``, its default being ``native`` on x86-64), or none:
+    another compiler (``CXX``), another platform, or a ``TORCHINDUCTOR_CPP_MARCH`` of the user's, left as it is.
+    Read from the environment, as inductor reads it, without importing inductor (1.4 s)."""
+    compiler = os.path.basename(os.environ.get("CXX", "g++"))
+    gcc = "clang" not in compiler and re.search(r"(gcc|g\+\+)", compiler) is not None
+    if not gcc or platform.machine() != "x86_64" or not sys.platform.startswith("linux") or "TORCHINDUCTOR_CPP_MARCH" in os.environ:
+        return {}
+    return {"cpp.march": f"native --param=inline-unit-growth={INLINE_UNIT_GROWTH}"}
+
+
 def inductor_configs(numel: int) -> dict:
     """The inductor settings of a package whose state's component tensors hold ``numel`` numbers each."""
     if numel >= LARGE:
-        return {**INDUCTOR_CONFIGS, "realize_opcount_threshold": 4}
+        return {**INDUCTOR_CONFIGS, "realize_opcount_threshold": 4, **_inlining()}
     if numel < SCALAR:
         return {**INDUCTOR_CONFIGS, "cpp.simdlen": 1}
     return dict(INDUCTOR_CONFIGS)

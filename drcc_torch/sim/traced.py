@@ -53,8 +53,8 @@ class Replay:
     diagnostics' ``sums``), the others the traced step ``step``, both on the flat state."""
 
     def __init__(self, step: Callable[..., tuple[torch.Tensor, ...]], record: Callable[..., tuple[torch.Tensor, ...]],
-                 spec, kept: tuple[bool, ...]) -> None:
-        self.step, self.record, self.spec, self.kept = step, record, spec, kept
+                 spec) -> None:
+        self.step, self.record, self.spec = step, record, spec
         self._index: dict[int, torch.Tensor] = {}  # row indices as 0-d int64 tensors, made once each
 
     def run(self, s: RunState, n: int, rows: dict, sums: tuple, i: int, weight: torch.Tensor) -> RunState:
@@ -134,7 +134,7 @@ def replay_of(step: Callable[[RunState], tuple[RunState, Signals]], record: Call
     traced_record = _traced(flat_record, (*leaves, *_point_inputs(*_scratch(rows, sums), index, weight)), "recording step")
     if traced_record is None:
         return None
-    replay = Replay(traced_step, traced_record, spec, kept)
+    replay = Replay(traced_step, traced_record, spec)
     want_rows, want_sums = _scratch(rows, sums)
     want = record(s, want_rows, want_sums, 0, weight)
     for _ in range(TRIAL_STEPS - 1):
