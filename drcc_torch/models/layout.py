@@ -183,10 +183,9 @@ def quad(v: Vec, M: Sequence[Sequence[float]]) -> Entry:
     coefficient computed once, numeric zeros skipped."""
     n = len(v)
     coef = {(k, l): M[k][l] + (M[l][k] if l != k else 0.0) for k in range(n) for l in range(k, n)}  # k ≤ l
-    acc: Entry = 0.0
-    for (k, l), a in coef.items():
-        acc = muladd(acc, v[k], v[l], a) if isinstance(a, (int, float)) else muladd(acc, a, v[k] * v[l])
-    return acc
+    # its terms stay separate products: as addcmul, the torch.compile'd chunk of critic=module (B = 1, vl2010)
+    # disagreed with the eager steps by 3e-6 after two steps (not understood; dot's addcmul does not do that)
+    return total([times(a, v[k] * v[l]) for (k, l), a in coef.items() if torch.is_tensor(a) or a != 0])
 
 
 def tile(v: Entry, count: int, batch: int) -> Entry:

@@ -1,7 +1,7 @@
 """``sim.trace``: an eager run's step recorded once by TorchScript's tracer and replayed by its interpreter.
 
 At small batches an eager step costs Python's time more than the arithmetic's: the paper step's 414 tensor
-operations on ``(3, 1)`` tensors (373 since) took 1.8 ms from Python and 0.64 ms replayed from a trace (``B = 1``, one thread,
+operations on ``(3, 1)`` tensors (377 since) took 1.8 ms from Python and 0.64 ms replayed from a trace (``B = 1``, one thread,
 2-core x86, torch 2.13; docs/design.md §9). A trace is the step's operations with the Python between them
 left out: the branches it took on Python values (a number's zero folded, a component's form) are fixed, which
 is what the step's code is for a run's config and shapes, and its constants (the field's tensors, ``sim.dt``) are
