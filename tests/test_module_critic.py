@@ -214,3 +214,17 @@ def test_bad_module_config_names_the_key():
     with pytest.raises(ConfigError) as info:
         build_experiment(make_cfg(VL + ["critic=module", "critic.structure=cube"]))
     assert info.value.key == "critic.structure"
+
+
+@pytest.mark.slow  # one torch.compile of a network critic's chunk, about 70 s
+def test_the_default_module_critic_compiles_at_one_scenario():
+    """The benchmark's ``critic=module`` (its default 16-16-8 tanh network under ``pd``) on VL2010 at B = 1: its
+    torch.compile'd chunk agrees with the eager steps, so the run is compiled (``layout.quad``'s terms as
+    ``addcmul`` once made it disagree by 3e-6 and fall back to eager)."""
+    common = ["logger=none", "progress=false", "ablation.frozen=false", "experiment=vl2010", "critic=module",
+              "batch.size=1", "init.state=[-1,1]", "sim.t_final=0.2"]
+    eager = build_experiment(make_cfg(common)).run()
+    compiled = build_experiment(make_cfg([*common, "sim.compile=true"])).run()
+    assert compiled.stats["compiled"]
+    for name in ("x", "params", "u", "residual"):
+        torch.testing.assert_close(compiled.trajectory()[name], eager.trajectory()[name], rtol=0, atol=1e-10)
