@@ -183,15 +183,16 @@ class Stepper:
     def _segment_eager(self, s: RunState, points: int, every: int, last: int, weight: float, rows: dict, sums: tuple,
                        replay: bool = True) -> RunState:
         """The segment from Python, its steps replayed from the trace where this stepper traces and ``replay``."""
+        given = self._weights[bool(weight)]  # the weight as the traces' input
         if replay and self.trace and self._replay is None:
-            self._replay = replay_of(self.step, self.recording_step, s, rows, sums, self._weights[bool(weight)])
+            self._replay = replay_of(self.step, self.recording_step, s, rows, sums, given)
             self.trace = self._replay is not None  # refused: not tried again
         for j in range(points):
             n = every if j < points - 1 else last
             if n == 0:  # a point without steps after it
                 self._note(s, rows, sums, j, weight)
             elif replay and self._replay is not None:
-                s = self._replay.run(s, n, rows, sums, j, self._weights[bool(weight)])
+                s = self._replay.run(s, n, rows, sums, j, given)
             else:
                 s = self.recording_step(s, rows, sums, j, weight)
                 for _ in range(n - 1):

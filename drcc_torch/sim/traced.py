@@ -115,15 +115,15 @@ def replay_of(step: Callable[[RunState], tuple[RunState, Signals]], record: Call
     docstring), the reason logged."""
     leaves, spec = _flat(s)
     kept = tuple(v is not None for v in sums)
-    count, names = len(leaves), ROWS
+    count = len(leaves)
 
     def flat_step(*flat: torch.Tensor) -> tuple[torch.Tensor, ...]:
         return tuple(tree_flatten(step(tree_unflatten(list(flat), spec))[0])[0])
 
     def flat_record(*flat: torch.Tensor) -> tuple[torch.Tensor, ...]:
         state, (i, w), rest = tree_unflatten(list(flat[:count]), spec), flat[count:count + 2], flat[count + 2:]
-        row_of = dict(zip(names, rest[:len(names)]))
-        given = iter(rest[len(names):])
+        row_of = dict(zip(ROWS, rest[:len(ROWS)]))
+        given = iter(rest[len(ROWS):])
         return tuple(tree_flatten(record(state, row_of, tuple(next(given) if k else None for k in kept), i, w))[0])
 
     began = time.perf_counter()
