@@ -4,16 +4,27 @@ The same equations as the numpy baseline (``tests/reference.py``): the single-li
 the matched uncertainty ``5 sin x1 cos x2``, the quadratic critic, the residual (22) with ``Γ_i`` and law (23),
 RK4 — written with ``jax.numpy`` as a user porting the scenario would: ``jax.jit`` over a ``lax.fori_loop`` of
 RK4 steps, float64. :func:`weight_gap` checks it against our run before anything is timed.
+
+Every call into JAX runs on one core (:func:`one_core`), as every other column of the benchmark runs on one
+thread: left alone, XLA's CPU runtime spreads a large batch over every core (B = 16384, 200 steps, on the
+2-core machine of docs/performance.md: 3.6–3.9 s of wall time for 6.7–7.2 s of CPU; on one core 6.4–6.8 s),
+and its thread settings in ``XLA_FLAGS`` (``--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1``)
+do not change that in jax 0.10. :func:`both_cores` times the port as it runs by default, for comparison.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import contextlib
+import json
+import os
+import subprocess
+import sys
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
 
-__all__ = ["available", "JaxDRCC", "weight_gap", "runner"]
+__all__ = ["available", "one_core", "JaxDRCC", "weight_gap", "runner", "both_cores"]
 
 
 def available() -> bool:
@@ -23,10 +34,34 @@ def available() -> bool:
     return importlib.util.find_spec("jax") is not None
 
 
+#: whether :func:`one_core` pins (false only in :func:`both_cores`' process)
+PINNED = True
+
+
+@contextlib.contextmanager
+def one_core() -> Iterator[None]:
+    """The calling thread pinned to the first of its CPUs for the block (Linux; elsewhere nothing changes). The
+    threads JAX starts inside the block (its first call starts XLA's thread pools) inherit that CPU and keep it,
+    so once the port has started inside this block, all of its work runs on one core."""
+    if not PINNED or not hasattr(os, "sched_setaffinity"):
+        yield
+        return
+    allowed = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {min(allowed)})
+    try:
+        yield
+    finally:
+        os.sched_setaffinity(0, allowed)
+
+
 class JaxDRCC:
     """The paper scenario on the graph ``(adjacency, pinning)``, learning rate ``alpha``, jitted per step count."""
 
     def __init__(self, adjacency: np.ndarray, pinning: np.ndarray, alpha: float = 1.0) -> None:
+        with one_core():
+            self._setup(adjacency, pinning, alpha)
+
+    def _setup(self, adjacency: np.ndarray, pinning: np.ndarray, alpha: float) -> None:
         import jax
 
         jax.config.update("jax_enable_x64", True)
@@ -86,8 +121,9 @@ class JaxDRCC:
 
     def run(self, x: np.ndarray, W: np.ndarray, steps: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """``steps`` RK4 steps from ``t = 0`` (compiled at the first call for this step count); the final ``(x, W)``."""
-        out = self._compiled(steps, dt)(self.jnp.asarray(x), self.jnp.asarray(W))
-        return tuple(np.asarray(self.jax.block_until_ready(v)) for v in out)
+        with one_core():
+            out = self._compiled(steps, dt)(self.jnp.asarray(x), self.jnp.asarray(W))
+            return tuple(np.asarray(self.jax.block_until_ready(v)) for v in out)
 
 
 def weight_gap(experiment) -> float:
@@ -106,3 +142,38 @@ def runner(experiment, steps: int) -> Callable[[], object]:
     model = JaxDRCC(topology.adjacency_np, topology.pinning_np)
     x, W, dt = experiment.x_init.cpu().numpy(), experiment.params_init.cpu().numpy(), experiment.settings.dt
     return lambda: model.run(x, W, steps, dt)
+
+
+def both_cores(experiment, steps: int, repeats: int = 3) -> tuple[float, float]:
+    """The JAX port's run of ``steps`` steps as JAX runs it by default, on every core of the machine, in a fresh
+    process (this one's JAX, once started, stays on one core): the median of ``repeats`` runs after the first
+    and the first's extra time, as :func:`~drcc_torch.studies.time_to_result.loop_times` gives them."""
+    import tempfile
+
+    topology = experiment.field.topology
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "case.npz")
+        np.savez(path, adjacency=topology.adjacency_np, pinning=topology.pinning_np, x=experiment.x_init.cpu().numpy(),
+                 W=experiment.params_init.cpu().numpy(), dt=experiment.settings.dt)
+        cmd = [sys.executable, "-m", "drcc_torch.studies.jax_port", path, str(steps), str(repeats)]
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise RuntimeError(f"the JAX port on both cores failed:\n{proc.stderr[-2000:]}")
+    median, first = json.loads(proc.stdout.strip().splitlines()[-1])
+    return median, first
+
+
+def _main(path: str, steps: str, repeats: str) -> None:
+    """:func:`both_cores`' process: times the case saved at ``path`` and prints ``[median, first extra]``."""
+    global PINNED
+    from drcc_torch.studies.time_to_result import median_and_first
+
+    PINNED = False
+    case = np.load(path)
+    model = JaxDRCC(case["adjacency"], case["pinning"])
+    x, W, dt = case["x"], case["W"], float(case["dt"])
+    print(json.dumps(median_and_first(lambda: model.run(x, W, int(steps), dt), int(repeats))))
+
+
+if __name__ == "__main__":
+    _main(*sys.argv[1:4])

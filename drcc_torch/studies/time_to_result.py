@@ -6,7 +6,8 @@ from a cold cache, compiled again (torch's on-disk caches warm), and ``sim.compi
 Each case runs in a fresh process with its own ``TORCHINDUCTOR_CACHE_DIR``. (2) The loop alone — 6000 steps at
 ``B = 1`` and ``B = 64``, 200 at ``B = 16384`` — ours eager (from Python and traced) and compiled, the numpy
 baseline, and a JAX port of the same equations
-(:mod:`drcc_torch.studies.jax_port`) where JAX is installed, each with its first call's extra time.
+(:mod:`drcc_torch.studies.jax_port`) where JAX is installed, each with its first call's extra time, all on one
+thread or core; the JAX port at ``B = 16384`` also as it runs by default, on every core.
 """
 
 from __future__ import annotations
@@ -25,8 +26,8 @@ from types import ModuleType
 from drcc_torch.sim.packaged import forget as forget_packages
 from drcc_torch.studies import jax_port
 
-__all__ = ["LOOP_CASES", "FILED", "process_times", "loop_times", "section", "relative", "replace_section", "HEADING",
-           "NEXT"]
+__all__ = ["LOOP_CASES", "FILED", "process_times", "median_and_first", "loop_times", "section", "relative",
+           "replace_section", "HEADING", "NEXT"]
 
 HEADING = "## Time to result"
 NEXT = "Targets (figures of this run):"  # what follows the section in docs/performance.md
@@ -74,7 +75,7 @@ def process_times(quick: bool = False) -> dict[str, tuple[float, float]]:
     return out
 
 
-def _median_and_first(run: Callable[[], object], repeats: int) -> tuple[float, float]:
+def median_and_first(run: Callable[[], object], repeats: int) -> tuple[float, float]:
     """Median wall time of ``run()`` after a first call, and the first call's extra time."""
     t0 = time.perf_counter()
     run()
@@ -119,9 +120,11 @@ def _loop_row(bench, reference: ModuleType, batch: int, steps: int) -> dict[str,
     row["traced"] = time_ours(bench, exp.replace(settings=dataclasses.replace(exp.settings, trace=True)), steps, 3)
     model = reference.NumpyDRCC(exp.field.topology.adjacency_np, exp.field.topology.pinning_np)
     x, W = exp.x_init.cpu().numpy(), exp.params_init.cpu().numpy()
-    row["numpy"] = _median_and_first(lambda: model.run(x, W, steps, exp.settings.dt), 3)
+    row["numpy"] = median_and_first(lambda: model.run(x, W, steps, exp.settings.dt), 3)
     if jax_port.available():
-        row["jax"] = _median_and_first(jax_port.runner(exp, steps), 3)
+        row["jax"] = median_and_first(jax_port.runner(exp, steps), 3)  # on one core, as every other column
+        if batch == LOOP_CASES[-1][0]:  # the only case XLA spreads over the cores here (docs/performance.md)
+            row["jax, both cores"] = jax_port.both_cores(exp, steps, 3)
     print(f"loop B = {batch}, {steps} steps: " + ", ".join(f"{k} {v[0]:.3g} s (+{v[1]:.1f})" for k, v in row.items()), flush=True)
     return row
 
@@ -139,17 +142,20 @@ def section(bench, reference: ModuleType, gap: float | None) -> list[str]:
              "| case | to results.json (s) | to exit (s) |", "|---|---|---|",
              *[f"| {name} | {a:.1f} | {b:.1f} |" for name, (a, b) in proc.items()], "",
              "The loop alone (one process, one thread, float64; *+s* = the first call's extra time: compilation):", "",
-             "| case | ours eager, from Python | ours eager, traced | ours sim.compile | numpy | JAX |",
+             "| case | ours eager, from Python | ours eager, traced | ours sim.compile | numpy | JAX, one core |",
              "|---|---|---|---|---|---|"]
     for (batch, steps), row in loops.items():
-        cells = [f"{row[k][0]:.3g} s" + (f" (+{row[k][1]:.1f} s)" if k in ("traced", "compiled", "jax") else "")
+        cells = [f"{row[k][0]:.3g} s" + (f" (+{row[k][1]:.1f} s)" if k in ("traced", "compiled") else "")
                  for k in ("eager", "traced", "compiled", "numpy")]
         jax_cell = f"{row['jax'][0]:.3g} s (+{row['jax'][1]:.1f} s)" if "jax" in row else "not installed"
         lines.append(f"| B = {batch}, {steps} steps | " + " | ".join(cells) + f" | {jax_cell} |")
     lines.append("")
     if has_jax and gap is not None:
         lines += [f"The JAX port (`drcc_torch/studies/jax_port.py`, `jax.jit` over a `lax.fori_loop` of RK4 steps) agrees "
-                  f"with our weights to {gap:.1e} after 100 steps.", ""]
+                  f"with our weights to {gap:.1e} after 100 steps. It runs on one core, as every column: left alone, "
+                  "XLA spreads the largest batch over both of this machine's cores"
+                  + (f" (B = {LOOP_CASES[-1][0]}: {loops[LOOP_CASES[-1]]['jax, both cores'][0]:.3g} s)"
+                     if "jax, both cores" in loops.get(LOOP_CASES[-1], {}) else "") + ".", ""]
     elif not has_jax:
         lines += ["JAX column: `pip install -e \".[bench]\"` installs JAX for it.", ""]
     if quick:
@@ -176,7 +182,11 @@ def section(bench, reference: ModuleType, gap: float | None) -> list[str]:
         _verdict(f"B = {big} compiled ≥ 7.5× numpy", rate["compiled"] / rate["numpy"], 7.5, "{:.2f}×", above=True),
     ]
     if has_jax:
-        lines.append(_verdict(f"B = {big} compiled ≥ 4× JAX", rate["compiled"] / rate["jax"], 4.0, "{:.2f}×", above=True))
+        lines.append(_verdict(f"B = {big} compiled ≥ 4× JAX (on one core, as ours)", rate["compiled"] / rate["jax"], 4.0,
+                              "{:.2f}×", above=True))
+        both = huge["jax, both cores"][0]
+        lines.append(f"  - JAX as it runs by default, on both cores ({both:.3g} s), against ours on one thread: "
+                     f"{both / huge['compiled'][0]:.2f}×.")
     return lines + [""]
 
 
