@@ -92,6 +92,20 @@ def _package(overrides):
     return segment_package(exp.field, exp.start_state(), exp.integrator, exp.settings)
 
 
+def test_the_package_name_follows_the_thread_count():
+    """Inductor writes a kernel's loops for the thread count it builds at (a 2-thread package's kernels split them
+    with OpenMP): a process at another count gets a package of its own, not one that runs at the builder's."""
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(1)
+        one, again = _package_name(["batch.size=2"]), _package_name(["batch.size=2"])
+        torch.set_num_threads(2)
+        two = _package_name(["batch.size=2"])
+    finally:
+        torch.set_num_threads(before)
+    assert one == again and one != two
+
+
 def test_a_large_batch_is_built_with_its_reused_intermediates_in_memory():
     """From N·B = LARGE numbers per state component on, a package realizes every reused intermediate of more than
     4 operations (measured faster at B = 1024 and 16384, twice as slow at B = 1); below, inductor's own settings."""

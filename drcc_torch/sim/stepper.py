@@ -298,8 +298,10 @@ class Stepper:
         leaves, spec = tree_flatten(args)
         shapes = [(v.dtype, tuple(v.shape), tuple(v.stride()), v.device.type) for v in leaves]
         configs = inductor_configs(args[0].y[0][0].numel())  # by the size of a state component, (N, B)
+        # the thread count too: inductor writes a kernel's loops for it (OpenMP from two threads on), so a package
+        # built at one count would run at that count in a process set to another
         name = fingerprint(self.field, self.integrator, self.dt, self.bound, self.settle, self.records_inside, shapes, str(spec),
-                           source_digest(), sorted(configs.items()))
+                           source_digest(), sorted(configs.items()), torch.get_num_threads())
         return Packaged(self._segment_graph, name, self._reference, trial=self._trial, configs=configs)
 
     def _trial(self, args: tuple) -> tuple:
