@@ -124,7 +124,10 @@ def _loop_row(bench, reference: ModuleType, batch: int, steps: int) -> dict[str,
     if jax_port.available():
         row["jax"] = median_and_first(jax_port.runner(exp, steps), 3)  # on one core, as every other column
         if batch == LOOP_CASES[-1][0]:  # the only case XLA spreads over the cores here (docs/performance.md)
-            row["jax, both cores"] = jax_port.both_cores(exp, steps, 3)
+            try:
+                row["jax, both cores"] = jax_port.both_cores(exp, steps, 3)
+            except RuntimeError as exc:  # a comparison figure: the page goes on without it
+                print(f"loop B = {batch}: {exc}", flush=True)
     print(f"loop B = {batch}, {steps} steps: " + ", ".join(f"{k} {v[0]:.3g} s (+{v[1]:.1f})" for k, v in row.items()), flush=True)
     return row
 
@@ -184,9 +187,10 @@ def section(bench, reference: ModuleType, gap: float | None) -> list[str]:
     if has_jax:
         lines.append(_verdict(f"B = {big} compiled ≥ 4× JAX (on one core, as ours)", rate["compiled"] / rate["jax"], 4.0,
                               "{:.2f}×", above=True))
-        both = huge["jax, both cores"][0]
-        lines.append(f"  - JAX as it runs by default, on both cores ({both:.3g} s), against ours on one thread: "
-                     f"{both / huge['compiled'][0]:.2f}×.")
+        if "jax, both cores" in huge:
+            both = huge["jax, both cores"][0]
+            lines.append(f"  - JAX as it runs by default, on both cores ({both:.3g} s), against ours on one thread: "
+                         f"{both / huge['compiled'][0]:.2f}×.")
     return lines + [""]
 
 
