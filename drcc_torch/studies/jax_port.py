@@ -19,6 +19,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -135,26 +136,33 @@ def weight_gap(experiment) -> float:
     return float(np.abs(W - learned).max())
 
 
+def _case(experiment) -> dict[str, np.ndarray]:
+    """What the port needs of a paper experiment: its graph, initial states and weights, and ``sim.dt``."""
+    topology = experiment.field.topology
+    return {"adjacency": topology.adjacency_np, "pinning": topology.pinning_np, "x": experiment.x_init.cpu().numpy(),
+            "W": experiment.params_init.cpu().numpy(), "dt": np.float64(experiment.settings.dt)}
+
+
+def _run_of(case, steps: int) -> Callable[[], object]:
+    """The port's run of ``steps`` steps of ``case`` (:func:`_case`, or its arrays loaded back), as a call to time."""
+    model = JaxDRCC(case["adjacency"], case["pinning"])
+    x, W, dt = case["x"], case["W"], float(case["dt"])
+    return lambda: model.run(x, W, steps, dt)
+
+
 def runner(experiment, steps: int) -> Callable[[], object]:
     """The JAX port's run of ``steps`` steps from the experiment's initial conditions, as a call to time (its
     first call traces and compiles)."""
-    topology = experiment.field.topology
-    model = JaxDRCC(topology.adjacency_np, topology.pinning_np)
-    x, W, dt = experiment.x_init.cpu().numpy(), experiment.params_init.cpu().numpy(), experiment.settings.dt
-    return lambda: model.run(x, W, steps, dt)
+    return _run_of(_case(experiment), steps)
 
 
 def both_cores(experiment, steps: int, repeats: int = 3) -> tuple[float, float]:
     """The JAX port's run of ``steps`` steps as JAX runs it by default, on every core of the machine, in a fresh
     process (this one's JAX, once started, stays on one core): the median of ``repeats`` runs after the first
     and the first's extra time, as :func:`~drcc_torch.studies.time_to_result.loop_times` gives them."""
-    import tempfile
-
-    topology = experiment.field.topology
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "case.npz")
-        np.savez(path, adjacency=topology.adjacency_np, pinning=topology.pinning_np, x=experiment.x_init.cpu().numpy(),
-                 W=experiment.params_init.cpu().numpy(), dt=experiment.settings.dt)
+        np.savez(path, **_case(experiment))
         cmd = [sys.executable, "-m", "drcc_torch.studies.jax_port", path, str(steps), str(repeats)]
         proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
@@ -169,10 +177,7 @@ def _main(path: str, steps: str, repeats: str) -> None:
     from drcc_torch.studies.time_to_result import median_and_first
 
     PINNED = False
-    case = np.load(path)
-    model = JaxDRCC(case["adjacency"], case["pinning"])
-    x, W, dt = case["x"], case["W"], float(case["dt"])
-    print(json.dumps(median_and_first(lambda: model.run(x, W, int(steps), dt), int(repeats))))
+    print(json.dumps(median_and_first(_run_of(np.load(path), int(steps)), int(repeats))))
 
 
 if __name__ == "__main__":

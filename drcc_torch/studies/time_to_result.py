@@ -138,6 +138,7 @@ def section(bench, reference: ModuleType, gap: float | None) -> list[str]:
     proc = process_times(quick)
     loops = loop_times(bench, reference)
     has_jax = all("jax" in row for row in loops.values())
+    both = list(loops.values())[-1].get("jax, both cores")  # the largest batch's, where it was measured
     lines = [HEADING, "",
              f"`drcc-train` at its defaults{' (sim.t_final=3: --quick)' if quick else ''}, a fresh process each, "
              "process start to `results.json` (to the process's exit, figures and TensorBoard written; the median of "
@@ -157,8 +158,7 @@ def section(bench, reference: ModuleType, gap: float | None) -> list[str]:
         lines += [f"The JAX port (`drcc_torch/studies/jax_port.py`, `jax.jit` over a `lax.fori_loop` of RK4 steps) agrees "
                   f"with our weights to {gap:.1e} after 100 steps. It runs on one core, as every column: left alone, "
                   "XLA spreads the largest batch over both of this machine's cores"
-                  + (f" (B = {LOOP_CASES[-1][0]}: {loops[LOOP_CASES[-1]]['jax, both cores'][0]:.3g} s)"
-                     if "jax, both cores" in loops.get(LOOP_CASES[-1], {}) else "") + ".", ""]
+                  + (f" (B = {LOOP_CASES[-1][0]}: {both[0]:.3g} s)" if both else "") + ".", ""]
     elif not has_jax:
         lines += ["JAX column: `pip install -e \".[bench]\"` installs JAX for it.", ""]
     if quick:
@@ -187,10 +187,9 @@ def section(bench, reference: ModuleType, gap: float | None) -> list[str]:
     if has_jax:
         lines.append(_verdict(f"B = {big} compiled ≥ 4× JAX (on one core, as ours)", rate["compiled"] / rate["jax"], 4.0,
                               "{:.2f}×", above=True))
-        if "jax, both cores" in huge:
-            both = huge["jax, both cores"][0]
-            lines.append(f"  - JAX as it runs by default, on both cores ({both:.3g} s), against ours on one thread: "
-                         f"{both / huge['compiled'][0]:.2f}×.")
+        if both:
+            lines.append(f"  - JAX as it runs by default, on both cores ({both[0]:.3g} s), against ours on one thread: "
+                         f"{both[0] / huge['compiled'][0]:.2f}×.")
     return lines + [""]
 
 
