@@ -188,8 +188,15 @@ class LeastSquares(LearningLaw):
     ``θ̇_i = −η Γ_i Φ_i e_i / ρ_i``, ``ρ_i = 1 + ν Φ_iᵀ Γ_i Φ_i``,
     ``Γ̇_i = β Γ_i − η Γ_i Φ_i Φ_iᵀ Γ_i / ρ_i²``, ``Γ_i(0) = Γ0 I``.
 
-    ``Γ_i`` (``p × p`` per follower and batch element) is integrated with the state. The forgetting term
-    ``β Γ_i`` is switched off while ``‖Γ_i‖_F > Γ̄`` (``gain_bound``), which keeps ``Γ_i`` bounded.
+    The integrated state is a factor ``L_i`` of the gain, ``Γ_i = L_i L_iᵀ``, advanced by
+    ``L̇_i = (β/2) L_i − (η/2) Γ_i Φ_i (L_iᵀ Φ_i)ᵀ / ρ_i²``, whose ``L̇Lᵀ + LL̇ᵀ`` is the ``Γ̇_i`` above. The gain
+    the law applies, ``Γ_i Φ_i = L_i (L_iᵀ Φ_i)``, is then symmetric positive semi-definite by construction at any
+    horizon and ``ρ_i = 1 + ν ‖L_iᵀ Φ_i‖² ≥ 1``. Integrating ``Γ_i`` itself is not: the rounding of ``Γ̇_i``
+    leaves an antisymmetric part ``A`` that obeys ``Ȧ = β A``, so that with forgetting on ``Γ_i`` turns indefinite
+    after some tens of seconds, ``ρ_i`` crosses 0 and the weights blow up (docs/learning.md, "Gains that stay
+    positive definite"). The forgetting term is switched off while ``tr Γ_i = ‖L_i‖_F² > Γ̄`` (``gain_bound``),
+    which keeps every eigenvalue of ``Γ_i`` below ``Γ̄``. Checkpoints hold the factor (public layout:
+    :meth:`gain_of`).
 
     Args:
         eta: the gain ``η`` on the trajectory's own residual; nu: normalisation ``ν``; beta: forgetting
@@ -214,45 +221,67 @@ class LeastSquares(LearningLaw):
         self.gain_bound = _positive("gain_bound", gain_bound)
 
     def init_gain(self, params: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """The factor ``√Γ0 I`` of ``Γ_i(0) = Γ0 I``, public ``(B, N, p, p)`` (:meth:`gain_of`)."""
         p = params.shape[-1]
         eye = torch.eye(p, dtype=params.dtype, device=params.device)
-        return ((self.gain_init * eye).expand(*params.shape[:-1], p, p).clone(),)
+        return ((self.gain_init**0.5 * eye).expand(*params.shape[:-1], p, p).clone(),)
 
-    def _normalised(self, gain: torch.Tensor, phi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(Γ Φ / ρ, ρ)`` for ``Φ (p, N, …, B)`` (``…``: the points' axis, if any), ``Γ (p, p, N, B)``."""
+    def _normalised(self, factor: torch.Tensor, phi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(Γ Φ / ρ, Lᵀ Φ / ρ)`` for ``Φ (p, N, …, B)`` (``…``: the points' axis, if any) and the factor
+        ``L (p, p, N, B)`` of ``Γ = L Lᵀ`` (rows first), ``ρ = 1 + ν ‖LᵀΦ‖²``."""
         if shape(phi)[0] <= COMPONENTS:  # small p: elementwise products (a few operations, fused when compiled)
-            g = gain.view(*gain.shape[:3], *([1] * (phi.ndim - 3)), gain.shape[-1])
-            g_phi = (g * phi.unsqueeze(0)).sum(1)
-        else:  # a network's hundreds of weights: a batched matrix product
-            g_phi = torch.einsum("abnz,bn...z->an...z", gain, phi)  # Γ Φ
-        rho = 1.0 + self.nu * (phi * g_phi).sum(0)
-        return g_phi / rho, rho
+            f = factor.view(*factor.shape[:3], *([1] * (phi.ndim - 3)), factor.shape[-1])
+            v = (f * phi.unsqueeze(1)).sum(0)  # Lᵀ Φ
+            g = (f * v.unsqueeze(0)).sum(1)  # L Lᵀ Φ = Γ Φ
+        else:  # a network's hundreds of weights: batched matrix products
+            v = torch.einsum("abnz,an...z->bn...z", factor, phi)
+            g = torch.einsum("abnz,bn...z->an...z", factor, v)
+        rho = 1.0 + self.nu * (v * v).sum(0)
+        return g / rho, v / rho
 
     def rates(
         self, residual: torch.Tensor, regressor: Vec, gain: tuple[torch.Tensor, ...], at_points: Points | None,
     ) -> tuple[Vec, tuple[torch.Tensor, ...]]:
-        """``(θ̇_i, (Γ̇_i,))`` of the class docstring (with :class:`Extrapolation`'s points where given)."""
-        (G,) = gain  # (p, p, N, B)
+        """``(θ̇_i, (L̇_i,))`` of the class docstring (with :class:`Extrapolation`'s points where given)."""
+        (L,) = gain  # (p, p, N, B)
         N, B = residual.shape
         if at_points is None:  # the trajectory alone
-            g, _ = self._normalised(G, _stack(regressor, residual))  # Γ Φ / ρ
+            g, v = self._normalised(L, _stack(regressor, residual))  # Γ Φ / ρ, Lᵀ Φ / ρ
             theta_rate = -self.eta * g * residual
-            gain_rate = -self.eta * g.unsqueeze(1) * g.unsqueeze(0)  # Γ Φ Φᵀ Γ / ρ²
+            factor_rate = (-0.5 * self.eta) * g.unsqueeze(1) * v.unsqueeze(0)  # ½ η Γ Φ (LᵀΦ)ᵀ / ρ²
         else:  # the state's tile and the points', one tensor each
             M = at_points.count
             e = at_points.residual.view(N, M + 1, B)
-            g, _ = self._normalised(G, _stack(at_points.regressor, at_points.residual).view(-1, N, M + 1, B))
+            g, v = self._normalised(L, _stack(at_points.regressor, at_points.residual).view(-1, N, M + 1, B))
             # the state's residual weighs η, each point's η_points / M (built without an in-place write: inside
             # a compiled loop, torch.export 2.13 cannot functionalize the constant such a write assigns)
             weight = torch.cat((e.new_full((1, 1), self.eta), e.new_full((M, 1), self.eta_points / M)))
             theta_rate = -(g * (e * weight)).sum(2)
             if shape(g)[0] <= COMPONENTS:
-                gain_rate = -((g * weight).unsqueeze(1) * g.unsqueeze(0)).sum(3)  # Σ w Γ Φ Φᵀ Γ / ρ²
+                factor_rate = -0.5 * ((g * weight).unsqueeze(1) * v.unsqueeze(0)).sum(3)  # ½ Σ w Γ Φ (LᵀΦ)ᵀ / ρ²
             else:
-                gain_rate = -torch.einsum("anmz,bnmz->abnz", g * weight, g)
-        norm_sq = (G * G).sum((0, 1))
-        gain_rate = gain_rate + (self.beta * (norm_sq <= self.gain_bound**2).to(G.dtype)) * G
-        return (theta_rate if torch.is_tensor(regressor) else tuple(theta_rate.unbind(0))), (gain_rate,)
+                factor_rate = -0.5 * torch.einsum("anmz,bnmz->abnz", g * weight, v)
+        trace = (L * L).sum((0, 1))  # tr Γ = ‖L‖_F²
+        factor_rate = factor_rate + (0.5 * self.beta * (trace <= self.gain_bound).to(L.dtype)) * L
+        return (theta_rate if torch.is_tensor(regressor) else tuple(theta_rate.unbind(0))), (factor_rate,)
+
+    @staticmethod
+    def gain_of(factor: torch.Tensor) -> torch.Tensor:
+        """The gain ``Γ = Uᵀ U`` from its factor in the public layout, ``U (…, p, p)``: the public layout reverses
+        the state-first axes (:func:`~drcc_torch.sim.state.joint_internal`), so it holds ``U = Lᵀ``, an upper
+        factor in the sense of ``torch.linalg.cholesky(Γ, upper=True)``."""
+        return factor.mT @ factor
+
+    def gain_metrics(self, state: tuple[torch.Tensor, ...]) -> dict[str, torch.Tensor]:
+        """Diagnostics of the law's state (public, :meth:`gain_of`) at the end of a run, each ``(B, N)``:
+        ``gain_min_eig``, the smallest eigenvalue of ``Γ_i`` (the square of the factor's smallest singular
+        value: ``≥ 0`` by construction; near 0, the law has stopped learning in some direction), and
+        ``gain_asymmetry``, ``‖Γ_i − Γ_iᵀ‖_F / ‖Γ_i‖_F`` of the gain it applies (rounding level)."""
+        (U,) = state
+        G = self.gain_of(U)
+        norm = torch.linalg.matrix_norm(G).clamp_min(1e-300)
+        return {"gain_min_eig": torch.linalg.svdvals(U)[..., -1] ** 2,
+                "gain_asymmetry": torch.linalg.matrix_norm(G - G.mT) / norm}
 
 
 class Extrapolation(LeastSquares):
@@ -260,8 +289,8 @@ class Extrapolation(LeastSquares):
     least squares on the trajectory's residual plus the residuals at ``M`` points of the joint follower
     state, evaluated under the current policies (the model is known), so that no probing signal is needed:
 
-    ``θ̇_i = −Γ_i (η Φ_i e_i / ρ_i + (η_points / M) Σ_k Φ_i^k e_i^k / ρ_i^k)``, ``Γ̇_i`` with the same
-    extrapolated terms (:class:`LeastSquares` otherwise).
+    ``θ̇_i = −Γ_i (η Φ_i e_i / ρ_i + (η_points / M) Σ_k Φ_i^k e_i^k / ρ_i^k)``, ``Γ̇_i`` (advanced as its factor)
+    with the same extrapolated terms (:class:`LeastSquares` otherwise).
 
     The points are fixed for the run: ``M`` draws of an unscrambled Sobol sequence in the box
     ``[−radius, radius]^(N·n)`` of offsets of every follower's state, around the leader (``center=leader``:

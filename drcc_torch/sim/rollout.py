@@ -84,6 +84,20 @@ class SimSettings:
         return max(1, int(round(self.t_final / self.dt)))
 
 
+#: the gain diagnostics (:func:`gain_metrics`) are computed where ``p³·N·B`` stays below this (a few seconds)
+GAIN_METRICS_MAX = 1 << 32
+
+
+def gain_metrics(law: object, state: tuple[torch.Tensor, ...]) -> dict[str, torch.Tensor]:
+    """The learning law's gain diagnostics at the end of a run (``gain_min_eig``, ``gain_asymmetry``, public
+    ``(B, N)``) from its state (public), for laws with a gain; empty for others and above :data:`GAIN_METRICS_MAX`."""
+    if not state or not hasattr(law, "gain_metrics"):
+        return {}
+    factor = state[0]
+    B, N, p = factor.shape[:3]
+    return law.gain_metrics(state) if p**3 * N * B <= GAIN_METRICS_MAX else {}
+
+
 def _ordinary(v: object) -> object:
     """A tensor made under ``torch.inference_mode`` copied to an ordinary one (which takes in-place updates and
     autograd afterwards); anything else as it is. Call it outside inference mode."""
@@ -262,6 +276,7 @@ def simulate(
             "safeguard_rate": (final.clipped if final.clipped.numel() else torch.zeros_like(final.track_max)) / max(end, 1),
             "weight_travel": torch.linalg.vector_norm(final.y[1] - origin, dim=-1),  # ‖θ_i(T) − θ_i(0)‖
             **diagnose.metrics(),
+            **gain_metrics(field_.learning, final.y[4]),
         }
         with torch.inference_mode(False):
             metrics = {k: _ordinary(v) for k, v in metrics.items()}

@@ -62,7 +62,8 @@ def joint_internal(y: tuple) -> tuple:
     """The joint state ``(x (B, N, n), θ (B, N, p), z (B, k), q (B, N, 2), h)`` state-first: the components of
     ``x``, ``θ`` and ``q`` (``(N, B)`` views; ``θ`` as one ``(p, N, B)`` tensor for a long vector,
     :func:`~drcc_torch.models.layout.as_vec`), ``z`` as ``(k, B)`` and each tensor of the learning law's
-    state ``h`` with its axes reversed (``Γ_i`` ``(B, N, p, p)`` -> ``(p, p, N, B)``, symmetric). A state of
+    state ``h`` with its axes reversed (the gain's factor ``(B, N, p, p)`` -> ``(p, p, N, B)``, which transposes it:
+    :meth:`~drcc_torch.models.learning.LeastSquares.gain_of`). A state of
     four parts (saved before laws had a state) gets an empty ``h``."""
     x, params, z, q, *rest = y
     return split(flip(x)), as_vec(flip(params)), flip(z), split(flip(q)), tuple(flip(h) for h in (rest[0] if rest else ()))

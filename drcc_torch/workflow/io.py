@@ -28,7 +28,9 @@ __all__ = [
     "write_status", "write_json", "write_atomic", "RunFolderError", "CHECKPOINT_VERSION", "STATUSES",
 ]
 
-CHECKPOINT_VERSION = 1
+#: 2: a learning law's gain is held as its factor ``L`` (``Γ = L Lᵀ``, :class:`~drcc_torch.models.learning.LeastSquares`);
+#: version 1 held ``Γ`` itself, converted on reading (:func:`run_state_from_checkpoint`)
+CHECKPOINT_VERSION = 2
 
 #: ``status.json``'s ``status``: a run folder is ``running`` from the run's start (periodic checkpoints
 #: included), then ``complete``, ``interrupted`` (SIGINT/SIGTERM: a checkpoint to resume from) or ``failed``
@@ -256,9 +258,25 @@ def run_state_from_checkpoint(
 ) -> tuple[RunState, dict[str, torch.Tensor] | None]:
     """The state to continue from and the run's history (``Rollout.history``; ``None`` in checkpoints
     older than it): the run's elements, followed by the frozen-critic ablation's where the checkpoint has them."""
-    state = RunState.from_dict(ckpt["run_state"], device=device, dtype=dtype)
+    version = ckpt.get("version", 1)
+    state = _gain_as_factor(RunState.from_dict(ckpt["run_state"], device=device, dtype=dtype), version)
     history = ckpt.get("history")
     if "frozen_run_state" in ckpt:
-        state = state.cat(RunState.from_dict(ckpt["frozen_run_state"], device=device, dtype=dtype))
+        frozen = _gain_as_factor(RunState.from_dict(ckpt["frozen_run_state"], device=device, dtype=dtype), version)
+        state = state.cat(frozen)
         history = concat(history, ckpt["frozen_history"])
     return state, history
+
+
+def _gain_as_factor(state: RunState, version: int) -> RunState:
+    """A version-1 checkpoint's gain ``Γ`` as the factor ``L`` (its Cholesky factor) that version 2 integrates;
+    refused where ``Γ`` is no longer positive definite (the run it comes from had lost its gain)."""
+    x, params, z, q, law = state.y
+    if version >= 2 or not law:
+        return state
+    gain = law[0]
+    factor, info = torch.linalg.cholesky_ex(0.5 * (gain + gain.mT), upper=True)  # Γ = UᵀU, the public factor
+    if bool((info != 0).any()):
+        raise RunFolderError("checkpoint.pt", "its learning law's gain is not positive definite (saved by a version "
+                             "that integrated the gain itself, which could lose it): start a new run")
+    return state._replace(y=(x, params, z, q, (factor, *law[1:])))

@@ -137,6 +137,10 @@ def plot_units(experiment: Experiment) -> tuple[tuple[str, ...] | None, tuple[st
     return getattr(system, "state_units", None), getattr(system, "input_units", None)
 
 
+#: the gain diagnostics are logged per follower (``final/gain_min_eig/agent{i}``) up to this many followers
+GAIN_FOLLOWERS_LOGGED = 16
+
+
 def final_metrics(rollout: Rollout) -> dict[str, float]:
     """Scalar summaries for hparams and sweeps: each metric's mean over batch and agents, plus the share diverged."""
     out = {f"final/{k}": float(v.double().mean()) for k, v in rollout.metrics.items()}
@@ -145,6 +149,14 @@ def final_metrics(rollout: Rollout) -> dict[str, float]:
         out["final_frozen/tracking_error_max_after_settle_worst"] = float(rollout.frozen.metrics["tracking_error_max_after_settle"].max())
     out["final/tracking_error_max_after_settle_worst"] = float(rollout.metrics["tracking_error_max_after_settle"].max())
     out["final/diverged_fraction"] = float(rollout.diverged.double().mean())
+    if "gain_min_eig" in rollout.metrics:  # a least-squares law's gain: its worst follower and element
+        out["final/gain_min_eig_worst"] = float(rollout.metrics["gain_min_eig"].min())
+        out["final/gain_asymmetry_worst"] = float(rollout.metrics["gain_asymmetry"].max())
+        eig, asym = rollout.metrics["gain_min_eig"], rollout.metrics["gain_asymmetry"]
+        if eig.shape[1] <= GAIN_FOLLOWERS_LOGGED:  # per follower, the worst element (results.json has every one)
+            for i in range(eig.shape[1]):
+                out[f"final/gain_min_eig/agent{i + 1}"] = float(eig[:, i].min())
+                out[f"final/gain_asymmetry/agent{i + 1}"] = float(asym[:, i].max())
     return out
 
 
