@@ -1,5 +1,6 @@
 # Least squares with a gain matrix Gamma_i per follower (docs/learning.md): theta' = -eta Gamma Phi e / rho,
-# rho = 1 + nu Phi' Gamma Phi, Gamma' = beta Gamma - eta Gamma Phi Phi' Gamma / rho^2 (beta off above gain_bound).
+# rho = 1 + nu Phi' Gamma Phi, Gamma' = beta Gamma - eta Gamma Phi Phi' Gamma / rho^2 (beta off while trace Gamma > gain_bound);
+# Gamma is integrated as a factor L L', symmetric positive definite at any horizon.
 _target_: drcc_torch.models.learning.LeastSquares
 eta: 1.0
 nu: 0.005
