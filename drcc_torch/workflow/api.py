@@ -23,7 +23,7 @@ from omegaconf import DictConfig, OmegaConf
 from drcc_torch.workflow.config import apply_runtime, build_experiment
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.workflow.io import read_checkpoint, read_results, upgrade_config
-from drcc_torch.workflow.trust import check_targets
+from drcc_torch.workflow.trust import check_targets, folder_overrides
 from drcc_torch.models.layout import public_call
 
 __all__ = ["compose", "compose_config", "config_dir", "load_run", "LoadedRun", "run_overrides"]
@@ -70,16 +70,19 @@ def compose(overrides: list[str] | None = None, extra_config_dirs: list[str] | N
 
 
 def run_overrides(run_dir: str | Path) -> tuple[list[str], list[str]]:
-    """The command-line overrides a run was made with and any extra config folders (``--config-dir``)."""
+    """The command-line overrides a run was made with and any extra config folders (``--config-dir``); refused
+    (:class:`~drcc_torch.errors.ConfigError`) where they hold flags or reach Hydra's own config, and less ``trust=``
+    and ``resume=`` (:func:`~drcc_torch.workflow.trust.folder_overrides`)."""
     hydra_dir = Path(run_dir) / ".hydra"
-    overrides = OmegaConf.to_container(OmegaConf.load(hydra_dir / "overrides.yaml")) if (hydra_dir / "overrides.yaml").is_file() else []
+    file = hydra_dir / "overrides.yaml"
+    overrides = folder_overrides(OmegaConf.to_container(OmegaConf.load(file)), str(file)) if file.is_file() else []
     dirs: list[str] = []
     if (hydra_dir / "hydra.yaml").is_file():
         h = OmegaConf.load(hydra_dir / "hydra.yaml")
         for src in OmegaConf.select(h, "hydra.runtime.config_sources", default=[]) or []:
             if src.get("provider") == "command-line" and str(src.get("path", "")).startswith("file://"):
                 dirs.append(str(src["path"])[len("file://"):])
-    return [o for o in overrides if not o.startswith("resume=")], dirs
+    return overrides, dirs
 
 
 class LoadedRun:

@@ -24,7 +24,7 @@ import numpy as np
 from hydra.core.hydra_config import HydraConfig
 from hydra.core.plugins import Plugins
 from hydra.types import RunMode
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from drcc_torch.errors import ConfigError
 from drcc_torch.workflow.api import compose_config, config_dir, run_overrides
@@ -33,7 +33,7 @@ from drcc_torch.workflow.groups import format_groups, group_rows, write_groups_c
 from drcc_torch.workflow.io import read_checkpoint, write_json, write_status
 from drcc_torch.workflow.summary import collect, format_table, keys_without_effect, no_effect_warning, problems, write_csv
 from drcc_torch.workflow.train import Interrupted, fail, frozen_rollout, run_training
-from drcc_torch.workflow.trust import check_targets
+from drcc_torch.workflow.trust import check_targets, command_trust, config_diff
 from hydra_plugins.drcc_torch_launcher.batched_launcher import BatchedLauncher
 
 __all__ = ["train_main", "evaluate_main", "summarize_main", "statistics"]
@@ -48,7 +48,9 @@ def _cwd_on_path() -> None:
 
 def _with_resumed_overrides(argv: list[str]) -> list[str]:
     """``resume=DIR``: the continued run is composed from DIR's own overrides, then this command's. A
-    folder's overrides may not reach Hydra itself (``hydra.*``: callbacks, launchers run code)."""
+    folder's overrides may not reach Hydra itself (callbacks and launchers run code at Hydra's start, before
+    any check): flags, ``hydra.*`` keys and packages are refused (:func:`~drcc_torch.workflow.trust.folder_overrides`),
+    and so is any override that changes the ``hydra`` node Hydra composes (a config file it selects may set one)."""
     resume = [a for a in argv if a.startswith("resume=")]
     if not resume or resume[-1] in ("resume=null", "resume=", "resume=auto"):
         return argv
@@ -58,17 +60,53 @@ def _with_resumed_overrides(argv: list[str]) -> list[str]:
         sys.exit(2)
     try:
         previous, _ = run_overrides(run_dir)
+    except ConfigError as exc:
+        print(f"error: invalid config: {exc}", file=sys.stderr)
+        sys.exit(2)
     except Exception as exc:  # a damaged overrides.yaml
         print(f"error: {run_dir}/.hydra/overrides.yaml: unreadable ({type(exc).__name__})", file=sys.stderr)
         sys.exit(2)
-    hydra_keys = [o for o in previous if not isinstance(o, str) or o.lstrip("+~").startswith("hydra")]
-    if hydra_keys:
-        print(f"error: invalid config: resume: {run_dir} sets {hydra_keys[0]!r}, which a run folder may not; refused",
-              file=sys.stderr)
-        sys.exit(2)
     # a sweep job's folder is named by its overrides (``init.weights=100,seed=0``): quoted, Hydra reads it as a path
     rest = [f"resume={_quoted(run_dir)}" if a.startswith("resume=") else a for a in argv[1:]]
+    changed = _hydra_changes(previous, rest)
+    if changed:
+        print(f"error: invalid config: resume: {run_dir}/.hydra/overrides.yaml changes hydra.{changed[0]}, which a run "
+              "folder may not; refused", file=sys.stderr)
+        sys.exit(2)
     return argv[:1] + previous + rest
+
+
+#: the parts of the composed ``hydra`` node that follow from any override (the overrides themselves, the choices)
+_HYDRA_DERIVED = ("overrides", "runtime", "job.override_dirname")
+#: Hydra's flags that take a value (``--config-dir DIR`` or ``--config-dir=DIR``)
+_VALUED_FLAGS = ("--config-dir", "-cd", "--config-path", "-cp", "--config-name", "-cn", "--experimental-rerun")
+
+
+def _hydra_changes(folder: list[str], command: list[str]) -> list[str]:
+    """The keys of the ``hydra`` node that ``folder``'s overrides change, composed with the command's own
+    overrides and config folders as Hydra will (less what follows from any override, :data:`_HYDRA_DERIVED`)."""
+    from hydra import compose as hydra_compose, initialize_config_dir
+
+    own, dirs, args = [], [], iter(command)
+    for a in args:
+        flag = a.split("=", 1)[0]
+        if flag in _VALUED_FLAGS:
+            value = a.split("=", 1)[1] if "=" in a else next(args, "")
+            if flag in ("--config-dir", "-cd"):
+                dirs.append(value)
+        elif not a.startswith("-"):
+            own.append(a)
+    if "-m" in command or "--multirun" in command:  # a sweep's first job stands for all (the hydra node is theirs)
+        own = _first_job(own) or own
+    extra = ["hydra.searchpath=[" + ",".join(f"file://{Path(d).resolve()}" for d in dirs) + "]"] if dirs else []
+    try:
+        with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
+            nodes = [hydra_compose("config", overrides=extra + ov, return_hydra_config=True).hydra
+                     for ov in (own, folder + own)]
+    except Exception as exc:  # Hydra's composition errors: the run itself would stop at the same one
+        _invalid(exc)
+    base, theirs = (OmegaConf.to_container(n, resolve=False) for n in nodes)
+    return config_diff(base, theirs, ignore=_HYDRA_DERIVED)
 
 
 def _unquoted(value: str) -> str:
@@ -237,7 +275,7 @@ def evaluate_main(argv: list[str] | None = None) -> None:
             raise ConfigError("run_dir", str(exc)) from None
         previous, dirs = run_overrides(run_dir)
         cfg = compose_config(previous + ["logger=none", "progress=false"] + overrides, dirs)
-        check_targets(cfg, read_settings(cfg).top.trust, f"run folder {run_dir}")
+        check_targets(cfg, command_trust(overrides), f"run folder {run_dir}")  # trust: this command's, not the folder's
         try:
             element = int(opts.get("element", 0))
         except ValueError:

@@ -23,19 +23,14 @@ from torch.utils.tensorboard.summary import hparams as hparams_summary
 from drcc_torch.sim.field import Signals
 from drcc_torch.errors import ConfigError
 
-__all__ = ["TensorBoardLogger", "NullLogger", "MAX_WEIGHTS", "followers_layout"]
+__all__ = ["Logger", "TensorBoardLogger", "NullLogger", "MAX_WEIGHTS", "followers_layout"]
 
 MAX_WEIGHTS = 32  # critics with more parameters log ``critic/agent{i}/norm`` instead of every weight
 
 
-class NullLogger:
-    """``logger=none``: does nothing; takes the run-time arguments of :class:`TensorBoardLogger` (the
-    ``_partial_`` logger group's call) and ignores them."""
-
-    def __init__(
-        self, log_dir: str | Path | None = None, basis: Sequence[str] | None = None, t_final: float = float("inf"),
-    ) -> None:
-        return None
+class Logger:
+    """What a run calls on its logger (the ``logger`` group's ``_target_`` builds a subclass): scalars at each
+    recorded point, the figures and hparams at the end. Every method does nothing here."""
 
     def __call__(self, step: int, t: float, y: tuple, signals: Signals) -> None:
         return None
@@ -47,6 +42,16 @@ class NullLogger:
         return None
 
     def close(self) -> None:
+        return None
+
+
+class NullLogger(Logger):
+    """``logger=none``: does nothing; takes the run-time arguments of :class:`TensorBoardLogger` (the
+    ``_partial_`` logger group's call) and ignores them."""
+
+    def __init__(
+        self, log_dir: str | Path | None = None, basis: Sequence[str] | None = None, t_final: float = float("inf"),
+    ) -> None:
         return None
 
 
@@ -79,7 +84,7 @@ def followers_layout(basis: Sequence[str] | None = None) -> dict[str, dict[str, 
     return {"followers side by side": charts}
 
 
-class TensorBoardLogger:
+class TensorBoardLogger(Logger):
     """Writes to ``log_dir``; call it as the run's ``on_log`` callback.
 
     Args:

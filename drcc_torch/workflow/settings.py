@@ -186,7 +186,7 @@ def _run_folder(key: str, value: Any) -> str | None:
     return value
 
 
-def _modules(key: str, value: Any) -> tuple[str, ...]:
+def module_names(key: str, value: Any) -> tuple[str, ...]:
     """A module name or a list of them (``trust``)."""
     items = [] if value is None else [value] if isinstance(value, str) else value
     if not isinstance(items, (list, tuple)) or not all(isinstance(v, str) and v.strip() for v in items):
@@ -353,7 +353,7 @@ class TopLevelConfig(ConfigGroup):
     progress: bool = _setting(_flag, default=True)
     resume: str | None = _setting(_run_folder, default=None)
     overwrite: bool = _setting(_flag, default=False)
-    trust: tuple[str, ...] = _setting(_modules, default=())
+    trust: tuple[str, ...] = _setting(module_names, default=())
 
 
 @dataclass
