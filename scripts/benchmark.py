@@ -3,10 +3,15 @@
     python scripts/benchmark.py [--quick] [--compile] [--threads 1] [--device cpu] [--out docs/performance.md] [--paper-only]
 
 Writes docs/performance.md (not with --quick or --paper-only); the benchmark itself is
-``drcc_torch.studies.benchmark``, its numpy baseline ``tests/reference.py``.
+``benchmarks/benchmark.py``, its numpy baseline ``tests/reference.py``.
 """
 
-from drcc_torch.studies.benchmark import main
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks/ lives in the checkout, beside the package
+
+from benchmarks.benchmark import main  # noqa: E402
 
 if __name__ == "__main__":
     main()

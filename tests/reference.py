@@ -4,7 +4,7 @@ The single-link arm (30) in state-space form, the leader (31), the matched uncer
 ``d = 5 sin x1 cos x2``, the quadratic critic ``σ = [E1², E2², E1E2]``, the residual (22) with ``Γ_i``,
 the normalised-gradient law (23) and RK4, all written out by hand on ``(B, N, ·)`` arrays, sharing no
 code with the package. ``tests/test_reference.py`` holds the package's run equal to it, and the
-benchmark (``drcc_torch/studies/benchmark.py``) times it as its baseline.
+benchmark (``benchmarks/benchmark.py``) times it as its baseline.
 """
 
 from __future__ import annotations

@@ -84,7 +84,7 @@ def test_the_digest_follows_the_graph_sources_only(tmp_path):
         finally:
             path.write_text(text)
 
-    for rel in ("workflow/cli.py", "workflow/plots.py", "studies/benchmark.py", "__init__.py"):
+    for rel in ("workflow/cli.py", "workflow/plots.py", "studies/paper.py", "__init__.py"):
         assert edited(rel) == base, rel
     changed = {edited(rel) for rel in ("sim/field.py", "sim/stepper.py", "models/cost.py", "models/critics/quadratic.py", "errors.py")}
     assert base not in changed and len(changed) == 5

@@ -12,8 +12,8 @@ import threading
 import pytest
 
 import drcc_torch
-from drcc_torch.studies import jax_port
-from drcc_torch.studies.time_to_result import HEADING, NEXT, relative, replace_section
+from benchmarks import jax_port
+from benchmarks.time_to_result import HEADING, NEXT, relative, replace_section
 
 
 def test_the_section_is_replaced_in_place_and_appended_where_missing():
@@ -57,7 +57,7 @@ def test_one_core_pins_the_calling_thread_and_the_threads_it_starts_then_restore
 _THREADS = """
 import os, sys
 import numpy as np
-from drcc_torch.studies import jax_port
+from benchmarks import jax_port
 jax_port.PINNED = sys.argv[1] == "1"
 before = set(os.listdir("/proc/self/task"))
 model = jax_port.JaxDRCC(np.array([[0.0, 1.0], [1.0, 0.0]]), np.array([1.0, 0.0]))

@@ -21,11 +21,14 @@ import subprocess
 import sys
 import tempfile
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 __all__ = ["available", "one_core", "JaxDRCC", "weight_gap", "runner", "both_cores"]
+
+ROOT = Path(__file__).resolve().parents[1]  # the checkout, from which ``-m benchmarks.jax_port`` is found
 
 
 def available() -> bool:
@@ -159,12 +162,12 @@ def runner(experiment, steps: int) -> Callable[[], object]:
 def both_cores(experiment, steps: int, repeats: int = 3) -> tuple[float, float]:
     """The JAX port's run of ``steps`` steps as JAX runs it by default, on every core of the machine, in a fresh
     process (this one's JAX, once started, stays on one core): the median of ``repeats`` runs after the first
-    and the first's extra time, as :func:`~drcc_torch.studies.time_to_result.loop_times` gives them."""
+    and the first's extra time, as :func:`~benchmarks.time_to_result.loop_times` gives them."""
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "case.npz")
         np.savez(path, **_case(experiment))
-        cmd = [sys.executable, "-m", "drcc_torch.studies.jax_port", path, str(steps), str(repeats)]
-        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        cmd = [sys.executable, "-m", "benchmarks.jax_port", path, str(steps), str(repeats)]
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False, cwd=ROOT)  # benchmarks/ is found from the checkout
     if proc.returncode != 0:
         raise RuntimeError(f"the JAX port on both cores failed:\n{proc.stderr[-2000:]}")
     median, first = json.loads(proc.stdout.strip().splitlines()[-1])
@@ -174,7 +177,7 @@ def both_cores(experiment, steps: int, repeats: int = 3) -> tuple[float, float]:
 def _main(path: str, steps: str, repeats: str) -> None:
     """:func:`both_cores`' process: times the case saved at ``path`` and prints ``[median, first extra]``."""
     global PINNED
-    from drcc_torch.studies.time_to_result import median_and_first
+    from benchmarks.timing import median_and_first
 
     PINNED = False
     print(json.dumps(median_and_first(_run_of(np.load(path), int(steps)), int(repeats))))

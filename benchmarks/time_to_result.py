@@ -6,7 +6,7 @@ from a cold cache, compiled again (torch's on-disk caches warm), and ``sim.compi
 Each case runs in a fresh process with its own ``TORCHINDUCTOR_CACHE_DIR``. (2) The loop alone — 6000 steps at
 ``B = 1`` and ``B = 64``, 200 at ``B = 16384`` — ours eager (from Python and traced) and compiled, the numpy
 baseline, and a JAX port of the same equations
-(:mod:`drcc_torch.studies.jax_port`) where JAX is installed, each with its first call's extra time, all on one
+(:mod:`benchmarks.jax_port`) where JAX is installed, each with its first call's extra time, all on one
 thread or core; the JAX port at ``B = 16384`` also as it runs by default, on every core.
 """
 
@@ -14,17 +14,16 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import statistics
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
 
 from drcc_torch.sim.packaged import forget as forget_packages
-from drcc_torch.studies import jax_port
+from benchmarks import jax_port
+from benchmarks.timing import median_and_first, time_ours, with_steps
 
 __all__ = ["LOOP_CASES", "FILED", "process_times", "median_and_first", "loop_times", "section", "relative",
            "replace_section", "HEADING", "NEXT"]
@@ -75,20 +74,6 @@ def process_times(quick: bool = False) -> dict[str, tuple[float, float]]:
     return out
 
 
-def median_and_first(run: Callable[[], object], repeats: int) -> tuple[float, float]:
-    """Median wall time of ``run()`` after a first call, and the first call's extra time."""
-    t0 = time.perf_counter()
-    run()
-    first = time.perf_counter() - t0
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        run()
-        times.append(time.perf_counter() - t0)
-    median = statistics.median(times)
-    return median, max(first - median, 0.0)
-
-
 def loop_times(bench, reference: ModuleType) -> dict[tuple[int, int], dict[str, tuple[float, float]]]:
     """For each of :data:`LOOP_CASES` (a tenth of the steps with ``--quick``): ``{"eager" | "traced" | "compiled" |
     "numpy" | "jax": (loop seconds, first call's extra seconds)}``; ``jax`` where JAX is installed."""
@@ -110,8 +95,6 @@ def loop_times(bench, reference: ModuleType) -> dict[tuple[int, int], dict[str, 
 
 def _loop_row(bench, reference: ModuleType, batch: int, steps: int) -> dict[str, tuple[float, float]]:
     """One case of :func:`loop_times`."""
-    from drcc_torch.studies.benchmark import time_ours, with_steps
-
     exp = with_steps(bench.paper(batch, False), steps)
     # medians of three runs where one is short (traced, compiled); an eager run of 6000 steps from Python takes 10-20 s
     row = {"eager": time_ours(bench, exp, steps, 1)}
@@ -155,7 +138,7 @@ def section(bench, reference: ModuleType, gap: float | None) -> list[str]:
         lines.append(f"| B = {batch}, {steps} steps | " + " | ".join(cells) + f" | {jax_cell} |")
     lines.append("")
     if has_jax and gap is not None:
-        lines += [f"The JAX port (`drcc_torch/studies/jax_port.py`, `jax.jit` over a `lax.fori_loop` of RK4 steps) agrees "
+        lines += [f"The JAX port (`benchmarks/jax_port.py`, `jax.jit` over a `lax.fori_loop` of RK4 steps) agrees "
                   f"with our weights to {gap:.1e} after 100 steps. It runs on one core, as every column: left alone, "
                   "XLA spreads the largest batch over both of this machine's cores"
                   + (f" (B = {LOOP_CASES[-1][0]}: {both[0]:.3g} s)" if both else "") + ".", ""]
