@@ -183,8 +183,9 @@ def quad(v: Vec, M: Sequence[Sequence[float]]) -> Entry:
     coefficient computed once, numeric zeros skipped."""
     n = len(v)
     coef = {(k, l): M[k][l] + (M[l][k] if l != k else 0.0) for k in range(n) for l in range(k, n)}  # k ≤ l
-    # its terms stay separate products: as addcmul, the torch.compile'd chunk of critic=module (B = 1, vl2010)
-    # disagreed with the eager steps by 3e-6 after two steps (not understood; dot's addcmul does not do that)
+    # its terms stay separate products: with the fused addcmul form, the torch.compile'd chunk of critic=module
+    # (B = 1, vl2010) disagreed with the eager steps beyond the check's tolerance; the cause was not found, and
+    # dot's addcmul shows no such disagreement (docs/decisions/2026-12-22-quad-separate-products.md)
     return total([times(a, v[k] * v[l]) for (k, l), a in coef.items() if torch.is_tensor(a) or a != 0])
 
 

@@ -3,7 +3,7 @@ to finish well before the eager one.
 
 The prediction counts the tensor operations of one eager step of the run (a dispatch mode over one probe
 step from the start state: deterministic for a config, unlike a timing) and prices them with constants
-measured on a 2-core x86 CPU with torch 2.13, float64 (the paper run with its ablation: 426 operations per step):
+fitted to timings of the paper run on the CPU in float64 (see docs/decisions/2026-12-22-autocompile-cost-model.md):
 
 - eager step: ``ops · (EAGER_OP_S + B · EAGER_ELEMENT_OP_S)`` (per-operation overhead, then the arithmetic);
   replayed from its trace (``sim.trace``, :mod:`~drcc_torch.sim.traced`) ``TRACED_OP_S`` per operation instead,
@@ -13,9 +13,8 @@ measured on a 2-core x86 CPU with torch 2.13, float64 (the paper run with its ab
   :data:`WARM_S` where the package is on disk (:mod:`~drcc_torch.sim.packaged`: loading it and checking its
   first call against the eager step).
 
-Measured: the paper run (B = 2 with its ablation, 6000 steps) takes 10–12 s eager from Python (19–20 s on a slower
-day), 5.7 s replayed from its trace on that day, 48–67 s compiled with the package to build and under 1 s with it
-on disk; the model predicts 11.5 s, 4.2 s, 37 s and 0.45 s, so ``auto`` runs it eagerly (traced) until a compiled
+For the paper run (B = 2 with its ablation) a cold compilation costs more than the whole eager run, traced
+or not, and a package on disk costs a small part of it; so ``auto`` runs it eagerly (traced) until a compiled
 run of the same field and shapes has built the package, and compiled from then on.
 A chunk compiles only where it saves at least :data:`MARGIN` of the eager time, so a misprediction costs
 little either way.
@@ -31,16 +30,16 @@ from torch.utils._python_dispatch import TorchDispatchMode
 __all__ = ["Choice", "choose", "count_ops", "EAGER_OP_S", "TRACED_OP_S", "TRACE_S", "EAGER_ELEMENT_OP_S", "COMPILED_STEP_S",
            "COMPILED_ELEMENT_OP_S", "COMPILE_BASE_S", "COMPILE_OP_S", "WARM_S", "MARGIN"]
 
-EAGER_OP_S = 4.5e-6  # per operation at small batch, Python included (measured 4.5 µs for the paper step)
-#: per operation of a traced step: the paper step replayed in 0.64 ms (1.55 µs per operation) where Python ran it
-#: in 1.81 ms (4.4 µs), in the same process
+# the prices, in seconds; the timings they are fitted to: docs/decisions/2026-12-22-autocompile-cost-model.md
+EAGER_OP_S = 4.5e-6  # per operation of an eager step at small batch: Python's and the dispatcher's overhead
+#: per operation of a traced step: the same operations replayed by TorchScript's interpreter, without Python
 TRACED_OP_S = 1.6e-6
-TRACE_S = 0.1  # tracing the step and checking it against the eager steps (0.05-0.1 s for the paper run)
-EAGER_ELEMENT_OP_S = 3e-9  # per operation and batch element (B = 1024: 6.4 µs per operation; B = 16384: 62)
-COMPILED_STEP_S = 2.5e-5  # one step of the compiled loop at B = 1 (22–24 µs measured)
-COMPILED_ELEMENT_OP_S = 5e-10  # B = 16384: 4.7 ms per compiled step
-COMPILE_BASE_S, COMPILE_OP_S = 16.0, 0.05  # cold: 43–44 s for the paper step (export and package build)
-WARM_S = 0.3  # the package on disk: loaded in 5 ms, its first call checked against 10 eager steps
+TRACE_S = 0.1  # tracing the step once and checking its first steps against the eager steps
+EAGER_ELEMENT_OP_S = 3e-9  # per operation and batch element of an eager step: the arithmetic, at large batch
+COMPILED_STEP_S = 2.5e-5  # one iteration of the compiled loop beside its arithmetic: the generated driver's overhead
+COMPILED_ELEMENT_OP_S = 5e-10  # per operation and batch element of a compiled step
+COMPILE_BASE_S, COMPILE_OP_S = 16.0, 0.05  # a cold compilation (export and package build): fixed, and per operation
+WARM_S = 0.3  # the package on disk: loading it and checking its first call against the eager steps
 #: compile only where the compiled run is predicted to take at most this share of the eager one
 MARGIN = 0.75
 
@@ -55,7 +54,7 @@ class _Counter(TorchDispatchMode):
     @classmethod
     def _should_skip_dynamo(cls) -> bool:
         # torch wraps a dispatch mode's __torch_dispatch__ to keep Dynamo out of it, and that wrapper imports
-        # Dynamo on its first call (1.5-2 s, the whole of auto's extra time on a cold cache); this counter never
+        # Dynamo on its first call (seconds: on a cold cache, the whole of auto's extra time); this counter never
         # runs under compilation, so it goes without the wrapper
         return False
 

@@ -1,9 +1,10 @@
 """The compiled chunk kept on disk as an AOTInductor package: compiled once, loaded by every later process.
 
 ``torch.compile`` keeps its generated code in on-disk caches, but a new process must still trace the chunk
-with Dynamo before it can look the code up (5–7 s for the paper run, more than the whole loop). A package
-made by ``torch.export`` and ``torch._inductor.aoti_compile_and_package`` is a shared library with the
-chunk's graph and constants, which ``aoti_load_package`` loads without tracing (under a second).
+with Dynamo before it can look the code up, which for the paper run takes longer than the whole loop. A
+package made by ``torch.export`` and ``torch._inductor.aoti_compile_and_package`` is a shared library with the
+chunk's graph and constants, which ``aoti_load_package`` loads without tracing, in a small part of that time
+(docs/decisions/2026-12-22-aot-packages.md).
 
 A package is named by :func:`~drcc_torch.sim.fingerprint.fingerprint` of everything the traced graph bakes
 in (the field with its numbers and tensors, the integrator, the step's settings, the inputs' shapes, dtypes
@@ -43,31 +44,29 @@ log = logging.getLogger("drcc_torch.sim")
 
 #: inductor settings of a package: 0-d tensor constants kept as tensors (inductor 2.13 folds them into
 #: numbers that its reshape lowering then rejects), and the driver code (the loops, and per step the buffers
-#: the step's one fused kernel writes) compiled at -O1, torch's default: at -O0 a step of the paper run at
-#: B = 1 took 42 µs instead of 22, for no shorter build
+#: the step's one fused kernel writes) compiled at -O1, torch's default: -O0 makes a small batch's step, which
+#: the driver dominates, about twice as slow, for no shorter build
+#: (docs/decisions/2026-12-22-package-inductor-settings.md, as for the constants below)
 INDUCTOR_CONFIGS = {"always_keep_tensor_constants": True, "aot_inductor.compile_wrapper_opt_level": "O1"}
 #: from this many numbers per component tensor (``N·B``) on, a package writes to memory every intermediate that
 #: several expressions read and that takes more than 4 operations to compute (inductor's
 #: ``realize_opcount_threshold``; on CPU it is 50 by default, and reused ``sin``/``cos``/``sqrt`` are recomputed
-#: in each reader). Measured on the paper segment, one thread, processes with and without it alternated:
-#: ``N·B = 49152`` (B = 16384) 11-53 % less CPU time per run over nine pairs (about 30 % typically; the same at a
-#: threshold of 12), 3072 (B = 1024) 7 % less, 192 (B = 64) the same, and 3 (B = 1) twice the time (a buffer more
-#: per intermediate and step: the driver's allocations dominate there)
+#: in each reader). At large batches the buffer costs less than recomputing the intermediate in every reader; at
+#: small ones its allocation, once per intermediate and step, costs more than the work it saves. This is about
+#: where the buffers start to pay
 LARGE = 2048
 #: below this many numbers per component tensor, a package is built without SIMD vectors (inductor's
 #: ``cpp.simdlen = 1``): none of its loops fills one vector of inductor's (8 doubles with AVX2), so the vectorised
-#: code would only run its masked tail. Measured on the paper segment at B = 1 (3 numbers), cold builds, three
-#: alternated pairs: 44.8, 42.9 and 46.0 s to the end of the first run against 47.6, 47.3 and 54.0 s, the kernel's
-#: source 113 KB against 162 KB, and 6000 steps in 0.169, 0.192 and 0.303 s of CPU against 0.181, 0.245 and 0.325 s
+#: code would only run its masked tail. Scalar code makes a smaller kernel source, a shorter cold build and
+#: steps no slower
 SCALAR = 8
 
 
 #: (a LARGE package built by g++ on x86-64 Linux) g++'s limit on how far inlining may grow a translation unit,
 #: in percent (``--param=inline-unit-growth``, 40 by default). A large batch's step is one fused kernel of several
 #: thousand lines, and at the default g++ leaves inductor's vector helpers ``VectorizedN<double, 2>::loadu`` and
-#: ``store`` out of line in it: 131 calls, 11 % of the samples of the B = 16384 run (docs/design.md §9). Raised,
-#: none is left. Measured on that run, one thread, three alternated rounds of five: medians 0.94, 0.89, 0.89 s of
-#: CPU against 1.05, 1.05, 1.00 s; the cold build took 40 s against 37 s
+#: ``store`` out of line in it, as calls that take a good share of the step's time (docs/design.md §9). Raised,
+#: none is left: the steps are faster, for a slightly longer cold build
 INLINE_UNIT_GROWTH = 1000
 
 
@@ -75,7 +74,7 @@ def _inlining() -> dict:
     """The inductor setting that passes :data:`INLINE_UNIT_GROWTH` to g++ (through ``cpp.march``, which inductor
     2.13 places on the compiler's command line as ``-march=…``, its default being ``native`` on x86-64), or none:
     another compiler (``CXX``), another platform, or a ``TORCHINDUCTOR_CPP_MARCH`` of the user's, left as it is.
-    Read from the environment, as inductor reads it, without importing inductor (1.4 s)."""
+    Read from the environment, as inductor reads it, without importing inductor (which takes over a second)."""
     compiler = os.path.basename(os.environ.get("CXX", "g++"))
     gcc = "clang" not in compiler and re.search(r"(gcc|g\+\+)", compiler) is not None
     if not gcc or platform.machine() != "x86_64" or not sys.platform.startswith("linux") or "TORCHINDUCTOR_CPP_MARCH" in os.environ:
@@ -96,7 +95,7 @@ def inductor_configs(numel: int) -> dict:
 RTOL, ATOL = 1e-9, 1e-12
 
 # this process's loaded and checked packages by name: (loader, out spec). A loader unpacks its package into a
-# temporary folder (3.8 MB for the paper's) that it removes when it is freed; it is kept here alone and dropped at
+# temporary folder (megabytes) that it removes when it is freed; it is kept here alone and dropped at
 # exit: a process that built a package was seen to keep the package's owner referenced until the interpreter died
 _LOADED: dict[str, tuple[object, object]] = {}
 atexit.register(_LOADED.clear)
@@ -117,7 +116,7 @@ def _sweep_once() -> None:
 def package_dir() -> Path:
     """Where packages are kept: under torch's inductor cache dir (``TORCHINDUCTOR_CACHE_DIR``, else
     ``<tmp>/torchinductor_<user>`` as torch names it; found without importing ``torch._inductor``, which takes
-    2 s, and loading a package does not need it)."""
+    seconds, and loading a package does not need it)."""
     root = os.environ.get("TORCHINDUCTOR_CACHE_DIR")
     if root is None:
         try:
@@ -134,7 +133,7 @@ def package_path(name: str) -> Path:
 
 #: the parts of drcc_torch whose code a compiled segment runs: imports run downward only (``workflow`` and
 #: ``studies`` use ``sim`` and ``models``, never the reverse; tests/test_packaged.py checks it), so an edit to
-#: the CLI, the plots or the benchmark keeps every package (a rebuild of the paper's costs 35-69 s)
+#: the CLI, the plots or the benchmark keeps every package (a rebuild of the paper's takes about a minute)
 GRAPH_SOURCES = ("errors.py", "models", "sim")
 
 
@@ -175,7 +174,7 @@ class _Flat(torch.nn.Module):
 
 def _leaves(v: object, out: list) -> list:
     """The tensors of nested tuples (named or not) and dicts, in ``tree_flatten``'s order: the per-call flattening,
-    without the pytree registry's cost (0.2 ms a call for the run state)."""
+    without the pytree registry's cost on every call."""
     if isinstance(v, tuple):
         for item in v:
             _leaves(item, out)
@@ -277,7 +276,7 @@ class Packaged:
             if not path.exists():
                 path, built = self._build(flat, in_spec), True
             _sweep_once()
-            # the loader itself (aoti_load_package would import torch._inductor: 2 s), one thread calling it; it
+            # the loader itself (aoti_load_package would import torch._inductor: seconds), one thread calling it; it
             # unpacks the package into a temporary folder, which this process marks as its own
             loader = torch._C._aoti.AOTIModelPackageLoader(str(path), "model", True, 1, -1)
             unpacked.mark()

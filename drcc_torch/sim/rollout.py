@@ -300,8 +300,9 @@ def simulate(
 
     # an eager run whose derivatives are all analytic (a linear-in-parameter critic's regressor, the default) needs
     # no autograd at all: inference mode spares every operation the version counters and autograd bookkeeping
-    # that no_grad still keeps (the default paper run: 11.6-11.9 s against 13.1-14.3 s); runs with the autograd
-    # regressor (network critics, critic=module) and compiled runs keep no_grad
+    # that no_grad still keeps (a tenth or more of the default paper run's time:
+    # docs/decisions/2026-12-22-inference-mode.md); runs with the autograd regressor (network critics,
+    # critic=module) and compiled runs keep no_grad
     grad_free = not compile_ and field_.regressor == "analytic"
     with torch.inference_mode() if grad_free else torch.no_grad():
         s = start.internal()

@@ -4,12 +4,10 @@ A compiled RK4 step writes the stage values of every state component to memory a
 agents' indices (the neighbour sums): 53 buffers per step for the paper run (docs/design.md §9). At large
 batches they outgrow the cache, and the step waits on memory. The batch elements are independent, so a
 segment may run slice by slice: the same numbers, one package for every slice (built for the slice's
-shapes), and each slice's buffers stay in the cache. The paper segment, one thread, the same 3.3e6
-element-steps at each batch size, CPU seconds of a run: B = 16384 2.3–2.7 s, 8192 2.0–2.2, 4096 1.4–1.5,
-2048 1.9–2.0, 1024 1.8–1.9. B = 16384, medians of nine runs each (three processes of each kind, alternated):
-1.74 s in four slices of 4096 (:data:`SLICE_BYTES`) against 2.35 s in one piece; in a second such comparison,
-four slices 1.63 s, three or five 1.84 s, eight 1.94 s. The slices' copies in and out take about a tenth of
-a sliced run.
+shapes), and each slice's buffers stay in the cache. On the CPU, the paper segment's time per element-step
+is least at a batch of a few thousand and grows on either side of it, so a large batch runs fastest as slices
+of about that size (:data:`SLICE_BYTES`), the slices' copies in and out included (they take about a tenth of a
+sliced run); the timings: docs/decisions/2026-12-22-batch-slices.md.
 
 Only a field without per-element constants is sliced: those are baked into the package, so every slice would
 need a package of its own. Everything a segment takes and returns holds the batch on its last axis
@@ -31,7 +29,7 @@ __all__ = ["SLICE_BYTES", "bounds", "cut", "paste", "join", "uniform"]
 
 #: a slice's share of the loop's state (the joint state and the running metrics), in bytes, at most: the paper
 #: run's state takes 273 bytes an element in float64, so a batch of 16384 runs as four slices of 4096 (1.1 MB
-#: each), the fastest of the sizes in the module's docstring
+#: each), the fastest of the slice sizes compared (docs/decisions/2026-12-22-batch-slices.md)
 SLICE_BYTES = 5 << 18
 
 

@@ -41,7 +41,8 @@ RECOMPILE_LIMIT = 256
 
 #: (the fallback) the compiled chunk's loop: torch's on-disk FX-graph and AOT caches skip every graph holding a higher-order
 #: op not marked cacheable, and ``while_loop`` is not marked in torch 2.13, so each process compiled the chunk
-#: afresh (about 35 s for the paper run). Both caches hash a graph module with its submodules' code, which
+#: afresh, which for the paper run takes far longer than the compiled loop itself
+#: (docs/decisions/2026-12-22-compiled-loops.md). Both caches hash a graph module with its submodules' code, which
 #: for ``while_loop`` are its condition and body with their constants (``learning.alpha``, ``sim.dt``, …), so
 #: a changed equation misses the cache as any other graph does; :func:`cacheable_loops` marks the op.
 WHILE_LOOP = "torch.ops.higher_order.while_loop"
@@ -69,8 +70,9 @@ class Stepper:
             one compiled graph: a ``while_loop`` over the points, each writing its row into the recorder's
             buffers and the diagnostics' sums in place, with an inner ``while_loop`` over the chunk's steps;
             the counts and the step index are 0-d tensors, so one compilation serves every segment, and the
-            loops run inside the generated C++ code (no Python per step or point). An unrolled chunk was
-            measured before: about 4 minutes to compile 10 RK4 steps. The graph is exported and compiled
+            loops run inside the generated C++ code (no Python per step or point). An unrolled chunk's
+            compilation grows with its steps, to minutes for ten RK4 steps
+            (docs/decisions/2026-12-22-compiled-loops.md). The graph is exported and compiled
             into a package on disk (:mod:`~drcc_torch.sim.packaged`) named by its content, so a later process
             with the same field, settings and shapes loads it without tracing; runs that differ only in
             their initial states and weights (seeds) or their length share it. Where the segment cannot be

@@ -1,12 +1,12 @@
 """``sim.trace``: an eager run's step recorded once by TorchScript's tracer and replayed by its interpreter.
 
-At small batches an eager step costs Python's time more than the arithmetic's: the paper step's 414 tensor
-operations on ``(3, 1)`` tensors (377 since) took 1.8 ms from Python and 0.64 ms replayed from a trace (``B = 1``, one thread,
-2-core x86, torch 2.13; docs/design.md §9). A trace is the step's operations with the Python between them
-left out: the branches it took on Python values (a number's zero folded, a component's form) are fixed, which
-is what the step's code is for a run's config and shapes, and its constants (the field's tensors, ``sim.dt``) are
-baked in. So a trace is made per run, from the run's first state, in about 0.05-0.1 s, and used only where
-it is exact:
+At small batches an eager step costs Python's time more than the arithmetic's: the paper step's few hundred
+tensor operations on ``(3, 1)`` tensors at ``B = 1`` replay from a trace in about a third of the time they take
+from Python (docs/design.md §9, docs/decisions/2026-12-22-traced-steps.md). A trace is the step's operations
+with the Python between them left out: the branches it took on Python values (a number's zero folded, a
+component's form) are fixed, which is what the step's code is for a run's config and shapes, and its constants
+(the field's tensors, ``sim.dt``) are baked in. So a trace is made per run, from the run's first state, in a
+fraction of a second, and used only where it is exact:
 
 - a ``TracerWarning`` while tracing refuses it: a component that turns a tensor into a Python bool, number or
   sequence would have its branch frozen at the first state's value (the library reads shapes through

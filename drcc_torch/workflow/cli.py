@@ -161,7 +161,7 @@ def _checked_mode(args: list[str]) -> Iterator[None]:
     """A single run's overrides checked in the composition Hydra makes first anyway (``Hydra.get_mode``, which
     reads the mode a config sets and keeps quiet about errors, so that the run's own composition reports them
     with exit 1): composed as the run is, an error there is one line and status 2. One composition less than
-    a check of our own, 0.2-0.3 s of every run."""
+    a check of our own, which would add its time to every run (docs/decisions/2026-12-22-checked-mode.md)."""
     if "-m" in args or "--multirun" in args:
         yield
         return

@@ -3,17 +3,18 @@ TrueType text are quick to write.
 
 A PDF with TrueType (Type 42) text embeds a subset of each font it uses, and matplotlib makes that subset with
 fontTools from the whole font file every time it saves a figure: for DejaVu Sans (6000 glyphs, large OpenType
-layout tables) about 0.5 s per figure on a 2-core x86 CPU, most of a run's five PDFs' time (4.6 s of 6.2 s) and
-of a run's time after ``results.json``. Layout tables (GSUB, GPOS, GDEF) are not read when matplotlib lays out
-text (FreeType draws the glyphs, kerning comes from the ``kern`` table) nor by a PDF viewer, so this module keeps
-a copy of the four DejaVu Sans faces with only the glyphs of :data:`RANGES` and without those tables, named
-:data:`FAMILY`; the figures' style (:mod:`~drcc_torch.workflow.style`) uses it for text and math, with the full
-DejaVu Sans behind it for any other character. The same outlines and metrics, so figures look as before, and a
-PDF's subset is cut from a 150 kB font (0.26 s per figure instead of 0.8 s, measured on one figure).
+layout tables) that is most of the time a run's five PDFs take to write, and of a run's time after
+``results.json`` (docs/decisions/2026-12-22-figure-fonts.md). Layout tables (GSUB, GPOS, GDEF) are not read when
+matplotlib lays out text (FreeType draws the glyphs, kerning comes from the ``kern`` table) nor by a PDF viewer,
+so this module keeps a copy of the four DejaVu Sans faces with only the glyphs of :data:`RANGES` and without
+those tables, named :data:`FAMILY`; the figures' style (:mod:`~drcc_torch.workflow.style`) uses it for text and
+math, with the full DejaVu Sans behind it for any other character. The same outlines and metrics, so figures
+look as before; a PDF's subset is cut from a 150 kB font, so a figure is written in about a third of the time.
 
-The copies are made on first use (about 0.5 s) into matplotlib's cache folder, named by a hash of the source
-fonts, the ranges and fontTools' version, and written to a temporary name then renamed, so parallel jobs never
-read a partial file. Where they cannot be made, the style keeps the full fonts (slower PDFs, same figures).
+The copies are made on first use (in less time than one figure took with the full font) into matplotlib's cache
+folder, named by a hash of the source fonts, the ranges and fontTools' version, and written to a temporary name
+then renamed, so parallel jobs never read a partial file. Where they cannot be made, the style keeps the full
+fonts (slower PDFs, same figures).
 """
 
 from __future__ import annotations

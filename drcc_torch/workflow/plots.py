@@ -20,13 +20,15 @@ from drcc_torch.workflow.style import FIG_DPI, styled  # noqa: E402
 
 __all__ = ["run_figures", "RUN_FIGURES", "render", "draw_run", "draw_runs", "Drawn", "FIG_DPI", "PARALLEL_FROM"]
 
-#: :func:`draw_runs` draws in worker processes from this many runs on (each worker starts in about 2 s)
+#: :func:`draw_runs` draws in worker processes from this many runs on: a worker takes seconds to start, which
+#: fewer runs' figures do not win back (docs/decisions/2026-12-22-parallel-figures.md)
 PARALLEL_FROM = 4
 
 
 def _layout(fig: Figure) -> None:
     """Fixed margins in inches (room for the title, the y tick labels and the x label), panels stacked:
-    the same layout ``tight_layout`` finds for these figures, without its extra draw (0.4 s of a run's figures)."""
+    the same layout ``tight_layout`` finds for these figures, without its extra draw (a noticeable share of a run's
+    figures' time: docs/decisions/2026-12-22-figure-layout.md)."""
     w, h = fig.get_size_inches()
     fig.subplots_adjust(left=0.95 / w, right=1 - 0.2 / w, bottom=0.55 / h, top=1 - 0.5 / h, hspace=0.22)
 
