@@ -17,10 +17,10 @@ from drcc_torch.sim.experiment import Experiment
 from drcc_torch.sim.field import ClosedLoop
 from drcc_torch.sim.rollout import Rollout, SimSettings, simulate
 from drcc_torch.sim.state import RunState
-from drcc_torch.workflow.api import LoadedRun, compose, load_run
+from drcc_torch.workflow.api import LoadedRun, compose, load_run, train
 
 __all__ = [
-    "compose", "load_run", "LoadedRun", "Experiment", "Rollout", "ConfigError", "ClosedLoop", "RunState",
+    "compose", "train", "load_run", "LoadedRun", "Experiment", "Rollout", "ConfigError", "ClosedLoop", "RunState",
     "SimSettings", "simulate", "System", "Leader", "Topology", "Uncertainty", "Excitation", "Cost", "Critic",
     "QuadraticCritic", "PolynomialCritic", "MLPCritic", "LearningLaw", "Frozen",
 ]

@@ -23,7 +23,8 @@ from drcc_torch.errors import ConfigError
 from drcc_torch.workflow import io as run_io
 from drcc_torch.workflow.io import RunFolderError, read_checkpoint, read_status
 from drcc_torch.workflow.cli import evaluate_main
-from drcc_torch.workflow.train import Interrupted, run_training
+from drcc_torch.workflow.lifecycle import Interrupted
+from drcc_torch.workflow.train import run_training
 
 RUN = ["logger=none", "sim.t_final=4", "checkpoint.every=0.5"]
 
@@ -116,6 +117,22 @@ def test_sigterm_then_resume_equals_the_uninterrupted_run(tmp_path, uninterrupte
     status = read_status(first)
     assert status["status"] == "interrupted" and "SIGTERM" in status["reason"] and after <= status["t"] < 4.0
     run_training(make_cfg([*RUN, f"resume={first}"]), resumed)
+    _same_run(uninterrupted, resumed)
+
+
+def test_the_python_api_runs_the_same_lifecycle(tmp_path, uninterrupted):
+    """``drcc_torch.train``: periodic checkpoints, SIGTERM, and ``resume=`` (with the folder's own overrides
+    first, as the command line) as a run of ``scripts/train.py``."""
+    first, resumed = tmp_path / "first", tmp_path / "resumed"
+    watcher = _signal_when(first, signal.SIGTERM, 2.0)
+    with pytest.raises(Interrupted) as stop:
+        drcc_torch.train(RUN, first)
+    watcher.join()
+    assert stop.value.exit_code == 143
+    status = read_status(first)
+    assert status["status"] == "interrupted" and "SIGTERM" in status["reason"] and 2.0 <= status["t"] < 4.0
+    drcc_torch.train(["sim.t_final=4", f"resume={first}"], resumed)  # logger, checkpoint.every: the folder's
+    assert read_status(resumed)["status"] == "complete"
     _same_run(uninterrupted, resumed)
 
 

@@ -1,9 +1,11 @@
-"""The Python API (DESIGN §6): ``compose`` an experiment from the package's configs, ``load_run`` a result.
+"""The Python API (DESIGN §6): ``compose`` an experiment from the package's configs, ``train`` into a run folder,
+``load_run`` a result.
 
     import drcc_torch
     exp = drcc_torch.compose(["experiment=vl2010", "sim.t_final=40"])
-    rollout = exp.run()                       # the same run as `python scripts/train.py ...`
-    run = drcc_torch.load_run("outputs/2026-12-14/12-00-00")
+    rollout = exp.run()                       # the same run as `python scripts/train.py ...`, in memory
+    drcc_torch.train(["experiment=vl2010"], "runs/vl")   # and with its folder: results, checkpoint, figures
+    run = drcc_torch.load_run("outputs/DATE/TIME")
     run.value(E, agent=0)                     # the learned V̂_1 at errors E (..., n)
 """
 
@@ -26,7 +28,7 @@ from drcc_torch.workflow.io import read_checkpoint, read_results, upgrade_config
 from drcc_torch.workflow.trust import check_targets, folder_overrides
 from drcc_torch.models.layout import public_call
 
-__all__ = ["compose", "compose_config", "config_dir", "load_run", "LoadedRun", "run_overrides"]
+__all__ = ["compose", "compose_config", "config_dir", "train", "load_run", "LoadedRun", "run_overrides"]
 
 
 def _packaged_conf() -> Path:
@@ -67,6 +69,19 @@ def compose(overrides: list[str] | None = None, extra_config_dirs: list[str] | N
     cfg = compose_config(overrides, extra_config_dirs)
     apply_runtime(cfg)
     return build_experiment(cfg)
+
+
+def train(overrides: list[str] | None, out_dir: str | Path, extra_config_dirs: list[str] | None = None) -> dict:
+    """``scripts/train.py`` with ``overrides`` into the folder ``out_dir``, in this process: the same run, files,
+    figures, TensorBoard events and table, through the same lifecycle (:mod:`~drcc_torch.workflow.lifecycle`:
+    periodic checkpoints, SIGINT/SIGTERM, ``resume=``). Returns ``{"rollout", "paths", "experiment"}``."""
+    from drcc_torch.workflow.train import run_training  # the run's files and figures: only where a folder is written
+
+    overrides = list(overrides or [])
+    resume = [o.split("=", 1)[1] for o in overrides if o.startswith("resume=")]
+    if resume and resume[-1] not in ("", "null", "auto"):  # as the command line: the folder's overrides, then these
+        overrides = run_overrides(resume[-1])[0] + overrides
+    return run_training(compose_config(overrides, extra_config_dirs), Path(out_dir), overrides)
 
 
 def run_overrides(run_dir: str | Path) -> tuple[list[str], list[str]]:

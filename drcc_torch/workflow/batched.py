@@ -32,7 +32,6 @@ import functools
 import json
 import logging
 import os
-import signal
 import sys
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -53,13 +52,11 @@ from drcc_torch.sim.experiment import Experiment
 from drcc_torch.sim.field import TILED
 from drcc_torch.sim.state import joint_public, take
 from drcc_torch.workflow.config import apply_runtime, build_experiment, read_settings
-from drcc_torch.workflow.io import write_run, write_status
+from drcc_torch.workflow.io import write_status
 from drcc_torch.workflow.progress import ProgressBar
 from drcc_torch.workflow.summary import GROUPS
-from drcc_torch.workflow.train import (
-    Interrupted, StopSignals, checkpoint_control, claim_folder, critic_basis, describe, finish_run, mark_status, plot_units,
-    run_logger,
-)
+from drcc_torch.workflow.lifecycle import Interrupted, Share, claim_folder, failures_marked, mark_status, run_shares
+from drcc_torch.workflow.train import critic_basis, describe, finish_run, plot_units, run_logger
 
 __all__ = ["BatchedLauncher", "PER_ELEMENT", "CAPTURED", "group_key", "per_element_keys", "merge", "NotMergeable"]
 
@@ -354,73 +351,41 @@ class BatchedLauncher(Launcher):
     def _run_group(self, jobs: list[_Job], batch: Experiment) -> dict[int, JobReturn]:
         settings = batch.settings
         t_final = settings.num_steps * settings.dt
-        slices, start = [], 0
-        loggers = []
-        refused: dict[int, JobReturn] = {}
+        shares: list[Share] = []
+        returns: dict[int, JobReturn] = {}
+        start = 0
         for job in jobs:
-            slices.append(slice(start, start + job.experiment.batch_size))
-            start += job.experiment.batch_size
+            rows = slice(start, start + job.experiment.batch_size)
+            start = rows.stop
             try:
                 claim_folder(job.out_dir, read_settings(job.task).top.overwrite)
             except ConfigError:  # a folder that holds a run: refused as a separate run refuses it (its elements
-                refused[job.index] = self._run_alone(job)  # still run with the group, and are not written)
-                loggers.append(None)
+                returns[job.index] = self._run_alone(job)  # still run with the group, and are not written)
                 continue
             write_status(job.out_dir, "running", t_final=t_final)
             _save_hydra_files(job)
             HydraConfig.instance().set_config(job.config)
-            loggers.append(run_logger(job.task, job.out_dir, job.experiment))
-        top = read_settings(jobs[0].task).top
-        bar = ProgressBar(t_final, enabled=top.progress, lines=True, label=f"{len(jobs)} jobs batched (B = {batch.batch_size})")
-
-        def on_log(k: int, t: float, y: tuple, s) -> None:
-            bar(k, t, y, s)
-            for logger, part in zip(loggers, slices):
-                if logger is not None:
-                    logger(k, t, *take((y, s), part))
-
-        def write_shares(rollout, status: str, reason: str) -> None:
-            for job, part, logger in zip(jobs, slices, loggers):
-                if logger is not None:
-                    write_run(job.out_dir, job.experiment, rollout.select(part), status=status, reason=reason)
-
+            shares.append(Share(job.out_dir, job.experiment, rows, run_logger(job.task, job.out_dir, job.experiment)))
+        first = read_settings(jobs[0].task)
+        bar = ProgressBar(t_final, enabled=first.top.progress, lines=True, label=f"{len(jobs)} jobs batched (B = {batch.batch_size})")
         doubled = " (twice that with the frozen ablation)" if settings.frozen_ablation and batch.field.learning.learns else ""
         log.info(f"\t{len(jobs)} jobs as one run of {batch.batch_size} elements{doubled}")
-        stopped = None
         try:
-            with StopSignals() as signals:
-                rollout = batch.run(on_log=on_log, control=checkpoint_control(signals, read_settings(jobs[0].task).checkpoint.every),
-                                    on_snapshot=lambda partial: write_shares(partial, "running", "periodic checkpoint (batched group)"))
-                if rollout.stats["stopped"]:
-                    name, t = signal.Signals(signals.received).name, float(rollout.t[-1])
-                    write_shares(rollout, "interrupted", f"{name} at t = {t:g} s of {t_final:g} (in a batched group)")
-                    stopped = (signals.received, name, signals.chained())
-                    print(f"interrupted by {name} at t = {t:g} s of {t_final:g}; every job's folder checkpointed\n"
-                          "continue a job with: drcc-train resume=ITS_FOLDER", file=sys.stderr)
-        except BaseException as exc:
-            status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
-            for job, logger in zip(jobs, loggers):
-                if logger is not None:
-                    mark_status(job.out_dir, status, f"{type(exc).__name__}: {exc} (in a batched group)", t_final)
-            raise
-        finally:
-            bar.close()
-        if stopped is not None:  # as a separate run stops: the launcher's own handler (a requeue), then the exit code
-            for logger in loggers:
-                if logger is not None:
-                    logger.close()
-            signum, name, chained = stopped
-            if chained is not None:
-                chained(signum, None)
-            sys.exit(Interrupted(signum, name).exit_code)
-        returns = dict(refused)
-        written = [(job, rollout.select(part), logger) for job, part, logger in zip(jobs, slices, loggers) if logger is not None]
-        trajectories = [{k: v.cpu().numpy() for k, v in share.trajectory().items()} for _, share, _ in written]
+            with failures_marked([share.out_dir for share in shares], t_final, " (in a batched group)"):
+                rollout = run_shares(batch, shares, first.checkpoint.every, bar, where=" (in a batched group)")
+        except Interrupted as stop:  # as a separate run stops: every folder checkpointed, then the exit code
+            sys.exit(stop.exit_code)
+        written = {share.out_dir: (share, rollout.select(share.rows)) for share in shares}
+        trajectories = [{k: v.cpu().numpy() for k, v in part.trajectory().items()} for _, part in written.values()]
         basis, units = critic_basis(jobs[0].experiment), plot_units(jobs[0].experiment)
         from drcc_torch.workflow.plots import draw_runs  # matplotlib once the group has run
 
-        for (job, share, logger), images in zip(written, draw_runs(trajectories, basis, units)):
-            returns[job.index] = self._run_job(job, functools.partial(_write, (job.experiment, share, logger, images)))
+        drawn = dict(zip(written, draw_runs(trajectories, basis, units)))
+        for job in jobs:
+            if job.index not in returns:
+                share, part = written[job.out_dir]
+                payload = (job.experiment, part, share.logger, drawn[job.out_dir])
+                returns[job.index] = self._run_job(job, functools.partial(_write, payload))
         return returns
 
 

@@ -28,11 +28,12 @@ from omegaconf import DictConfig, OmegaConf
 
 from drcc_torch.errors import ConfigError
 from drcc_torch.workflow.api import compose_config, config_dir, run_overrides
-from drcc_torch.workflow.config import apply_runtime, build_experiment, read_settings
+from drcc_torch.workflow.config import apply_runtime, build_experiment
 from drcc_torch.workflow.groups import format_groups, group_rows, write_groups_csv
 from drcc_torch.workflow.io import read_checkpoint, write_json, write_status
 from drcc_torch.workflow.summary import collect, format_table, keys_without_effect, no_effect_warning, problems, write_csv
-from drcc_torch.workflow.train import Interrupted, fail, frozen_rollout, run_training
+from drcc_torch.workflow.lifecycle import Interrupted
+from drcc_torch.workflow.train import fail, frozen_rollout, run_training
 from drcc_torch.workflow.trust import check_targets, command_trust, config_diff
 from hydra_plugins.drcc_torch_launcher.batched_launcher import BatchedLauncher
 

@@ -101,6 +101,8 @@ class ProgressBar:
         self._drawn = True
 
     def close(self) -> None:
+        """Ends the bar's line (once: a second call writes nothing)."""
         if self.enabled and self._drawn:
             self.stream.write("\n")
             self.stream.flush()
+            self._drawn = False

@@ -3,11 +3,7 @@
 from __future__ import annotations
 
 import logging
-import os
-import signal
 import sys
-import threading
-from collections.abc import Callable
 from pathlib import Path
 
 import torch
@@ -22,6 +18,7 @@ from drcc_torch.workflow.io import (
     RunFolderError, read_checkpoint, read_status, read_trajectory, run_state_from_checkpoint, upgrade_config,
     write_atomic, write_run, write_status,
 )
+from drcc_torch.workflow.lifecycle import Share, claim_folder, failures_marked, run_shares
 from drcc_torch.workflow.trust import check_targets, config_diff
 from drcc_torch.workflow.progress import ProgressBar
 from drcc_torch.workflow.report import summary_table
@@ -29,8 +26,8 @@ from drcc_torch.workflow.summary import HIDDEN
 from drcc_torch.sim.rollout import Rollout
 from drcc_torch.sim.state import RunState, take
 
-__all__ = ["run_training", "finish_run", "critic_basis", "plot_units", "claim_folder", "run_logger", "mark_status", "describe", "fail", "final_metrics",
-           "parse_overrides", "Interrupted", "RESUMABLE_KEYS", "StopSignals", "checkpoint_control", "divergence_warning"]
+__all__ = ["run_training", "finish_run", "critic_basis", "plot_units", "run_logger", "describe", "fail", "final_metrics",
+           "parse_overrides", "RESUMABLE_KEYS", "divergence_warning"]
 
 log = logging.getLogger("drcc_torch.train")
 
@@ -44,75 +41,6 @@ def fail(error: ConfigError) -> None:
     kind = "" if isinstance(error, RunFolderError) else "invalid config: "
     print(f"error: {kind}{error}", file=sys.stderr)
     sys.exit(2)
-
-
-class Interrupted(Exception):
-    """A run stopped by a signal after writing its checkpoint; ``exit_code`` is ``128 + signal``."""
-
-    def __init__(self, signum: int, message: str) -> None:
-        super().__init__(message)
-        self.signum = signum
-        self.exit_code = 128 + signum
-
-
-class StopSignals:
-    """SIGINT and SIGTERM (and SIGUSR2 where a launcher such as submitit handles it) set a flag that the
-    run reads at its next recorded step; the previous handlers come back on exit."""
-
-    NAMES = ("SIGINT", "SIGTERM", "SIGUSR2")
-
-    def __init__(self) -> None:
-        self.received: int | None = None
-        self.previous: dict[int, object] = {}
-
-    def __enter__(self) -> "StopSignals":
-        if threading_main():
-            for name in self.NAMES:
-                sig = getattr(signal, name, None)
-                if sig is None:
-                    continue
-                prev = signal.getsignal(sig)
-                if name == "SIGUSR2" and not callable(prev):
-                    continue  # only where someone (submitit) listens for it
-                self.previous[sig] = prev
-                signal.signal(sig, self._handle)
-        return self
-
-    def _handle(self, signum: int, frame: object) -> None:
-        if self.received is not None and signum == signal.SIGINT:
-            raise KeyboardInterrupt  # a second Ctrl-C: stop now
-        self.received = signum
-
-    def chained(self) -> object | None:
-        """The handler the received signal had before the run (submitit's requeue), if it is a function."""
-        prev = self.previous.get(self.received) if self.received is not None else None
-        return prev if callable(prev) and prev not in (signal.default_int_handler,) else None
-
-    def __exit__(self, *exc: object) -> None:
-        for sig, prev in self.previous.items():
-            signal.signal(sig, prev)
-
-
-def checkpoint_control(signals: StopSignals, every: float | None) -> Callable[[int, float], str | None]:
-    """A run's ``control`` (:func:`~drcc_torch.sim.rollout.simulate`): ``stop`` once a signal came, ``snapshot``
-    every ``every`` simulated seconds (``None``: never)."""
-    due = [every] if every else None
-
-    def control(k: int, t: float) -> str | None:
-        if signals.received is not None:
-            return "stop"
-        if due is not None and t >= due[0] - 1e-9:
-            while due[0] <= t + 1e-9:
-                due[0] += every
-            return "snapshot"
-        return None
-
-    return control
-
-
-def threading_main() -> bool:
-    """Signal handlers can be set from the main thread only."""
-    return threading.current_thread() is threading.main_thread()
 
 
 def parse_overrides(overrides: list[str]) -> dict[str, object]:
@@ -227,22 +155,6 @@ def _in_both(a: dict, b: dict, key: str) -> bool:
     return True
 
 
-def claim_folder(out_dir: Path, overwrite: bool) -> None:
-    """Refuses a folder that holds a run (``status.json``, ``results.json`` or ``checkpoint.pt``) unless
-    ``overwrite``; creates ``status.json`` exclusively, so two runs started into one folder cannot both own it."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    held = [f for f in ("status.json", "results.json", "checkpoint.pt") if (out_dir / f).exists()]
-    refusal = ConfigError("hydra.run.dir", f"{out_dir} already holds a run ({held[0] if held else 'status.json'}); "
-                                           "choose another folder or pass overwrite=true")
-    if held and not overwrite:
-        raise refusal
-    if not held:
-        try:
-            os.close(os.open(out_dir / "status.json", os.O_CREAT | os.O_EXCL | os.O_WRONLY))
-        except FileExistsError:
-            raise refusal from None
-
-
 def describe(experiment: Experiment, out_dir: Path, resume: str | None) -> str:
     """One line saying what this run is: components, sizes, horizon, where it writes."""
     f, st = experiment.field, experiment.settings
@@ -259,8 +171,9 @@ def describe(experiment: Experiment, out_dir: Path, resume: str | None) -> str:
 
 
 def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = None) -> dict:
-    """Builds the experiment of ``cfg``, runs it (or continues ``resume``), writes DESIGN §6's files to
-    ``out_dir``, logs to TensorBoard and prints the table."""
+    """Builds the experiment of ``cfg``, runs it (or continues ``resume``) through the run's lifecycle
+    (:mod:`~drcc_torch.workflow.lifecycle`), writes DESIGN §6's files to ``out_dir``, logs to TensorBoard and
+    prints the table."""
     settings_ = read_settings(cfg)
     top, every, overwrite = settings_.top, settings_.checkpoint.every, settings_.top.overwrite
     apply_runtime(cfg)
@@ -278,50 +191,16 @@ def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = N
     log.info(describe(experiment, out_dir, resume))  # Hydra's job logging: the console and train.log
     settings = experiment.settings
     t_final = settings.num_steps * settings.dt
-    write_status(out_dir, "running", t=None if start is None else start.step * settings.dt, t_final=t_final)
-    try:
-        logger = run_logger(cfg, out_dir, experiment)
+    t_start = 0.0 if start is None else start.step * settings.dt
+    write_status(out_dir, "running", t=None if start is None else t_start, t_final=t_final)
+    with failures_marked([out_dir], t_final):
+        share = Share(out_dir, experiment, slice(0, experiment.batch_size), run_logger(cfg, out_dir, experiment), previous)
         lines, label = None, ""  # a multirun's jobs log lines, labelled (joblib runs them side by side)
         if HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN:
             lines, label = True, " ".join(overrides or [])
-        bar = ProgressBar(t_final, enabled=top.progress, lines=lines, label=label,
-                          start=0.0 if start is None else start.step * settings.dt)
-
-        def on_log(k: int, t: float, y: tuple, s) -> None:
-            bar(k, t, y, s)
-            logger(k, t, y, s)
-
-        def snapshot(partial: Rollout) -> None:
-            write_run(out_dir, experiment, partial, previous=previous, status="running", reason="periodic checkpoint")
-
-        with StopSignals() as signals:
-            control = checkpoint_control(signals, every)
-            rollout = experiment.run(on_log=on_log, start=start, history=history, control=control, on_snapshot=snapshot)
-            bar.close()
-            if rollout.stats["stopped"]:
-                name = signal.Signals(signals.received).name
-                t = float(rollout.t[-1])
-                write_run(out_dir, experiment, rollout, previous=previous, status="interrupted",
-                          reason=f"{name} at t = {t:g} s of {t_final:g}")
-                logger.close()
-                print(f"interrupted by {name} at t = {t:g} s of {t_final:g}; checkpoint in {out_dir}\n"
-                      f"continue with: drcc-train resume={out_dir}", file=sys.stderr)
-                stopped = (signals.received, name, signals.chained())
-            else:
-                stopped = None
-        if stopped is None:
-            paths = finish_run(cfg, out_dir, experiment, rollout, logger, overrides, previous)
-    except KeyboardInterrupt:  # a second Ctrl-C: no checkpoint at the stop (a periodic one may remain)
-        mark_status(out_dir, "interrupted", "SIGINT twice: stopped at once", t_final)
-        raise
-    except BaseException as exc:
-        mark_status(out_dir, "failed", f"{type(exc).__name__}: {exc}", t_final)
-        raise
-    if stopped is not None:  # the folder says interrupted: what follows (a launcher's requeue) leaves it so
-        signum, name, chained = stopped
-        if chained is not None:  # a launcher's own handler: submitit requeues the job (and exits)
-            chained(signum, None)
-        raise Interrupted(signum, f"interrupted by {name}")
+        bar = ProgressBar(t_final, enabled=top.progress, lines=lines, label=label, start=t_start)
+        rollout = run_shares(experiment, [share], every, bar, start=start, history=history)
+        paths = finish_run(cfg, out_dir, experiment, rollout, share.logger, overrides, previous)
     return {"rollout": rollout, "paths": paths, "experiment": experiment}
 
 
@@ -339,14 +218,6 @@ def finish_run(
     s = rollout.stats
     print(f"{s['steps']} steps in {s['wall_time_s']:.2f} s; results in {out_dir}")
     return paths
-
-
-def mark_status(out_dir: Path, status: str, reason: str, t_final: float) -> None:
-    """``status.json`` after a failure, as far as the disk still allows."""
-    try:
-        write_status(out_dir, status, reason=reason[:500], t_final=t_final)
-    except OSError:
-        pass
 
 
 def _report(cfg: DictConfig, out_dir: Path, experiment: Experiment, rollout: Rollout, logger, overrides: list[str] | None,

@@ -1,0 +1,214 @@
+"""The life of a run around its loop, written once for a single run, a batched group of jobs and the Python
+API: claim the folder, say ``running``, feed the loggers and the progress bar, bring every folder up to date
+every ``checkpoint.every`` simulated seconds, stop at the next recorded step on SIGINT or SIGTERM with every
+folder checkpointed ``interrupted``, and mark every folder ``failed`` (or ``interrupted``) when anything breaks.
+
+A run writes into one or more folders (:class:`Share`: a single run has one, a batched group one per job), each
+holding its rows of the batch. What a run does once it reached its end (files, figures, table) is
+:func:`~drcc_torch.workflow.train.finish_run`, called by the caller for each folder.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+from drcc_torch.errors import ConfigError
+from drcc_torch.sim.experiment import Experiment
+from drcc_torch.sim.rollout import Rollout
+from drcc_torch.sim.state import RunState, take
+from drcc_torch.workflow.io import write_run, write_status
+from drcc_torch.workflow.progress import ProgressBar
+
+__all__ = ["Share", "run_shares", "claim_folder", "failures_marked", "mark_status", "Interrupted", "StopSignals",
+           "checkpoint_control"]
+
+
+class Interrupted(Exception):
+    """A run stopped by a signal after writing its checkpoint; ``exit_code`` is ``128 + signal``; ``chained``: the
+    handler the signal had before the run, where it was a function (a launcher's requeue, submitit's)."""
+
+    def __init__(self, signum: int, message: str, chained: Callable | None = None) -> None:
+        super().__init__(message)
+        self.signum = signum
+        self.exit_code = 128 + signum
+        self.chained = chained
+
+    def hand_over(self) -> None:
+        """Calls the handler the signal had before the run (which may requeue the job and exit)."""
+        if self.chained is not None:
+            self.chained(self.signum, None)
+
+
+def _main_thread() -> bool:
+    """Signal handlers can be set from the main thread only."""
+    return threading.current_thread() is threading.main_thread()
+
+
+class StopSignals:
+    """SIGINT and SIGTERM (and SIGUSR2 where a launcher such as submitit handles it) set a flag that the
+    run reads at its next recorded step; the previous handlers come back on exit."""
+
+    NAMES = ("SIGINT", "SIGTERM", "SIGUSR2")
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+        self.previous: dict[int, object] = {}
+
+    def __enter__(self) -> "StopSignals":
+        if _main_thread():
+            for name in self.NAMES:
+                sig = getattr(signal, name, None)
+                if sig is None:
+                    continue
+                prev = signal.getsignal(sig)
+                if name == "SIGUSR2" and not callable(prev):
+                    continue  # only where someone (submitit) listens for it
+                self.previous[sig] = prev
+                signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum: int, frame: object) -> None:
+        if self.received is not None and signum == signal.SIGINT:
+            raise KeyboardInterrupt  # a second Ctrl-C: stop now
+        self.received = signum
+
+    def chained(self) -> object | None:
+        """The handler the received signal had before the run (submitit's requeue), if it is a function."""
+        prev = self.previous.get(self.received) if self.received is not None else None
+        return prev if callable(prev) and prev not in (signal.default_int_handler,) else None
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, prev in self.previous.items():
+            signal.signal(sig, prev)
+
+
+def checkpoint_control(signals: StopSignals, every: float | None) -> Callable[[int, float], str | None]:
+    """A run's ``control`` (:func:`~drcc_torch.sim.rollout.simulate`): ``stop`` once a signal came, ``snapshot``
+    every ``every`` simulated seconds (``None``: never)."""
+    due = [every] if every else None
+
+    def control(k: int, t: float) -> str | None:
+        if signals.received is not None:
+            return "stop"
+        if due is not None and t >= due[0] - 1e-9:
+            while due[0] <= t + 1e-9:
+                due[0] += every
+            return "snapshot"
+        return None
+
+    return control
+
+
+def claim_folder(out_dir: Path, overwrite: bool) -> None:
+    """Refuses a folder that holds a run (``status.json``, ``results.json`` or ``checkpoint.pt``) unless
+    ``overwrite``; creates ``status.json`` exclusively, so two runs started into one folder cannot both own it."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    held = [f for f in ("status.json", "results.json", "checkpoint.pt") if (out_dir / f).exists()]
+    refusal = ConfigError("hydra.run.dir", f"{out_dir} already holds a run ({held[0] if held else 'status.json'}); "
+                                           "choose another folder or pass overwrite=true")
+    if held and not overwrite:
+        raise refusal
+    if not held:
+        try:
+            os.close(os.open(out_dir / "status.json", os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+        except FileExistsError:
+            raise refusal from None
+
+
+def mark_status(out_dir: Path, status: str, reason: str, t_final: float) -> None:
+    """``status.json`` after a failure, as far as the disk still allows."""
+    try:
+        write_status(out_dir, status, reason=reason[:500], t_final=t_final)
+    except OSError:
+        pass
+
+
+@contextmanager
+def failures_marked(out_dirs: Sequence[Path], t_final: float, where: str = "") -> Iterator[None]:
+    """Marks every folder ``failed`` (a second Ctrl-C: ``interrupted``, a periodic checkpoint may remain) when the
+    body raises, naming the error (``where``: appended, e.g. `` (in a batched group)``); re-raises. A run that was
+    :class:`Interrupted` has said so in its folders: the signal goes on to the handler it had before the run (a
+    launcher's requeue, which may exit: the folders stay ``interrupted``), then the exception."""
+    try:
+        yield
+    except Interrupted as stop:
+        stop.hand_over()
+        raise
+    except KeyboardInterrupt:
+        for out_dir in out_dirs:
+            mark_status(out_dir, "interrupted", f"SIGINT twice: stopped at once{where}", t_final)
+        raise
+    except BaseException as exc:
+        for out_dir in out_dirs:
+            mark_status(out_dir, "failed", f"{type(exc).__name__}: {exc}{where}", t_final)
+        raise
+
+
+@dataclass
+class Share:
+    """One folder's part of a run: its rows of the batch, the experiment it is written as, its logger
+    (:class:`~drcc_torch.workflow.loggers.Logger`) and the trajectory it continues (``resume=``; ``None``: none)."""
+
+    out_dir: Path
+    experiment: Experiment
+    rows: slice
+    logger: object
+    previous: dict | None = None
+
+
+def run_shares(
+    experiment: Experiment, shares: Sequence[Share], every: float | None, progress: ProgressBar,
+    start: RunState | None = None, history: dict | None = None, where: str = "",
+) -> Rollout:
+    """Runs ``experiment`` (the shares' rows side by side) from ``start`` (``None``: its initial state): each
+    share's logger fed at every recorded point, every folder written (``running``) every ``every`` simulated
+    seconds, and on SIGINT or SIGTERM every folder written ``interrupted`` at the next recorded point, then the
+    :class:`Interrupted` (run it inside :func:`failures_marked`, which hands the signal over). The caller finishes each
+    folder from the rollout returned (``rollout.select(share.rows)``); ``where`` is added to the folders' reasons."""
+    settings = experiment.settings
+    t_final = settings.num_steps * settings.dt
+    whole = len(shares) == 1 and shares[0].rows == slice(0, experiment.batch_size)
+
+    def on_log(k: int, t: float, y: tuple, s) -> None:
+        progress(k, t, y, s)
+        for share in shares:
+            if whole:
+                share.logger(k, t, y, s)
+            else:
+                share.logger(k, t, *take((y, s), share.rows))
+
+    def write_all(rollout: Rollout, status: str, reason: str) -> None:
+        for share in shares:
+            part = rollout if whole else rollout.select(share.rows)
+            write_run(share.out_dir, share.experiment, part, previous=share.previous, status=status, reason=reason)
+
+    stopped = None
+    try:
+        with StopSignals() as signals:
+            rollout = experiment.run(on_log=on_log, start=start, history=history, control=checkpoint_control(signals, every),
+                                     on_snapshot=lambda partial: write_all(partial, "running", f"periodic checkpoint{where}"))
+            progress.close()
+            if rollout.stats["stopped"]:
+                name, t = signal.Signals(signals.received).name, float(rollout.t[-1])
+                write_all(rollout, "interrupted", f"{name} at t = {t:g} s of {t_final:g}{where}")
+                for share in shares:
+                    share.logger.close()
+                if len(shares) == 1:
+                    said = f"checkpoint in {shares[0].out_dir}\ncontinue with: drcc-train resume={shares[0].out_dir}"
+                else:
+                    said = "every job's folder checkpointed\ncontinue a job with: drcc-train resume=ITS_FOLDER"
+                print(f"interrupted by {name} at t = {t:g} s of {t_final:g}; {said}", file=sys.stderr)
+                stopped = (signals.received, name, signals.chained())
+    finally:
+        progress.close()
+    if stopped is not None:  # the folders say interrupted; :func:`failures_marked` hands the signal over
+        signum, name, chained = stopped
+        raise Interrupted(signum, f"interrupted by {name}", chained)
+    return rollout
