@@ -181,7 +181,7 @@ def folder_overrides(overrides: object, source: str) -> list[str]:
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
     if not isinstance(overrides, list) or not all(isinstance(o, str) for o in overrides):
-        raise ConfigError(source, f"not a list of overrides; refused")
+        raise ConfigError(source, "not a list of overrides; refused")
     parser = OverridesParser.create()
     kept = []
     for text in overrides:
