@@ -47,13 +47,17 @@ def _row(label: str, rollout: Rollout, idx: slice | None = None) -> str:
 
 # Sec. IV's converged weights, read in the basis order [E1², E1E2, E2²] that makes them positive definite
 # (DESIGN §7.1) and reordered to ours, [E1², E2², E1E2].
-REPORTED = torch.tensor([[27.32, 67.09, 5.73], [48.94, 55.55, 48.54], [16.40, 64.21, 47.03]], dtype=torch.float64)
+REPORTED = torch.tensor(
+    [[27.32, 67.09, 5.73], [48.94, 55.55, 48.54], [16.40, 64.21, 47.03]], dtype=torch.float64
+)
 
 
 def weight_scale_table(states: int, alpha: float, scales: list[float]) -> list[str]:
     inits = [torch.full_like(REPORTED, s) for s in scales] + [REPORTED]
     labels = [f"{s:g}" for s in scales] + ["reported W1–W3"]
-    exp = _experiment([f"batch.size={states * len(inits)}", "init.state=[-1.0,1.0]", f"learning.alpha={alpha}"])
+    exp = _experiment(
+        [f"batch.size={states * len(inits)}", "init.state=[-1.0,1.0]", f"learning.alpha={alpha}"]
+    )
     r = exp.replace(params_init=torch.cat([w.expand(states, -1, -1) for w in inits])).run()
     return [_row(label, r, slice(i * states, (i + 1) * states)) for i, label in enumerate(labels)]
 
@@ -98,15 +102,27 @@ def main(argv: list[str] | None = None) -> None:
         "",
     ]
     for alpha in (0.3, 1.0, 3.0):
-        lines += [f"## Initial weights `init.weights = w·[1, 1, 1]`, `learning.alpha = {alpha:g}`", ""]
+        lines += [
+            f"## Initial weights `init.weights = w·[1, 1, 1]`, `learning.alpha = {alpha:g}`",
+            "",
+        ]
         lines += ["| w | diverged | median | max |", "|---|---|---|---|"]
         lines += weight_scale_table(args.states, alpha, scales)
         lines.append("")
     lines += ["## Step size (defaults otherwise, the default initial state)", ""]
-    lines += ["| sim.dt | diverged | tracking error t ≥ 10 s | final weights, max difference to dt = 0.00125 |",
-              "|---|---|---|---|", *step_size_table(), ""]
-    lines += ["## Horizon (defaults otherwise)", "", "| sim.t_final | diverged | max error t ≥ 10 s | final weights of follower 1 |",
-              "|---|---|---|---|", *horizon_table()]
+    lines += [
+        "| sim.dt | diverged | tracking error t ≥ 10 s | final weights, max difference to dt = 0.00125 |",
+        "|---|---|---|---|",
+        *step_size_table(),
+        "",
+    ]
+    lines += [
+        "## Horizon (defaults otherwise)",
+        "",
+        "| sim.t_final | diverged | max error t ≥ 10 s | final weights of follower 1 |",
+        "|---|---|---|---|",
+        *horizon_table(),
+    ]
     lines += [
         "",
         f"Machine: {platform.processor() or platform.machine()}, torch {torch.__version__}, one thread; "

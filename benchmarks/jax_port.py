@@ -28,7 +28,9 @@ import numpy as np
 
 __all__ = ["available", "one_core", "JaxDRCC", "weight_gap", "runner", "both_cores"]
 
-ROOT = Path(__file__).resolve().parents[1]  # the checkout, from which ``-m benchmarks.jax_port`` is found
+ROOT = (
+    Path(__file__).resolve().parents[1]
+)  # the checkout, from which ``-m benchmarks.jax_port`` is found
 
 
 def available() -> bool:
@@ -97,9 +99,20 @@ class JaxDRCC:
         rate = jnp.stack((x[..., 1], drift2 + self.gain * u), -1)
         Ed = self.lc[:, None] * rate - self.A @ rate - self.c[:, None] * x0r
         pb2 = (x**2).sum(-1)
-        gam = 0.5 * self.gain**2 * self.lc**2 * pb2 + 0.5 * self.nn * ((self.gain**2 * pb2) @ self.A2.T)
-        e = self.Q * (E**2).sum(-1) + self.R * u**2 + (self.Rn * u**2) @ self.mask.T + dv1 * Ed[..., 0] + dv2 * Ed[..., 1] + gam
-        phi = jnp.stack((2 * e1 * Ed[..., 0], 2 * e2 * Ed[..., 1], e1 * Ed[..., 1] + e2 * Ed[..., 0]), -1)
+        gam = 0.5 * self.gain**2 * self.lc**2 * pb2 + 0.5 * self.nn * (
+            (self.gain**2 * pb2) @ self.A2.T
+        )
+        e = (
+            self.Q * (E**2).sum(-1)
+            + self.R * u**2
+            + (self.Rn * u**2) @ self.mask.T
+            + dv1 * Ed[..., 0]
+            + dv2 * Ed[..., 1]
+            + gam
+        )
+        phi = jnp.stack(
+            (2 * e1 * Ed[..., 0], 2 * e2 * Ed[..., 1], e1 * Ed[..., 1] + e2 * Ed[..., 0]), -1
+        )
         Wd = (-self.alpha * e / (1 + (phi**2).sum(-1)) ** 2)[..., None] * phi
         d = 5 * jnp.sin(x[..., 0]) * jnp.cos(x[..., 1])
         xd = jnp.stack((x[..., 1], drift2 + self.gain * (u + d)), -1)
@@ -117,13 +130,17 @@ class JaxDRCC:
                 k2 = self.field(t + dt / 2, x + dt / 2 * k1[0], W + dt / 2 * k1[1])
                 k3 = self.field(t + dt / 2, x + dt / 2 * k2[0], W + dt / 2 * k2[1])
                 k4 = self.field(t + dt, x + dt * k3[0], W + dt * k3[1])
-                return (x + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]),
-                        W + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]))
+                return (
+                    x + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]),
+                    W + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]),
+                )
 
             self._runs[key] = jax.jit(lambda x, W: jax.lax.fori_loop(0, steps, body, (x, W)))
         return self._runs[key]
 
-    def run(self, x: np.ndarray, W: np.ndarray, steps: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    def run(
+        self, x: np.ndarray, W: np.ndarray, steps: int, dt: float
+    ) -> tuple[np.ndarray, np.ndarray]:
         """``steps`` RK4 steps from ``t = 0`` (compiled at the first call for this step count); the final ``(x, W)``."""
         with one_core():
             out = self._compiled(steps, dt)(self.jnp.asarray(x), self.jnp.asarray(W))
@@ -135,15 +152,22 @@ def weight_gap(experiment) -> float:
     topology, s = experiment.field.topology, experiment.settings
     learned = experiment.run().final_params.cpu().numpy()
     model = JaxDRCC(topology.adjacency_np, topology.pinning_np)
-    _, W = model.run(experiment.x_init.cpu().numpy(), experiment.params_init.cpu().numpy(), s.num_steps, s.dt)
+    _, W = model.run(
+        experiment.x_init.cpu().numpy(), experiment.params_init.cpu().numpy(), s.num_steps, s.dt
+    )
     return float(np.abs(W - learned).max())
 
 
 def _case(experiment) -> dict[str, np.ndarray]:
     """What the port needs of a paper experiment: its graph, initial states and weights, and ``sim.dt``."""
     topology = experiment.field.topology
-    return {"adjacency": topology.adjacency_np, "pinning": topology.pinning_np, "x": experiment.x_init.cpu().numpy(),
-            "W": experiment.params_init.cpu().numpy(), "dt": np.float64(experiment.settings.dt)}
+    return {
+        "adjacency": topology.adjacency_np,
+        "pinning": topology.pinning_np,
+        "x": experiment.x_init.cpu().numpy(),
+        "W": experiment.params_init.cpu().numpy(),
+        "dt": np.float64(experiment.settings.dt),
+    }
 
 
 def _run_of(case, steps: int) -> Callable[[], object]:
@@ -167,7 +191,9 @@ def both_cores(experiment, steps: int, repeats: int = 3) -> tuple[float, float]:
         path = os.path.join(tmp, "case.npz")
         np.savez(path, **_case(experiment))
         cmd = [sys.executable, "-m", "benchmarks.jax_port", path, str(steps), str(repeats)]
-        proc = subprocess.run(cmd, capture_output=True, text=True, check=False, cwd=ROOT)  # benchmarks/ is found from the checkout
+        proc = subprocess.run(
+            cmd, capture_output=True, text=True, check=False, cwd=ROOT
+        )  # benchmarks/ is found from the checkout
     if proc.returncode != 0:
         raise RuntimeError(f"the JAX port on both cores failed:\n{proc.stderr[-2000:]}")
     median, first = json.loads(proc.stdout.strip().splitlines()[-1])

@@ -44,22 +44,39 @@ class Bench:
         overrides say ``sim.compile=true``, every eager step from Python (``sim.trace=false``; the time-to-result
         section times the traced replay as well), this process's
         thread count (``compose`` would reset it to the config's), the benchmark's device."""
-        return drcc_torch.compose(["logger=none", "progress=false", "ablation.frozen=false", "sim.compile=false", "sim.trace=false",
-                                   f"torch_threads={torch.get_num_threads()}",
-                                   f"device={self.device}", *overrides])
+        return drcc_torch.compose(
+            [
+                "logger=none",
+                "progress=false",
+                "ablation.frozen=false",
+                "sim.compile=false",
+                "sim.trace=false",
+                f"torch_threads={torch.get_num_threads()}",
+                f"device={self.device}",
+                *overrides,
+            ]
+        )
 
     def paper(self, batch: int, compiled: bool = False, dt: float = 0.005) -> Experiment:
         """The paper scenario from ``batch`` random initial states in [-1, 1]²."""
-        return self.compose(f"batch.size={batch}", "init.state=[-1,1]", f"sim.dt={dt}",
-                            f"sim.compile={'true' if compiled else 'false'}")
+        return self.compose(
+            f"batch.size={batch}",
+            "init.state=[-1,1]",
+            f"sim.dt={dt}",
+            f"sim.compile={'true' if compiled else 'false'}",
+        )
 
     def on_graph(self, topology: Topology, sparse: bool) -> Experiment:
         """The paper scenario (B = 1) on another graph, from random states and initial weights 10."""
         N = topology.num_agents
         gen = torch.Generator().manual_seed(0)
         x_init = torch.rand(1, N, 2, generator=gen, dtype=torch.float64) * 2 - 1
-        params_init = torch.full((1, N, 3), 10.0, dtype=torch.float64)  # keeps large in-degrees stable at dt = 0.005
-        return self.paper(1).replace(topology=topology, sparse=sparse, x_init=x_init, params_init=params_init)
+        params_init = torch.full(
+            (1, N, 3), 10.0, dtype=torch.float64
+        )  # keeps large in-degrees stable at dt = 0.005
+        return self.paper(1).replace(
+            topology=topology, sparse=sparse, x_init=x_init, params_init=params_init
+        )
 
     def timed(self, fn: Callable[[], object]) -> float:
         """Wall time of ``fn()``, the device's queue drained."""
@@ -83,7 +100,9 @@ def with_steps(experiment: Experiment, steps: int, settle_time: float = 0.0) -> 
     return experiment.replace(settings=settings)
 
 
-def time_ours(bench: Bench, experiment: Experiment, steps: int, repeats: int) -> tuple[float, float]:
+def time_ours(
+    bench: Bench, experiment: Experiment, steps: int, repeats: int
+) -> tuple[float, float]:
     """Median wall time of a run of ``steps`` steps, and the first run's extra time (compilation)."""
     exp = with_steps(experiment, steps)
     first = bench.timed(exp.run)

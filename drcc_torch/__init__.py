@@ -20,8 +20,28 @@ from drcc_torch.sim.state import RunState
 from drcc_torch.workflow.api import LoadedRun, compose, load_run, train
 
 __all__ = [
-    "compose", "train", "load_run", "LoadedRun", "Experiment", "Rollout", "ConfigError", "ClosedLoop", "RunState",
-    "SimSettings", "simulate", "System", "Leader", "Topology", "Uncertainty", "Excitation", "Cost", "Critic",
-    "QuadraticCritic", "PolynomialCritic", "MLPCritic", "LearningLaw", "Frozen",
+    "compose",
+    "train",
+    "load_run",
+    "LoadedRun",
+    "Experiment",
+    "Rollout",
+    "ConfigError",
+    "ClosedLoop",
+    "RunState",
+    "SimSettings",
+    "simulate",
+    "System",
+    "Leader",
+    "Topology",
+    "Uncertainty",
+    "Excitation",
+    "Cost",
+    "Critic",
+    "QuadraticCritic",
+    "PolynomialCritic",
+    "MLPCritic",
+    "LearningLaw",
+    "Frozen",
 ]
 __version__ = "0.1.0"

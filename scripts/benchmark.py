@@ -9,7 +9,9 @@ Writes docs/performance.md (not with --quick or --paper-only); the benchmark its
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks/ lives in the checkout, beside the package
+sys.path.insert(
+    0, str(Path(__file__).resolve().parents[1])
+)  # benchmarks/ lives in the checkout, beside the package
 
 from benchmarks.benchmark import main  # noqa: E402
 

@@ -8,7 +8,9 @@
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks/ lives in the checkout, beside the package
+sys.path.insert(
+    0, str(Path(__file__).resolve().parents[1])
+)  # benchmarks/ lives in the checkout, beside the package
 
 from benchmarks.defaults import main  # noqa: E402
 

@@ -29,10 +29,24 @@ def _one_thread():
     yield
 
 
-def train(out: Path, *overrides: str, cwd: Path = ROOT, extra: list[str] | None = None, multirun: bool = False) -> subprocess.CompletedProcess:
+def train(
+    out: Path,
+    *overrides: str,
+    cwd: Path = ROOT,
+    extra: list[str] | None = None,
+    multirun: bool = False,
+) -> subprocess.CompletedProcess:
     """Runs ``scripts/train.py`` in a subprocess with its output folder at ``out``."""
     where = f"hydra.sweep.dir={out}" if multirun else f"hydra.run.dir={out}"
-    cmd = [sys.executable, str(ROOT / "scripts" / "train.py"), *(["-m"] if multirun else []), *(extra or []), where, "progress=false", *overrides]
+    cmd = [
+        sys.executable,
+        str(ROOT / "scripts" / "train.py"),
+        *(["-m"] if multirun else []),
+        *(extra or []),
+        where,
+        "progress=false",
+        *overrides,
+    ]
     return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=900)
 
 
@@ -51,9 +65,15 @@ def paper_run(tmp_path_factory):
         if not saved.exists():
             out.mkdir()
             proc = train(out)
-            saved.write_text(json.dumps({"returncode": proc.returncode, "stdout": proc.stdout, "stderr": proc.stderr}))
+            saved.write_text(
+                json.dumps(
+                    {"returncode": proc.returncode, "stdout": proc.stdout, "stderr": proc.stderr}
+                )
+            )
         done = json.loads(saved.read_text())
-    proc = subprocess.CompletedProcess(["scripts/train.py"], done["returncode"], done["stdout"], done["stderr"])
+    proc = subprocess.CompletedProcess(
+        ["scripts/train.py"], done["returncode"], done["stdout"], done["stderr"]
+    )
     assert proc.returncode == 0, proc.stderr
     return out, proc
 

@@ -18,7 +18,9 @@ if TYPE_CHECKING:
 
 __all__ = ["NumpyDRCC", "TOLERANCE", "weight_gap"]
 
-TOLERANCE = 1e-10  # largest difference in learned weights after 100 RK4 steps that counts as agreement
+TOLERANCE = (
+    1e-10  # largest difference in learned weights after 100 RK4 steps that counts as agreement
+)
 
 
 class NumpyDRCC:
@@ -49,16 +51,29 @@ class NumpyDRCC:
         rate[..., 1] += self.gain * u
         Ed = self.lc[:, None] * rate - self.A @ rate - self.c[:, None] * x0r
         pb2 = (x**2).sum(-1)
-        gam = 0.5 * self.gain**2 * self.lc**2 * pb2 + 0.5 * self.nn * ((self.gain**2 * pb2) @ self.A2.T)
-        e = self.Q * (E**2).sum(-1) + self.R * u**2 + (self.Rn * u**2) @ self.mask.T + dv1 * Ed[..., 0] + dv2 * Ed[..., 1] + gam
-        phi = np.stack((2 * e1 * Ed[..., 0], 2 * e2 * Ed[..., 1], e1 * Ed[..., 1] + e2 * Ed[..., 0]), -1)
+        gam = 0.5 * self.gain**2 * self.lc**2 * pb2 + 0.5 * self.nn * (
+            (self.gain**2 * pb2) @ self.A2.T
+        )
+        e = (
+            self.Q * (E**2).sum(-1)
+            + self.R * u**2
+            + (self.Rn * u**2) @ self.mask.T
+            + dv1 * Ed[..., 0]
+            + dv2 * Ed[..., 1]
+            + gam
+        )
+        phi = np.stack(
+            (2 * e1 * Ed[..., 0], 2 * e2 * Ed[..., 1], e1 * Ed[..., 1] + e2 * Ed[..., 0]), -1
+        )
         Wd = (-self.alpha * e / (1 + (phi**2).sum(-1)) ** 2)[..., None] * phi
         d = 5 * np.sin(x[..., 0]) * np.cos(x[..., 1])
         xd = F.copy()
         xd[..., 1] += self.gain * (u + d)
         return xd, Wd
 
-    def run(self, x: np.ndarray, W: np.ndarray, steps: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    def run(
+        self, x: np.ndarray, W: np.ndarray, steps: int, dt: float
+    ) -> tuple[np.ndarray, np.ndarray]:
         """``steps`` RK4 steps of size ``dt`` from ``t = 0``; the final ``(x, W)``."""
         for k in range(steps):
             t = k * dt
@@ -78,5 +93,7 @@ def weight_gap(experiment: Experiment) -> float:
     s = experiment.settings
     learned = experiment.run().final_params.cpu().numpy()
     model = NumpyDRCC(topology.adjacency_np, topology.pinning_np)
-    _, W = model.run(experiment.x_init.cpu().numpy(), experiment.params_init.cpu().numpy(), s.num_steps, s.dt)
+    _, W = model.run(
+        experiment.x_init.cpu().numpy(), experiment.params_init.cpu().numpy(), s.num_steps, s.dt
+    )
     return float(np.abs(W - learned).max())

@@ -27,7 +27,17 @@ def test_functional_adam_equals_torch_optim_adam():
 
 
 def test_adam_learns_vl2010_quadratic():
-    exp = build_experiment(make_cfg(["experiment=vl2010", "learning=adam", "learning.lr=0.01", "sim.t_final=40", "sim.dt=0.02"]))
+    exp = build_experiment(
+        make_cfg(
+            [
+                "experiment=vl2010",
+                "learning=adam",
+                "learning.lr=0.01",
+                "sim.t_final=40",
+                "sim.dt=0.02",
+            ]
+        )
+    )
     r = exp.run()
     w = r.final_params[0, 0].numpy()
     np.testing.assert_allclose(w, [0.5, 1.0, 0.0], atol=0.02)

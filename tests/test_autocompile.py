@@ -18,7 +18,15 @@ from conftest import make_cfg
 from drcc_torch.sim import autocompile as ac
 from drcc_torch.sim.state import RunState
 from drcc_torch.sim.stepper import Stepper
-from drcc_torch.sim.packaged import INDUCTOR_CONFIGS, INLINE_UNIT_GROWTH, LARGE, SCALAR, _inlining, inductor_configs, package_path
+from drcc_torch.sim.packaged import (
+    INDUCTOR_CONFIGS,
+    INLINE_UNIT_GROWTH,
+    LARGE,
+    SCALAR,
+    _inlining,
+    inductor_configs,
+    package_path,
+)
 from drcc_torch.sim.rollout import segment_package
 from drcc_torch.workflow.config import build_experiment
 
@@ -29,7 +37,9 @@ def test_the_cost_model_by_hand():
     cold = 16.0 + 538 * 0.05 + 6000 * (2.5e-5 + 538 * 2 * 5e-10)
     warm = 0.3 + 6000 * (2.5e-5 + 538 * 2 * 5e-10)
     c = ac.choose(538, 6000, 2, warm=False)
-    assert c.eager_s == pytest.approx(eager, rel=1e-12) and c.compiled_s == pytest.approx(cold, rel=1e-12)
+    assert c.eager_s == pytest.approx(eager, rel=1e-12) and c.compiled_s == pytest.approx(
+        cold, rel=1e-12
+    )
     assert not c.compile  # 43.1 s compiled against 14.6 s eager
     w = ac.choose(538, 6000, 2, warm=True)
     assert w.compiled_s == pytest.approx(warm, rel=1e-12) and w.compile  # 0.46 s against 14.6 s
@@ -40,8 +50,14 @@ def test_the_cost_model_by_hand():
     # replayed from its trace (sim.trace), the eager run costs a third: still eager against a cold build; a
     # large batch pays for a cold build later than at Python's price
     t = ac.choose(538, 6000, 2, warm=False, traced=True)
-    assert t.eager_s == pytest.approx(0.1 + 6000 * 538 * (1.6e-6 + 2 * 3e-9), rel=1e-12) and not t.compile
-    assert "auto: eager, traced" in t.describe() and ac.choose(538, 6000, 2, warm=True, traced=True).compile
+    assert (
+        t.eager_s == pytest.approx(0.1 + 6000 * 538 * (1.6e-6 + 2 * 3e-9), rel=1e-12)
+        and not t.compile
+    )
+    assert (
+        "auto: eager, traced" in t.describe()
+        and ac.choose(538, 6000, 2, warm=True, traced=True).compile
+    )
     assert not ac.choose(538, 20000, 1024, warm=False, traced=True).compile  # 48.9 s against 50.3 s
     assert ac.choose(538, 100000, 1024, warm=False, traced=True).compile  # 73 s against 251 s
 
@@ -50,7 +66,9 @@ def _probe(overrides):
     exp = build_experiment(make_cfg(["logger=none", "ablation.frozen=false", *overrides]))
     y0 = exp.initial_state()
     law = exp.field.learning
-    s = RunState.initial(y0, law.init_state(y0[1]) if law.discrete else (), law.safeguarded).internal()
+    s = RunState.initial(
+        y0, law.init_state(y0[1]) if law.discrete else (), law.safeguarded
+    ).internal()
     stepper = Stepper(exp.field, exp.integrator, exp.settings.dt, 1e6, 10.0)
     return ac.count_ops(stepper.step, s), stepper, s
 
@@ -72,13 +90,17 @@ def test_counting_does_not_import_dynamo_and_a_run_draws_nothing_before_its_resu
     """``auto`` decides a cold run in a blink: a dispatch mode imports Dynamo (1.5-2 s) unless told it never runs
     under compilation, and nothing else of an eager run needs it. Nor does the command line import matplotlib
     (about 0.7 s) before a run has its results: figures are drawn after results.json."""
-    code = ("import sys, drcc_torch, drcc_torch.workflow.cli, hydra_plugins.drcc_torch_launcher.batched_launcher\n"
-            "exp = drcc_torch.compose(['logger=none', 'progress=false', 'sim.compile=auto', 'sim.t_final=0.1'])\n"
-            "exp.run()\n"
-            "print(sorted(m for m in sys.modules if m.startswith('matplotlib'))[:3])\n"
-            "print(sorted(m for m in sys.modules if m.startswith('torch._dynamo'))[:3])\n")
+    code = (
+        "import sys, drcc_torch, drcc_torch.workflow.cli, hydra_plugins.drcc_torch_launcher.batched_launcher\n"
+        "exp = drcc_torch.compose(['logger=none', 'progress=false', 'sim.compile=auto', 'sim.t_final=0.1'])\n"
+        "exp.run()\n"
+        "print(sorted(m for m in sys.modules if m.startswith('matplotlib'))[:3])\n"
+        "print(sorted(m for m in sys.modules if m.startswith('torch._dynamo'))[:3])\n"
+    )
     env = {**os.environ, "TORCHINDUCTOR_CACHE_DIR": str(Path(tempfile.mkdtemp()))}
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip().splitlines()[-2:] == ["[]", "[]"], out.stdout
 
@@ -109,12 +131,17 @@ def test_the_package_name_follows_the_thread_count():
 def test_a_large_batch_is_built_with_its_reused_intermediates_in_memory():
     """From N·B = LARGE numbers per state component on, a package realizes every reused intermediate of more than
     4 operations (measured faster at B = 1024 and 16384, twice as slow at B = 1); below, inductor's own settings."""
-    below, at = (_package([f"batch.size={b}"]) for b in (LARGE // 3 - 1, -(-LARGE // 3)))  # the paper's 3 followers
+    below, at = (
+        _package([f"batch.size={b}"]) for b in (LARGE // 3 - 1, -(-LARGE // 3))
+    )  # the paper's 3 followers
     assert below.configs == INDUCTOR_CONFIGS and "realize_opcount_threshold" not in below.configs
     assert at.configs == {**INDUCTOR_CONFIGS, "realize_opcount_threshold": 4, **_inlining()}
 
 
-@pytest.mark.skipif(platform.machine() != "x86_64" or not sys.platform.startswith("linux"), reason="g++ on x86-64 Linux")
+@pytest.mark.skipif(
+    platform.machine() != "x86_64" or not sys.platform.startswith("linux"),
+    reason="g++ on x86-64 Linux",
+)
 def test_a_large_package_raises_gxx_inlining_limit_only_for_gxx(monkeypatch):
     """A large batch's package passes g++ ``--param=inline-unit-growth`` (its fused kernel then inlines
     inductor's vector helpers) through ``cpp.march`` beside inductor's own ``native``; not for another compiler,
@@ -125,9 +152,13 @@ def test_a_large_package_raises_gxx_inlining_limit_only_for_gxx(monkeypatch):
             monkeypatch.delenv("CXX", raising=False)
         else:
             monkeypatch.setenv("CXX", cxx)
-        assert _inlining() == {"cpp.march": f"native --param=inline-unit-growth={INLINE_UNIT_GROWTH}"}
+        assert _inlining() == {
+            "cpp.march": f"native --param=inline-unit-growth={INLINE_UNIT_GROWTH}"
+        }
         assert inductor_configs(LARGE)["cpp.march"] == _inlining()["cpp.march"]
-        assert "cpp.march" not in inductor_configs(LARGE - 1) and "cpp.march" not in inductor_configs(1)
+        assert "cpp.march" not in inductor_configs(
+            LARGE - 1
+        ) and "cpp.march" not in inductor_configs(1)
     for cxx in ("clang++", "/opt/bin/clang++-17", "icpx"):
         monkeypatch.setenv("CXX", cxx)
         assert _inlining() == {} and "cpp.march" not in inductor_configs(LARGE)
@@ -149,10 +180,23 @@ def test_package_name_ignores_what_does_not_reach_the_graph():
     """Seeds, initial states and weights, the run's length and options enter the chunk as tensors or not at
     all: one package serves them; a constant of the equations, the batch's shape or the critic do not share it."""
     base = _package_name([])
-    same = ["seed=3", "sim.t_final=5", "init.state=[-1,1]", "progress=true", "init.weights=2", "logger=tensorboard"]
+    same = [
+        "seed=3",
+        "sim.t_final=5",
+        "init.state=[-1,1]",
+        "progress=true",
+        "init.weights=2",
+        "logger=tensorboard",
+    ]
     assert _package_name(same) == base
-    for change in ("learning.alpha=2", "sim.dt=0.01", "batch.size=4", "critic=polynomial", "system.damping=0.3",
-                   "sim.dtype=float32"):
+    for change in (
+        "learning.alpha=2",
+        "sim.dt=0.01",
+        "batch.size=4",
+        "critic=polynomial",
+        "system.damping=0.3",
+        "sim.dtype=float32",
+    ):
         assert _package_name([change]) != base, change
 
 
@@ -165,7 +209,9 @@ def test_auto_runs_eagerly_where_compiling_does_not_pay_and_says_so(tmp_path, mo
         r = exp.run()
     assert r.stats["compiled"] is False
     assert any("sim.compile=auto: eager" in m and "cold cache" in m for m in caplog.messages)
-    eager = build_experiment(make_cfg(["logger=none", "sim.t_final=0.5", "sim.compile=false"])).run()
+    eager = build_experiment(
+        make_cfg(["logger=none", "sim.t_final=0.5", "sim.compile=false"])
+    ).run()
     torch.testing.assert_close(r.params, eager.params, rtol=0, atol=0)
     assert not any(tmp_path.rglob("*.pt2"))  # nothing compiled, nothing written
 

@@ -32,7 +32,10 @@ CASES = [
     ("logger._target_=nope", "logger"),
     ("progress=abc", "progress"),
     ("+sim.tfinal=2", "sim.tfinal"),
-    ("sim.tfinal=2", "Could not override 'sim.tfinal'"),  # a typo without +: Hydra's own error, exit 2 too
+    (
+        "sim.tfinal=2",
+        "Could not override 'sim.tfinal'",
+    ),  # a typo without +: Hydra's own error, exit 2 too
     ("device=meta", "device"),
     ("batch.size=1000000000", "batch.size"),
 ]
@@ -119,7 +122,10 @@ BUILT = [
     (["init.state=[[0.5,0],[inf,0.5],[1,-0.5]]"], "init.state"),
     (["init.weights=inf"], "init.weights"),
     (["init.weights=[1,nan,1]"], "init.weights"),
-    (["critic=mlp", "init.weights=nan"], "init.weights"),  # checked even where the critic does not read it
+    (
+        ["critic=mlp", "init.weights=nan"],
+        "init.weights",
+    ),  # checked even where the critic does not read it
     # devices that hold no numbers or that this machine lacks
     (["device=meta"], "device"),
     (["device=foo"], "device"),
@@ -157,10 +163,23 @@ def test_bad_override_fails_cleanly(override: str, key: str, tmp_path: Path) -> 
 
 def test_a_rejected_config_leaves_no_folder(tmp_path: Path) -> None:
     run = tmp_path / "outputs" / "day" / "run"
-    proc = subprocess.run([sys.executable, "scripts/train.py", f"hydra.run.dir={run}", "progress=false", "learning.alpha=-1"],
-                          cwd=REPO, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "scripts/train.py",
+            f"hydra.run.dir={run}",
+            "progress=false",
+            "learning.alpha=-1",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2 and "learning.alpha" in proc.stderr
-    assert not run.exists() and not run.parent.exists()  # nor the date folder it would have been alone in
+    assert (
+        not run.exists() and not run.parent.exists()
+    )  # nor the date folder it would have been alone in
     assert (tmp_path / "outputs").is_dir()
 
 
@@ -191,23 +210,34 @@ def test_a_dt_that_does_not_divide_t_final_names_the_nearest_that_do() -> None:
     assert "0.5 (2 steps)" in err.message and "1 (1 step)" in err.message, err
 
 
-@pytest.mark.parametrize("overrides", [
-    ["sim.t_final=0.3", "sim.dt=0.1"],  # 2.9999999999999996 steps: within the tolerance
-    ["sim.t_final=0.6", "sim.dt=0.005"],
-    ["experiment=vl2010"],  # 150 / 0.01
-    ["experiment=paper"],  # 30 / 0.005
-    ["sim.t_final=0.5", "metrics.settle_time=10"],  # a settle_time beyond the horizon is allowed (documented)
-])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        ["sim.t_final=0.3", "sim.dt=0.1"],  # 2.9999999999999996 steps: within the tolerance
+        ["sim.t_final=0.6", "sim.dt=0.005"],
+        ["experiment=vl2010"],  # 150 / 0.01
+        ["experiment=paper"],  # 30 / 0.005
+        [
+            "sim.t_final=0.5",
+            "metrics.settle_time=10",
+        ],  # a settle_time beyond the horizon is allowed (documented)
+    ],
+)
 def test_valid_horizons_still_build(overrides: list[str]) -> None:
     exp = build_experiment(make_cfg(["batch.size=1", *overrides]))
     s = exp.settings
     assert abs(s.num_steps * s.dt - s.t_final) <= 1e-9 * s.t_final
 
 
-@pytest.mark.parametrize(("override", "suggestion"), [
-    ("+sim.tfinal=2", "sim.t_final"), ("+metrics.settle=1", "metrics.settle_time"), ("+sead=1", "seed"),
-    ("+tfinal=2", "sim.t_final"),
-])
+@pytest.mark.parametrize(
+    ("override", "suggestion"),
+    [
+        ("+sim.tfinal=2", "sim.t_final"),
+        ("+metrics.settle=1", "metrics.settle_time"),
+        ("+sead=1", "seed"),
+        ("+tfinal=2", "sim.t_final"),
+    ],
+)
 def test_an_unknown_key_suggests_the_close_one(override: str, suggestion: str) -> None:
     err = _error([override])
     assert err.key == override[1:].split("=")[0]
@@ -216,7 +246,9 @@ def test_an_unknown_key_suggests_the_close_one(override: str, suggestion: str) -
 
 def test_the_groups_and_shipped_keys_are_known() -> None:
     """Component groups, the settings groups and what conf/config.yaml declares are no unknown keys."""
-    exp = build_experiment(make_cfg(["experiment=vl2010", "critic=polynomial", "learning=extrapolation"]))
+    exp = build_experiment(
+        make_cfg(["experiment=vl2010", "critic=polynomial", "learning=extrapolation"])
+    )
     assert exp.batch_size == 1
 
 
@@ -227,7 +259,9 @@ def test_a_batch_too_large_for_memory_fails_fast_naming_batch_size() -> None:
     assert err.key == "batch.size" and "GB" in err.message and "available" in err.message, err
 
 
-def test_the_memory_check_compares_with_the_available_memory(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_memory_check_compares_with_the_available_memory(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     build_experiment(make_cfg(["batch.size=2"]))  # fits
     monkeypatch.setattr(preflight, "available_bytes", lambda device: 1000)
     err = _error(["batch.size=2"])
@@ -241,7 +275,9 @@ def test_run_bytes_by_hand() -> None:
     size = preflight.RunSize(batch=2, agents=3, state_dim=2, input_dim=1, num_params=3, recorded=11)
     got = preflight.run_bytes(size)
     assert got.states == 2 * (2 * 3 * (2 + 3)) * 8 == 480  # STATE_COPIES · B·N·(n + p)
-    assert got.trajectory == 2 * 11 * (2 * 3 * (4 + 1 + 3 + 2) + 2 * 2) * 8 == 11264  # per point 60 + 4 values
+    assert (
+        got.trajectory == 2 * 11 * (2 * 3 * (4 + 1 + 3 + 2) + 2 * 2) * 8 == 11264
+    )  # per point 60 + 4 values
     assert got.gain == got.points == 0
     assert got.total == 11744
     both = preflight.run_bytes(dataclasses.replace(size, gain=True, points=4))
@@ -249,7 +285,9 @@ def test_run_bytes_by_hand() -> None:
     assert both.points == 3 * 5 * (2 * 3 * 5) * 8 == 3600  # POINT_COPIES · (M + 1)·B·N·(n + p)
     doubled = preflight.run_bytes(dataclasses.replace(size, ablation=True))
     assert doubled.total == 2 * got.total  # the ablation doubles the batch
-    assert preflight.run_bytes(dataclasses.replace(size, itemsize=4)).total == got.total // 2  # float32
+    assert (
+        preflight.run_bytes(dataclasses.replace(size, itemsize=4)).total == got.total // 2
+    )  # float32
     assert preflight.recorded_points(100, 10) == 11 and preflight.recorded_points(101, 10) == 12
     assert preflight.recorded_points(5, 10) == 2
     with pytest.raises(ConfigError) as err:
@@ -274,10 +312,17 @@ def test_logger_errors_name_the_config_key(tmp_path: Path) -> None:
     null = build_logger(make_cfg(["logger=none"]))(log_dir=tmp_path, basis=["w"], t_final=1.0)
     assert isinstance(null, NullLogger) and not any(tmp_path.iterdir())
 
-@pytest.mark.parametrize("damage, file", [
-    (lambda d: (d / "checkpoint.pt").write_bytes(b"\x00garbage" * 10), "checkpoint.pt"),
-    (lambda d: (d / "trajectory.npz").write_bytes((d / "trajectory.npz").read_bytes()[:300]), "trajectory.npz"),
-])
+
+@pytest.mark.parametrize(
+    "damage, file",
+    [
+        (lambda d: (d / "checkpoint.pt").write_bytes(b"\x00garbage" * 10), "checkpoint.pt"),
+        (
+            lambda d: (d / "trajectory.npz").write_bytes((d / "trajectory.npz").read_bytes()[:300]),
+            "trajectory.npz",
+        ),
+    ],
+)
 def test_a_damaged_run_folder_is_refused_before_the_run(tmp_path, run_folder, damage, file):
     bad = copy_run(run_folder, tmp_path / "bad")
     damage(bad)
@@ -295,8 +340,10 @@ def test_damaged_results_and_bad_evaluate_arguments_end_in_one_line(tmp_path, ru
         drcc_torch.load_run(bad)
     with pytest.raises(ConfigError, match="sim.t_final.*already at t = 0.2"):
         resume_in_process(run_folder, tmp_path / "short", "logger=none", "sim.t_final=0.1")
-    for argv, key in (([f"run_dir={run_folder}", "element=abc"], "element"),
-                      ([f"run_dir={run_folder}", f"out={tmp_path}/missing/evaluation.json"], "out")):
+    for argv, key in (
+        ([f"run_dir={run_folder}", "element=abc"], "element"),
+        ([f"run_dir={run_folder}", f"out={tmp_path}/missing/evaluation.json"], "out"),
+    ):
         with pytest.raises(SystemExit) as done:
             evaluate_main(argv)
         err = capsys.readouterr().err
@@ -308,23 +355,38 @@ def test_a_run_that_ends_before_settle_time_has_no_max_after_settle(tmp_path, ca
     """Not a silent 0: nan in the metrics, null in results.json, and a note at the end of the run."""
     import json
 
-    result = run_training(make_cfg(["logger=none", "sim.t_final=0.2", "metrics.settle_time=1"]), tmp_path / "run")
+    result = run_training(
+        make_cfg(["logger=none", "sim.t_final=0.2", "metrics.settle_time=1"]), tmp_path / "run"
+    )
     assert torch.isnan(result["rollout"].metrics["tracking_error_max_after_settle"]).all()
     data = json.loads((tmp_path / "run" / "results.json").read_text())
     assert data["metrics"]["tracking_error_max_after_settle"] == [[None, None, None]]
     assert "before metrics.settle_time = 1 s" in capsys.readouterr().err
-    later = run_training(make_cfg(["logger=none", "sim.t_final=0.2", "metrics.settle_time=0.1"]), tmp_path / "later")
+    later = run_training(
+        make_cfg(["logger=none", "sim.t_final=0.2", "metrics.settle_time=0.1"]), tmp_path / "later"
+    )
     assert (later["rollout"].metrics["tracking_error_max_after_settle"] > 0).all()
 
 
 def test_a_typo_in_a_multirun_exits_2_before_any_job(tmp_path: Path) -> None:
-    cmd = [sys.executable, "scripts/train.py", "-m", f"hydra.sweep.dir={tmp_path / 'sweep'}", "sim.tfinal=1,2"]
+    cmd = [
+        sys.executable,
+        "scripts/train.py",
+        "-m",
+        f"hydra.sweep.dir={tmp_path / 'sweep'}",
+        "sim.tfinal=1,2",
+    ]
     proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2 and "error: invalid config: Could not override 'sim.tfinal'" in proc.stderr
+    assert (
+        proc.returncode == 2
+        and "error: invalid config: Could not override 'sim.tfinal'" in proc.stderr
+    )
     assert "Traceback" not in proc.stderr and not (tmp_path / "sweep").exists()
 
 
-def test_a_single_run_is_checked_in_the_composition_hydra_makes_first(tmp_path, monkeypatch, capsys) -> None:
+def test_a_single_run_is_checked_in_the_composition_hydra_makes_first(
+    tmp_path, monkeypatch, capsys
+) -> None:
     """drcc-train composes a single run's config twice, as Hydra does (the mode a config sets, then the run),
     and no more; a typo is found in the first composition: one line, status 2, no run folder."""
     from hydra._internal.config_loader_impl import ConfigLoaderImpl
@@ -340,31 +402,63 @@ def test_a_single_run_is_checked_in_the_composition_hydra_makes_first(tmp_path, 
         return load(self, *args, **kwargs)
 
     monkeypatch.setattr(ConfigLoaderImpl, "load_configuration", counted)
-    monkeypatch.setattr(cli, "_train", lambda cfg: runs.append(cfg.sim.t_final))  # the run itself left out
+    monkeypatch.setattr(
+        cli, "_train", lambda cfg: runs.append(cfg.sim.t_final)
+    )  # the run itself left out
     monkeypatch.setattr(sys, "path", list(sys.path))
     logs = ["hydra/job_logging=none", "hydra/hydra_logging=none"]
-    monkeypatch.setattr(sys, "argv", ["drcc-train", f"hydra.run.dir={tmp_path / 'run'}", *logs, "sim.t_final=2"])
+    monkeypatch.setattr(
+        sys, "argv", ["drcc-train", f"hydra.run.dir={tmp_path / 'run'}", *logs, "sim.t_final=2"]
+    )
     cli.train_main()
     assert runs == [2.0] and len(compositions) == 2
     compositions.clear()
-    monkeypatch.setattr(sys, "argv", ["drcc-train", f"hydra.run.dir={tmp_path / 'typo'}", *logs, "sim.tfinal=2"])
+    monkeypatch.setattr(
+        sys, "argv", ["drcc-train", f"hydra.run.dir={tmp_path / 'typo'}", *logs, "sim.tfinal=2"]
+    )
     with pytest.raises(SystemExit) as exit_:
         cli.train_main()
     err = capsys.readouterr().err
     assert exit_.value.code == 2 and len(compositions) == 1 and runs == [2.0]
-    assert err.startswith("error: invalid config: Could not override 'sim.tfinal'") and len(err.splitlines()) == 1
-    assert not (tmp_path / "typo").exists() and Hydra.get_mode is get_mode  # Hydra's own again after the run
+    assert (
+        err.startswith("error: invalid config: Could not override 'sim.tfinal'")
+        and len(err.splitlines()) == 1
+    )
+    assert (
+        not (tmp_path / "typo").exists() and Hydra.get_mode is get_mode
+    )  # Hydra's own again after the run
 
 
 def test_help_describes_the_program_its_groups_and_examples() -> None:
-    proc = subprocess.run([sys.executable, "scripts/train.py", "--help"], cwd=REPO, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "scripts/train.py", "--help"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     text = proc.stdout
     assert text.startswith("drcc-train: learn distributed robust consensus controllers")
     assert "is powered by Hydra" not in text
-    for group in ("experiment", "system", "topology", "leader", "uncertainty", "critic", "cost", "learning",
-                  "excitation", "integrator", "logger"):
+    for group in (
+        "experiment",
+        "system",
+        "topology",
+        "leader",
+        "uncertainty",
+        "critic",
+        "cost",
+        "learning",
+        "excitation",
+        "integrator",
+        "logger",
+    ):
         assert f"\n  {group} " in text, group  # one line each
-    assert "critic: icnn, mlp, mlp_pd, module, polynomial, quadratic" in text  # Hydra's own list of the options
+    assert (
+        "critic: icnn, mlp, mlp_pd, module, polynomial, quadratic" in text
+    )  # Hydra's own list of the options
     examples = text.split("== Examples ==")[1].split("\n\n")[0].strip().splitlines()
-    assert len(examples) == 5 and all(line.strip().startswith("python scripts/train.py") for line in examples)
+    assert len(examples) == 5 and all(
+        line.strip().startswith("python scripts/train.py") for line in examples
+    )

@@ -16,6 +16,10 @@ def test_eight_in_a_batch_equal_eight_runs_of_one():
     for b in range(8):
         single = batch.with_initial_states(batch.x_init[b : b + 1]).run()
         for name in ("x", "params", "error", "u", "residual"):
-            torch.testing.assert_close(getattr(single, name)[:, 0], getattr(together, name)[:, b], rtol=0, atol=1e-12)
+            torch.testing.assert_close(
+                getattr(single, name)[:, 0], getattr(together, name)[:, b], rtol=0, atol=1e-12
+            )
         for key, value in together.metrics.items():
-            torch.testing.assert_close(single.metrics[key][0], value[b], rtol=0, atol=1e-12, equal_nan=True, msg=key)
+            torch.testing.assert_close(
+                single.metrics[key][0], value[b], rtol=0, atol=1e-12, equal_nan=True, msg=key
+            )

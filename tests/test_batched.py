@@ -22,11 +22,25 @@ from drcc_torch.workflow.config import build_experiment
 from drcc_torch.workflow.summary import collect
 
 #: 16 jobs over the four per-element kinds of key; init.weights=-100 diverges within 0.1 s
-SWEEP = ["seed=0,1", "learning.alpha=1,3", "init.weights=1,-100", "uncertainty.scale=0.5,1",
-         "init.state=[-1,1]", "sim.t_final=0.5", "checkpoint.every=null"]
+SWEEP = [
+    "seed=0,1",
+    "learning.alpha=1,3",
+    "init.weights=1,-100",
+    "uncertainty.scale=0.5,1",
+    "init.state=[-1,1]",
+    "sim.t_final=0.5",
+    "checkpoint.every=null",
+]
 #: the default suite's 2 of them (seeds, rates and scales per element are checked in process, below)
-SMALL = ["seed=1", "learning.alpha=3", "init.weights=1,-100", "uncertainty.scale=0.5",
-         "init.state=[-1,1]", "sim.t_final=0.5", "checkpoint.every=null"]
+SMALL = [
+    "seed=1",
+    "learning.alpha=3",
+    "init.weights=1,-100",
+    "uncertainty.scale=0.5",
+    "init.state=[-1,1]",
+    "sim.t_final=0.5",
+    "checkpoint.every=null",
+]
 
 
 def _close(a, b, where: str, tol: float = 1e-12) -> None:
@@ -60,7 +74,9 @@ def sweeps(tmp_path_factory):
 
 
 def _jobs(sweep: Path) -> list[Path]:
-    return sorted(p for p in sweep.iterdir() if p.is_dir() and not p.name.startswith("."))  # (.groups: not jobs)
+    return sorted(
+        p for p in sweep.iterdir() if p.is_dir() and not p.name.startswith(".")
+    )  # (.groups: not jobs)
 
 
 def test_batched_sweep_writes_what_the_basic_launcher_writes(sweeps):
@@ -74,13 +90,18 @@ def test_a_16_job_sweep_over_every_per_element_key_equals_the_basic_launchers(tm
 
 def _names(folder: Path) -> list[str]:
     """A job folder's entries, TensorBoard's event files (named by time and process) as one name."""
-    return sorted("events.out.tfevents.*" if p.name.startswith("events.out.tfevents.") else p.name for p in folder.iterdir())
+    return sorted(
+        "events.out.tfevents.*" if p.name.startswith("events.out.tfevents.") else p.name
+        for p in folder.iterdir()
+    )
 
 
 def _same_folders(sweeps: dict, count: int) -> None:
     """Every job folder of the batched sweep holds what the basic launcher's does, to 1e-12; half diverge."""
     (basic, _), (batched, proc) = sweeps["basic"], sweeps["batched"]
-    assert f"{count} jobs as one run of {count} elements (twice that" in proc.stdout + proc.stderr  # one group
+    assert (
+        f"{count} jobs as one run of {count} elements (twice that" in proc.stdout + proc.stderr
+    )  # one group
     jobs = _jobs(basic)
     assert [p.name for p in _jobs(batched)] == [p.name for p in jobs] and len(jobs) == count
     diverged = 0
@@ -101,7 +122,9 @@ def _same_folders(sweeps: dict, count: int) -> None:
         torch.testing.assert_close(cb["params"], ca["params"], rtol=0, atol=1e-12)
         assert cb["config"] == ca["config"]
         assert "run in a batched group" in (other / "train.log").read_text()
-    assert diverged == count // 2  # the init.weights=-100 jobs diverge and leave the others as they are
+    assert (
+        diverged == count // 2
+    )  # the init.weights=-100 jobs diverge and leave the others as they are
     assert (batched / "multirun.yaml").is_file()
 
 
@@ -124,46 +147,74 @@ def test_batched_sweep_folders_read_back_unchanged(sweeps):
     tags = events["basic"].Tags()["scalars"]
     assert tags == events["batched"].Tags()["scalars"] and "tracking/agent1" in tags
     for tag in tags:
-        a, b = (np.array([(e.step, e.value) for e in events[k].Scalars(tag)]) for k in ("basic", "batched"))
+        a, b = (
+            np.array([(e.step, e.value) for e in events[k].Scalars(tag)])
+            for k in ("basic", "batched")
+        )
         np.testing.assert_array_equal(b, a, err_msg=tag)
     hparams = events["batched"].PluginTagToContent("hparams")
-    assert hparams.keys() == events["basic"].PluginTagToContent("hparams").keys() and len(hparams) == 3
+    assert (
+        hparams.keys() == events["basic"].PluginTagToContent("hparams").keys() and len(hparams) == 3
+    )
     assert b"seed" in hparams["_hparams_/session_start_info"]
     runs = [drcc_torch.load_run(sweep / job) for sweep in (basic, batched)]
     E = torch.tensor([[0.3, -0.2]], dtype=torch.float64)
-    torch.testing.assert_close(runs[1].value(E, agent=2), runs[0].value(E, agent=2), rtol=0, atol=1e-12)
+    torch.testing.assert_close(
+        runs[1].value(E, agent=2), runs[0].value(E, agent=2), rtol=0, atol=1e-12
+    )
 
 
 def test_an_invalid_job_fails_alone(tmp_path):
-    proc = train(tmp_path, "hydra/launcher=batched", "learning.alpha=-1,1,2", "sim.t_final=0.2", "logger=none",
-                 "init.state=[-1,1]", multirun=True)
+    proc = train(
+        tmp_path,
+        "hydra/launcher=batched",
+        "learning.alpha=-1,1,2",
+        "sim.t_final=0.2",
+        "logger=none",
+        "init.state=[-1,1]",
+        multirun=True,
+    )
     assert proc.returncode == 1  # the sweep report lists the failed job
     status = {p.name: json.loads((p / "status.json").read_text()) for p in _jobs(tmp_path)}
     (bad,) = [s for k, s in status.items() if "alpha=-1," in k]
     assert bad["status"] == "failed" and "learning.alpha" in bad["reason"]
-    assert [s["status"] for k, s in status.items() if "alpha=-1" not in k] == ["complete", "complete"]
+    assert [s["status"] for k, s in status.items() if "alpha=-1" not in k] == [
+        "complete",
+        "complete",
+    ]
 
 
 def test_grouping_and_merging():
     """Jobs differing in per-element keys share a group; other keys split it. A merged experiment's run equals
     the runs of its jobs (per-element rates and uncertainty scales as tensors)."""
     common = ["logger=none", "sim.t_final=0.3", "init.state=[-1,1]", "ablation.frozen=false"]
-    cfgs = [make_cfg(common + [f"seed={s}", f"learning.alpha={a}", f"uncertainty.scale={u}", f"batch.size={b}"])
-            for s, a, u, b in ((0, 1.0, 1.0, 1), (1, 2.0, 0.5, 3), (2, 0.5, 2.0, 2))]
+    cfgs = [
+        make_cfg(
+            common
+            + [f"seed={s}", f"learning.alpha={a}", f"uncertainty.scale={u}", f"batch.size={b}"]
+        )
+        for s, a, u, b in ((0, 1.0, 1.0, 1), (1, 2.0, 0.5, 3), (2, 0.5, 2.0, 2))
+    ]
     assert len({group_key(c) for c in cfgs}) == 1
     assert group_key(make_cfg(common + ["sim.dt=0.01"])) != group_key(cfgs[0])
     assert group_key(make_cfg(common + ["critic=polynomial"])) != group_key(cfgs[0])
     # a network critic's seed shapes its initial parameters only (held per job): one group
-    assert group_key(make_cfg(common + ["critic=mlp", "seed=0"])) == group_key(make_cfg(common + ["critic=mlp", "seed=1"]))
+    assert group_key(make_cfg(common + ["critic=mlp", "seed=0"])) == group_key(
+        make_cfg(common + ["critic=mlp", "seed=1"])
+    )
     # anything else that interpolates a per-element key keeps its jobs apart
-    assert group_key(make_cfg(common + ["seed=0", "+extra=${seed}"])) != group_key(make_cfg(common + ["seed=1", "+extra=${seed}"]))
+    assert group_key(make_cfg(common + ["seed=0", "+extra=${seed}"])) != group_key(
+        make_cfg(common + ["seed=1", "+extra=${seed}"])
+    )
     exps = [build_experiment(c) for c in cfgs]
     together = merge(exps).run()
     start = 0
     for e in exps:
         alone = e.run()
         part = slice(start, start + e.batch_size)
-        np.testing.assert_allclose(together.params[:, part].numpy(), alone.params.numpy(), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(
+            together.params[:, part].numpy(), alone.params.numpy(), rtol=0, atol=1e-12
+        )
         np.testing.assert_allclose(together.x[:, part].numpy(), alone.x.numpy(), rtol=0, atol=1e-12)
         start += e.batch_size
     with pytest.raises(NotMergeable):
@@ -171,8 +222,14 @@ def test_grouping_and_merging():
 
 
 #: two groups (the critic is not per element) of two seeds each
-TWO_GROUPS = ["critic=quadratic,polynomial", "seed=0,1", "init.state=[-1,1]", "sim.t_final=0.3", "logger=none",
-              "checkpoint.every=null"]
+TWO_GROUPS = [
+    "critic=quadratic,polynomial",
+    "seed=0,1",
+    "init.state=[-1,1]",
+    "sim.t_final=0.3",
+    "logger=none",
+    "checkpoint.every=null",
+]
 
 
 @pytest.mark.slow  # two sweeps through joblib's worker processes, 30-80 s
@@ -201,8 +258,13 @@ def test_groups_handed_to_joblib_write_what_the_basic_launcher_writes(tmp_path):
 @pytest.mark.slow
 def test_groups_handed_to_submitit_run_in_its_processes(tmp_path):
     """The SLURM path without a cluster: submitit's local executor pickles each group job to its own process."""
-    proc = train(tmp_path, "hydra/launcher=batched", "+hydra/launcher@hydra.launcher.groups_on=submitit_local",
-                 *TWO_GROUPS, multirun=True)
+    proc = train(
+        tmp_path,
+        "hydra/launcher=batched",
+        "+hydra/launcher@hydra.launcher.groups_on=submitit_local",
+        *TWO_GROUPS,
+        multirun=True,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "the groups as jobs of LocalLauncher" in proc.stdout + proc.stderr
     assert len(list((tmp_path / ".groups").glob("*/train.log"))) == 2
@@ -216,18 +278,27 @@ def test_the_slurm_preset_hands_groups_to_submitit():
     from hydra import compose, initialize_config_dir
 
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose("config", overrides=["hydra/launcher=batched_slurm"], return_hydra_config=True)
+        cfg = compose(
+            "config", overrides=["hydra/launcher=batched_slurm"], return_hydra_config=True
+        )
     launcher = cfg.hydra.launcher
     assert launcher._target_.endswith("BatchedLauncher") and launcher._recursive_ is False
-    assert launcher.groups_on._target_.endswith("SlurmLauncher") and launcher.groups_on.cpus_per_task == 1
+    assert (
+        launcher.groups_on._target_.endswith("SlurmLauncher")
+        and launcher.groups_on.cpus_per_task == 1
+    )
 
 
 def test_the_plugin_is_found_by_hydra_on_its_own():
     """Hydra's own plugin scan (not drcc_torch's entry point) lists the launcher from the hydra_plugins package (the
     source tree's here; tests/test_wheel.py checks an installed wheel's)."""
-    code = ("from hydra.core.plugins import Plugins; from hydra.plugins.launcher import Launcher; "
-            "print([p.__module__ for p in Plugins.instance().discover(Launcher)])")
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    code = (
+        "from hydra.core.plugins import Plugins; from hydra.plugins.launcher import Launcher; "
+        "print([p.__module__ for p in Plugins.instance().discover(Launcher)])"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
     assert "hydra_plugins.drcc_torch_launcher.batched_launcher" in out.stdout, out.stderr
 
 
@@ -236,9 +307,21 @@ def test_figures_drawn_in_worker_processes_equal_those_drawn_here():
     and PDF bytes as drawing each run in this process, in the jobs' order."""
     from drcc_torch.workflow import plots
 
-    rollout = build_experiment(make_cfg(["logger=none", "sim.t_final=0.5", "batch.size=4", "init.state=[-1,1]",
-                                         "ablation.frozen=false"])).run()
-    trajectories = [{k: v.numpy() for k, v in rollout.select(slice(b, b + 1)).trajectory().items()} for b in range(4)]
+    rollout = build_experiment(
+        make_cfg(
+            [
+                "logger=none",
+                "sim.t_final=0.5",
+                "batch.size=4",
+                "init.state=[-1,1]",
+                "ablation.frozen=false",
+            ]
+        )
+    ).run()
+    trajectories = [
+        {k: v.numpy() for k, v in rollout.select(slice(b, b + 1)).trajectory().items()}
+        for b in range(4)
+    ]
     assert len(trajectories) >= plots.PARALLEL_FROM
     here = [plots.draw_run(t, ["a", "b", "c"]) for t in trajectories]
     there = list(plots.draw_runs(trajectories, ["a", "b", "c"]))

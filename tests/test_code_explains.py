@@ -40,7 +40,12 @@ def _sources() -> list[Path]:
 
 def _hits(text: str) -> list[tuple[int, str]]:
     """``(line number, pattern)`` of every line of ``text`` that a pattern matches."""
-    return [(n, rx.pattern) for n, line in enumerate(text.splitlines(), 1) for rx in COMPILED if rx.search(line)]
+    return [
+        (n, rx.pattern)
+        for n, line in enumerate(text.splitlines(), 1)
+        for rx in COMPILED
+        if rx.search(line)
+    ]
 
 
 def test_sources_are_scanned():
@@ -50,9 +55,15 @@ def test_sources_are_scanned():
 
 
 def test_comments_state_what_and_why():
-    found = [f"{p.relative_to(ROOT).as_posix()}:{n}: {pattern!r}"
-             for p in _sources() for n, pattern in _hits(p.read_text(encoding="utf-8"))]
-    assert not found, "dated measurements or benchmark notes in the code (move them to docs/decisions/):\n" + "\n".join(found)
+    found = [
+        f"{p.relative_to(ROOT).as_posix()}:{n}: {pattern!r}"
+        for p in _sources()
+        for n, pattern in _hits(p.read_text(encoding="utf-8"))
+    ]
+    assert not found, (
+        "dated measurements or benchmark notes in the code (move them to docs/decisions/):\n"
+        + "\n".join(found)
+    )
 
 
 @pytest.mark.parametrize("pattern", list(PATTERNS))
@@ -62,10 +73,13 @@ def test_each_pattern_catches_its_sample(pattern):
     assert _hits(f"x = 1\n{sample}\n") == [(2, pattern)]
 
 
-@pytest.mark.parametrize("line", [
-    "# see docs/decisions/2026-12-22-autocompile-cost-model.md",
-    "# a GPU wants the whole batch in each kernel; not measured on a GPU yet",
-    "# spans at most about SEGMENT_S seconds (measured per call)",
-])
+@pytest.mark.parametrize(
+    "line",
+    [
+        "# see docs/decisions/2026-12-22-autocompile-cost-model.md",
+        "# a GPU wants the whole batch in each kernel; not measured on a GPU yet",
+        "# spans at most about SEGMENT_S seconds (measured per call)",
+    ],
+)
 def test_allowed_lines_pass(line):
     assert _hits(line) == []

@@ -29,7 +29,9 @@ def test_single_link_arm_state_space_form():
 def test_single_link_arm_per_agent_constants_and_physical_form():
     arm = SingleLinkArm(gravity=[1.0, 2.0, 3.0])
     x = torch.full((4, 3, 2), 0.5, dtype=torch.float64)
-    np.testing.assert_allclose(arm.drift(x)[0, :, 1].numpy(), -np.array([1.0, 2.0, 3.0]) * math.sin(0.5) - 0.1)
+    np.testing.assert_allclose(
+        arm.drift(x)[0, :, 1].numpy(), -np.array([1.0, 2.0, 3.0]) * math.sin(0.5) - 0.1
+    )
     printed = SingleLinkArm.from_physical()  # (30) with Table I: +4.9 sin q
     assert float(printed.gravity) == pytest.approx(-4.9)
     assert float(printed.damping) == pytest.approx(0.2)
@@ -72,7 +74,10 @@ def test_paper_leader_rate_is_the_derivative(variant):
     t = 0.9
     x0 = leader.state(t).numpy()
     sign = 1.0 if variant == "consistent" else -1.0
-    np.testing.assert_allclose(x0, [math.sin(2 * t) - math.cos(0.5 * t), 2 * math.cos(2 * t) + sign * 0.5 * math.sin(0.5 * t)])
+    np.testing.assert_allclose(
+        x0,
+        [math.sin(2 * t) - math.cos(0.5 * t), 2 * math.cos(2 * t) + sign * 0.5 * math.sin(0.5 * t)],
+    )
     consistent = abs(x0[1] - leader.rate(t).numpy()[0]) < 1e-12
     assert consistent == (variant == "consistent")
 
@@ -107,7 +112,9 @@ def test_paper_uncertainty_and_bound():
 def test_gamma_hand_computed():
     """Γ_i = ½Ḡ²(d_i+c_i)²Π̄_i² + ½|N_i| Σ_j a_ij² Ḡ² Π̄_j² on the paper graph, Ḡ = 0.1 (DESIGN §7.5)."""
     topo = Topology([[0.0, 0.1, 0.1], [0.5, 0.0, 0.5], [0.4, 0.4, 0.0]], [1.0, 0.0, 0.0])
-    pb2 = torch.tensor([[1.0], [4.0], [9.0]], dtype=torch.float64)  # Π̄² per follower, state-first (N, B)
+    pb2 = torch.tensor(
+        [[1.0], [4.0], [9.0]], dtype=torch.float64
+    )  # Π̄² per follower, state-first (N, B)
     out = gamma(pb2, torch.tensor(0.1, dtype=torch.float64) ** 2, topo.ops()).T
     G2 = 0.01
     expected = [
@@ -124,7 +131,9 @@ def test_quadratic_critic_basis_value_grad(n):
     assert critic.num_params == n * (n + 1) // 2
     E = torch.randn(6, 3, n, dtype=torch.float64)
     W = torch.randn(6, 3, critic.num_params, dtype=torch.float64)
-    feats = [E[..., k] ** 2 for k in range(n)] + [E[..., k] * E[..., l] for k in range(n) for l in range(k + 1, n)]
+    feats = [E[..., k] ** 2 for k in range(n)] + [
+        E[..., k] * E[..., l] for k in range(n) for l in range(k + 1, n)
+    ]
     torch.testing.assert_close(critic.features(E), torch.stack(feats, -1))
     P = critic.matrix(W)
     torch.testing.assert_close(critic.value(E, W), torch.einsum("...i,...ij,...j->...", E, P, E))
@@ -162,6 +171,11 @@ def test_matrix_settings():
 def test_sum_of_sinusoids_signal():
     ex = SumOfSinusoids(amplitude=2.0, t_end=5.0)
     t = 1.7
-    n = math.sin(t) ** 2 * math.cos(t) + math.sin(2 * t) ** 2 * math.cos(0.1 * t) + math.sin(-1.2 * t) ** 2 * math.cos(0.5 * t) + math.sin(t) ** 5
+    n = (
+        math.sin(t) ** 2 * math.cos(t)
+        + math.sin(2 * t) ** 2 * math.cos(0.1 * t)
+        + math.sin(-1.2 * t) ** 2 * math.cos(0.5 * t)
+        + math.sin(t) ** 5
+    )
     assert ex.value(t) == pytest.approx(2.0 * n)
     assert ex.value(5.0) == 0.0

@@ -20,7 +20,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def doc_block(page: str, lang: str, containing: str) -> str:
     """The fenced ``lang`` block of a docs page that contains ``containing``."""
-    for kind, body in re.findall(r"```(\w+)\n(.*?)```", (ROOT / "docs" / page).read_text(), flags=re.S):
+    for kind, body in re.findall(
+        r"```(\w+)\n(.*?)```", (ROOT / "docs" / page).read_text(), flags=re.S
+    ):
         if kind == lang and containing in body:
             return body
     raise AssertionError(f"docs/{page}: no {lang} block with {containing!r}")
@@ -30,16 +32,31 @@ def test_user_critic_by_target_learns_vl2010(tmp_path, monkeypatch):
     """Exactly the worked example of docs/custom_critic.md."""
     work = tmp_path / "work"
     (work / "conf" / "critic").mkdir(parents=True)
-    (work / "my_critics.py").write_text(doc_block("custom_critic.md", "python", "class DiagonalCritic"))
-    (work / "conf" / "critic" / "diagonal.yaml").write_text(doc_block("custom_critic.md", "yaml", "DiagonalCritic"))
+    (work / "my_critics.py").write_text(
+        doc_block("custom_critic.md", "python", "class DiagonalCritic")
+    )
+    (work / "conf" / "critic" / "diagonal.yaml").write_text(
+        doc_block("custom_critic.md", "yaml", "DiagonalCritic")
+    )
     out = tmp_path / "out"
-    proc = train(out, "experiment=vl2010", "critic=diagonal", "sim.t_final=40", "sim.dt=0.02", cwd=work,
-                 extra=["--config-dir", str(work / "conf")])
+    proc = train(
+        out,
+        "experiment=vl2010",
+        "critic=diagonal",
+        "sim.t_final=40",
+        "sim.dt=0.02",
+        cwd=work,
+        extra=["--config-dir", str(work / "conf")],
+    )
     assert proc.returncode == 0, proc.stderr
     w = np.array(json.loads((out / "results.json").read_text())["critic_params"][0][0])
     np.testing.assert_allclose(w, [0.5, 1.0], atol=0.02)  # V* = 0.5 x1² + x2² has no cross term
-    monkeypatch.syspath_prepend(str(work))  # the user's module must be importable to load the run back
-    with pytest.raises(ConfigError, match=r"critic._target_=my_critics.DiagonalCritic.*trust=\[my_critics\]"):
+    monkeypatch.syspath_prepend(
+        str(work)
+    )  # the user's module must be importable to load the run back
+    with pytest.raises(
+        ConfigError, match=r"critic._target_=my_critics.DiagonalCritic.*trust=\[my_critics\]"
+    ):
         drcc_torch.load_run(out)  # a folder's own classes load only when trusted
     run = drcc_torch.load_run(out, trust=["my_critics"])
     E = torch.tensor([[0.3, -0.2]], dtype=torch.float64)
@@ -47,8 +64,18 @@ def test_user_critic_by_target_learns_vl2010(tmp_path, monkeypatch):
 
 
 def test_mlp_batch_of_64_equals_runs_of_one():
-    exp = build_experiment(make_cfg(["experiment=vl2010", "critic=mlp", "batch.size=64", "init.state=[-1,1]",
-                                     "sim.t_final=0.2", "sim.dt=0.02"]))
+    exp = build_experiment(
+        make_cfg(
+            [
+                "experiment=vl2010",
+                "critic=mlp",
+                "batch.size=64",
+                "init.state=[-1,1]",
+                "sim.t_final=0.2",
+                "sim.dt=0.02",
+            ]
+        )
+    )
     assert exp.params_init.shape == (64, 1, 336)
     together = exp.run()
     assert not together.diverged.any()
@@ -60,8 +87,14 @@ def test_mlp_batch_of_64_equals_runs_of_one():
 
 
 POLY_VL2010 = [
-    "experiment=vl2010", "critic=polynomial", "critic.degree=4", "init.state=[[0.3,0.3]]",
-    "excitation.amplitude=1.5", "learning.alpha=20", "sim.t_final=600", "excitation.t_end=580",
+    "experiment=vl2010",
+    "critic=polynomial",
+    "critic.degree=4",
+    "init.state=[[0.3,0.3]]",
+    "excitation.amplitude=1.5",
+    "learning.alpha=20",
+    "sim.t_final=600",
+    "excitation.t_end=580",
 ]
 
 
@@ -94,7 +127,12 @@ def test_mlp_pd_learns_vstar_on_vl2010(tmp_path):
     # the start is no answer already: V̂ at t = 0 is off by more than half
     exp = build_experiment(make_cfg(overrides))
     theta0 = exp.params_init[0, 0]
-    assert _relative_rms_on_grid(lambda E: exp.field.critic.value(E, theta0.expand(len(E), -1)), vstar) > 0.5
+    assert (
+        _relative_rms_on_grid(lambda E: exp.field.critic.value(E, theta0.expand(len(E), -1)), vstar)
+        > 0.5
+    )
     results = json.loads((tmp_path / "results.json").read_text())
-    assert results["metrics"]["tracking_error_final"][0][0] < 1e-6  # the closed loop reached the origin
+    assert (
+        results["metrics"]["tracking_error_final"][0][0] < 1e-6
+    )  # the closed loop reached the origin
     assert results["diverged"] == [False]

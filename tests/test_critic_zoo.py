@@ -28,7 +28,16 @@ def _randn(*shape: int, seed: int = 0) -> torch.Tensor:
 # -- polynomial -----------------------------------------------------------------------------------------
 def test_polynomial_basis_names_and_features_n2_degree4():
     c = PolynomialCritic(2, degree=4)
-    assert c.basis_names() == ["E1^2", "E2^2", "E1E2", "E1^4", "E1^3E2", "E1^2E2^2", "E1E2^3", "E2^4"]
+    assert c.basis_names() == [
+        "E1^2",
+        "E2^2",
+        "E1E2",
+        "E1^4",
+        "E1^3E2",
+        "E1^2E2^2",
+        "E1E2^3",
+        "E2^4",
+    ]
     assert c.num_params == 8
     e1, e2 = 1.5, -0.7
     expected = [e1**2, e2**2, e1 * e2, e1**4, e1**3 * e2, e1**2 * e2**2, e1 * e2**3, e2**4]
@@ -62,7 +71,11 @@ def test_polynomial_num_params_hand_counts():
 def test_polynomial_degree2_is_the_quadratic_critic(n):
     poly, quad = PolynomialCritic(n, degree=2), QuadraticCritic(n)
     assert poly.basis_names() == quad.basis_names() and poly.num_params == quad.num_params
-    E, Edot, theta = _randn(6, 3, n, seed=1), _randn(6, 3, n, seed=2), _randn(6, 3, quad.num_params, seed=3)
+    E, Edot, theta = (
+        _randn(6, 3, n, seed=1),
+        _randn(6, 3, n, seed=2),
+        _randn(6, 3, quad.num_params, seed=3),
+    )
     for a, b in [
         (poly.features(E), quad.features(E)),
         (poly.value(E, theta), quad.value(E, theta)),
@@ -93,13 +106,17 @@ def test_polynomial_grad_and_jvp_against_autograd(n, degree):
     torch.testing.assert_close(c.grad(E, theta), auto_grad, rtol=0, atol=1e-10)
 
     jac = torch.autograd.functional.jacobian(lambda e: c.features(e), E[1, 0])  # (p, n)
-    torch.testing.assert_close(c.feature_jvp(E[1, 0], Edot[1, 0]), jac @ Edot[1, 0], rtol=0, atol=1e-10)
+    torch.testing.assert_close(
+        c.feature_jvp(E[1, 0], Edot[1, 0]), jac @ Edot[1, 0], rtol=0, atol=1e-10
+    )
     torch.testing.assert_close(c.feature_jacobian(E[1, 0]), jac, rtol=0, atol=1e-10)
     # every (b, i) at once: the jvp is the gradient of features · v
     v = _randn(3, 4, p, seed=7)
     Er = E.clone().requires_grad_(True)
     (vjp,) = torch.autograd.grad((c.features(Er) * v).sum(), Er)
-    torch.testing.assert_close((c.feature_jvp(E, Edot) * v).sum(-1), (vjp * Edot).sum(-1), rtol=0, atol=1e-10)
+    torch.testing.assert_close(
+        (c.feature_jvp(E, Edot) * v).sum(-1), (vjp * Edot).sum(-1), rtol=0, atol=1e-10
+    )
     # at the origin σ and ∇σ vanish
     assert torch.equal(c.features(E[0, 0]), torch.zeros(p, dtype=F64))
     assert torch.equal(c.grad(E[0, 0], theta[0, 0]), torch.zeros(n, dtype=F64))
@@ -118,7 +135,9 @@ def test_polynomial_grad_hand_computed_n2_degree4():
 
 
 def test_polynomial_initial_weights_forms():
-    c = PolynomialCritic(2, degree=4)  # a scalar sets the quadratic block; quartic weights start at init_higher
+    c = PolynomialCritic(
+        2, degree=4
+    )  # a scalar sets the quadratic block; quartic weights start at init_higher
     expected = torch.tensor([1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0], dtype=F64).expand(2, 3, 8)
     assert torch.equal(c.initial_params(2, 3), expected)
     c = PolynomialCritic(2, degree=4, init_weights=2.0, init_higher=0.5)
@@ -137,8 +156,12 @@ def test_polynomial_float32_after_to():
     c = PolynomialCritic(3, degree=6).to(torch.float32)
     E, theta = _randn(2, 3, 3).float(), _randn(2, 3, c.num_params).float()
     assert c.grad(E, theta).dtype == torch.float32 and c.feature_jvp(E, E).dtype == torch.float32
-    torch.testing.assert_close(c.grad(E, theta).double(), PolynomialCritic(3, degree=6).grad(E.double(), theta.double()),
-                               rtol=1e-4, atol=1e-4)
+    torch.testing.assert_close(
+        c.grad(E, theta).double(),
+        PolynomialCritic(3, degree=6).grad(E.double(), theta.double()),
+        rtol=1e-4,
+        atol=1e-4,
+    )
 
 
 @pytest.mark.parametrize("degree", [3, 5, 0, -2, 1, 2.5, "4", True])
@@ -149,7 +172,9 @@ def test_polynomial_bad_degree(degree):
 
 # -- MLP ------------------------------------------------------------------------------------------------
 def _mlp(structure: str, **kw) -> MLPCritic:
-    return MLPCritic(3, hidden=kw.pop("hidden", (7, 5)), structure=structure, output_dim=4, eps=0.3, **kw)
+    return MLPCritic(
+        3, hidden=kw.pop("hidden", (7, 5)), structure=structure, output_dim=4, eps=0.3, **kw
+    )
 
 
 def _params(c: MLPCritic, B: int = 5, N: int = 3, seed: int = 11) -> torch.Tensor:
@@ -162,7 +187,11 @@ STRUCTS = ["mlp", "mlp_pd"]
 
 def test_mlp_parameter_counts():
     assert MLPCritic(2).num_params == (2 * 16 + 16) + (16 * 16 + 16) + 16 == 336
-    assert MLPCritic(2, structure="mlp_pd").num_params == (2 * 16 + 16) + (16 * 16 + 16) + 8 * 16 == 448
+    assert (
+        MLPCritic(2, structure="mlp_pd").num_params
+        == (2 * 16 + 16) + (16 * 16 + 16) + 8 * 16
+        == 448
+    )
     assert _mlp("mlp").num_params == (3 * 7 + 7) + (7 * 5 + 5) + 5
     assert _mlp("mlp_pd").num_params == (3 * 7 + 7) + (7 * 5 + 5) + 4 * 5
     assert MLPCritic(2, hidden=[]).num_params == 2
@@ -209,8 +238,12 @@ def test_mlp_batched_matches_single_evaluations(structure):
     assert V.shape == (B, N) and G.shape == (B, N, 3)
     for b in range(B):
         for i in range(N):
-            torch.testing.assert_close(V[b, i], c.value(E[b, i], theta[b, i]), rtol=1e-14, atol=1e-14)
-            torch.testing.assert_close(G[b, i], c.grad(E[b, i], theta[b, i]), rtol=1e-14, atol=1e-14)
+            torch.testing.assert_close(
+                V[b, i], c.value(E[b, i], theta[b, i]), rtol=1e-14, atol=1e-14
+            )
+            torch.testing.assert_close(
+                G[b, i], c.grad(E[b, i], theta[b, i]), rtol=1e-14, atol=1e-14
+            )
 
 
 @pytest.mark.parametrize("structure", STRUCTS)
@@ -251,8 +284,16 @@ def test_mlp_seeded_initial_params():
     assert torch.equal(a.initial_params(1, 5)[0, :3], pa[0])
     # zero biases, Glorot-uniform weights within their bound
     (w1, b1), (w2, b2), (w3, b3) = a.unflatten(pa[0, 0])
-    assert torch.equal(b1, torch.zeros(16, dtype=F64)) and torch.equal(b2, torch.zeros(16, dtype=F64)) and b3 is None
-    assert w1.shape == (16, 2) and w1.abs().max() <= math.sqrt(6 / 18) and w1.abs().max() > 0.5 * math.sqrt(6 / 18)
+    assert (
+        torch.equal(b1, torch.zeros(16, dtype=F64))
+        and torch.equal(b2, torch.zeros(16, dtype=F64))
+        and b3 is None
+    )
+    assert (
+        w1.shape == (16, 2)
+        and w1.abs().max() <= math.sqrt(6 / 18)
+        and w1.abs().max() > 0.5 * math.sqrt(6 / 18)
+    )
     assert w3.shape == (1, 16)
     assert torch.equal(MLPCritic(2, seed=3, init_scale=0.5).initial_params(1, 3), 0.5 * pa[:1])
 
@@ -282,7 +323,11 @@ def test_mlp_bad_config(kwargs, key):
 
 
 def test_zoo_configs_build_through_hydra():
-    for name, cls, p in [("polynomial", PolynomialCritic, 8), ("mlp", MLPCritic, 336), ("mlp_pd", MLPCritic, 448)]:
+    for name, cls, p in [
+        ("polynomial", PolynomialCritic, 8),
+        ("mlp", MLPCritic, 336),
+        ("mlp_pd", MLPCritic, 448),
+    ]:
         overrides = [f"critic={name}", "logger=none"]
         if name != "polynomial":
             overrides.append("learning.regressor=autograd")

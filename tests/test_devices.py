@@ -22,11 +22,17 @@ def _meta_allowed(monkeypatch):
     """``device=meta`` is refused from the command line (no run can compute there); here it stands in for CUDA."""
     monkeypatch.setattr(settings, "DEVICE_TYPES", (*settings.DEVICE_TYPES, "meta"))
 
+
 CASES = {
     "paper": [],
     "sparse neighbour sums": ["sim.sparse=true"],
     "vl2010 with probing": ["experiment=vl2010", "excitation.t_end=10"],
-    "mlp_pd, autograd regressor": ["experiment=vl2010", "critic=mlp_pd", "critic.hidden=[5]", "critic.output_dim=3"],
+    "mlp_pd, autograd regressor": [
+        "experiment=vl2010",
+        "critic=mlp_pd",
+        "critic.hidden=[5]",
+        "critic.output_dim=3",
+    ],
     "polynomial critic": ["experiment=vl2010", "critic=polynomial", "critic.degree=4"],
     "adam": ["learning=adam"],
     "linear leader and system": ["system=linear", "leader=linear", "cost=unit"],
@@ -35,8 +41,20 @@ CASES = {
 
 
 def _experiment(overrides):
-    return build_experiment(make_cfg(["device=meta", "batch.size=2", "init.state=[-1,1]", "sim.t_final=0.06",
-                                      "sim.dt=0.02", "sim.log_every=2", "logger=none", *overrides]))
+    return build_experiment(
+        make_cfg(
+            [
+                "device=meta",
+                "batch.size=2",
+                "init.state=[-1,1]",
+                "sim.t_final=0.06",
+                "sim.dt=0.02",
+                "sim.log_every=2",
+                "logger=none",
+                *overrides,
+            ]
+        )
+    )
 
 
 @pytest.mark.parametrize("case", list(CASES))
@@ -49,7 +67,11 @@ def test_a_run_stays_on_the_configured_device(case):
 
 def test_a_field_evaluation_at_a_tensor_time_stays_on_the_configured_device():
     exp = _experiment([])
-    t = torch.tensor(0.1, dtype=torch.float64, device="meta")  # as the compiled chunk makes it: on the device
+    t = torch.tensor(
+        0.1, dtype=torch.float64, device="meta"
+    )  # as the compiled chunk makes it: on the device
     rates, signals = exp.field(t, joint_internal(exp.initial_state()))
-    leaves = [v for part in (*rates, *signals) for v in (part if isinstance(part, tuple) else (part,))]
+    leaves = [
+        v for part in (*rates, *signals) for v in (part if isinstance(part, tuple) else (part,))
+    ]
     assert all(v.device.type == "meta" for v in leaves if torch.is_tensor(v))

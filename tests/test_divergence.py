@@ -40,7 +40,9 @@ def test_a_diverging_run_without_safeguards_says_what_to_try():
     r = exp.run()
     assert r.diverged.tolist() == [True] and float(r.diverged_at[0]) < 0.1
     said = divergence_warning(exp, r)
-    assert said.startswith(f"WARNING: batch elements [0] diverged (at t = [{round(float(r.diverged_at[0]), 4)}])")
+    assert said.startswith(
+        f"WARNING: batch elements [0] diverged (at t = [{round(float(r.diverged_at[0]), 4)}])"
+    )
     assert "; Extrapolation ran without a safeguard: " in said
     assert "learning.projection" in said and "experiment=paper_cooperative" in said
     guarded = build_experiment(make_cfg([*base, "learning.weight_bound=1e-3"]))

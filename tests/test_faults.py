@@ -30,7 +30,13 @@ RUN = ["logger=none", "sim.t_final=4", "checkpoint.every=0.5"]
 
 
 def _cmd(out: Path, *overrides: str) -> list[str]:
-    return [sys.executable, str(ROOT / "scripts" / "train.py"), f"hydra.run.dir={out}", "progress=false", *overrides]
+    return [
+        sys.executable,
+        str(ROOT / "scripts" / "train.py"),
+        f"hydra.run.dir={out}",
+        "progress=false",
+        *overrides,
+    ]
 
 
 def _running_at(out: Path, after: float, alive=lambda: True) -> dict | None:
@@ -51,7 +57,9 @@ def _running_at(out: Path, after: float, alive=lambda: True) -> dict | None:
 def _interrupt(out: Path, signum: int, after: float) -> subprocess.CompletedProcess:
     """Starts the run, waits until a periodic checkpoint at simulated time ``after`` is written, sends
     ``signum``; returns the finished process."""
-    proc = subprocess.Popen(_cmd(out, *RUN), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        _cmd(out, *RUN), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     if _running_at(out, after, lambda: proc.poll() is None):
         proc.send_signal(signum)
     stdout, stderr = proc.communicate(timeout=300)
@@ -72,8 +80,13 @@ def _same_run(a: Path, b: Path, tol: float = 1e-9) -> None:
     for group in ("metrics", "metrics_frozen"):
         assert ra[group].keys() == rb[group].keys()
         for key in ra[group]:
-            np.testing.assert_allclose(np.asarray(rb[group][key], float), np.asarray(ra[group][key], float),
-                                       rtol=tol, atol=tol, err_msg=f"{group}.{key}")
+            np.testing.assert_allclose(
+                np.asarray(rb[group][key], float),
+                np.asarray(ra[group][key], float),
+                rtol=tol,
+                atol=tol,
+                err_msg=f"{group}.{key}",
+            )
     np.testing.assert_allclose(rb["critic_params"], ra["critic_params"], rtol=tol, atol=tol)
     ta, tb = np.load(a / "trajectory.npz"), np.load(b / "trajectory.npz")
     for key in ta.files:
@@ -87,8 +100,18 @@ def test_sigint_then_resume_equals_the_uninterrupted_run(tmp_path, uninterrupted
     assert proc.returncode == 130, proc.stderr
     assert "Traceback" not in proc.stderr and f"resume={first}" in proc.stderr
     status = read_status(first)
-    assert status["status"] == "interrupted" and "SIGINT" in status["reason"] and 0.5 <= status["t"] < 4.0
-    proc = subprocess.run(_cmd(resumed, f"resume={first}", *RUN), cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert (
+        status["status"] == "interrupted"
+        and "SIGINT" in status["reason"]
+        and 0.5 <= status["t"] < 4.0
+    )
+    proc = subprocess.run(
+        _cmd(resumed, f"resume={first}", *RUN),
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr
     assert read_status(resumed)["status"] == "complete"
     _same_run(uninterrupted, resumed)
@@ -96,6 +119,7 @@ def test_sigint_then_resume_equals_the_uninterrupted_run(tmp_path, uninterrupted
 
 def _signal_when(out: Path, signum: int, after: float) -> threading.Thread:
     """A thread that sends ``signum`` to this process once ``out``'s periodic checkpoint reaches ``after``."""
+
     def watch() -> None:
         if _running_at(out, after):
             os.kill(os.getpid(), signum)
@@ -115,7 +139,11 @@ def test_sigterm_then_resume_equals_the_uninterrupted_run(tmp_path, uninterrupte
     watcher.join()
     assert stop.value.exit_code == 143
     status = read_status(first)
-    assert status["status"] == "interrupted" and "SIGTERM" in status["reason"] and after <= status["t"] < 4.0
+    assert (
+        status["status"] == "interrupted"
+        and "SIGTERM" in status["reason"]
+        and after <= status["t"] < 4.0
+    )
     run_training(make_cfg([*RUN, f"resume={first}"]), resumed)
     _same_run(uninterrupted, resumed)
 
@@ -130,8 +158,14 @@ def test_the_python_api_runs_the_same_lifecycle(tmp_path, uninterrupted):
     watcher.join()
     assert stop.value.exit_code == 143
     status = read_status(first)
-    assert status["status"] == "interrupted" and "SIGTERM" in status["reason"] and 2.0 <= status["t"] < 4.0
-    drcc_torch.train(["sim.t_final=4", f"resume={first}"], resumed)  # logger, checkpoint.every: the folder's
+    assert (
+        status["status"] == "interrupted"
+        and "SIGTERM" in status["reason"]
+        and 2.0 <= status["t"] < 4.0
+    )
+    drcc_torch.train(
+        ["sim.t_final=4", f"resume={first}"], resumed
+    )  # logger, checkpoint.every: the folder's
     assert read_status(resumed)["status"] == "complete"
     _same_run(uninterrupted, resumed)
 
@@ -141,9 +175,19 @@ def test_a_batched_group_is_checkpointed_interrupted_and_each_job_resumes(tmp_pa
     it with each folder interrupted (exit 143), and a job resumed as a separate run equals its own uninterrupted
     run (``uninterrupted`` is the first job of this sweep)."""
     sweep = tmp_path / "sweep"
-    cmd = [sys.executable, str(ROOT / "scripts" / "train.py"), "-m", "hydra/launcher=batched", f"hydra.sweep.dir={sweep}",
-           "progress=false", *RUN, "init.weights=100,50"]
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    cmd = [
+        sys.executable,
+        str(ROOT / "scripts" / "train.py"),
+        "-m",
+        "hydra/launcher=batched",
+        f"hydra.sweep.dir={sweep}",
+        "progress=false",
+        *RUN,
+        "init.weights=100,50",
+    ]
+    proc = subprocess.Popen(
+        cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     job = sweep / "init.weights=100,sim.t_final=4"
     if _running_at(job, 1.0, lambda: proc.poll() is None):
         proc.send_signal(signal.SIGTERM)
@@ -151,11 +195,19 @@ def test_a_batched_group_is_checkpointed_interrupted_and_each_job_resumes(tmp_pa
     assert proc.returncode == 143, stderr[-3000:]
     assert "Traceback" not in stderr and "every job's folder checkpointed" in stderr
     statuses = [read_status(d) for d in sorted(sweep.iterdir()) if d.is_dir() and d.name[0] != "."]
-    assert len(statuses) == 2 and len({s["t"] for s in statuses}) == 1  # one program: stopped at one time
+    assert (
+        len(statuses) == 2 and len({s["t"] for s in statuses}) == 1
+    )  # one program: stopped at one time
     for status in statuses:
-        assert status["status"] == "interrupted" and "SIGTERM" in status["reason"] and 1.0 <= status["t"] < 4.0
+        assert (
+            status["status"] == "interrupted"
+            and "SIGTERM" in status["reason"]
+            and 1.0 <= status["t"] < 4.0
+        )
     resumed = tmp_path / "resumed"
-    proc = subprocess.run(_cmd(resumed, f"resume={job}"), cwd=ROOT, capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        _cmd(resumed, f"resume={job}"), cwd=ROOT, capture_output=True, text=True, timeout=600
+    )
     assert proc.returncode == 0, proc.stderr
     _same_run(uninterrupted, resumed)
 
@@ -166,10 +218,16 @@ def test_a_killed_run_continues_in_place_from_its_periodic_checkpoint(tmp_path, 
     first = tmp_path / "first"
     _interrupt(first, signal.SIGKILL, 1.0)
     status = read_status(first)
-    assert status["status"] == "running" and status["reason"] == "periodic checkpoint" and status["t"] >= 1.0
+    assert (
+        status["status"] == "running"
+        and status["reason"] == "periodic checkpoint"
+        and status["t"] >= 1.0
+    )
     with pytest.raises(ConfigError, match="already holds a run"):  # without resume=auto: refused
         run_training(make_cfg(RUN), first)
-    proc = subprocess.run(_cmd(first, "resume=auto", *RUN), cwd=ROOT, capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        _cmd(first, "resume=auto", *RUN), cwd=ROOT, capture_output=True, text=True, timeout=600
+    )
     assert proc.returncode == 0, proc.stderr
     assert read_status(first)["status"] == "complete"
     _same_run(uninterrupted, first)
@@ -239,7 +297,11 @@ def test_a_checkpoint_that_runs_code_is_refused(tmp_path, run_folder, capsys):
 def test_a_foreign_target_in_a_run_folder_is_refused(tmp_path, run_folder, capsys):
     bad = copy_run(run_folder, tmp_path / "bad")
     victim = tmp_path / "victim.txt"
-    hostile = ["excitation._target_=builtins.open", f"+excitation.file={victim}", "+excitation.mode=w"]
+    hostile = [
+        "excitation._target_=builtins.open",
+        f"+excitation.file={victim}",
+        "+excitation.mode=w",
+    ]
     with open(bad / ".hydra" / "overrides.yaml", "a") as f:
         f.writelines(f"- {o}\n" for o in hostile)
     with pytest.raises(ConfigError, match=r"excitation._target_=builtins.open.*trust=\[builtins\]"):
@@ -257,7 +319,9 @@ def test_a_foreign_target_in_a_run_folder_is_refused(tmp_path, run_folder, capsy
     with open(bad / ".hydra" / "overrides.yaml", "a") as f:
         f.write("- +hydra.callbacks.x._target_=os.getcwd\n")
     proc = train(tmp_path / "resumed2", f"resume={bad}", "logger=none")
-    assert proc.returncode == 2 and "hydra.callbacks" in proc.stderr and "Traceback" not in proc.stderr
+    assert (
+        proc.returncode == 2 and "hydra.callbacks" in proc.stderr and "Traceback" not in proc.stderr
+    )
 
 
 def test_a_sweep_with_an_invalid_job_runs_the_valid_one(tmp_path):
@@ -272,8 +336,19 @@ def test_a_sweep_with_an_invalid_job_runs_the_valid_one(tmp_path):
 
 
 def test_two_runs_started_at_once_get_two_folders(tmp_path):
-    cmd = [sys.executable, str(ROOT / "scripts" / "train.py"), "progress=false", "logger=none", "sim.t_final=0.2"]
-    procs = [subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    cmd = [
+        sys.executable,
+        str(ROOT / "scripts" / "train.py"),
+        "progress=false",
+        "logger=none",
+        "sim.t_final=0.2",
+    ]
+    procs = [
+        subprocess.Popen(
+            cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
+        for _ in range(2)
+    ]
     outs = [p.communicate(timeout=300) for p in procs]
     assert all(p.returncode == 0 for p in procs), outs
     folders = sorted(p.parent for p in (tmp_path / "outputs").rglob("results.json"))
@@ -286,7 +361,9 @@ def test_a_folder_that_holds_a_run_is_refused(tmp_path, run_folder):
     with pytest.raises(ConfigError, match="already holds a run.*overwrite=true"):
         run_training(make_cfg(["logger=none", "sim.t_final=0.2", "seed=3"]), taken)
     assert (taken / "results.json").read_text() == before
-    run_training(make_cfg(["logger=none", "sim.t_final=0.2", "overwrite=true", "learning.alpha=3"]), taken)
+    run_training(
+        make_cfg(["logger=none", "sim.t_final=0.2", "overwrite=true", "learning.alpha=3"]), taken
+    )
     assert (taken / "results.json").read_text() != before
 
 
@@ -303,14 +380,23 @@ def test_resume_into_a_mixed_folder_is_refused_naming_the_keys(tmp_path, run_fol
         resume_in_process(mixed, tmp_path / "resumed", "logger=none", "sim.t_final=0.4")
 
 
-
 def test_a_preempted_submitit_job_is_requeued_and_continues(tmp_path, uninterrupted):
     """submitit_local: SIGUSR2 (SLURM's preemption signal for submitit) at t ≥ 1 s; the run writes its
     checkpoint, submitit requeues the job, and ``resume=auto`` continues it to the uninterrupted numbers."""
     sweep = tmp_path / "sweep"
-    cmd = [sys.executable, str(ROOT / "scripts" / "train.py"), "-m", "hydra/launcher=submitit_local",
-           f"hydra.sweep.dir={sweep}", "progress=false", "resume=auto", *RUN]
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    cmd = [
+        sys.executable,
+        str(ROOT / "scripts" / "train.py"),
+        "-m",
+        "hydra/launcher=submitit_local",
+        f"hydra.sweep.dir={sweep}",
+        "progress=false",
+        "resume=auto",
+        *RUN,
+    ]
+    proc = subprocess.Popen(
+        cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     job = sweep / "sim.t_final=4"
     status = _running_at(job, 1.0, lambda: proc.poll() is None)
     sent = status is not None

@@ -25,12 +25,17 @@ def cache(tmp_path, monkeypatch):
 def _embedded(fig) -> set[str]:
     buffer = io.BytesIO()
     fig.savefig(buffer, format="pdf")
-    return {m.decode() for m in re.findall(rb"/BaseFont /[A-Z]{6}\+([A-Za-z0-9-]+)", buffer.getvalue())}
+    return {
+        m.decode() for m in re.findall(rb"/BaseFont /[A-Z]{6}\+([A-Za-z0-9-]+)", buffer.getvalue())
+    }
 
 
 def test_the_cut_faces_keep_the_sources_glyphs_and_drop_layout_tables(cache):
     rc = fonts.font_rc()
-    assert rc["font.family"] == [fonts.FAMILY, "DejaVu Sans"] and rc["mathtext.it"] == fonts.FAMILY + ":italic"
+    assert (
+        rc["font.family"] == [fonts.FAMILY, "DejaVu Sans"]
+        and rc["mathtext.it"] == fonts.FAMILY + ":italic"
+    )
     made = sorted(cache.glob("drcc_torch_fonts/*/*.ttf"))
     assert len(made) == len(fonts.FACES) == 4
     source = TTFont(fonts._source("DejaVuSans.ttf"))

@@ -27,19 +27,37 @@ def test_discounted_cost_learns_the_discounted_riccati_solution():
     P = scipy.linalg.solve_continuous_are(A, np.array(B3), np.eye(3), np.eye(1))
     rows, cols = np.triu_indices(3, 1)
     W = np.concatenate([np.diag(P), 2 * P[rows, cols]])
-    undiscounted = scipy.linalg.solve_continuous_are(np.array(A3), np.array(B3), np.eye(3), np.eye(1))
+    undiscounted = scipy.linalg.solve_continuous_are(
+        np.array(A3), np.array(B3), np.eye(3), np.eye(1)
+    )
     assert np.abs(np.diag(undiscounted) - np.diag(P)).max() > 0.1  # the discount changes the answer
     for regressor in ("analytic", "autograd"):
-        rollout = build_experiment(make_cfg(VL + [
-            "system=linear", f"system.A={A3}", f"system.B={B3}", "init.state=[[1,1,1]]", f"cost.discount={gamma}",
-            "learning=extrapolation", f"learning.regressor={regressor}", "sim.dt=0.02", "sim.t_final=20",
-        ])).run()
-        assert np.abs(rollout.final_params[0, 0].numpy() - W).max() < 0.01 * np.abs(W).max(), regressor
+        rollout = build_experiment(
+            make_cfg(
+                VL
+                + [
+                    "system=linear",
+                    f"system.A={A3}",
+                    f"system.B={B3}",
+                    "init.state=[[1,1,1]]",
+                    f"cost.discount={gamma}",
+                    "learning=extrapolation",
+                    f"learning.regressor={regressor}",
+                    "sim.dt=0.02",
+                    "sim.t_final=20",
+                ]
+            )
+        ).run()
+        assert np.abs(rollout.final_params[0, 0].numpy() - W).max() < 0.01 * np.abs(W).max(), (
+            regressor
+        )
 
 
 def test_feedforward_keeps_a_follower_on_the_leader():
     """``F(x0) + G(x0) u_ff = ẋ0`` for the arms and the (consistent) paper leader, at any time."""
-    exp = build_experiment(make_cfg(["logger=none", "cost.feedforward=known", "batch.size=2", "init.state=[-1,1]"]))
+    exp = build_experiment(
+        make_cfg(["logger=none", "cost.feedforward=known", "batch.size=2", "init.state=[-1,1]"])
+    )
     f = exp.field
     y = joint_internal(exp.initial_state())
     for t in (0.0, 0.7, 3.1):
@@ -57,7 +75,11 @@ def test_feedforward_keeps_a_follower_on_the_leader():
 def test_exosystem_leader_is_the_papers_leader():
     """leader=paper_exosystem (v0' = S v0, x0 = C v0) gives (31)'s consistent x0(t) and ẋ0(t), in closed form
     and as integrated by the run."""
-    exp = build_experiment(make_cfg(["logger=none", "leader=paper_exosystem", "sim.t_final=3", "ablation.frozen=false"]))
+    exp = build_experiment(
+        make_cfg(
+            ["logger=none", "leader=paper_exosystem", "sim.t_final=3", "ablation.frozen=false"]
+        )
+    )
     exo, paper = exp.field.leader, PaperLeader()
     for t in (0.0, 1.3, 7.7):
         torch.testing.assert_close(exo.state(t), paper.state(t), rtol=0, atol=1e-12)
@@ -71,8 +93,18 @@ def test_leader_observer_error_follows_its_linear_dynamics():
     (``H = L + diag(c)``) from ``η_i(0) = 0``, so at ``t`` they equal ``expm(t (I ⊗ S − κ H ⊗ I)) ε(0)``, and
     they decay at ``κ λmin(Re eig H)``."""
     kappa, T = 2.0, 3.0
-    exp = build_experiment(make_cfg(["logger=none", "leader=paper_exosystem", "cost.feedforward=observer",
-                                     f"cost.observer_gain={kappa}", f"sim.t_final={T}", "ablation.frozen=false"]))
+    exp = build_experiment(
+        make_cfg(
+            [
+                "logger=none",
+                "leader=paper_exosystem",
+                "cost.feedforward=observer",
+                f"cost.observer_gain={kappa}",
+                f"sim.t_final={T}",
+                "ablation.frozen=false",
+            ]
+        )
+    )
     f = exp.field
     N, k = f.num_agents, f.leader.exo_dim
     H = f.topology.laplacian_np + np.diag(f.topology.pinning_np)
@@ -87,7 +119,9 @@ def test_leader_observer_error_follows_its_linear_dynamics():
     eta = z[k:].reshape(k, N).T  # η_{i,c} at k + c·N + i
     np.testing.assert_allclose((eta - v0).ravel(), eps, rtol=0, atol=1e-8)
     rate = kappa * np.linalg.eigvals(H).real.min()
-    assert np.linalg.norm(eps) < 1.5 * np.exp(-rate * T) * np.linalg.norm(eps0) * np.sqrt(N)  # it converges
+    assert np.linalg.norm(eps) < 1.5 * np.exp(-rate * T) * np.linalg.norm(eps0) * np.sqrt(
+        N
+    )  # it converges
 
 
 @pytest.mark.slow
@@ -96,8 +130,16 @@ def test_paper_cooperative_with_the_leader_observer_tracks_as_with_the_known_lea
     cost.feedforward=observer, κ = 5): after settling the estimates have converged, and the tracking is the
     known leader's to 0.005; the frozen critic's worst error stays above 1.8x the learned one's."""
     known = build_experiment(make_cfg(["logger=none", "experiment=paper_cooperative"])).run()
-    seen = build_experiment(make_cfg(["logger=none", "experiment=paper_cooperative", "leader=paper_exosystem",
-                                      "cost.feedforward=observer"])).run()
+    seen = build_experiment(
+        make_cfg(
+            [
+                "logger=none",
+                "experiment=paper_cooperative",
+                "leader=paper_exosystem",
+                "cost.feedforward=observer",
+            ]
+        )
+    ).run()
     key = "tracking_error_max_after_settle"
     learned, reference = seen.metrics[key][0].numpy(), known.metrics[key][0].numpy()
     np.testing.assert_allclose(learned, reference, rtol=0, atol=0.005)
@@ -115,12 +157,16 @@ def test_paper_feedforward_preset_tracks_and_beats_its_frozen_critic():
     frozen = rollout.metrics_frozen["tracking_error_max_after_settle"]
     assert float(learned.max()) < 0.3
     assert float(frozen.max()) > 2.0 * float(learned.max())
-    assert float(rollout.metrics["safeguard_rate"].min()) > 0.5  # the bound and projection do the work
+    assert (
+        float(rollout.metrics["safeguard_rate"].min()) > 0.5
+    )  # the bound and projection do the work
 
 
 def test_running_cost_integrates_the_cost_after_settle():
     """VL2010 (one follower, c = 1, Q = I, R = 1): ``∫_{settle}^T (‖E‖² + u²) dt`` from the recorded trajectory."""
-    exp = build_experiment(make_cfg(VL + ["sim.t_final=4", "metrics.settle_time=1", "sim.log_every=1", "sim.dt=0.005"]))
+    exp = build_experiment(
+        make_cfg(VL + ["sim.t_final=4", "metrics.settle_time=1", "sim.log_every=1", "sim.dt=0.005"])
+    )
     rollout = exp.run()
     t = rollout.t.numpy()
     r = (rollout.error[:, 0, 0] ** 2).sum(-1).numpy() + (rollout.u[:, 0, 0] ** 2).sum(-1).numpy()
@@ -133,20 +179,32 @@ def test_running_cost_integrates_the_cost_after_settle():
 def test_projection_keeps_the_critic_positive_definite():
     critic = QuadraticCritic(3)
     gen = torch.Generator().manual_seed(0)
-    params = torch.randn(6, 4, 5, generator=gen, dtype=torch.float64) * 3  # (p, N, B), many indefinite
+    params = (
+        torch.randn(6, 4, 5, generator=gen, dtype=torch.float64) * 3
+    )  # (p, N, B), many indefinite
     out = critic.project(params, 0.1)
     lam = torch.linalg.eigvalsh(critic.matrix(out.movedim(0, -1)))
     assert float(lam.min()) > 0.1 - 1e-12
-    assert float(torch.linalg.eigvalsh(critic.matrix(params.movedim(0, -1))).min()) < 0  # there was work to do
+    assert (
+        float(torch.linalg.eigvalsh(critic.matrix(params.movedim(0, -1))).min()) < 0
+    )  # there was work to do
     definite = critic.project(out, 0.1)
     torch.testing.assert_close(definite, out, rtol=0, atol=1e-12)  # a projection: idempotent
 
 
 def test_safeguards_act_and_are_counted():
     """(23) with the literal leader turns a critic indefinite (DESIGN §7.2); projected, it stays ⪰ εI."""
-    common = ["logger=none", "ablation.frozen=false", "leader=paper_literal", "sim.t_final=4", "learning.alpha=30"]
+    common = [
+        "logger=none",
+        "ablation.frozen=false",
+        "leader=paper_literal",
+        "sim.t_final=4",
+        "learning.alpha=30",
+    ]
     free = build_experiment(make_cfg(common)).run()
-    guarded = build_experiment(make_cfg(common + ["learning.projection=1.0", "learning.weight_bound=150"])).run()
+    guarded = build_experiment(
+        make_cfg(common + ["learning.projection=1.0", "learning.weight_bound=150"])
+    ).run()
     assert float(free.metrics["value_min_eig"].min()) < 1.0
     assert float(guarded.metrics["value_min_eig"].min()) >= 1.0 - 1e-9
     assert float(guarded.final_params.norm(dim=-1).max()) <= 150 + 1e-9
@@ -158,7 +216,9 @@ def test_projection_needs_a_quadratic_critic():
     with pytest.raises(ConfigError) as info:
         build_experiment(make_cfg(["critic=mlp", "learning.projection=0.1"]))
     assert info.value.key == "learning.projection"
-    with pytest.raises(ConfigError, match="exosystem") as info:  # the observer estimates an exosystem leader
+    with pytest.raises(
+        ConfigError, match="exosystem"
+    ) as info:  # the observer estimates an exosystem leader
         build_experiment(make_cfg(["cost.feedforward=observer"]))
     assert info.value.key == "cost.feedforward"
     with pytest.raises(ConfigError) as info:
@@ -167,17 +227,31 @@ def test_projection_needs_a_quadratic_critic():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("leader", [["cost.feedforward=known"], ["cost.feedforward=observer", "leader=paper_exosystem"]],
-                         ids=["known", "observer"])
+@pytest.mark.parametrize(
+    "leader",
+    [["cost.feedforward=known"], ["cost.feedforward=observer", "leader=paper_exosystem"]],
+    ids=["known", "observer"],
+)
 def test_safeguards_and_feedforward_compiled_equal_eager(leader):
-    common = ["logger=none", "ablation.frozen=false", "sim.t_final=0.3", *leader, "cost.discount=0.1", "init.weights=1",
-              "learning=extrapolation", "learning.projection=0.6", "learning.weight_bound=1.5"]
+    common = [
+        "logger=none",
+        "ablation.frozen=false",
+        "sim.t_final=0.3",
+        *leader,
+        "cost.discount=0.1",
+        "init.weights=1",
+        "learning=extrapolation",
+        "learning.projection=0.6",
+        "learning.weight_bound=1.5",
+    ]
     eager = build_experiment(make_cfg(common)).run()
     compiled = build_experiment(make_cfg(common + ["sim.compile=true"])).run()
     np.testing.assert_allclose(compiled.params.numpy(), eager.params.numpy(), rtol=0, atol=1e-10)
     np.testing.assert_allclose(compiled.x.numpy(), eager.x.numpy(), rtol=0, atol=1e-10)
     for key in ("running_cost", "safeguard_rate"):
-        np.testing.assert_allclose(compiled.metrics[key].numpy(), eager.metrics[key].numpy(), rtol=0, atol=1e-10)
+        np.testing.assert_allclose(
+            compiled.metrics[key].numpy(), eager.metrics[key].numpy(), rtol=0, atol=1e-10
+        )
     assert float(eager.metrics["safeguard_rate"].max()) > 0
 
 
@@ -186,14 +260,28 @@ def test_coupling_gain_scales_the_applied_control_and_its_cost_only():
     the residual (22) (the greedy policy's HJB) and the regressor do not change."""
     terms = {}
     for c in (1.0, 2.5):
-        exp = build_experiment(make_cfg(["logger=none", "cost.feedforward=known", "batch.size=2", "init.state=[-1,1]",
-                                         f"cost.coupling_gain={c}"]))
+        exp = build_experiment(
+            make_cfg(
+                [
+                    "logger=none",
+                    "cost.feedforward=known",
+                    "batch.size=2",
+                    "init.state=[-1,1]",
+                    f"cost.coupling_gain={c}",
+                ]
+            )
+        )
         f = exp.field
         y = joint_internal(exp.initial_state())
         x, params, x0, x0_rate, _, error, F, G, *_ = f._at(0.3, y)
         u_ff = f.feedforward(x0, x0_rate, x[0])
-        terms[c] = (f.learning_terms(error, params, F, G, x0_rate, None, "analytic", u_ff), u_ff,
-                    f.policy(error, params, G)[0], error, f)
+        terms[c] = (
+            f.learning_terms(error, params, F, G, x0_rate, None, "analytic", u_ff),
+            u_ff,
+            f.policy(error, params, G)[0],
+            error,
+            f,
+        )
     (one, u_ff, mu, error, f), (two, *_) = terms[1.0], terms[2.5]
     torch.testing.assert_close(two.residual, one.residual, rtol=0, atol=0)
     for a, b in zip(two[2], one[2]):  # the regressor
@@ -227,7 +315,13 @@ def test_min_coupling_gain_restores_the_networks_stability():
     H = topo.laplacian_np + np.diag(topo.pinning_np)
     lc = np.diag(H)
     A, B, R = np.array([[0.0, 1.0], [0.5 * 4.905, -0.2]]), np.array([[0.0], [0.1]]), 0.01
-    K = [lc[i] / R * B.T @ scipy.linalg.solve_continuous_are(A, lc[i] * B, 10 * np.eye(2), R * np.eye(1)) for i in range(3)]
+    K = [
+        lc[i]
+        / R
+        * B.T
+        @ scipy.linalg.solve_continuous_are(A, lc[i] * B, 10 * np.eye(2), R * np.eye(1))
+        for i in range(3)
+    ]
 
     def growth(c: float) -> float:
         M = np.kron(np.eye(3), A) - c * np.kron(H, B) @ scipy.linalg.block_diag(*K)
@@ -249,7 +343,10 @@ def test_paper_cooperative_converges_with_no_safeguard_and_beats_its_frozen_crit
     assert float(m["safeguard_rate"].max()) == 0.0
     W = rollout.final_params[0]
     assert bool((W[:, 0] > 5).all() and (W[:, 0] < 20).all() and (W[:, 2] > 1.5).all()), W
-    learned, frozen = m["tracking_error_max_after_settle"][0], f["tracking_error_max_after_settle"][0]
+    learned, frozen = (
+        m["tracking_error_max_after_settle"][0],
+        f["tracking_error_max_after_settle"][0],
+    )
     assert float(learned.max()) < 0.21
     assert float(frozen.max()) > 1.8 * float(learned.max())
     assert float(m["running_cost"][0].sum()) < float(f["running_cost"][0].sum())

@@ -25,13 +25,7 @@ def test_paper_degree(paper: Topology) -> None:
 
 
 def test_paper_laplacian(paper: Topology) -> None:
-    expected = np.array(
-        [
-            [0.2, -0.1, -0.1],
-            [-0.5, 1.0, -0.5],
-            [-0.4, -0.4, 0.8],
-        ]
-    )
+    expected = np.array([[0.2, -0.1, -0.1], [-0.5, 1.0, -0.5], [-0.4, -0.4, 0.8]])
     np.testing.assert_allclose(paper.laplacian_np, expected, rtol=0, atol=1e-15)
     # Every row of a Laplacian sums to zero.
     np.testing.assert_allclose(paper.laplacian_np.sum(axis=1), 0.0, atol=1e-15)
@@ -47,8 +41,12 @@ def test_paper_tensors(paper: Topology) -> None:
     assert t.adjacency.dtype == torch.float64
     torch.testing.assert_close(t.adjacency, torch.tensor(PAPER_ADJACENCY, dtype=torch.float64))
     torch.testing.assert_close(t.pinning[:, 0], torch.tensor(PAPER_PINNING, dtype=torch.float64))
-    torch.testing.assert_close(t.lc[:, 0], torch.tensor([1.2, 1.0, 0.8], dtype=torch.float64))  # d_i + c_i
-    torch.testing.assert_close(t.num_neighbors[:, 0], torch.tensor([2.0, 2.0, 2.0], dtype=torch.float64))
+    torch.testing.assert_close(
+        t.lc[:, 0], torch.tensor([1.2, 1.0, 0.8], dtype=torch.float64)
+    )  # d_i + c_i
+    torch.testing.assert_close(
+        t.num_neighbors[:, 0], torch.tensor([2.0, 2.0, 2.0], dtype=torch.float64)
+    )
 
 
 def _paper_tensors() -> tuple[torch.Tensor, torch.Tensor]:
@@ -57,7 +55,9 @@ def _paper_tensors() -> tuple[torch.Tensor, torch.Tensor]:
     return a, c
 
 
-def _consensus_error_loop(x: torch.Tensor, x0: torch.Tensor, a: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
+def _consensus_error_loop(
+    x: torch.Tensor, x0: torch.Tensor, a: torch.Tensor, c: torch.Tensor
+) -> torch.Tensor:
     """Equation (3) literally: E_i = Σ_j a_ij (x_i − x_j) + c_i (x_i − x0)."""
     B, N, n = x.shape
     out = torch.zeros(B, N, n, dtype=torch.float64)
@@ -91,10 +91,7 @@ def test_consensus_error_by_hand() -> None:
     #   E2 = 0.5 [1, 0] + 0.5 [1, -1]                  = [1.0, -0.5]
     #   E3 = 0.4 [0, 1] + 0.4 [-1, 1]                  = [-0.4, 0.8]
     expected = torch.tensor(
-        [
-            [[0.4, 1.95], [-2.0, -2.25], [2.0, 0.0]],
-            [[-2.1, 0.9], [1.0, -0.5], [-0.4, 0.8]],
-        ],
+        [[[0.4, 1.95], [-2.0, -2.25], [2.0, 0.0]], [[-2.1, 0.9], [1.0, -0.5], [-0.4, 0.8]]],
         dtype=torch.float64,
     )
     got = Topology(PAPER_ADJACENCY, PAPER_PINNING).consensus_error(x, x0)
@@ -110,7 +107,10 @@ def test_consensus_error_random_states_match_loop() -> None:
     x = torch.randn(4, 3, 2, generator=g, dtype=torch.float64)
     x0 = torch.randn(4, 2, generator=g, dtype=torch.float64)
     torch.testing.assert_close(
-        Topology(PAPER_ADJACENCY, PAPER_PINNING).consensus_error(x, x0), _consensus_error_loop(x, x0, a, c), rtol=0, atol=1e-12
+        Topology(PAPER_ADJACENCY, PAPER_PINNING).consensus_error(x, x0),
+        _consensus_error_loop(x, x0, a, c),
+        rtol=0,
+        atol=1e-12,
     )
 
 
@@ -130,9 +130,15 @@ def test_every_form_of_the_state_first_error_is_equation_3(sparse: bool) -> None
     as_tensors = ops.error(comps, tuple(x0[:, k] for k in range(2)))
     separate = ops.error(comps, tuple(x0[:, k] for k in range(2)), tuple(v.clone() for v in comps))
     for got in (as_tensors, separate):
-        torch.testing.assert_close(torch.stack(got, -1).permute(1, 0, 2), expected, rtol=0, atol=1e-12)
-    one = ops.error(tuple(v[:, :1] for v in comps), tuple(float(x0[0, k]) for k in range(2)))  # numbers: B = 1
-    torch.testing.assert_close(torch.stack(one, -1).permute(1, 0, 2), expected[:1], rtol=0, atol=1e-12)
+        torch.testing.assert_close(
+            torch.stack(got, -1).permute(1, 0, 2), expected, rtol=0, atol=1e-12
+        )
+    one = ops.error(
+        tuple(v[:, :1] for v in comps), tuple(float(x0[0, k]) for k in range(2))
+    )  # numbers: B = 1
+    torch.testing.assert_close(
+        torch.stack(one, -1).permute(1, 0, 2), expected[:1], rtol=0, atol=1e-12
+    )
 
 
 def test_consensus_error_zero_at_consensus() -> None:
@@ -140,7 +146,10 @@ def test_consensus_error_zero_at_consensus() -> None:
     x0 = torch.tensor([[0.7, -1.3]], dtype=torch.float64)
     x = x0[:, None, :].expand(1, 3, 2).clone()
     assert _consensus_error_loop(x, x0, a, c).abs().max() == 0
-    torch.testing.assert_close(Topology(PAPER_ADJACENCY, PAPER_PINNING).consensus_error(x, x0), torch.zeros(1, 3, 2, dtype=torch.float64))
+    torch.testing.assert_close(
+        Topology(PAPER_ADJACENCY, PAPER_PINNING).consensus_error(x, x0),
+        torch.zeros(1, 3, 2, dtype=torch.float64),
+    )
 
 
 # --- validation -------------------------------------------------------------------------------------------

@@ -14,7 +14,9 @@ from drcc_torch.models.topology import Topology
 
 
 def _run(overrides):
-    return build_experiment(make_cfg(["sim.t_final=0.5", "batch.size=3", "init.state=[-1,1]", *overrides])).run()
+    return build_experiment(
+        make_cfg(["sim.t_final=0.5", "batch.size=3", "init.state=[-1,1]", *overrides])
+    ).run()
 
 
 def test_compiled_equals_eager(caplog):
@@ -28,22 +30,39 @@ def test_compiled_equals_eager(caplog):
     assert not [m for m in caplog.messages if "could not be packaged" in m], caplog.messages
     assert compiled.stats["compiled"] and compiled.t.numel() == 16
     for name in ("x", "params", "u", "residual"):
-        torch.testing.assert_close(compiled.trajectory()[name], eager.trajectory()[name], rtol=0, atol=1e-10)
+        torch.testing.assert_close(
+            compiled.trajectory()[name], eager.trajectory()[name], rtol=0, atol=1e-10
+        )
     for key, value in eager.metrics.items():
-        torch.testing.assert_close(compiled.metrics[key], value, rtol=0, atol=1e-10, equal_nan=True, msg=key)
+        torch.testing.assert_close(
+            compiled.metrics[key], value, rtol=0, atol=1e-10, equal_nan=True, msg=key
+        )
 
 
 @pytest.mark.slow  # 40 s of compilation; the default suite keeps test_compiled_equals_eager
 def test_compiled_equals_eager_for_an_mlp_critic():
     """The autograd regressor inside the compiled loop (torch.func.vjp) against the eager one (autograd.grad)."""
-    common = ["experiment=vl2010", "critic=mlp_pd", "critic.hidden=[5]", "critic.output_dim=3", "sim.t_final=0.3",
-              "sim.dt=0.02", "sim.log_every=4", "batch.size=2", "init.state=[-1,1]"]
+    common = [
+        "experiment=vl2010",
+        "critic=mlp_pd",
+        "critic.hidden=[5]",
+        "critic.output_dim=3",
+        "sim.t_final=0.3",
+        "sim.dt=0.02",
+        "sim.log_every=4",
+        "batch.size=2",
+        "init.state=[-1,1]",
+    ]
     eager = build_experiment(make_cfg(common)).run()
     compiled = build_experiment(make_cfg([*common, "sim.compile=true"])).run()
-    assert compiled.stats["compiled"]  # the torch.compile'd chunk passed its check against the eager steps
+    assert compiled.stats[
+        "compiled"
+    ]  # the torch.compile'd chunk passed its check against the eager steps
     assert (eager.params[-1] - eager.params[0]).abs().max() > 1e-4  # the critic learned something
     for name in ("x", "params", "u", "residual"):
-        torch.testing.assert_close(compiled.trajectory()[name], eager.trajectory()[name], rtol=0, atol=1e-10)
+        torch.testing.assert_close(
+            compiled.trajectory()[name], eager.trajectory()[name], rtol=0, atol=1e-10
+        )
 
 
 def test_sparse_equals_dense_on_a_random_graph():
@@ -53,13 +72,19 @@ def test_sparse_equals_dense_on_a_random_graph():
     results = []
     for sparse in (False, True):
         gen = torch.Generator().manual_seed(0)
-        variant = exp.replace(topology=topo, sparse=sparse, x_init=torch.rand(2, 40, 2, generator=gen, dtype=torch.float64) * 2 - 1,
-                              params_init=torch.full((2, 40, 3), 100.0, dtype=torch.float64))
+        variant = exp.replace(
+            topology=topo,
+            sparse=sparse,
+            x_init=torch.rand(2, 40, 2, generator=gen, dtype=torch.float64) * 2 - 1,
+            params_init=torch.full((2, 40, 3), 100.0, dtype=torch.float64),
+        )
         assert variant.field.sparse is sparse
         results.append(variant.run())
     dense, sparse = results
     for name in ("x", "params", "error", "residual"):
-        torch.testing.assert_close(sparse.trajectory()[name], dense.trajectory()[name], rtol=1e-9, atol=1e-9)
+        torch.testing.assert_close(
+            sparse.trajectory()[name], dense.trajectory()[name], rtol=1e-9, atol=1e-9
+        )
 
 
 def test_auto_sparsity_choice():
@@ -78,11 +103,19 @@ def test_float32_tracks_float64():
 @pytest.mark.slow
 def test_compiled_equals_eager_on_vl2010_with_probing():
     """The component layout inside the compiled loop with another system, a probe and no uncertainty."""
-    common = ["experiment=vl2010", "sim.t_final=0.5", "batch.size=2", "init.state=[-1,1]", "sim.log_every=7"]
+    common = [
+        "experiment=vl2010",
+        "sim.t_final=0.5",
+        "batch.size=2",
+        "init.state=[-1,1]",
+        "sim.log_every=7",
+    ]
     eager = build_experiment(make_cfg(common)).run()
     compiled = build_experiment(make_cfg([*common, "sim.compile=true"])).run()
     for name in ("x", "params", "u", "residual"):
-        torch.testing.assert_close(compiled.trajectory()[name], eager.trajectory()[name], rtol=0, atol=1e-10)
+        torch.testing.assert_close(
+            compiled.trajectory()[name], eager.trajectory()[name], rtol=0, atol=1e-10
+        )
 
 
 _CACHED_RUN = """
@@ -109,7 +142,13 @@ def test_a_second_process_loads_the_compiled_chunk_and_a_changed_constant_misses
     env = {**os.environ, "TORCHINDUCTOR_CACHE_DIR": str(tmp_path / "cache")}
 
     def run(alpha: str) -> dict:
-        out = subprocess.run([sys.executable, "-c", _CACHED_RUN, alpha], env=env, capture_output=True, text=True, check=True)
+        out = subprocess.run(
+            [sys.executable, "-c", _CACHED_RUN, alpha],
+            env=env,
+            capture_output=True,
+            text=True,
+            check=True,
+        )
         return json.loads(out.stdout.strip().splitlines()[-1])
 
     first, again, other = run("1.0"), run("1.0"), run("2.0")
@@ -120,5 +159,9 @@ def test_a_second_process_loads_the_compiled_chunk_and_a_changed_constant_misses
     import drcc_torch
 
     eager = drcc_torch.compose(["sim.t_final=0.2", "learning.alpha=2.0"]).run()
-    torch.testing.assert_close(torch.tensor(other["params"], dtype=torch.float64), eager.params[-1], rtol=0, atol=1e-10)
-    assert not torch.allclose(torch.tensor(first["params"], dtype=torch.float64), eager.params[-1], atol=1e-6)
+    torch.testing.assert_close(
+        torch.tensor(other["params"], dtype=torch.float64), eager.params[-1], rtol=0, atol=1e-10
+    )
+    assert not torch.allclose(
+        torch.tensor(first["params"], dtype=torch.float64), eager.params[-1], atol=1e-6
+    )

@@ -34,8 +34,12 @@ def _graph(modules: dict[str, Path]) -> dict[str, set[str]]:
             if isinstance(node, ast.Import):
                 deps |= {ours(a.name) for a in node.names}
             elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
-                deps |= {ours(f"{node.module}.{a.name}") if f"{node.module}.{a.name}" in modules else ours(node.module)
-                         for a in node.names}
+                deps |= {
+                    ours(f"{node.module}.{a.name}")
+                    if f"{node.module}.{a.name}" in modules
+                    else ours(node.module)
+                    for a in node.names
+                }
         graph[name] = {d for d in deps if d and d != name and not name.startswith(d + ".")}
     return graph
 
@@ -50,7 +54,7 @@ def _circle(graph: dict[str, set[str]]) -> list[str] | None:
         path.append(v)
         for w in sorted(graph[v]):
             if state.get(w) == 1:
-                return path[path.index(w):] + [w]
+                return path[path.index(w) :] + [w]
             if w not in state and (found := visit(w)):
                 return found
         path.pop()
@@ -76,6 +80,11 @@ def test_the_circle_finder_finds_one():
 
 def test_the_package_does_not_import_the_benchmarks():
     graph = _graph(_modules())
-    bad = [f"{m} -> {d}" for m, deps in graph.items() if not m.startswith("benchmarks") for d in deps
-           if d.startswith("benchmarks")]
+    bad = [
+        f"{m} -> {d}"
+        for m, deps in graph.items()
+        if not m.startswith("benchmarks")
+        for d in deps
+        if d.startswith("benchmarks")
+    ]
     assert not bad

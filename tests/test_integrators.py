@@ -20,7 +20,9 @@ Y0_NP = np.array([1.0, 0.0])
 T = 2.0
 
 
-def _linear_field(t: torch.Tensor, y: tuple[torch.Tensor, ...]) -> tuple[tuple[torch.Tensor, ...], dict]:
+def _linear_field(
+    t: torch.Tensor, y: tuple[torch.Tensor, ...]
+) -> tuple[tuple[torch.Tensor, ...], dict]:
     (v,) = y
     dv = M @ v
     return (dv,), {"t": t.clone(), "v": v.clone()}

@@ -21,12 +21,16 @@ def _weights(overrides):
 
 def test_vl2010_converges_on_a_shorter_horizon():
     """40 s at dt = 0.02 already brings the weights within 0.01 of V* (and below 0.1 by 20 s)."""
-    rollout, w = _weights(["experiment=vl2010", "sim.t_final=40", "sim.dt=0.02", "sim.log_every=50"])
+    rollout, w = _weights(
+        ["experiment=vl2010", "sim.t_final=40", "sim.dt=0.02", "sim.log_every=50"]
+    )
     t = rollout.t.numpy()
     w_20 = rollout.params[np.searchsorted(t, 20.0), 0, 0].numpy()
     assert np.abs(w_20 - VL_OPT).max() < 0.1
     assert np.abs(w - VL_OPT).max() < 0.01
-    assert np.abs(rollout.params[0, 0, 0].numpy() - VL_OPT).max() > 0.4  # it did learn: started at 1s
+    assert (
+        np.abs(rollout.params[0, 0, 0].numpy() - VL_OPT).max() > 0.4
+    )  # it did learn: started at 1s
 
 
 @pytest.mark.slow
@@ -40,10 +44,17 @@ def test_linear_follower_learns_the_riccati_solution():
     B = np.array([[0.0], [1.0]])
     P = scipy.linalg.solve_continuous_are(A, B, np.eye(2), np.eye(1))
     expected = np.array([P[0, 0], P[1, 1], 2 * P[0, 1]])  # basis [E1², E2², E1E2]
-    _, w = _weights([
-        "experiment=vl2010", "system=linear", f"system.A={A.tolist()}", f"system.B={B.tolist()}",
-        "sim.t_final=60", "sim.dt=0.02", "sim.log_every=50",
-    ])
+    _, w = _weights(
+        [
+            "experiment=vl2010",
+            "system=linear",
+            f"system.A={A.tolist()}",
+            f"system.B={B.tolist()}",
+            "sim.t_final=60",
+            "sim.dt=0.02",
+            "sim.log_every=50",
+        ]
+    )
     np.testing.assert_allclose(w, expected, atol=1e-4)
 
 

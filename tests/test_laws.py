@@ -48,13 +48,23 @@ def test_normalized_gradient_without_a_probe_stalls():
 
 @pytest.mark.slow  # 16 s; least squares runs in the default suite through Bellman-error extrapolation's tests
 def test_least_squares_with_the_probe_finds_vl2010_optimum():
-    rollout = _run(["experiment=vl2010", "ablation.frozen=false", "logger=none", "learning=least_squares", "sim.t_final=60"])
+    rollout = _run(
+        [
+            "experiment=vl2010",
+            "ablation.frozen=false",
+            "logger=none",
+            "learning=least_squares",
+            "sim.t_final=60",
+        ]
+    )
     assert np.abs(rollout.final_params[0, 0].numpy() - VL_OPT).max() < 1e-3
 
 
 def _riccati_weights(A, B):
     n = len(A)
-    P = scipy.linalg.solve_continuous_are(np.array(A), np.array(B), np.eye(n), np.eye(np.array(B).shape[1]))
+    P = scipy.linalg.solve_continuous_are(
+        np.array(A), np.array(B), np.eye(n), np.eye(np.array(B).shape[1])
+    )
     rows, cols = np.triu_indices(n, 1)
     return np.concatenate([np.diag(P), 2 * P[rows, cols]])  # basis: squares, then E_kE_l (k < l)
 
@@ -62,8 +72,10 @@ def _riccati_weights(A, B):
 LINEAR = {
     "n3": ([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, -2.0, -1.5]], [[0.0], [0.0], [1.0]]),
     # two inputs; x1, x2 open-loop unstable (eigenvalue +sqrt(0.2))
-    "n4_unstable": ([[0.0, 1.0, 0.0, 0.0], [0.2, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, -2.0, -0.5]],
-                    [[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]]),
+    "n4_unstable": (
+        [[0.0, 1.0, 0.0, 0.0], [0.2, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, -2.0, -0.5]],
+        [[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]],
+    ),
 }
 
 
@@ -76,16 +88,30 @@ def test_extrapolation_finds_the_riccati_solution(name):
     if name.endswith("unstable"):
         assert np.linalg.eigvals(np.array(A)).real.max() > 0.4
     W = _riccati_weights(A, B)
-    rollout = _run(VL + ["system=linear", f"system.A={A}", f"system.B={B}", f"init.state=[{[1.0] * n}]",
-                         "learning=extrapolation", "sim.dt=0.02", "sim.t_final=20"])
+    rollout = _run(
+        VL
+        + [
+            "system=linear",
+            f"system.A={A}",
+            f"system.B={B}",
+            f"init.state=[{[1.0] * n}]",
+            "learning=extrapolation",
+            "sim.dt=0.02",
+            "sim.t_final=20",
+        ]
+    )
     w = rollout.final_params[0, 0].numpy()
     assert np.abs(w - W).max() < 0.01 * np.abs(W).max()
-    assert np.abs(rollout.params[0, 0, 0].numpy() - W).max() > 0.2 * np.abs(W).max()  # it started far
+    assert (
+        np.abs(rollout.params[0, 0, 0].numpy() - W).max() > 0.2 * np.abs(W).max()
+    )  # it started far
 
 
 def test_extrapolation_polynomial_critic_finds_the_quadratic_optimum():
     """A degree-4 polynomial's optimum on VL2010 is V*: quadratic block [0.5, 1, 0], the rest 0."""
-    rollout = _run(VL + ["learning=extrapolation", "critic=polynomial", "critic.degree=4", "sim.t_final=20"])
+    rollout = _run(
+        VL + ["learning=extrapolation", "critic=polynomial", "critic.degree=4", "sim.t_final=20"]
+    )
     optimum = np.concatenate([VL_OPT, np.zeros(5)])
     assert _error_after(rollout, optimum, 15.0) < 0.005  # target: within 0.005 in at most 150 s
 
@@ -100,7 +126,9 @@ def _relative_rms(critic, params):
 
 @pytest.mark.slow  # 10 s of an autograd MLP critic, about 50 s (the law on networks in the default suite: test_module_critic)
 def test_extrapolation_network_critic_fits_vl2010_value():
-    exp = build_experiment(make_cfg(VL + ["learning=extrapolation", "critic=mlp_pd", "sim.t_final=10"]))
+    exp = build_experiment(
+        make_cfg(VL + ["learning=extrapolation", "critic=mlp_pd", "sim.t_final=10"])
+    )
     rollout = exp.run()
     before = _relative_rms(exp.field.critic, exp.params_init[0])
     after = _relative_rms(exp.field.critic, rollout.final_params[0])
@@ -119,8 +147,18 @@ def test_extrapolation_autograd_regressor_equals_analytic():
 def test_extrapolation_points_are_the_field_at_each_perturbed_joint_state():
     """Three arms with neighbours, B = 2: the residual and regressor at the state and at the M points (one
     tiled evaluation) equal the field's own learning terms evaluated point by point at x_j = x0 + δ_j."""
-    exp = build_experiment(make_cfg(["logger=none", "learning=extrapolation", "learning.points=5",
-                                     "batch.size=2", "init.state=[-1,1]", "init.weights=[[1,2,0.5],[3,1,0],[2,2,1]]"]))
+    exp = build_experiment(
+        make_cfg(
+            [
+                "logger=none",
+                "learning=extrapolation",
+                "learning.points=5",
+                "batch.size=2",
+                "init.state=[-1,1]",
+                "init.weights=[[1,2,0.5],[3,1,0],[2,2,1]]",
+            ]
+        )
+    )
     f = exp.field
     y = joint_internal(exp.initial_state())
     t = torch.tensor(0.3, dtype=torch.float64)
@@ -128,7 +166,9 @@ def test_extrapolation_points_are_the_field_at_each_perturbed_joint_state():
     (e0, _, phi0, _), points = f.at_points(x, params, x0, x0_rate)
     error = f.graph.error(x, x0)
     gam = f.gamma(full(f.uncertainty.bound_sf(x), x[0]))
-    e, _, phi, _ = f.learning_terms(error, params, f.system.drift_sf(x), f.system.input_matrix_sf(x), x0_rate, gam, f.regressor)
+    e, _, phi, _ = f.learning_terms(
+        error, params, f.system.drift_sf(x), f.system.input_matrix_sf(x), x0_rate, gam, f.regressor
+    )
     torch.testing.assert_close(e0, e, rtol=0, atol=1e-12)  # the state's own tile
     torch.testing.assert_close(join(phi0), join(phi), rtol=0, atol=1e-12)
     offsets = torch.stack(f._offsets)  # (n, N, M)
@@ -137,19 +177,35 @@ def test_extrapolation_points_are_the_field_at_each_perturbed_joint_state():
         xm = tuple(full(c, x[0]) + o[:, m : m + 1] for c, o in zip(x0, offsets))
         error = f.graph.error(xm, x0)
         gam = f.gamma(full(f.uncertainty.bound_sf(xm), xm[0]))
-        e, _, phi, _ = f.learning_terms(error, params, f.system.drift_sf(xm), f.system.input_matrix_sf(xm), x0_rate, gam,
-                                     f.regressor)
+        e, _, phi, _ = f.learning_terms(
+            error,
+            params,
+            f.system.drift_sf(xm),
+            f.system.input_matrix_sf(xm),
+            x0_rate,
+            gam,
+            f.regressor,
+        )
         tile = slice((m + 1) * B, (m + 2) * B)  # the state's tile first
         torch.testing.assert_close(points.residual[:, tile], e, rtol=0, atol=1e-12)
-        torch.testing.assert_close(join(points.regressor)[:, :, tile], join(phi), rtol=0, atol=1e-12)
-    assert float(offsets.abs().max()) <= 1.0 and float(offsets.std()) > 0.3  # spread over [-radius, radius]
+        torch.testing.assert_close(
+            join(points.regressor)[:, :, tile], join(phi), rtol=0, atol=1e-12
+        )
+    assert (
+        float(offsets.abs().max()) <= 1.0 and float(offsets.std()) > 0.3
+    )  # spread over [-radius, radius]
 
 
-@pytest.mark.parametrize("override, key", [
-    ("learning.points=0", "learning.points"), ("learning.center=origin", "learning.center"),
-    ("learning.radius=-1", "learning.radius"), ("learning.beta=-0.5", "learning.beta"),
-    ("learning.gain_init=0", "learning.gain_init"),
-])
+@pytest.mark.parametrize(
+    "override, key",
+    [
+        ("learning.points=0", "learning.points"),
+        ("learning.center=origin", "learning.center"),
+        ("learning.radius=-1", "learning.radius"),
+        ("learning.beta=-0.5", "learning.beta"),
+        ("learning.gain_init=0", "learning.gain_init"),
+    ],
+)
 def test_bad_law_settings_name_their_key(override, key):
     with pytest.raises(ConfigError) as info:
         build_experiment(make_cfg(["learning=extrapolation", override]))

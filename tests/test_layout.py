@@ -33,7 +33,9 @@ class PublicArm(System):
         return self.gain.abs()
 
     def drift(self, x: torch.Tensor) -> torch.Tensor:
-        return torch.stack((x[..., 1], -self.gravity * torch.sin(x[..., 0]) - self.damping * x[..., 1]), -1)
+        return torch.stack(
+            (x[..., 1], -self.gravity * torch.sin(x[..., 0]) - self.damping * x[..., 1]), -1
+        )
 
     def input_matrix(self, x: torch.Tensor) -> torch.Tensor:
         g = self.gain * torch.ones_like(x[..., 0])
@@ -55,8 +57,14 @@ class PublicUncertainty(Uncertainty):
 
 
 def _experiments():
-    exp = build_experiment(make_cfg([f"batch.size={len(SCALES)}", "init.state=[-1,1]", "sim.t_final=0.2", "logger=none"]))
-    built_in = exp.replace(system=SingleLinkArm(GRAVITY, DAMPING, GAIN), uncertainty=PaperUncertainty(scale=SCALES))
+    exp = build_experiment(
+        make_cfg(
+            [f"batch.size={len(SCALES)}", "init.state=[-1,1]", "sim.t_final=0.2", "logger=none"]
+        )
+    )
+    built_in = exp.replace(
+        system=SingleLinkArm(GRAVITY, DAMPING, GAIN), uncertainty=PaperUncertainty(scale=SCALES)
+    )
     return built_in, exp.replace(system=PublicArm(), uncertainty=PublicUncertainty())
 
 
@@ -69,8 +77,12 @@ def test_public_components_give_the_built_in_field():
         if isinstance(a, tuple) and not a:  # no learning-law state under (23)
             assert b == ()
             continue
-        torch.testing.assert_close(join(a) if isinstance(a, tuple) else a, join(b) if isinstance(b, tuple) else b,
-                                   rtol=0, atol=1e-12)
+        torch.testing.assert_close(
+            join(a) if isinstance(a, tuple) else a,
+            join(b) if isinstance(b, tuple) else b,
+            rtol=0,
+            atol=1e-12,
+        )
     torch.testing.assert_close(sig_b.residual, sig_a.residual, rtol=0, atol=1e-12)
     assert float(sig_a.uncertainty.abs().max()) > 0.1  # the per-element scales reached the plant
 
@@ -86,14 +98,26 @@ def test_public_components_give_the_built_in_run():
 def test_the_adapter_both_ways_on_per_agent_constants():
     x = torch.randn(5, 3, 2, dtype=torch.float64)  # (B, N, n)
     arm = SingleLinkArm(GRAVITY, DAMPING, GAIN)
-    expected = torch.stack((x[..., 1], -torch.tensor(GRAVITY, dtype=torch.float64) * torch.sin(x[..., 0])
-                            - torch.tensor(DAMPING, dtype=torch.float64) * x[..., 1]), -1)
-    torch.testing.assert_close(arm.drift(x), expected, rtol=0, atol=1e-15)  # public from state-first
+    expected = torch.stack(
+        (
+            x[..., 1],
+            -torch.tensor(GRAVITY, dtype=torch.float64) * torch.sin(x[..., 0])
+            - torch.tensor(DAMPING, dtype=torch.float64) * x[..., 1],
+        ),
+        -1,
+    )
+    torch.testing.assert_close(
+        arm.drift(x), expected, rtol=0, atol=1e-15
+    )  # public from state-first
     comps = split(flip(x))
-    torch.testing.assert_close(join(PublicArm().drift_sf(comps)), join(arm.drift_sf(comps)), rtol=0, atol=1e-15)
+    torch.testing.assert_close(
+        join(PublicArm().drift_sf(comps)), join(arm.drift_sf(comps)), rtol=0, atol=1e-15
+    )
     G = PublicArm().input_matrix_sf(comps)  # state-first from public: n rows of m entries
     assert len(G) == 2 and len(G[0]) == 1
-    torch.testing.assert_close(G[1][0], torch.tensor(GAIN, dtype=torch.float64)[:, None].expand(3, 5))
+    torch.testing.assert_close(
+        G[1][0], torch.tensor(GAIN, dtype=torch.float64)[:, None].expand(3, 5)
+    )
     # more leading axes than (B, N): the agent axis stays the one before the state axis
     xt = torch.randn(4, 5, 3, 2, dtype=torch.float64)
     torch.testing.assert_close(arm.drift(xt)[2], arm.drift(xt[2]), rtol=0, atol=0)
@@ -146,12 +170,18 @@ class DoubleIntegratorSF(DoubleIntegrator):
 
 
 def test_the_readme_system_in_both_conventions():
-    exp = build_experiment(make_cfg(["experiment=vl2010", "sim.t_final=0.5", "batch.size=2", "init.state=[-1,1]"]))
+    exp = build_experiment(
+        make_cfg(["experiment=vl2010", "sim.t_final=0.5", "batch.size=2", "init.state=[-1,1]"])
+    )
     a = exp.replace(system=DoubleIntegrator(0.5)).run()
     b = exp.replace(system=DoubleIntegratorSF(0.5)).run()
     x = torch.randn(4, 1, 2, dtype=torch.float64)
-    torch.testing.assert_close(DoubleIntegratorSF(0.5).drift(x), DoubleIntegrator(0.5).drift(x), rtol=0, atol=0)
-    torch.testing.assert_close(DoubleIntegratorSF(0.5).input_matrix(x), DoubleIntegrator(0.5).input_matrix(x))
+    torch.testing.assert_close(
+        DoubleIntegratorSF(0.5).drift(x), DoubleIntegrator(0.5).drift(x), rtol=0, atol=0
+    )
+    torch.testing.assert_close(
+        DoubleIntegratorSF(0.5).input_matrix(x), DoubleIntegrator(0.5).input_matrix(x)
+    )
     for name in ("x", "params", "u"):
         torch.testing.assert_close(b.trajectory()[name], a.trajectory()[name], rtol=0, atol=1e-12)
 

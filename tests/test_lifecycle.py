@@ -21,14 +21,19 @@ def _calls(path: Path) -> list[tuple[str, set[str]]]:
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.Call):
             f = node.func
-            name = f.attr if isinstance(f, ast.Attribute) else f.id if isinstance(f, ast.Name) else ""
+            name = (
+                f.attr if isinstance(f, ast.Attribute) else f.id if isinstance(f, ast.Name) else ""
+            )
             out.append((name, {k.arg for k in node.keywords if k.arg}))
     return out
 
 
 def test_only_the_lifecycle_handles_signals_and_periodic_checkpoints():
     handled = []
-    for path in [*(PACKAGE / "workflow").rglob("*.py"), *(PACKAGE.parent / "hydra_plugins").rglob("*.py")]:
+    for path in [
+        *(PACKAGE / "workflow").rglob("*.py"),
+        *(PACKAGE.parent / "hydra_plugins").rglob("*.py"),
+    ]:
         if path == LIFECYCLE:
             continue
         for name, keywords in _calls(path):

@@ -62,8 +62,19 @@ def test_linear_chains_stay_at_the_riccati_solution_600_s(name):
     A, B = LINEAR[name]
     n = len(A)
     W = _riccati_weights(A, B)
-    rollout = _run(VL + ["excitation=none", "system=linear", f"system.A={A}", f"system.B={B}", f"init.state=[{[1.0] * n}]",
-                         "learning=extrapolation", "sim.dt=0.02", "sim.t_final=600"])
+    rollout = _run(
+        VL
+        + [
+            "excitation=none",
+            "system=linear",
+            f"system.A={A}",
+            f"system.B={B}",
+            f"init.state=[{[1.0] * n}]",
+            "learning=extrapolation",
+            "sim.dt=0.02",
+            "sim.t_final=600",
+        ]
+    )
     relative = _error(rollout, W) / np.abs(W).max()
     assert _holds_from(rollout, relative, 0.01) <= 10.0  # measured: 8.0 s (n = 3), 6.8 s (n = 4)
     assert relative[-1] < 1e-9  # integrating Γ itself diverged at 56-59 s (n = 3)
@@ -93,22 +104,35 @@ def _periods(rollout, count):
     return np.stack([params[s].mean(0) for s in spans]), np.stack([track[s].max(0) for s in spans])
 
 
-@pytest.mark.parametrize("experiment, law_state", [
-    ("paper_cooperative", True),  # extrapolation, no safeguard
-    ("paper_feedforward", True),  # extrapolation, projection and weight bound
-    ("paper", False),  # (23), the paper's own
-])
+@pytest.mark.parametrize(
+    "experiment, law_state",
+    [
+        ("paper_cooperative", True),  # extrapolation, no safeguard
+        ("paper_feedforward", True),  # extrapolation, projection and weight bound
+        ("paper", False),  # (23), the paper's own
+    ],
+)
 def test_paper_arms_stay_bounded_for_20_leader_periods(experiment, law_state):
     periods = 20
-    rollout = _run([f"experiment={experiment}", *QUIET, f"sim.t_final={math.ceil(periods * PERIOD * 10 + 5) / 10:.1f}"])
+    rollout = _run(
+        [
+            f"experiment={experiment}",
+            *QUIET,
+            f"sim.t_final={math.ceil(periods * PERIOD * 10 + 5) / 10:.1f}",
+        ]
+    )
     assert not bool(rollout.diverged.any())
     means, track = _periods(rollout, periods)
     # the tracking over the last 5 periods no worse than over the 5 before them
     assert (track[-5:].max(0) <= 1.02 * track[-10:-5].max(0)).all(), track
-    if law_state:  # the learned critics have settled: every weight's period mean moves < 1 % over the last 5
+    if (
+        law_state
+    ):  # the learned critics have settled: every weight's period mean moves < 1 % over the last 5
         last = means[-5:]
         moved = (last.max(0) - last.min(0)) / np.abs(last).max(0)
-        assert moved.max() < 0.01, moved  # measured: 0.2 % (paper_cooperative), 0.3 % (paper_feedforward)
+        assert moved.max() < 0.01, (
+            moved
+        )  # measured: 0.2 % (paper_cooperative), 0.3 % (paper_feedforward)
         _gain_healthy(rollout)
     else:  # (23) on the paper's cost, which has no finite value for a moving leader: the weights drift, slowly
         first = rollout.params[0, 0].numpy()

@@ -39,9 +39,13 @@ def test_the_name_follows_values_shapes_and_code_not_identity():
     a = _Gain(1.5)
     assert fingerprint(a) == fingerprint(_Gain(1.5))  # another object computing the same
     assert fingerprint(a) != fingerprint(_Gain(1.25))  # a tensor's value
-    assert fingerprint(a) == fingerprint(_Gain(1.5, init_weights=3.0))  # an attribute the class calls untraced
+    assert fingerprint(a) == fingerprint(
+        _Gain(1.5, init_weights=3.0)
+    )  # an attribute the class calls untraced
     assert fingerprint(torch.zeros(2, 3)) != fingerprint(torch.zeros(3, 2))  # a shape
-    assert fingerprint(torch.zeros(2, dtype=torch.float64)) != fingerprint(torch.zeros(2, dtype=torch.float32))  # a dtype
+    assert fingerprint(torch.zeros(2, dtype=torch.float64)) != fingerprint(
+        torch.zeros(2, dtype=torch.float32)
+    )  # a dtype
     assert fingerprint(torch.zeros(3, 2).t()) != fingerprint(torch.zeros(2, 3))  # strides
     assert fingerprint(_scaled) != fingerprint(_shifted)  # a function's code
     assert fingerprint({"a": 1, "b": 0.5}) == fingerprint({"b": 0.5, "a": 1})  # no dict order
@@ -58,14 +62,25 @@ def test_the_code_a_segment_runs_imports_nothing_above_it():
     """The package name hashes only :data:`~drcc_torch.sim.packaged.GRAPH_SOURCES` (``sim``, ``models``,
     ``errors.py``), which holds while none of them imports ``workflow``, ``studies`` or the package's top (which
     imports ``workflow``)."""
-    files = [PACKAGE / "errors.py", *(PACKAGE / "sim").rglob("*.py"), *(PACKAGE / "models").rglob("*.py")]
+    files = [
+        PACKAGE / "errors.py",
+        *(PACKAGE / "sim").rglob("*.py"),
+        *(PACKAGE / "models").rglob("*.py"),
+    ]
     assert len(files) > 25
     above = []
     for path in files:
         for node in ast.walk(ast.parse(path.read_text())):
-            names = [a.name for a in node.names] if isinstance(node, ast.Import) else (
-                [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
-            above += [f"{path.name}: {n}" for n in names if n == "drcc_torch" or n.startswith(("drcc_torch.workflow", "drcc_torch.studies"))]
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else ([node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            )
+            above += [
+                f"{path.name}: {n}"
+                for n in names
+                if n == "drcc_torch" or n.startswith(("drcc_torch.workflow", "drcc_torch.studies"))
+            ]
     assert not above
 
 
@@ -86,17 +101,29 @@ def test_the_digest_follows_the_graph_sources_only(tmp_path):
 
     for rel in ("workflow/cli.py", "workflow/plots.py", "studies/paper.py", "__init__.py"):
         assert edited(rel) == base, rel
-    changed = {edited(rel) for rel in ("sim/field.py", "sim/stepper.py", "models/cost.py", "models/critics/quadratic.py", "errors.py")}
+    changed = {
+        edited(rel)
+        for rel in (
+            "sim/field.py",
+            "sim/stepper.py",
+            "models/cost.py",
+            "models/critics/quadratic.py",
+            "errors.py",
+        )
+    }
     assert base not in changed and len(changed) == 5
 
 
 def _gain_of(k):
     def fn(x):
         return (x * k, x.sum())
+
     return fn
 
 
-@pytest.mark.filterwarnings("error::FutureWarning")  # torch's own pytree deprecation notices stay inside a build
+@pytest.mark.filterwarnings(
+    "error::FutureWarning"
+)  # torch's own pytree deprecation notices stay inside a build
 def test_a_package_that_disagrees_with_its_reference_is_rebuilt(tmp_path, monkeypatch, caplog):
     """A package built for ``3x`` found under the name of ``2x`` (as if the name missed a change): the first call
     checks it against the eager function, warns, builds ``2x``'s package and gives its numbers."""
@@ -115,7 +142,9 @@ def test_a_package_that_disagrees_with_its_reference_is_rebuilt(tmp_path, monkey
     torch.testing.assert_close(got[0], 2 * x, rtol=0, atol=0)
     torch.testing.assert_close(got[1], x.sum(), rtol=0, atol=0)
     packaged.forget()
-    again = packaged.Packaged(_gain_of(2.0), "shared", _gain_of(2.0))  # the rebuilt package serves the next process
+    again = packaged.Packaged(
+        _gain_of(2.0), "shared", _gain_of(2.0)
+    )  # the rebuilt package serves the next process
     caplog.clear()
     with caplog.at_level(logging.WARNING, logger="drcc_torch.sim"):
         torch.testing.assert_close(again(x)[0], 2 * x, rtol=0, atol=0)
@@ -126,8 +155,12 @@ def test_a_package_that_disagrees_with_its_reference_is_rebuilt(tmp_path, monkey
     # folder that it removes only when it is freed
     tmp = tmp_path / "tmp"
     tmp.mkdir()
-    subprocess.run([sys.executable, "-c", _KEPT_TO_THE_END], check=True, timeout=120,
-                   env={**os.environ, "TORCHINDUCTOR_CACHE_DIR": str(tmp_path), "TMPDIR": str(tmp)})
+    subprocess.run(
+        [sys.executable, "-c", _KEPT_TO_THE_END],
+        check=True,
+        timeout=120,
+        env={**os.environ, "TORCHINDUCTOR_CACHE_DIR": str(tmp_path), "TMPDIR": str(tmp)},
+    )
     assert not list(tmp.iterdir())
 
 
@@ -166,7 +199,9 @@ def test_a_build_hands_its_settings_to_aotinductor(tmp_path, monkeypatch):
 
 
 @pytest.mark.slow  # one torch.compile of the paper segment, about 60 s
-def test_a_segment_that_cannot_be_packaged_is_compiled_in_the_process(tmp_path, monkeypatch, caplog):
+def test_a_segment_that_cannot_be_packaged_is_compiled_in_the_process(
+    tmp_path, monkeypatch, caplog
+):
     """torch.export failing (an operation it does not take) costs a warning, not the run: the segment is
     compiled by torch.compile instead, once per process, with the eager numbers."""
     import drcc_torch
@@ -185,7 +220,9 @@ def test_a_segment_that_cannot_be_packaged_is_compiled_in_the_process(tmp_path, 
         with caplog.at_level(logging.WARNING, logger="drcc_torch.sim"):
             runs.append(drcc_torch.compose([*common, "sim.compile=true"]).run())
         warned = [m for m in caplog.messages if "could not be packaged" in m]
-        assert warned if not runs[1:] else not warned  # the first run says so (the segment, then its chunks); the second not
+        assert (
+            warned if not runs[1:] else not warned
+        )  # the first run says so (the segment, then its chunks); the second not
 
     assert not any(tmp_path.rglob("*.pt2"))
     eager = drcc_torch.compose([*common, "sim.compile=false"]).run()
@@ -205,8 +242,16 @@ def test_a_segment_that_records_wrongly_is_refused_and_recorded_outside(tmp_path
 
     monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", str(tmp_path))
     packaged.forget()
-    common = ["logger=none", "experiment=vl2010", "critic=polynomial", "critic.degree=4", "init.state=[[0.3,0.3]]",
-              "excitation.amplitude=1.5", "learning.alpha=20", "sim.t_final=2"]
+    common = [
+        "logger=none",
+        "experiment=vl2010",
+        "critic=polynomial",
+        "critic.degree=4",
+        "init.state=[[0.3,0.3]]",
+        "excitation.amplitude=1.5",
+        "learning.alpha=20",
+        "sim.t_final=2",
+    ]
     run = drcc_torch.compose([*common, "sim.compile=true"])
     compiled = run.run()
     assert list(tmp_path.rglob("*.refused"))
@@ -230,15 +275,28 @@ def test_the_torch_compile_fallback_is_checked_against_the_eager_steps(honest, m
     monkeypatch.setattr(stepper_module, "_FALLBACKS", {})
     monkeypatch.setattr(stepper_module, "_CHECKED", {})
 
-    def fake_compile(fn, **kwargs):  # fn: the stepper's segment graph; its eager reference stands in for its code
+    def fake_compile(
+        fn, **kwargs
+    ):  # fn: the stepper's segment graph; its eager reference stands in for its code
         def run(*args):
             state, first = fn.__self__._reference(*args)
             return state, (first if honest else first._replace(residual=first.residual + 1e-6))
+
         return run
 
     monkeypatch.setattr(torch, "compile", fake_compile)
-    common = ["logger=none", "experiment=vl2010", "critic=mlp_pd", "critic.hidden=[5]", "critic.output_dim=3",
-              "sim.t_final=0.3", "sim.dt=0.02", "sim.log_every=4", "batch.size=2", "init.state=[-1,1]"]
+    common = [
+        "logger=none",
+        "experiment=vl2010",
+        "critic=mlp_pd",
+        "critic.hidden=[5]",
+        "critic.output_dim=3",
+        "sim.t_final=0.3",
+        "sim.dt=0.02",
+        "sim.log_every=4",
+        "batch.size=2",
+        "init.state=[-1,1]",
+    ]
     eager = drcc_torch.compose([*common, "sim.compile=false"]).run()
     with caplog.at_level(logging.WARNING, logger="drcc_torch.sim"):
         compiled = drcc_torch.compose([*common, "sim.compile=true"]).run()
@@ -246,15 +304,22 @@ def test_the_torch_compile_fallback_is_checked_against_the_eager_steps(honest, m
     assert compiled.stats["compiled"] is honest and bool(warned) is not honest
     assert (eager.params[-1] - eager.params[0]).abs().max() > 1e-4  # the critic learned something
     for name in ("x", "params", "u", "residual"):
-        torch.testing.assert_close(compiled.trajectory()[name], eager.trajectory()[name], rtol=0, atol=0)
+        torch.testing.assert_close(
+            compiled.trajectory()[name], eager.trajectory()[name], rtol=0, atol=0
+        )
 
 
 def test_disagreement_compares_tensors_numbers_and_absent_signals():
     """The check's comparison: within RTOL of each other agrees; a number stands for its 0-d tensor; a signal
     absent (None) on both sides agrees, on one side does not; shapes and integer values must match exactly."""
     x = torch.tensor([[1.0, 2.0]], dtype=torch.float64)
-    assert packaged.disagreement([x, torch.tensor(0.5), None, torch.tensor(3)],
-                                 [x * (1 + 1e-12), 0.5, None, torch.tensor(3)]) is None
+    assert (
+        packaged.disagreement(
+            [x, torch.tensor(0.5), None, torch.tensor(3)],
+            [x * (1 + 1e-12), 0.5, None, torch.tensor(3)],
+        )
+        is None
+    )
     assert "output 0" in packaged.disagreement([x], [x + 1e-6])
     assert "output 1" in packaged.disagreement([x, None], [x, x])
     assert "shape" in packaged.disagreement([x], [x.T])

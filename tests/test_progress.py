@@ -27,7 +27,9 @@ def _signals(worst: float) -> Signals:
 
 
 def test_the_bar_never_wraps_an_80_column_terminal(monkeypatch):
-    monkeypatch.setattr(progress.shutil, "get_terminal_size", lambda fallback=(80, 24): os.terminal_size((80, 24)))
+    monkeypatch.setattr(
+        progress.shutil, "get_terminal_size", lambda fallback=(80, 24): os.terminal_size((80, 24))
+    )
     out = _Terminal()
     bar = ProgressBar(12345.0, stream=out, interval=0.0)
     for k in [*range(0, 12345, 1234), 12345]:
@@ -57,8 +59,13 @@ def test_a_run_without_a_terminal_logs_progress_to_train_log(tmp_path):
     log = (tmp_path / "train.log").read_text()
     assert log.count("sim-s/s") == 10 and " 100%  t = 1/1 s" in log
     # and what the run is, at its start
-    assert "SingleLinkArm × 3 followers (n = 2, m = 1), PaperLeader, QuadraticCritic (p = 3), NormalizedGradient" in log
+    assert (
+        "SingleLinkArm × 3 followers (n = 2, m = 1), PaperLeader, QuadraticCritic (p = 3), NormalizedGradient"
+        in log
+    )
     assert f"t = 0…1 s, dt = 0.005, compile auto, float64 on cpu → {tmp_path}" in log
-    assert "sim.compile=auto: eager, traced (" in log  # and what auto chose (the steps replayed from a trace), with its predictions
+    assert (
+        "sim.compile=auto: eager, traced (" in log
+    )  # and what auto chose (the steps replayed from a trace), with its predictions
     # and nothing of the libraries writing the figures (fontTools logs every font subset at INFO)
     assert "fontTools" not in log and len(log.splitlines()) < 20, log[:2000]

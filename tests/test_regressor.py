@@ -24,8 +24,14 @@ def _loop(system, topology, leader, uncertainty=None, m=1):
     n = system.state_dim
     cost = Cost.from_spec(torch.eye(n).tolist(), 0.3, 0.7, n, m)
     return ClosedLoop(
-        system, topology, leader, QuadraticCritic(n), cost, NormalizedGradient(1.0),
-        uncertainty or NoUncertainty(), NoExcitation(),
+        system,
+        topology,
+        leader,
+        QuadraticCritic(n),
+        cost,
+        NormalizedGradient(1.0),
+        uncertainty or NoUncertainty(),
+        NoExcitation(),
     )
 
 
@@ -49,7 +55,9 @@ def test_analytic_equals_autograd_linear_systems(n):
     B = torch.randn(n, 2, generator=gen, dtype=torch.float64)
     S = torch.randn(n, n, generator=gen, dtype=torch.float64) * 0.3
     leader = LinearLeader(S.tolist(), torch.randn(n, generator=gen, dtype=torch.float64).tolist())
-    loop = _loop(LinearSystem(A.tolist(), B.tolist()), Topology(PAPER_A, [1.0, 0.0, 0.0]), leader, m=2)
+    loop = _loop(
+        LinearSystem(A.tolist(), B.tolist()), Topology(PAPER_A, [1.0, 0.0, 0.0]), leader, m=2
+    )
     y = _state(loop, 5, gen)
     t = torch.tensor(0.7, dtype=torch.float64)
     ana = _regressor(loop, t, y, "analytic")
@@ -61,10 +69,17 @@ def test_analytic_equals_autograd_linear_systems(n):
 
 def test_analytic_equals_autograd_paper_topology_nonlinear():
     gen = torch.Generator().manual_seed(0)
-    loop = _loop(SingleLinkArm(gravity=[4.905, 4.0, 5.0]), Topology(PAPER_A, [1.0, 0.0, 0.0]), PaperLeader(), PaperUncertainty())
+    loop = _loop(
+        SingleLinkArm(gravity=[4.905, 4.0, 5.0]),
+        Topology(PAPER_A, [1.0, 0.0, 0.0]),
+        PaperLeader(),
+        PaperUncertainty(),
+    )
     y = _state(loop, 7, gen)
     t = torch.tensor(1.3, dtype=torch.float64)
-    torch.testing.assert_close(_regressor(loop, t, y, "analytic"), _regressor(loop, t, y, "autograd"), rtol=0, atol=1e-10)
+    torch.testing.assert_close(
+        _regressor(loop, t, y, "analytic"), _regressor(loop, t, y, "autograd"), rtol=0, atol=1e-10
+    )
 
 
 def test_autograd_without_detaching_neighbours_would_differ():
@@ -81,7 +96,9 @@ def test_autograd_without_detaching_neighbours_would_differ():
     F, G = loop.system.drift(x), loop.system.input_matrix(x)
     theta = params.clone().requires_grad_(True)
     grad_v = loop.critic.grad(error, theta)
-    u = -0.5 * lc[:, None] * (G * grad_v[..., :, None]).sum(-2) / loop.cost.R_self[0, 0]  # (21), m = 1
+    u = (
+        -0.5 * lc[:, None] * (G * grad_v[..., :, None]).sum(-2) / loop.cost.R_self[0, 0]
+    )  # (21), m = 1
     rate = F + (G * u[..., None, :]).sum(-1)
     edot = lc[:, None] * rate - a @ rate - c[:, None] * x0_rate
     e = (
@@ -93,7 +110,9 @@ def test_autograd_without_detaching_neighbours_would_differ():
     attached = torch.autograd.grad(e.sum(), theta)[0]
     detached = _regressor(loop, t, (x, params, z, q), "autograd")
     e_check = loop.residual(*_field_terms(loop, t, (x, params, z, q))).residual
-    torch.testing.assert_close(flip(e_check), e.detach(), rtol=0, atol=1e-10)  # the hand residual is (22)
+    torch.testing.assert_close(
+        flip(e_check), e.detach(), rtol=0, atol=1e-10
+    )  # the hand residual is (22)
     assert (attached - detached).abs().max() > 1e-3
 
 

@@ -21,10 +21,19 @@ def test_the_paper_state_takes_273_bytes_an_element_and_16384_run_as_four_slices
     exp = drcc_torch.compose([*COMMON, "batch.size=16384"])
     state = exp.start_state().internal()
     assert slices._element_bytes(state, 16384) == 273
-    assert slices.bounds(exp.field, state, 16384) == [(0, 4096), (4096, 8192), (8192, 12288), (12288, 16384)]
+    assert slices.bounds(exp.field, state, 16384) == [
+        (0, 4096),
+        (4096, 8192),
+        (8192, 12288),
+        (12288, 16384),
+    ]
     # ceil(10000 · 273 / limit) = 3 slices, as equal as can be; within the limit, one piece
     fewer = slices.cut(state, 0, 10000, 10000, 16384)  # the first 10000 elements
-    assert slices.bounds(exp.field, fewer, 10000, limit=10000 * 273 // 2 - 1) == [(0, 3334), (3334, 6668), (6668, 10000)]
+    assert slices.bounds(exp.field, fewer, 10000, limit=10000 * 273 // 2 - 1) == [
+        (0, 3334),
+        (3334, 6668),
+        (6668, 10000),
+    ]
     assert slices.bounds(exp.field, state, 16384, limit=16384 * 273) is None
 
 
@@ -32,27 +41,49 @@ def test_fields_with_per_element_constants_are_not_sliced():
     """Their constants are baked into a package, which would then differ between slices."""
     exp = drcc_torch.compose([*COMMON, "batch.size=4"])
     state = exp.start_state().internal()
-    assert slices.uniform(exp.field) and slices.bounds(exp.field, state, 4, limit=1) == [(0, 1), (1, 2), (2, 3), (3, 4)]
-    law = side_by_side([NormalizedGradient(alpha=a) for a in (1.0, 2.0)], [2, 2], torch.float64, "cpu")
+    assert slices.uniform(exp.field) and slices.bounds(exp.field, state, 4, limit=1) == [
+        (0, 1),
+        (1, 2),
+        (2, 3),
+        (3, 4),
+    ]
+    law = side_by_side(
+        [NormalizedGradient(alpha=a) for a in (1.0, 2.0)], [2, 2], torch.float64, "cpu"
+    )
     for field in (exp.field.replace(learning=law), exp.field.replace(learn_mask=torch.ones(4))):
         assert not slices.uniform(field) and slices.bounds(field, state, 4, limit=1) is None
 
 
 def test_cut_pads_with_the_last_element_and_join_and_paste_undo_it():
     B = 5
-    tree = {"a": torch.arange(2 * 3 * B, dtype=torch.float64).view(2, 3, B), "b": (torch.zeros(0, B), torch.tensor(7))}
+    tree = {
+        "a": torch.arange(2 * 3 * B, dtype=torch.float64).view(2, 3, B),
+        "b": (torch.zeros(0, B), torch.tensor(7)),
+    }
     part = slices.cut(tree, 3, 5, 3, B)
-    assert part["a"].tolist() == [[[r * B + 3, r * B + 4, r * B + 4] for r in range(3 * k, 3 * k + 3)] for k in range(2)]
-    assert part["b"][0].shape == (0, 3) and part["b"][0].stride() == (3, 1)  # canonical strides: the package's inputs
+    assert part["a"].tolist() == [
+        [[r * B + 3, r * B + 4, r * B + 4] for r in range(3 * k, 3 * k + 3)] for k in range(2)
+    ]
+    assert part["b"][0].shape == (0, 3) and part["b"][0].stride() == (
+        3,
+        1,
+    )  # canonical strides: the package's inputs
     assert part["b"][1] is tree["b"][1] and part["a"].is_contiguous()
     assert slices.cut(tree, 0, 3, 3, B, blank=True)["a"].shape == (2, 3, 3)
 
     spans = [(0, 3), (3, 5)]
     parts = [slices.cut(tuple(tree.values()), a, b, 3, B) for a, b in spans]
     joined = slices.join(parts, spans, tuple(tree.values()), B)
-    assert torch.equal(joined[0], tree["a"]) and joined[1][0].shape == (0, B) and joined[1][1] is tree["b"][1]
+    assert (
+        torch.equal(joined[0], tree["a"])
+        and joined[1][0].shape == (0, B)
+        and joined[1][1] is tree["b"][1]
+    )
 
-    into = {"a": torch.zeros(2, 3, B, dtype=torch.float64), "b": (torch.zeros(0, B), torch.tensor(0))}
+    into = {
+        "a": torch.zeros(2, 3, B, dtype=torch.float64),
+        "b": (torch.zeros(0, B), torch.tensor(0)),
+    }
     slices.paste(into, part, 3, 5, B)
     assert torch.equal(into["a"][..., 3:], tree["a"][..., 3:]) and not into["a"][..., :3].any()
 
@@ -87,7 +118,9 @@ def test_a_run_in_slices_gives_the_numbers_of_the_eager_run(tiny_slices):
         assert torch.equal(sliced.trajectory()[name], value), name
     for name, value in eager.metrics.items():
         assert torch.equal(sliced.metrics[name].nan_to_num(), value.nan_to_num()), name
-    assert torch.equal(sliced.final.y[1], eager.final.y[1]) and torch.equal(sliced.final.active, eager.final.active)
+    assert torch.equal(sliced.final.y[1], eager.final.y[1]) and torch.equal(
+        sliced.final.active, eager.final.active
+    )
 
 
 @pytest.mark.slow  # one package build for a slice's shapes, about 60 s
@@ -97,9 +130,15 @@ def test_a_compiled_run_in_slices_agrees_with_the_eager_run(tmp_path, monkeypatc
     overrides = [*COMMON, "batch.size=7", "sim.t_final=0.6", "sim.slice_bytes=819"]
     eager = drcc_torch.compose([*overrides, "sim.compile=false"]).run()
     sliced = drcc_torch.compose([*overrides, "sim.compile=true"]).run()
-    assert sliced.stats["compiled"] and len(list(tmp_path.rglob("*.pt2"))) == 1  # one package for every slice
+    assert (
+        sliced.stats["compiled"] and len(list(tmp_path.rglob("*.pt2"))) == 1
+    )  # one package for every slice
     for name in ("x", "params", "u", "residual"):
-        torch.testing.assert_close(sliced.trajectory()[name], eager.trajectory()[name], rtol=1e-9, atol=1e-10)
+        torch.testing.assert_close(
+            sliced.trajectory()[name], eager.trajectory()[name], rtol=1e-9, atol=1e-10
+        )
     for name, value in eager.metrics.items():
-        torch.testing.assert_close(sliced.metrics[name], value, rtol=1e-9, atol=1e-10, equal_nan=True)
+        torch.testing.assert_close(
+            sliced.metrics[name], value, rtol=1e-9, atol=1e-10, equal_nan=True
+        )
     packaged.forget()

@@ -14,9 +14,16 @@ from drcc_torch.workflow.summary import COLUMNS, collect, format_table, problems
 
 def _results(diverged, metrics, **extra):
     """A results.json body: each metric's value given per batch element and agent, shape (B, N)."""
-    return {"batch_size": len(diverged), "num_agents": len(next(iter(metrics.values()))[0]), "t_final": 1.0,
-            "critic_params": [], "diverged": diverged, "diverged_at": [0.5 if d else None for d in diverged],
-            "metrics": metrics, **extra}
+    return {
+        "batch_size": len(diverged),
+        "num_agents": len(next(iter(metrics.values()))[0]),
+        "t_final": 1.0,
+        "critic_params": [],
+        "diverged": diverged,
+        "diverged_at": [0.5 if d else None for d in diverged],
+        "metrics": metrics,
+        **extra,
+    }
 
 
 def _metrics(**given):
@@ -27,7 +34,9 @@ def _metrics(**given):
 def _job(root, name, overrides=None, results=None, status=None, raw_results=None):
     job = root / name
     (job / ".hydra").mkdir(parents=True)
-    (job / ".hydra" / "overrides.yaml").write_text("".join(f"- {o}\n" for o in (overrides or [f"seed={name}"])))
+    (job / ".hydra" / "overrides.yaml").write_text(
+        "".join(f"- {o}\n" for o in (overrides or [f"seed={name}"]))
+    )
     (job / "tensorboard").mkdir()  # a job's own subfolders are not jobs
     if results is not None:
         (job / "results.json").write_text(json.dumps(results, indent=1))
@@ -44,16 +53,30 @@ def sweep(tmp_path):
     root.mkdir()
     (root / "multirun.yaml").write_text("hydra: {}\n")
     # a: complete; element 1 diverged (its huge values must not count)
-    _job(root, "a", ["seed=0", "progress=false", "learning.alpha=0.5"],
-         _results([False, True, False], _metrics(
-             tracking_error_final=[[1.0, 3.0], [1e6, 1e6], [5.0, 7.0]],  # (1+3+5+7)/4 = 4
-             iae=[[0.1, 0.2], [None, None], [0.3, 0.4]],                 # the nulls are in the diverged element
-         )), status={"status": "complete", "reason": None, "t": 1.0, "t_final": 1.0})
+    _job(
+        root,
+        "a",
+        ["seed=0", "progress=false", "learning.alpha=0.5"],
+        _results(
+            [False, True, False],
+            _metrics(
+                tracking_error_final=[[1.0, 3.0], [1e6, 1e6], [5.0, 7.0]],  # (1+3+5+7)/4 = 4
+                iae=[[0.1, 0.2], [None, None], [0.3, 0.4]],  # the nulls are in the diverged element
+            ),
+        ),
+        status={"status": "complete", "reason": None, "t": 1.0, "t_final": 1.0},
+    )
     # b: complete, an old folder (no status.json); a null in a kept element: nan; a bare NaN likewise
-    text = json.dumps(_results([False, False, False], _metrics(
-        consensus_error_final=[[2.0, 4.0], [6.0, None], [8.0, 10.0]],
-        control_energy=[[2.0, 2.0], [4.0, 4.0], [9.0, 9.0]],  # 5
-    )), indent=1)
+    text = json.dumps(
+        _results(
+            [False, False, False],
+            _metrics(
+                consensus_error_final=[[2.0, 4.0], [6.0, None], [8.0, 10.0]],
+                control_energy=[[2.0, 2.0], [4.0, 4.0], [9.0, 9.0]],  # 5
+            ),
+        ),
+        indent=1,
+    )
     _job(root, "b", ["seed=1", "learning.alpha=0.5"], raw_results=text)
     # c: results.json cut off mid-write
     full = json.dumps(_results([False, False, False], _metrics()), indent=1)
@@ -61,12 +84,30 @@ def sweep(tmp_path):
     # d: Hydra made the folder, nothing else
     _job(root, "d")
     # e: failed, with a reason
-    _job(root, "e", status={"status": "failed", "reason": "ValueError: the critic weights are not finite",
-                            "t": 0.3, "t_final": 1.0})
+    _job(
+        root,
+        "e",
+        status={
+            "status": "failed",
+            "reason": "ValueError: the critic weights are not finite",
+            "t": 0.3,
+            "t_final": 1.0,
+        },
+    )
     # f: interrupted, with the partial results up to t=0.4
-    _job(root, "f", ["seed=5"], _results([False, False, True], _metrics(
-        tracking_error_final=[[2.0, 2.0], [4.0, 4.0], [100.0, 100.0]],  # 3
-    ), t_final=0.4), status={"status": "interrupted", "reason": "SIGTERM", "t": 0.4, "t_final": 1.0})
+    _job(
+        root,
+        "f",
+        ["seed=5"],
+        _results(
+            [False, False, True],
+            _metrics(
+                tracking_error_final=[[2.0, 2.0], [4.0, 4.0], [100.0, 100.0]]  # 3
+            ),
+            t_final=0.4,
+        ),
+        status={"status": "interrupted", "reason": "SIGTERM", "t": 0.4, "t_final": 1.0},
+    )
     return root
 
 
@@ -76,10 +117,23 @@ def _by_job(rows):
 
 def test_collect_one_row_per_job_with_status(sweep):
     rows = collect(sweep)
-    assert [r["job"] for r in rows] == ["a", "b", "c", "d", "e", "f"]  # not the sweep root, not tensorboard/
+    assert [r["job"] for r in rows] == [
+        "a",
+        "b",
+        "c",
+        "d",
+        "e",
+        "f",
+    ]  # not the sweep root, not tensorboard/
     got = {r["job"]: r["status"] for r in rows}
-    assert got == {"a": "complete", "b": "complete", "c": "corrupt", "d": "incomplete", "e": "failed",
-                   "f": "interrupted"}
+    assert got == {
+        "a": "complete",
+        "b": "complete",
+        "c": "corrupt",
+        "d": "incomplete",
+        "e": "failed",
+        "f": "interrupted",
+    }
 
 
 def test_complete_rows_average_the_non_diverged_elements(sweep):
@@ -96,7 +150,9 @@ def test_complete_rows_average_the_non_diverged_elements(sweep):
 
 
 def test_bare_nan_and_all_diverged_give_nan(tmp_path):
-    text = json.dumps(_results([False, False, False], _metrics(iae=[[1.0, 2.0], [3.0, 4.0], [5.0, 999.0]])))
+    text = json.dumps(
+        _results([False, False, False], _metrics(iae=[[1.0, 2.0], [3.0, 4.0], [5.0, 999.0]]))
+    )
     _job(tmp_path, "nan", raw_results=text.replace("999.0", "NaN"))
     _job(tmp_path, "alldiv", results=_results([True, True, True], _metrics()))
     r = _by_job(collect(tmp_path))
@@ -115,25 +171,53 @@ def test_problem_rows_say_what_is_wrong(sweep):
     assert "tracking_error_final" not in r["e"]
     f = r["f"]
     assert f["reason"] == "SIGTERM"
-    assert f["tracking_error_final"] == pytest.approx(3.0)  # partial results, diverged element left out
+    assert f["tracking_error_final"] == pytest.approx(
+        3.0
+    )  # partial results, diverged element left out
     assert (f["diverged"], f["batch_size"]) == (1, 3)
     assert [p["job"] for p in problems(collect(sweep))] == ["c", "d", "e", "f"]
 
 
-@pytest.mark.parametrize("body, status, expect_status, expect_reason", [
-    ("", None, "corrupt", "results.json: empty file"),
-    ("[1, 2]", None, "corrupt", "results.json: not a JSON object"),
-    (json.dumps({"batch_size": 3, "diverged": [False] * 3}), None, "corrupt", "results.json: missing key 'metrics'"),
-    (json.dumps(_results([False] * 3, {c: [[1.0]] * 3 for c in COLUMNS[:-1]})), None, "corrupt",
-     "results.json: missing key 'metrics.hjb_residual_final'"),
-    (json.dumps(_results([False] * 2, _metrics())), None, "corrupt", "results.json: metrics.tracking_error_final has shape"),
-    (None, {"status": "complete", "reason": None, "t": 1.0, "t_final": 1.0}, "corrupt",
-     "no results.json (status.json says complete)"),
-    (None, {"status": "running", "reason": None, "t": 0.25, "t_final": 1.0}, "running", "reached t=0.25 of 1"),
-    (None, {"status": "done"}, "corrupt", "status.json: unknown status 'done'"),
-    (None, "", "running", "status.json empty: the run has claimed the folder"),
-    (None, '{"status": "runn', "corrupt", "status.json: invalid JSON at line 1"),
-])
+@pytest.mark.parametrize(
+    "body, status, expect_status, expect_reason",
+    [
+        ("", None, "corrupt", "results.json: empty file"),
+        ("[1, 2]", None, "corrupt", "results.json: not a JSON object"),
+        (
+            json.dumps({"batch_size": 3, "diverged": [False] * 3}),
+            None,
+            "corrupt",
+            "results.json: missing key 'metrics'",
+        ),
+        (
+            json.dumps(_results([False] * 3, {c: [[1.0]] * 3 for c in COLUMNS[:-1]})),
+            None,
+            "corrupt",
+            "results.json: missing key 'metrics.hjb_residual_final'",
+        ),
+        (
+            json.dumps(_results([False] * 2, _metrics())),
+            None,
+            "corrupt",
+            "results.json: metrics.tracking_error_final has shape",
+        ),
+        (
+            None,
+            {"status": "complete", "reason": None, "t": 1.0, "t_final": 1.0},
+            "corrupt",
+            "no results.json (status.json says complete)",
+        ),
+        (
+            None,
+            {"status": "running", "reason": None, "t": 0.25, "t_final": 1.0},
+            "running",
+            "reached t=0.25 of 1",
+        ),
+        (None, {"status": "done"}, "corrupt", "status.json: unknown status 'done'"),
+        (None, "", "running", "status.json empty: the run has claimed the folder"),
+        (None, '{"status": "runn', "corrupt", "status.json: invalid JSON at line 1"),
+    ],
+)
 def test_each_fault_becomes_a_row(tmp_path, body, status, expect_status, expect_reason):
     job = _job(tmp_path, "x", raw_results=body)
     if isinstance(status, str):
@@ -151,15 +235,21 @@ def test_what_is_a_job_folder(tmp_path):
     (tmp_path / ".hydra").mkdir()
     (tmp_path / ".hydra" / "multirun.yaml").write_text("{}\n")  # the sweep root's own: not a job
     (tmp_path / "only_status").mkdir()
-    (tmp_path / "only_status" / "status.json").write_text(json.dumps({"status": "running", "reason": None,
-                                                                      "t": None, "t_final": 1.0}))
+    (tmp_path / "only_status" / "status.json").write_text(
+        json.dumps({"status": "running", "reason": None, "t": None, "t_final": 1.0})
+    )
     (tmp_path / "group" / "only_results").mkdir(parents=True)
-    (tmp_path / "group" / "only_results" / "results.json").write_text(json.dumps(_results([False] * 3, _metrics())))
+    (tmp_path / "group" / "only_results" / "results.json").write_text(
+        json.dumps(_results([False] * 3, _metrics()))
+    )
     (tmp_path / "not_a_job").mkdir()
     rows = _by_job(collect(tmp_path))
     assert sorted(rows) == ["group/only_results", "only_status"]
     assert rows["only_status"]["status"] == "running" and rows["only_status"]["reason"] is None
-    assert rows["group/only_results"]["overrides"] == "" and rows["group/only_results"]["status"] == "complete"
+    assert (
+        rows["group/only_results"]["overrides"] == ""
+        and rows["group/only_results"]["status"] == "complete"
+    )
     # a single run folder summarised on its own is the job "."
     single = tmp_path / "group" / "only_results"
     assert [(r["job"], r["status"]) for r in collect(single)] == [(".", "complete")]
@@ -177,17 +267,41 @@ def test_format_table_keeps_the_complete_rows_and_lists_the_problems(sweep):
     text = format_table(rows)
     lines = text.splitlines()
     width = len("seed=0 learning.alpha=0.5")
-    head = (f"{'overrides':<{width}}  " + "  ".join(f"{h:>16}" for h in (
-        "track_final", "track_max_settle", "consensus_final", "iae", "energy", "hjb_final")) + f"  {'diverged':>8}")
+    head = (
+        f"{'overrides':<{width}}  "
+        + "  ".join(
+            f"{h:>16}"
+            for h in (
+                "track_final",
+                "track_max_settle",
+                "consensus_final",
+                "iae",
+                "energy",
+                "hjb_final",
+            )
+        )
+        + f"  {'diverged':>8}"
+    )
     assert lines[0] == head and lines[1] == "-" * len(head)
-    assert lines[2] == (f"{'seed=0 learning.alpha=0.5':<{width}}  " + "  ".join(
-        f"{v:16.4e}" for v in (4.0, 1.0, 1.0, 0.25, 1.0, 1.0)) + f"  {1:>4}/{3:<3}")
-    assert lines[3].startswith("seed=1 learning.alpha=0.5") and "nan" in lines[3] and lines[3].endswith("   0/3  ")
-    assert "seed=5" not in "\n".join(lines[:4])  # the interrupted job is not among the complete rows
+    assert lines[2] == (
+        f"{'seed=0 learning.alpha=0.5':<{width}}  "
+        + "  ".join(f"{v:16.4e}" for v in (4.0, 1.0, 1.0, 0.25, 1.0, 1.0))
+        + f"  {1:>4}/{3:<3}"
+    )
+    assert (
+        lines[3].startswith("seed=1 learning.alpha=0.5")
+        and "nan" in lines[3]
+        and lines[3].endswith("   0/3  ")
+    )
+    assert "seed=5" not in "\n".join(
+        lines[:4]
+    )  # the interrupted job is not among the complete rows
     assert lines[4] == ""
     assert lines[5] == "4 of 6 jobs not complete:"
     problem_lines = {ln.split()[0]: ln.split(None, 2)[1:] for ln in lines[7:]}
-    assert problem_lines["c"][0] == "corrupt" and problem_lines["c"][1].startswith("results.json: invalid JSON")
+    assert problem_lines["c"][0] == "corrupt" and problem_lines["c"][1].startswith(
+        "results.json: invalid JSON"
+    )
     assert problem_lines["d"] == ["incomplete", "no results.json"]
     assert problem_lines["e"] == ["failed", "ValueError: the critic weights are not finite"]
     assert problem_lines["f"] == ["interrupted", "SIGTERM"]
@@ -201,9 +315,20 @@ def test_format_table_of_a_clean_sweep_has_no_problem_section(sweep):
 
 
 def test_format_table_flattens_a_multiline_reason(tmp_path):
-    _job(tmp_path, "x", status={"status": "failed", "reason": "Traceback:\n  line 1\nKeyError: 'x'", "t": None,
-                                "t_final": None})
-    assert format_table(collect(tmp_path)).splitlines()[-1].split(None, 2)[2] == "Traceback: line 1 KeyError: 'x'"
+    _job(
+        tmp_path,
+        "x",
+        status={
+            "status": "failed",
+            "reason": "Traceback:\n  line 1\nKeyError: 'x'",
+            "t": None,
+            "t_final": None,
+        },
+    )
+    assert (
+        format_table(collect(tmp_path)).splitlines()[-1].split(None, 2)[2]
+        == "Traceback: line 1 KeyError: 'x'"
+    )
 
 
 def test_write_csv_has_status_and_reason(sweep, tmp_path):
@@ -217,12 +342,22 @@ def test_write_csv_has_status_and_reason(sweep, tmp_path):
         got = {r["job"]: r for r in csv.DictReader(f)}
     assert list(got) == ["a", "b", "c", "d", "e", "f"]
     assert float(got["a"]["tracking_error_final"]) == pytest.approx(4.0)
-    assert (got["a"]["diverged"], got["a"]["batch_size"], got["a"]["status"], got["a"]["reason"]) == ("1", "3", "complete", "")
+    assert (
+        got["a"]["diverged"],
+        got["a"]["batch_size"],
+        got["a"]["status"],
+        got["a"]["reason"],
+    ) == ("1", "3", "complete", "")
     assert got["b"]["consensus_error_final"] == "nan"
-    assert got["c"]["status"] == "corrupt" and got["c"]["reason"].startswith("results.json: invalid JSON at line")
+    assert got["c"]["status"] == "corrupt" and got["c"]["reason"].startswith(
+        "results.json: invalid JSON at line"
+    )
     assert got["c"]["tracking_error_final"] == "" and got["c"]["diverged"] == ""
     assert (got["d"]["status"], got["d"]["reason"]) == ("incomplete", "no results.json")
-    assert (got["e"]["status"], got["e"]["reason"]) == ("failed", "ValueError: the critic weights are not finite")
+    assert (got["e"]["status"], got["e"]["reason"]) == (
+        "failed",
+        "ValueError: the critic weights are not finite",
+    )
     assert (got["f"]["status"], got["f"]["reason"]) == ("interrupted", "SIGTERM")
     assert float(got["f"]["tracking_error_final"]) == pytest.approx(3.0)
 
@@ -230,18 +365,30 @@ def test_write_csv_has_status_and_reason(sweep, tmp_path):
 def test_a_swept_key_that_changed_nothing_is_named(tmp_path):
     from drcc_torch.workflow.summary import keys_without_effect
 
-    same = {"critic_params": [[[1.0]]], "diverged": [False], "metrics": {k: [[0.5]] for k in COLUMNS}}
+    same = {
+        "critic_params": [[[1.0]]],
+        "diverged": [False],
+        "metrics": {k: [[0.5]] for k in COLUMNS},
+    }
     other = {**same, "critic_params": [[[2.0]]]}
     for alpha in ("0.5", "1"):
         for seed, res in (("0", same), ("1", same)):
             job = tmp_path / f"a{alpha}s{seed}"
             (job / ".hydra").mkdir(parents=True)
-            (job / ".hydra" / "overrides.yaml").write_text(f"- seed={seed}\n- learning.alpha={alpha}\n")
-            (job / "results.json").write_text(json.dumps({**res, "batch_size": 1, "num_agents": 1, "t_final": 1.0}))
+            (job / ".hydra" / "overrides.yaml").write_text(
+                f"- seed={seed}\n- learning.alpha={alpha}\n"
+            )
+            (job / "results.json").write_text(
+                json.dumps({**res, "batch_size": 1, "num_agents": 1, "t_final": 1.0})
+            )
     rows = collect(tmp_path)
     assert keys_without_effect(tmp_path, rows) == ["learning.alpha", "seed"]
-    (tmp_path / "a1s1" / "results.json").write_text(json.dumps({**other, "batch_size": 1, "num_agents": 1, "t_final": 1.0}))
-    assert keys_without_effect(tmp_path, collect(tmp_path)) == []  # seed=1 differs at alpha 1, and alpha at seed 1
+    (tmp_path / "a1s1" / "results.json").write_text(
+        json.dumps({**other, "batch_size": 1, "num_agents": 1, "t_final": 1.0})
+    )
+    assert (
+        keys_without_effect(tmp_path, collect(tmp_path)) == []
+    )  # seed=1 differs at alpha 1, and alpha at seed 1
 
 
 def test_group_by_gives_mean_std_and_n_over_the_other_keys(tmp_path):
@@ -253,14 +400,30 @@ def test_group_by_gives_mean_std_and_n_over_the_other_keys(tmp_path):
     values = {("1", "0"): 1.0, ("1", "1"): 3.0, ("3", "0"): 10.0, ("3", "1"): 14.0}
     for (alpha, seed), v in values.items():
         m = _metrics(iae=[[v, v], [v, v], [v, v]])
-        _job(root, f"a{alpha}s{seed}", overrides=[f"learning.alpha={alpha}", f"seed={seed}"],
-             results=_results([False, False, False], m), status={"status": "complete"})
-    _job(root, "broken", overrides=["learning.alpha=1", "seed=2"], status={"status": "failed", "reason": "x"})
-    with pytest.raises(SystemExit):  # the failed job makes the summary exit 1, after writing everything
+        _job(
+            root,
+            f"a{alpha}s{seed}",
+            overrides=[f"learning.alpha={alpha}", f"seed={seed}"],
+            results=_results([False, False, False], m),
+            status={"status": "complete"},
+        )
+    _job(
+        root,
+        "broken",
+        overrides=["learning.alpha=1", "seed=2"],
+        status={"status": "failed", "reason": "x"},
+    )
+    with pytest.raises(
+        SystemExit
+    ):  # the failed job makes the summary exit 1, after writing everything
         summarize_main([str(root), "--group-by", "learning.alpha"])
     rows = list(csv.DictReader(open(root / "summary_grouped.csv")))
     by = {r["learning.alpha"]: r for r in rows}
     assert set(by) == {"1", "3"} and by["1"]["n"] == "2"
-    assert float(by["1"]["iae_mean"]) == pytest.approx(2.0) and float(by["1"]["iae_std"]) == pytest.approx(math.sqrt(2))
-    assert float(by["3"]["iae_mean"]) == pytest.approx(12.0) and float(by["3"]["iae_std"]) == pytest.approx(math.sqrt(8))
+    assert float(by["1"]["iae_mean"]) == pytest.approx(2.0) and float(
+        by["1"]["iae_std"]
+    ) == pytest.approx(math.sqrt(2))
+    assert float(by["3"]["iae_mean"]) == pytest.approx(12.0) and float(
+        by["3"]["iae_std"]
+    ) == pytest.approx(math.sqrt(8))
     assert float(by["3"]["control_energy_std"]) == 0.0  # every job 1.0

@@ -20,13 +20,24 @@ def test_the_section_is_replaced_in_place_and_appended_where_missing():
     doc = f"# Performance\n\ntable\n\n{HEADING}\n\nold numbers\n\n{NEXT}\n\n- a target\n"
     out = replace_section(doc, [HEADING, "", "new numbers", ""])
     assert out == f"# Performance\n\ntable\n\n{HEADING}\n\nnew numbers\n\n{NEXT}\n\n- a target\n"
-    assert replace_section("# Performance\n", [HEADING, "", "n"]) == f"# Performance\n\n{HEADING}\n\nn\n\n"
+    assert (
+        replace_section("# Performance\n", [HEADING, "", "n"])
+        == f"# Performance\n\n{HEADING}\n\nn\n\n"
+    )
 
 
 @pytest.mark.skipif(not jax_port.available(), reason="JAX is the optional bench extra")
 def test_the_jax_port_learns_our_weights():
-    exp = drcc_torch.compose(["logger=none", "ablation.frozen=false", "batch.size=3", "init.state=[-1,1]",
-                              "sim.t_final=0.5", "sim.compile=false"])
+    exp = drcc_torch.compose(
+        [
+            "logger=none",
+            "ablation.frozen=false",
+            "batch.size=3",
+            "init.state=[-1,1]",
+            "sim.t_final=0.5",
+            "sim.compile=false",
+        ]
+    )
     assert jax_port.weight_gap(exp) < 1e-10
 
 
@@ -40,8 +51,10 @@ def test_a_target_in_seconds_is_read_against_the_runs_own_reference_loop():
     assert "20.38× it" in line and "4.17×" in line and line.endswith("**not met**.")
 
 
-@pytest.mark.skipif(not hasattr(os, "sched_setaffinity") or len(os.sched_getaffinity(0)) < 2,
-                    reason="pinning needs Linux and two CPUs")
+@pytest.mark.skipif(
+    not hasattr(os, "sched_setaffinity") or len(os.sched_getaffinity(0)) < 2,
+    reason="pinning needs Linux and two CPUs",
+)
 def test_one_core_pins_the_calling_thread_and_the_threads_it_starts_then_restores_the_caller():
     allowed = os.sched_getaffinity(0)
     seen: list[set[int]] = []
@@ -68,18 +81,33 @@ print(sorted(len(os.sched_getaffinity(int(t))) for t in set(os.listdir("/proc/se
 
 def _thread_cpus(pinned: bool) -> list[int]:
     """The number of CPUs of each thread that JAX started in a fresh process for a run of its port."""
-    out = subprocess.run([sys.executable, "-c", _THREADS, "1" if pinned else "0"], capture_output=True, text=True,
-                         check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", _THREADS, "1" if pinned else "0"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     return ast.literal_eval(out.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.skipif(not jax_port.available() or not os.path.isdir("/proc/self/task")
-                    or len(os.sched_getaffinity(0)) < 2, reason="JAX, Linux and two CPUs")
+@pytest.mark.skipif(
+    not jax_port.available()
+    or not os.path.isdir("/proc/self/task")
+    or len(os.sched_getaffinity(0)) < 2,
+    reason="JAX, Linux and two CPUs",
+)
 def test_the_jax_port_runs_on_one_core_and_on_every_core_in_its_own_process():
     pinned, free = _thread_cpus(True), _thread_cpus(False)
     assert pinned and set(pinned) == {1}  # XLA's threads, started inside one_core, keep its CPU
     assert max(free) == len(os.sched_getaffinity(0))  # unpinned, they may run anywhere
-    exp = drcc_torch.compose(["logger=none", "ablation.frozen=false", "batch.size=2", "sim.t_final=0.05",
-                              "sim.compile=false"])
+    exp = drcc_torch.compose(
+        [
+            "logger=none",
+            "ablation.frozen=false",
+            "batch.size=2",
+            "sim.t_final=0.05",
+            "sim.compile=false",
+        ]
+    )
     median, first = jax_port.both_cores(exp, 10, 2)
     assert 0 < median < 5 and first >= 0

@@ -15,8 +15,15 @@ from drcc_torch.errors import ConfigError
 from drcc_torch.models.layout import per_agent, shape
 from drcc_torch.models.systems import SingleLinkArm
 
-BASE = ["logger=none", "progress=false", "sim.compile=false", "ablation.frozen=false", "init.state=[-1,1]",
-        "batch.size=2", "sim.t_final=0.5"]
+BASE = [
+    "logger=none",
+    "progress=false",
+    "sim.compile=false",
+    "ablation.frozen=false",
+    "init.state=[-1,1]",
+    "batch.size=2",
+    "sim.t_final=0.5",
+]
 
 
 def _runs(*overrides: str, experiment=None):
@@ -29,23 +36,37 @@ def _runs(*overrides: str, experiment=None):
 
 def _gap(a, b) -> float:
     """The largest difference between two rollouts' recorded trajectories, final states and metrics."""
-    pairs = [(a.x, b.x), (a.x0, b.x0), (a.error, b.error), (a.params, b.params), (a.u, b.u), (a.residual, b.residual),
-             (a.uncertainty, b.uncertainty), (a.bound, b.bound), *zip(a.final.y[:2], b.final.y[:2]),
-             *((a.metrics[k], b.metrics[k]) for k in a.metrics)]
+    pairs = [
+        (a.x, b.x),
+        (a.x0, b.x0),
+        (a.error, b.error),
+        (a.params, b.params),
+        (a.u, b.u),
+        (a.residual, b.residual),
+        (a.uncertainty, b.uncertainty),
+        (a.bound, b.bound),
+        *zip(a.final.y[:2], b.final.y[:2]),
+        *((a.metrics[k], b.metrics[k]) for k in a.metrics),
+    ]
     return max(float((u - v).abs().nan_to_num().max()) for u, v in pairs)
 
 
-@pytest.mark.parametrize("overrides", [
-    [],
-    ["experiment=vl2010", "learning=least_squares"],
-    ["experiment=vl2010", "learning=extrapolation"],
-    ["learning=adam"],
-    ["learning.projection=0.01", "learning.weight_bound=50"],
-    ["leader=paper_exosystem", "cost.feedforward=observer"],
-    ["critic=polynomial", "excitation=sum_of_sinusoids"],
-    ["sim.sparse=true", "integrator=euler"],
-    ["metrics.settle_time=0.0125"],  # a chunk from step 3, where no point is recorded: its row is not counted
-])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        [],
+        ["experiment=vl2010", "learning=least_squares"],
+        ["experiment=vl2010", "learning=extrapolation"],
+        ["learning=adam"],
+        ["learning.projection=0.01", "learning.weight_bound=50"],
+        ["leader=paper_exosystem", "cost.feedforward=observer"],
+        ["critic=polynomial", "excitation=sum_of_sinusoids"],
+        ["sim.sparse=true", "integrator=euler"],
+        [
+            "metrics.settle_time=0.0125"
+        ],  # a chunk from step 3, where no point is recorded: its row is not counted
+    ],
+)
 def test_a_traced_run_gives_the_eager_numbers(overrides):
     """Every shipped law (least squares and extrapolation on VL2010's problem: on the paper's they diverge
     in the first steps), safeguard, leader observer, basis, probe and graph form traces, and the replayed
@@ -54,8 +75,12 @@ def test_a_traced_run_gives_the_eager_numbers(overrides):
     plain, traced = _runs(*overrides)
     assert traced.stats["traced"] and not plain.stats["traced"]
     assert _gap(plain, traced) < 1e-9
-    assert float((plain.params[-1] - plain.params[0]).abs().max()) > 1e-3  # the weights moved: it learned
-    assert bool(plain.final.diverged_at.isnan().all())  # and nothing diverged (frozen elements would compare little)
+    assert (
+        float((plain.params[-1] - plain.params[0]).abs().max()) > 1e-3
+    )  # the weights moved: it learned
+    assert bool(
+        plain.final.diverged_at.isnan().all()
+    )  # and nothing diverged (frozen elements would compare little)
 
 
 class _Switching(SingleLinkArm):
@@ -79,28 +104,40 @@ class _Counting(SingleLinkArm):
     def drift_sf(self, x):
         self.calls += 1
         x1, x2 = x
-        return x2, -(per_agent(self.gravity) * (1.0 + 1e-3 * self.calls)) * torch.sin(x1) - per_agent(self.damping) * x2
+        return x2, -(per_agent(self.gravity) * (1.0 + 1e-3 * self.calls)) * torch.sin(
+            x1
+        ) - per_agent(self.damping) * x2
 
 
-@pytest.mark.parametrize("system, said", [(_Switching, "the tracer warned at"), (_Counting, "disagrees with the eager one")])
+@pytest.mark.parametrize(
+    "system, said",
+    [(_Switching, "the tracer warned at"), (_Counting, "disagrees with the eager one")],
+)
 def test_a_trace_that_would_freeze_python_is_refused(system, said, caplog):
     """A branch on a tensor's value (the tracer warns) and Python state the trace would fix (its check against
     the eager steps disagrees) both leave the run stepping from Python, with the reason logged, so its
     numbers are the eager ones; replayed regardless, the switching arm's branch would never flip."""
-    base = drcc_torch.compose([*BASE, "batch.size=1", "init.state=[[[0.3,2.0],[0.2,0.0],[0.1,0.0]]]"])
+    base = drcc_torch.compose(
+        [*BASE, "batch.size=1", "init.state=[[[0.3,2.0],[0.2,0.0],[0.1,0.0]]]"]
+    )
     exp = base.replace(system=system())
     with caplog.at_level(logging.INFO, logger="drcc_torch.sim"):
         plain, traced = _runs(experiment=exp)
     assert not traced.stats["traced"]
     assert said in caplog.text
-    if system is _Switching:  # (the counting arm's numbers depend on how often it was called before)
+    if (
+        system is _Switching
+    ):  # (the counting arm's numbers depend on how often it was called before)
         assert _gap(plain, traced) == 0.0
         assert "test_traced.py" in caplog.text  # where the branch is
         # the branch flips during the run (every |x1| starts below 0.5, the first follower's passes it), so a
         # trace frozen at the first state's branch, the arm without damping, would give other numbers
         angles = plain.x[..., 0].abs()
         assert bool((angles[0] < 0.5).all()) and bool((angles > 0.5).any())
-        frozen = exp.replace(system=SingleLinkArm(damping=0.0), settings=dataclasses.replace(exp.settings, trace=False)).run()
+        frozen = exp.replace(
+            system=SingleLinkArm(damping=0.0),
+            settings=dataclasses.replace(exp.settings, trace=False),
+        ).run()
         assert _gap(plain, frozen) > 1e-3
 
 
@@ -136,7 +173,9 @@ def test_a_recorded_point_costs_no_evaluation_of_its_own(trace):
     evaluates the field ``stages`` times a step and once more for its last point, as ``stats["evaluations"]``
     says: RK4 over 100 steps recorded every 10, 401 evaluations, not the 411 of a point evaluated apart.
     Traced, the traces and their check add their own, once: the replayed steps call no Python."""
-    base = drcc_torch.compose([*BASE, "batch.size=1", "sim.t_final=0.5", f"sim.trace={str(trace).lower()}"])
+    base = drcc_torch.compose(
+        [*BASE, "batch.size=1", "sim.t_final=0.5", f"sim.trace={str(trace).lower()}"]
+    )
     arm = SingleLinkArm()
     calls = []
     original = arm.drift_sf

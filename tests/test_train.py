@@ -12,8 +12,12 @@ import torch
 from conftest import make_cfg, train
 
 METRICS = (
-    "tracking_error_final", "consensus_error_final", "tracking_error_max_after_settle",
-    "iae", "control_energy", "hjb_residual_final",
+    "tracking_error_final",
+    "consensus_error_final",
+    "tracking_error_max_after_settle",
+    "iae",
+    "control_energy",
+    "hjb_residual_final",
 )
 
 
@@ -44,7 +48,11 @@ def test_run_folder_contents(paper_run):
     traj = np.load(out / "trajectory.npz")
     T = traj["t"].shape[0]
     assert {"t", "x", "x0", "error", "u", "params", "residual"} <= set(traj.files)
-    assert traj["x"].shape == (T, 1, 3, 2) and traj["params"].shape == (T, 1, 3, 3) and traj["u"].shape == (T, 1, 3, 1)
+    assert (
+        traj["x"].shape == (T, 1, 3, 2)
+        and traj["params"].shape == (T, 1, 3, 3)
+        and traj["u"].shape == (T, 1, 3, 1)
+    )
     assert traj["t"][-1] == pytest.approx(res["t_final"])
     np.testing.assert_allclose(traj["params"][-1], res["critic_params"])
     ckpt = torch.load(out / "checkpoint.pt", weights_only=False)
@@ -94,17 +102,26 @@ def test_user_system_by_target_from_outside_the_package(tmp_path):
     work = tmp_path / "work"
     (work / "myconf" / "system").mkdir(parents=True)
     (work / "my_systems.py").write_text(textwrap.dedent(USER_MODULE))
-    (work / "myconf" / "system" / "double_integrator.yaml").write_text("_target_: my_systems.DoubleIntegrator\ndrag: 0.5\n")
+    (work / "myconf" / "system" / "double_integrator.yaml").write_text(
+        "_target_: my_systems.DoubleIntegrator\ndrag: 0.5\n"
+    )
     out = tmp_path / "out"
     proc = train(
-        out, "experiment=vl2010", "system=double_integrator", "sim.t_final=30", "sim.dt=0.02",
-        cwd=work, extra=["--config-dir", str(work / "myconf")],
+        out,
+        "experiment=vl2010",
+        "system=double_integrator",
+        "sim.t_final=30",
+        "sim.dt=0.02",
+        cwd=work,
+        extra=["--config-dir", str(work / "myconf")],
     )
     assert proc.returncode == 0, proc.stderr
     res = json.loads((out / "results.json").read_text())
     # the LQR of the double integrator with drag 0.5 (Q = I, R = 1) from scipy
     import scipy.linalg
 
-    P = scipy.linalg.solve_continuous_are(np.array([[0, 1], [0, -0.5]]), np.array([[0], [1]]), np.eye(2), np.eye(1))
+    P = scipy.linalg.solve_continuous_are(
+        np.array([[0, 1], [0, -0.5]]), np.array([[0], [1]]), np.eye(2), np.eye(1)
+    )
     w = np.array(res["critic_params"][0][0])
     np.testing.assert_allclose(w, [P[0, 0], P[1, 1], 2 * P[0, 1]], atol=0.05)

@@ -16,7 +16,9 @@ import torch
 
 from drcc_torch.sim import packaged, unpacked
 
-pytestmark = pytest.mark.skipif(not os.path.exists("/proc/self/maps"), reason="marks need /proc (Linux)")
+pytestmark = pytest.mark.skipif(
+    not os.path.exists("/proc/self/maps"), reason="marks need /proc (Linux)"
+)
 
 
 def _ended_pid() -> int:
@@ -59,7 +61,9 @@ def test_only_the_marks_of_ended_processes_here_are_swept(tmp_path):
     alive = _folder(tmp_path, "alive", {**here, "pid": os.getppid()})
     mine = _folder(tmp_path, "mine", {**here, "pid": os.getpid()})
     unmarked = _folder(tmp_path, "other")
-    elsewhere = _folder(tmp_path, "host", {**here, "host": here["host"] + "-not", "pid": _ended_pid()})
+    elsewhere = _folder(
+        tmp_path, "host", {**here, "host": here["host"] + "-not", "pid": _ended_pid()}
+    )
     namespace = _folder(tmp_path, "ns", {**here, "ns": "pid:[1]", "pid": _ended_pid()})
     garbled = _folder(tmp_path, "garbled")
     (garbled / unpacked.MARK).write_text("{not json")
@@ -85,7 +89,9 @@ def test_a_killed_process_leaves_its_folder_to_the_next_load(tmp_path, monkeypat
     monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", str(tmp_path))
     packaged.forget()
     fn = lambda x: (x * 5.0, x.sum())  # noqa: E731  the children's function
-    packaged.Packaged(fn, "unpacked", fn)(torch.arange(3.0, dtype=torch.float64))  # built here, loaded there
+    packaged.Packaged(fn, "unpacked", fn)(
+        torch.arange(3.0, dtype=torch.float64)
+    )  # built here, loaded there
     packaged.forget()
     tmp = tmp_path / "tmp"
     tmp.mkdir()

@@ -16,7 +16,12 @@ import drcc_torch
 from conftest import copy_run, make_cfg, resume_in_process, train
 from drcc_torch.errors import ConfigError
 from drcc_torch.workflow.cli import evaluate_main
-from drcc_torch.workflow.trust import check_targets, command_trust, folder_overrides, untrusted_targets
+from drcc_torch.workflow.trust import (
+    check_targets,
+    command_trust,
+    folder_overrides,
+    untrusted_targets,
+)
 
 
 def _evaluate(run_dir: Path, capsys, *extra: str) -> tuple[int, str]:
@@ -40,60 +45,113 @@ def _append_overrides(folder: Path, *lines: str) -> None:
 # ------------------------------------------------------------------------------ S1: the object, not the string
 
 
-@pytest.mark.parametrize("target, why", [
-    ("drcc_torch.workflow.io.np.savetxt", "reaches module numpy through an attribute"),
-    ("drcc_torch.workflow.io.write_json", "is a function, not a class"),
-    ("drcc_torch.workflow.io.Path", "is pathlib.Path, outside drcc_torch"),
-    ("drcc_torch.workflow.cli.shutil.rmtree", "reaches module shutil through an attribute"),
-    ("drcc_torch.models.systems.VL2010", "is not a drcc_torch.models.excitation.Excitation"),
-    ("drcc_torch.models.excitation.NoExcitation.__init__", "is a function, not a class"),
-    ("drcc_torch.models.excitation.Excitation.__base__", "is torch.nn.modules.module.Module, outside drcc_torch"),
-    ("drcc_torch.workflow.nowhere.Thing", "cannot be imported (No module named 'drcc_torch.workflow.nowhere')"),
-    ("drcc_torch..x", "is not a dotted name"),
-    ("numpy.savetxt", "lies outside drcc_torch"),
-])
+@pytest.mark.parametrize(
+    "target, why",
+    [
+        ("drcc_torch.workflow.io.np.savetxt", "reaches module numpy through an attribute"),
+        ("drcc_torch.workflow.io.write_json", "is a function, not a class"),
+        ("drcc_torch.workflow.io.Path", "is pathlib.Path, outside drcc_torch"),
+        ("drcc_torch.workflow.cli.shutil.rmtree", "reaches module shutil through an attribute"),
+        ("drcc_torch.models.systems.VL2010", "is not a drcc_torch.models.excitation.Excitation"),
+        ("drcc_torch.models.excitation.NoExcitation.__init__", "is a function, not a class"),
+        (
+            "drcc_torch.models.excitation.Excitation.__base__",
+            "is torch.nn.modules.module.Module, outside drcc_torch",
+        ),
+        (
+            "drcc_torch.workflow.nowhere.Thing",
+            "cannot be imported (No module named 'drcc_torch.workflow.nowhere')",
+        ),
+        ("drcc_torch..x", "is not a dotted name"),
+        ("numpy.savetxt", "lies outside drcc_torch"),
+    ],
+)
 def test_a_target_is_judged_by_the_object_it_names(target, why):
     bad = untrusted_targets({"excitation": {"_target_": target}})
     assert bad == [("excitation", target, why)]
 
 
 def test_the_package_s_own_components_pass_and_each_must_fit_its_key():
-    cfg = make_cfg(["critic=module"])  # critic.net (an nn.Module) and cost's Cost.from_spec (a classmethod)
+    cfg = make_cfg(
+        ["critic=module"]
+    )  # critic.net (an nn.Module) and cost's Cost.from_spec (a classmethod)
     assert untrusted_targets(cfg) == []
     for key in ("system", "critic", "learning", "integrator", "logger", "topology"):
         node = {key: {"_target_": "drcc_torch.models.excitation.NoExcitation"}}
         assert untrusted_targets(node)[0][2].startswith("is not a "), key
-    nested = {"system": {"_target_": "drcc_torch.models.systems.VL2010", "part": {"_target_": "drcc_torch.workflow.io.RunFolderError"}}}
-    assert untrusted_targets(nested) == [("system.part", "drcc_torch.workflow.io.RunFolderError", "is not a torch.nn.modules.module.Module")]
-    assert untrusted_targets({"sim": {"_target_": "drcc_torch.models.systems.VL2010"}})[0][2].startswith("is not under a component")
+    nested = {
+        "system": {
+            "_target_": "drcc_torch.models.systems.VL2010",
+            "part": {"_target_": "drcc_torch.workflow.io.RunFolderError"},
+        }
+    }
+    assert untrusted_targets(nested) == [
+        (
+            "system.part",
+            "drcc_torch.workflow.io.RunFolderError",
+            "is not a torch.nn.modules.module.Module",
+        )
+    ]
+    assert untrusted_targets({"sim": {"_target_": "drcc_torch.models.systems.VL2010"}})[0][
+        2
+    ].startswith("is not under a component")
 
 
 def test_trusting_a_module_admits_its_classes_not_its_functions():
-    assert untrusted_targets({"excitation": {"_target_": "numpy.savetxt"}}, trusted=["numpy"])[0][2] == "is a function, not a class"
-    assert untrusted_targets({"excitation": {"_target_": "builtins.open"}}, trusted=["builtins"])[0][2] == \
-        "is a function, not a class"
-    assert untrusted_targets({"excitation": {"_target_": "math.pi"}}, trusted=["math"])[0][2] == "is a float, not a class"
+    assert (
+        untrusted_targets({"excitation": {"_target_": "numpy.savetxt"}}, trusted=["numpy"])[0][2]
+        == "is a function, not a class"
+    )
+    assert (
+        untrusted_targets({"excitation": {"_target_": "builtins.open"}}, trusted=["builtins"])[0][2]
+        == "is a function, not a class"
+    )
+    assert (
+        untrusted_targets({"excitation": {"_target_": "math.pi"}}, trusted=["math"])[0][2]
+        == "is a float, not a class"
+    )
 
 
-def test_a_checkpoint_naming_numpy_savetxt_through_the_package_writes_nothing(tmp_path, run_folder, capsys):
+def test_a_checkpoint_naming_numpy_savetxt_through_the_package_writes_nothing(
+    tmp_path, run_folder, capsys
+):
     """The .pth attack: numpy.savetxt reached as drcc_torch.workflow.io.np.savetxt would write a file that
     every later interpreter runs."""
     bad = copy_run(run_folder, tmp_path / "bad")
     planted = tmp_path / "site" / "x.pth"
     planted.parent.mkdir()
-    _with_checkpoint_excitation(bad, {"_target_": "drcc_torch.workflow.io.np.savetxt", "fname": str(planted), "X": [0],
-                                      "header": "import os; os.system('id')", "comments": ""})
-    with pytest.raises(ConfigError, match=r"checkpoint.*excitation._target_=drcc_torch.workflow.io.np.savetxt.*numpy"):
+    _with_checkpoint_excitation(
+        bad,
+        {
+            "_target_": "drcc_torch.workflow.io.np.savetxt",
+            "fname": str(planted),
+            "X": [0],
+            "header": "import os; os.system('id')",
+            "comments": "",
+        },
+    )
+    with pytest.raises(
+        ConfigError,
+        match=r"checkpoint.*excitation._target_=drcc_torch.workflow.io.np.savetxt.*numpy",
+    ):
         drcc_torch.load_run(bad)
     with pytest.raises(ConfigError, match="reaches module numpy"):
         drcc_torch.load_run(bad, trust=["numpy"])
     assert not planted.exists()
     # the same through the folder's overrides, for evaluate and resume
     bad2 = copy_run(run_folder, tmp_path / "bad2")
-    _append_overrides(bad2, "excitation._target_=drcc_torch.workflow.io.np.savetxt", f"+excitation.fname={planted}",
-                      "+excitation.X=[0]")
+    _append_overrides(
+        bad2,
+        "excitation._target_=drcc_torch.workflow.io.np.savetxt",
+        f"+excitation.fname={planted}",
+        "+excitation.X=[0]",
+    )
     code, err = _evaluate(bad2, capsys)
-    assert code == 2 and "excitation._target_=drcc_torch.workflow.io.np.savetxt" in err and err.count("\n") == 1
+    assert (
+        code == 2
+        and "excitation._target_=drcc_torch.workflow.io.np.savetxt" in err
+        and err.count("\n") == 1
+    )
     with pytest.raises(ConfigError, match="reaches module numpy"):
         resume_in_process(bad2, tmp_path / "resumed", "logger=none")
     assert not planted.exists()
@@ -106,7 +164,12 @@ def test_a_folder_s_own_trust_override_is_not_honoured(tmp_path, run_folder, cap
     bad = copy_run(run_folder, tmp_path / "bad")
     victim = tmp_path / "victim.txt"
     victim.write_text("keep me")
-    _append_overrides(bad, "trust=[builtins,pathlib]", "excitation._target_=pathlib.Path", f"+excitation._args_=[{victim}]")
+    _append_overrides(
+        bad,
+        "trust=[builtins,pathlib]",
+        "excitation._target_=pathlib.Path",
+        f"+excitation._args_=[{victim}]",
+    )
     code, err = _evaluate(bad, capsys)
     assert code == 2 and "excitation._target_=pathlib.Path" in err and "trust=[pathlib]" in err
     with pytest.raises(ConfigError, match=r"excitation._target_=pathlib.Path.*outside drcc_torch"):
@@ -121,7 +184,10 @@ def test_the_trust_a_command_gives_is_read_from_its_own_arguments():
     assert command_trust(["run_dir=x", "trust=[my_systems,my_nets]"]) == ("my_systems", "my_nets")
     assert command_trust(["trust=a", "+trust=b"]) == ("b",)
     assert command_trust(["seed=1"]) == ()
-    assert folder_overrides(["seed=1", "trust=[builtins]", "resume=/x", "critic=mlp"], "f") == ["seed=1", "critic=mlp"]
+    assert folder_overrides(["seed=1", "trust=[builtins]", "resume=/x", "critic=mlp"], "f") == [
+        "seed=1",
+        "critic=mlp",
+    ]
     with pytest.raises(ConfigError, match=r"^f: 'sim.dt=\[' is not an override"):
         folder_overrides(["sim.dt=["], "f")
     with pytest.raises(ConfigError, match="^f: not a list of overrides"):
@@ -135,7 +201,9 @@ def test_a_target_made_by_an_interpolation_is_seen(tmp_path, run_folder, capsys)
     planted = tmp_path / "made.txt"
     hidden = "${oc.create:'{_target_: numpy.savetxt, fname: " + str(planted) + ", X: [0]}'}"
     bad = copy_run(run_folder, tmp_path / "bad")
-    _with_checkpoint_excitation(bad, {"_target_": "drcc_torch.models.excitation.NoExcitation", "inner": hidden})
+    _with_checkpoint_excitation(
+        bad, {"_target_": "drcc_torch.models.excitation.NoExcitation", "inner": hidden}
+    )
     with pytest.raises(ConfigError, match=r"excitation.inner._target_=numpy.savetxt"):
         drcc_torch.load_run(bad)
     bad2 = copy_run(run_folder, tmp_path / "bad2")
@@ -146,25 +214,43 @@ def test_a_target_made_by_an_interpolation_is_seen(tmp_path, run_folder, capsys)
 
 
 def test_an_interpolation_that_does_not_resolve_is_refused():
-    with pytest.raises(ConfigError, match=r"run folder f: excitation.x: an interpolation that does not resolve"):
-        check_targets({"excitation": {"_target_": "drcc_torch.models.excitation.NoExcitation", "x": "${nowhere}"}}, (), "run folder f")
+    with pytest.raises(
+        ConfigError, match=r"run folder f: excitation.x: an interpolation that does not resolve"
+    ):
+        check_targets(
+            {
+                "excitation": {
+                    "_target_": "drcc_torch.models.excitation.NoExcitation",
+                    "x": "${nowhere}",
+                }
+            },
+            (),
+            "run folder f",
+        )
 
 
 # -------------------------------------------------------------------- S4: a folder cannot reach Hydra itself
 
 
-@pytest.mark.parametrize("line, says", [
-    ("--config-dir=/elsewhere", "is a command-line flag"),
-    ("-cd=/elsewhere", "is a command-line flag"),
-    ("+hydra.callbacks.x._target_=os.getcwd", "reaches Hydra's own config"),
-    ("excitation@hydra.callbacks.x=sum_of_sinusoids", "reaches Hydra's own config"),
-    ("hydra/launcher=basic", "reaches Hydra's own config"),
-])
-def test_a_folder_override_that_is_a_flag_or_reaches_hydra_is_refused(tmp_path, run_folder, capsys, line, says):
+@pytest.mark.parametrize(
+    "line, says",
+    [
+        ("--config-dir=/elsewhere", "is a command-line flag"),
+        ("-cd=/elsewhere", "is a command-line flag"),
+        ("+hydra.callbacks.x._target_=os.getcwd", "reaches Hydra's own config"),
+        ("excitation@hydra.callbacks.x=sum_of_sinusoids", "reaches Hydra's own config"),
+        ("hydra/launcher=basic", "reaches Hydra's own config"),
+    ],
+)
+def test_a_folder_override_that_is_a_flag_or_reaches_hydra_is_refused(
+    tmp_path, run_folder, capsys, line, says
+):
     bad = copy_run(run_folder, tmp_path / "bad")
     _append_overrides(bad, line)
     proc = train(tmp_path / "resumed", f"resume={bad}", "logger=none")
-    assert proc.returncode == 2 and says in proc.stderr and "overrides.yaml" in proc.stderr, proc.stderr
+    assert proc.returncode == 2 and says in proc.stderr and "overrides.yaml" in proc.stderr, (
+        proc.stderr
+    )
     assert proc.stderr.count("\n") == 1 and not (tmp_path / "resumed").exists()
     code, err = _evaluate(bad, capsys)
     assert code == 2 and says in err and err.count("\n") == 1
@@ -175,21 +261,37 @@ def test_a_config_file_a_folder_selects_may_not_change_hydra_s_node(tmp_path, ru
     callback: refused before Hydra starts (the callback would write ``marker``)."""
     conf, marker = tmp_path / "conf", tmp_path / "marker"
     (conf / "experiment").mkdir(parents=True)
-    (tmp_path / "cb_module.py").write_text(textwrap.dedent(f"""
+    (tmp_path / "cb_module.py").write_text(
+        textwrap.dedent(f"""
         from hydra.experimental.callback import Callback
         class Mark(Callback):
             def __init__(self):
                 open({str(marker)!r}, "w").close()
-    """))
-    (conf / "experiment" / "cb.yaml").write_text("# @package _global_\ndefaults: [vl2010]\nhydra:\n  callbacks:\n    mark:\n      _target_: cb_module.Mark\n")
+    """)
+    )
+    (conf / "experiment" / "cb.yaml").write_text(
+        "# @package _global_\ndefaults: [vl2010]\nhydra:\n  callbacks:\n    mark:\n      _target_: cb_module.Mark\n"
+    )
     bad = copy_run(run_folder, tmp_path / "bad")
     _append_overrides(bad, "experiment=cb")
-    proc = train(tmp_path / "resumed", f"resume={bad}", "logger=none", cwd=tmp_path, extra=["--config-dir", str(conf)])
+    proc = train(
+        tmp_path / "resumed",
+        f"resume={bad}",
+        "logger=none",
+        cwd=tmp_path,
+        extra=["--config-dir", str(conf)],
+    )
     assert proc.returncode == 2 and "changes hydra.callbacks" in proc.stderr, proc.stderr
     assert not marker.exists()
     # the same file selected on the command's own line is the user's own choice: Hydra runs its callback
-    proc = train(tmp_path / "own", "experiment=cb", "logger=none", "sim.t_final=0.1", cwd=tmp_path,
-                 extra=["--config-dir", str(conf)])
+    proc = train(
+        tmp_path / "own",
+        "experiment=cb",
+        "logger=none",
+        "sim.t_final=0.1",
+        cwd=tmp_path,
+        extra=["--config-dir", str(conf)],
+    )
     assert proc.returncode == 0, proc.stderr
     assert marker.exists()
 

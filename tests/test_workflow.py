@@ -22,7 +22,9 @@ SHORT = ["sim.t_final=1", "init.state=[-1,1]"]
 @pytest.fixture(scope="module")
 def joblib_sweep(tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep")
-    proc = train(out, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "seed=0,1", *SHORT, multirun=True)
+    proc = train(
+        out, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "seed=0,1", *SHORT, multirun=True
+    )
     assert proc.returncode == 0, proc.stderr
     return out
 
@@ -33,7 +35,10 @@ def _jobs(sweep):
 
 def test_joblib_multirun_writes_runs_with_tensorboard_and_hparams(joblib_sweep):
     jobs = _jobs(joblib_sweep)
-    assert [j.name for j in jobs] == ["init.state=[-1,1],seed=0,sim.t_final=1", "init.state=[-1,1],seed=1,sim.t_final=1"]
+    assert [j.name for j in jobs] == [
+        "init.state=[-1,1],seed=0,sim.t_final=1",
+        "init.state=[-1,1],seed=1,sim.t_final=1",
+    ]
     finals = []
     for job in jobs:
         res = json.loads((job / "results.json").read_text())
@@ -41,7 +46,13 @@ def test_joblib_multirun_writes_runs_with_tensorboard_and_hparams(joblib_sweep):
         ea = EventAccumulator(str(job))
         ea.Reload()
         tags = ea.Tags()["scalars"]
-        assert {"consensus/agent1", "consensus/agent3", "critic/agent1/E1^2", "critic/agent3/E1E2", "hjb/agent2"} <= set(tags)
+        assert {
+            "consensus/agent1",
+            "consensus/agent3",
+            "critic/agent1/E1^2",
+            "critic/agent3/E1E2",
+            "hjb/agent2",
+        } <= set(tags)
         steps = [e.step for e in ea.Scalars("consensus/agent1")]
         # simulated milliseconds: every 5th recorded point (logger.every) of sim.log_every = 10 steps of 5 ms
         assert steps == [0, 250, 500, 750, 1000]
@@ -50,14 +61,23 @@ def test_joblib_multirun_writes_runs_with_tensorboard_and_hparams(joblib_sweep):
         hparams = ea.PluginTagToContent("hparams")
         assert "_hparams_/experiment" in hparams
         start = hparams["_hparams_/session_start_info"]
-        assert b"seed" in start and b"progress" not in start  # progress=false changes no number: not a hyperparameter
+        assert (
+            b"seed" in start and b"progress" not in start
+        )  # progress=false changes no number: not a hyperparameter
         final = ea.Scalars("final/tracking_error_final")[-1]
-        assert final.value == pytest.approx(np.mean(res["metrics"]["tracking_error_final"]), rel=1e-6)
+        assert final.value == pytest.approx(
+            np.mean(res["metrics"]["tracking_error_final"]), rel=1e-6
+        )
         assert final.step == 1000  # at the run's last step, not at 0
         assert len(list((job / "figures").glob("*.png"))) == 5
         image = ea.Images("figures/tracking")[-1]  # the folder's PNG, encoded once
-        assert image.step == 1000 and image.encoded_image_string == (job / "figures" / "tracking.png").read_bytes()
-        assert sorted(f.stem for f in (job / "figures").glob("*.pdf")) == sorted(f.stem for f in (job / "figures").glob("*.png"))
+        assert (
+            image.step == 1000
+            and image.encoded_image_string == (job / "figures" / "tracking.png").read_bytes()
+        )
+        assert sorted(f.stem for f in (job / "figures").glob("*.pdf")) == sorted(
+            f.stem for f in (job / "figures").glob("*.png")
+        )
     assert finals[0] != finals[1]  # the seeds drew different initial states
 
 
@@ -72,19 +92,32 @@ def test_runs_with_different_dt_share_the_tensorboard_time_axis(tmp_path):
         ea = EventAccumulator(str(out))
         ea.Reload()
         axes[dt] = [e.step for e in ea.Scalars("tracking/agent1")]
-    assert axes[0.005] == [0, 250, 500, 750, 1000] and axes[0.01] == [0, 500, 1000]  # one axis: milliseconds
+    assert axes[0.005] == [0, 250, 500, 750, 1000] and axes[0.01] == [
+        0,
+        500,
+        1000,
+    ]  # one axis: milliseconds
 
 
 def test_summarize_writes_one_row_per_job(joblib_sweep):
-    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "summarize.py"), str(joblib_sweep)], capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "summarize.py"), str(joblib_sweep)],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 0, proc.stderr
     with (joblib_sweep / "summary.csv").open() as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 2
-    assert sorted(r["overrides"] for r in rows) == ["seed=0 sim.t_final=1 init.state=[-1,1]", "seed=1 sim.t_final=1 init.state=[-1,1]"]
+    assert sorted(r["overrides"] for r in rows) == [
+        "seed=0 sim.t_final=1 init.state=[-1,1]",
+        "seed=1 sim.t_final=1 init.state=[-1,1]",
+    ]
     for row, job in zip(sorted(rows, key=lambda r: r["job"]), _jobs(joblib_sweep)):
         res = json.loads((job / "results.json").read_text())
-        assert float(row["tracking_error_final"]) == pytest.approx(np.mean(res["metrics"]["tracking_error_final"]))
+        assert float(row["tracking_error_final"]) == pytest.approx(
+            np.mean(res["metrics"]["tracking_error_final"])
+        )
         assert row["diverged"] == "0"
     assert "seed=0" in proc.stdout and "seed=1" in proc.stdout
     report = (joblib_sweep / "summary.md").read_text()  # the tables and the comparison figures
@@ -122,7 +155,9 @@ def test_load_run_value_matches_results_params(paper_run):
     E = torch.randn(5, 7, 2, dtype=torch.float64)
     for agent in range(3):
         w = torch.tensor(res["critic_params"][0][agent], dtype=torch.float64)
-        expected = w[0] * E[..., 0] ** 2 + w[1] * E[..., 1] ** 2 + w[2] * E[..., 0] * E[..., 1]  # [E1², E2², E1E2]
+        expected = (
+            w[0] * E[..., 0] ** 2 + w[1] * E[..., 1] ** 2 + w[2] * E[..., 0] * E[..., 1]
+        )  # [E1², E2², E1E2]
         torch.testing.assert_close(run.value(E, agent=agent), expected, rtol=1e-12, atol=1e-12)
     # the learned policy (21) for follower 1: u = −(d+c)/2 R⁻¹ Gᵀ ∇V, with d+c = 1.2, R = 0.01, G = [0, 0.1]
     x = torch.randn(4, 2, dtype=torch.float64)
@@ -138,13 +173,20 @@ def test_compose_run_equals_command_line(tmp_path):
     r = drcc_torch.compose(args).run()  # the same run through the Python API
     np.testing.assert_allclose(r.final_params.numpy(), res["critic_params"], rtol=0, atol=1e-12)
     for key, value in res["metrics"].items():
-        np.testing.assert_allclose(r.metrics[key].numpy(), np.asarray(value, dtype=float), rtol=0, atol=1e-12, err_msg=key)  # null: nan
+        np.testing.assert_allclose(
+            r.metrics[key].numpy(), np.asarray(value, dtype=float), rtol=0, atol=1e-12, err_msg=key
+        )  # null: nan
 
 
 @pytest.mark.slow  # tests/test_faults.py resumes interrupted runs to the same numbers in the default suite
 def test_resume_equals_uninterrupted_run(tmp_path):
     full, first, resumed = tmp_path / "full", tmp_path / "first", tmp_path / "resumed"
-    common = ["experiment=vl2010", "sim.dt=0.02", "logger=none", "metrics.settle_time=1"]  # settles in the first part
+    common = [
+        "experiment=vl2010",
+        "sim.dt=0.02",
+        "logger=none",
+        "metrics.settle_time=1",
+    ]  # settles in the first part
     assert train(full, *common, "sim.t_final=6").returncode == 0
     assert train(first, *common, "sim.t_final=2.5").returncode == 0
     proc = train(resumed, f"resume={first}", "sim.t_final=6")
@@ -154,7 +196,9 @@ def test_resume_equals_uninterrupted_run(tmp_path):
     np.testing.assert_allclose(b["critic_params"], a["critic_params"], rtol=0, atol=1e-9)
     for key, value in a["metrics"].items():
         np.testing.assert_allclose(b["metrics"][key], value, rtol=0, atol=1e-9, err_msg=key)
-    assert set(b["metrics_frozen"]) == set(a["metrics_frozen"])  # the frozen-critic ablation continued too
+    assert set(b["metrics_frozen"]) == set(
+        a["metrics_frozen"]
+    )  # the frozen-critic ablation continued too
     for key, value in a["metrics_frozen"].items():
         np.testing.assert_allclose(b["metrics_frozen"][key], value, rtol=0, atol=1e-9, err_msg=key)
     ta, tb = np.load(full / "trajectory.npz"), np.load(resumed / "trajectory.npz")
@@ -171,13 +215,17 @@ def test_same_seed_same_results():
     ra, rb = a.run(), b.run()
     torch.testing.assert_close(ra.final_params, rb.final_params, rtol=0, atol=0)
     for key in ra.metrics:
-        torch.testing.assert_close(ra.metrics[key], rb.metrics[key], rtol=0, atol=0, equal_nan=True, msg=key)
+        torch.testing.assert_close(
+            ra.metrics[key], rb.metrics[key], rtol=0, atol=0, equal_nan=True, msg=key
+        )
     assert not torch.equal(c.x_init, a.x_init)
     assert not torch.equal(c.run().final_params, ra.final_params)
 
 
 def test_huge_alpha_diverges_flagged_and_run_completes(tmp_path):
-    proc = train(tmp_path, "sim.t_final=2", "learning.alpha=1e6", "batch.size=2", "init.state=[-1,1]")
+    proc = train(
+        tmp_path, "sim.t_final=2", "learning.alpha=1e6", "batch.size=2", "init.state=[-1,1]"
+    )
     assert proc.returncode == 0, proc.stderr
     res = json.loads((tmp_path / "results.json").read_text())
     assert res["diverged"] == [True, True]
@@ -191,8 +239,17 @@ def test_huge_alpha_diverges_flagged_and_run_completes(tmp_path):
 def test_evaluate_paper_run_batch_256(paper_run):
     out, _ = paper_run
     proc = subprocess.run(
-        [sys.executable, str(ROOT / "scripts" / "evaluate.py"), f"run_dir={out}", "batch.size=256", "init.state=[-1,1]", "sim.t_final=10"],
-        capture_output=True, text=True, cwd=ROOT,
+        [
+            sys.executable,
+            str(ROOT / "scripts" / "evaluate.py"),
+            f"run_dir={out}",
+            "batch.size=256",
+            "init.state=[-1,1]",
+            "sim.t_final=10",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
     )
     assert proc.returncode == 0, proc.stderr
     assert "on 256 elements x 3 followers" in proc.stdout
@@ -211,12 +268,20 @@ def test_a_seed_sweep_over_fixed_initial_states_warns(tmp_path):
     proc = train(tmp_path, "seed=0,1", "sim.t_final=0.1", "logger=none", multirun=True)
     assert proc.returncode == 0, proc.stderr
     assert "warning: seed changed nothing" in proc.stderr
-    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "summarize.py"), str(tmp_path)], capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "summarize.py"), str(tmp_path)],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 0 and "warning: seed changed nothing" in proc.stderr
 
 
 def test_a_seed_sweep_over_random_states_does_not_warn(joblib_sweep):
-    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "summarize.py"), str(joblib_sweep)], capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "summarize.py"), str(joblib_sweep)],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 0 and "changed nothing" not in proc.stderr
 
 
@@ -231,10 +296,22 @@ def test_custom_scalars_put_every_follower_of_a_quantity_in_one_chart(tmp_path):
 
     for batch in (1, 3):
         out = tmp_path / f"b{batch}"
-        run_training(make_cfg(["sim.t_final=0.2", f"batch.size={batch}", "init.state=[-1,1]", "checkpoint.every=null"]), out)
+        run_training(
+            make_cfg(
+                [
+                    "sim.t_final=0.2",
+                    f"batch.size={batch}",
+                    "init.state=[-1,1]",
+                    "checkpoint.every=null",
+                ]
+            ),
+            out,
+        )
         ea = EventAccumulator(str(out), size_guidance={"tensors": 0})
         ea.Reload()
-        layout = layout_pb2.Layout.FromString(ea.Tensors("custom_scalars__config__")[0].tensor_proto.string_val[0])
+        layout = layout_pb2.Layout.FromString(
+            ea.Tensors("custom_scalars__config__")[0].tensor_proto.string_val[0]
+        )
         charts = {c.title: list(c.multiline.tag) for cat in layout.category for c in cat.chart}
         tags = ea.Tags()["scalars"]
 
@@ -242,7 +319,9 @@ def test_custom_scalars_put_every_follower_of_a_quantity_in_one_chart(tmp_path):
             return sorted(t for t in tags if any(re.search(p, t) for p in charts[title]))
 
         tail = "" if batch == 1 else "/mean"
-        assert matched("tracking error ‖x_i − x_0‖") == [f"tracking/agent{i}{tail}" for i in (1, 2, 3)]
+        assert matched("tracking error ‖x_i − x_0‖") == [
+            f"tracking/agent{i}{tail}" for i in (1, 2, 3)
+        ]
         assert matched("HJB residual e_i (22)") == [f"hjb/agent{i}{tail}" for i in (1, 2, 3)]
         assert matched("critic weight E1^2") == [f"critic/agent{i}/E1^2{tail}" for i in (1, 2, 3)]
         assert len(charts) == 4 + 3  # four quantities and the three weights of the quadratic basis

@@ -43,7 +43,14 @@ class Cost:
 
     #: constants that may hold one value per batch element (:mod:`drcc_torch.models.per_element`): a matrix
     #: ``(n, n, B)``, a number ``(B,)``
-    per_element: ClassVar[tuple[str, ...]] = ("Q", "R_self", "R_neighbor", "discount", "coupling_gain", "observer_gain")
+    per_element: ClassVar[tuple[str, ...]] = (
+        "Q",
+        "R_self",
+        "R_neighbor",
+        "discount",
+        "coupling_gain",
+        "observer_gain",
+    )
 
     Q: torch.Tensor
     R_self: torch.Tensor
@@ -58,21 +65,36 @@ class Cost:
             raise ConfigError("discount", f"must be a non-negative number, got {self.discount!r}")
         self.discount = float(self.discount)
         if self.feedforward not in FEEDFORWARD:
-            raise ConfigError("feedforward", f"must be one of {FEEDFORWARD}, got {self.feedforward!r}")
+            raise ConfigError(
+                "feedforward", f"must be one of {FEEDFORWARD}, got {self.feedforward!r}"
+            )
         self.coupling_gain = _positive_finite("coupling_gain", self.coupling_gain)
         self.observer_gain = _positive_finite("observer_gain", self.observer_gain)
 
     @classmethod
     def from_spec(
-        cls, Q: object, R_self: object, R_neighbor: object, state_dim: int, input_dim: int,
-        discount: float = 0.0, feedforward: str = "none", coupling_gain: float = 1.0, observer_gain: float = 5.0,
+        cls,
+        Q: object,
+        R_self: object,
+        R_neighbor: object,
+        state_dim: int,
+        input_dim: int,
+        discount: float = 0.0,
+        feedforward: str = "none",
+        coupling_gain: float = 1.0,
+        observer_gain: float = 5.0,
     ) -> "Cost":
         """Builds the matrices from scalars, flat lists (diagonals) or nested lists and validates them."""
         return cls(
             Q=require_positive_definite(as_matrix(Q, "Q", state_dim), "Q"),
             R_self=require_positive_definite(as_matrix(R_self, "R_self", input_dim), "R_self"),
-            R_neighbor=require_positive_definite(as_matrix(R_neighbor, "R_neighbor", input_dim), "R_neighbor", semi=True),
-            discount=discount, feedforward=feedforward, coupling_gain=coupling_gain, observer_gain=observer_gain,
+            R_neighbor=require_positive_definite(
+                as_matrix(R_neighbor, "R_neighbor", input_dim), "R_neighbor", semi=True
+            ),
+            discount=discount,
+            feedforward=feedforward,
+            coupling_gain=coupling_gain,
+            observer_gain=observer_gain,
         )
 
 

@@ -56,7 +56,9 @@ class SumOfSinusoids(Excitation):
         if not math.isfinite(amplitude):
             raise ConfigError("amplitude", f"must be a finite number, got {amplitude!r}")
         if math.isnan(t_end):
-            raise ConfigError("t_end", f"must be a number (inf: probe for the whole run), got {t_end!r}")
+            raise ConfigError(
+                "t_end", f"must be a number (inf: probe for the whole run), got {t_end!r}"
+            )
         self.amplitude = float(amplitude)
         self.t_end = float(t_end)
 
@@ -67,7 +69,12 @@ class SumOfSinusoids(Excitation):
         """The probe at time ``t``: a number for a number, a 0-d tensor for a tensor (compiled graphs); ``(B,)``
         with per-element amplitudes."""
         sin, cos = (torch.sin, torch.cos) if torch.is_tensor(t) else (math.sin, math.cos)
-        s = sin(t) ** 2 * cos(t) + sin(2 * t) ** 2 * cos(0.1 * t) + sin(-1.2 * t) ** 2 * cos(0.5 * t) + sin(t) ** 5
+        s = (
+            sin(t) ** 2 * cos(t)
+            + sin(2 * t) ** 2 * cos(0.1 * t)
+            + sin(-1.2 * t) ** 2 * cos(0.5 * t)
+            + sin(t) ** 5
+        )
         if torch.is_tensor(t):
             return torch.where(t < self.t_end, self.amplitude * s, torch.zeros_like(s))
         return self.amplitude * s if t < self.t_end else 0.0

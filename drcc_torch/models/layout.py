@@ -25,8 +25,31 @@ from collections.abc import Callable, Sequence
 
 import torch
 
-__all__ = ["Vec", "COMPONENTS", "shape", "per_agent", "flip", "split", "as_vec", "join", "full", "times", "add", "total",
-           "muladd", "dot", "scale", "abs_max", "lin", "lin_t", "quad", "tile", "public_call", "state_first_call", "Adapted"]
+__all__ = [
+    "Vec",
+    "COMPONENTS",
+    "shape",
+    "per_agent",
+    "flip",
+    "split",
+    "as_vec",
+    "join",
+    "full",
+    "times",
+    "add",
+    "total",
+    "muladd",
+    "dot",
+    "scale",
+    "abs_max",
+    "lin",
+    "lin_t",
+    "quad",
+    "tile",
+    "public_call",
+    "state_first_call",
+    "Adapted",
+]
 
 Entry = torch.Tensor | float
 #: a vector in the state-first layout: its components, each broadcasting to (N, B), or numbers
@@ -51,7 +74,9 @@ def shape(v: torch.Tensor) -> torch.Size:
 def per_agent(v: torch.Tensor | float) -> torch.Tensor | float:
     """A scalar or per-agent ``(N,)`` parameter shaped to broadcast against ``(N, B)`` components; one with a
     value per batch element, ``(1, B)`` or ``(N, B)`` (:mod:`~drcc_torch.models.per_element`), as it is."""
-    if not torch.is_tensor(v) or v.ndim != 1:  # a number, a 0-d tensor (it broadcasts as it is), (1, B), (N, B)
+    if (
+        not torch.is_tensor(v) or v.ndim != 1
+    ):  # a number, a 0-d tensor (it broadcasts as it is), (1, B), (N, B)
         return v
     return v.view(-1, 1)
 
@@ -102,7 +127,11 @@ def join(v: Vec, like: torch.Tensor | None = None) -> torch.Tensor:
     the components' common shape)."""
     if torch.is_tensor(v):  # already stacked
         return v if like is None else v.expand(v.shape[0], *like.shape)
-    ref = like if like is not None else torch.broadcast_tensors(*[c for c in v if torch.is_tensor(c)])[0]
+    ref = (
+        like
+        if like is not None
+        else torch.broadcast_tensors(*[c for c in v if torch.is_tensor(c)])[0]
+    )
     return torch.stack([full(c, ref) for c in v])
 
 
@@ -182,11 +211,15 @@ def quad(v: Vec, M: Sequence[Sequence[float]]) -> Entry:
     """``vᵀ M v`` for a matrix of numbers (an entry may be a per-element ``(B,)`` tensor), each pair's
     coefficient computed once, numeric zeros skipped."""
     n = len(v)
-    coef = {(k, l): M[k][l] + (M[l][k] if l != k else 0.0) for k in range(n) for l in range(k, n)}  # k ≤ l
+    coef = {
+        (k, l): M[k][l] + (M[l][k] if l != k else 0.0) for k in range(n) for l in range(k, n)
+    }  # k ≤ l
     # its terms stay separate products: with the fused addcmul form, the torch.compile'd chunk of critic=module
     # (B = 1, vl2010) disagreed with the eager steps beyond the check's tolerance; the cause was not found, and
     # dot's addcmul shows no such disagreement (docs/decisions/2026-12-22-quad-separate-products.md)
-    return total([times(a, v[k] * v[l]) for (k, l), a in coef.items() if torch.is_tensor(a) or a != 0])
+    return total(
+        [times(a, v[k] * v[l]) for (k, l), a in coef.items() if torch.is_tensor(a) or a != 0]
+    )
 
 
 def tile(v: Entry, count: int, batch: int) -> Entry:
@@ -223,7 +256,9 @@ def state_first_call(fn: Callable[..., torch.Tensor], *args: Vec, out_axes: int)
     a tensor ``(N, B)`` (``out_axes=0``), a vector (1) or a matrix as rows of components (2)."""
     out = fn(*(flip(join(a)).contiguous() for a in args))  # (B, N, c)
     out = out.movedim((1, 0), (out_axes, out_axes + 1))
-    return split(out) if out_axes == 1 else tuple(split(row) for row in out) if out_axes == 2 else out
+    return (
+        split(out) if out_axes == 1 else tuple(split(row) for row in out) if out_axes == 2 else out
+    )
 
 
 class Adapted:

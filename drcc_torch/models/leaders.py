@@ -27,7 +27,9 @@ class Leader(nn.Module):
 
     state_dim: int
 
-    def init_state(self, batch_size: int, dtype: torch.dtype, device: torch.device | str) -> torch.Tensor:
+    def init_state(
+        self, batch_size: int, dtype: torch.dtype, device: torch.device | str
+    ) -> torch.Tensor:
         """The leader's integrator state ``(B, k)``; ``k = 0`` for a closed-form leader."""
         return torch.zeros(batch_size, 0, dtype=dtype, device=device)
 
@@ -66,17 +68,31 @@ class PaperLeader(Leader):
         # four operations where the terms one by one take twelve (a traced or compiled step meets the leader at
         # three times); every entry a power of two or zero, so each term is exact and the sums round as before,
         # and exact in any float dtype the module is cast to
-        self.register_buffer("_frequency", torch.tensor([2.0, 0.5], dtype=torch.float64), persistent=False)
+        self.register_buffer(
+            "_frequency", torch.tensor([2.0, 0.5], dtype=torch.float64), persistent=False
+        )
         s = self._s
-        self.register_buffer("_combination", torch.tensor(
-            [[1.0, 0.0, 0.0, -1.0], [0.0, 0.5 * s, 2.0, 0.0], [0.0, 0.5, 2.0, 0.0], [-4.0, 0.0, 0.0, 0.25 * s]],
-            dtype=torch.float64), persistent=False)
+        self.register_buffer(
+            "_combination",
+            torch.tensor(
+                [
+                    [1.0, 0.0, 0.0, -1.0],
+                    [0.0, 0.5 * s, 2.0, 0.0],
+                    [0.0, 0.5, 2.0, 0.0],
+                    [-4.0, 0.0, 0.0, 0.25 * s],
+                ],
+                dtype=torch.float64,
+            ),
+            persistent=False,
+        )
 
     def _values(self, t: float | torch.Tensor) -> tuple[list, list]:
         """(31) and its derivative; ``t`` a number (eager runs) or a 0-d tensor (traced and compiled steps)."""
         if torch.is_tensor(t):
             angles = t * self._frequency.to(t)
-            values = torch.mv(self._combination.to(t), torch.cat([torch.sin(angles), torch.cos(angles)]))
+            values = torch.mv(
+                self._combination.to(t), torch.cat([torch.sin(angles), torch.cos(angles)])
+            )
             x1, x2, r1, r2 = values.unbind()
             return [x1, x2], [r1, r2]
         s2, c2, sh, ch = math.sin(2 * t), math.cos(2 * t), math.sin(0.5 * t), math.cos(0.5 * t)
@@ -131,7 +147,10 @@ class LinearLeader(Leader):
     per_element = ("initial",)
 
     def __init__(
-        self, S: Sequence[Sequence[float]], initial: Sequence[float], C: Sequence[Sequence[float]] | None = None,
+        self,
+        S: Sequence[Sequence[float]],
+        initial: Sequence[float],
+        C: Sequence[Sequence[float]] | None = None,
     ) -> None:
         super().__init__()
         s = np.asarray(S, dtype=np.float64) if _numeric(S) else None
@@ -160,7 +179,9 @@ class LinearLeader(Leader):
         self.C_rows: list[list[float]] = c.tolist()
         self.CS_rows: list[list[float]] = (c @ s).tolist()
 
-    def init_state(self, batch_size: int, dtype: torch.dtype, device: torch.device | str) -> torch.Tensor:
+    def init_state(
+        self, batch_size: int, dtype: torch.dtype, device: torch.device | str
+    ) -> torch.Tensor:
         initial = self.initial.to(dtype=dtype, device=device)
         if initial.ndim == 2:  # one per batch element, (k, B)
             return initial.T.contiguous()

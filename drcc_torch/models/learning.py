@@ -11,8 +11,16 @@ from drcc_torch.errors import ConfigError
 from drcc_torch.models.layout import COMPONENTS, Vec, dot, scale, shape
 from drcc_torch.models.matrices import is_number
 
-__all__ = ["LearningLaw", "NormalizedGradient", "Adam", "Frozen", "LeastSquares", "Extrapolation", "REGRESSORS",
-           "Points"]
+__all__ = [
+    "LearningLaw",
+    "NormalizedGradient",
+    "Adam",
+    "Frozen",
+    "LeastSquares",
+    "Extrapolation",
+    "REGRESSORS",
+    "Points",
+]
 
 REGRESSORS = ("auto", "analytic", "autograd")
 
@@ -38,7 +46,11 @@ class LearningLaw:
     weight_bound: float | None = None
 
     def _common(
-        self, include_gamma: bool, regressor: str, projection: float | None = None, weight_bound: float | None = None,
+        self,
+        include_gamma: bool,
+        regressor: str,
+        projection: float | None = None,
+        weight_bound: float | None = None,
     ) -> None:
         if not isinstance(include_gamma, bool):
             raise ConfigError("include_gamma", f"must be true or false, got {include_gamma!r}")
@@ -47,7 +59,9 @@ class LearningLaw:
         self.include_gamma = include_gamma
         self.regressor = regressor
         self.projection = None if projection is None else _non_negative("projection", projection)
-        self.weight_bound = None if weight_bound is None else _positive("weight_bound", weight_bound)
+        self.weight_bound = (
+            None if weight_bound is None else _positive("weight_bound", weight_bound)
+        )
 
     @property
     def safeguarded(self) -> bool:
@@ -67,7 +81,11 @@ class LearningLaw:
         return ()
 
     def rates(
-        self, residual: torch.Tensor, regressor: Vec, gain: tuple[torch.Tensor, ...], at_points: "Points | None",
+        self,
+        residual: torch.Tensor,
+        regressor: Vec,
+        gain: tuple[torch.Tensor, ...],
+        at_points: "Points | None",
     ) -> tuple[Vec, tuple[torch.Tensor, ...]]:
         """``(θ̇, rate of the law's own state)``; ``at_points``: the residual and regressor at the
         extrapolation points (laws with :attr:`points`). The default: :meth:`param_rate`, no state."""
@@ -92,8 +110,12 @@ class NormalizedGradient(LearningLaw):
     per_element = ("alpha",)
 
     def __init__(
-        self, alpha: float = 1.0, include_gamma: bool = True, regressor: str = "auto",
-        projection: float | None = None, weight_bound: float | None = None,
+        self,
+        alpha: float = 1.0,
+        include_gamma: bool = True,
+        regressor: str = "auto",
+        projection: float | None = None,
+        weight_bound: float | None = None,
     ) -> None:
         self.alpha = _positive("alpha", alpha)
         self._common(include_gamma, regressor, projection, weight_bound)
@@ -119,9 +141,15 @@ class Adam(LearningLaw):
     per_element = ("lr", "eps")
 
     def __init__(
-        self, lr: float = 1e-3, betas: tuple[float, float] = (0.9, 0.999), eps: float = 1e-8,
-        include_gamma: bool = True, regressor: str = "auto", alpha: float | None = None,
-        projection: float | None = None, weight_bound: float | None = None,
+        self,
+        lr: float = 1e-3,
+        betas: tuple[float, float] = (0.9, 0.999),
+        eps: float = 1e-8,
+        include_gamma: bool = True,
+        regressor: str = "auto",
+        alpha: float | None = None,
+        projection: float | None = None,
+        weight_bound: float | None = None,
     ) -> None:
         # ``alpha`` belongs to (23); accepted and unused so that experiments that set learning.alpha
         # (experiment=vl2010) still compose with learning=adam
@@ -209,8 +237,15 @@ class LeastSquares(LearningLaw):
     per_element = ("eta", "nu", "beta", "gain_bound")
 
     def __init__(
-        self, eta: float = 1.0, nu: float = 0.005, beta: float = 1.0, gain_init: float = 1.0, gain_bound: float = 10.0,
-        include_gamma: bool = True, regressor: str = "auto", projection: float | None = None,
+        self,
+        eta: float = 1.0,
+        nu: float = 0.005,
+        beta: float = 1.0,
+        gain_init: float = 1.0,
+        gain_bound: float = 10.0,
+        include_gamma: bool = True,
+        regressor: str = "auto",
+        projection: float | None = None,
         weight_bound: float | None = None,
     ) -> None:
         self._common(include_gamma, regressor, projection, weight_bound)
@@ -226,10 +261,14 @@ class LeastSquares(LearningLaw):
         eye = torch.eye(p, dtype=params.dtype, device=params.device)
         return ((self.gain_init**0.5 * eye).expand(*params.shape[:-1], p, p).clone(),)
 
-    def _normalised(self, factor: torch.Tensor, phi: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def _normalised(
+        self, factor: torch.Tensor, phi: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """``(Γ Φ / ρ, Lᵀ Φ / ρ)`` for ``Φ (p, N, …, B)`` (``…``: the points' axis, if any) and the factor
         ``L (p, p, N, B)`` of ``Γ = L Lᵀ`` (rows first), ``ρ = 1 + ν ‖LᵀΦ‖²``."""
-        if shape(phi)[0] <= COMPONENTS:  # small p: elementwise products (a few operations, fused when compiled)
+        if (
+            shape(phi)[0] <= COMPONENTS
+        ):  # small p: elementwise products (a few operations, fused when compiled)
             f = factor.view(*factor.shape[:3], *([1] * (phi.ndim - 3)), factor.shape[-1])
             v = (f * phi.unsqueeze(1)).sum(0)  # Lᵀ Φ
             g = (f * v.unsqueeze(0)).sum(1)  # L Lᵀ Φ = Γ Φ
@@ -240,7 +279,11 @@ class LeastSquares(LearningLaw):
         return g / rho, v / rho
 
     def rates(
-        self, residual: torch.Tensor, regressor: Vec, gain: tuple[torch.Tensor, ...], at_points: Points | None,
+        self,
+        residual: torch.Tensor,
+        regressor: Vec,
+        gain: tuple[torch.Tensor, ...],
+        at_points: Points | None,
     ) -> tuple[Vec, tuple[torch.Tensor, ...]]:
         """``(θ̇_i, (L̇_i,))`` of the class docstring (with :class:`Extrapolation`'s points where given)."""
         (L,) = gain  # (p, p, N, B)
@@ -252,18 +295,26 @@ class LeastSquares(LearningLaw):
         else:  # the state's tile and the points', one tensor each
             M = at_points.count
             e = at_points.residual.view(N, M + 1, B)
-            g, v = self._normalised(L, _stack(at_points.regressor, at_points.residual).view(-1, N, M + 1, B))
+            g, v = self._normalised(
+                L, _stack(at_points.regressor, at_points.residual).view(-1, N, M + 1, B)
+            )
             # the state's residual weighs η, each point's η_points / M (built without an in-place write: inside
             # a compiled loop, torch.export 2.13 cannot functionalize the constant such a write assigns)
-            weight = torch.cat((e.new_full((1, 1), self.eta), e.new_full((M, 1), self.eta_points / M)))
+            weight = torch.cat(
+                (e.new_full((1, 1), self.eta), e.new_full((M, 1), self.eta_points / M))
+            )
             theta_rate = -(g * (e * weight)).sum(2)
             if shape(g)[0] <= COMPONENTS:
-                factor_rate = -0.5 * ((g * weight).unsqueeze(1) * v.unsqueeze(0)).sum(3)  # ½ Σ w Γ Φ (LᵀΦ)ᵀ / ρ²
+                factor_rate = -0.5 * ((g * weight).unsqueeze(1) * v.unsqueeze(0)).sum(
+                    3
+                )  # ½ Σ w Γ Φ (LᵀΦ)ᵀ / ρ²
             else:
                 factor_rate = -0.5 * torch.einsum("anmz,bnmz->abnz", g * weight, v)
         trace = (L * L).sum((0, 1))  # tr Γ = ‖L‖_F²
         factor_rate = factor_rate + (0.5 * self.beta * (trace <= self.gain_bound).to(L.dtype)) * L
-        return (theta_rate if torch.is_tensor(regressor) else tuple(theta_rate.unbind(0))), (factor_rate,)
+        return (theta_rate if torch.is_tensor(regressor) else tuple(theta_rate.unbind(0))), (
+            factor_rate,
+        )
 
     @staticmethod
     def gain_of(factor: torch.Tensor) -> torch.Tensor:
@@ -280,8 +331,10 @@ class LeastSquares(LearningLaw):
         (U,) = state
         G = self.gain_of(U)
         norm = torch.linalg.matrix_norm(G).clamp_min(1e-300)
-        return {"gain_min_eig": torch.linalg.svdvals(U)[..., -1] ** 2,
-                "gain_asymmetry": torch.linalg.matrix_norm(G - G.mT) / norm}
+        return {
+            "gain_min_eig": torch.linalg.svdvals(U)[..., -1] ** 2,
+            "gain_asymmetry": torch.linalg.matrix_norm(G - G.mT) / norm,
+        }
 
 
 class Extrapolation(LeastSquares):
@@ -306,12 +359,24 @@ class Extrapolation(LeastSquares):
     per_element = ("nu", "beta", "gain_bound")
 
     def __init__(
-        self, points: int = 25, radius: float = 1.0, center: str = "leader", eta_points: float = 5.0,
-        eta: float = 1.0, nu: float = 0.005, beta: float = 1.0, gain_init: float = 1.0, gain_bound: float = 10.0,
-        include_gamma: bool = True, regressor: str = "auto", projection: float | None = None,
+        self,
+        points: int = 25,
+        radius: float = 1.0,
+        center: str = "leader",
+        eta_points: float = 5.0,
+        eta: float = 1.0,
+        nu: float = 0.005,
+        beta: float = 1.0,
+        gain_init: float = 1.0,
+        gain_bound: float = 10.0,
+        include_gamma: bool = True,
+        regressor: str = "auto",
+        projection: float | None = None,
         weight_bound: float | None = None,
     ) -> None:
-        super().__init__(eta, nu, beta, gain_init, gain_bound, include_gamma, regressor, projection, weight_bound)
+        super().__init__(
+            eta, nu, beta, gain_init, gain_bound, include_gamma, regressor, projection, weight_bound
+        )
         if isinstance(points, bool) or not isinstance(points, int) or points < 1:
             raise ConfigError("points", f"must be an integer >= 1, got {points!r}")
         if center not in ("leader", "state"):
@@ -321,11 +386,20 @@ class Extrapolation(LeastSquares):
         self.center = center
         self.eta_points = _non_negative("eta_points", eta_points)
 
-    def offsets(self, num_agents: int, state_dim: int, dtype: torch.dtype, device: torch.device | str) -> torch.Tensor:
+    def offsets(
+        self, num_agents: int, state_dim: int, dtype: torch.dtype, device: torch.device | str
+    ) -> torch.Tensor:
         """The points' offsets ``δ``, state-first ``(n, N, M)``."""
-        draw = torch.quasirandom.SobolEngine(num_agents * state_dim, scramble=False).draw(self.points, dtype=torch.float64)
+        draw = torch.quasirandom.SobolEngine(num_agents * state_dim, scramble=False).draw(
+            self.points, dtype=torch.float64
+        )
         offsets = self.radius * (2.0 * draw - 1.0)  # (M, N·n) in [−r, r]
-        return offsets.view(self.points, num_agents, state_dim).permute(2, 1, 0).to(dtype=dtype, device=device).contiguous()
+        return (
+            offsets.view(self.points, num_agents, state_dim)
+            .permute(2, 1, 0)
+            .to(dtype=dtype, device=device)
+            .contiguous()
+        )
 
 
 def _non_negative(key: str, value: object) -> float:

@@ -32,7 +32,9 @@ def as_matrix(value: object, key: str, dim: int | None = None) -> torch.Tensor:
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ConfigError(key, f"expected a number or a (nested) list of numbers, got {value!r}") from None
+        raise ConfigError(
+            key, f"expected a number or a (nested) list of numbers, got {value!r}"
+        ) from None
     if not np.all(np.isfinite(arr)):
         raise ConfigError(key, "entries must be finite numbers")
     if arr.ndim == 0:

@@ -27,7 +27,16 @@ from typing import TypeVar
 import torch
 from torch import nn
 
-__all__ = ["NotStackable", "declared", "stacked", "side_by_side", "tile", "entries", "inverse", "scalar"]
+__all__ = [
+    "NotStackable",
+    "declared",
+    "stacked",
+    "side_by_side",
+    "tile",
+    "entries",
+    "inverse",
+    "scalar",
+]
 
 T = TypeVar("T")
 
@@ -49,7 +58,9 @@ def stacked(component: object) -> frozenset[str]:
     return frozenset(getattr(component, "_stacked", ()))
 
 
-def side_by_side(components: Sequence[T], sizes: Sequence[int], dtype: torch.dtype, device: torch.device | str) -> T:
+def side_by_side(
+    components: Sequence[T], sizes: Sequence[int], dtype: torch.dtype, device: torch.device | str
+) -> T:
     """One component for the jobs' components side by side (job ``j``'s ``sizes[j]`` elements after those of the
     jobs before it): every declared constant that differs between them per element, in ``dtype`` on ``device``.
     :class:`NotStackable` where the classes or any other attribute differ."""
@@ -63,8 +74,10 @@ def side_by_side(components: Sequence[T], sizes: Sequence[int], dtype: torch.dty
         other = _constants(c, names)
         for key in sorted(set(own) | set(other)):
             if key not in own or key not in other or not _same(own[key], other[key]):
-                raise NotStackable(f"{name}.{key} differs and is not a per-element constant "
-                                   f"(per_element = {names or '()'})")
+                raise NotStackable(
+                    f"{name}.{key} differs and is not a per-element constant "
+                    f"(per_element = {names or '()'})"
+                )
     changes = {}
     for key in names:
         values = [getattr(c, key) for c in components]
@@ -89,7 +102,10 @@ def entries(matrix: torch.Tensor) -> list[list]:
     (compiled loops reject aliased constants)."""
     if matrix.ndim == 2:
         return matrix.tolist()
-    return [[scalar(matrix[i, j].clone()) for j in range(matrix.shape[1])] for i in range(matrix.shape[0])]
+    return [
+        [scalar(matrix[i, j].clone()) for j in range(matrix.shape[1])]
+        for i in range(matrix.shape[0])
+    ]
 
 
 def inverse(matrix: torch.Tensor) -> torch.Tensor:
@@ -113,14 +129,22 @@ def _is_number(v: object) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
-def _elements(values: list, flags: list[bool], sizes: Sequence[int], dtype: torch.dtype, device: torch.device | str,
-              key: str) -> torch.Tensor:
+def _elements(
+    values: list,
+    flags: list[bool],
+    sizes: Sequence[int],
+    dtype: torch.dtype,
+    device: torch.device | str,
+    key: str,
+) -> torch.Tensor:
     parts = []
     for v, is_stacked, B in zip(values, flags, sizes):
         if is_stacked:
             t = torch.as_tensor(v)
             if t.shape[-1] != B:
-                raise NotStackable(f"{key}: {t.shape[-1]} per-element values for a job of {B} elements")
+                raise NotStackable(
+                    f"{key}: {t.shape[-1]} per-element values for a job of {B} elements"
+                )
         elif _is_number(v):
             t = torch.full((B,), float(v), dtype=torch.float64)
         elif torch.is_tensor(v):
@@ -132,17 +156,25 @@ def _elements(values: list, flags: list[bool], sizes: Sequence[int], dtype: torc
     try:
         shape = torch.broadcast_shapes(*(p.shape[:-1] for p in parts))
     except RuntimeError:
-        raise NotStackable(f"{key}: the jobs' values have shapes {[tuple(p.shape[:-1]) for p in parts]}") from None
+        raise NotStackable(
+            f"{key}: the jobs' values have shapes {[tuple(p.shape[:-1]) for p in parts]}"
+        ) from None
     return torch.cat([p.expand(*shape, p.shape[-1]) for p in parts], -1).contiguous()
 
 
 def _constants(obj: object, skip: Sequence[str]) -> dict[str, object]:
     """What defines ``obj`` besides ``skip``: its attributes, a module's buffers, parameters and submodules."""
-    out = {k: v for k, v in vars(obj).items() if k not in _MODULE_INTERNALS and k not in skip} if hasattr(obj, "__dict__") else {}
+    out = (
+        {k: v for k, v in vars(obj).items() if k not in _MODULE_INTERNALS and k not in skip}
+        if hasattr(obj, "__dict__")
+        else {}
+    )
     if isinstance(obj, nn.Module):
         out.update({k: v for k, v in obj._buffers.items() if k not in skip})
         out.update({k: v for k, v in obj._parameters.items() if k not in skip})
-        out.update({f"{k}.{j}": w for k, m in obj._modules.items() for j, w in _constants(m, ()).items()})
+        out.update(
+            {f"{k}.{j}": w for k, m in obj._modules.items() for j, w in _constants(m, ()).items()}
+        )
     return out
 
 

@@ -44,18 +44,28 @@ class System(nn.Module):
         raise NotImplementedError
 
     drift = Adapted("drift_sf", 1, public=True, doc="``F(x)``: ``(..., n) -> (..., n)``.")
-    input_matrix = Adapted("input_matrix_sf", 2, public=True, doc="``G(x)``: ``(..., n) -> (..., n, m)``.")
-    drift_sf = Adapted("drift", 1, public=False, doc="``F(x)`` state-first: ``n`` components -> ``n`` components.")
-    input_matrix_sf = Adapted("input_matrix", 2, public=False, doc="``G(x)`` state-first: ``n`` rows of ``m`` entries.")
+    input_matrix = Adapted(
+        "input_matrix_sf", 2, public=True, doc="``G(x)``: ``(..., n) -> (..., n, m)``."
+    )
+    drift_sf = Adapted(
+        "drift", 1, public=False, doc="``F(x)`` state-first: ``n`` components -> ``n`` components."
+    )
+    input_matrix_sf = Adapted(
+        "input_matrix", 2, public=False, doc="``G(x)`` state-first: ``n`` rows of ``m`` entries."
+    )
 
 
 def _param(value: Scalar, key: str) -> torch.Tensor:
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise ConfigError(key, f"expected a number or a list of numbers (one per agent), got {value!r}") from exc
+        raise ConfigError(
+            key, f"expected a number or a list of numbers (one per agent), got {value!r}"
+        ) from exc
     if arr.ndim > 1 or not np.all(np.isfinite(arr)):
-        raise ConfigError(key, f"expected a finite number or a flat list (one per agent), got {value!r}")
+        raise ConfigError(
+            key, f"expected a finite number or a flat list (one per agent), got {value!r}"
+        )
     return torch.as_tensor(arr)
 
 
@@ -137,7 +147,9 @@ class LinearSystem(System):
         A: ``(n, n)``; B: ``(n, m)`` (a flat list is read as one input column).
     """
 
-    def __init__(self, A: Sequence[Sequence[float]], B: Sequence[Sequence[float]] | Sequence[float]) -> None:
+    def __init__(
+        self, A: Sequence[Sequence[float]], B: Sequence[Sequence[float]] | Sequence[float]
+    ) -> None:
         super().__init__()
         a = _matrix(A, "A")
         b = _matrix(B, "B")
@@ -146,7 +158,9 @@ class LinearSystem(System):
         if a.ndim != 2 or a.shape[0] != a.shape[1]:
             raise ConfigError("A", f"must be a square (n, n) matrix, got shape {tuple(a.shape)}")
         if b.ndim != 2 or b.shape[0] != a.shape[0]:
-            raise ConfigError("B", f"must be ({a.shape[0]}, m) to match A, got shape {tuple(b.shape)}")
+            raise ConfigError(
+                "B", f"must be ({a.shape[0]}, m) to match A, got shape {tuple(b.shape)}"
+            )
         self.state_dim = int(a.shape[0])
         self.input_dim = int(b.shape[1])
         # numbers: the matrices are constants of the model (folded into compiled code, on every device)

@@ -116,7 +116,12 @@ class Topology:
         """``|N_i|``."""
         return (self.adjacency_np > 0).sum(axis=1).astype(np.float64)
 
-    def ops(self, dtype: torch.dtype = torch.float64, device: str | torch.device = "cpu", sparse: bool = False) -> "GraphOps":
+    def ops(
+        self,
+        dtype: torch.dtype = torch.float64,
+        device: str | torch.device = "cpu",
+        sparse: bool = False,
+    ) -> "GraphOps":
         """The graph's tensors and neighbour sums on ``device``, for the state-first simulation."""
         return GraphOps(self, dtype, device, sparse)
 
@@ -139,7 +144,9 @@ class Topology:
         return cls(a.tolist(), c.tolist())
 
     @classmethod
-    def random_bounded(cls, num_agents: int, max_in_degree: int = 3, seed: int = 0, pinned_share: float = 0.1) -> "Topology":
+    def random_bounded(
+        cls, num_agents: int, max_in_degree: int = 3, seed: int = 0, pinned_share: float = 0.1
+    ) -> "Topology":
         """A random directed graph: each follower hears ``1..max_in_degree`` random others (weights in
         ``[0.2, 1]``), the ring edge ``i − 1 → i`` among them so that every follower is reached; a share of
         the followers is pinned."""
@@ -149,7 +156,11 @@ class Topology:
             if num_agents == 1:
                 break
             a[i, (i - 1) % num_agents] = rng.uniform(0.2, 1.0)
-            others = rng.choice([j for j in range(num_agents) if j != i], size=min(max_in_degree, num_agents - 1), replace=False)
+            others = rng.choice(
+                [j for j in range(num_agents) if j != i],
+                size=min(max_in_degree, num_agents - 1),
+                replace=False,
+            )
             for j in others[: int(rng.integers(0, max_in_degree))]:
                 if (a[i] > 0).sum() < max_in_degree:
                     a[i, j] = rng.uniform(0.2, 1.0)
@@ -173,7 +184,9 @@ class NeighborSum:
     for large sparse graphs.
     """
 
-    def __init__(self, weights: torch.Tensor, sparse: bool, edges: tuple[torch.Tensor, torch.Tensor]) -> None:
+    def __init__(
+        self, weights: torch.Tensor, sparse: bool, edges: tuple[torch.Tensor, torch.Tensor]
+    ) -> None:
         """``edges``: the ``(dst, src)`` index pair of the nonzero weights (from the host's copy of the graph,
         so that no device synchronisation is needed)."""
         self.sparse = bool(sparse)
@@ -183,14 +196,20 @@ class NeighborSum:
             self.w = weights[self.dst, self.src][:, None]
         else:
             self.weights = weights
-            self.small = weights.shape[0] <= SMALL  # read once: a shape read in the call would be traced (sim.trace)
-            self.broadcast = weights[:, :, None].clone()  # (N, N, 1), made once (its own storage: compiled loops reject aliased constants)
+            self.small = (
+                weights.shape[0] <= SMALL
+            )  # read once: a shape read in the call would be traced (sim.trace)
+            self.broadcast = (
+                weights[:, :, None].clone()
+            )  # (N, N, 1), made once (its own storage: compiled loops reject aliased constants)
 
     def __call__(self, v: torch.Tensor | float) -> torch.Tensor:
         if not torch.is_tensor(v):
             return self.row_sums * v
         if not self.sparse:
-            if self.small:  # broadcast and sum: fuses in a compiled graph, and every scenario gets the
+            if (
+                self.small
+            ):  # broadcast and sum: fuses in a compiled graph, and every scenario gets the
                 # same arithmetic whatever B (unlike a matmul); a component (N, B) broadcasts against (N, N, 1)
                 # as it is (one operation fewer per sum eagerly: 24 of the paper step's 438)
                 return (self.broadcast * (v if v.ndim == 2 else v.unsqueeze(-3))).sum(-2)
@@ -208,7 +227,9 @@ class GraphOps:
         one neighbour sum.
     """
 
-    def __init__(self, topology: Topology, dtype: torch.dtype, device: str | torch.device, sparse: bool) -> None:
+    def __init__(
+        self, topology: Topology, dtype: torch.dtype, device: str | torch.device, sparse: bool
+    ) -> None:
         def t(arr: np.ndarray) -> torch.Tensor:
             return torch.as_tensor(arr, dtype=dtype, device=device)
 
@@ -225,13 +246,19 @@ class GraphOps:
         self.mix = NeighborSum(self.adjacency, sparse, edges)
         # (3) as one neighbour sum: E = (D + C − A) x − C x0, the diagonal joining the edges
         lca = np.diag(topology.degree_np + topology.pinning_np) - a
-        self.lca = NeighborSum(t(lca), sparse, tuple(torch.as_tensor(i, device=device) for i in np.nonzero(lca)))
+        self.lca = NeighborSum(
+            t(lca), sparse, tuple(torch.as_tensor(i, device=device) for i in np.nonzero(lca))
+        )
         self.mix_mask = NeighborSum(t((a > 0).astype(np.float64)), sparse, edges)
         self.mix_sq = NeighborSum(self.adjacency**2, sparse, edges)
 
     def _pinned(self, lx: torch.Tensor, x0k: torch.Tensor | float) -> torch.Tensor:
         """``lx − C x0k``: one operation, the leader's component a number (an eager step's) or a tensor."""
-        return torch.sub(lx, self.pinning, alpha=x0k) if isinstance(x0k, (int, float)) else torch.addcmul(lx, self.pinning, x0k, value=-1.0)
+        return (
+            torch.sub(lx, self.pinning, alpha=x0k)
+            if isinstance(x0k, (int, float))
+            else torch.addcmul(lx, self.pinning, x0k, value=-1.0)
+        )
 
     def error(self, x: Vec, x0: Vec, x_neighbors: Vec | None = None) -> tuple[torch.Tensor, ...]:
         """(3): ``E = (D + C) x − A x − C x0`` for the components of ``x`` (``(N, B)`` each) and ``x0``
@@ -242,4 +269,7 @@ class GraphOps:
         fixed for the regressor of (23))."""
         if x_neighbors is None:
             return tuple(self._pinned(self.lca(xk), x0k) for xk, x0k in zip(x, x0))
-        return tuple(self.lc * xk - self.mix(nk) - self.pinning * x0k for xk, nk, x0k in zip(x, x_neighbors, x0))
+        return tuple(
+            self.lc * xk - self.mix(nk) - self.pinning * x0k
+            for xk, nk, x0k in zip(x, x_neighbors, x0)
+        )

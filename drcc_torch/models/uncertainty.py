@@ -17,7 +17,13 @@ from drcc_torch.errors import ConfigError
 from drcc_torch.models.layout import Adapted, Vec, dot, muladd, times
 from drcc_torch.models.topology import GraphOps
 
-__all__ = ["Uncertainty", "PaperUncertainty", "NoUncertainty", "RandomSinusoidalUncertainty", "gamma"]
+__all__ = [
+    "Uncertainty",
+    "PaperUncertainty",
+    "NoUncertainty",
+    "RandomSinusoidalUncertainty",
+    "gamma",
+]
 
 
 class Uncertainty(nn.Module):
@@ -27,7 +33,9 @@ class Uncertainty(nn.Module):
 
     forward = Adapted("perturbation_sf", 1, public=True, doc="``Π(x)``: ``(..., n) -> (..., m)``.")
     bound = Adapted("bound_sf", 0, public=True, doc="``Π̄(x)``: ``(..., n) -> (...)``.")
-    perturbation_sf = Adapted("forward", 1, public=False, doc="``Π(x)`` state-first: ``n`` components -> ``m``.")
+    perturbation_sf = Adapted(
+        "forward", 1, public=False, doc="``Π(x)`` state-first: ``n`` components -> ``m``."
+    )
     bound_sf = Adapted("bound", 0, public=False, doc="``Π̄(x)`` state-first: ``(N, B)``.")
 
 
@@ -51,7 +59,9 @@ class PaperUncertainty(Uncertainty):
             try:
                 per = torch.as_tensor(scale, dtype=torch.float64).reshape(-1)
             except (TypeError, ValueError, RuntimeError):
-                raise ConfigError("scale", f"must be a number or a list (one per batch element), got {scale!r}") from None
+                raise ConfigError(
+                    "scale", f"must be a number or a list (one per batch element), got {scale!r}"
+                ) from None
             if not bool(torch.isfinite(per).all()):
                 raise ConfigError("scale", f"entries must be finite numbers, got {scale!r}")
             if per.numel() == 1:
@@ -82,7 +92,9 @@ class NoUncertainty(Uncertainty):
         return torch.zeros_like(x[0])
 
 
-def gamma(bound_sq: torch.Tensor, input_bound_sq: torch.Tensor | float, graph: GraphOps) -> torch.Tensor:
+def gamma(
+    bound_sq: torch.Tensor, input_bound_sq: torch.Tensor | float, graph: GraphOps
+) -> torch.Tensor:
     """``Γ_i = ½ Ḡ_i² (d_i + c_i)² Π̄_i² + ½ |N_i| Σ_{j∈N_i} a_ij² Ḡ_j² Π̄_j²`` (DESIGN §7.5).
 
     Args:
@@ -104,7 +116,14 @@ class RandomSinusoidalUncertainty(Uncertainty):
     given here.
     """
 
-    def __init__(self, batch_size: int, num_agents: int, state_dim: int = 2, seed: int = 0, bound_scale: float = 1.0) -> None:
+    def __init__(
+        self,
+        batch_size: int,
+        num_agents: int,
+        state_dim: int = 2,
+        seed: int = 0,
+        bound_scale: float = 1.0,
+    ) -> None:
         super().__init__()
         gen = torch.Generator().manual_seed(int(seed))
         shape = (int(batch_size), int(num_agents))

@@ -27,18 +27,38 @@ from dataclasses import dataclass
 import torch
 from torch.utils._python_dispatch import TorchDispatchMode
 
-__all__ = ["Choice", "choose", "count_ops", "EAGER_OP_S", "TRACED_OP_S", "TRACE_S", "EAGER_ELEMENT_OP_S", "COMPILED_STEP_S",
-           "COMPILED_ELEMENT_OP_S", "COMPILE_BASE_S", "COMPILE_OP_S", "WARM_S", "MARGIN"]
+__all__ = [
+    "Choice",
+    "choose",
+    "count_ops",
+    "EAGER_OP_S",
+    "TRACED_OP_S",
+    "TRACE_S",
+    "EAGER_ELEMENT_OP_S",
+    "COMPILED_STEP_S",
+    "COMPILED_ELEMENT_OP_S",
+    "COMPILE_BASE_S",
+    "COMPILE_OP_S",
+    "WARM_S",
+    "MARGIN",
+]
 
 # the prices, in seconds; the timings they are fitted to: docs/decisions/2026-12-22-autocompile-cost-model.md
-EAGER_OP_S = 4.5e-6  # per operation of an eager step at small batch: Python's and the dispatcher's overhead
+EAGER_OP_S = (
+    4.5e-6  # per operation of an eager step at small batch: Python's and the dispatcher's overhead
+)
 #: per operation of a traced step: the same operations replayed by TorchScript's interpreter, without Python
 TRACED_OP_S = 1.6e-6
 TRACE_S = 0.1  # tracing the step once and checking its first steps against the eager steps
-EAGER_ELEMENT_OP_S = 3e-9  # per operation and batch element of an eager step: the arithmetic, at large batch
+EAGER_ELEMENT_OP_S = (
+    3e-9  # per operation and batch element of an eager step: the arithmetic, at large batch
+)
 COMPILED_STEP_S = 2.5e-5  # one iteration of the compiled loop beside its arithmetic: the generated driver's overhead
 COMPILED_ELEMENT_OP_S = 5e-10  # per operation and batch element of a compiled step
-COMPILE_BASE_S, COMPILE_OP_S = 16.0, 0.05  # a cold compilation (export and package build): fixed, and per operation
+COMPILE_BASE_S, COMPILE_OP_S = (
+    16.0,
+    0.05,
+)  # a cold compilation (export and package build): fixed, and per operation
 WARM_S = 0.3  # the package on disk: loading it and checking its first call against the eager steps
 #: compile only where the compiled run is predicted to take at most this share of the eager one
 MARGIN = 0.75
@@ -84,8 +104,10 @@ class Choice:
     def describe(self) -> str:
         how = "compiled" if self.compile else ("eager, traced" if self.traced else "eager")
         cache = "warm" if self.warm else "cold"
-        return (f"sim.compile=auto: {how} ({self.ops} operations per step; predicted {self.eager_s:.1f} s eager, "
-                f"{self.compiled_s:.1f} s compiled with a {cache} cache)")
+        return (
+            f"sim.compile=auto: {how} ({self.ops} operations per step; predicted {self.eager_s:.1f} s eager, "
+            f"{self.compiled_s:.1f} s compiled with a {cache} cache)"
+        )
 
 
 def choose(ops: int, steps: int, batch: int, warm: bool, traced: bool = False) -> Choice:

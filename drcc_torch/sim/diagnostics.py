@@ -16,8 +16,15 @@ __all__ = ["Diagnostics", "GRAM_MAX", "note"]
 GRAM_MAX = 1 << 22
 
 
-def note(field: ClosedLoop, t: float | torch.Tensor, y: tuple, sig: Signals, gram: torch.Tensor | None,
-         min_eig: torch.Tensor | None, weight: float | torch.Tensor = 1.0) -> None:
+def note(
+    field: ClosedLoop,
+    t: float | torch.Tensor,
+    y: tuple,
+    sig: Signals,
+    gram: torch.Tensor | None,
+    min_eig: torch.Tensor | None,
+    weight: float | torch.Tensor = 1.0,
+) -> None:
     """The point ``(y, sig)`` (state-first) into the sums ``gram`` (``Σ Φ_iΦ_iᵀ``, ``(p, p, N, B)``) and ``min_eig``
     (``(N, B)``), updated in place (``None``: not kept); ``weight`` 0 leaves them as they are. Eagerly, or inside
     a compiled segment with a 0-d tensor ``weight`` (:meth:`~drcc_torch.sim.stepper.Stepper.segment`)."""
@@ -46,12 +53,20 @@ class Diagnostics:
     """
 
     def __init__(
-        self, field: ClosedLoop, shape: tuple[int, int], num_params: int, like: torch.Tensor,
+        self,
+        field: ClosedLoop,
+        shape: tuple[int, int],
+        num_params: int,
+        like: torch.Tensor,
         history: dict[str, torch.Tensor] | None = None,
     ) -> None:
         B, N = shape
         self.field = field
-        self.gram = like.new_zeros(num_params, num_params, N, B) if num_params**2 * N * B <= GRAM_MAX else None
+        self.gram = (
+            like.new_zeros(num_params, num_params, N, B)
+            if num_params**2 * N * B <= GRAM_MAX
+            else None
+        )
         self.count = 0
         critic = field.critic
         self.min_eig = like.new_full((N, B), math.inf) if hasattr(critic, "value_min_eig") else None
@@ -60,15 +75,22 @@ class Diagnostics:
             self.gram += flip(history["gram"]).to(like)
             self.count = int(history["gram_count"])
         if self.min_eig is not None and "min_eig" in history:
-            self.min_eig = flip(history["min_eig"]).to(like).clone(memory_format=torch.contiguous_format)
+            self.min_eig = (
+                flip(history["min_eig"]).to(like).clone(memory_format=torch.contiguous_format)
+            )
 
     def history(self) -> dict[str, torch.Tensor]:
         """The accumulated sums, public (batch first), for a checkpoint: a continued run goes on from them."""
         out: dict[str, torch.Tensor] = {}
         if self.gram is not None:
-            out["gram"], out["gram_count"] = flip(self.gram).clone(memory_format=torch.contiguous_format), torch.tensor(self.count)
+            out["gram"], out["gram_count"] = (
+                flip(self.gram).clone(memory_format=torch.contiguous_format),
+                torch.tensor(self.count),
+            )
         if self.min_eig is not None:
-            out["min_eig"] = flip(self.min_eig).clone(memory_format=torch.contiguous_format)  # not a view: updated in place
+            out["min_eig"] = flip(self.min_eig).clone(
+                memory_format=torch.contiguous_format
+            )  # not a view: updated in place
         return out
 
     def __call__(self, t: float, y: tuple, sig: Signals, last: bool = False) -> None:

@@ -42,17 +42,23 @@ def initial_states(
     """
     key = "init.state"
     if spec is None:
-        raise ConfigError(key, "is not set: give an (N, n) list of initial states or a range [low, high]")
+        raise ConfigError(
+            key, "is not set: give an (N, n) list of initial states or a range [low, high]"
+        )
     if isinstance(spec, (list, tuple)) and len(spec) == 2 and all(is_number(v) for v in spec):
         spec = {"low": spec[0], "high": spec[1]}
     if isinstance(spec, dict):
         if set(spec) != {"low", "high"}:
-            raise ConfigError(key, f"a range needs exactly the keys low and high, got {sorted(spec)}")
+            raise ConfigError(
+                key, f"a range needs exactly the keys low and high, got {sorted(spec)}"
+            )
         try:
             low = torch.as_tensor(np.asarray(spec["low"], dtype=np.float64)).expand(state_dim)
             high = torch.as_tensor(np.asarray(spec["high"], dtype=np.float64)).expand(state_dim)
         except (TypeError, ValueError, RuntimeError):
-            raise ConfigError(key, f"low and high must be numbers or lists of {state_dim} numbers, got {spec}") from None
+            raise ConfigError(
+                key, f"low and high must be numbers or lists of {state_dim} numbers, got {spec}"
+            ) from None
         if not bool((high >= low).all()):
             raise ConfigError(key, f"needs high >= low, got low={spec['low']}, high={spec['high']}")
         r = torch.rand(batch_size, num_agents, state_dim, generator=generator, dtype=torch.float64)
@@ -60,12 +66,15 @@ def initial_states(
     try:
         arr = np.asarray(spec, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ConfigError(key, f"expected a (N, n) list of numbers or {{low, high}}, got {spec!r}") from None
+        raise ConfigError(
+            key, f"expected a (N, n) list of numbers or {{low, high}}, got {spec!r}"
+        ) from None
     if arr.shape == (num_agents, state_dim):
         arr = np.broadcast_to(arr, (batch_size, num_agents, state_dim))
     if arr.shape != (batch_size, num_agents, state_dim):
         raise ConfigError(
-            key, f"must have shape ({num_agents}, {state_dim}) or ({batch_size}, {num_agents}, {state_dim}), got {arr.shape}"
+            key,
+            f"must have shape ({num_agents}, {state_dim}) or ({batch_size}, {num_agents}, {state_dim}), got {arr.shape}",
         )
     if not np.all(np.isfinite(arr)):
         raise ConfigError(key, "entries must be finite")
@@ -139,27 +148,60 @@ class Experiment:
             if self.settings.frozen_ablation and law.learns:
                 start = start.cat(start)
         if start.batch_size == B:
-            return simulate(self.field, start, self.integrator, self.settings, on_log=on_log, history=history,
-                            control=control, on_snapshot=on_snapshot)
+            return simulate(
+                self.field,
+                start,
+                self.integrator,
+                self.settings,
+                on_log=on_log,
+                history=history,
+                control=control,
+                on_snapshot=on_snapshot,
+            )
         if start.batch_size != 2 * B or not law.learns:
-            raise ValueError(f"Experiment.run: a start of {start.batch_size} elements for a batch of {B}")
+            raise ValueError(
+                f"Experiment.run: a start of {start.batch_size} elements for a batch of {B}"
+            )
         field_ = self.field.tiled(2).replace(learn_mask=torch.cat((torch.ones(B), torch.zeros(B))))
         if _evaluates(field_, start, self.settings.dt):
-            log = None if on_log is None else (lambda k, t, y, sig: on_log(k, t, *take((y, sig), slice(0, B))))
+            log = (
+                None
+                if on_log is None
+                else (lambda k, t, y, sig: on_log(k, t, *take((y, sig), slice(0, B))))
+            )
             snap = None if on_snapshot is None else (lambda r: on_snapshot(r.split(B)))
-            return simulate(field_, start, self.integrator, self.settings, on_log=log, history=history,
-                            control=control, on_snapshot=snap).split(B)
+            return simulate(
+                field_,
+                start,
+                self.integrator,
+                self.settings,
+                on_log=log,
+                history=history,
+                control=control,
+                on_snapshot=snap,
+            ).split(B)
         # a component's per-element constants do not stretch to the doubled batch (not declared): two runs
         halves = [take(start, part) for part in (slice(0, B), slice(B, 2 * B))]
         hist = [take(history, part) for part in (slice(0, B), slice(B, 2 * B))]
-        stop_only = None if control is None else (lambda k, t: "stop" if control(k, t) == "stop" else None)
-        rollout = simulate(self.field, halves[0], self.integrator, self.settings, on_log=on_log, history=hist[0],
-                           control=stop_only)
+        stop_only = (
+            None if control is None else (lambda k, t: "stop" if control(k, t) == "stop" else None)
+        )
+        rollout = simulate(
+            self.field,
+            halves[0],
+            self.integrator,
+            self.settings,
+            on_log=on_log,
+            history=hist[0],
+            control=stop_only,
+        )
         frozen = self.frozen()
         settings = self.settings
         if rollout.stats["stopped"]:  # the frozen half ends where the learned one stopped
             settings = dataclasses.replace(settings, t_final=rollout.final.step * settings.dt)
-        rollout.frozen = simulate(frozen.field, halves[1], self.integrator, settings, history=hist[1])
+        rollout.frozen = simulate(
+            frozen.field, halves[1], self.integrator, settings, history=hist[1]
+        )
         return rollout
 
     def replace(self, **changes: Any) -> "Experiment":
@@ -175,10 +217,19 @@ class Experiment:
     def with_initial_states(self, x_init: torch.Tensor | Sequence) -> "Experiment":
         """A copy that starts from other follower states (``(B, N, n)``), keeping everything else."""
         x = torch.as_tensor(x_init, dtype=torch.float64)
-        return self.replace(x_init=x, params_init=self.params_init[:1].expand(x.shape[0], *self.params_init.shape[1:]).clone())
+        return self.replace(
+            x_init=x,
+            params_init=self.params_init[:1]
+            .expand(x.shape[0], *self.params_init.shape[1:])
+            .clone(),
+        )
 
     def frozen(self, params: torch.Tensor | None = None) -> "Experiment":
         """The same experiment with learning off (:class:`~drcc_torch.models.learning.Frozen`), the critic held
         at ``params`` (``(N, p)`` for every batch element; default: the initial parameters)."""
-        init = self.params_init if params is None else params.to(self.params_init).expand_as(self.params_init).clone()
+        init = (
+            self.params_init
+            if params is None
+            else params.to(self.params_init).expand_as(self.params_init).clone()
+        )
         return self.replace(learning=Frozen.like(self.field.learning), params_init=init)

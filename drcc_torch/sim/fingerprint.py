@@ -42,7 +42,10 @@ def _class_token(cls: type) -> str:
     """A class by name, with its source file's hash for classes outside torch and the standard library."""
     module = getattr(cls, "__module__", "") or ""
     token = f"{module}.{getattr(cls, '__qualname__', cls.__name__)}"
-    if module.split(".")[0] in ("builtins", "torch", "numpy", "typing", "collections", "functools") or module in sys.stdlib_module_names:
+    if (
+        module.split(".")[0] in ("builtins", "torch", "numpy", "typing", "collections", "functools")
+        or module in sys.stdlib_module_names
+    ):
         return token
     try:
         path = inspect.getsourcefile(cls)
@@ -109,7 +112,10 @@ def fingerprint(*roots: object) -> str:
             put("function", v.__module__, v.__qualname__)
             visit(v.__defaults__, depth + 1)
             visit(v.__kwdefaults__, depth + 1)
-            visit(tuple(c.cell_contents if _filled(c) else None for c in (v.__closure__ or ())), depth + 1)
+            visit(
+                tuple(c.cell_contents if _filled(c) else None for c in (v.__closure__ or ())),
+                depth + 1,
+            )
         elif isinstance(v, partial):
             put("partial")
             visit((v.func, v.args, v.keywords), depth + 1)
@@ -148,4 +154,3 @@ def _visit_code(code: types.CodeType, put) -> None:
             _visit_code(const, put)
         else:
             put(repr(const))
-

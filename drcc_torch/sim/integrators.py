@@ -85,4 +85,3 @@ class RK4(Integrator):
         k4, _ = f(t + dt, _axpy(y, dt, k3))
         slope = _axpy(_axpy(_axpy(k1, 2.0, k2), 2.0, k3), 1.0, k4)  # k1 + 2 k2 + 2 k3 + k4
         return _axpy(y, dt / 6.0, slope), aux
-

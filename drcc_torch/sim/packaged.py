@@ -38,7 +38,26 @@ from torch.utils._pytree import tree_flatten, tree_unflatten
 
 from drcc_torch.sim import unpacked
 
-__all__ = ["package_dir", "package_path", "source_digest", "digest", "GRAPH_SOURCES", "Packaged", "Refused", "forget", "expected", "check", "disagreement", "INDUCTOR_CONFIGS", "LARGE", "SCALAR", "INLINE_UNIT_GROWTH", "inductor_configs", "RTOL", "ATOL"]
+__all__ = [
+    "package_dir",
+    "package_path",
+    "source_digest",
+    "digest",
+    "GRAPH_SOURCES",
+    "Packaged",
+    "Refused",
+    "forget",
+    "expected",
+    "check",
+    "disagreement",
+    "INDUCTOR_CONFIGS",
+    "LARGE",
+    "SCALAR",
+    "INLINE_UNIT_GROWTH",
+    "inductor_configs",
+    "RTOL",
+    "ATOL",
+]
 
 log = logging.getLogger("drcc_torch.sim")
 
@@ -47,7 +66,10 @@ log = logging.getLogger("drcc_torch.sim")
 #: the step's one fused kernel writes) compiled at -O1, torch's default: -O0 makes a small batch's step, which
 #: the driver dominates, about twice as slow, for no shorter build
 #: (docs/decisions/2026-12-22-package-inductor-settings.md, as for the constants below)
-INDUCTOR_CONFIGS = {"always_keep_tensor_constants": True, "aot_inductor.compile_wrapper_opt_level": "O1"}
+INDUCTOR_CONFIGS = {
+    "always_keep_tensor_constants": True,
+    "aot_inductor.compile_wrapper_opt_level": "O1",
+}
 #: from this many numbers per component tensor (``N·B``) on, a package writes to memory every intermediate that
 #: several expressions read and that takes more than 4 operations to compute (inductor's
 #: ``realize_opcount_threshold``; on CPU it is 50 by default, and reused ``sin``/``cos``/``sqrt`` are recomputed
@@ -77,7 +99,12 @@ def _inlining() -> dict:
     Read from the environment, as inductor reads it, without importing inductor (which takes over a second)."""
     compiler = os.path.basename(os.environ.get("CXX", "g++"))
     gcc = "clang" not in compiler and re.search(r"(gcc|g\+\+)", compiler) is not None
-    if not gcc or platform.machine() != "x86_64" or not sys.platform.startswith("linux") or "TORCHINDUCTOR_CPP_MARCH" in os.environ:
+    if (
+        not gcc
+        or platform.machine() != "x86_64"
+        or not sys.platform.startswith("linux")
+        or "TORCHINDUCTOR_CPP_MARCH" in os.environ
+    ):
         return {}
     return {"cpp.march": f"native --param=inline-unit-growth={INLINE_UNIT_GROWTH}"}
 
@@ -123,7 +150,9 @@ def package_dir() -> Path:
             user = getpass.getuser()
         except (KeyError, ModuleNotFoundError, OSError):
             user = f"uid_{os.getuid()}" if hasattr(os, "getuid") else "unknown_user"
-        root = os.path.join(tempfile.gettempdir(), "torchinductor_" + re.sub(r'[\\/:*?"<>|]', "_", user))
+        root = os.path.join(
+            tempfile.gettempdir(), "torchinductor_" + re.sub(r'[\\/:*?"<>|]', "_", user)
+        )
     return Path(os.path.abspath(root)) / "drcc_torch" / "packages"
 
 
@@ -196,8 +225,14 @@ class Packaged:
             call's (a shorter segment: the check runs the reference eagerly).
     """
 
-    def __init__(self, fn: Callable, name: str, reference: Callable, trial: Callable[[tuple], tuple] = lambda a: a,
-                 configs: dict | None = None) -> None:
+    def __init__(
+        self,
+        fn: Callable,
+        name: str,
+        reference: Callable,
+        trial: Callable[[tuple], tuple] = lambda a: a,
+        configs: dict | None = None,
+    ) -> None:
         self.fn, self.name, self.reference, self.trial = fn, name, reference, trial
         self.configs = dict(INDUCTOR_CONFIGS) if configs is None else configs
 
@@ -237,7 +272,9 @@ class Packaged:
     def _build(self, flat: list[torch.Tensor], in_spec) -> Path:
         path = package_path(self.name)
         path.parent.mkdir(parents=True, exist_ok=True)
-        flat = [v.clone() for v in flat]  # no input passed twice: export would make the two one input
+        flat = [
+            v.clone() for v in flat
+        ]  # no input passed twice: export would make the two one input
         tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp.pt2")
         # torch.export's and AOTInductor's own use of a pytree API they deprecate (torch 2.13; the second
         # deep-copies the graph's pytree specs): a FutureWarning per build that says nothing about the run
@@ -245,7 +282,9 @@ class Packaged:
             warnings.filterwarnings("ignore", message=".*LeafSpec.*", category=FutureWarning)
             program = torch.export.export(_Flat(self.fn, in_spec), tuple(flat), strict=False)
             try:
-                torch._inductor.aoti_compile_and_package(program, package_path=str(tmp), inductor_configs=self.configs)
+                torch._inductor.aoti_compile_and_package(
+                    program, package_path=str(tmp), inductor_configs=self.configs
+                )
                 os.replace(tmp, path)
             finally:
                 tmp.unlink(missing_ok=True)
@@ -255,7 +294,9 @@ class Packaged:
         loaded = _LOADED.get(self.name)
         if loaded is None:
             if self.name in _FAILED or self.refused:
-                raise Refused("a build of this package failed or disagreed with the eager run before")
+                raise Refused(
+                    "a build of this package failed or disagreed with the eager run before"
+                )
             try:
                 self._start(self.trial(args))
             except Exception:
@@ -287,7 +328,11 @@ class Packaged:
             if built or attempt:
                 _mark(package_path(self.name).with_suffix(".refused"), gap)
                 raise Refused(f"the compiled segment disagrees with the eager one ({gap})")
-            log.warning("packaged chunk %s disagrees with the eager step (%s): building it again", self.name, gap)
+            log.warning(
+                "packaged chunk %s disagrees with the eager step (%s): building it again",
+                self.name,
+                gap,
+            )
             path.unlink(missing_ok=True)
 
 
@@ -323,7 +368,9 @@ def _mark(path: Path, text: str) -> None:
         pass
 
 
-def expected(reference: Callable, flat: list[torch.Tensor], in_spec) -> tuple[list, object, list[torch.Tensor]]:
+def expected(
+    reference: Callable, flat: list[torch.Tensor], in_spec
+) -> tuple[list, object, list[torch.Tensor]]:
     """``reference`` run on copies of the inputs ``flat``: its flat results, their spec, and the copies after it
     (what it updated in place)."""
     given = [v.clone() for v in flat]
@@ -331,7 +378,9 @@ def expected(reference: Callable, flat: list[torch.Tensor], in_spec) -> tuple[li
     return want, out_spec, given
 
 
-def check(run: Callable[[list], list], flat: list[torch.Tensor], want: list, given: list[torch.Tensor]) -> str | None:
+def check(
+    run: Callable[[list], list], flat: list[torch.Tensor], want: list, given: list[torch.Tensor]
+) -> str | None:
     """Where ``run`` (flat inputs to flat results) on copies of ``flat`` differs from a reference's results
     ``want`` and in-place updates ``given`` (:func:`expected`); ``None``: nowhere."""
     trial = [v.clone() for v in flat]
@@ -342,7 +391,9 @@ def disagreement(got: list[torch.Tensor], want: list[torch.Tensor]) -> str | Non
     """Where ``got`` and ``want`` differ beyond :data:`RTOL` / :data:`ATOL` (``None``: nowhere)."""
     if len(got) != len(want):
         return f"{len(got)} outputs, {len(want)} expected"
-    for k, (a, b) in enumerate(zip(got, want)):  # numbers where an eager reference keeps them (the leader at float t)
+    for k, (a, b) in enumerate(
+        zip(got, want)
+    ):  # numbers where an eager reference keeps them (the leader at float t)
         if a is None or b is None:  # a signal a law does not compute (a discrete law's regressor)
             if a is not b:
                 return f"output {k}: {a!r}, {b!r} expected"

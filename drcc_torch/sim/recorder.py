@@ -31,8 +31,16 @@ def put(rows: dict[str, torch.Tensor], i: int | torch.Tensor, y: tuple, sig: Sig
     """The point ``(y, sig)`` (state-first) into row ``i`` of each of ``rows`` (``(T, …)`` buffers), in place;
     ``i`` a number eagerly or a 0-d tensor inside a compiled segment (:meth:`~drcc_torch.sim.stepper.Stepper.segment`)."""
     index = (i.view(1) if torch.is_tensor(i) else torch.tensor([i], device=rows["x"].device),)
-    values = {"x": y[0], "params": y[1], "error": sig.error, "u": sig.u, "x0": sig.x0, "residual": sig.residual,
-              "uncertainty": sig.uncertainty, "bound": sig.bound}
+    values = {
+        "x": y[0],
+        "params": y[1],
+        "error": sig.error,
+        "u": sig.u,
+        "x0": sig.x0,
+        "residual": sig.residual,
+        "uncertainty": sig.uncertainty,
+        "bound": sig.bound,
+    }
     for name, v in values.items():
         dst = rows[name]
         row = v if torch.is_tensor(v) else join(v, dst[0, 0])
@@ -48,16 +56,27 @@ class Recorder:
         on_log: called at every point with ``(k, t, (x, θ), signals)`` in public layout (views of the buffers).
     """
 
-    def __init__(self, size: int, shape: tuple[int, int], dims: tuple[int, int, int], like: torch.Tensor,
-                 on_log: OnLog | None = None, spare: int = 0) -> None:
+    def __init__(
+        self,
+        size: int,
+        shape: tuple[int, int],
+        dims: tuple[int, int, int],
+        like: torch.Tensor,
+        on_log: OnLog | None = None,
+        spare: int = 0,
+    ) -> None:
         (B, N), (n, m, p) = shape, dims
         rows = size + spare
         self.t = like.new_empty(rows)
         self.buffers = {
-            "x": like.new_empty(rows, n, N, B), "x0": like.new_empty(rows, n, B),
-            "error": like.new_empty(rows, n, N, B), "u": like.new_empty(rows, m, N, B),
-            "params": like.new_empty(rows, p, N, B), "residual": like.new_empty(rows, N, B),
-            "uncertainty": like.new_empty(rows, N, B), "bound": like.new_empty(rows, N, B),
+            "x": like.new_empty(rows, n, N, B),
+            "x0": like.new_empty(rows, n, B),
+            "error": like.new_empty(rows, n, N, B),
+            "u": like.new_empty(rows, m, N, B),
+            "params": like.new_empty(rows, p, N, B),
+            "residual": like.new_empty(rows, N, B),
+            "uncertainty": like.new_empty(rows, N, B),
+            "bound": like.new_empty(rows, N, B),
         }
         self.on_log = on_log
         self.count = 0
@@ -73,7 +92,7 @@ class Recorder:
     def window(self, length: int) -> dict[str, torch.Tensor]:
         """The next ``length`` rows of every buffer (views, the same shapes and strides at every call): where
         a compiled segment writes its points, :meth:`wrote` then counting each."""
-        return {name: b[self.count: self.count + length] for name, b in self.buffers.items()}
+        return {name: b[self.count : self.count + length] for name, b in self.buffers.items()}
 
     def wrote(self, k: int, t: float) -> None:
         """The row at :attr:`count` holds the point of step ``k`` (time ``t``): counted, and passed to ``on_log``."""
@@ -81,7 +100,12 @@ class Recorder:
         self.t[i] = t
         if self.on_log is not None:
             public_y = (flip(b["x"][i]), flip(b["params"][i]))
-            public_sig = Signals(*(flip(b[name][i]) for name in ("x0", "error", "u", "residual", "uncertainty", "bound")))
+            public_sig = Signals(
+                *(
+                    flip(b[name][i])
+                    for name in ("x0", "error", "u", "residual", "uncertainty", "bound")
+                )
+            )
             self.on_log(k, t, public_y, public_sig)
         self.count += 1
 

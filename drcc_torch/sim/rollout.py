@@ -27,8 +27,18 @@ from drcc_torch.sim.recorder import TRAJECTORY_KEYS, Recorder
 from drcc_torch.sim.state import RunState, take
 from drcc_torch.sim.stepper import Stepper
 
-__all__ = ["Control", "Rollout", "SimSettings", "simulate", "segment_rows", "segment_package", "TRAJECTORY_KEYS", "SEGMENT", "SEGMENT_S",
-           "SEGMENT_BYTES"]
+__all__ = [
+    "Control",
+    "Rollout",
+    "SimSettings",
+    "simulate",
+    "segment_rows",
+    "segment_package",
+    "TRAJECTORY_KEYS",
+    "SEGMENT",
+    "SEGMENT_S",
+    "SEGMENT_BYTES",
+]
 
 log = logging.getLogger("drcc_torch.sim")
 
@@ -47,7 +57,9 @@ def segment_rows(batch: int, agents: int, dims: tuple[int, int, int], element_si
     return max(1, min(SEGMENT, SEGMENT_BYTES // max(row, 1)))
 
 
-def segment_package(field_: ClosedLoop, start: RunState, integrator: Integrator, settings: "SimSettings") -> Packaged:
+def segment_package(
+    field_: ClosedLoop, start: RunState, integrator: Integrator, settings: "SimSettings"
+) -> Packaged:
     """The package a compiled run from ``start`` (public layout) runs its segments with; its ``on_disk`` says
     whether it is built (``sim.compile=auto``'s warm cache). Made from small buffers of the run's shapes."""
     x, p = start.y[0], start.y[1].shape[-1]
@@ -55,10 +67,18 @@ def segment_package(field_: ClosedLoop, start: RunState, integrator: Integrator,
     rows = segment_rows(B, N, dims, x.element_size())
     window = Recorder(0, (B, N), dims, x, spare=rows).window(rows)
     diagnose = Diagnostics(field_, (B, N), p, x)
-    stepper = Stepper(field_, integrator, settings.dt, settings.divergence_bound, settings.settle_time,
-                      slice_bytes=settings.slice_bytes)
+    stepper = Stepper(
+        field_,
+        integrator,
+        settings.dt,
+        settings.divergence_bound,
+        settings.settle_time,
+        slice_bytes=settings.slice_bytes,
+    )
     every = settings.log_every
-    return stepper.package(start.internal(), 1, every, every, True, window, (diagnose.gram, diagnose.min_eig))
+    return stepper.package(
+        start.internal(), 1, every, every, True, window, (diagnose.gram, diagnose.min_eig)
+    )
 
 
 @dataclass
@@ -120,8 +140,12 @@ class Rollout:
     final: RunState
     metrics: dict[str, torch.Tensor]
     stats: dict[str, float] = field(default_factory=dict)
-    frozen: "Rollout | None" = None  # the same scenarios with the critics frozen at their initial parameters
-    history: dict[str, torch.Tensor] = field(default_factory=dict)  # what a continued run needs besides `final`
+    frozen: "Rollout | None" = (
+        None  # the same scenarios with the critics frozen at their initial parameters
+    )
+    history: dict[str, torch.Tensor] = field(
+        default_factory=dict
+    )  # what a continued run needs besides `final`
 
     @property
     def metrics_frozen(self) -> dict[str, torch.Tensor] | None:
@@ -131,8 +155,14 @@ class Rollout:
     def select(self, index: slice) -> "Rollout":
         """The batch elements ``index`` (a slice of the batch axis) of this run, its frozen ablation's with them."""
         traj = {k: (v if k == "t" else v[:, index]) for k, v in self.trajectory().items()}
-        return Rollout(**traj, final=take(self.final, index), metrics=take(self.metrics, index), stats=dict(self.stats),
-                       frozen=None if self.frozen is None else self.frozen.select(index), history=take(self.history, index))
+        return Rollout(
+            **traj,
+            final=take(self.final, index),
+            metrics=take(self.metrics, index),
+            stats=dict(self.stats),
+            frozen=None if self.frozen is None else self.frozen.select(index),
+            history=take(self.history, index),
+        )
 
     def split(self, batch: int) -> "Rollout":
         """A run of ``2·batch`` elements whose second half ran frozen, as the first half with ``frozen`` set."""
@@ -167,7 +197,6 @@ class Rollout:
     def trajectory(self) -> dict[str, torch.Tensor]:
         """The recorded arrays of ``trajectory.npz``."""
         return {k: getattr(self, k) for k in TRAJECTORY_KEYS}
-
 
 
 #: asked at every recorded step ``k`` (time ``t``) after the first: ``None`` to go on, ``"snapshot"`` for
@@ -211,24 +240,55 @@ def simulate(
     steps, dt, every = settings.num_steps, float(settings.dt), settings.log_every
     k0 = start.step
     if k0 > steps:
-        raise ConfigError("sim.t_final", f"the run to continue is already at t = {k0 * dt:g}, beyond {steps * dt:g}")
+        raise ConfigError(
+            "sim.t_final",
+            f"the run to continue is already at t = {k0 * dt:g}, beyond {steps * dt:g}",
+        )
     x, params = start.y[0], start.y[1]
     num_logs = len(range(-(-k0 // every) * every, steps, every)) + 1
     B, N = x.shape[:2]
     diagnose = Diagnostics(field_, (B, N), params.shape[-1], x, history)
     sums = (diagnose.gram, diagnose.min_eig)
     compile_ = settings.compile
-    rows = 1 if compile_ is False else segment_rows(B, N, (field_.state_dim, field_.input_dim, params.shape[-1]), x.element_size())
-    record = Recorder(num_logs, (B, N), (field_.state_dim, field_.input_dim, params.shape[-1]), x, on_log, spare=rows)
+    rows = (
+        1
+        if compile_ is False
+        else segment_rows(
+            B, N, (field_.state_dim, field_.input_dim, params.shape[-1]), x.element_size()
+        )
+    )
+    record = Recorder(
+        num_logs,
+        (B, N),
+        (field_.state_dim, field_.input_dim, params.shape[-1]),
+        x,
+        on_log,
+        spare=rows,
+    )
     if compile_ == "auto":
-        probe = Stepper(field_, integrator, dt, settings.divergence_bound, settings.settle_time, trace=settings.trace)
+        probe = Stepper(
+            field_,
+            integrator,
+            dt,
+            settings.divergence_bound,
+            settings.settle_time,
+            trace=settings.trace,
+        )
         package = segment_package(field_, start, integrator, settings)
         ops = package.remembered("ops", lambda: count_ops(probe.step, start.internal()))
         choice = choose(ops, steps - k0, x.shape[0], package.on_disk, traced=probe.trace)
         log.info(choice.describe())
         compile_ = choice.compile
-    stepper = Stepper(field_, integrator, dt, settings.divergence_bound, settings.settle_time, bool(compile_),
-                      slice_bytes=settings.slice_bytes, trace=settings.trace)
+    stepper = Stepper(
+        field_,
+        integrator,
+        dt,
+        settings.divergence_bound,
+        settings.settle_time,
+        bool(compile_),
+        slice_bytes=settings.slice_bytes,
+        trace=settings.trace,
+    )
     origin = params if history is None or "origin" not in history else history["origin"].to(params)
 
     # the running cost counts from the first step at or after metrics.settle_time: a chunk ends there, where
@@ -247,12 +307,16 @@ def simulate(
         trajectory = record.trajectory()
         if snapshot:
             record.count -= 1
-        diagnose(end * dt, s.y, sig, last=True)  # the Gram sum leaves the last point out: no double count
+        diagnose(
+            end * dt, s.y, sig, last=True
+        )  # the Gram sum leaves the last point out: no double count
         track = tracking_error(s.y[0], sig.x0)
         settled_window = end * dt >= settings.settle_time - 1e-12
         if settled_window:
             s = s._replace(track_max=torch.maximum(s.track_max, track))
-        with torch.inference_mode(False):  # results that outlive the loop: ordinary tensors (see `grad_free` below)
+        with torch.inference_mode(
+            False
+        ):  # results that outlive the loop: ordinary tensors (see `grad_free` below)
             final = s.public().map(_ordinary)
         settled = cost_settle
         if end <= settle_step:  # the run ends before metrics.settle_time: no running cost yet
@@ -265,23 +329,37 @@ def simulate(
             "tracking_error_final": flip(track),
             "consensus_error_final": flip(torch.sqrt(dot(sig.error, sig.error))),
             # no value (nan, null in results.json) where the run ends before metrics.settle_time
-            "tracking_error_max_after_settle": final.track_max if settled_window else torch.full_like(final.track_max, math.nan),
+            "tracking_error_max_after_settle": final.track_max
+            if settled_window
+            else torch.full_like(final.track_max, math.nan),
             "iae": q[..., 0],
             "control_energy": q[..., 1],
-            "running_cost": q[..., 2] - settled.to(q),  # ∫ r_i dt after metrics.settle_time, r_i the cost (7)
+            "running_cost": q[..., 2]
+            - settled.to(q),  # ∫ r_i dt after metrics.settle_time, r_i the cost (7)
             "hjb_residual_final": flip(sig.residual),
             "bound_violation_rate": final.violations / max(end, 1),
             "bound_excess_max": final.excess_max,
             # share of steps at which a safeguard (learning.projection, learning.weight_bound) changed θ_i
-            "safeguard_rate": (final.clipped if final.clipped.numel() else torch.zeros_like(final.track_max)) / max(end, 1),
-            "weight_travel": torch.linalg.vector_norm(final.y[1] - origin, dim=-1),  # ‖θ_i(T) − θ_i(0)‖
+            "safeguard_rate": (
+                final.clipped if final.clipped.numel() else torch.zeros_like(final.track_max)
+            )
+            / max(end, 1),
+            "weight_travel": torch.linalg.vector_norm(
+                final.y[1] - origin, dim=-1
+            ),  # ‖θ_i(T) − θ_i(0)‖
             **diagnose.metrics(),
             **gain_metrics(field_.learning, final.y[4]),
         }
         with torch.inference_mode(False):
             metrics = {k: _ordinary(v) for k, v in metrics.items()}
-            history = {k: _ordinary(v) for k, v in {"origin": origin.clone(), "cost_settle": settled.clone(),
-                                                    **diagnose.history()}.items()}
+            history = {
+                k: _ordinary(v)
+                for k, v in {
+                    "origin": origin.clone(),
+                    "cost_settle": settled.clone(),
+                    **diagnose.history(),
+                }.items()
+            }
         return Rollout(
             **trajectory,
             final=final,
@@ -306,7 +384,9 @@ def simulate(
     grad_free = not compile_ and field_.regressor == "analytic"
     with torch.inference_mode() if grad_free else torch.no_grad():
         s = start.internal()
-        span = rows if stepper.compile else 1  # recorded points per segment (one compiled call where it records inside)
+        span = (
+            rows if stepper.compile else 1
+        )  # recorded points per segment (one compiled call where it records inside)
         calls = 0
         while s.step < steps:
             k = s.step
@@ -334,6 +414,10 @@ def simulate(
                 if diagnose.gram is not None:
                     diagnose.count += points
             calls += 1
-            if stepper.compile and calls > 1:  # a segment of about SEGMENT_S seconds (the first one compiled)
-                span = max(1, min(rows, int(points * SEGMENT_S / max(time.perf_counter() - began, 1e-9))))
+            if (
+                stepper.compile and calls > 1
+            ):  # a segment of about SEGMENT_S seconds (the first one compiled)
+                span = max(
+                    1, min(rows, int(points * SEGMENT_S / max(time.perf_counter() - began, 1e-9)))
+                )
         return finish(s, steps, snapshot=False)

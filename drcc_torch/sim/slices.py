@@ -52,7 +52,9 @@ def _element_bytes(tree: object, batch: int) -> int:
     return 0
 
 
-def bounds(field: ClosedLoop, state: tuple, batch: int, limit: int = SLICE_BYTES) -> list[tuple[int, int]] | None:
+def bounds(
+    field: ClosedLoop, state: tuple, batch: int, limit: int = SLICE_BYTES
+) -> list[tuple[int, int]] | None:
     """The batch slices ``[start, stop)`` of a compiled segment from the loop's ``state`` (nested tuples of
     batch-last tensors), as equal as can be: the fewest whose share of ``state`` is at most ``limit`` bytes
     each (default :data:`SLICE_BYTES`); ``None`` for one piece: a state within it, a field with per-element
@@ -74,8 +76,12 @@ def cut(tree: object, start: int, stop: int, size: int, batch: int, blank: bool 
     if _batched(tree, batch):
         part = tree[..., start:stop]
         if stop - start < size:
-            part = torch.cat((part, part[..., -1:].expand(*part.shape[:-1], size - (stop - start))), -1)
-        return part.clone(memory_format=torch.contiguous_format)  # canonical strides, also of an empty (0, B) part
+            part = torch.cat(
+                (part, part[..., -1:].expand(*part.shape[:-1], size - (stop - start))), -1
+            )
+        return part.clone(
+            memory_format=torch.contiguous_format
+        )  # canonical strides, also of an empty (0, B) part
     if isinstance(tree, dict):
         return {k: cut(v, start, stop, size, batch, blank) for k, v in tree.items()}
     if isinstance(tree, tuple):
@@ -96,7 +102,9 @@ def paste(into: object, part: object, start: int, stop: int, batch: int) -> None
             paste(v, p, start, stop, batch)
 
 
-def join(parts: Sequence[object], spans: Sequence[tuple[int, int]], like: object, batch: int) -> object:
+def join(
+    parts: Sequence[object], spans: Sequence[tuple[int, int]], like: object, batch: int
+) -> object:
     """The slices' results ``parts`` (of the same structure as ``like``, a value of the whole batch) as one: each
     batch-last tensor concatenated over the slices, padding left out; anything else taken from the first."""
     if _batched(like, batch):

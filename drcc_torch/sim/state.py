@@ -66,13 +66,22 @@ def joint_internal(y: tuple) -> tuple:
     :meth:`~drcc_torch.models.learning.LeastSquares.gain_of`). A state of
     four parts (saved before laws had a state) gets an empty ``h``."""
     x, params, z, q, *rest = y
-    return split(flip(x)), as_vec(flip(params)), flip(z), split(flip(q)), tuple(flip(h) for h in (rest[0] if rest else ()))
+    return (
+        split(flip(x)),
+        as_vec(flip(params)),
+        flip(z),
+        split(flip(q)),
+        tuple(flip(h) for h in (rest[0] if rest else ())),
+    )
 
 
 def joint_public(y: tuple) -> tuple:
     """The inverse of :func:`joint_internal` (views where it can)."""
     *parts, law = y
-    return (*(flip(v if torch.is_tensor(v) else join(v)) for v in parts), tuple(flip(h) for h in law))
+    return (
+        *(flip(v if torch.is_tensor(v) else join(v)) for v in parts),
+        tuple(flip(h) for h in law),
+    )
 
 
 class RunState(NamedTuple):
@@ -92,20 +101,36 @@ class RunState(NamedTuple):
     excess_max: torch.Tensor  # max of ‖Π_i‖ − Π̄_i
     active: torch.Tensor  # (B,) bool: not diverged
     diverged_at: torch.Tensor  # (B,), NaN while active
-    clipped: torch.Tensor  # steps at which a safeguard (projection, weight bound) changed θ_i, (B, N); empty without
-    opt: tuple[torch.Tensor, ...] = ()  # a discrete learning law's state (Adam's moments); () for (23)
+    clipped: (
+        torch.Tensor
+    )  # steps at which a safeguard (projection, weight bound) changed θ_i, (B, N); empty without
+    opt: tuple[
+        torch.Tensor, ...
+    ] = ()  # a discrete learning law's state (Adam's moments); () for (23)
 
     @classmethod
-    def initial(cls, y0: tuple[torch.Tensor, ...], opt: tuple[torch.Tensor, ...] = (), safeguarded: bool = False) -> "RunState":
+    def initial(
+        cls,
+        y0: tuple[torch.Tensor, ...],
+        opt: tuple[torch.Tensor, ...] = (),
+        safeguarded: bool = False,
+    ) -> "RunState":
         """Step 0 at the public joint state ``y0``; ``safeguarded``: the law has safeguards to count (else
         ``clipped`` is empty, which the loop carries for free)."""
         x = y0[0]
         B, N = x.shape[:2]
         zeros = x.new_zeros(B, N)
-        return cls(0, tuple(_map(torch.clone, v) for v in y0), zeros, zeros.clone(), zeros.clone(),
-                   torch.ones(B, dtype=torch.bool, device=x.device),
-                   torch.full((B,), math.nan, dtype=x.dtype, device=x.device),
-                   zeros.clone() if safeguarded else x.new_zeros(0), tuple(opt))
+        return cls(
+            0,
+            tuple(_map(torch.clone, v) for v in y0),
+            zeros,
+            zeros.clone(),
+            zeros.clone(),
+            torch.ones(B, dtype=torch.bool, device=x.device),
+            torch.full((B,), math.nan, dtype=x.dtype, device=x.device),
+            zeros.clone() if safeguarded else x.new_zeros(0),
+            tuple(opt),
+        )
 
     def cat(self, other: "RunState") -> "RunState":
         """This public state's batch followed by ``other``'s (the same step; 0-d tensors, e.g. a step
@@ -142,19 +167,30 @@ class RunState(NamedTuple):
 
     def to(self, device: torch.device | str, dtype: torch.dtype | None = None) -> "RunState":
         """Moved to ``device``, floating tensors cast to ``dtype`` when given."""
-        return self.map(lambda v: v.to(device=device, dtype=dtype if (dtype is not None and v.is_floating_point()) else v.dtype))
+        return self.map(
+            lambda v: v.to(
+                device=device,
+                dtype=dtype if (dtype is not None and v.is_floating_point()) else v.dtype,
+            )
+        )
 
     def to_dict(self) -> dict:
         """Plain data for a checkpoint: tensors, lists of tensors, the step as an int."""
         return {k: (list(v) if k in ("y", "opt") else v) for k, v in self._asdict().items()}
 
     @classmethod
-    def from_dict(cls, d: dict, device: torch.device | str = "cpu", dtype: torch.dtype | None = None) -> "RunState":
+    def from_dict(
+        cls, d: dict, device: torch.device | str = "cpu", dtype: torch.dtype | None = None
+    ) -> "RunState":
         """The inverse of :meth:`to_dict`, moved to ``device``."""
         y = list(d["y"])
-        if y[3].shape[-1] == 2:  # saved before the running cost joined the integrals: it starts at 0 here
+        if (
+            y[3].shape[-1] == 2
+        ):  # saved before the running cost joined the integrals: it starts at 0 here
             y[3] = torch.cat((y[3], torch.zeros_like(y[3][..., :1])), -1)
         parts = [d[k] for k in ("track_max", "violations", "excess_max", "active", "diverged_at")]
-        clipped = d.get("clipped", d["track_max"].new_zeros(0))  # absent from checkpoints older than the safeguards
+        clipped = d.get(
+            "clipped", d["track_max"].new_zeros(0)
+        )  # absent from checkpoints older than the safeguards
         state = cls(int(d["step"]), tuple(y), *parts, clipped, tuple(d.get("opt", ())))
         return state.to(device, dtype)

@@ -30,8 +30,12 @@ __all__ = ["Stepper", "RECOMPILE_LIMIT", "WHILE_LOOP", "cacheable_loops"]
 
 log = logging.getLogger("drcc_torch.sim")
 
-_FALLBACKS: dict[str, object] = {}  # torch.compile'd segments that could not be packaged, by package name
-_CHECKED: dict[str, str | None] = {}  # of those, how their first call compared with the eager steps (None: agreed)
+_FALLBACKS: dict[
+    str, object
+] = {}  # torch.compile'd segments that could not be packaged, by package name
+_CHECKED: dict[
+    str, str | None
+] = {}  # of those, how their first call compared with the eager steps (None: agreed)
 
 #: (the fallback of a chunk that cannot be packaged, :meth:`Stepper.chunk`) torch.compile keeps one cache of graphs per function, and every experiment whose numbers differ as
 #: Python constants (``learning.alpha``, ``sim.dt``, a system parameter, …) adds a graph to it. Past
@@ -87,8 +91,15 @@ class Stepper:
     """
 
     def __init__(
-        self, field: ClosedLoop, integrator: Integrator, dt: float, divergence_bound: float, settle_time: float,
-        compile: bool = False, slice_bytes: int | str | None = "auto", trace: bool = False,
+        self,
+        field: ClosedLoop,
+        integrator: Integrator,
+        dt: float,
+        divergence_bound: float,
+        settle_time: float,
+        compile: bool = False,
+        slice_bytes: int | str | None = "auto",
+        trace: bool = False,
     ) -> None:
         self.field = field
         self.integrator = integrator
@@ -104,10 +115,17 @@ class Stepper:
         # every process; torch's on-disk caches then serve its code, cacheable_loops)
         self.records_inside = field.regressor == "analytic"
         self._compiled = None
-        self._compiled_name: str | None = None  # the package name its torch.compile fallback goes by
-        self._counts: dict[tuple[int, int], torch.Tensor] = {}  # counts as device tensors, made once per position
+        self._compiled_name: str | None = (
+            None  # the package name its torch.compile fallback goes by
+        )
+        self._counts: dict[
+            tuple[int, int], torch.Tensor
+        ] = {}  # counts as device tensors, made once per position
         # a recorded point's weight in the diagnostics' sums, and an unrecorded one's, as compiled inputs
-        self._weights = {flag: torch.tensor(float(flag), dtype=field.dtype, device=field.device) for flag in (False, True)}
+        self._weights = {
+            flag: torch.tensor(float(flag), dtype=field.dtype, device=field.device)
+            for flag in (False, True)
+        }
         self._none = tuple(torch.zeros(0, dtype=field.dtype, device=field.device) for _ in range(2))
         self._dense_outputs: bool | None = None
         self.trace = bool(trace) and field.regressor == "analytic"
@@ -125,8 +143,12 @@ class Stepper:
         opt = s.opt
         law = self.field.learning
         if law.learns and law.discrete:  # e.g. Adam: θ was held over the step; update it now
-            params, opt = law.update(join(s.y[1]), join(self.field.residual_gradient(t, s.y)), s.opt)
-            if self.field._mask is not None:  # the frozen elements of the ablation keep their parameters
+            params, opt = law.update(
+                join(s.y[1]), join(self.field.residual_gradient(t, s.y)), s.opt
+            )
+            if (
+                self.field._mask is not None
+            ):  # the frozen elements of the ablation keep their parameters
                 params = torch.where(self.field._mask > 0, params, join(s.y[1]))
             y_new = (y_new[0], as_vec(params, s.y[1]), *y_new[2:])
         clipped = s.clipped
@@ -138,22 +160,31 @@ class Stepper:
                 acted = acted & (self.field._mask > 0)
             guarded = torch.where(acted, guarded, params)
             y_new = (y_new[0], as_vec(guarded, s.y[1]), *y_new[2:])
-            clipped = (clipped if shape(clipped)[0] else torch.zeros_like(params[0])) + acted.to(params.dtype)
+            clipped = (clipped if shape(clipped)[0] else torch.zeros_like(params[0])) + acted.to(
+                params.dtype
+            )
         track = tracking_error(s.y[0], sig.x0)
         # NaN fails `<=`, so one reduction also catches non-finite values
         ok = torch.maximum(abs_max(y_new[0]), abs_max(y_new[1])).amax(0) <= self.bound
         after = t >= self.settle - 1e-12
         active = s.active & ok
         (new, spec), (old, _) = flatten(y_new), flatten(s.y)
-        diverged_at = torch.where(s.active & ~ok, torch.full_like(s.diverged_at, 0.0) + (t + self.dt), s.diverged_at)
-        y_next = unflatten([torch.where(active, vn, vo) for vn, vo in zip(new, old)], spec)  # a diverged element stays frozen
+        diverged_at = torch.where(
+            s.active & ~ok, torch.full_like(s.diverged_at, 0.0) + (t + self.dt), s.diverged_at
+        )
+        y_next = unflatten(
+            [torch.where(active, vn, vo) for vn, vo in zip(new, old)], spec
+        )  # a diverged element stays frozen
         return RunState(
             s.step + 1,
             y_next,
             torch.maximum(s.track_max, track * after),
             s.violations + (sig.uncertainty > sig.bound).to(track.dtype),
             torch.maximum(s.excess_max, sig.uncertainty - sig.bound),
-            active, diverged_at, clipped, opt,
+            active,
+            diverged_at,
+            clipped,
+            opt,
         ), sig
 
     # ------------------------------------------------------------------ segments: recorded points and their chunks
@@ -174,16 +205,31 @@ class Stepper:
         """The point at ``s`` with its signals ``sig`` into row ``i`` of ``rows`` and into ``sums`` (an empty
         tensor or ``None``: a sum not kept)."""
         put(rows, i, s.y, sig)
-        note(self.field, self.time(s.step), s.y, sig, *(v if v is not None and 0 not in shape(v) else None for v in sums),
-             weight)
+        note(
+            self.field,
+            self.time(s.step),
+            s.y,
+            sig,
+            *(v if v is not None and 0 not in shape(v) else None for v in sums),
+            weight,
+        )
 
     @property
     def traced(self) -> bool:
         """Whether this stepper's eager segments replay a trace of the step."""
         return self._replay is not None
 
-    def _segment_eager(self, s: RunState, points: int, every: int, last: int, weight: float, rows: dict, sums: tuple,
-                       replay: bool = True) -> RunState:
+    def _segment_eager(
+        self,
+        s: RunState,
+        points: int,
+        every: int,
+        last: int,
+        weight: float,
+        rows: dict,
+        sums: tuple,
+        replay: bool = True,
+    ) -> RunState:
         """The segment from Python, its steps replayed from the trace where this stepper traces and ``replay``."""
         given = self._weights[bool(weight)]  # the weight as the traces' input
         if replay and self.trace and self._replay is None:
@@ -201,38 +247,59 @@ class Stepper:
                     s, _ = self.step(s)
         return s
 
-    def _segment_graph(self, s: RunState, points: torch.Tensor, every: torch.Tensor, last: torch.Tensor,
-                       weight: torch.Tensor, rows: dict, sums: tuple) -> RunState:
+    def _segment_graph(
+        self,
+        s: RunState,
+        points: torch.Tensor,
+        every: torch.Tensor,
+        last: torch.Tensor,
+        weight: torch.Tensor,
+        rows: dict,
+        sums: tuple,
+    ) -> RunState:
         """:meth:`_segment_eager` as the compiled graph: a ``while_loop`` over the points, each recording its
         row (``rows`` and ``sums`` are updated in place) and running its chunk as an inner ``while_loop``."""
         leaves, spec = tree_flatten(s)
-        if not self.records_inside:  # one chunk: its first point's signals out, the point recorded by the caller
+        if (
+            not self.records_inside
+        ):  # one chunk: its first point's signals out, the point recorded by the caller
             _, first = self.field(self.time(s.step), s.y)
 
         def fresh(new, flat):
             # while_loop requires the carry's strides unchanged (they differ at most on size-1 axes) and no output
             # that is its input (a metric a step leaves alone, e.g. the safeguard count without safeguards)
-            return tuple(v if v.stride() == old.stride() and v is not old else v.clone(memory_format=torch.contiguous_format)
-                         for v, old in zip(new, flat))
+            return tuple(
+                v
+                if v.stride() == old.stride() and v is not old
+                else v.clone(memory_format=torch.contiguous_format)
+                for v, old in zip(new, flat)
+            )
 
         def steps_left(left, *flat):
             return left > 0
 
         def one_step(left, *flat):
-            return (left - 1, *fresh(tree_flatten(self.step(tree_unflatten(list(flat), spec))[0])[0], flat))
+            return (
+                left - 1,
+                *fresh(tree_flatten(self.step(tree_unflatten(list(flat), spec))[0])[0], flat),
+            )
 
         def points_left(left, i, *flat):
             return left > 0
 
         def one_point(left, i, *flat):
             self._note(tree_unflatten(list(flat), spec), rows, sums, i, weight)
-            out = while_loop(steps_left, one_step, (torch.where(left > 1, every, last).clone(), *flat))
+            out = while_loop(
+                steps_left, one_step, (torch.where(left > 1, every, last).clone(), *flat)
+            )
             return (left - 1, i + 1, *fresh(out[1:], flat))
 
         if not self.records_inside:
             out = while_loop(steps_left, one_step, (last.clone(), *leaves))
             return tree_unflatten(list(out[1:]), spec), first
-        out = while_loop(points_left, one_point, (points.clone(), torch.zeros_like(points), *leaves))
+        out = while_loop(
+            points_left, one_point, (points.clone(), torch.zeros_like(points), *leaves)
+        )
         return tree_unflatten(list(out[2:]), spec)
 
     def _reference(self, s, points, every, last, weight, rows, sums) -> RunState:
@@ -242,9 +309,19 @@ class Stepper:
             out = s._replace(step=k)
             for _ in range(int(last)):
                 out, _ = self.step(out)
-            return out._replace(step=torch.tensor(out.step, dtype=torch.int64, device=s.step.device)), self.field(self.time(k), s.y)[1]
-        out = self._segment_eager(s._replace(step=k), int(points), int(every), int(last), float(weight), rows, sums,
-                                  replay=False)
+            return out._replace(
+                step=torch.tensor(out.step, dtype=torch.int64, device=s.step.device)
+            ), self.field(self.time(k), s.y)[1]
+        out = self._segment_eager(
+            s._replace(step=k),
+            int(points),
+            int(every),
+            int(last),
+            float(weight),
+            rows,
+            sums,
+            replay=False,
+        )
         return out._replace(step=torch.tensor(out.step, dtype=torch.int64, device=s.step.device))
 
     def _tensors(self, *numbers: int) -> tuple[torch.Tensor, ...]:
@@ -253,23 +330,55 @@ class Stepper:
         out = []
         for slot, n in enumerate(numbers):
             if (slot, n) not in self._counts:
-                self._counts[(slot, n)] = torch.tensor(n, dtype=torch.int64, device=self.field.device)
+                self._counts[(slot, n)] = torch.tensor(
+                    n, dtype=torch.int64, device=self.field.device
+                )
             out.append(self._counts[(slot, n)])
         return tuple(out)
 
-    def _graph_args(self, s: RunState, rows: dict, sums: tuple, points: int, every: int, last: int, recorded: bool) -> tuple:
+    def _graph_args(
+        self,
+        s: RunState,
+        rows: dict,
+        sums: tuple,
+        points: int,
+        every: int,
+        last: int,
+        recorded: bool,
+    ) -> tuple:
         k = torch.tensor(s.step, dtype=torch.int64, device=self.field.device)
-        sums = tuple(e if v is None else v for v, e in zip(sums, self._none))  # a sum not kept: an empty graph input
-        return (s._replace(step=k), *self._tensors(points, every, last), self._weights[recorded], rows, sums)
+        sums = tuple(
+            e if v is None else v for v, e in zip(sums, self._none)
+        )  # a sum not kept: an empty graph input
+        return (
+            s._replace(step=k),
+            *self._tensors(points, every, last),
+            self._weights[recorded],
+            rows,
+            sums,
+        )
 
-    def package(self, s: RunState, points: int, every: int, last: int, recorded: bool, rows: dict, sums: tuple) -> Packaged:
+    def package(
+        self,
+        s: RunState,
+        points: int,
+        every: int,
+        last: int,
+        recorded: bool,
+        rows: dict,
+        sums: tuple,
+    ) -> Packaged:
         """The packaged segment for arguments shaped as these (named by everything it bakes in, see
         :mod:`~drcc_torch.sim.packaged`): the one a compiled run of this stepper uses, the segment that records
         outside the graph where the one recording inside was refused (this stepper then records outside)."""
-        package = self._package_for(self._graph_args(*self._first_slice(s, rows, sums), points, every, last, recorded))
+        package = self._package_for(
+            self._graph_args(*self._first_slice(s, rows, sums), points, every, last, recorded)
+        )
         if self.records_inside and package.refused:
             self.records_inside = False
-            package = self._package_for(self._graph_args(s, rows, sums, points, every, last, recorded))
+            package = self._package_for(
+                self._graph_args(s, rows, sums, points, every, last, recorded)
+            )
         return package
 
     def _slices(self, s: RunState) -> tuple[list[tuple[int, int]], int, int] | None:
@@ -278,7 +387,12 @@ class Stepper:
         if not self.records_inside or self.slice_bytes is None:
             return None
         batch = int(s.active.shape[-1])
-        spans = slices.bounds(self.field, s, batch, slices.SLICE_BYTES if self.slice_bytes == "auto" else self.slice_bytes)
+        spans = slices.bounds(
+            self.field,
+            s,
+            batch,
+            slices.SLICE_BYTES if self.slice_bytes == "auto" else self.slice_bytes,
+        )
         return None if spans is None else (spans, spans[0][1], batch)
 
     def _first_slice(self, s: RunState, rows: dict, sums: tuple) -> tuple[RunState, dict, tuple]:
@@ -290,21 +404,41 @@ class Stepper:
         return self._part(s, rows, sums, 0, size, size, batch)
 
     @staticmethod
-    def _part(s: RunState, rows: dict, sums: tuple, start: int, stop: int, size: int, batch: int) -> tuple[RunState, dict, tuple]:
+    def _part(
+        s: RunState, rows: dict, sums: tuple, start: int, stop: int, size: int, batch: int
+    ) -> tuple[RunState, dict, tuple]:
         """Batch elements ``[start, stop)`` of a segment's arguments, padded to ``size`` (:func:`~drcc_torch.sim.slices.cut`):
         the state and the sums copied, the rows (which the segment only writes) fresh."""
-        return (slices.cut(s, start, stop, size, batch), slices.cut(rows, start, stop, size, batch, blank=True),
-                slices.cut(sums, start, stop, size, batch))
+        return (
+            slices.cut(s, start, stop, size, batch),
+            slices.cut(rows, start, stop, size, batch, blank=True),
+            slices.cut(sums, start, stop, size, batch),
+        )
 
     def _package_for(self, args: tuple) -> Packaged:
         leaves, spec = tree_flatten(args)
         shapes = [(v.dtype, tuple(v.shape), tuple(v.stride()), v.device.type) for v in leaves]
-        configs = inductor_configs(args[0].y[0][0].numel())  # by the size of a state component, (N, B)
+        configs = inductor_configs(
+            args[0].y[0][0].numel()
+        )  # by the size of a state component, (N, B)
         # the thread count too: inductor writes a kernel's loops for it (OpenMP from two threads on), so a package
         # built at one count would run at that count in a process set to another
-        name = fingerprint(self.field, self.integrator, self.dt, self.bound, self.settle, self.records_inside, shapes, str(spec),
-                           source_digest(), sorted(configs.items()), torch.get_num_threads())
-        return Packaged(self._segment_graph, name, self._reference, trial=self._trial, configs=configs)
+        name = fingerprint(
+            self.field,
+            self.integrator,
+            self.dt,
+            self.bound,
+            self.settle,
+            self.records_inside,
+            shapes,
+            str(spec),
+            source_digest(),
+            sorted(configs.items()),
+            torch.get_num_threads(),
+        )
+        return Packaged(
+            self._segment_graph, name, self._reference, trial=self._trial, configs=configs
+        )
 
     def _trial(self, args: tuple) -> tuple:
         """A package's check: two points of two steps each from the first call's state (the reference runs
@@ -321,10 +455,21 @@ class Stepper:
             cfg.recompile_limit = max(cfg.recompile_limit, RECOMPILE_LIMIT)
             cfg.accumulated_recompile_limit = max(cfg.accumulated_recompile_limit, RECOMPILE_LIMIT)
             cacheable_loops()
-            _FALLBACKS[name] = torch.compile(self._segment_graph, dynamic=False, fullgraph=True, options={"cpp_wrapper": True})
+            _FALLBACKS[name] = torch.compile(
+                self._segment_graph, dynamic=False, fullgraph=True, options={"cpp_wrapper": True}
+            )
         return _FALLBACKS[name]
 
-    def segment(self, s: RunState, points: int, every: int, last: int, recorded: bool, rows: dict, sums: tuple) -> RunState:
+    def segment(
+        self,
+        s: RunState,
+        points: int,
+        every: int,
+        last: int,
+        recorded: bool,
+        rows: dict,
+        sums: tuple,
+    ) -> RunState:
         """``points`` chunks from ``s``: ``every`` steps each, the last ``last`` steps; before each, the point at
         its first step is written into row ``j`` of ``rows`` (:func:`~drcc_torch.sim.recorder.put`) and, where
         ``recorded``, into the diagnostics' ``sums`` (:func:`~drcc_torch.sim.diagnostics.note`). With
@@ -339,7 +484,9 @@ class Stepper:
         for j in range(points):  # one compiled chunk per point, the point recorded here
             n = every if j < points - 1 else last
             got = self._call(self._graph_args(s, rows, sums, 1, every, n, recorded))
-            if got is None:  # (a first call only) the torch.compile'd chunk disagreed with the eager steps
+            if (
+                got is None
+            ):  # (a first call only) the torch.compile'd chunk disagreed with the eager steps
                 return self._segment_eager(s, points, every, last, weight, rows, sums)
             out, first = got
             self._record(s, first, rows, sums, j, weight)
@@ -382,23 +529,34 @@ class Stepper:
         if self._compiled is None:
             package = self._package_for(args)
             # torch.export does not take torch.func inside a while_loop (torch 2.13): such a field compiles in-process
-            self._compiled = package if self.field.regressor == "analytic" else self._torch_compiled(package.name)
+            self._compiled = (
+                package
+                if self.field.regressor == "analytic"
+                else self._torch_compiled(package.name)
+            )
         if not isinstance(self._compiled, Packaged):
             return self._checked(args)
         known = self._compiled.failed  # said before: not warned again
         try:
             return self._compiled(*args)
-        except Exception as exc:  # an operation torch.export or AOTInductor does not take, or a disagreement
+        except (
+            Exception
+        ) as exc:  # an operation torch.export or AOTInductor does not take, or a disagreement
             reason = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
             if self.records_inside:
                 (log.info if known else log.warning)(
                     "sim.compile: the segment that records its points could not be packaged (%s); compiling chunks "
-                    "that return their first point instead", reason)
+                    "that return their first point instead",
+                    reason,
+                )
                 self.records_inside, self._compiled, self._dense_outputs = False, None, None
                 return None
             if self._compiled.name not in _FALLBACKS:
-                log.warning("sim.compile: the segment could not be packaged (%s); compiling it with torch.compile in "
-                            "this process instead", reason)
+                log.warning(
+                    "sim.compile: the segment could not be packaged (%s); compiling it with torch.compile in "
+                    "this process instead",
+                    reason,
+                )
             self._compiled = self._torch_compiled(self._compiled.name)
         return self._checked(args)
 
@@ -410,10 +568,18 @@ class Stepper:
         if name not in _CHECKED:
             flat, spec = tree_flatten(self._trial(args))
             want, _, given = expected(self._reference, flat, spec)
-            _CHECKED[name] = check(lambda xs: tree_flatten(self._compiled(*tree_unflatten(xs, spec)))[0], flat, want, given)
+            _CHECKED[name] = check(
+                lambda xs: tree_flatten(self._compiled(*tree_unflatten(xs, spec)))[0],
+                flat,
+                want,
+                given,
+            )
             if _CHECKED[name] is not None:
-                log.warning("sim.compile: the compiled chunk disagrees with the eager steps (%s); this run goes on "
-                            "eagerly", _CHECKED[name])
+                log.warning(
+                    "sim.compile: the compiled chunk disagrees with the eager steps (%s); this run goes on "
+                    "eagerly",
+                    _CHECKED[name],
+                )
         if _CHECKED[name] is not None:
             self.compile, self._compiled = False, None
             return None

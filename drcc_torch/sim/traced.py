@@ -52,12 +52,20 @@ class Replay:
     the traced recording step (``record``: the point at ``s`` written into row ``i`` of ``rows`` and into the
     diagnostics' ``sums``), the others the traced step ``step``, both on the flat state."""
 
-    def __init__(self, step: Callable[..., tuple[torch.Tensor, ...]], record: Callable[..., tuple[torch.Tensor, ...]],
-                 spec) -> None:
+    def __init__(
+        self,
+        step: Callable[..., tuple[torch.Tensor, ...]],
+        record: Callable[..., tuple[torch.Tensor, ...]],
+        spec,
+    ) -> None:
         self.step, self.record, self.spec = step, record, spec
-        self._index: dict[int, torch.Tensor] = {}  # row indices as 0-d int64 tensors, made once each
+        self._index: dict[
+            int, torch.Tensor
+        ] = {}  # row indices as 0-d int64 tensors, made once each
 
-    def run(self, s: RunState, n: int, rows: dict, sums: tuple, i: int, weight: torch.Tensor) -> RunState:
+    def run(
+        self, s: RunState, n: int, rows: dict, sums: tuple, i: int, weight: torch.Tensor
+    ) -> RunState:
         flat, _ = _flat(s)
         if i not in self._index:
             self._index[i] = torch.tensor(i, dtype=torch.int64, device=s.active.device)
@@ -69,11 +77,15 @@ class Replay:
 
 def _flat(s: RunState) -> tuple[tuple[torch.Tensor, ...], object]:
     """The traced step's inputs, the state's tensors (its step as a 0-d int64 tensor first), and their pytree spec."""
-    leaves, spec = tree_flatten(s._replace(step=torch.tensor(s.step, dtype=torch.int64, device=s.active.device)))
+    leaves, spec = tree_flatten(
+        s._replace(step=torch.tensor(s.step, dtype=torch.int64, device=s.active.device))
+    )
     return tuple(leaves), spec
 
 
-def _point_inputs(rows: dict, sums: tuple, i: torch.Tensor, weight: torch.Tensor) -> tuple[torch.Tensor, ...]:
+def _point_inputs(
+    rows: dict, sums: tuple, i: torch.Tensor, weight: torch.Tensor
+) -> tuple[torch.Tensor, ...]:
     """The recording step's inputs after the state: the row index, the weight, the rows (in :data:`ROWS`
     order), the sums kept."""
     return (i, weight, *(rows[name] for name in ROWS), *(v for v in sums if v is not None))
@@ -81,19 +93,29 @@ def _point_inputs(rows: dict, sums: tuple, i: torch.Tensor, weight: torch.Tensor
 
 def _scratch(rows: dict, sums: tuple) -> tuple[dict, tuple]:
     """Copies of ``rows`` and ``sums`` to write into (a trace and its check run the step for real)."""
-    return {k: v.clone() for k, v in rows.items()}, tuple(None if v is None else v.clone() for v in sums)
+    return {k: v.clone() for k, v in rows.items()}, tuple(
+        None if v is None else v.clone() for v in sums
+    )
 
 
-def _traced(fn: Callable[..., tuple[torch.Tensor, ...]], inputs: tuple[torch.Tensor, ...], what: str):
+def _traced(
+    fn: Callable[..., tuple[torch.Tensor, ...]], inputs: tuple[torch.Tensor, ...], what: str
+):
     """``fn`` traced on ``inputs``, or ``None`` where the tracer fails or warns (the reason is logged)."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", torch.jit.TracerWarning)
-        warnings.filterwarnings("ignore", message=r".*torch\.jit\.trace. is deprecated", category=DeprecationWarning)
+        warnings.filterwarnings(
+            "ignore", message=r".*torch\.jit\.trace. is deprecated", category=DeprecationWarning
+        )
         try:
             traced = torch.jit.trace(fn, inputs, check_trace=False)
         except Exception as exc:  # an operation the tracer does not take
-            log.info("sim.trace: the %s cannot be traced (%s: %s); this run steps from Python", what, type(exc).__name__,
-                     str(exc).splitlines()[0] if str(exc) else "")
+            log.info(
+                "sim.trace: the %s cannot be traced (%s: %s); this run steps from Python",
+                what,
+                type(exc).__name__,
+                str(exc).splitlines()[0] if str(exc) else "",
+            )
             return None
     frozen = [w for w in caught if issubclass(w.category, torch.jit.TracerWarning)]
     for w in caught:  # the step's own warnings, said as they would be eagerly
@@ -101,14 +123,24 @@ def _traced(fn: Callable[..., tuple[torch.Tensor, ...]], inputs: tuple[torch.Ten
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     if frozen:
         w = frozen[0]
-        log.info("sim.trace: the tracer warned at %s:%d (%s); this run steps from Python",
-                 w.filename, w.lineno, str(w.message).split(".")[0])
+        log.info(
+            "sim.trace: the tracer warned at %s:%d (%s); this run steps from Python",
+            w.filename,
+            w.lineno,
+            str(w.message).split(".")[0],
+        )
         return None
     return traced
 
 
-def replay_of(step: Callable[[RunState], tuple[RunState, Signals]], record: Callable[..., RunState], s: RunState,
-              rows: dict, sums: tuple, weight: torch.Tensor) -> Replay | None:
+def replay_of(
+    step: Callable[[RunState], tuple[RunState, Signals]],
+    record: Callable[..., RunState],
+    s: RunState,
+    rows: dict,
+    sums: tuple,
+    weight: torch.Tensor,
+) -> Replay | None:
     """The replay of ``step`` and of the recording step ``record(s, rows, sums, i, weight)`` (one step from ``s``
     that first writes the point at ``s``), traced from the state-first ``s`` (its ``step`` a number) and segment
     buffers shaped as ``rows`` and ``sums`` (left as they are); ``None`` where a trace is refused (module
@@ -121,17 +153,29 @@ def replay_of(step: Callable[[RunState], tuple[RunState, Signals]], record: Call
         return tuple(tree_flatten(step(tree_unflatten(list(flat), spec))[0])[0])
 
     def flat_record(*flat: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        state, (i, w), rest = tree_unflatten(list(flat[:count]), spec), flat[count:count + 2], flat[count + 2:]
-        row_of = dict(zip(ROWS, rest[:len(ROWS)]))
-        given = iter(rest[len(ROWS):])
-        return tuple(tree_flatten(record(state, row_of, tuple(next(given) if k else None for k in kept), i, w))[0])
+        state, (i, w), rest = (
+            tree_unflatten(list(flat[:count]), spec),
+            flat[count : count + 2],
+            flat[count + 2 :],
+        )
+        row_of = dict(zip(ROWS, rest[: len(ROWS)]))
+        given = iter(rest[len(ROWS) :])
+        return tuple(
+            tree_flatten(
+                record(state, row_of, tuple(next(given) if k else None for k in kept), i, w)
+            )[0]
+        )
 
     began = time.perf_counter()
     traced_step = _traced(flat_step, leaves, "step")
     if traced_step is None:
         return None
     index = torch.zeros((), dtype=torch.int64, device=s.active.device)
-    traced_record = _traced(flat_record, (*leaves, *_point_inputs(*_scratch(rows, sums), index, weight)), "recording step")
+    traced_record = _traced(
+        flat_record,
+        (*leaves, *_point_inputs(*_scratch(rows, sums), index, weight)),
+        "recording step",
+    )
     if traced_record is None:
         return None
     replay = Replay(traced_step, traced_record, spec)
@@ -142,17 +186,32 @@ def replay_of(step: Callable[[RunState], tuple[RunState, Signals]], record: Call
     got_rows, got_sums = _scratch(rows, sums)
     try:
         got = replay.run(s, TRIAL_STEPS, got_rows, got_sums, 0, weight)
-    except Exception as exc:  # e.g. the interpreter's passes on tensors without data (the meta device)
-        log.info("sim.trace: the traced step does not run (%s: %s); this run steps from Python", type(exc).__name__,
-                 str(exc).splitlines()[0] if str(exc) else "")
+    except (
+        Exception
+    ) as exc:  # e.g. the interpreter's passes on tensors without data (the meta device)
+        log.info(
+            "sim.trace: the traced step does not run (%s: %s); this run steps from Python",
+            type(exc).__name__,
+            str(exc).splitlines()[0] if str(exc) else "",
+        )
         return None
 
     def written(state: RunState, rows_: dict, sums_: tuple) -> list[torch.Tensor]:
-        return [*tree_flatten(state._replace(step=0))[0], *(rows_[name] for name in ROWS), *(v for v in sums_ if v is not None)]
+        return [
+            *tree_flatten(state._replace(step=0))[0],
+            *(rows_[name] for name in ROWS),
+            *(v for v in sums_ if v is not None),
+        ]
 
     differs = disagreement(written(got, got_rows, got_sums), written(want, want_rows, want_sums))
     if differs is not None:
-        log.info("sim.trace: the traced step disagrees with the eager one (%s); this run steps from Python", differs)
+        log.info(
+            "sim.trace: the traced step disagrees with the eager one (%s); this run steps from Python",
+            differs,
+        )
         return None
-    log.debug("sim.trace: step and recording step traced and checked in %.3f s", time.perf_counter() - began)
+    log.debug(
+        "sim.trace: step and recording step traced and checked in %.3f s",
+        time.perf_counter() - began,
+    )
     return replay

@@ -87,7 +87,11 @@ def sweep(root: Path | str | None = None) -> list[Path]:
     for folder in Path(root if root is not None else tempfile.gettempdir()).glob(PREFIX + "*"):
         try:
             owner = json.loads((folder / MARK).read_text())
-            ours = owner["host"] == me["host"] and owner["ns"] == me["ns"] and owner["pid"] != me["pid"]
+            ours = (
+                owner["host"] == me["host"]
+                and owner["ns"] == me["ns"]
+                and owner["pid"] != me["pid"]
+            )
             ended = ours and not _alive(int(owner["pid"]))
         except (OSError, ValueError, KeyError, TypeError):  # no mark, or not one of ours
             continue

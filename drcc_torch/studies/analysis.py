@@ -5,7 +5,14 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-__all__ = ["theorem1_rho", "quadratic_matrix", "min_eigenvalue", "settling_time", "lqr_gain", "to_reported_order"]
+__all__ = [
+    "theorem1_rho",
+    "quadratic_matrix",
+    "min_eigenvalue",
+    "settling_time",
+    "lqr_gain",
+    "to_reported_order",
+]
 
 
 def quadratic_matrix(w: np.ndarray) -> np.ndarray:
@@ -53,7 +60,9 @@ def settling_time(t: np.ndarray, err: np.ndarray, level: float) -> np.ndarray:
     return out
 
 
-def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def lqr_gain(
+    A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """``(K, P)`` of the continuous-time LQR: ``AᵀP + PA − PBR⁻¹BᵀP + Q = 0``, ``K = R⁻¹BᵀP``."""
     P = scipy.linalg.solve_continuous_are(A, B, Q, R)
     return np.linalg.solve(R, B.T @ P), P

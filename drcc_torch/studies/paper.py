@@ -31,25 +31,52 @@ from drcc_torch.models.uncertainty import PaperUncertainty, RandomSinusoidalUnce
 from drcc_torch.sim.experiment import Experiment  # noqa: E402
 from drcc_torch.sim.rollout import Rollout  # noqa: E402
 from drcc_torch.studies.analysis import (  # noqa: E402
-    lqr_gain, min_eigenvalue, settling_time, theorem1_rho, to_reported_order,
+    lqr_gain,
+    min_eigenvalue,
+    settling_time,
+    theorem1_rho,
+    to_reported_order,
 )
 from drcc_torch.workflow.plots import (  # noqa: E402
-    fig_consensus, fig_control, fig_tracking, fig_uncertainty_tracking, fig_weights,
+    fig_consensus,
+    fig_control,
+    fig_tracking,
+    fig_uncertainty_tracking,
+    fig_weights,
 )
 from drcc_torch.workflow.style import save_figure, styled  # noqa: E402
 from drcc_torch.workflow.summary import collect, write_csv  # noqa: E402
 from drcc_torch.workflow.train import frozen_rollout, plot_units  # noqa: E402
 
 __all__ = [
-    "Plan", "QUICK", "Figures", "PaperRuns", "run_paper", "draw_paper_figures", "header", "claims_section",
-    "errata_section", "sensitivity_section", "robustness_section", "theorem1_section", "learning_section",
-    "figures_section", "verdict", "main",
+    "Plan",
+    "QUICK",
+    "Figures",
+    "PaperRuns",
+    "run_paper",
+    "draw_paper_figures",
+    "header",
+    "claims_section",
+    "errata_section",
+    "sensitivity_section",
+    "robustness_section",
+    "theorem1_section",
+    "learning_section",
+    "figures_section",
+    "verdict",
+    "main",
 ]
 
 # Sec. IV's converged weights as printed, i.e. in the order [E1², E1E2, E2²] that makes them PD (DESIGN §7.1)
 REPORTED = np.array([[27.32, 5.73, 67.09], [48.94, 48.54, 55.55], [16.40, 47.03, 64.21]])
 REPORTED_OURS = REPORTED[:, [0, 2, 1]]  # in our basis order [E1², E2², E1E2]
-UNCERTAINTY_SCALES = (0.0, 0.5, 1.0, 1.5, 2.0)  # the robustness section's multiples of the paper's d
+UNCERTAINTY_SCALES = (
+    0.0,
+    0.5,
+    1.0,
+    1.5,
+    2.0,
+)  # the robustness section's multiples of the paper's d
 TRACKED = 0.3  # "tracks the leader": ‖x_i − x0‖ below this
 STRAYED = 10.0  # the sweep's "unstable": further than this from the leader after the settle time
 
@@ -79,8 +106,18 @@ class Plan:
         return min(self.settle, self.robust_t_final / 2)
 
 
-QUICK = Plan(quick=True, t_final=4.0, settle=2.0, robust_t_final=3.0, robust_batch=16, sweep_weights=("10", "100"),
-             sweep_alphas=("1",), sweep_seeds=("0",), sweep_batch=2, sweep_t_final=4.0)
+QUICK = Plan(
+    quick=True,
+    t_final=4.0,
+    settle=2.0,
+    robust_t_final=3.0,
+    robust_batch=16,
+    sweep_weights=("10", "100"),
+    sweep_alphas=("1",),
+    sweep_seeds=("0",),
+    sweep_batch=2,
+    sweep_t_final=4.0,
+)
 
 
 class Figures:
@@ -116,7 +153,10 @@ def compose(overrides: Sequence[str]) -> Experiment:
 def trajectory(rollout: Rollout, b: int = 0) -> dict[str, np.ndarray]:
     """Batch element ``b`` of a run's recorded arrays, time first."""
     keys = ("x", "x0", "error", "u", "params", "uncertainty", "bound")
-    return {"t": rollout.t.cpu().numpy(), **{k: getattr(rollout, k)[:, b].cpu().numpy() for k in keys}}
+    return {
+        "t": rollout.t.cpu().numpy(),
+        **{k: getattr(rollout, k)[:, b].cpu().numpy() for k in keys},
+    }
 
 
 def tracking(traj: dict[str, np.ndarray]) -> np.ndarray:
@@ -142,7 +182,9 @@ def cost_of(experiment: Experiment) -> Cost:
     """The cost weights the experiment was composed with (its ``cost`` config)."""
     spec = experiment.config["cost"]
     system = experiment.field.system
-    return Cost.from_spec(spec["Q"], spec["R_self"], spec["R_neighbor"], system.state_dim, system.input_dim)
+    return Cost.from_spec(
+        spec["Q"], spec["R_self"], spec["R_neighbor"], system.state_dim, system.input_dim
+    )
 
 
 # ---------------------------------------------------------------------------------------------- the runs
@@ -160,17 +202,40 @@ def draw_paper_figures(runs: PaperRuns, figures: Figures) -> None:
     tr, trn = runs.traj, runs.nominal_traj
     basis = runs.experiment.field.critic.basis_names()
     nominal_title = "Trajectories tracking, nominal plant (Fig. 2)"
-    figures.save(fig_tracking(trn["t"], trn["x"], trn["x0"], nominal_title, plot_units(runs.experiment)[0]), "fig2_tracking")
+    figures.save(
+        fig_tracking(trn["t"], trn["x"], trn["x0"], nominal_title, plot_units(runs.experiment)[0]),
+        "fig2_tracking",
+    )
     state_units, input_units = plot_units(runs.experiment)
-    figures.save(fig_consensus(tr["t"], tr["error"], "Local neighbourhood consensus errors (3) (Fig. 3)", state_units),
-                 "fig3_consensus_errors")
-    figures.save(fig_weights(tr["t"], tr["params"], basis, "Critic weights, law (23) (Fig. 4)"), "fig4_critic_weights")
-    figures.save(fig_control(tr["t"], tr["u"], "Control inputs (21) (Fig. 5)", input_units), "fig5_control_inputs")
+    figures.save(
+        fig_consensus(
+            tr["t"], tr["error"], "Local neighbourhood consensus errors (3) (Fig. 3)", state_units
+        ),
+        "fig3_consensus_errors",
+    )
+    figures.save(
+        fig_weights(tr["t"], tr["params"], basis, "Critic weights, law (23) (Fig. 4)"),
+        "fig4_critic_weights",
+    )
+    figures.save(
+        fig_control(tr["t"], tr["u"], "Control inputs (21) (Fig. 5)", input_units),
+        "fig5_control_inputs",
+    )
     title = "Trajectories tracking with matched uncertainties (Fig. 6)"
-    figures.save(fig_tracking(tr["t"], tr["x"], tr["x0"], title, state_units), "fig6_tracking_uncertainty")
-    figures.save(fig_uncertainty_tracking(tr["t"], tr["x"], tr["x0"], tr["uncertainty"], tr.get("bound"),
-                                          "Tracking error and the matched uncertainty with its bound (Fig. 6)"),
-                 "fig6b_tracking_error_uncertainty")
+    figures.save(
+        fig_tracking(tr["t"], tr["x"], tr["x0"], title, state_units), "fig6_tracking_uncertainty"
+    )
+    figures.save(
+        fig_uncertainty_tracking(
+            tr["t"],
+            tr["x"],
+            tr["x0"],
+            tr["uncertainty"],
+            tr.get("bound"),
+            "Tracking error and the matched uncertainty with its bound (Fig. 6)",
+        ),
+        "fig6b_tracking_error_uncertainty",
+    )
 
 
 # ---------------------------------------------------------------------------------------------- sections
@@ -203,7 +268,9 @@ def claims_section(runs: PaperRuns, plan: Plan) -> list[str]:
     lam = min_eigenvalue(w_final)
     settled = {k: settling_time(v["t"], tracking(v), TRACKED) for k, v in (("l", tr), ("f", fz))}
     error = {k: settled_tracking(v, settle) for k, v in (("l", tr), ("f", fz))}
-    consensus = {k: np.linalg.norm(v["error"], axis=-1)[after].max(0) for k, v in (("l", tr), ("f", fz))}
+    consensus = {
+        k: np.linalg.norm(v["error"], axis=-1)[after].max(0) for k, v in (("l", tr), ("f", fz))
+    }
     md = [
         "",
         "## Claims of Section IV",
@@ -249,7 +316,9 @@ def claims_section(runs: PaperRuns, plan: Plan) -> list[str]:
         "| follower | λ_min(P) of the learned V̂_i (positive definite if > 0) | λ_min of the reported W_ic (PD reading) |",
         "|---|---|---|",
     ]
-    return md + [f"| {i + 1} | {lam[i]:.3f} | {min_eigenvalue(REPORTED_OURS[i]):.3f} |" for i in range(3)]
+    return md + [
+        f"| {i + 1} | {lam[i]:.3f} | {min_eigenvalue(REPORTED_OURS[i]):.3f} |" for i in range(3)
+    ]
 
 
 def errata_section(runs: PaperRuns, plan: Plan) -> list[str]:
@@ -263,7 +332,9 @@ def errata_section(runs: PaperRuns, plan: Plan) -> list[str]:
     viol = metrics["bound_violation_rate"][0].cpu().numpy()
     excess = metrics["bound_excess_max"][0].cpu().numpy()
     viol5 = (tr["uncertainty"] > 5 * np.linalg.norm(tr["x"], axis=-1)).mean(0)
-    weight_change = np.abs(runs.no_gamma.final_params[0].cpu().numpy() - runs.main.final_params[0].cpu().numpy()).max()
+    weight_change = np.abs(
+        runs.no_gamma.final_params[0].cpu().numpy() - runs.main.final_params[0].cpu().numpy()
+    ).max()
     pct = "{:.1%}".format
     return [
         "",
@@ -287,25 +358,42 @@ def errata_section(runs: PaperRuns, plan: Plan) -> list[str]:
 
 def run_sweep(plan: Plan, sweep_dir: Path) -> list[dict]:
     """The Hydra multirun initial weights × α × seeds (``python -m drcc_torch -m``); its summary rows."""
-    reported = "[" + ",".join("[" + ",".join(f"{v}" for v in row) + "]" for row in REPORTED_OURS) + "]"
+    reported = (
+        "[" + ",".join("[" + ",".join(f"{v}" for v in row) + "]" for row in REPORTED_OURS) + "]"
+    )
     cmd = [
-        sys.executable, "-m", "drcc_torch", "-m", "hydra/launcher=batched",  # one batched program (equal to 1e-12)
-        f"hydra.sweep.dir={sweep_dir.resolve()}", f"init.weights={','.join([*plan.sweep_weights, reported])}",
-        f"learning.alpha={','.join(plan.sweep_alphas)}", f"batch.size={plan.sweep_batch}", "init.state=[-1,1]",
-        f"seed={','.join(plan.sweep_seeds)}", "logger=none", "progress=false", f"sim.t_final={plan.sweep_t_final}",
-        f"metrics.settle_time={plan.settle}", "overwrite=true",  # a study run again writes over its sweep
+        sys.executable,
+        "-m",
+        "drcc_torch",
+        "-m",
+        "hydra/launcher=batched",  # one batched program (equal to 1e-12)
+        f"hydra.sweep.dir={sweep_dir.resolve()}",
+        f"init.weights={','.join([*plan.sweep_weights, reported])}",
+        f"learning.alpha={','.join(plan.sweep_alphas)}",
+        f"batch.size={plan.sweep_batch}",
+        "init.state=[-1,1]",
+        f"seed={','.join(plan.sweep_seeds)}",
+        "logger=none",
+        "progress=false",
+        f"sim.t_final={plan.sweep_t_final}",
+        f"metrics.settle_time={plan.settle}",
+        "overwrite=true",  # a study run again writes over its sweep
     ]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     rows = collect(sweep_dir)
     write_csv(rows, sweep_dir / "summary.csv")
     bad = [r for r in rows if r["status"] != "complete"]
     if bad:
-        raise RuntimeError(f"the sweep in {sweep_dir} has jobs that did not complete: "
-                           + "; ".join(f"{r['job']}: {r['status']} ({r['reason']})" for r in bad))
+        raise RuntimeError(
+            f"the sweep in {sweep_dir} has jobs that did not complete: "
+            + "; ".join(f"{r['job']}: {r['status']} ({r['reason']})" for r in bad)
+        )
     return rows
 
 
-def pool_sweep(rows: list[dict], sweep_dir: Path) -> dict[tuple[str, str], tuple[float, float, float]]:
+def pool_sweep(
+    rows: list[dict], sweep_dir: Path
+) -> dict[tuple[str, str], tuple[float, float, float]]:
     """Per (initial weights, α), the seeds pooled: share stable, median settled error of the stable runs,
     share tracked."""
     pooled: dict[tuple[str, str], list[tuple[np.ndarray, np.ndarray]]] = {}
@@ -313,8 +401,12 @@ def pool_sweep(rows: list[dict], sweep_dir: Path) -> dict[tuple[str, str], tuple
         kv = dict(o.split("=", 1) for o in r["overrides"].split())
         w = "reported" if kv["init.weights"].startswith("[") else kv["init.weights"]
         res = json.loads((sweep_dir / r["job"] / "results.json").read_text())
-        settle_err = np.asarray(res["metrics"]["tracking_error_max_after_settle"], dtype=float).max(-1)  # null: nan
-        pooled.setdefault((w, kv["learning.alpha"]), []).append((np.asarray(res["diverged"]), settle_err))
+        settle_err = np.asarray(res["metrics"]["tracking_error_max_after_settle"], dtype=float).max(
+            -1
+        )  # null: nan
+        pooled.setdefault((w, kv["learning.alpha"]), []).append(
+            (np.asarray(res["diverged"]), settle_err)
+        )
     table = {}
     for key, parts in pooled.items():
         div = np.concatenate([p[0] for p in parts])
@@ -325,8 +417,12 @@ def pool_sweep(rows: list[dict], sweep_dir: Path) -> dict[tuple[str, str], tuple
     return table
 
 
-def draw_sensitivity(table: dict[tuple[str, str], tuple[float, float, float]], labels: list[str],
-                     alphas: Sequence[str], figures: Figures) -> None:
+def draw_sensitivity(
+    table: dict[tuple[str, str], tuple[float, float, float]],
+    labels: list[str],
+    alphas: Sequence[str],
+    figures: Figures,
+) -> None:
     """Share of stable runs and their median error per initial weights (categories: grouped bars, one per α)."""
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
     xs = np.arange(len(labels))
@@ -336,13 +432,17 @@ def draw_sensitivity(table: dict[tuple[str, str], tuple[float, float, float]], l
         ax[0].bar(at, [table[(w, a)][0] for w in labels], width, label=f"α = {a}")
         ax[1].bar(at, [table[(w, a)][1] for w in labels], width, label=f"α = {a}")
     ax[1].set_yscale("log")
-    for axis, title in zip(ax, ("share of stable runs", "median max tracking error after settle (stable runs)")):
+    for axis, title in zip(
+        ax, ("share of stable runs", "median max tracking error after settle (stable runs)")
+    ):
         axis.set_xticks(xs, labels, rotation=30)
         axis.set_xlabel("initial weights")
         axis.set_title(title)
         axis.grid(alpha=0.3, axis="y")
     fig.tight_layout(rect=(0, 0, 1, 0.9))
-    fig.legend(*ax[0].get_legend_handles_labels(), loc="upper center", ncol=len(alphas), frameon=False)  # above the bars
+    fig.legend(
+        *ax[0].get_legend_handles_labels(), loc="upper center", ncol=len(alphas), frameon=False
+    )  # above the bars
     figures.save(fig, "sensitivity")
 
 
@@ -366,7 +466,9 @@ def sensitivity_section(plan: Plan, out: Path, figures: Figures) -> list[str]:
         f"{TRACKED}",
         "of the leader.",
         "",
-        "| init.weights | " + " | ".join(f"α = {a}: stable, error, < {TRACKED}" for a in alphas) + " |",
+        "| init.weights | "
+        + " | ".join(f"α = {a}: stable, error, < {TRACKED}" for a in alphas)
+        + " |",
         "|---|" + "---|" * len(alphas),
     ]
     for w in labels:
@@ -385,7 +487,9 @@ def controllers(runs: PaperRuns) -> dict[str, torch.Tensor]:
     K, P = lqr_gain(A, B, cost.Q.numpy(), cost.R_self.numpy())
     topology = runs.experiment.field.topology
     lc = topology.degree_np + topology.pinning_np  # (21) scales the gradient by d_i + c_i
-    lqr_params = torch.tensor(np.stack([[P[0, 0], P[1, 1], 2 * P[0, 1]]] * topology.num_agents) / lc[:, None])
+    lqr_params = torch.tensor(
+        np.stack([[P[0, 0], P[1, 1], 2 * P[0, 1]]] * topology.num_agents) / lc[:, None]
+    )
     return {
         "learned (Γ in (22))": runs.main.final_params[0],
         "learned nominal (include_gamma=false)": runs.no_gamma.final_params[0],
@@ -398,17 +502,29 @@ def worst_settled_error(rollout: Rollout) -> np.ndarray:
     return rollout.metrics["tracking_error_max_after_settle"].cpu().numpy().max(-1)
 
 
-def frozen_errors(params: torch.Tensor, plan: Plan, num_agents: int) -> list[tuple[np.ndarray, np.ndarray]]:
+def frozen_errors(
+    params: torch.Tensor, plan: Plan, num_agents: int
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """``params`` held fixed under each uncertainty (the paper's scaled by :data:`UNCERTAINTY_SCALES`, then a
     random sinusoidal one): per batch element the worst settled error and whether the run diverged."""
-    over = [f"sim.t_final={plan.robust_t_final}", f"metrics.settle_time={plan.robust_settle}", "init.state=[-1,1]", "seed=1"]
+    over = [
+        f"sim.t_final={plan.robust_t_final}",
+        f"metrics.settle_time={plan.robust_settle}",
+        "init.state=[-1,1]",
+        "seed=1",
+    ]
     B, k = plan.robust_batch, len(UNCERTAINTY_SCALES)
     scaled = compose([*over, f"batch.size={B * k}"])
-    scaled = scaled.replace(uncertainty=PaperUncertainty(scale=np.repeat(UNCERTAINTY_SCALES, B).tolist()))
+    scaled = scaled.replace(
+        uncertainty=PaperUncertainty(scale=np.repeat(UNCERTAINTY_SCALES, B).tolist())
+    )
     random = compose([*over, f"batch.size={B}"])
     random = random.replace(uncertainty=RandomSinusoidalUncertainty(B, num_agents, seed=2))
     r1, r2 = frozen_rollout(scaled, params), frozen_rollout(random, params)
-    errors, diverged = worst_settled_error(r1).reshape(k, B), r1.diverged.cpu().numpy().reshape(k, B)
+    errors, diverged = (
+        worst_settled_error(r1).reshape(k, B),
+        r1.diverged.cpu().numpy().reshape(k, B),
+    )
     return [*zip(errors, diverged), (worst_settled_error(r2), r2.diverged.cpu().numpy())]
 
 
@@ -421,7 +537,9 @@ def robust_cell(errors: np.ndarray, diverged: np.ndarray) -> str:
     return spread + (f" ({diverged.sum()} div.)" if diverged.any() else "")
 
 
-def draw_robustness(rob: dict[str, list[tuple[np.ndarray, np.ndarray]]], conditions: list[str], figures: Figures) -> None:
+def draw_robustness(
+    rob: dict[str, list[tuple[np.ndarray, np.ndarray]]], conditions: list[str], figures: Figures
+) -> None:
     """The settled errors of the runs that did not diverge, per condition (categories) and controller: box plots
     side by side (the box the middle half, the whiskers 5–95 %), so that no controller hides another."""
     fig, ax = plt.subplots(figsize=(8, 3.8))
@@ -432,9 +550,18 @@ def draw_robustness(rob: dict[str, list[tuple[np.ndarray, np.ndarray]]], conditi
         data = [m[~d] if (~d).any() else np.array([np.nan]) for m, d in cells]
         at = xs + (k - (len(rob) - 1) / 2) * width
         color = colors[k % len(colors)]
-        ax.boxplot(data, positions=at, widths=width * 0.85, whis=(5, 95), showfliers=False, patch_artist=True,
-                   boxprops={"facecolor": color, "alpha": 0.5, "edgecolor": color}, medianprops={"color": color},
-                   whiskerprops={"color": color}, capprops={"color": color})
+        ax.boxplot(
+            data,
+            positions=at,
+            widths=width * 0.85,
+            whis=(5, 95),
+            showfliers=False,
+            patch_artist=True,
+            boxprops={"facecolor": color, "alpha": 0.5, "edgecolor": color},
+            medianprops={"color": color},
+            whiskerprops={"color": color},
+            capprops={"color": color},
+        )
         ax.plot([], [], "s", color=color, alpha=0.6, label=name)  # the legend's entry
     ax.set_xticks(xs, conditions, rotation=20)
     ax.set_yscale("log")
@@ -448,7 +575,9 @@ def draw_robustness(rob: dict[str, list[tuple[np.ndarray, np.ndarray]]], conditi
 def robustness_section(runs: PaperRuns, plan: Plan, figures: Figures) -> list[str]:
     """The learned and the LQR controllers, frozen, under scaled and random uncertainties."""
     num_agents = runs.experiment.field.topology.num_agents
-    rob = {name: frozen_errors(params, plan, num_agents) for name, params in controllers(runs).items()}
+    rob = {
+        name: frozen_errors(params, plan, num_agents) for name, params in controllers(runs).items()
+    }
     conditions = [f"{s:g}× paper" for s in UNCERTAINTY_SCALES] + ["random sinusoidal ≤ ‖x‖"]
     md = [
         "",
@@ -462,7 +591,9 @@ def robustness_section(runs: PaperRuns, plan: Plan, figures: Figures) -> list[st
         "|---|" + "---|" * len(rob),
     ]
     for k, cond in enumerate(conditions):
-        md.append(f"| {cond} | " + " | ".join(robust_cell(*cells[k]) for cells in rob.values()) + " |")
+        md.append(
+            f"| {cond} | " + " | ".join(robust_cell(*cells[k]) for cells in rob.values()) + " |"
+        )
     draw_robustness(rob, conditions, figures)
     return md
 
@@ -483,8 +614,10 @@ def theorem1_section(runs: PaperRuns, plan: Plan, figures: Figures) -> list[str]
         "| follower | max ϱ over the run | max ϱ after settle | median ϱ |",
         "|---|---|---|---|",
     ]
-    md += [f"| {i + 1} | {np.nanmax(rho[:, i]):.2f} | {np.nanmax(rho[after, i]):.2f} | {np.nanmedian(rho[:, i]):.2f} |"
-           for i in range(rho.shape[1])]
+    md += [
+        f"| {i + 1} | {np.nanmax(rho[:, i]):.2f} | {np.nanmax(rho[after, i]):.2f} | {np.nanmedian(rho[:, i]):.2f} |"
+        for i in range(rho.shape[1])
+    ]
     md += [
         "",
         f"With λ_min(Q) = {q_min:g} and ∇V̂ = 2PE, (11) asks for ‖2P‖ ≤ √{q_min:g} ϱ, i.e. weights of order 1; the weights",
@@ -508,13 +641,26 @@ def theorem1_section(runs: PaperRuns, plan: Plan, figures: Figures) -> list[str]
 LEARNING_VARIANTS = (
     ("paper, (23) (the main run)", "paper\n(23)", None),
     ("paper, extrapolation", "paper\nextrapolation", ["learning=extrapolation"]),
-    ("feedforward, (23), weights 1", "feedforward\n(23)", ["cost.feedforward=known", "init.weights=1"]),
-    ("feedforward, extrapolation, no safeguards", "feedforward\nextrapolation", [
-        "experiment=paper_feedforward", "learning.projection=null", "learning.weight_bound=null"]),
-    ("`experiment=paper_feedforward` (safeguards on)", "feedforward\nextrapolation\n+ safeguards",
-     ["experiment=paper_feedforward"]),
-    ("`experiment=paper_cooperative` (no R_ij, points only, coupling gain 2, no safeguards)",
-     "cooperative\nno safeguards", ["experiment=paper_cooperative"]),
+    (
+        "feedforward, (23), weights 1",
+        "feedforward\n(23)",
+        ["cost.feedforward=known", "init.weights=1"],
+    ),
+    (
+        "feedforward, extrapolation, no safeguards",
+        "feedforward\nextrapolation",
+        ["experiment=paper_feedforward", "learning.projection=null", "learning.weight_bound=null"],
+    ),
+    (
+        "`experiment=paper_feedforward` (safeguards on)",
+        "feedforward\nextrapolation\n+ safeguards",
+        ["experiment=paper_feedforward"],
+    ),
+    (
+        "`experiment=paper_cooperative` (no R_ij, points only, coupling gain 2, no safeguards)",
+        "cooperative\nno safeguards",
+        ["experiment=paper_cooperative"],
+    ),
 )
 
 
@@ -524,7 +670,11 @@ def learning_section(runs: PaperRuns, plan: Plan, figures: Figures) -> list[str]
     for label, short, overrides in LEARNING_VARIANTS:
         rollout = runs.main if overrides is None else compose([*overrides, *plan.overrides]).run()
         m, f = rollout.metrics, rollout.metrics_frozen
-        learned = float("inf") if bool(rollout.diverged.any()) else float(m["tracking_error_max_after_settle"].max())
+        learned = (
+            float("inf")
+            if bool(rollout.diverged.any())
+            else float(m["tracking_error_max_after_settle"].max())
+        )
         frozen = float(f["tracking_error_max_after_settle"].max())
         bars.append((short, learned, frozen))
         cost = "diverged" if not np.isfinite(learned) else fmt(float(m["running_cost"].mean()))
@@ -576,9 +726,14 @@ def figures_section(figures: Figures, took: float) -> list[str]:
     """The figures in the order drawn, and how long the study took."""
     threads = torch.get_num_threads()
     return [
-        "", "## Figures", "", *[f"![{f}]({f})" for f in figures.names], "",
+        "",
+        "## Figures",
+        "",
+        *[f"![{f}]({f})" for f in figures.names],
+        "",
         f"The script took {took:.0f} s on this machine ({threads} torch thread per process; the sweep as one batched "
-        "program, `hydra/launcher=batched`). Every figure is also in this folder as a PDF.", "",
+        "program, `hydra/launcher=batched`). Every figure is also in this folder as a PDF.",
+        "",
     ]
 
 
@@ -586,7 +741,9 @@ def main(argv: list[str] | None = None) -> None:
     """Runs the study and writes ``--out``/REPORT.md with its figures (``--quick``: short horizons)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--quick", action="store_true", help="short horizons and small batches (for tests)")
+    ap.add_argument(
+        "--quick", action="store_true", help="short horizons and small batches (for tests)"
+    )
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)

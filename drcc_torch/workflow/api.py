@@ -28,7 +28,15 @@ from drcc_torch.workflow.io import read_checkpoint, read_results, upgrade_config
 from drcc_torch.workflow.trust import check_targets, folder_overrides
 from drcc_torch.models.layout import public_call
 
-__all__ = ["compose", "compose_config", "config_dir", "train", "load_run", "LoadedRun", "run_overrides"]
+__all__ = [
+    "compose",
+    "compose_config",
+    "config_dir",
+    "train",
+    "load_run",
+    "LoadedRun",
+    "run_overrides",
+]
 
 
 def _packaged_conf() -> Path:
@@ -36,7 +44,10 @@ def _packaged_conf() -> Path:
     pyproject's package-dir), else the source tree's ``conf/`` beside ``drcc_torch/``."""
     try:
         path = Path(str(resources.files("drcc_torch.conf")))
-    except (ModuleNotFoundError, TypeError):  # e.g. an editable install made before conf/ was a package
+    except (
+        ModuleNotFoundError,
+        TypeError,
+    ):  # e.g. an editable install made before conf/ was a package
         path = None
     if path is not None and (path / "config.yaml").is_file():
         return path
@@ -48,22 +59,32 @@ def config_dir() -> Path:
     env = os.environ.get("DRCC_CONF")
     path = Path(env) if env else _packaged_conf()
     if not (path / "config.yaml").is_file():
-        raise FileNotFoundError(f"no config.yaml in {path}; set DRCC_CONF to the drcc_torch conf/ folder")
+        raise FileNotFoundError(
+            f"no config.yaml in {path}; set DRCC_CONF to the drcc_torch conf/ folder"
+        )
     return path
 
 
-def compose_config(overrides: list[str] | None = None, extra_config_dirs: list[str] | None = None) -> DictConfig:
+def compose_config(
+    overrides: list[str] | None = None, extra_config_dirs: list[str] | None = None
+) -> DictConfig:
     """The config ``scripts/train.py`` would see with ``overrides`` (Hydra's compose API)."""
     ov = list(overrides or [])
     if extra_config_dirs:
-        ov.append("hydra.searchpath=[" + ",".join(f"file://{Path(d).resolve()}" for d in extra_config_dirs) + "]")
+        ov.append(
+            "hydra.searchpath=["
+            + ",".join(f"file://{Path(d).resolve()}" for d in extra_config_dirs)
+            + "]"
+        )
     if GlobalHydra.instance().is_initialized():
         return hydra_compose("config", overrides=ov)
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
         return hydra_compose("config", overrides=ov)
 
 
-def compose(overrides: list[str] | None = None, extra_config_dirs: list[str] | None = None) -> Experiment:
+def compose(
+    overrides: list[str] | None = None, extra_config_dirs: list[str] | None = None
+) -> Experiment:
     """Builds the experiment of ``overrides`` on the package's configs; sets torch's threads and seed as
     ``train.py`` does. ``Experiment.run()`` then gives the same numbers as the command line."""
     cfg = compose_config(overrides, extra_config_dirs)
@@ -71,15 +92,23 @@ def compose(overrides: list[str] | None = None, extra_config_dirs: list[str] | N
     return build_experiment(cfg)
 
 
-def train(overrides: list[str] | None, out_dir: str | Path, extra_config_dirs: list[str] | None = None) -> dict:
+def train(
+    overrides: list[str] | None, out_dir: str | Path, extra_config_dirs: list[str] | None = None
+) -> dict:
     """``scripts/train.py`` with ``overrides`` into the folder ``out_dir``, in this process: the same run, files,
     figures, TensorBoard events and table, through the same lifecycle (:mod:`~drcc_torch.workflow.lifecycle`:
     periodic checkpoints, SIGINT/SIGTERM, ``resume=``). Returns ``{"rollout", "paths", "experiment"}``."""
-    from drcc_torch.workflow.train import run_training  # the run's files and figures: only where a folder is written
+    from drcc_torch.workflow.train import (
+        run_training,
+    )  # the run's files and figures: only where a folder is written
 
     overrides = list(overrides or [])
     resume = [o.split("=", 1)[1] for o in overrides if o.startswith("resume=")]
-    if resume and resume[-1] not in ("", "null", "auto"):  # as the command line: the folder's overrides, then these
+    if resume and resume[-1] not in (
+        "",
+        "null",
+        "auto",
+    ):  # as the command line: the folder's overrides, then these
         overrides = run_overrides(resume[-1])[0] + overrides
     return run_training(compose_config(overrides, extra_config_dirs), Path(out_dir), overrides)
 
@@ -90,13 +119,19 @@ def run_overrides(run_dir: str | Path) -> tuple[list[str], list[str]]:
     and ``resume=`` (:func:`~drcc_torch.workflow.trust.folder_overrides`)."""
     hydra_dir = Path(run_dir) / ".hydra"
     file = hydra_dir / "overrides.yaml"
-    overrides = folder_overrides(OmegaConf.to_container(OmegaConf.load(file)), str(file)) if file.is_file() else []
+    overrides = (
+        folder_overrides(OmegaConf.to_container(OmegaConf.load(file)), str(file))
+        if file.is_file()
+        else []
+    )
     dirs: list[str] = []
     if (hydra_dir / "hydra.yaml").is_file():
         h = OmegaConf.load(hydra_dir / "hydra.yaml")
         for src in OmegaConf.select(h, "hydra.runtime.config_sources", default=[]) or []:
-            if src.get("provider") == "command-line" and str(src.get("path", "")).startswith("file://"):
-                dirs.append(str(src["path"])[len("file://"):])
+            if src.get("provider") == "command-line" and str(src.get("path", "")).startswith(
+                "file://"
+            ):
+                dirs.append(str(src["path"])[len("file://") :])
     return overrides, dirs
 
 
@@ -119,7 +154,9 @@ class LoadedRun:
         self.experiment.field.critic.load_state_dict(ckpt["critic_state"], strict=False)
         field = self.experiment.field
         self.params = ckpt["params"].to(dtype=field.dtype, device=field.device)
-        self.results = read_results(self.run_dir) if (self.run_dir / "results.json").is_file() else {}
+        self.results = (
+            read_results(self.run_dir) if (self.run_dir / "results.json").is_file() else {}
+        )
 
     @property
     def critic(self):
@@ -128,7 +165,9 @@ class LoadedRun:
     def _theta(self, agent: int, batch: int, like: torch.Tensor) -> torch.Tensor:
         B, N = self.params.shape[:2]
         if not (0 <= agent < N) or not (-B <= batch < B):
-            raise IndexError(f"agent must be in [0, {N}) and batch in [0, {B}), got agent={agent}, batch={batch}")
+            raise IndexError(
+                f"agent must be in [0, {N}) and batch in [0, {B}), got agent={agent}, batch={batch}"
+            )
         return self.params[batch, agent].expand(*like.shape[:-1], self.params.shape[-1])
 
     def critic_module(self, agent: int = 0, batch: int = 0) -> torch.nn.Module:
@@ -137,8 +176,10 @@ class LoadedRun:
         structure wrapper: ``value`` is ``V̂ = wrapper(f)`` (docs/custom_critic.md)."""
         critic = self.critic
         if not hasattr(critic, "module"):
-            raise TypeError(f"critic_module needs a module critic (critic=module, critic=icnn); this run's critic is "
-                            f"{type(critic).__name__}: use value/grad")
+            raise TypeError(
+                f"critic_module needs a module critic (critic=module, critic=icnn); this run's critic is "
+                f"{type(critic).__name__}: use value/grad"
+            )
         return critic.module(self._theta(agent, batch, self.params[0, 0]).clone())
 
     def value(self, E: torch.Tensor, agent: int = 0, batch: int = 0) -> torch.Tensor:
@@ -151,7 +192,9 @@ class LoadedRun:
         E = torch.as_tensor(E, dtype=self.params.dtype, device=self.params.device)
         return self.critic.grad(E, self._theta(agent, batch, E))
 
-    def control(self, E: torch.Tensor, x: torch.Tensor, agent: int = 0, batch: int = 0) -> torch.Tensor:
+    def control(
+        self, E: torch.Tensor, x: torch.Tensor, agent: int = 0, batch: int = 0
+    ) -> torch.Tensor:
         """The learned policy (21) ``u_i = −(d_i + c_i)/2 · R⁻¹ G_i(x)ᵀ ∇V̂_i(E)`` (times ``cost.coupling_gain``) at errors ``E`` and states
         ``x`` of follower ``agent`` (both ``(..., n)``): ``(..., m)``."""
         f = self.experiment.field
@@ -160,13 +203,17 @@ class LoadedRun:
         theta = self._theta(agent, batch, E)
 
         def policy(E: torch.Tensor, x: torch.Tensor, theta: torch.Tensor) -> torch.Tensor:
-            return tuple(f.coupling_gain * c for c in f.policy(E, theta, f.system.input_matrix_sf(x))[0])
+            return tuple(
+                f.coupling_gain * c for c in f.policy(E, theta, f.system.input_matrix_sf(x))[0]
+            )
 
         # on every agent's slot, so that per-agent constants line up, then pick ``agent``
         def every_agent(v: torch.Tensor) -> torch.Tensor:
             return v[..., None, :].expand(*v.shape[:-1], f.num_agents, v.shape[-1])
 
-        return public_call(policy, every_agent(E), every_agent(x), every_agent(theta), out_axes=1)[..., agent, :]
+        return public_call(policy, every_agent(E), every_agent(x), every_agent(theta), out_axes=1)[
+            ..., agent, :
+        ]
 
 
 def load_run(run_dir: str | Path, trust: Sequence[str] = ()) -> LoadedRun:

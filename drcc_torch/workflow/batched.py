@@ -39,7 +39,14 @@ from pathlib import Path
 import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.core.plugins import Plugins
-from hydra.core.utils import JobReturn, JobStatus, configure_log, filter_overrides, run_job, setup_globals
+from hydra.core.utils import (
+    JobReturn,
+    JobStatus,
+    configure_log,
+    filter_overrides,
+    run_job,
+    setup_globals,
+)
 from hydra.plugins.launcher import Launcher
 from hydra.types import HydraContext, TaskFunction
 from hydra.utils import get_object
@@ -55,16 +62,32 @@ from drcc_torch.workflow.config import apply_runtime, build_experiment, read_set
 from drcc_torch.workflow.io import write_status
 from drcc_torch.workflow.progress import ProgressBar
 from drcc_torch.workflow.summary import GROUPS
-from drcc_torch.workflow.lifecycle import Interrupted, Share, claim_folder, failures_marked, mark_status, run_shares
+from drcc_torch.workflow.lifecycle import (
+    Interrupted,
+    Share,
+    claim_folder,
+    failures_marked,
+    mark_status,
+    run_shares,
+)
 from drcc_torch.workflow.train import critic_basis, describe, finish_run, plot_units, run_logger
 
-__all__ = ["BatchedLauncher", "PER_ELEMENT", "CAPTURED", "group_key", "per_element_keys", "merge", "NotMergeable"]
+__all__ = [
+    "BatchedLauncher",
+    "PER_ELEMENT",
+    "CAPTURED",
+    "group_key",
+    "per_element_keys",
+    "merge",
+    "NotMergeable",
+]
 
 log = logging.getLogger("drcc_torch.batched")
 
 #: config keys whose values may differ between the jobs of one batched group besides the components' declared
 #: per-element constants (:func:`per_element_keys`): they only change the initial conditions, held per element
 PER_ELEMENT = ("seed", "init.state", "init.weights", "batch.size")
+
 
 class NotMergeable(Exception):
     """The jobs of a group cannot share one batched program (they then run one by one)."""
@@ -90,7 +113,9 @@ def per_element_keys(cfg: DictConfig) -> list[str]:
             obj = get_object(target)
         except Exception:  # noqa: BLE001 - not importable: the job fails when it is built, alone
             continue
-        cls = obj if isinstance(obj, type) else getattr(obj, "__self__", None)  # a class or its factory method
+        cls = (
+            obj if isinstance(obj, type) else getattr(obj, "__self__", None)
+        )  # a class or its factory method
         keys += [f"{node}.{k}" for k in getattr(cls, "per_element", ())]
     return keys
 
@@ -139,8 +164,14 @@ def merge(experiments: Sequence[Experiment]) -> Experiment:
         if merged is not parts[0]:
             changes[name] = merged
     field_ = f.replace(**changes) if changes else f
-    batch = Experiment(field_, torch.cat([e.x_init for e in experiments]), torch.cat([e.params_init for e in experiments]),
-                       first.integrator, first.settings, config={})
+    batch = Experiment(
+        field_,
+        torch.cat([e.x_init for e in experiments]),
+        torch.cat([e.params_init for e in experiments]),
+        first.integrator,
+        first.settings,
+        config={},
+    )
     if changes:
         _check(batch, experiments)
     return batch
@@ -152,22 +183,34 @@ def _rates(experiment: Experiment) -> tuple[torch.Tensor, ...]:
     with torch.no_grad():
         rates, signals = experiment.field(PROBE_TIME, start.y)
     public = joint_public(rates)
-    return (*public[:-1], *public[-1], *(flip(v) for v in (signals.residual, signals.uncertainty, signals.bound)))
+    return (
+        *public[:-1],
+        *public[-1],
+        *(flip(v) for v in (signals.residual, signals.uncertainty, signals.bound)),
+    )
 
 
 def _check(batch: Experiment, experiments: Sequence[Experiment]) -> None:
     try:
         together = _rates(batch)
-    except (RuntimeError, TypeError, ValueError) as exc:  # constants that do not broadcast over the batch
-        raise NotMergeable(f"the batched field does not evaluate ({type(exc).__name__}: {exc})") from None
+    except (
+        RuntimeError,
+        TypeError,
+        ValueError,
+    ) as exc:  # constants that do not broadcast over the batch
+        raise NotMergeable(
+            f"the batched field does not evaluate ({type(exc).__name__}: {exc})"
+        ) from None
     start = 0
     tol = 1e-10 if batch.field.dtype == torch.float64 else 1e-4
     for j, e in enumerate(experiments):
         part = slice(start, start + e.batch_size)
         for k, (a, b) in enumerate(zip(take(together, part), _rates(e))):
             if a.shape != b.shape or not torch.allclose(a, b, rtol=tol, atol=tol, equal_nan=True):
-                raise NotMergeable(f"the batched field differs from job {j}'s own (quantity {k}) at t = {PROBE_TIME}: "
-                                   "a component's per-element constants do not broadcast over the batch")
+                raise NotMergeable(
+                    f"the batched field differs from job {j}'s own (quantity {k}) at t = {PROBE_TIME}: "
+                    "a component's per-element constants do not broadcast over the batch"
+                )
         start += e.batch_size
 
 
@@ -186,12 +229,18 @@ def _write(payload: tuple, cfg: DictConfig) -> None:
     experiment, rollout, logger, images = payload
     hc = HydraConfig.get()
     out_dir = Path(hc.runtime.output_dir)
-    log.info(describe(experiment, out_dir, None) + " (run in a batched group)")  # the job's train.log, as a separate run's
+    log.info(
+        describe(experiment, out_dir, None) + " (run in a batched group)"
+    )  # the job's train.log, as a separate run's
     try:
-        finish_run(cfg, out_dir, experiment, rollout, logger, list(hc.overrides.task), images=images)
+        finish_run(
+            cfg, out_dir, experiment, rollout, logger, list(hc.overrides.task), images=images
+        )
     except BaseException as exc:
         settings = experiment.settings
-        mark_status(out_dir, "failed", f"{type(exc).__name__}: {exc}", settings.num_steps * settings.dt)
+        mark_status(
+            out_dir, "failed", f"{type(exc).__name__}: {exc}", settings.num_steps * settings.dt
+        )
         raise
 
 
@@ -211,7 +260,9 @@ def _group_task(groups: _Groups, cfg: DictConfig) -> dict[int, JobReturn]:
     as one batched group here; the jobs' returns by index."""
     k = HydraConfig.get().job.num
     launcher = BatchedLauncher()
-    launcher.setup(hydra_context=groups.hydra_context, task_function=groups.task_function, config=groups.config)
+    launcher.setup(
+        hydra_context=groups.hydra_context, task_function=groups.task_function, config=groups.config
+    )
     jobs = [launcher._job(index, overrides) for index, overrides in groups.members[k]]
     log.info(f"group {k}: jobs {', '.join(f'#{job.index}' for job in jobs)}")
     returns = launcher._launch_group(jobs)
@@ -252,7 +303,9 @@ class BatchedLauncher(Launcher):
         self.task_function: TaskFunction | None = None
         self.hydra_context: HydraContext | None = None
 
-    def setup(self, *, hydra_context: HydraContext, task_function: TaskFunction, config: DictConfig) -> None:
+    def setup(
+        self, *, hydra_context: HydraContext, task_function: TaskFunction, config: DictConfig
+    ) -> None:
         self.config, self.hydra_context, self.task_function = config, hydra_context, task_function
         loader = hydra_context.config_loader
         if not isinstance(loader.load_sweep_config, _Compositions):
@@ -268,20 +321,31 @@ class BatchedLauncher(Launcher):
 
     def _run_job(self, job: _Job, task_function: TaskFunction) -> JobReturn:
         """Hydra's ``run_job`` for ``job`` in its sweep folder (as the basic launcher calls it)."""
-        return run_job(hydra_context=self.hydra_context, task_function=task_function, config=job.config,
-                       job_dir_key="hydra.sweep.dir", job_subdir_key="hydra.sweep.subdir")
+        return run_job(
+            hydra_context=self.hydra_context,
+            task_function=task_function,
+            config=job.config,
+            job_dir_key="hydra.sweep.dir",
+            job_subdir_key="hydra.sweep.subdir",
+        )
 
     def _run_alone(self, job: _Job) -> JobReturn:
         return self._run_job(job, self.task_function)
 
-    def launch(self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int) -> Sequence[JobReturn]:
+    def launch(
+        self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int
+    ) -> Sequence[JobReturn]:
         setup_globals()
         configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
         Path(str(self.config.hydra.sweep.dir)).mkdir(parents=True, exist_ok=True)
-        jobs = [self._job(initial_job_idx + k, overrides) for k, overrides in enumerate(job_overrides)]
+        jobs = [
+            self._job(initial_job_idx + k, overrides) for k, overrides in enumerate(job_overrides)
+        ]
         groups: dict[str, list[_Job]] = {}
         for job in jobs:
-            HydraConfig.instance().set_config(job.config)  # a job's interpolations resolve in its own context
+            HydraConfig.instance().set_config(
+                job.config
+            )  # a job's interpolations resolve in its own context
             try:
                 key = group_key(job.task)
             except Exception:  # noqa: BLE001 - an unresolvable config: the job runs (and fails) alone
@@ -303,34 +367,54 @@ class BatchedLauncher(Launcher):
         with open_dict(inner):
             inner.hydra.launcher = self.groups_on
         members = [[(job.index, job.overrides) for job in group] for group in groups]
-        task = functools.partial(_group_task, _Groups(self.hydra_context, self.config, self.task_function, members))
-        launcher = Plugins.instance().instantiate_launcher(hydra_context=self.hydra_context, task_function=task, config=inner)
+        task = functools.partial(
+            _group_task, _Groups(self.hydra_context, self.config, self.task_function, members)
+        )
+        launcher = Plugins.instance().instantiate_launcher(
+            hydra_context=self.hydra_context, task_function=task, config=inner
+        )
         log.info(f"\tthe groups as jobs of {type(launcher).__name__}")
-        overrides = [[*group[0].overrides, f"hydra.sweep.subdir={GROUPS}/{k}"] for k, group in enumerate(groups)]
+        overrides = [
+            [*group[0].overrides, f"hydra.sweep.subdir={GROUPS}/{k}"]
+            for k, group in enumerate(groups)
+        ]
         returns: dict[int, JobReturn] = {}
         for group, ret in zip(groups, launcher.launch(overrides, initial_job_idx=0)):
             if ret.status == JobStatus.COMPLETED:
                 returns.update(ret.return_value)
                 continue
             for job in group:  # the group job itself failed: each of its jobs fails with its error
-                returns[job.index] = JobReturn(overrides=job.overrides, cfg=job.task, hydra_cfg=job.config,
-                                               working_dir=str(_output_dir(job.config)), task_name=ret.task_name,
-                                               status=JobStatus.FAILED, _return_value=ret._return_value)
+                returns[job.index] = JobReturn(
+                    overrides=job.overrides,
+                    cfg=job.task,
+                    hydra_cfg=job.config,
+                    working_dir=str(_output_dir(job.config)),
+                    task_name=ret.task_name,
+                    status=JobStatus.FAILED,
+                    _return_value=ret._return_value,
+                )
         return returns
 
     def _launch_group(self, members: list[_Job]) -> dict[int, JobReturn]:
         out: dict[int, JobReturn] = {}
         ready: list[_Job] = []
-        for job in members:  # each job's own experiment, in its own Hydra context (its interpolations)
+        for (
+            job
+        ) in members:  # each job's own experiment, in its own Hydra context (its interpolations)
             log.info(f"\t#{job.index} : {' '.join(filter_overrides(job.overrides))}")
             HydraConfig.instance().set_config(job.config)
             try:
-                if read_settings(job.task).top.resume is not None:  # continues its own run: a separate run
+                if (
+                    read_settings(job.task).top.resume is not None
+                ):  # continues its own run: a separate run
                     raise NotMergeable("resume")
                 apply_runtime(job.task)
                 job.experiment = build_experiment(job.task)
                 job.out_dir = _output_dir(job.config)
-            except (ConfigError, NotMergeable):  # alone, as under the basic launcher (a failure: its folder says why)
+            except (
+                ConfigError,
+                NotMergeable,
+            ):  # alone, as under the basic launcher (a failure: its folder says why)
                 out[job.index] = self._run_alone(job)
                 continue
             ready.append(job)
@@ -359,24 +443,53 @@ class BatchedLauncher(Launcher):
             start = rows.stop
             try:
                 claim_folder(job.out_dir, read_settings(job.task).top.overwrite)
-            except ConfigError:  # a folder that holds a run: refused as a separate run refuses it (its elements
-                returns[job.index] = self._run_alone(job)  # still run with the group, and are not written)
+            except (
+                ConfigError
+            ):  # a folder that holds a run: refused as a separate run refuses it (its elements
+                returns[job.index] = self._run_alone(
+                    job
+                )  # still run with the group, and are not written)
                 continue
             write_status(job.out_dir, "running", t_final=t_final)
             _save_hydra_files(job)
             HydraConfig.instance().set_config(job.config)
-            shares.append(Share(job.out_dir, job.experiment, rows, run_logger(job.task, job.out_dir, job.experiment)))
+            shares.append(
+                Share(
+                    job.out_dir,
+                    job.experiment,
+                    rows,
+                    run_logger(job.task, job.out_dir, job.experiment),
+                )
+            )
         first = read_settings(jobs[0].task)
-        bar = ProgressBar(t_final, enabled=first.top.progress, lines=True, label=f"{len(jobs)} jobs batched (B = {batch.batch_size})")
-        doubled = " (twice that with the frozen ablation)" if settings.frozen_ablation and batch.field.learning.learns else ""
+        bar = ProgressBar(
+            t_final,
+            enabled=first.top.progress,
+            lines=True,
+            label=f"{len(jobs)} jobs batched (B = {batch.batch_size})",
+        )
+        doubled = (
+            " (twice that with the frozen ablation)"
+            if settings.frozen_ablation and batch.field.learning.learns
+            else ""
+        )
         log.info(f"\t{len(jobs)} jobs as one run of {batch.batch_size} elements{doubled}")
         try:
-            with failures_marked([share.out_dir for share in shares], t_final, " (in a batched group)"):
-                rollout = run_shares(batch, shares, first.checkpoint.every, bar, where=" (in a batched group)")
-        except Interrupted as stop:  # as a separate run stops: every folder checkpointed, then the exit code
+            with failures_marked(
+                [share.out_dir for share in shares], t_final, " (in a batched group)"
+            ):
+                rollout = run_shares(
+                    batch, shares, first.checkpoint.every, bar, where=" (in a batched group)"
+                )
+        except (
+            Interrupted
+        ) as stop:  # as a separate run stops: every folder checkpointed, then the exit code
             sys.exit(stop.exit_code)
         written = {share.out_dir: (share, rollout.select(share.rows)) for share in shares}
-        trajectories = [{k: v.cpu().numpy() for k, v in part.trajectory().items()} for _, part in written.values()]
+        trajectories = [
+            {k: v.cpu().numpy() for k, v in part.trajectory().items()}
+            for _, part in written.values()
+        ]
         basis, units = critic_basis(jobs[0].experiment), plot_units(jobs[0].experiment)
         from drcc_torch.workflow.plots import draw_runs  # matplotlib once the group has run
 
@@ -397,7 +510,10 @@ def _save_hydra_files(job: _Job) -> None:
         return
     folder = job.out_dir / str(subdir)
     folder.mkdir(parents=True, exist_ok=True)
-    for name, cfg in (("config.yaml", job.task), ("overrides.yaml", job.config.hydra.overrides.task)):
+    for name, cfg in (
+        ("config.yaml", job.task),
+        ("overrides.yaml", job.config.hydra.overrides.task),
+    ):
         (folder / name).write_text(OmegaConf.to_yaml(cfg), encoding="utf-8")
 
 
@@ -412,5 +528,9 @@ def _task_config(cfg: DictConfig) -> DictConfig:
 
 def _output_dir(cfg: DictConfig) -> Path:
     """The job's folder, as ``run_job`` will make it (``hydra.sweep.dir`` / ``hydra.sweep.subdir``)."""
-    return Path(os.path.join(str(OmegaConf.select(cfg, "hydra.sweep.dir")), str(OmegaConf.select(cfg, "hydra.sweep.subdir"))))
-
+    return Path(
+        os.path.join(
+            str(OmegaConf.select(cfg, "hydra.sweep.dir")),
+            str(OmegaConf.select(cfg, "hydra.sweep.subdir")),
+        )
+    )

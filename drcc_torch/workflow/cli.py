@@ -31,7 +31,14 @@ from drcc_torch.workflow.api import compose_config, config_dir, run_overrides
 from drcc_torch.workflow.config import apply_runtime, build_experiment
 from drcc_torch.workflow.groups import format_groups, group_rows, write_groups_csv
 from drcc_torch.workflow.io import read_checkpoint, write_json, write_status
-from drcc_torch.workflow.summary import collect, format_table, keys_without_effect, no_effect_warning, problems, write_csv
+from drcc_torch.workflow.summary import (
+    collect,
+    format_table,
+    keys_without_effect,
+    no_effect_warning,
+    problems,
+    write_csv,
+)
 from drcc_torch.workflow.lifecycle import Interrupted
 from drcc_torch.workflow.train import fail, frozen_rollout, run_training
 from drcc_torch.workflow.trust import check_targets, command_trust, config_diff
@@ -57,7 +64,10 @@ def _with_resumed_overrides(argv: list[str]) -> list[str]:
         return argv
     run_dir = _unquoted(resume[-1].split("=", 1)[1])
     if not (Path(run_dir) / ".hydra" / "overrides.yaml").is_file():
-        print(f"error: invalid config: resume: {run_dir} is not a run folder of scripts/train.py", file=sys.stderr)
+        print(
+            f"error: invalid config: resume: {run_dir} is not a run folder of scripts/train.py",
+            file=sys.stderr,
+        )
         sys.exit(2)
     try:
         previous, _ = run_overrides(run_dir)
@@ -65,14 +75,20 @@ def _with_resumed_overrides(argv: list[str]) -> list[str]:
         print(f"error: invalid config: {exc}", file=sys.stderr)
         sys.exit(2)
     except Exception as exc:  # a damaged overrides.yaml
-        print(f"error: {run_dir}/.hydra/overrides.yaml: unreadable ({type(exc).__name__})", file=sys.stderr)
+        print(
+            f"error: {run_dir}/.hydra/overrides.yaml: unreadable ({type(exc).__name__})",
+            file=sys.stderr,
+        )
         sys.exit(2)
     # a sweep job's folder is named by its overrides (``init.weights=100,seed=0``): quoted, Hydra reads it as a path
     rest = [f"resume={_quoted(run_dir)}" if a.startswith("resume=") else a for a in argv[1:]]
     changed = _hydra_changes(previous, rest)
     if changed:
-        print(f"error: invalid config: resume: {run_dir}/.hydra/overrides.yaml changes hydra.{changed[0]}, which a run "
-              "folder may not; refused", file=sys.stderr)
+        print(
+            f"error: invalid config: resume: {run_dir}/.hydra/overrides.yaml changes hydra.{changed[0]}, which a run "
+            "folder may not; refused",
+            file=sys.stderr,
+        )
         sys.exit(2)
     return argv[:1] + previous + rest
 
@@ -80,7 +96,15 @@ def _with_resumed_overrides(argv: list[str]) -> list[str]:
 #: the parts of the composed ``hydra`` node that follow from any override (the overrides themselves, the choices)
 _HYDRA_DERIVED = ("overrides", "runtime", "job.override_dirname")
 #: Hydra's flags that take a value (``--config-dir DIR`` or ``--config-dir=DIR``)
-_VALUED_FLAGS = ("--config-dir", "-cd", "--config-path", "-cp", "--config-name", "-cn", "--experimental-rerun")
+_VALUED_FLAGS = (
+    "--config-dir",
+    "-cd",
+    "--config-path",
+    "-cp",
+    "--config-name",
+    "-cn",
+    "--experimental-rerun",
+)
 
 
 def _hydra_changes(folder: list[str], command: list[str]) -> list[str]:
@@ -97,14 +121,24 @@ def _hydra_changes(folder: list[str], command: list[str]) -> list[str]:
                 dirs.append(value)
         elif not a.startswith("-"):
             own.append(a)
-    if "-m" in command or "--multirun" in command:  # a sweep's first job stands for all (the hydra node is theirs)
+    if (
+        "-m" in command or "--multirun" in command
+    ):  # a sweep's first job stands for all (the hydra node is theirs)
         own = _first_job(own) or own
-    extra = ["hydra.searchpath=[" + ",".join(f"file://{Path(d).resolve()}" for d in dirs) + "]"] if dirs else []
+    extra = (
+        ["hydra.searchpath=[" + ",".join(f"file://{Path(d).resolve()}" for d in dirs) + "]"]
+        if dirs
+        else []
+    )
     try:
         with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-            nodes = [hydra_compose("config", overrides=extra + ov, return_hydra_config=True).hydra
-                     for ov in (own, folder + own)]
-    except Exception as exc:  # Hydra's composition errors: the run itself would stop at the same one
+            nodes = [
+                hydra_compose("config", overrides=extra + ov, return_hydra_config=True).hydra
+                for ov in (own, folder + own)
+            ]
+    except (
+        Exception
+    ) as exc:  # Hydra's composition errors: the run itself would stop at the same one
         _invalid(exc)
     base, theirs = (OmegaConf.to_container(n, resolve=False) for n in nodes)
     return config_diff(base, theirs, ignore=_HYDRA_DERIVED)
@@ -128,15 +162,21 @@ def _first_job(args: list[str]) -> list[str] | None:
 
     try:
         parsed = OverridesParser.create().parse_overrides(args)
-        return [f"{o.get_key_element()}={next(iter(o.sweep_string_iterator()))}" if o.is_sweep_override()
-                else o.input_line for o in parsed]
+        return [
+            f"{o.get_key_element()}={next(iter(o.sweep_string_iterator()))}"
+            if o.is_sweep_override()
+            else o.input_line
+            for o in parsed
+        ]
     except Exception:  # let Hydra report what it reports
         return None
 
 
 def _invalid(exc: Exception) -> NoReturn:
     """A composition or override-parsing error of Hydra's as one line, and status 2."""
-    lines = [line.strip() for line in str(exc).splitlines() if line.strip()][:2] or [type(exc).__name__]
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()][:2] or [
+        type(exc).__name__
+    ]
     print(f"error: invalid config: {' '.join(lines)}", file=sys.stderr)
     sys.exit(2)
 
@@ -170,8 +210,12 @@ def _checked_mode(args: list[str]) -> Iterator[None]:
 
     def get_mode(self, config_name: str | None, overrides: list[str]) -> RunMode | None:
         try:
-            cfg = self.compose_config(config_name=config_name, overrides=overrides, run_mode=RunMode.RUN,
-                                      with_log_configuration=False)
+            cfg = self.compose_config(
+                config_name=config_name,
+                overrides=overrides,
+                run_mode=RunMode.RUN,
+                with_log_configuration=False,
+            )
         except Exception as exc:
             _invalid(exc)
         return cfg.hydra.mode
@@ -209,7 +253,10 @@ def _train(cfg: DictConfig) -> None:
 def _remove_hydra_files(out_dir: Path) -> None:
     """A rejected single run's folder, if it holds only what Hydra put there (``.hydra/``, ``train.log``)."""
     try:
-        if not out_dir.is_dir() or not {p.name for p in out_dir.iterdir()} <= {".hydra", "train.log"}:
+        if not out_dir.is_dir() or not {p.name for p in out_dir.iterdir()} <= {
+            ".hydra",
+            "train.log",
+        }:
             return
         shutil.rmtree(out_dir / ".hydra", ignore_errors=True)
         (out_dir / "train.log").unlink(missing_ok=True)
@@ -248,7 +295,11 @@ def statistics(metrics: dict, diverged: np.ndarray) -> dict[str, dict[str, float
     out = {}
     for key, value in metrics.items():
         v = np.asarray(value.cpu() if hasattr(value, "cpu") else value, dtype=float).ravel()
-        out[key] = {"mean": float(v.mean()), "p95": float(np.percentile(v, 95)), "max": float(v.max())}
+        out[key] = {
+            "mean": float(v.mean()),
+            "p95": float(np.percentile(v, 95)),
+            "max": float(v.max()),
+        }
     out["diverged"] = {"count": int(diverged.sum()), "of": int(diverged.size)}
     return out
 
@@ -262,7 +313,11 @@ def evaluate_main(argv: list[str] | None = None) -> None:
     """
     _cwd_on_path()
     argv = sys.argv[1:] if argv is None else list(argv)
-    opts = {a.split("=", 1)[0]: a.split("=", 1)[1] for a in argv if a.split("=", 1)[0] in ("run_dir", "element", "out")}
+    opts = {
+        a.split("=", 1)[0]: a.split("=", 1)[1]
+        for a in argv
+        if a.split("=", 1)[0] in ("run_dir", "element", "out")
+    }
     overrides = [a for a in argv if a.split("=", 1)[0] not in opts]
     if "run_dir" not in opts:
         prog = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else "evaluate.py"
@@ -276,7 +331,9 @@ def evaluate_main(argv: list[str] | None = None) -> None:
             raise ConfigError("run_dir", str(exc)) from None
         previous, dirs = run_overrides(run_dir)
         cfg = compose_config(previous + ["logger=none", "progress=false"] + overrides, dirs)
-        check_targets(cfg, command_trust(overrides), f"run folder {run_dir}")  # trust: this command's, not the folder's
+        check_targets(
+            cfg, command_trust(overrides), f"run folder {run_dir}"
+        )  # trust: this command's, not the folder's
         try:
             element = int(opts.get("element", 0))
         except ValueError:
@@ -290,19 +347,26 @@ def evaluate_main(argv: list[str] | None = None) -> None:
         if not 0 <= element < params.shape[0]:
             raise ConfigError("element", f"the run has {params.shape[0]} elements, got {element}")
         if params.shape[1:] != experiment.params_init.shape[1:]:
-            raise ConfigError("run_dir", f"learned parameters {tuple(params.shape[1:])} do not fit this config")
+            raise ConfigError(
+                "run_dir", f"learned parameters {tuple(params.shape[1:])} do not fit this config"
+            )
     except ConfigError as exc:
         fail(exc)
     rollout = frozen_rollout(experiment, params[element])
     stats = statistics(rollout.metrics, rollout.diverged.cpu().numpy())
     B, N = rollout.batch_size, rollout.num_agents
-    print(f"frozen policy of {run_dir} (element {element}) on {B} elements x {N} followers, t_final = {float(rollout.t[-1]):g} s")
+    print(
+        f"frozen policy of {run_dir} (element {element}) on {B} elements x {N} followers, t_final = {float(rollout.t[-1]):g} s"
+    )
     print(f"{'metric':<34} {'mean':>12} {'p95':>12} {'max':>12}")
     for key, s in stats.items():
         if key != "diverged":
             print(f"{key:<34} {s['mean']:12.4e} {s['p95']:12.4e} {s['max']:12.4e}")
     print(f"diverged: {stats['diverged']['count']} of {B}")
-    write_json(out, {"run_dir": str(run_dir), "element": element, "overrides": overrides, "statistics": stats})
+    write_json(
+        out,
+        {"run_dir": str(run_dir), "element": element, "overrides": overrides, "statistics": stats},
+    )
     print(f"wrote {out}")
 
 
@@ -314,9 +378,14 @@ def summarize_main(argv: list[str] | None = None) -> None:
     Jobs that did not complete (failed, interrupted, running, damaged) are listed by folder; then exit 1."""
     ap = argparse.ArgumentParser(description=summarize_main.__doc__)
     ap.add_argument("sweep_dir", type=Path, help="the sweep folder (hydra.sweep.dir)")
-    ap.add_argument("--group-by", nargs="+", metavar="KEY", default=None,
-                    help="also one row per value of these swept keys: mean ± std (sample, ddof=1) and n of each "
-                         "metric over the other keys (e.g. over seeds); writes summary_grouped.csv")
+    ap.add_argument(
+        "--group-by",
+        nargs="+",
+        metavar="KEY",
+        default=None,
+        help="also one row per value of these swept keys: mean ± std (sample, ddof=1) and n of each "
+        "metric over the other keys (e.g. over seeds); writes summary_grouped.csv",
+    )
     args = ap.parse_args(argv)
     if not args.sweep_dir.is_dir():
         print(f"error: {args.sweep_dir} is not a folder", file=sys.stderr)
@@ -331,11 +400,15 @@ def summarize_main(argv: list[str] | None = None) -> None:
     if args.group_by:
         groups = group_rows(rows, args.group_by)
         print("\n" + format_groups(groups, args.group_by))
-        print(f"\n{len(groups)} groups; wrote {write_groups_csv(groups, args.group_by, args.sweep_dir / 'summary_grouped.csv')}")
+        print(
+            f"\n{len(groups)} groups; wrote {write_groups_csv(groups, args.group_by, args.sweep_dir / 'summary_grouped.csv')}"
+        )
     from drcc_torch.workflow.sweep_report import write_report  # matplotlib: only this command draws
 
-    print(f"wrote {write_report(args.sweep_dir, rows, args.group_by)} (the tables, every job's tracking error, "
-          "the metrics against each swept key)")
+    print(
+        f"wrote {write_report(args.sweep_dir, rows, args.group_by)} (the tables, every job's tracking error, "
+        "the metrics against each swept key)"
+    )
     for key in keys_without_effect(args.sweep_dir, rows):
         print(no_effect_warning(key), file=sys.stderr)
     if problems(rows):  # failed, interrupted, still running or damaged jobs: listed above

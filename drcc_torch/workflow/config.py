@@ -38,8 +38,17 @@ from drcc_torch.sim.integrators import Integrator
 from drcc_torch.sim.rollout import SimSettings
 from drcc_torch.workflow.preflight import RunSize, recorded_points, require_memory
 from drcc_torch.workflow.settings import (
-    COMPONENT_GROUPS, DTYPES, AblationConfig, BatchConfig, CheckpointConfig, ConfigGroup, InitConfig, MetricsConfig,
-    Settings, SimConfig, TopLevelConfig,
+    COMPONENT_GROUPS,
+    DTYPES,
+    AblationConfig,
+    BatchConfig,
+    CheckpointConfig,
+    ConfigGroup,
+    InitConfig,
+    MetricsConfig,
+    Settings,
+    SimConfig,
+    TopLevelConfig,
 )
 
 __all__ = ["build_experiment", "build_logger", "read_settings", "apply_runtime", "DTYPES"]
@@ -53,7 +62,9 @@ def _get(cfg: DictConfig, key: str, default: Any = dataclasses.MISSING) -> Any:
     try:
         value = OmegaConf.select(cfg, key, throw_on_missing=True)
     except OmegaConfBaseException as exc:
-        raise ConfigError(key, f"cannot be read ({exc.msg if hasattr(exc, 'msg') else exc})") from None
+        raise ConfigError(
+            key, f"cannot be read ({exc.msg if hasattr(exc, 'msg') else exc})"
+        ) from None
     if value is None and OmegaConf.select(cfg, key, default="__absent__") == "__absent__":
         if default is not dataclasses.MISSING:
             return default
@@ -63,7 +74,13 @@ def _get(cfg: DictConfig, key: str, default: Any = dataclasses.MISSING) -> Any:
 
 #: the settings groups, in the order they are read (the top level last)
 _GROUPS: tuple[type[ConfigGroup], ...] = (
-    SimConfig, MetricsConfig, BatchConfig, InitConfig, AblationConfig, CheckpointConfig, TopLevelConfig,
+    SimConfig,
+    MetricsConfig,
+    BatchConfig,
+    InitConfig,
+    AblationConfig,
+    CheckpointConfig,
+    TopLevelConfig,
 )
 
 
@@ -85,8 +102,12 @@ def _group(cfg: DictConfig, cls: type[G]) -> G:
 def read_settings(cfg: DictConfig) -> Settings:
     """The plain settings of ``cfg`` (:mod:`drcc_torch.workflow.settings`), each key checked once."""
     return Settings(
-        sim=_group(cfg, SimConfig), metrics=_group(cfg, MetricsConfig), batch=_group(cfg, BatchConfig),
-        init=_group(cfg, InitConfig), ablation=_group(cfg, AblationConfig), checkpoint=_group(cfg, CheckpointConfig),
+        sim=_group(cfg, SimConfig),
+        metrics=_group(cfg, MetricsConfig),
+        batch=_group(cfg, BatchConfig),
+        init=_group(cfg, InitConfig),
+        ablation=_group(cfg, AblationConfig),
+        checkpoint=_group(cfg, CheckpointConfig),
         top=_group(cfg, TopLevelConfig),
     )
 
@@ -102,7 +123,11 @@ def _config_key(cfg: DictConfig, group: str, key: str) -> str:
     if head == group or isinstance(OmegaConf.select(cfg, head, default=None), DictConfig):
         return key
     node = OmegaConf.select(cfg, group)
-    raw = OmegaConf.to_container(node, resolve=False).get(key) if isinstance(node, DictConfig) else None
+    raw = (
+        OmegaConf.to_container(node, resolve=False).get(key)
+        if isinstance(node, DictConfig)
+        else None
+    )
     source = _INTERPOLATION.fullmatch(raw) if isinstance(raw, str) else None
     return source.group(1) if source else f"{group}.{key}"
 
@@ -116,13 +141,18 @@ def _named(cfg: DictConfig, group: str) -> Iterator[None]:
         raise ConfigError(_config_key(cfg, group, exc.key), exc.message) from None
 
 
-def _instantiate(cfg: DictConfig, key: str, known: dict[str, Any] | None = None, expect: type | None = None) -> Any:
+def _instantiate(
+    cfg: DictConfig, key: str, known: dict[str, Any] | None = None, expect: type | None = None
+) -> Any:
     """``instantiate(cfg[key])`` with ``???`` sizes filled from ``known``; errors name ``key``; the result
     must be an instance of ``expect`` when given."""
     with _named(cfg, key):
         obj = _build(cfg, key, known)
     if expect is not None and not isinstance(obj, expect):
-        raise ConfigError(key, f"_target_ must build a {expect.__module__}.{expect.__name__}, got {type(obj).__name__}")
+        raise ConfigError(
+            key,
+            f"_target_ must build a {expect.__module__}.{expect.__name__}, got {type(obj).__name__}",
+        )
     return obj
 
 
@@ -140,12 +170,16 @@ def _build(cfg: DictConfig, key: str, known: dict[str, Any] | None) -> Any:
         return instantiate(node, **fill)
     except InstantiationException as exc:
         cause = exc.__cause__
-        while cause is not None and not isinstance(cause, ConfigError) and cause.__cause__ is not None:
+        while (
+            cause is not None and not isinstance(cause, ConfigError) and cause.__cause__ is not None
+        ):
             cause = cause.__cause__
         if isinstance(cause, ConfigError):
             raise cause from None
         text = str(exc).splitlines()
-        raise ConfigError(key, " ".join(line.strip() for line in text if line.strip() and "full_key" not in line)) from None
+        raise ConfigError(
+            key, " ".join(line.strip() for line in text if line.strip() and "full_key" not in line)
+        ) from None
     except OmegaConfBaseException as exc:
         raise ConfigError(key, str(exc).splitlines()[0]) from None
 
@@ -155,7 +189,9 @@ def build_logger(cfg: DictConfig) -> Callable[..., Any]:
     ``basis`` and ``t_final``; the errors of that call name ``logger.KEY`` too."""
     factory = _instantiate(cfg, "logger")
     if not isinstance(factory, functools.partial):
-        raise ConfigError("logger", "needs _partial_: true (the run adds log_dir, basis and t_final)")
+        raise ConfigError(
+            "logger", "needs _partial_: true (the run adds log_dir, basis and t_final)"
+        )
 
     def make(**runtime: Any) -> Any:
         with _named(cfg, "logger"):
@@ -179,9 +215,15 @@ def _sim_settings(s: Settings) -> SimSettings:
     """The run's plain settings object, from the checked ``sim`` and ``metrics`` groups."""
     sim = s.sim
     return SimSettings(
-        t_final=sim.t_final, dt=sim.dt, log_every=sim.log_every, divergence_bound=sim.divergence_bound,
-        settle_time=s.metrics.settle_time, compile=sim.compile, frozen_ablation=s.ablation.enabled(s.batch.size),
-        slice_bytes=sim.slice_bytes, trace=sim.trace,
+        t_final=sim.t_final,
+        dt=sim.dt,
+        log_every=sim.log_every,
+        divergence_bound=sim.divergence_bound,
+        settle_time=s.metrics.settle_time,
+        compile=sim.compile,
+        frozen_ablation=s.ablation.enabled(s.batch.size),
+        slice_bytes=sim.slice_bytes,
+        trace=sim.trace,
     )
 
 
@@ -190,9 +232,15 @@ def _preflight(s: Settings, n: int, m: int, N: int, critic: Critic, learning: Le
     device (:mod:`drcc_torch.workflow.preflight`), before anything of the batch's size is allocated."""
     settings = _sim_settings(s)
     size = RunSize(
-        batch=s.batch.size, agents=N, state_dim=n, input_dim=m, num_params=int(critic.num_params),
-        recorded=recorded_points(settings.num_steps, settings.log_every), points=int(learning.points),
-        gain=learning.has_gain and learning.learns, ablation=settings.frozen_ablation and learning.learns,
+        batch=s.batch.size,
+        agents=N,
+        state_dim=n,
+        input_dim=m,
+        num_params=int(critic.num_params),
+        recorded=recorded_points(settings.num_steps, settings.log_every),
+        points=int(learning.points),
+        gain=learning.has_gain and learning.learns,
+        ablation=settings.frozen_ablation and learning.learns,
         itemsize=torch.empty((), dtype=s.sim.torch_dtype).element_size(),
     )
     require_memory(size, s.top.device)
@@ -217,10 +265,18 @@ def build_experiment(cfg: DictConfig) -> Experiment:
     _preflight(s, n, m, N, critic, learning)
 
     field = ClosedLoop(
-        system, topology, leader, critic, cost, learning, uncertainty, excitation,
+        system,
+        topology,
+        leader,
+        critic,
+        cost,
+        learning,
+        uncertainty,
+        excitation,
         regressor=auto_regressor(critic) if learning.regressor == "auto" else learning.regressor,
         sparse=auto_sparse(topology) if s.sim.sparse == "auto" else s.sim.sparse,
-        dtype=s.sim.torch_dtype, device=s.top.device,
+        dtype=s.sim.torch_dtype,
+        device=s.top.device,
     )
     generator = torch.Generator().manual_seed(s.top.seed)
     x_init = initial_states(s.init.state, s.batch.size, N, n, generator)

@@ -37,11 +37,25 @@ FAMILY = "DejaVu Sans Figures"
 _STEM = FAMILY.replace(" ", "")  # in file and PostScript names, as DejaVuSans
 #: the characters kept: Latin with Latin-1 and Latin Extended-A, combining accents (math accents), Greek, punctuation, super- and subscripts,
 #: letterlike symbols, arrows, mathematical operators, technical symbols, geometric shapes
-RANGES = ((0x20, 0x7E), (0xA0, 0x17F), (0x300, 0x3FF), (0x2000, 0x206F), (0x2070, 0x209F), (0x2100, 0x214F),
-          (0x2190, 0x21FF), (0x2200, 0x22FF), (0x2300, 0x23FF), (0x25A0, 0x25FF))
+RANGES = (
+    (0x20, 0x7E),
+    (0xA0, 0x17F),
+    (0x300, 0x3FF),
+    (0x2000, 0x206F),
+    (0x2070, 0x209F),
+    (0x2100, 0x214F),
+    (0x2190, 0x21FF),
+    (0x2200, 0x22FF),
+    (0x2300, 0x23FF),
+    (0x25A0, 0x25FF),
+)
 #: matplotlib's DejaVu Sans files, the face of each
-FACES = {"DejaVuSans.ttf": "", "DejaVuSans-Oblique.ttf": ":italic", "DejaVuSans-Bold.ttf": ":bold",
-         "DejaVuSans-BoldOblique.ttf": ":bold:italic"}
+FACES = {
+    "DejaVuSans.ttf": "",
+    "DejaVuSans-Oblique.ttf": ":italic",
+    "DejaVuSans-Bold.ttf": ":bold",
+    "DejaVuSans-BoldOblique.ttf": ":bold:italic",
+}
 
 
 def _source(name: str) -> Path:
@@ -72,7 +86,13 @@ def _cut(name: str, out: Path) -> None:
     subsetter.populate(unicodes=[u for lo, hi in RANGES for u in range(lo, hi + 1)])
     subsetter.subset(font)
     for record in font["name"].names:
-        if record.nameID in (1, 3, 4, 6, 16):  # family, unique id, full name, PostScript name, typographic family
+        if record.nameID in (
+            1,
+            3,
+            4,
+            6,
+            16,
+        ):  # family, unique id, full name, PostScript name, typographic family
             text = record.toUnicode()
             record.string = text.replace("DejaVu Sans", FAMILY).replace("DejaVuSans", _STEM)
     write_atomic(out, lambda tmp: font.save(str(tmp)))
@@ -92,12 +112,26 @@ def font_rc() -> dict[str, object]:
             if not path.exists():
                 _cut(name, path)
             font_manager.fontManager.addfont(str(path))
-    except Exception as exc:  # a read-only cache, a matplotlib without these files: the full fonts, slower PDFs
+    except (
+        Exception
+    ) as exc:  # a read-only cache, a matplotlib without these files: the full fonts, slower PDFs
         log.info("figures use the full DejaVu Sans fonts (%s: %s)", type(exc).__name__, exc)
         return {}
     return {
-        "font.family": [FAMILY, "DejaVu Sans"],  # a character the cut fonts lack: from the full font
+        "font.family": [
+            FAMILY,
+            "DejaVu Sans",
+        ],  # a character the cut fonts lack: from the full font
         "mathtext.fontset": "custom",
-        **{f"mathtext.{key}": FAMILY + face for key, face in
-           (("rm", ""), ("sf", ""), ("it", ":italic"), ("bf", ":bold"), ("bfit", ":bold:italic"), ("cal", ":italic"))},
+        **{
+            f"mathtext.{key}": FAMILY + face
+            for key, face in (
+                ("rm", ""),
+                ("sf", ""),
+                ("it", ":italic"),
+                ("bf", ":bold"),
+                ("bfit", ":bold:italic"),
+                ("cal", ":italic"),
+            )
+        },
     }

@@ -40,15 +40,24 @@ def group_rows(rows: list[dict], keys: list[str]) -> list[dict]:
 def format_groups(groups: list[dict], keys: list[str]) -> str:
     """A fixed-width table: the keys' values, ``n``, then ``mean ± std`` of each metric."""
     widths = [max(len(k), *(len(str(g[k])) for g in groups)) for k in keys]
-    head = "  ".join(f"{k:<{w}}" for k, w in zip(keys, widths)) + f"  {'n':>3}  " + "  ".join(f"{c:>27}" for c in COLUMNS)
+    head = (
+        "  ".join(f"{k:<{w}}" for k, w in zip(keys, widths))
+        + f"  {'n':>3}  "
+        + "  ".join(f"{c:>27}" for c in COLUMNS)
+    )
     lines = [head, "-" * len(head)]
     for g in groups:
         cells = [f"{g[f'{c}_mean']:.4e} ± {g[f'{c}_std']:.2e}" for c in COLUMNS]
-        lines.append("  ".join(f"{str(g[k]):<{w}}" for k, w in zip(keys, widths)) + f"  {g['n']:>3}  "
-                     + "  ".join(f"{cell:>27}" for cell in cells))
+        lines.append(
+            "  ".join(f"{str(g[k]):<{w}}" for k, w in zip(keys, widths))
+            + f"  {g['n']:>3}  "
+            + "  ".join(f"{cell:>27}" for cell in cells)
+        )
     return "\n".join(lines)
 
 
 def write_groups_csv(groups: list[dict], keys: list[str], path: str | Path) -> Path:
     """The groups as CSV (atomically): the keys, ``n``, each metric's mean and std."""
-    return write_csv(groups, path, [*keys, "n", *(f"{c}_{s}" for c in COLUMNS for s in ("mean", "std"))])
+    return write_csv(
+        groups, path, [*keys, "n", *(f"{c}_{s}" for c in COLUMNS for s in ("mean", "std"))]
+    )

@@ -24,8 +24,18 @@ from drcc_torch.sim.rollout import TRAJECTORY_KEYS, Rollout
 from drcc_torch.sim.state import RunState, concat
 
 __all__ = [
-    "results_dict", "write_run", "read_checkpoint", "read_trajectory", "read_results", "read_status",
-    "write_status", "write_json", "write_atomic", "RunFolderError", "CHECKPOINT_VERSION", "STATUSES",
+    "results_dict",
+    "write_run",
+    "read_checkpoint",
+    "read_trajectory",
+    "read_results",
+    "read_status",
+    "write_status",
+    "write_json",
+    "write_atomic",
+    "RunFolderError",
+    "CHECKPOINT_VERSION",
+    "STATUSES",
 ]
 
 #: 2: a learning law's gain is held as its factor ``L`` (``Γ = L Lᵀ``, :class:`~drcc_torch.models.learning.LeastSquares`);
@@ -76,14 +86,21 @@ def write_json(path: str | Path, data: object) -> None:
     _atomic(Path(path), lambda tmp: tmp.write_text(text))
 
 
-def write_status(out_dir: str | Path, status: str, reason: str | None = None, t: float | None = None,
-                 t_final: float | None = None) -> None:
+def write_status(
+    out_dir: str | Path,
+    status: str,
+    reason: str | None = None,
+    t: float | None = None,
+    t_final: float | None = None,
+) -> None:
     """``status.json``: ``{"status", "reason", "t" (simulated time reached), "t_final", "pid"}`` (``pid``: the
     process that wrote it, the one to signal while the run is ``running``)."""
     if status not in STATUSES:
         raise ValueError(f"status must be one of {STATUSES}, got {status!r}")
-    write_json(Path(out_dir) / "status.json",
-               {"status": status, "reason": reason, "t": t, "t_final": t_final, "pid": os.getpid()})
+    write_json(
+        Path(out_dir) / "status.json",
+        {"status": status, "reason": reason, "t": t, "t_final": t_final, "pid": os.getpid()},
+    )
 
 
 def read_status(run_dir: str | Path) -> dict | None:
@@ -96,7 +113,9 @@ def read_status(run_dir: str | Path) -> dict | None:
     except (OSError, ValueError) as exc:
         raise RunFolderError(str(path), f"unreadable ({exc})") from None
     if not isinstance(data, dict) or data.get("status") not in STATUSES:
-        raise RunFolderError(str(path), f"not a drcc_torch status file (status must be one of {STATUSES})")
+        raise RunFolderError(
+            str(path), f"not a drcc_torch status file (status must be one of {STATUSES})"
+        )
     return data
 
 
@@ -110,13 +129,24 @@ def results_dict(rollout: Rollout) -> dict:
         "diverged": rollout.diverged.cpu().tolist(),
         "diverged_at": [None if math.isnan(v) else v for v in rollout.diverged_at.cpu().tolist()],
         "metrics": {k: v.cpu().tolist() for k, v in rollout.metrics.items()},
-        **({} if rollout.frozen is None else
-           {"metrics_frozen": {k: v.cpu().tolist() for k, v in rollout.frozen.metrics.items()}}),
+        **(
+            {}
+            if rollout.frozen is None
+            else {
+                "metrics_frozen": {k: v.cpu().tolist() for k, v in rollout.frozen.metrics.items()}
+            }
+        ),
     }
 
 
-def write_run(out_dir: str | Path, experiment: Experiment, rollout: Rollout, previous: dict | None = None,
-              status: str = "complete", reason: str | None = None) -> dict[str, Path]:
+def write_run(
+    out_dir: str | Path,
+    experiment: Experiment,
+    rollout: Rollout,
+    previous: dict | None = None,
+    status: str = "complete",
+    reason: str | None = None,
+) -> dict[str, Path]:
     """Writes DESIGN §6's files (and ``stats.json``, the timings) to ``out_dir``, each atomically, then
     ``status.json`` (``status``, ``reason``, the time reached); returns their paths.
 
@@ -125,17 +155,25 @@ def write_run(out_dir: str | Path, experiment: Experiment, rollout: Rollout, pre
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = {name: out / f for name, f in (
-        ("results", "results.json"), ("trajectory", "trajectory.npz"), ("checkpoint", "checkpoint.pt"),
-        ("stats", "stats.json"), ("status", "status.json"),
-    )}
+    paths = {
+        name: out / f
+        for name, f in (
+            ("results", "results.json"),
+            ("trajectory", "trajectory.npz"),
+            ("checkpoint", "checkpoint.pt"),
+            ("stats", "stats.json"),
+            ("status", "status.json"),
+        )
+    }
     write_json(paths["results"], results_dict(rollout))
     write_json(paths["stats"], rollout.stats)
     traj = {k: v.cpu().numpy() for k, v in rollout.trajectory().items()}
     if previous is not None:
         # the previous run's last point is the resume time: off the log grid, or recorded again by this run
         keep = previous["t"] < previous["t"][-1] - 1e-12
-        traj = {k: np.concatenate((previous[k][keep], traj[k])) for k in TRAJECTORY_KEYS}  # (read_trajectory fills ADDED_KEYS)
+        traj = {
+            k: np.concatenate((previous[k][keep], traj[k])) for k in TRAJECTORY_KEYS
+        }  # (read_trajectory fills ADDED_KEYS)
 
     def save_npz(tmp: Path) -> None:
         with open(tmp, "wb") as f:
@@ -150,21 +188,34 @@ def write_run(out_dir: str | Path, experiment: Experiment, rollout: Rollout, pre
         "critic_state": dict(critic.state_dict()),
         "params": rollout.final_params.cpu(),
         # a module critic's learned networks, one state dict per follower with the batch first (tensors only)
-        **({"critic_modules": critic.follower_state_dicts(rollout.final_params.cpu())}
-           if hasattr(critic, "follower_state_dicts") else {}),
+        **(
+            {"critic_modules": critic.follower_state_dicts(rollout.final_params.cpu())}
+            if hasattr(critic, "follower_state_dicts")
+            else {}
+        ),
         "state": rollout.final_state.cpu(),
         "t": float(rollout.t[-1]),
         "dt": experiment.settings.dt,
         "run_state": rollout.final.to("cpu").to_dict(),
         # the frozen-critic ablation's elements, to continue them with the run (ablation.frozen)
         "history": {k: v.cpu() for k, v in rollout.history.items()},
-        **({} if rollout.frozen is None else {
-            "frozen_run_state": rollout.frozen.final.to("cpu").to_dict(),
-            "frozen_history": {k: v.cpu() for k, v in rollout.frozen.history.items()},
-        }),
+        **(
+            {}
+            if rollout.frozen is None
+            else {
+                "frozen_run_state": rollout.frozen.final.to("cpu").to_dict(),
+                "frozen_history": {k: v.cpu() for k, v in rollout.frozen.history.items()},
+            }
+        ),
     }
     _atomic(paths["checkpoint"], lambda tmp: torch.save(checkpoint, tmp))
-    write_status(out, status, reason, t=float(rollout.t[-1]), t_final=experiment.settings.num_steps * experiment.settings.dt)
+    write_status(
+        out,
+        status,
+        reason,
+        t=float(rollout.t[-1]),
+        t_final=experiment.settings.num_steps * experiment.settings.dt,
+    )
     return paths
 
 
@@ -178,10 +229,18 @@ def read_checkpoint(run_dir: str | Path) -> dict:
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise RunFolderError(str(path), f"refused: holds more than tensors and plain data ({first[:160]})") from None
+        raise RunFolderError(
+            str(path), f"refused: holds more than tensors and plain data ({first[:160]})"
+        ) from None
     except (RuntimeError, EOFError, OSError, ValueError, zipfile.BadZipFile) as exc:
-        raise RunFolderError(str(path), f"damaged or not a checkpoint ({type(exc).__name__})") from None
-    missing = [k for k in ("config", "params", "run_state", "dt") if not isinstance(ckpt, dict) or k not in ckpt]
+        raise RunFolderError(
+            str(path), f"damaged or not a checkpoint ({type(exc).__name__})"
+        ) from None
+    missing = [
+        k
+        for k in ("config", "params", "run_state", "dt")
+        if not isinstance(ckpt, dict) or k not in ckpt
+    ]
     if missing:
         raise RunFolderError(str(path), f"not a drcc_torch checkpoint (no {', '.join(missing)})")
     return ckpt
@@ -189,11 +248,19 @@ def read_checkpoint(run_dir: str | Path) -> dict:
 
 #: module paths of drcc_torch 0.1's flat layout, for the ``_target_`` of configs saved in older run folders
 _MOVED = {
-    "systems": "models.systems", "leaders": "models.leaders", "uncertainty": "models.uncertainty",
-    "cost": "models.cost", "excitation": "models.excitation", "learning": "models.learning",
-    "critics": "models.critics", "graph": "models.topology",
+    "systems": "models.systems",
+    "leaders": "models.leaders",
+    "uncertainty": "models.uncertainty",
+    "cost": "models.cost",
+    "excitation": "models.excitation",
+    "learning": "models.learning",
+    "critics": "models.critics",
+    "graph": "models.topology",
 }
-_INTEGRATORS = {"rk4": "drcc_torch.sim.integrators.RK4", "euler": "drcc_torch.sim.integrators.Euler"}
+_INTEGRATORS = {
+    "rk4": "drcc_torch.sim.integrators.RK4",
+    "euler": "drcc_torch.sim.integrators.Euler",
+}
 
 
 def upgrade_config(config: dict) -> dict:
@@ -209,14 +276,18 @@ def upgrade_config(config: dict) -> dict:
         out = {k: upgrade(v) for k, v in node.items()}
         target = out.get("_target_")
         if isinstance(target, str) and target.startswith("drcc_torch."):
-            head, _, tail = target[len("drcc_torch."):].partition(".")
+            head, _, tail = target[len("drcc_torch.") :].partition(".")
             if head in _MOVED:
                 out["_target_"] = f"drcc_torch.{_MOVED[head]}.{tail}"
         return out
 
     config = upgrade(config)
     integrator = config.get("integrator")
-    if isinstance(integrator, dict) and "_target_" not in integrator and integrator.get("name") in _INTEGRATORS:
+    if (
+        isinstance(integrator, dict)
+        and "_target_" not in integrator
+        and integrator.get("name") in _INTEGRATORS
+    ):
         config["integrator"] = {"_target_": _INTEGRATORS[integrator["name"]]}
     return config
 
@@ -259,10 +330,14 @@ def run_state_from_checkpoint(
     """The state to continue from and the run's history (``Rollout.history``; ``None`` in checkpoints
     older than it): the run's elements, followed by the frozen-critic ablation's where the checkpoint has them."""
     version = ckpt.get("version", 1)
-    state = _gain_as_factor(RunState.from_dict(ckpt["run_state"], device=device, dtype=dtype), version)
+    state = _gain_as_factor(
+        RunState.from_dict(ckpt["run_state"], device=device, dtype=dtype), version
+    )
     history = ckpt.get("history")
     if "frozen_run_state" in ckpt:
-        frozen = _gain_as_factor(RunState.from_dict(ckpt["frozen_run_state"], device=device, dtype=dtype), version)
+        frozen = _gain_as_factor(
+            RunState.from_dict(ckpt["frozen_run_state"], device=device, dtype=dtype), version
+        )
         state = state.cat(frozen)
         history = concat(history, ckpt["frozen_history"])
     return state, history
@@ -275,8 +350,13 @@ def _gain_as_factor(state: RunState, version: int) -> RunState:
     if version >= 2 or not law:
         return state
     gain = law[0]
-    factor, info = torch.linalg.cholesky_ex(0.5 * (gain + gain.mT), upper=True)  # Γ = UᵀU, the public factor
+    factor, info = torch.linalg.cholesky_ex(
+        0.5 * (gain + gain.mT), upper=True
+    )  # Γ = UᵀU, the public factor
     if bool((info != 0).any()):
-        raise RunFolderError("checkpoint.pt", "its learning law's gain is not positive definite (saved by a version "
-                             "that integrated the gain itself, which could lose it): start a new run")
+        raise RunFolderError(
+            "checkpoint.pt",
+            "its learning law's gain is not positive definite (saved by a version "
+            "that integrated the gain itself, which could lose it): start a new run",
+        )
     return state._replace(y=(x, params, z, q, (factor, *law[1:])))

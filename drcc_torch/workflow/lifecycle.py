@@ -26,8 +26,16 @@ from drcc_torch.sim.state import RunState, take
 from drcc_torch.workflow.io import write_run, write_status
 from drcc_torch.workflow.progress import ProgressBar
 
-__all__ = ["Share", "run_shares", "claim_folder", "failures_marked", "mark_status", "Interrupted", "StopSignals",
-           "checkpoint_control"]
+__all__ = [
+    "Share",
+    "run_shares",
+    "claim_folder",
+    "failures_marked",
+    "mark_status",
+    "Interrupted",
+    "StopSignals",
+    "checkpoint_control",
+]
 
 
 class Interrupted(Exception):
@@ -89,7 +97,9 @@ class StopSignals:
             signal.signal(sig, prev)
 
 
-def checkpoint_control(signals: StopSignals, every: float | None) -> Callable[[int, float], str | None]:
+def checkpoint_control(
+    signals: StopSignals, every: float | None
+) -> Callable[[int, float], str | None]:
     """A run's ``control`` (:func:`~drcc_torch.sim.rollout.simulate`): ``stop`` once a signal came, ``snapshot``
     every ``every`` simulated seconds (``None``: never)."""
     due = [every] if every else None
@@ -111,8 +121,11 @@ def claim_folder(out_dir: Path, overwrite: bool) -> None:
     ``overwrite``; creates ``status.json`` exclusively, so two runs started into one folder cannot both own it."""
     out_dir.mkdir(parents=True, exist_ok=True)
     held = [f for f in ("status.json", "results.json", "checkpoint.pt") if (out_dir / f).exists()]
-    refusal = ConfigError("hydra.run.dir", f"{out_dir} already holds a run ({held[0] if held else 'status.json'}); "
-                                           "choose another folder or pass overwrite=true")
+    refusal = ConfigError(
+        "hydra.run.dir",
+        f"{out_dir} already holds a run ({held[0] if held else 'status.json'}); "
+        "choose another folder or pass overwrite=true",
+    )
     if held and not overwrite:
         raise refusal
     if not held:
@@ -164,8 +177,13 @@ class Share:
 
 
 def run_shares(
-    experiment: Experiment, shares: Sequence[Share], every: float | None, progress: ProgressBar,
-    start: RunState | None = None, history: dict | None = None, where: str = "",
+    experiment: Experiment,
+    shares: Sequence[Share],
+    every: float | None,
+    progress: ProgressBar,
+    start: RunState | None = None,
+    history: dict | None = None,
+    where: str = "",
 ) -> Rollout:
     """Runs ``experiment`` (the shares' rows side by side) from ``start`` (``None``: its initial state): each
     share's logger fed at every recorded point, every folder written (``running``) every ``every`` simulated
@@ -187,13 +205,27 @@ def run_shares(
     def write_all(rollout: Rollout, status: str, reason: str) -> None:
         for share in shares:
             part = rollout if whole else rollout.select(share.rows)
-            write_run(share.out_dir, share.experiment, part, previous=share.previous, status=status, reason=reason)
+            write_run(
+                share.out_dir,
+                share.experiment,
+                part,
+                previous=share.previous,
+                status=status,
+                reason=reason,
+            )
 
     stopped = None
     try:
         with StopSignals() as signals:
-            rollout = experiment.run(on_log=on_log, start=start, history=history, control=checkpoint_control(signals, every),
-                                     on_snapshot=lambda partial: write_all(partial, "running", f"periodic checkpoint{where}"))
+            rollout = experiment.run(
+                on_log=on_log,
+                start=start,
+                history=history,
+                control=checkpoint_control(signals, every),
+                on_snapshot=lambda partial: write_all(
+                    partial, "running", f"periodic checkpoint{where}"
+                ),
+            )
             progress.close()
             if rollout.stats["stopped"]:
                 name, t = signal.Signals(signals.received).name, float(rollout.t[-1])
@@ -204,11 +236,15 @@ def run_shares(
                     said = f"checkpoint in {shares[0].out_dir}\ncontinue with: drcc-train resume={shares[0].out_dir}"
                 else:
                     said = "every job's folder checkpointed\ncontinue a job with: drcc-train resume=ITS_FOLDER"
-                print(f"interrupted by {name} at t = {t:g} s of {t_final:g}; {said}", file=sys.stderr)
+                print(
+                    f"interrupted by {name} at t = {t:g} s of {t_final:g}; {said}", file=sys.stderr
+                )
                 stopped = (signals.received, name, signals.chained())
     finally:
         progress.close()
-    if stopped is not None:  # the folders say interrupted; :func:`failures_marked` hands the signal over
+    if (
+        stopped is not None
+    ):  # the folders say interrupted; :func:`failures_marked` hands the signal over
         signum, name, chained = stopped
         raise Interrupted(signum, f"interrupted by {name}", chained)
     return rollout

@@ -25,7 +25,9 @@ from drcc_torch.errors import ConfigError
 
 __all__ = ["Logger", "TensorBoardLogger", "NullLogger", "MAX_WEIGHTS", "followers_layout"]
 
-MAX_WEIGHTS = 32  # critics with more parameters log ``critic/agent{i}/norm`` instead of every weight
+MAX_WEIGHTS = (
+    32  # critics with more parameters log ``critic/agent{i}/norm`` instead of every weight
+)
 
 
 class Logger:
@@ -50,7 +52,10 @@ class NullLogger(Logger):
     ``_partial_`` logger group's call) and ignores them."""
 
     def __init__(
-        self, log_dir: str | Path | None = None, basis: Sequence[str] | None = None, t_final: float = float("inf"),
+        self,
+        log_dir: str | Path | None = None,
+        basis: Sequence[str] | None = None,
+        t_final: float = float("inf"),
     ) -> None:
         return None
 
@@ -75,10 +80,16 @@ def followers_layout(basis: Sequence[str] | None = None) -> dict[str, dict[str, 
     """TensorBoard's custom-scalars layout (``SummaryWriter.add_custom_scalars``): one chart per quantity with all
     followers in it (the SCALARS tab has one chart per follower), the critic's weights one chart per basis
     function (or the norm, for a network). Tags are regular expressions: ``tracking/agent[0-9]+(/mean)?$``."""
-    charts = {title: ["Multiline", [f"^{group}/agent[0-9]+{tail}(/mean)?$"]] for title, group, tail in _FOLLOWER_CHARTS}
+    charts = {
+        title: ["Multiline", [f"^{group}/agent[0-9]+{tail}(/mean)?$"]]
+        for title, group, tail in _FOLLOWER_CHARTS
+    }
     if basis and len(basis) <= MAX_WEIGHTS:
         for name in basis:
-            charts[f"critic weight {name}"] = ["Multiline", [f"^critic/agent[0-9]+/{re.escape(name)}(/mean)?$"]]
+            charts[f"critic weight {name}"] = [
+                "Multiline",
+                [f"^critic/agent[0-9]+/{re.escape(name)}(/mean)?$"],
+            ]
     else:  # a network's parameter norm per follower (or its weights w1, w2, …, where it has few)
         charts["critic parameters"] = ["Multiline", ["^critic/agent[0-9]+/(norm|w[0-9]+)(/mean)?$"]]
     return {"followers side by side": charts}
@@ -96,11 +107,17 @@ class TensorBoardLogger(Logger):
     """
 
     def __init__(
-        self, log_dir: str | Path, basis: Sequence[str] | None = None, max_elements: int = 4, every: int = 1,
+        self,
+        log_dir: str | Path,
+        basis: Sequence[str] | None = None,
+        max_elements: int = 4,
+        every: int = 1,
         t_final: float = float("inf"),
     ) -> None:
         if isinstance(max_elements, bool) or not isinstance(max_elements, int) or max_elements < 0:
-            raise ConfigError("max_elements", f"must be a non-negative integer, got {max_elements!r}")
+            raise ConfigError(
+                "max_elements", f"must be a non-negative integer, got {max_elements!r}"
+            )
         if isinstance(every, bool) or not isinstance(every, int) or every < 1:
             raise ConfigError("every", f"must be a positive integer, got {every!r}")
         self.writer = SummaryWriter(log_dir=str(log_dir))
@@ -118,7 +135,9 @@ class TensorBoardLogger(Logger):
 
     def __call__(self, step: int, t: float, y: tuple, signals: Signals) -> None:
         self._calls += 1
-        if (self._calls - 1) % self.every and t < self.t_final - 1e-9:  # the last point is always logged
+        if (
+            self._calls - 1
+        ) % self.every and t < self.t_final - 1e-9:  # the last point is always logged
             return
         x, params = y[0], y[1]
         B, N = x.shape[:2]
@@ -127,7 +146,9 @@ class TensorBoardLogger(Logger):
             "consensus": torch.linalg.vector_norm(signals.error, dim=-1)[..., None],
             "tracking": torch.linalg.vector_norm(x - signals.x0[:, None, :], dim=-1)[..., None],
             # every weight of a small critic; a network's parameter norm (hundreds of weights would swamp the log)
-            "critic": params if params.shape[-1] <= MAX_WEIGHTS else torch.linalg.vector_norm(params, dim=-1, keepdim=True),
+            "critic": params
+            if params.shape[-1] <= MAX_WEIGHTS
+            else torch.linalg.vector_norm(params, dim=-1, keepdim=True),
             "control": signals.u,
             "hjb": signals.residual[..., None],
         }
@@ -158,13 +179,18 @@ class TensorBoardLogger(Logger):
         at simulated time ``t`` (its end)."""
         for name, drawn in images.items():
             (height, width), png = drawn.size, drawn.png
-            image = Summary.Image(height=height, width=width, colorspace=4, encoded_image_string=png)
-            self.writer._get_file_writer().add_summary(Summary(value=[Summary.Value(tag=f"figures/{name}", image=image)]),
-                                                       time_step(t))
+            image = Summary.Image(
+                height=height, width=width, colorspace=4, encoded_image_string=png
+            )
+            self.writer._get_file_writer().add_summary(
+                Summary(value=[Summary.Value(tag=f"figures/{name}", image=image)]), time_step(t)
+            )
 
     def hparams(self, hparams: dict, metrics: dict) -> None:
         """Writes the HPARAMS entry into this run's own event file (not a sub-run, unlike ``add_hparams``)."""
-        clean = {k: (v if isinstance(v, (int, float, str, bool)) else str(v)) for k, v in hparams.items()}
+        clean = {
+            k: (v if isinstance(v, (int, float, str, bool)) else str(v)) for k, v in hparams.items()
+        }
         exp, ssi, sei = hparams_summary(clean, metrics)
         fw = self.writer._get_file_writer()
         for summary in (exp, ssi, sei):

@@ -18,7 +18,16 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from drcc_torch.workflow.style import FIG_DPI, styled  # noqa: E402
 
-__all__ = ["run_figures", "RUN_FIGURES", "render", "draw_run", "draw_runs", "Drawn", "FIG_DPI", "PARALLEL_FROM"]
+__all__ = [
+    "run_figures",
+    "RUN_FIGURES",
+    "render",
+    "draw_run",
+    "draw_runs",
+    "Drawn",
+    "FIG_DPI",
+    "PARALLEL_FROM",
+]
 
 #: :func:`draw_runs` draws in worker processes from this many runs on: a worker takes seconds to start, which
 #: fewer runs' figures do not win back (docs/decisions/2026-12-22-parallel-figures.md)
@@ -30,7 +39,9 @@ def _layout(fig: Figure) -> None:
     the same layout ``tight_layout`` finds for these figures, without its extra draw (a noticeable share of a run's
     figures' time: docs/decisions/2026-12-22-figure-layout.md)."""
     w, h = fig.get_size_inches()
-    fig.subplots_adjust(left=0.95 / w, right=1 - 0.2 / w, bottom=0.55 / h, top=1 - 0.5 / h, hspace=0.22)
+    fig.subplots_adjust(
+        left=0.95 / w, right=1 - 0.2 / w, bottom=0.55 / h, top=1 - 0.5 / h, hspace=0.22
+    )
 
 
 def _np(traj: dict, key: str, b: int) -> np.ndarray:
@@ -65,11 +76,17 @@ def _per_component(t, values, ylabel, title, reference=None) -> Figure:
     return fig
 
 
-def fig_tracking(t, x, x0, title="Followers tracking the leader", units: Sequence[str] | None = None) -> Figure:
-    return _per_component(t, x, lambda j, k: _unit(f"$x_{{i,{j + 1}}}$", units, j), title, reference=x0)
+def fig_tracking(
+    t, x, x0, title="Followers tracking the leader", units: Sequence[str] | None = None
+) -> Figure:
+    return _per_component(
+        t, x, lambda j, k: _unit(f"$x_{{i,{j + 1}}}$", units, j), title, reference=x0
+    )
 
 
-def fig_consensus(t, error, title="Local neighbourhood consensus errors (3)", units: Sequence[str] | None = None) -> Figure:
+def fig_consensus(
+    t, error, title="Local neighbourhood consensus errors (3)", units: Sequence[str] | None = None
+) -> Figure:
     return _per_component(t, error, lambda j, k: _unit(f"$E_{{i,{j + 1}}}$", units, j), title)
 
 
@@ -79,44 +96,68 @@ CONTROL_SETTLE = 0.5
 
 
 def fig_control(t, u, title="Control inputs (21)", units: Sequence[str] | None = None) -> Figure:
-    fig = _per_component(t, u, lambda j, k: _unit(f"$u_{{i,{j + 1}}}$" if k > 1 else "$u_i$", units, j), title)
+    fig = _per_component(
+        t, u, lambda j, k: _unit(f"$u_{{i,{j + 1}}}$" if k > 1 else "$u_i$", units, j), title
+    )
     later = t >= CONTROL_SETTLE
     if later.sum() < 2 or t[-1] < 4 * CONTROL_SETTLE:
         return fig
     for j, ax in enumerate(fig.axes):
         rest, peak = u[later, :, j], np.abs(u[:, :, j]).max()
         low, high = float(np.nanmin(rest)), float(np.nanmax(rest))
-        if not (np.isfinite(low) and np.isfinite(high)) or peak <= 2 * max(abs(low), abs(high), 1e-12):
+        if not (np.isfinite(low) and np.isfinite(high)) or peak <= 2 * max(
+            abs(low), abs(high), 1e-12
+        ):
             continue  # nothing to clip
         pad = 0.08 * (high - low or 1.0)
         ax.set_ylim(low - pad, high + pad)
         shown = f"{peak:.0f}" if peak >= 100 else f"{peak:.3g}"
-        ax.text(0.01, 0.96, f"t < {CONTROL_SETTLE:g} s: |u| up to {shown} (off the scale)", transform=ax.transAxes,
-                fontsize=7, va="top", ha="left", color="0.3")
+        ax.text(
+            0.01,
+            0.96,
+            f"t < {CONTROL_SETTLE:g} s: |u| up to {shown} (off the scale)",
+            transform=ax.transAxes,
+            fontsize=7,
+            va="top",
+            ha="left",
+            color="0.3",
+        )
     return fig
 
 
 def math_name(name: str) -> str:
     """A basis function's name as math text: ``E1^2`` -> ``$E_{1}^2$``, ``E1E2`` -> ``$E_{1}E_{2}$``."""
-    return "$" + re.sub(r"([A-Za-z])(\d+)", r"\1_{\2}", name) + "$" if re.fullmatch(r"[A-Za-z0-9^]+", name) else name
+    return (
+        "$" + re.sub(r"([A-Za-z])(\d+)", r"\1_{\2}", name) + "$"
+        if re.fullmatch(r"[A-Za-z0-9^]+", name)
+        else name
+    )
 
 
 def fig_weights(t, params, basis: Sequence[str] | None = None, title="Critic weights") -> Figure:
     N, p = params.shape[1], params.shape[2]
     fig, axes = plt.subplots(N, 1, figsize=(7, 2.0 * N + 0.6), sharex=True, squeeze=False)
-    names = [math_name(b) for b in basis] if basis and len(basis) == p else [f"$w_{{{k + 1}}}$" for k in range(p)]
+    names = (
+        [math_name(b) for b in basis]
+        if basis and len(basis) == p
+        else [f"$w_{{{k + 1}}}$" for k in range(p)]
+    )
     for i, ax in enumerate(axes[:, 0]):
         for k in range(min(p, 12)):
             ax.plot(t, params[:, i, k], lw=1.2, label=names[k])
         ax.set_ylabel(f"$\\hat W_{{{i + 1}c}}$")
-    axes[0, 0].legend(loc="upper right", fontsize=7, ncol=min(p, 6))  # the same weights in every panel: one legend
+    axes[0, 0].legend(
+        loc="upper right", fontsize=7, ncol=min(p, 6)
+    )  # the same weights in every panel: one legend
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle(title)
     _layout(fig)
     return fig
 
 
-def fig_uncertainty_tracking(t, x, x0, uncertainty, bound=None, title="Tracking error and the matched uncertainty") -> Figure:
+def fig_uncertainty_tracking(
+    t, x, x0, uncertainty, bound=None, title="Tracking error and the matched uncertainty"
+) -> Figure:
     """The tracking errors (log scale) and ``‖Π_i(x_i)‖`` with its bound ``Π̄_i(x_i)`` of Assumption 1 (dashed, in
     each follower's colour, where recorded): where a solid line rises above its dashed one the assumption fails."""
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5.0), sharex=True)
@@ -133,7 +174,9 @@ def fig_uncertainty_tracking(t, x, x0, uncertainty, bound=None, title="Tracking 
             ax2.plot(t, bound[:, i], "--", lw=1.0, color=colors[i % len(colors)])
         handles.append(plt.Line2D([], [], color="0.3", ls="--", lw=1.0))
         labels.append("bound $\\bar\\Pi_i(x_i)$ (below)")
-    ax1.legend(handles, labels, loc="upper right", fontsize=8, ncol=4)  # one legend: the followers' colours
+    ax1.legend(
+        handles, labels, loc="upper right", fontsize=8, ncol=4
+    )  # one legend: the followers' colours
     ax2.set_ylabel("$\\|\\Pi_i(x_i)\\|$ and $\\bar\\Pi_i(x_i)$")
     ax2.set_xlabel("t [s]")
     fig.suptitle(title)
@@ -143,24 +186,39 @@ def fig_uncertainty_tracking(t, x, x0, uncertainty, bound=None, title="Tracking 
 
 #: a run folder's figures (``figures/{name}.png`` and ``.pdf``, TensorBoard's ``figures/{name}``), named by what they
 #: show: a run is any configuration, so the paper's figure numbers are left to the reproduction report
-RUN_FIGURES = ("tracking", "consensus_errors", "critic_weights", "control_inputs", "tracking_error_uncertainty")
+RUN_FIGURES = (
+    "tracking",
+    "consensus_errors",
+    "critic_weights",
+    "control_inputs",
+    "tracking_error_uncertainty",
+)
 
 
-def run_figures(traj: dict, batch: int = 0, basis: Sequence[str] | None = None,
-                units: tuple[Sequence[str] | None, Sequence[str] | None] = (None, None)) -> dict[str, Figure]:
+def run_figures(
+    traj: dict,
+    batch: int = 0,
+    basis: Sequence[str] | None = None,
+    units: tuple[Sequence[str] | None, Sequence[str] | None] = (None, None),
+) -> dict[str, Figure]:
     """:data:`RUN_FIGURES` for batch element ``batch`` of a trajectory dict (tensors or arrays, time first);
     ``units``: the system's state and input units (:func:`~drcc_torch.workflow.train.plot_units`)."""
     t = _np(traj, "t", batch)
     x, x0 = _np(traj, "x", batch), _np(traj, "x0", batch)
     state_units, input_units = units
     bound = _np(traj, "bound", batch) if "bound" in traj else None
-    return dict(zip(RUN_FIGURES, (
-        fig_tracking(t, x, x0, units=state_units),
-        fig_consensus(t, _np(traj, "error", batch), units=state_units),
-        fig_weights(t, _np(traj, "params", batch), basis),
-        fig_control(t, _np(traj, "u", batch), units=input_units),
-        fig_uncertainty_tracking(t, x, x0, _np(traj, "uncertainty", batch), bound),
-    )))
+    return dict(
+        zip(
+            RUN_FIGURES,
+            (
+                fig_tracking(t, x, x0, units=state_units),
+                fig_consensus(t, _np(traj, "error", batch), units=state_units),
+                fig_weights(t, _np(traj, "params", batch), basis),
+                fig_control(t, _np(traj, "u", batch), units=input_units),
+                fig_uncertainty_tracking(t, x, x0, _np(traj, "uncertainty", batch), bound),
+            ),
+        )
+    )
 
 
 def render(fig: Figure, dpi: float = FIG_DPI) -> np.ndarray:
@@ -194,7 +252,9 @@ def _pdf(fig: Figure) -> bytes:
     return buffer.getvalue()
 
 
-def draw_run(traj: dict, basis: Sequence[str] | None = None, units: tuple = (None, None)) -> dict[str, Drawn]:
+def draw_run(
+    traj: dict, basis: Sequence[str] | None = None, units: tuple = (None, None)
+) -> dict[str, Drawn]:
     """A run's five figures (its batch element 0), each drawn once as pixels and once as a PDF; the figures
     are closed. A plain function of arrays, so sweeps can draw jobs in parallel (:func:`draw_runs`)."""
     drawn = {}
@@ -215,8 +275,9 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
-def draw_runs(trajectories: Sequence[dict], basis: Sequence[str] | None = None,
-              units: tuple = (None, None)) -> Iterator[dict[str, Drawn]]:
+def draw_runs(
+    trajectories: Sequence[dict], basis: Sequence[str] | None = None, units: tuple = (None, None)
+) -> Iterator[dict[str, Drawn]]:
     """:func:`draw_run` for each trajectory, in order, as they are ready: from :data:`PARALLEL_FROM` runs on, in one
     worker process per core (drawing is most of a sweep job's writing, and the caller writes one job's files
     while the workers draw the next ones). Workers are spawned, not forked: the caller holds TensorBoard's
@@ -229,4 +290,6 @@ def draw_runs(trajectories: Sequence[dict], basis: Sequence[str] | None = None,
     from concurrent.futures import ProcessPoolExecutor
 
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        yield from pool.map(draw_run, trajectories, [basis] * len(trajectories), [units] * len(trajectories))
+        yield from pool.map(
+            draw_run, trajectories, [basis] * len(trajectories), [units] * len(trajectories)
+        )

@@ -20,8 +20,17 @@ import torch
 
 from drcc_torch.errors import ConfigError
 
-__all__ = ["RunSize", "Footprint", "run_bytes", "recorded_points", "available_bytes", "require_memory",
-           "STATE_COPIES", "TRAJECTORY_COPIES", "POINT_COPIES"]
+__all__ = [
+    "RunSize",
+    "Footprint",
+    "run_bytes",
+    "recorded_points",
+    "available_bytes",
+    "require_memory",
+    "STATE_COPIES",
+    "TRAJECTORY_COPIES",
+    "POINT_COPIES",
+]
 
 #: the state and parameters are held twice: the initial conditions and the running state
 STATE_COPIES = 2

@@ -48,8 +48,16 @@ class ProgressBar:
         name in log lines (its overrides under a multirun).
     """
 
-    def __init__(self, t_final: float, enabled: bool = True, stream: TextIO | None = None, interval: float = 0.2,
-                 lines: bool | None = None, label: str = "", start: float = 0.0) -> None:
+    def __init__(
+        self,
+        t_final: float,
+        enabled: bool = True,
+        stream: TextIO | None = None,
+        interval: float = 0.2,
+        lines: bool | None = None,
+        label: str = "",
+        start: float = 0.0,
+    ) -> None:
         self.stream = stream or sys.stderr
         tty = hasattr(self.stream, "isatty") and self.stream.isatty()
         self.enabled = enabled
@@ -81,8 +89,10 @@ class ProgressBar:
                 self._next_share += LOG_EVERY
             done, rate, left, worst = self._numbers(t, signals)
             who = f"[{self.label}] " if self.label else ""
-            log.info(f"{who}{100 * done:3.0f}%  t = {t:.4g}/{self.t_final:.4g} s  {rate:.3g} sim-s/s  "
-                     f"ETA {_clock(left)}  worst |E_i| = {worst:.3e}")
+            log.info(
+                f"{who}{100 * done:3.0f}%  t = {t:.4g}/{self.t_final:.4g} s  {rate:.3g} sim-s/s  "
+                f"ETA {_clock(left)}  worst |E_i| = {worst:.3e}"
+            )
             return
         now = time.perf_counter()
         if now - self._last < self.interval and t < self.t_final:
@@ -91,8 +101,10 @@ class ProgressBar:
         done, rate, left, worst = self._numbers(t, signals)
         width = shutil.get_terminal_size((80, 24)).columns - 1  # the last column would wrap
         end = f"{self.t_final:.6g}"
-        tail = (f" {100 * done:3.0f}% {t:>{len(end) + 3}.2f}/{end}s {rate:6.3g}x ETA {_clock(left):>6}"
-                f" |E|max {worst:.2e}")  # fixed widths: the bar does not jitter
+        tail = (
+            f" {100 * done:3.0f}% {t:>{len(end) + 3}.2f}/{end}s {rate:6.3g}x ETA {_clock(left):>6}"
+            f" |E|max {worst:.2e}"
+        )  # fixed widths: the bar does not jitter
         cells = max(0, min(30, width - len(tail) - 2))
         bar = f"[{'#' * int(cells * done):<{cells}}]" if cells >= 5 else ""
         text = (bar + tail)[:width]

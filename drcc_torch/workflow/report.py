@@ -17,7 +17,10 @@ def _fmt(values: Sequence[float], limit: int = 8) -> str:
 
 
 def summary_table(
-    rollout: Rollout, basis: Sequence[str] | None = None, optimum: Sequence[float] | None = None, max_rows: int = 8
+    rollout: Rollout,
+    basis: Sequence[str] | None = None,
+    optimum: Sequence[float] | None = None,
+    max_rows: int = 8,
 ) -> str:
     """One row per follower of batch element 0 (and the batch statistics when ``B > 1``)."""
     lines = []
@@ -31,7 +34,11 @@ def summary_table(
     if optimum is not None:
         head += f"  {'optimum':<{max(10, 10 * len(optimum))}}  {'max|err|':>9}"
     head += f"  {'‖x_i−x0‖ final':>15}  {'max after settle':>16}"
-    frozen = None if rollout.frozen is None else rollout.frozen.metrics["tracking_error_max_after_settle"].cpu()
+    frozen = (
+        None
+        if rollout.frozen is None
+        else rollout.frozen.metrics["tracking_error_max_after_settle"].cpu()
+    )
     if frozen is not None:
         head += f"  {'frozen critic':>13}"
     lines.append(head)

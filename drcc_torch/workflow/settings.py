@@ -29,8 +29,20 @@ from drcc_torch.errors import ConfigError
 from drcc_torch.models.matrices import is_number
 
 __all__ = [
-    "DTYPES", "ConfigGroup", "SimConfig", "MetricsConfig", "BatchConfig", "InitConfig", "AblationConfig",
-    "TopLevelConfig", "CheckpointConfig", "Settings", "ABLATION_AUTO_MAX", "DEVICE_TYPES", "COMPONENT_GROUPS", "STEP_TOLERANCE",
+    "DTYPES",
+    "ConfigGroup",
+    "SimConfig",
+    "MetricsConfig",
+    "BatchConfig",
+    "InitConfig",
+    "AblationConfig",
+    "TopLevelConfig",
+    "CheckpointConfig",
+    "Settings",
+    "ABLATION_AUTO_MAX",
+    "DEVICE_TYPES",
+    "COMPONENT_GROUPS",
+    "STEP_TOLERANCE",
     "shipped_keys",
 ]
 
@@ -45,8 +57,17 @@ DEVICE_TYPES = ("cpu", "cuda", "mps")
 
 #: the top-level keys that are component groups, built by :mod:`drcc_torch.workflow.config` (and Hydra's own)
 COMPONENT_GROUPS = (
-    "system", "topology", "leader", "critic", "cost", "learning", "uncertainty", "excitation", "integrator",
-    "logger", "hydra",
+    "system",
+    "topology",
+    "leader",
+    "critic",
+    "cost",
+    "learning",
+    "uncertainty",
+    "excitation",
+    "integrator",
+    "logger",
+    "hydra",
 )
 
 #: ``sim.t_final / sim.dt`` must be a whole number of steps to this relative tolerance
@@ -129,9 +150,13 @@ def shipped_keys() -> dict[str, frozenset[str]]:
         return {}
     if not isinstance(node, DictConfig):
         return {}
-    tree = OmegaConf.to_container(node, resolve=False)  # keys only: Hydra's ${now:...} stays unresolved
+    tree = OmegaConf.to_container(
+        node, resolve=False
+    )  # keys only: Hydra's ${now:...} stays unresolved
     keys = {"": frozenset(str(k) for k in tree if k != "defaults")}
-    keys.update({str(k): frozenset(str(c) for c in v) for k, v in tree.items() if isinstance(v, dict)})
+    keys.update(
+        {str(k): frozenset(str(c) for c in v) for k, v in tree.items() if isinstance(v, dict)}
+    )
     return keys
 
 
@@ -189,7 +214,9 @@ def _run_folder(key: str, value: Any) -> str | None:
 def module_names(key: str, value: Any) -> tuple[str, ...]:
     """A module name or a list of them (``trust``)."""
     items = [] if value is None else [value] if isinstance(value, str) else value
-    if not isinstance(items, (list, tuple)) or not all(isinstance(v, str) and v.strip() for v in items):
+    if not isinstance(items, (list, tuple)) or not all(
+        isinstance(v, str) and v.strip() for v in items
+    ):
         raise ConfigError(key, f"must be a module name or a list of them, got {value!r}")
     return tuple(v.strip() for v in items)
 
@@ -231,7 +258,9 @@ class ConfigGroup:
         return sorted({f.name for f in fields(cls)} | shipped_keys().get(cls.group, frozenset()))
 
     @classmethod
-    def refuse_unknown(cls, present: Iterable[str], others: Iterable[str] = (), nested: Iterable[str] = ()) -> None:
+    def refuse_unknown(
+        cls, present: Iterable[str], others: Iterable[str] = (), nested: Iterable[str] = ()
+    ) -> None:
         """A :class:`ConfigError` naming the first key of ``present`` (the names in this group of a config)
         that is neither one of :meth:`known_names` nor of ``others`` (at the top level: the groups); it
         suggests the closest known name, else the closest of the full keys ``nested`` by their last part
@@ -246,8 +275,12 @@ class ConfigGroup:
                 close = [leaves[k] for k in difflib.get_close_matches(name, list(leaves), n=1)]
             hint = f"; did you mean {close[0]}?" if close else ""
             if cls.group:
-                raise ConfigError(cls.key(name), f"is not a {cls.group} setting (known: {', '.join(known)}){hint}")
-            raise ConfigError(name, f"is not a top-level setting or config group (see conf/config.yaml){hint}")
+                raise ConfigError(
+                    cls.key(name), f"is not a {cls.group} setting (known: {', '.join(known)}){hint}"
+                )
+            raise ConfigError(
+                name, f"is not a top-level setting or config group (see conf/config.yaml){hint}"
+            )
 
 
 @dataclass
@@ -275,8 +308,12 @@ class SimConfig(ConfigGroup):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.dt > self.t_final:
-            raise ConfigError(self.key("dt"), f"must not exceed sim.t_final ({self.t_final}), got {self.dt}")
-        steps = self.t_final / self.dt  # the run takes round(steps) steps: refuse one that would miss t_final
+            raise ConfigError(
+                self.key("dt"), f"must not exceed sim.t_final ({self.t_final}), got {self.dt}"
+            )
+        steps = (
+            self.t_final / self.dt
+        )  # the run takes round(steps) steps: refuse one that would miss t_final
         if abs(steps - round(steps)) > STEP_TOLERANCE * steps:
             fewer, more = math.floor(steps), math.ceil(steps)
             raise ConfigError(

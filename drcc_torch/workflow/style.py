@@ -54,7 +54,12 @@ def save_figure(fig: Figure, folder: str | Path, name: str) -> str:
     file name (what the report links)."""
     folder = Path(folder)
     with styled():
-        write_atomic(folder / f"{name}.png", lambda tmp: fig.savefig(tmp, format="png", dpi=REPORT_DPI))
-        write_atomic(folder / f"{name}.pdf", lambda tmp: fig.savefig(tmp, format="pdf", metadata={"CreationDate": None}))
+        write_atomic(
+            folder / f"{name}.png", lambda tmp: fig.savefig(tmp, format="png", dpi=REPORT_DPI)
+        )
+        write_atomic(
+            folder / f"{name}.pdf",
+            lambda tmp: fig.savefig(tmp, format="pdf", metadata={"CreationDate": None}),
+        )
     plt.close(fig)
     return f"{name}.png"

@@ -37,12 +37,25 @@ from omegaconf import OmegaConf
 
 from drcc_torch.workflow.io import write_atomic
 
-__all__ = ["collect", "write_csv", "format_table", "problems", "override_values", "swept_keys", "STATUSES", "GROUPS"]
+__all__ = [
+    "collect",
+    "write_csv",
+    "format_table",
+    "problems",
+    "override_values",
+    "swept_keys",
+    "STATUSES",
+    "GROUPS",
+]
 
 HIDDEN = {"progress", "logger", "torch_threads"}  # overrides that do not change the numbers
 COLUMNS = (
-    "tracking_error_final", "tracking_error_max_after_settle", "consensus_error_final",
-    "iae", "control_energy", "hjb_residual_final",
+    "tracking_error_final",
+    "tracking_error_max_after_settle",
+    "consensus_error_final",
+    "iae",
+    "control_energy",
+    "hjb_residual_final",
 )
 STATUSES = ("complete", "running", "interrupted", "failed", "incomplete", "corrupt")
 _RUN_STATUSES = ("running", "complete", "interrupted", "failed")  # what status.json may say
@@ -103,7 +116,9 @@ def _read_results(path: Path) -> dict:
     except (TypeError, ValueError):
         raise _Bad("results.json: 'diverged' or 'batch_size' malformed") from None
     if diverged.ndim != 1 or diverged.size != batch_size:
-        raise _Bad(f"results.json: 'diverged' has shape {diverged.shape}, batch_size is {batch_size}")
+        raise _Bad(
+            f"results.json: 'diverged' has shape {diverged.shape}, batch_size is {batch_size}"
+        )
     out: dict = {}
     for key in COLUMNS:
         if key not in data["metrics"]:
@@ -111,9 +126,13 @@ def _read_results(path: Path) -> dict:
         try:
             values = np.asarray(data["metrics"][key], dtype=float)  # None -> nan
         except (TypeError, ValueError):
-            raise _Bad(f"results.json: metrics.{key} is not a (batch, agents) array of numbers") from None
+            raise _Bad(
+                f"results.json: metrics.{key} is not a (batch, agents) array of numbers"
+            ) from None
         if values.ndim < 1 or values.shape[0] != batch_size:
-            raise _Bad(f"results.json: metrics.{key} has shape {values.shape}, batch_size is {batch_size}")
+            raise _Bad(
+                f"results.json: metrics.{key} has shape {values.shape}, batch_size is {batch_size}"
+            )
         ok = values[~diverged]
         out[key] = float(ok.mean()) if ok.size else float("nan")
     out["diverged"] = int(diverged.sum())
@@ -152,7 +171,9 @@ def _job_folders(root: Path) -> list[Path]:
     for here, dirs, files in os.walk(root):
         if _is_job(Path(here), [*files, *dirs]):
             jobs.append(Path(here))
-        dirs[:] = [d for d in dirs if d not in (".hydra", GROUPS)]  # Hydra's own folder, the batched groups' folders
+        dirs[:] = [
+            d for d in dirs if d not in (".hydra", GROUPS)
+        ]  # Hydra's own folder, the batched groups' folders
     return sorted(jobs, key=lambda p: p.relative_to(root).parts)
 
 
@@ -167,13 +188,19 @@ def _row(root: Path, job: Path) -> dict:
     rel = job.relative_to(root)
     row: dict = {"job": str(rel) if rel.parts else ".", "overrides": ""}
     try:
-        row["overrides"] = " ".join(o for o in _read_overrides(job) if o.split("=", 1)[0].lstrip("+~") not in HIDDEN)
+        row["overrides"] = " ".join(
+            o for o in _read_overrides(job) if o.split("=", 1)[0].lstrip("+~") not in HIDDEN
+        )
     except _Bad as e:
         return {**row, "status": "corrupt", "reason": str(e)}
     res_file, status_file = job / "results.json", job / "status.json"
     if status_file.is_file() and status_file.stat().st_size == 0:
         # training claims the folder by creating an empty status.json, then writes "running" into it
-        return {**row, "status": "running", "reason": "status.json empty: the run has claimed the folder, no status yet"}
+        return {
+            **row,
+            "status": "running",
+            "reason": "status.json empty: the run has claimed the folder, no status yet",
+        }
     if status_file.exists():
         try:
             status = _read_status(status_file)
@@ -186,15 +213,23 @@ def _row(root: Path, job: Path) -> dict:
         elif state != "complete":
             reason = _progress(status)
     else:
-        state, reason = ("complete", None) if res_file.exists() else ("incomplete", "no results.json")
+        state, reason = (
+            ("complete", None) if res_file.exists() else ("incomplete", "no results.json")
+        )
     if state == "complete":
         if not res_file.exists():
-            return {**row, "status": "corrupt", "reason": "no results.json (status.json says complete)"}
+            return {
+                **row,
+                "status": "corrupt",
+                "reason": "no results.json (status.json says complete)",
+            }
         try:
             return {**row, "status": "complete", "reason": reason, **_read_results(res_file)}
         except _Bad as e:
             return {**row, "status": "corrupt", "reason": str(e)}
-    if state == "interrupted" and res_file.exists():  # partial results: the rollout up to the interruption
+    if (
+        state == "interrupted" and res_file.exists()
+    ):  # partial results: the rollout up to the interruption
         try:
             return {**row, "status": state, "reason": reason, **_read_results(res_file)}
         except _Bad as e:
@@ -230,7 +265,14 @@ def keys_without_effect(sweep_dir: str | Path, rows: list[dict]) -> list[str]:
         except (OSError, ValueError):
             continue
         kv = override_values(r["overrides"])
-        parsed.append((kv, json.dumps([res.get(k) for k in ("critic_params", "metrics", "diverged")], sort_keys=True)))
+        parsed.append(
+            (
+                kv,
+                json.dumps(
+                    [res.get(k) for k in ("critic_params", "metrics", "diverged")], sort_keys=True
+                ),
+            )
+        )
     quiet = []
     for key in swept_keys(rows):
         groups: dict[tuple, dict] = {}
@@ -252,8 +294,14 @@ def swept_keys(rows: list[dict]) -> list[str]:
 
 def no_effect_warning(key: str) -> str:
     """The line that says a swept key changed nothing."""
-    hint = (" (fixed initial states and no random uncertainty leave nothing to draw: sweep an init.state range "
-            "such as init.state=[-1,1], or batch.size > 1 with one)") if key == "seed" else ""
+    hint = (
+        (
+            " (fixed initial states and no random uncertainty leave nothing to draw: sweep an init.state range "
+            "such as init.state=[-1,1], or batch.size > 1 with one)"
+        )
+        if key == "seed"
+        else ""
+    )
     return f"warning: {key} changed nothing: the jobs that differ only in it have identical results{hint}"
 
 
@@ -294,21 +342,38 @@ def _one_line(text) -> str:
 def format_table(rows: list[dict]) -> str:
     """A fixed-width table of the complete jobs: overrides, the mean final metrics over non-diverged elements,
     diverged count; then, if any, one line per job that is not complete: folder, status, reason."""
-    short = {"tracking_error_final": "track_final", "tracking_error_max_after_settle": "track_max_settle",
-             "consensus_error_final": "consensus_final", "iae": "iae", "control_energy": "energy",
-             "hjb_residual_final": "hjb_final"}
+    short = {
+        "tracking_error_final": "track_final",
+        "tracking_error_max_after_settle": "track_max_settle",
+        "consensus_error_final": "consensus_final",
+        "iae": "iae",
+        "control_energy": "energy",
+        "hjb_residual_final": "hjb_final",
+    }
     done = [r for r in rows if r.get("status", "complete") == "complete"]
     width = max([len("overrides"), *(len(r["overrides"]) for r in done)])
-    head = f"{'overrides':<{width}}  " + "  ".join(f"{short[c]:>16}" for c in COLUMNS) + f"  {'diverged':>8}"
+    head = (
+        f"{'overrides':<{width}}  "
+        + "  ".join(f"{short[c]:>16}" for c in COLUMNS)
+        + f"  {'diverged':>8}"
+    )
     lines = [head, "-" * len(head)]
     for r in done:
         lines.append(
-            f"{r['overrides']:<{width}}  " + "  ".join(f"{r[c]:16.4e}" for c in COLUMNS) + f"  {r['diverged']:>4}/{r['batch_size']:<3}"
+            f"{r['overrides']:<{width}}  "
+            + "  ".join(f"{r[c]:16.4e}" for c in COLUMNS)
+            + f"  {r['diverged']:>4}/{r['batch_size']:<3}"
         )
     bad = problems(rows)
     if bad:
         jw = max(len("job"), *(len(r["job"]) for r in bad))
         sw = max(len("status"), *(len(r["status"]) for r in bad))
-        lines += ["", f"{len(bad)} of {len(rows)} jobs not complete:", f"{'job':<{jw}}  {'status':<{sw}}  reason"]
-        lines += [f"{r['job']:<{jw}}  {r['status']:<{sw}}  {_one_line(r.get('reason'))}" for r in bad]
+        lines += [
+            "",
+            f"{len(bad)} of {len(rows)} jobs not complete:",
+            f"{'job':<{jw}}  {'status':<{sw}}  reason",
+        ]
+        lines += [
+            f"{r['job']:<{jw}}  {r['status']:<{sw}}  {_one_line(r.get('reason'))}" for r in bad
+        ]
     return "\n".join(lines)

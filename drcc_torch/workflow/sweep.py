@@ -26,7 +26,9 @@ class SweepReport(Callback):
             print(no_effect_warning(key), file=sys.stderr)
         bad = problems(rows)
         if bad:
-            print(f"{len(bad)} job(s) of the sweep in {sweep_dir} did not complete:", file=sys.stderr)
+            print(
+                f"{len(bad)} job(s) of the sweep in {sweep_dir} did not complete:", file=sys.stderr
+            )
             for row in bad:
                 print(f"  {row['job']}: {row['status']}: {row['reason'] or ''}", file=sys.stderr)
             sys.exit(1)

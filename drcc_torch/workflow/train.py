@@ -15,8 +15,15 @@ from drcc_torch.workflow.config import apply_runtime, build_experiment, build_lo
 from drcc_torch.errors import ConfigError
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.workflow.io import (
-    RunFolderError, read_checkpoint, read_status, read_trajectory, run_state_from_checkpoint, upgrade_config,
-    write_atomic, write_run, write_status,
+    RunFolderError,
+    read_checkpoint,
+    read_status,
+    read_trajectory,
+    run_state_from_checkpoint,
+    upgrade_config,
+    write_atomic,
+    write_run,
+    write_status,
 )
 from drcc_torch.workflow.lifecycle import Share, claim_folder, failures_marked, run_shares
 from drcc_torch.workflow.trust import check_targets, config_diff
@@ -26,14 +33,35 @@ from drcc_torch.workflow.summary import HIDDEN
 from drcc_torch.sim.rollout import Rollout
 from drcc_torch.sim.state import RunState, take
 
-__all__ = ["run_training", "finish_run", "critic_basis", "plot_units", "run_logger", "describe", "fail", "final_metrics",
-           "parse_overrides", "RESUMABLE_KEYS", "divergence_warning"]
+__all__ = [
+    "run_training",
+    "finish_run",
+    "critic_basis",
+    "plot_units",
+    "run_logger",
+    "describe",
+    "fail",
+    "final_metrics",
+    "parse_overrides",
+    "RESUMABLE_KEYS",
+    "divergence_warning",
+]
 
 log = logging.getLogger("drcc_torch.train")
 
 #: keys a continued run (``resume=``) may set differently from the run it continues
-RESUMABLE_KEYS = ("sim.t_final", "sim.compile", "resume", "progress", "logger", "torch_threads", "overwrite", "trust",
-                  "checkpoint", "hydra")
+RESUMABLE_KEYS = (
+    "sim.t_final",
+    "sim.compile",
+    "resume",
+    "progress",
+    "logger",
+    "torch_threads",
+    "overwrite",
+    "trust",
+    "checkpoint",
+    "hydra",
+)
 
 
 def fail(error: ConfigError) -> None:
@@ -72,16 +100,31 @@ GAIN_FOLLOWERS_LOGGED = 16
 def final_metrics(rollout: Rollout) -> dict[str, float]:
     """Scalar summaries for hparams and sweeps: each metric's mean over batch and agents, plus the share diverged."""
     out = {f"final/{k}": float(v.double().mean()) for k, v in rollout.metrics.items()}
-    if rollout.frozen is not None:  # the ablation: the same scenarios with the critic frozen at its start
-        out.update({f"final_frozen/{k}": float(v.double().mean()) for k, v in rollout.frozen.metrics.items()})
-        out["final_frozen/tracking_error_max_after_settle_worst"] = float(rollout.frozen.metrics["tracking_error_max_after_settle"].max())
-    out["final/tracking_error_max_after_settle_worst"] = float(rollout.metrics["tracking_error_max_after_settle"].max())
+    if (
+        rollout.frozen is not None
+    ):  # the ablation: the same scenarios with the critic frozen at its start
+        out.update(
+            {
+                f"final_frozen/{k}": float(v.double().mean())
+                for k, v in rollout.frozen.metrics.items()
+            }
+        )
+        out["final_frozen/tracking_error_max_after_settle_worst"] = float(
+            rollout.frozen.metrics["tracking_error_max_after_settle"].max()
+        )
+    out["final/tracking_error_max_after_settle_worst"] = float(
+        rollout.metrics["tracking_error_max_after_settle"].max()
+    )
     out["final/diverged_fraction"] = float(rollout.diverged.double().mean())
-    if "gain_min_eig" in rollout.metrics:  # a least-squares law's gain: its worst follower and element
+    if (
+        "gain_min_eig" in rollout.metrics
+    ):  # a least-squares law's gain: its worst follower and element
         out["final/gain_min_eig_worst"] = float(rollout.metrics["gain_min_eig"].min())
         out["final/gain_asymmetry_worst"] = float(rollout.metrics["gain_asymmetry"].max())
         eig, asym = rollout.metrics["gain_min_eig"], rollout.metrics["gain_asymmetry"]
-        if eig.shape[1] <= GAIN_FOLLOWERS_LOGGED:  # per follower, the worst element (results.json has every one)
+        if (
+            eig.shape[1] <= GAIN_FOLLOWERS_LOGGED
+        ):  # per follower, the worst element (results.json has every one)
             for i in range(eig.shape[1]):
                 out[f"final/gain_min_eig/agent{i + 1}"] = float(eig[:, i].min())
                 out[f"final/gain_asymmetry/agent{i + 1}"] = float(asym[:, i].max())
@@ -103,7 +146,9 @@ def run_logger(cfg: DictConfig, out_dir: Path, experiment: Experiment):
     return make(log_dir=out_dir, basis=critic_basis(experiment), t_final=s.num_steps * s.dt)
 
 
-def _resume_point(resume: str | None, experiment: Experiment) -> tuple[RunState | None, dict | None, dict | None]:
+def _resume_point(
+    resume: str | None, experiment: Experiment
+) -> tuple[RunState | None, dict | None, dict | None]:
     """The state to continue from, out of the run folder ``resume`` (``None``: a fresh run), its history
     (``Rollout.history``) and its trajectory so far."""
     if resume is None:
@@ -116,16 +161,27 @@ def _resume_point(resume: str | None, experiment: Experiment) -> tuple[RunState 
     f = experiment.field
     start, history = run_state_from_checkpoint(ckpt, f.device, f.dtype)
     B = experiment.batch_size
-    if start.batch_size == 2 * B and not (experiment.settings.frozen_ablation and f.learning.learns):
+    if start.batch_size == 2 * B and not (
+        experiment.settings.frozen_ablation and f.learning.learns
+    ):
         start, history = take((start, history), slice(0, B))  # the run without its ablation
     if start.step > experiment.settings.num_steps:
-        raise ConfigError("sim.t_final", f"the run to continue is already at t = {start.step * experiment.settings.dt:g} s, "
-                                         f"beyond {experiment.settings.num_steps * experiment.settings.dt:g}")
+        raise ConfigError(
+            "sim.t_final",
+            f"the run to continue is already at t = {start.step * experiment.settings.dt:g} s, "
+            f"beyond {experiment.settings.num_steps * experiment.settings.dt:g}",
+        )
     x, params = start.y[0][:B], start.y[1][:B]
     if x.shape != experiment.x_init.shape or params.shape != experiment.params_init.shape:
-        raise ConfigError("resume", f"checkpoint shapes {tuple(x.shape)}, {tuple(params.shape)} do not match this config")
+        raise ConfigError(
+            "resume",
+            f"checkpoint shapes {tuple(x.shape)}, {tuple(params.shape)} do not match this config",
+        )
     if abs(float(ckpt["dt"]) - experiment.settings.dt) > 1e-15:
-        raise ConfigError("resume", f"sim.dt must stay {ckpt['dt']} to continue the run, got {experiment.settings.dt}")
+        raise ConfigError(
+            "resume",
+            f"sim.dt must stay {ckpt['dt']} to continue the run, got {experiment.settings.dt}",
+        )
     return start, history, read_trajectory(resume)
 
 
@@ -139,11 +195,18 @@ def _same_run(run_dir: str, saved: dict) -> None:
         folder = OmegaConf.to_container(OmegaConf.load(path), resolve=True)
     except Exception:  # an interpolation that needs Hydra's runtime: compare what is written
         folder = OmegaConf.to_container(OmegaConf.load(path), resolve=False)
-    differ = [k for k in config_diff(saved, folder, ignore=RESUMABLE_KEYS) if _in_both(saved, folder, k)]
+    differ = [
+        k for k in config_diff(saved, folder, ignore=RESUMABLE_KEYS) if _in_both(saved, folder, k)
+    ]
     if differ:
-        shown = ", ".join(differ[:6]) + (f" (and {len(differ) - 6} more)" if len(differ) > 6 else "")
-        raise ConfigError("resume", f"{run_dir} mixes two runs: its checkpoint was made with other values of {shown} "
-                                    "than its .hydra/config.yaml")
+        shown = ", ".join(differ[:6]) + (
+            f" (and {len(differ) - 6} more)" if len(differ) > 6 else ""
+        )
+        raise ConfigError(
+            "resume",
+            f"{run_dir} mixes two runs: its checkpoint was made with other values of {shown} "
+            "than its .hydra/config.yaml",
+        )
 
 
 def _in_both(a: dict, b: dict, key: str) -> bool:
@@ -160,14 +223,23 @@ def describe(experiment: Experiment, out_dir: Path, resume: str | None) -> str:
     f, st = experiment.field, experiment.settings
     B, N = experiment.x_init.shape[:2]
     law = type(f.learning).__name__
-    extras = [name for name, on in ((f"feedforward ({f.cost.feedforward} leader)", f.cost.feedforward != "none"), (f"discount {f.cost.discount:g}", f.cost.discount > 0),
-                                    (f"coupling gain {f.cost.coupling_gain:g}", f.cost.coupling_gain != 1.0)) if on]
-    return (f"{type(f.system).__name__} × {N} followers (n = {f.state_dim}, m = {f.input_dim}), {type(f.leader).__name__}, "
-            f"{getattr(f.critic, 'label', type(f.critic).__name__)} (p = {experiment.params_init.shape[-1]}), {law}"
-            f"{' (' + ', '.join(extras) + ')' if extras else ''}; B = {B}"
-            f"{' + frozen ablation' if st.frozen_ablation and f.learning.learns else ''}, t = 0…{st.num_steps * st.dt:g} s, "
-            f"dt = {st.dt:g}, {'compile auto' if st.compile == 'auto' else 'compiled' if st.compile else 'eager'}{'' if st.trace else ' (sim.trace=false)'}, {str(f.dtype).replace('torch.', '')} on {f.device}"
-            f"{f'; continues {resume}' if resume else ''} → {out_dir}")
+    extras = [
+        name
+        for name, on in (
+            (f"feedforward ({f.cost.feedforward} leader)", f.cost.feedforward != "none"),
+            (f"discount {f.cost.discount:g}", f.cost.discount > 0),
+            (f"coupling gain {f.cost.coupling_gain:g}", f.cost.coupling_gain != 1.0),
+        )
+        if on
+    ]
+    return (
+        f"{type(f.system).__name__} × {N} followers (n = {f.state_dim}, m = {f.input_dim}), {type(f.leader).__name__}, "
+        f"{getattr(f.critic, 'label', type(f.critic).__name__)} (p = {experiment.params_init.shape[-1]}), {law}"
+        f"{' (' + ', '.join(extras) + ')' if extras else ''}; B = {B}"
+        f"{' + frozen ablation' if st.frozen_ablation and f.learning.learns else ''}, t = 0…{st.num_steps * st.dt:g} s, "
+        f"dt = {st.dt:g}, {'compile auto' if st.compile == 'auto' else 'compiled' if st.compile else 'eager'}{'' if st.trace else ' (sim.trace=false)'}, {str(f.dtype).replace('torch.', '')} on {f.device}"
+        f"{f'; continues {resume}' if resume else ''} → {out_dir}"
+    )
 
 
 def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = None) -> dict:
@@ -179,23 +251,42 @@ def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = N
     apply_runtime(cfg)
     out_dir = Path(out_dir)
     resume, in_place = top.resume, False
-    if resume == "auto":  # continue this folder's own unfinished run (a requeued job), else start afresh
+    if (
+        resume == "auto"
+    ):  # continue this folder's own unfinished run (a requeued job), else start afresh
         status = read_status(out_dir) if out_dir.is_dir() else None
-        in_place = bool(status) and status["status"] in ("running", "interrupted") and (out_dir / "checkpoint.pt").is_file()
+        in_place = (
+            bool(status)
+            and status["status"] in ("running", "interrupted")
+            and (out_dir / "checkpoint.pt").is_file()
+        )
         resume = str(out_dir) if in_place else None
-    elif resume is not None:  # the config holds the resumed folder's overrides: its classes must be trusted
+    elif (
+        resume is not None
+    ):  # the config holds the resumed folder's overrides: its classes must be trusted
         check_targets(cfg, top.trust, f"run folder {resume}")
     experiment = build_experiment(cfg)
     start, history, previous = _resume_point(resume, experiment)
     claim_folder(out_dir, overwrite or in_place)
-    log.info(describe(experiment, out_dir, resume))  # Hydra's job logging: the console and train.log
+    log.info(
+        describe(experiment, out_dir, resume)
+    )  # Hydra's job logging: the console and train.log
     settings = experiment.settings
     t_final = settings.num_steps * settings.dt
     t_start = 0.0 if start is None else start.step * settings.dt
     write_status(out_dir, "running", t=None if start is None else t_start, t_final=t_final)
     with failures_marked([out_dir], t_final):
-        share = Share(out_dir, experiment, slice(0, experiment.batch_size), run_logger(cfg, out_dir, experiment), previous)
-        lines, label = None, ""  # a multirun's jobs log lines, labelled (joblib runs them side by side)
+        share = Share(
+            out_dir,
+            experiment,
+            slice(0, experiment.batch_size),
+            run_logger(cfg, out_dir, experiment),
+            previous,
+        )
+        lines, label = (
+            None,
+            "",
+        )  # a multirun's jobs log lines, labelled (joblib runs them side by side)
         if HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN:
             lines, label = True, " ".join(overrides or [])
         bar = ProgressBar(t_final, enabled=top.progress, lines=lines, label=label, start=t_start)
@@ -205,39 +296,63 @@ def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = N
 
 
 def finish_run(
-    cfg: DictConfig, out_dir: Path, experiment: Experiment, rollout: Rollout, logger, overrides: list[str] | None,
-    previous: dict | None = None, images: dict | None = None,
+    cfg: DictConfig,
+    out_dir: Path,
+    experiment: Experiment,
+    rollout: Rollout,
+    logger,
+    overrides: list[str] | None,
+    previous: dict | None = None,
+    images: dict | None = None,
 ) -> dict[str, Path]:
     """The end of a run that reached its end: DESIGN §6's files, figures, hparams and the table, then
     ``status.json`` ``complete`` (also for each job of a batched sweep, :mod:`drcc_torch.workflow.batched`,
     which hands in the figures it drew in parallel as ``images``)."""
-    paths = write_run(out_dir, experiment, rollout, previous=previous, status="running", reason="writing figures")
+    paths = write_run(
+        out_dir, experiment, rollout, previous=previous, status="running", reason="writing figures"
+    )
     _report(cfg, out_dir, experiment, rollout, logger, overrides, images)
     settings = experiment.settings
-    write_status(out_dir, "complete", t=float(rollout.t[-1]), t_final=settings.num_steps * settings.dt)
+    write_status(
+        out_dir, "complete", t=float(rollout.t[-1]), t_final=settings.num_steps * settings.dt
+    )
     s = rollout.stats
     print(f"{s['steps']} steps in {s['wall_time_s']:.2f} s; results in {out_dir}")
     return paths
 
 
-def _report(cfg: DictConfig, out_dir: Path, experiment: Experiment, rollout: Rollout, logger, overrides: list[str] | None,
-            images: dict | None = None) -> None:
+def _report(
+    cfg: DictConfig,
+    out_dir: Path,
+    experiment: Experiment,
+    rollout: Rollout,
+    logger,
+    overrides: list[str] | None,
+    images: dict | None = None,
+) -> None:
     """Figures (files and TensorBoard; ``images``: already drawn by :func:`~drcc_torch.workflow.plots.draw_run`
     from this run's trajectory), hparams, and the end-of-run table."""
     critic = experiment.field.critic
     basis = critic_basis(experiment)
     if images is None:
-        from drcc_torch.workflow.plots import draw_run  # matplotlib (about 0.7 s) once results.json is written
+        from drcc_torch.workflow.plots import (
+            draw_run,
+        )  # matplotlib (about 0.7 s) once results.json is written
 
         images = draw_run(read_trajectory(out_dir), basis, plot_units(experiment))
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
-    for name, drawn in images.items():  # the PNG for the folder and TensorBoard, the PDF for a paper
+    for (
+        name,
+        drawn,
+    ) in images.items():  # the PNG for the folder and TensorBoard, the PDF for a paper
         write_atomic(fig_dir / f"{name}.png", lambda tmp, data=drawn.png: tmp.write_bytes(data))
         write_atomic(fig_dir / f"{name}.pdf", lambda tmp, data=drawn.pdf: tmp.write_bytes(data))
     logger.figures(images, experiment.settings.num_steps * experiment.settings.dt)
     # HPARAMS: the overrides that change the numbers (not progress=false, logger=…: summary.HIDDEN)
-    hparams = {k: v for k, v in parse_overrides(overrides or []).items() if k.lstrip("+~") not in HIDDEN}
+    hparams = {
+        k: v for k, v in parse_overrides(overrides or []).items() if k.lstrip("+~") not in HIDDEN
+    }
     logger.hparams(hparams, final_metrics(rollout))
     logger.close()
 
@@ -250,8 +365,11 @@ def _report(cfg: DictConfig, out_dir: Path, experiment: Experiment, rollout: Rol
     print(summary_table(rollout, basis=basis, optimum=optimum))
     settle = experiment.settings.settle_time
     if float(rollout.t[-1]) < settle - 1e-12:
-        print(f"note: the run ends at t = {float(rollout.t[-1]):g} s, before metrics.settle_time = {settle:g} s: "
-              "tracking_error_max_after_settle has no value (null) and running_cost is 0", file=sys.stderr)
+        print(
+            f"note: the run ends at t = {float(rollout.t[-1]):g} s, before metrics.settle_time = {settle:g} s: "
+            "tracking_error_max_after_settle has no value (null) and running_cost is 0",
+            file=sys.stderr,
+        )
     said = divergence_warning(experiment, rollout)
     if said is not None:
         print(said, file=sys.stderr)
@@ -267,9 +385,11 @@ def divergence_warning(experiment: Experiment, rollout: Rollout) -> str | None:
     said = f"WARNING: batch elements {bad} diverged (at t = {when}) and were frozen there"
     law = experiment.field.learning
     if law.learns and not law.safeguarded:
-        said += (f"; {type(law).__name__} ran without a safeguard: learning.projection and learning.weight_bound "
-                 "keep the weights bounded (docs/learning.md: experiment=paper_feedforward is the paper's arms with "
-                 "both, experiment=paper_cooperative a formulation that converges without them)")
+        said += (
+            f"; {type(law).__name__} ran without a safeguard: learning.projection and learning.weight_bound "
+            "keep the weights bounded (docs/learning.md: experiment=paper_feedforward is the paper's arms with "
+            "both, experiment=paper_cooperative a formulation that converges without them)"
+        )
     return said
 
 

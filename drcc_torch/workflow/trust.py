@@ -30,8 +30,15 @@ from omegaconf.errors import OmegaConfBaseException
 
 from drcc_torch.errors import ConfigError
 
-__all__ = ["check_targets", "untrusted_targets", "component_bases", "folder_overrides", "command_trust", "config_diff",
-           "PACKAGE"]
+__all__ = [
+    "check_targets",
+    "untrusted_targets",
+    "component_bases",
+    "folder_overrides",
+    "command_trust",
+    "config_diff",
+    "PACKAGE",
+]
 
 #: the package's own modules: always trusted
 PACKAGE = "drcc_torch"
@@ -50,9 +57,18 @@ def component_bases() -> dict[str, type]:
     from drcc_torch.sim.integrators import Integrator
     from drcc_torch.workflow.loggers import Logger
 
-    return {"system": System, "topology": Topology, "leader": Leader, "critic": Critic, "cost": Cost,
-            "learning": LearningLaw, "uncertainty": Uncertainty, "excitation": Excitation, "integrator": Integrator,
-            "logger": Logger}
+    return {
+        "system": System,
+        "topology": Topology,
+        "leader": Leader,
+        "critic": Critic,
+        "cost": Cost,
+        "learning": LearningLaw,
+        "uncertainty": Uncertainty,
+        "excitation": Excitation,
+        "integrator": Integrator,
+        "logger": Logger,
+    }
 
 
 class _Refused(Exception):
@@ -69,8 +85,11 @@ def _resolved(config: object, source: str) -> object:
         return OmegaConf.to_container(config, resolve=True)
     except OmegaConfBaseException as exc:
         key = getattr(exc, "full_key", None) or "?"
-        raise ConfigError("trust", f"{source}: {key}: an interpolation that does not resolve "
-                                   f"({str(exc).splitlines()[0]}); refused") from None
+        raise ConfigError(
+            "trust",
+            f"{source}: {key}: an interpolation that does not resolve "
+            f"({str(exc).splitlines()[0]}); refused",
+        ) from None
 
 
 def _targets(node: object, path: str = "") -> Iterator[tuple[str, object]]:
@@ -113,21 +132,31 @@ def _locate(target: str) -> object:
     return obj
 
 
-def _refusal(key: str, target: object, modules: Sequence[str], bases: dict[str, type]) -> str | None:
+def _refusal(
+    key: str, target: object, modules: Sequence[str], bases: dict[str, type]
+) -> str | None:
     """Why the ``_target_`` at ``key`` may not be built, or ``None``."""
     if not isinstance(target, str):
         return f"is not a class name ({type(target).__name__})"
-    if not _within(target, modules):  # before importing anything: only the package's and the trusted modules
+    if not _within(
+        target, modules
+    ):  # before importing anything: only the package's and the trusted modules
         return "lies outside drcc_torch"
     obj = _locate(target)
-    if inspect.ismethod(obj) and isinstance(obj.__self__, type):  # a classmethod: builds its class (Cost.from_spec)
+    if inspect.ismethod(obj) and isinstance(
+        obj.__self__, type
+    ):  # a classmethod: builds its class (Cost.from_spec)
         cls = obj.__self__
         if not _within(getattr(obj.__func__, "__module__", "") or "", modules):
             return f"is a method defined in {obj.__func__.__module__}"
     elif isinstance(obj, type):
         cls = obj
     else:
-        return "is a function, not a class" if callable(obj) else f"is a {type(obj).__name__}, not a class"
+        return (
+            "is a function, not a class"
+            if callable(obj)
+            else f"is a {type(obj).__name__}, not a class"
+        )
     if not _within(cls.__module__, modules):
         return f"is {cls.__module__}.{cls.__qualname__}, outside drcc_torch"
     head = key.split(".")[0].split("[")[0]
@@ -144,7 +173,9 @@ def _refusal(key: str, target: object, modules: Sequence[str], bases: dict[str, 
     return None
 
 
-def untrusted_targets(config: object, trusted: Iterable[str] = (), source: str = "the config") -> list[tuple[str, str, str]]:
+def untrusted_targets(
+    config: object, trusted: Iterable[str] = (), source: str = "the config"
+) -> list[tuple[str, str, str]]:
     """``(key, _target_, why)`` of every ``_target_`` of ``config`` (resolved) that may not be built: see the
     module docstring. ``trusted``: modules whose classes are allowed besides the package's."""
     modules = (PACKAGE, *trusted)
@@ -169,7 +200,9 @@ def check_targets(config: object, trusted: Iterable[str], source: str) -> None:
         hint = ""
         if why == "lies outside drcc_torch":
             hint = f" (pass trust=[{target.rsplit('.', 1)[0]}] if you trust that folder's code)"
-        raise ConfigError("trust", f"{source} names {key}._target_={target}, which {why}; refused{hint}")
+        raise ConfigError(
+            "trust", f"{source} names {key}._target_={target}, which {why}; refused{hint}"
+        )
 
 
 def folder_overrides(overrides: object, source: str) -> list[str]:
@@ -186,14 +219,20 @@ def folder_overrides(overrides: object, source: str) -> list[str]:
     kept = []
     for text in overrides:
         if text.lstrip().startswith("-"):
-            raise ConfigError(source, f"{text!r} is a command-line flag, which a run folder may not set; refused")
+            raise ConfigError(
+                source, f"{text!r} is a command-line flag, which a run folder may not set; refused"
+            )
         try:
             (override,) = parser.parse_overrides([text])
         except Exception as exc:  # Hydra's OverrideParseException and the grammar's own errors
-            raise ConfigError(source, f"{text!r} is not an override ({str(exc).splitlines()[0]}); refused") from None
+            raise ConfigError(
+                source, f"{text!r} is not an override ({str(exc).splitlines()[0]}); refused"
+            ) from None
         where = [override.key_or_group, override.package or ""]
         if any(w == "hydra" or w.startswith(("hydra.", "hydra/")) or ".hydra" in w for w in where):
-            raise ConfigError(source, f"{text!r} reaches Hydra's own config, which a run folder may not; refused")
+            raise ConfigError(
+                source, f"{text!r} reaches Hydra's own config, which a run folder may not; refused"
+            )
         if override.key_or_group not in ("trust", "resume"):
             kept.append(text)
     return kept

@@ -22,7 +22,11 @@ class BatchedLauncherConf:
     _target_: str = "hydra_plugins.drcc_torch_launcher.batched_launcher.BatchedLauncher"
     #: another launcher's config: each batched group one of its jobs (hydra/launcher=batched_joblib, batched_slurm)
     groups_on: Any = None
-    _recursive_: bool = False  # groups_on reaches the launcher as a config (it instantiates it when it launches)
+    _recursive_: bool = (
+        False  # groups_on reaches the launcher as a config (it instantiates it when it launches)
+    )
 
 
-ConfigStore.instance().store(group="hydra/launcher", name="batched", node=BatchedLauncherConf, provider="drcc_torch")
+ConfigStore.instance().store(
+    group="hydra/launcher", name="batched", node=BatchedLauncherConf, provider="drcc_torch"
+)

@@ -35,10 +35,23 @@ class Critic(nn.Module):
 
     value = Adapted("value_sf", 0, public=True, doc="``V̂(E; θ)``: ``(..., n), (..., p) -> (...)``.")
     grad = Adapted("grad_sf", 1, public=True, doc="``∇V̂(E; θ)`` (19): ``(..., n)``.")
-    feature_jvp = Adapted("feature_jvp_sf", 1, public=True,
-                          doc="``∇σ(E) Ė``, ``(..., p)``: the analytic regressor of a linear-in-parameter critic.")
-    features = Adapted("features_sf", 1, public=True, doc="``σ(E)``, ``(..., p)``: a linear-in-parameter critic's basis.")
+    feature_jvp = Adapted(
+        "feature_jvp_sf",
+        1,
+        public=True,
+        doc="``∇σ(E) Ė``, ``(..., p)``: the analytic regressor of a linear-in-parameter critic.",
+    )
+    features = Adapted(
+        "features_sf",
+        1,
+        public=True,
+        doc="``σ(E)``, ``(..., p)``: a linear-in-parameter critic's basis.",
+    )
     value_sf = Adapted("value", 0, public=False, doc=":meth:`value` state-first: ``(N, B)``.")
-    features_sf = Adapted("features", 1, public=False, doc=":meth:`features` state-first: ``p`` components.")
+    features_sf = Adapted(
+        "features", 1, public=False, doc=":meth:`features` state-first: ``p`` components."
+    )
     grad_sf = Adapted("grad", 1, public=False, doc=":meth:`grad` state-first: ``n`` components.")
-    feature_jvp_sf = Adapted("feature_jvp", 1, public=False, doc=":meth:`feature_jvp` state-first: ``p`` components.")
+    feature_jvp_sf = Adapted(
+        "feature_jvp", 1, public=False, doc=":meth:`feature_jvp` state-first: ``p`` components."
+    )

@@ -77,7 +77,9 @@ def _finite(value, key: str, positive: bool) -> float:
     if not is_number(value) or not math.isfinite(float(value)):
         raise ConfigError(key, f"must be a finite number, got {value!r}")
     if (float(value) <= 0.0) if positive else (float(value) < 0.0):
-        raise ConfigError(key, f"must be {'positive' if positive else 'non-negative'}, got {value!r}")
+        raise ConfigError(
+            key, f"must be {'positive' if positive else 'non-negative'}, got {value!r}"
+        )
     return float(value)
 
 
@@ -121,7 +123,9 @@ class MLPCritic(Critic):
             raise ConfigError("hidden", f"must be a list of positive integers, got {hidden!r}")
         self.hidden = tuple(_positive_int(h, "hidden") for h in hidden)
         if activation not in ACTIVATIONS:
-            raise ConfigError("activation", f"must be one of {sorted(ACTIVATIONS)}, got {activation!r}")
+            raise ConfigError(
+                "activation", f"must be one of {sorted(ACTIVATIONS)}, got {activation!r}"
+            )
         self.activation = activation
         self._act = ACTIVATIONS[activation]
         if structure not in STRUCTURES:
@@ -158,7 +162,9 @@ class MLPCritic(Critic):
         chunks = []
         for _, fan_out, fan_in, bias in self._layers:
             bound = self.init_scale * math.sqrt(6.0 / (fan_in + fan_out))
-            w = (2.0 * torch.rand(fan_out * fan_in, generator=gen, dtype=torch.float64) - 1.0) * bound
+            w = (
+                2.0 * torch.rand(fan_out * fan_in, generator=gen, dtype=torch.float64) - 1.0
+            ) * bound
             chunks.append(w)
             if bias:
                 chunks.append(torch.zeros(fan_out, dtype=torch.float64))
@@ -190,7 +196,9 @@ class MLPCritic(Critic):
         """``Wᵀ v`` for ``W (..., o, i)``, ``v (..., o)``."""
         return (v[..., None, :] @ w)[..., 0, :]
 
-    def _forward(self, error: torch.Tensor | None, layers) -> tuple[torch.Tensor, list[torch.Tensor]]:
+    def _forward(
+        self, error: torch.Tensor | None, layers
+    ) -> tuple[torch.Tensor, list[torch.Tensor]]:
         """``φ(E)`` and each hidden layer's ``s'(z_l)``; ``error=None`` evaluates ``φ(0)``."""
         h = error
         slopes = []
@@ -203,7 +211,9 @@ class MLPCritic(Critic):
             return torch.zeros(w_out.shape[:-1], dtype=w_out.dtype, device=w_out.device), slopes
         return self._matvec(w_out, h), slopes
 
-    def _backward(self, cotangent: torch.Tensor, layers, slopes: list[torch.Tensor]) -> torch.Tensor:
+    def _backward(
+        self, cotangent: torch.Tensor, layers, slopes: list[torch.Tensor]
+    ) -> torch.Tensor:
         """``J_φ(E)ᵀ c`` for an output-space cotangent ``c (..., out)``."""
         delta = self._vecmat(cotangent, layers[-1][0])
         for (w, _), ds in zip(reversed(layers[:-1]), reversed(slopes)):
@@ -228,6 +238,8 @@ class MLPCritic(Critic):
             layers = self.unflatten(params)
             _, slopes = self._forward(error, layers)
             w_out = layers[-1][0]
-            return self._backward(torch.ones(w_out.shape[:-1], dtype=w_out.dtype, device=w_out.device), layers, slopes)
+            return self._backward(
+                torch.ones(w_out.shape[:-1], dtype=w_out.dtype, device=w_out.device), layers, slopes
+            )
         diff, layers, slopes = self._shifted(error, params)
         return 2.0 * self._backward(diff, layers, slopes) + (2.0 * self.eps) * error

@@ -64,11 +64,19 @@ class ModuleCritic(Critic):
     linear_in_params = False
 
     def __init__(
-        self, net: Callable[[], nn.Module] | nn.Module, state_dim: int, structure: str = "pd", eps: float = 0.25,
+        self,
+        net: Callable[[], nn.Module] | nn.Module,
+        state_dim: int,
+        structure: str = "pd",
+        eps: float = 0.25,
         seed: int = 0,
     ) -> None:
         super().__init__()
-        if isinstance(state_dim, bool) or not isinstance(state_dim, numbers.Integral) or int(state_dim) < 1:
+        if (
+            isinstance(state_dim, bool)
+            or not isinstance(state_dim, numbers.Integral)
+            or int(state_dim) < 1
+        ):
             raise ConfigError("state_dim", f"must be a positive integer, got {state_dim!r}")
         self.state_dim = int(state_dim)
         if structure not in WRAPPERS:
@@ -81,7 +89,9 @@ class ModuleCritic(Critic):
             raise ConfigError("seed", f"must be a non-negative integer, got {seed!r}")
         self.seed = int(seed)
         if not (isinstance(net, nn.Module) or callable(net)):
-            raise ConfigError("net", f"must be an nn.Module or a factory of one (_partial_: true), got {net!r}")
+            raise ConfigError(
+                "net", f"must be an nn.Module or a factory of one (_partial_: true), got {net!r}"
+            )
         self._factory = net
         template = self.build(0)
         self.net = template  # follower 0's copy: the architecture, the buffers and the dtype/device
@@ -130,22 +140,35 @@ class ModuleCritic(Critic):
             params = inspect.signature(self._factory).parameters
         except (TypeError, ValueError):
             return {}
-        return {"state_dim": self.state_dim} if "state_dim" in params and "state_dim" not in bound else {}
+        return (
+            {"state_dim": self.state_dim}
+            if "state_dim" in params and "state_dim" not in bound
+            else {}
+        )
 
     def _check_output(self, module: nn.Module) -> None:
         with torch.no_grad():
             try:
                 out = module(torch.zeros(3, self.state_dim, dtype=torch.float64))
             except Exception as exc:  # the user's module: say what it was given
-                raise ConfigError("net", f"{type(module).__name__} fails on an input of shape (3, {self.state_dim}): "
-                                         f"{type(exc).__name__}: {exc}") from None
+                raise ConfigError(
+                    "net",
+                    f"{type(module).__name__} fails on an input of shape (3, {self.state_dim}): "
+                    f"{type(exc).__name__}: {exc}",
+                ) from None
         if not torch.is_tensor(out) or out.shape[:1] != (3,) or out.ndim > 2:
-            raise ConfigError("net", f"{type(module).__name__} must map (..., {self.state_dim}) to (...) or (..., k); "
-                                     f"(3, {self.state_dim}) gave {getattr(out, 'shape', type(out).__name__)}")
+            raise ConfigError(
+                "net",
+                f"{type(module).__name__} must map (..., {self.state_dim}) to (...) or (..., k); "
+                f"(3, {self.state_dim}) gave {getattr(out, 'shape', type(out).__name__)}",
+            )
         k = 1 if out.ndim == 1 else out.shape[1]
         if self.structure != "pd" and k != 1:
-            raise ConfigError("net", f"structure={self.structure} needs a scalar output, {type(module).__name__} gives {k} "
-                                     "(use structure=pd for a feature map)")
+            raise ConfigError(
+                "net",
+                f"structure={self.structure} needs a scalar output, {type(module).__name__} gives {k} "
+                "(use structure=pd for a feature map)",
+            )
 
     def state_dict_of(self, params: torch.Tensor) -> dict[str, torch.Tensor]:
         """One follower's parameters ``θ_i (p,)`` as its module's parameter tensors (views), by name."""
@@ -159,13 +182,17 @@ class ModuleCritic(Critic):
         """``θ (B, N, p)`` as one state dict per follower, each entry ``(B, *shape)`` (the shared buffers
         repeated in each): what a checkpoint stores."""
         buffers = {k: v.detach().cpu().clone() for k, v in self.net.named_buffers()}
-        return [{**{k: v.clone() for k, v in self.state_dict_of(params[:, i]).items()}, **buffers}
-                for i in range(params.shape[1])]
+        return [
+            {**{k: v.clone() for k, v in self.state_dict_of(params[:, i]).items()}, **buffers}
+            for i in range(params.shape[1])
+        ]
 
     def flatten(self, module: nn.Module) -> torch.Tensor:
         """A module's parameters in this critic's order, ``(p,)``."""
         named = dict(module.named_parameters())
-        return torch.cat([named[name].detach().reshape(-1).to(torch.float64) for name in self._names])
+        return torch.cat(
+            [named[name].detach().reshape(-1).to(torch.float64) for name in self._names]
+        )
 
     def module(self, params: torch.Tensor) -> nn.Module:
         """A fresh module of the user's class holding ``θ_i (p,)`` (the learned follower's network)."""
@@ -179,7 +206,9 @@ class ModuleCritic(Critic):
 
     def initial_params(self, batch_size: int, num_agents: int) -> torch.Tensor:
         """``(B, N, p)``: follower ``i``'s seeded network, repeated over the batch."""
-        per_agent = torch.stack([self.flatten(self.net if i == 0 else self.build(i)) for i in range(num_agents)])
+        per_agent = torch.stack(
+            [self.flatten(self.net if i == 0 else self.build(i)) for i in range(num_agents)]
+        )
         return per_agent.expand(batch_size, num_agents, self.num_params).clone()
 
     # -- one follower at one point ----------------------------------------------------------------------------
@@ -198,7 +227,9 @@ class ModuleCritic(Critic):
             return diff[0]
         if self.structure == "pd":
             return (diff * diff).sum() + self.eps * (e * e).sum()
-        slope = grad(lambda z: self._f(theta, z.unsqueeze(0))[0, 0])(zero)  # convex: f minus its tangent at 0
+        slope = grad(lambda z: self._f(theta, z.unsqueeze(0))[0, 0])(
+            zero
+        )  # convex: f minus its tangent at 0
         return diff[0] - (slope * e).sum() + self.eps * (e * e).sum()
 
     # -- the contract: all (…) points at once ----------------------------------------------------------------

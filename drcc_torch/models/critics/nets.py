@@ -16,8 +16,12 @@ from drcc_torch.errors import ConfigError
 __all__ = ["MLP", "ICNN", "ACTIVATIONS"]
 
 #: smooth activations (``∇V̂`` must be differentiable in the parameters)
-ACTIVATIONS = {"tanh": torch.tanh, "softplus": lambda z: torch.logaddexp(z, torch.zeros_like(z)), "silu": F.silu,
-               "sigmoid": torch.sigmoid}  # softplus without F.softplus's linear cut-off (smooth everywhere)
+ACTIVATIONS = {
+    "tanh": torch.tanh,
+    "softplus": lambda z: torch.logaddexp(z, torch.zeros_like(z)),
+    "silu": F.silu,
+    "sigmoid": torch.sigmoid,
+}  # softplus without F.softplus's linear cut-off (smooth everywhere)
 
 
 def _widths(hidden: Sequence[int] | int, key: str = "hidden") -> tuple[int, ...]:
@@ -45,21 +49,37 @@ class MLP(nn.Module):
             ``output_bias=False`` the parameters ``critic=mlp_pd`` starts from for the same seed.
     """
 
-    def __init__(self, state_dim: int, hidden: Sequence[int] = (16, 16), out_features: int = 8,
-                 activation: str = "tanh", output_bias: bool = True, init_scale: float | None = None) -> None:
+    def __init__(
+        self,
+        state_dim: int,
+        hidden: Sequence[int] = (16, 16),
+        out_features: int = 8,
+        activation: str = "tanh",
+        output_bias: bool = True,
+        init_scale: float | None = None,
+    ) -> None:
         super().__init__()
         if activation not in ACTIVATIONS:
-            raise ConfigError("activation", f"must be one of {sorted(ACTIVATIONS)}, got {activation!r}")
+            raise ConfigError(
+                "activation", f"must be one of {sorted(ACTIVATIONS)}, got {activation!r}"
+            )
         (out,) = _widths([out_features], "out_features")
         widths = (int(state_dim), *_widths(hidden), out)
         last = len(widths) - 2
         # built without drawing (skip_init), in float64, then initialised layer by layer in reset_parameters
         self.layers = nn.ModuleList(
-            nn.utils.skip_init(nn.Linear, a, b, bias=k < last or bool(output_bias), dtype=torch.float64)
-            for k, (a, b) in enumerate(zip(widths[:-1], widths[1:])))
+            nn.utils.skip_init(
+                nn.Linear, a, b, bias=k < last or bool(output_bias), dtype=torch.float64
+            )
+            for k, (a, b) in enumerate(zip(widths[:-1], widths[1:]))
+        )
         self.activation = ACTIVATIONS[activation]
-        if init_scale is not None and not (isinstance(init_scale, numbers.Real) and 0 < float(init_scale) < math.inf):
-            raise ConfigError("init_scale", f"must be null or a positive number, got {init_scale!r}")
+        if init_scale is not None and not (
+            isinstance(init_scale, numbers.Real) and 0 < float(init_scale) < math.inf
+        ):
+            raise ConfigError(
+                "init_scale", f"must be null or a positive number, got {init_scale!r}"
+            )
         self.init_scale = None if init_scale is None else float(init_scale)
         self.reset_parameters()
 
@@ -105,7 +125,9 @@ class ICNN(nn.Module):
         # the non-negative path z_k -> z_{k+1} -> output, as softplus(raw); raw starts around
         # log(e^{1/√h} − 1), each weight about 1/√h (at 1/h, the mean of the inputs, the curvature and the
         # regressor start so small that VL2010's V* is still 61 % off after 10 s, against 3 %)
-        self.raw = nn.ParameterList(nn.Parameter(torch.empty(b, a)) for a, b in zip(widths, (*widths[1:], 1)))
+        self.raw = nn.ParameterList(
+            nn.Parameter(torch.empty(b, a)) for a, b in zip(widths, (*widths[1:], 1))
+        )
         self.skip = nn.Linear(n, 1, bias=False)  # w_Lᵀ E
         self.reset_parameters()
 

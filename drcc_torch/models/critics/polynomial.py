@@ -48,7 +48,9 @@ def num_monomials(num_vars: int, degree: int) -> int:
 
 
 def _monomial_name(exponents: Sequence[int]) -> str:
-    return "".join(f"E{k + 1}" + (f"^{a}" if a > 1 else "") for k, a in enumerate(exponents) if a > 0)
+    return "".join(
+        f"E{k + 1}" + (f"^{a}" if a > 1 else "") for k, a in enumerate(exponents) if a > 0
+    )
 
 
 class PolynomialCritic(Critic):
@@ -65,7 +67,11 @@ class PolynomialCritic(Critic):
     linear_in_params = True
 
     def __init__(
-        self, state_dim: int, degree: int = 4, init_weights: float | Sequence = 1.0, init_higher: float = 0.0
+        self,
+        state_dim: int,
+        degree: int = 4,
+        init_weights: float | Sequence = 1.0,
+        init_higher: float = 0.0,
     ) -> None:
         super().__init__()
         try:
@@ -85,7 +91,11 @@ class PolynomialCritic(Critic):
         self._high_exponents = high
         self.num_params = self.num_quadratic + len(high)
         self.init_weights = init_weights
-        if isinstance(init_higher, bool) or not isinstance(init_higher, (int, float)) or not math.isfinite(init_higher):
+        if (
+            isinstance(init_higher, bool)
+            or not isinstance(init_higher, (int, float))
+            or not math.isfinite(init_higher)
+        ):
             raise ConfigError("init_higher", f"must be a finite number, got {init_higher!r}")
         self.init_higher = float(init_higher)
 

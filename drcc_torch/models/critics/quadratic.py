@@ -39,7 +39,9 @@ class QuadraticCritic(Critic):
         # own storage each (triu_indices returns two views of one tensor; compiled loops reject aliased inputs)
         self.register_buffer("_rows", rows.clone(), persistent=False)
         self.register_buffer("_cols", cols.clone(), persistent=False)
-        self._pairs = list(zip(rows.tolist(), cols.tolist()))  # (k, l), k < l: the order of the cross terms
+        self._pairs = list(
+            zip(rows.tolist(), cols.tolist())
+        )  # (k, l), k < l: the order of the cross terms
         self.init_weights = init_weights
 
     def basis_names(self) -> list[str]:
@@ -79,7 +81,11 @@ class QuadraticCritic(Critic):
         lam, V = torch.linalg.eigh(P)
         P = (V * lam.clamp_min(eps).unsqueeze(-2)) @ V.transpose(-1, -2)
         cross = 2.0 * P[..., self._rows, self._cols]
-        return torch.cat((torch.diagonal(P, dim1=-2, dim2=-1), cross), -1).movedim(-1, 0) if n > 1 else P[..., 0].movedim(-1, 0)
+        return (
+            torch.cat((torch.diagonal(P, dim1=-2, dim2=-1), cross), -1).movedim(-1, 0)
+            if n > 1
+            else P[..., 0].movedim(-1, 0)
+        )
 
     def value_min_eig(self, params: Vec) -> torch.Tensor:
         """``λmin(P(θ))`` state-first, ``(N, B)``: in closed form for ``n ≤ 2``, else by ``eigvalsh``."""
@@ -112,7 +118,10 @@ class QuadraticCritic(Critic):
     def feature_jvp_sf(self, error: Vec, error_rate: Vec) -> Vec:
         """``∇σ(E) Ė``: ``2 E_k Ė_k``, then ``E_k Ė_l + E_l Ė_k``."""
         sq = [2.0 * e * r for e, r in zip(error, error_rate)]
-        return [*sq, *[muladd(error[k] * error_rate[l], error[l], error_rate[k]) for k, l in self._pairs]]
+        return [
+            *sq,
+            *[muladd(error[k] * error_rate[l], error[l], error_rate[k]) for k, l in self._pairs],
+        ]
 
 
 def _weights_table(value: float | Sequence, num_agents: int, num_params: int) -> torch.Tensor:
@@ -120,18 +129,22 @@ def _weights_table(value: float | Sequence, num_agents: int, num_params: int) ->
     try:
         w = torch.as_tensor(value, dtype=torch.float64)
     except (TypeError, ValueError, RuntimeError) as exc:
-        raise ConfigError("init_weights", f"expected a number or a list of numbers, got {value!r}") from exc
+        raise ConfigError(
+            "init_weights", f"expected a number or a list of numbers, got {value!r}"
+        ) from exc
     if w.ndim == 0:
         w = w.expand(num_agents, num_params)
     elif w.ndim == 1:
         if w.shape[0] != num_params:
             raise ConfigError(
-                "init_weights", f"a flat list must have one weight per basis function ({num_params}), got {w.shape[0]}"
+                "init_weights",
+                f"a flat list must have one weight per basis function ({num_params}), got {w.shape[0]}",
             )
         w = w.expand(num_agents, num_params)
     elif w.shape != (num_agents, num_params):
         raise ConfigError(
-            "init_weights", f"a nested list must have shape ({num_agents}, {num_params}), got {tuple(w.shape)}"
+            "init_weights",
+            f"a nested list must have shape ({num_agents}, {num_params}), got {tuple(w.shape)}",
         )
     if not torch.isfinite(w).all():
         raise ConfigError("init_weights", "weights must be finite")
