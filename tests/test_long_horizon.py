@@ -57,6 +57,23 @@ def test_vl2010_extrapolation_without_a_probe_lasts_600_s():
     _gain_healthy(rollout)
 
 
+def test_vl2010_polynomial_critic_by_extrapolation_lasts_300_s():
+    """A degree-4 polynomial critic (14 weights): V*'s quadratic block [0.5, 1, 0], every other weight 0."""
+    overrides = [
+        "excitation=none",
+        "learning=extrapolation",
+        "critic=polynomial",
+        "critic.degree=4",
+    ]
+    rollout = _run(VL + overrides + ["sim.compile=false", "sim.t_final=300"])
+    optimum = np.zeros(rollout.params.shape[-1])
+    optimum[:3] = VL_OPT
+    error = _error(rollout, optimum)
+    assert _holds_from(rollout, error, 0.005) <= 12.0  # measured: 9.9 s
+    assert error[-1] < 1e-9  # 1e-15 measured at 300 and 600 s
+    _gain_healthy(rollout)
+
+
 @pytest.mark.parametrize("name", sorted(LINEAR))
 def test_linear_chains_stay_at_the_riccati_solution_600_s(name):
     A, B = LINEAR[name]
