@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 from types import ModuleType
 
-from drcc_torch.sim.packaged import forget as forget_packages
+from drcc_torch.sim.engine.packaged import forget as forget_packages
 from benchmarks import jax_port
 from benchmarks.timing import median_and_first, time_ours, with_steps
 

@@ -33,7 +33,7 @@ sim:
   dt: 0.005
   log_every: 10
   divergence_bound: 1.0e6
-  compile: auto         # auto: compiled where predicted to pay (drcc_torch/sim/autocompile.py), true, or false (eager)
+  compile: auto         # auto: compiled where predicted to pay (drcc_torch/sim/engine/autocompile.py), true, or false (eager)
   dtype: float64        # or float32
   sparse: auto          # neighbour sums by edge lists (true) or dense matmul (false); auto: sparse from 64 followers
   slice_bytes: auto     # a compiled CPU batch whose loop state exceeds this runs in batch slices; auto: 1.25 MiB (docs/design.md §9), null: whole

@@ -15,10 +15,10 @@ import pytest
 import torch
 
 from conftest import make_cfg
-from drcc_torch.sim import autocompile as ac
+from drcc_torch.sim.engine import autocompile as ac
 from drcc_torch.sim.state import RunState
 from drcc_torch.sim.stepper import Stepper
-from drcc_torch.sim.packaged import (
+from drcc_torch.sim.engine.packaged import (
     INDUCTOR_CONFIGS,
     INLINE_UNIT_GROWTH,
     LARGE,

@@ -50,7 +50,10 @@ def _hits(text: str) -> list[tuple[int, str]]:
 
 def test_sources_are_scanned():
     names = {p.relative_to(ROOT).as_posix() for p in _sources()}
-    assert "drcc_torch/sim/autocompile.py" in names and "drcc_torch/studies/paper.py" not in names
+    assert (
+        "drcc_torch/sim/engine/autocompile.py" in names
+        and "drcc_torch/studies/paper.py" not in names
+    )
     assert any(name.startswith("hydra_plugins/") for name in names)
 
 

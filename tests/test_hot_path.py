@@ -122,7 +122,7 @@ _CACHED_RUN = """
 import json, sys
 import torch
 import drcc_torch
-from drcc_torch.sim.packaged import package_dir
+from drcc_torch.sim.engine.packaged import package_dir
 r = drcc_torch.compose(["sim.t_final=0.2", "sim.compile=true", "learning.alpha=" + sys.argv[1]]).run()
 print(json.dumps({"compiler": "torch._inductor" in sys.modules, "packages": len(list(package_dir().glob("*.pt2"))),
                   "params": r.params[-1].tolist()}))
@@ -131,7 +131,7 @@ print(json.dumps({"compiler": "torch._inductor" in sys.modules, "packages": len(
 
 @pytest.mark.slow  # two cold compilations in fresh processes, about 70 s
 def test_a_second_process_loads_the_compiled_chunk_and_a_changed_constant_misses(tmp_path):
-    """The compiled chunk is kept as a package (sim/packaged.py): the same run in a new process loads it
+    """The compiled chunk is kept as a package (sim/engine/packaged.py): the same run in a new process loads it
     without importing the compiler, with the same numbers; a learning rate changed inside the loop's body
     builds a second package and gives the eager run's numbers, not the first package's."""
     import json

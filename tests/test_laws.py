@@ -12,7 +12,7 @@ import torch
 
 from drcc_torch.errors import ConfigError
 from drcc_torch.models.layout import full, join
-from drcc_torch.sim import packaged
+from drcc_torch.sim.engine import packaged
 from drcc_torch.sim.state import joint_internal
 from drcc_torch.workflow.config import build_experiment
 from tests.conftest import make_cfg

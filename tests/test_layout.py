@@ -189,7 +189,7 @@ def test_the_readme_system_in_both_conventions():
 def test_muladd_folds_numbers_and_is_one_operation_on_tensors():
     """``acc + value·a·b``: numeric zeros and ones folded (no operation), one ``addcmul`` for two tensors, one
     ``add`` with ``alpha`` for a number times a tensor; the numbers of the two-operation form to rounding."""
-    from drcc_torch.sim.autocompile import count_ops
+    from drcc_torch.sim.engine.autocompile import count_ops
 
     gen = torch.Generator().manual_seed(0)
     acc, a, b = (torch.rand(3, 4, generator=gen, dtype=torch.float64) for _ in range(3))

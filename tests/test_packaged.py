@@ -1,4 +1,4 @@
-"""The compiled chunk's package (sim/packaged.py) and its name (sim/fingerprint.py): what changes the name,
+"""The compiled chunk's package (sim/engine/packaged.py) and its name (sim/engine/fingerprint.py): what changes the name,
 and that a package whose name missed a change is rebuilt, not used."""
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 import torch
 
-from drcc_torch.sim import packaged
-from drcc_torch.sim.fingerprint import fingerprint
+from drcc_torch.sim.engine import packaged
+from drcc_torch.sim.engine.fingerprint import fingerprint
 
 
 class _Gain(torch.nn.Module):
@@ -55,11 +55,11 @@ def test_the_name_follows_values_shapes_and_code_not_identity():
     assert fingerprint(loop) == fingerprint(loop)
 
 
-PACKAGE = Path(packaged.__file__).resolve().parents[1]
+PACKAGE = Path(packaged.__file__).resolve().parents[2]
 
 
 def test_the_code_a_segment_runs_imports_nothing_above_it():
-    """The package name hashes only :data:`~drcc_torch.sim.packaged.GRAPH_SOURCES` (``sim``, ``models``,
+    """The package name hashes only :data:`~drcc_torch.sim.engine.packaged.GRAPH_SOURCES` (``sim``, ``models``,
     ``errors.py``), which holds while none of them imports ``workflow``, ``studies`` or the package's top (which
     imports ``workflow``)."""
     files = [
@@ -166,7 +166,7 @@ def test_a_package_that_disagrees_with_its_reference_is_rebuilt(tmp_path, monkey
 
 _KEPT_TO_THE_END = """
 import ctypes, torch
-from drcc_torch.sim.packaged import Packaged
+from drcc_torch.sim.engine.packaged import Packaged
 fn = lambda x: (x * 2.0, x.sum())
 owner = Packaged(fn, "shared", fn)
 ctypes.pythonapi.Py_IncRef(ctypes.py_object(owner))  # never freed

@@ -1,4 +1,4 @@
-"""Batch slices of a compiled segment (:mod:`drcc_torch.sim.slices`): how a batch is cut, and that a run in slices
+"""Batch slices of a compiled segment (:mod:`drcc_torch.sim.engine.slices`): how a batch is cut, and that a run in slices
 gives the numbers of the run in one piece."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import torch
 import drcc_torch
 from drcc_torch.models.learning import NormalizedGradient
 from drcc_torch.models.per_element import side_by_side
-from drcc_torch.sim import packaged, slices
+from drcc_torch.sim.engine import packaged, slices
 
 COMMON = ["logger=none", "ablation.frozen=false", "init.state=[-1,1]"]
 

@@ -1,4 +1,4 @@
-"""The folders a loaded package is unpacked into (sim/unpacked.py): marked by the process that loaded them, and
+"""The folders a loaded package is unpacked into (sim/engine/unpacked.py): marked by the process that loaded them, and
 removed by a later one once that process has ended, also when it was killed."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from drcc_torch.sim import packaged, unpacked
+from drcc_torch.sim.engine import packaged, unpacked
 
 pytestmark = pytest.mark.skipif(
     not os.path.exists("/proc/self/maps"), reason="marks need /proc (Linux)"
@@ -74,7 +74,7 @@ def test_only_the_marks_of_ended_processes_here_are_swept(tmp_path):
 
 _LOAD = """
 import os, signal, sys, torch
-from drcc_torch.sim.packaged import Packaged
+from drcc_torch.sim.engine.packaged import Packaged
 fn = lambda x: (x * 5.0, x.sum())
 assert torch.equal(Packaged(fn, "unpacked", fn)(torch.arange(3.0, dtype=torch.float64))[0],
                    torch.tensor([0.0, 5, 10], dtype=torch.float64))

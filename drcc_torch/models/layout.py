@@ -58,7 +58,7 @@ Vec = Sequence[Entry]
 
 def shape(v: torch.Tensor) -> torch.Size:
     """``v.shape``, as plain numbers also while TorchScript's tracer records a step (``sim.trace``,
-    :mod:`~drcc_torch.sim.traced`), where a shape's entries would be traced tensors: a branch on them would
+    :mod:`~drcc_torch.sim.engine.traced`), where a shape's entries would be traced tensors: a branch on them would
     be a branch on a tensor, which refuses the trace. A trace serves one set of shapes, so they are constants
     of it."""
     state = torch._C._get_tracing_state()

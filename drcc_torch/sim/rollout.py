@@ -18,11 +18,11 @@ import torch
 
 from drcc_torch.errors import ConfigError
 from drcc_torch.models.layout import dot, flip
-from drcc_torch.sim.autocompile import choose, count_ops
+from drcc_torch.sim.engine.autocompile import choose, count_ops
 from drcc_torch.sim.diagnostics import Diagnostics
 from drcc_torch.sim.field import ClosedLoop, Signals, tracking_error
 from drcc_torch.sim.integrators import Integrator
-from drcc_torch.sim.packaged import Packaged
+from drcc_torch.sim.engine.packaged import Packaged
 from drcc_torch.sim.recorder import TRAJECTORY_KEYS, Recorder
 from drcc_torch.sim.state import RunState, take
 from drcc_torch.sim.stepper import Stepper
@@ -91,12 +91,14 @@ class SimSettings:
     log_every: int = 10
     divergence_bound: float = 1e6
     settle_time: float = 10.0
-    compile: bool | str = False  # or "auto": :mod:`drcc_torch.sim.autocompile` decides per run
+    compile: bool | str = (
+        False  # or "auto": :mod:`drcc_torch.sim.engine.autocompile` decides per run
+    )
     frozen_ablation: bool = False  # also run every element with its critic frozen (Experiment.run)
-    #: a compiled CPU batch's slices (:mod:`drcc_torch.sim.slices`): at most this many bytes of loop state each;
-    #: "auto": :data:`~drcc_torch.sim.slices.SLICE_BYTES`; None: the whole batch in one call
+    #: a compiled CPU batch's slices (:mod:`drcc_torch.sim.engine.slices`): at most this many bytes of loop state each;
+    #: "auto": :data:`~drcc_torch.sim.engine.slices.SLICE_BYTES`; None: the whole batch in one call
     slice_bytes: int | str | None = "auto"
-    #: an eager run replays its step from a trace (:mod:`drcc_torch.sim.traced`); False: every step from Python
+    #: an eager run replays its step from a trace (:mod:`drcc_torch.sim.engine.traced`); False: every step from Python
     trace: bool = True
 
     @property

@@ -18,13 +18,19 @@ from drcc_torch.models.layout import abs_max, as_vec, join, shape
 
 from drcc_torch.sim.diagnostics import note
 from drcc_torch.sim.field import ClosedLoop, Signals, tracking_error
-from drcc_torch.sim.fingerprint import fingerprint
+from drcc_torch.sim.engine.fingerprint import fingerprint
 from drcc_torch.sim.integrators import Integrator, flatten, unflatten
-from drcc_torch.sim.packaged import Packaged, check, expected, inductor_configs, source_digest
-from drcc_torch.sim import slices
+from drcc_torch.sim.engine.packaged import (
+    Packaged,
+    check,
+    expected,
+    inductor_configs,
+    source_digest,
+)
+from drcc_torch.sim.engine import slices
 from drcc_torch.sim.recorder import put
 from drcc_torch.sim.state import RunState
-from drcc_torch.sim.traced import Replay, replay_of
+from drcc_torch.sim.engine.traced import Replay, replay_of
 
 __all__ = ["Stepper", "RECOMPILE_LIMIT", "WHILE_LOOP", "cacheable_loops"]
 
@@ -77,16 +83,16 @@ class Stepper:
             loops run inside the generated C++ code (no Python per step or point). An unrolled chunk's
             compilation grows with its steps, to minutes for ten RK4 steps
             (docs/decisions/2026-12-22-compiled-loops.md). The graph is exported and compiled
-            into a package on disk (:mod:`~drcc_torch.sim.packaged`) named by its content, so a later process
+            into a package on disk (:mod:`~drcc_torch.sim.engine.packaged`) named by its content, so a later process
             with the same field, settings and shapes loads it without tracing; runs that differ only in
             their initial states and weights (seeds) or their length share it. Where the segment cannot be
             exported, it is compiled in the process by ``torch.compile`` instead (a warning says so). A large
             batch on the CPU runs each segment as cache-sized batch slices, one call each
-            (:mod:`~drcc_torch.sim.slices`).
+            (:mod:`~drcc_torch.sim.engine.slices`).
         slice_bytes: those slices' share of the loop state at most (``"auto"``:
-            :data:`~drcc_torch.sim.slices.SLICE_BYTES`; ``None``: the whole batch in one call).
+            :data:`~drcc_torch.sim.engine.slices.SLICE_BYTES`; ``None``: the whole batch in one call).
         trace: an eager segment replays the step traced once from the run's first state
-            (:mod:`~drcc_torch.sim.traced`) where the field's derivatives are analytic and the trace is
+            (:mod:`~drcc_torch.sim.engine.traced`) where the field's derivatives are analytic and the trace is
             exact; false: every step runs from Python (for a debugger inside a component).
     """
 
@@ -369,7 +375,7 @@ class Stepper:
         sums: tuple,
     ) -> Packaged:
         """The packaged segment for arguments shaped as these (named by everything it bakes in, see
-        :mod:`~drcc_torch.sim.packaged`): the one a compiled run of this stepper uses, the segment that records
+        :mod:`~drcc_torch.sim.engine.packaged`): the one a compiled run of this stepper uses, the segment that records
         outside the graph where the one recording inside was refused (this stepper then records outside)."""
         package = self._package_for(
             self._graph_args(*self._first_slice(s, rows, sums), points, every, last, recorded)
@@ -383,7 +389,7 @@ class Stepper:
 
     def _slices(self, s: RunState) -> tuple[list[tuple[int, int]], int, int] | None:
         """The batch slices ``[start, stop)`` a compiled segment that records inside runs in, with a slice's size and
-        the batch's (:mod:`~drcc_torch.sim.slices`); ``None``: one call for the whole batch."""
+        the batch's (:mod:`~drcc_torch.sim.engine.slices`); ``None``: one call for the whole batch."""
         if not self.records_inside or self.slice_bytes is None:
             return None
         batch = int(s.active.shape[-1])
@@ -407,7 +413,7 @@ class Stepper:
     def _part(
         s: RunState, rows: dict, sums: tuple, start: int, stop: int, size: int, batch: int
     ) -> tuple[RunState, dict, tuple]:
-        """Batch elements ``[start, stop)`` of a segment's arguments, padded to ``size`` (:func:`~drcc_torch.sim.slices.cut`):
+        """Batch elements ``[start, stop)`` of a segment's arguments, padded to ``size`` (:func:`~drcc_torch.sim.engine.slices.cut`):
         the state and the sums copied, the rows (which the segment only writes) fresh."""
         return (
             slices.cut(s, start, stop, size, batch),
@@ -495,7 +501,7 @@ class Stepper:
 
     def _inside(self, s: RunState, rows: dict, sums: tuple, *counts) -> RunState | None:
         """A segment that records inside the graph (``counts``: points, every, last, recorded): one compiled call,
-        or one per batch slice (:mod:`~drcc_torch.sim.slices`), their rows and sums copied into ``rows`` and
+        or one per batch slice (:mod:`~drcc_torch.sim.engine.slices`), their rows and sums copied into ``rows`` and
         ``sums`` once every slice has run; ``None`` as :meth:`_call` (nothing written then)."""
         sliced = self._slices(s)
         if sliced is None:

@@ -290,8 +290,8 @@ class SimConfig(ConfigGroup):
     every ``log_every`` steps, the ∞-norm ``divergence_bound`` that freezes a batch element,
     ``compile`` (``torch.compile`` the hot path: ``auto`` | true | false), ``dtype`` (``float64`` | ``float32``), ``sparse``
     (``auto`` | true | false: edge-list neighbour sums) and ``slice_bytes`` (``auto`` | null | bytes: the largest
-    share of the loop state of one compiled call on the CPU, :mod:`drcc_torch.sim.slices`) and ``trace`` (true |
-    false: an eager run replays its step from a trace, :mod:`drcc_torch.sim.traced`); the last two are missing
+    share of the loop state of one compiled call on the CPU, :mod:`drcc_torch.sim.engine.slices`) and ``trace`` (true |
+    false: an eager run replays its step from a trace, :mod:`drcc_torch.sim.engine.traced`); the last two are missing
     from configs saved before they existed, hence defaults."""
 
     group: ClassVar[str] = "sim"

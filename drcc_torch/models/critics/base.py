@@ -25,7 +25,7 @@ class Critic(nn.Module):
     num_params: int
     linear_in_params: bool = False
     #: attributes read only by :meth:`initial_params`, never by the maps: a compiled chunk does not depend
-    #: on them (:func:`~drcc_torch.sim.fingerprint.fingerprint` skips them, so runs from other initial
+    #: on them (:func:`~drcc_torch.sim.engine.fingerprint.fingerprint` skips them, so runs from other initial
     #: weights or seeds share one compiled package)
     untraced: tuple[str, ...] = ("init_weights", "seed")
 

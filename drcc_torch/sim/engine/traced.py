@@ -11,7 +11,7 @@ fraction of a second, and used only where it is exact:
 - a ``TracerWarning`` while tracing refuses it: a component that turns a tensor into a Python bool, number or
   sequence would have its branch frozen at the first state's value (the library reads shapes through
   :func:`~drcc_torch.models.layout.shape`, which the tracer leaves alone);
-- its first steps are compared with the eager steps (:func:`~drcc_torch.sim.packaged.disagreement`, to 1e-9),
+- its first steps are compared with the eager steps (:func:`~drcc_torch.sim.engine.packaged.disagreement`, to 1e-9),
   and one that disagrees is refused.
 
 A recorded point is the first step of its chunk traced apart, the recording step
@@ -20,7 +20,7 @@ and the diagnostics' sums in place, from the signals of the step's first evaluat
 A refused trace leaves the run eager, with an info message saying why. Only fields whose derivatives are all
 analytic are traced (the autograd regressor's backward pass is not the tracer's to record). ``torch.jit.trace``
 is deprecated in torch 2.13 in favour of ``torch.compile`` and ``torch.export``, which compile (seconds to
-minutes, :mod:`~drcc_torch.sim.packaged`) rather than replay; the project pins torch 2.13, and its
+minutes, :mod:`~drcc_torch.sim.engine.packaged`) rather than replay; the project pins torch 2.13, and its
 deprecation warning is not repeated to users.
 """
 
@@ -35,7 +35,7 @@ import torch
 from torch.utils._pytree import tree_flatten, tree_unflatten
 
 from drcc_torch.sim.field import Signals
-from drcc_torch.sim.packaged import disagreement
+from drcc_torch.sim.engine.packaged import disagreement
 from drcc_torch.sim.recorder import ROWS
 from drcc_torch.sim.state import RunState
 

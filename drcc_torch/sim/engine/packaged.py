@@ -6,7 +6,7 @@ package made by ``torch.export`` and ``torch._inductor.aoti_compile_and_package`
 chunk's graph and constants, which ``aoti_load_package`` loads without tracing, in a small part of that time
 (docs/decisions/2026-12-22-aot-packages.md).
 
-A package is named by :func:`~drcc_torch.sim.fingerprint.fingerprint` of everything the traced graph bakes
+A package is named by :func:`~drcc_torch.sim.engine.fingerprint.fingerprint` of everything the traced graph bakes
 in (the field with its numbers and tensors, the integrator, the step's settings, the inputs' shapes, dtypes
 and strides) and the inductor settings it is built with (:func:`inductor_configs`: by the batch's size), with
 the sources of the package's ``sim`` and ``models`` (:data:`GRAPH_SOURCES`) and torch's version. The first call of a loaded package is
@@ -36,7 +36,7 @@ from pathlib import Path
 import torch
 from torch.utils._pytree import tree_flatten, tree_unflatten
 
-from drcc_torch.sim import unpacked
+from drcc_torch.sim.engine import unpacked
 
 __all__ = [
     "package_dir",
@@ -131,7 +131,7 @@ _swept = False  # whether this process has removed the unpacked folders that end
 
 
 def _sweep_once() -> None:
-    """At this process's first load: removes the unpacked package folders of ended processes (sim/unpacked.py)."""
+    """At this process's first load: removes the unpacked package folders of ended processes (sim/engine/unpacked.py)."""
     global _swept
     if not _swept:
         _swept = True
@@ -170,7 +170,7 @@ GRAPH_SOURCES = ("errors.py", "models", "sim")
 def source_digest() -> str:
     """A hash of the Python sources a compiled segment runs (:data:`GRAPH_SOURCES`) and torch's version: a package
     built by other code never loads."""
-    return digest(Path(__file__).resolve().parents[1])
+    return digest(Path(__file__).resolve().parents[2])  # drcc_torch/
 
 
 def digest(root: Path) -> str:

@@ -6,11 +6,11 @@ step from the start state: deterministic for a config, unlike a timing) and pric
 fitted to timings of the paper run on the CPU in float64 (see docs/decisions/2026-12-22-autocompile-cost-model.md):
 
 - eager step: ``ops · (EAGER_OP_S + B · EAGER_ELEMENT_OP_S)`` (per-operation overhead, then the arithmetic);
-  replayed from its trace (``sim.trace``, :mod:`~drcc_torch.sim.traced`) ``TRACED_OP_S`` per operation instead,
+  replayed from its trace (``sim.trace``, :mod:`~drcc_torch.sim.engine.traced`) ``TRACED_OP_S`` per operation instead,
   after :data:`TRACE_S` to trace and check it;
 - compiled step: ``COMPILED_STEP_S + ops · B · COMPILED_ELEMENT_OP_S`` (one loop iteration of generated code);
 - compilation: ``COMPILE_BASE_S + ops · COMPILE_OP_S`` cold (exporting the chunk and building its package),
-  :data:`WARM_S` where the package is on disk (:mod:`~drcc_torch.sim.packaged`: loading it and checking its
+  :data:`WARM_S` where the package is on disk (:mod:`~drcc_torch.sim.engine.packaged`: loading it and checking its
   first call against the eager step).
 
 For the paper run (B = 2 with its ablation) a cold compilation costs more than the whole eager run, traced
