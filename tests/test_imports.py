@@ -1,5 +1,7 @@
 """The import graph of the package, its Hydra plugin and the benchmarks: no circle (counting the imports inside
-functions too), and the package never imports the benchmarks, which are not in the wheel."""
+functions too), the layers import downward only (``models`` ← ``sim`` ← ``workflow`` ← ``studies``), the package
+never imports the benchmarks, which are not in the wheel, and only ``sim/engine/`` reaches torch's compilers and
+private modules."""
 
 from __future__ import annotations
 
@@ -88,3 +90,84 @@ def test_the_package_does_not_import_the_benchmarks():
         if d.startswith("benchmarks")
     ]
     assert not bad
+
+
+#: each layer of the package and the layers it may import (besides itself and ``drcc_torch.errors``)
+LAYERS = {
+    "drcc_torch.models": (),
+    "drcc_torch.sim": ("drcc_torch.models",),
+    "drcc_torch.workflow": ("drcc_torch.models", "drcc_torch.sim"),
+    "drcc_torch.studies": ("drcc_torch.models", "drcc_torch.sim", "drcc_torch.workflow"),
+}
+
+
+def _layer(module: str) -> str | None:
+    return next(
+        (layer for layer in LAYERS if module == layer or module.startswith(layer + ".")), None
+    )
+
+
+def test_the_layers_import_downward_only():
+    graph = _graph(_modules())
+    against = []
+    for module, deps in graph.items():
+        layer = _layer(module)
+        if layer is None:
+            continue
+        for dep in deps:
+            other = _layer(dep)
+            if other is not None and other != layer and other not in LAYERS[layer]:
+                against.append(f"{module} -> {dep}")
+    assert not against
+
+
+#: torch's compilers and private modules: only the execution engines (``sim/engine/``) use them
+PRIVATE_TORCH = (
+    "torch._inductor",
+    "torch._dynamo",
+    "torch._C",
+    "torch.jit",
+    "torch._higher_order_ops",
+    "torch.export",
+    "torch.utils._pytree",
+    "torch.utils._python_dispatch",
+    "torch.fx",
+)
+
+
+def _dotted(node: ast.AST) -> str | None:
+    """``a.b.c`` of an attribute chain on a name, else ``None``."""
+    parts = []
+    while isinstance(node, ast.Attribute):
+        parts.append(node.attr)
+        node = node.value
+    return ".".join([node.id, *reversed(parts)]) if isinstance(node, ast.Name) else None
+
+
+def _private_uses(path: Path) -> list[str]:
+    out = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        names = []
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            names = [node.module, *(f"{node.module}.{a.name}" for a in node.names)]
+        elif isinstance(node, ast.Attribute):
+            names = [_dotted(node) or ""]
+        out += [
+            f"{path.name}:{node.lineno}: {n}"
+            for n in names
+            if any(n == p or n.startswith(p + ".") for p in PRIVATE_TORCH)
+        ]
+    return out
+
+
+def test_only_the_engine_reaches_torch_s_compilers_and_private_modules():
+    engine = ROOT / "drcc_torch" / "sim" / "engine"
+    outside = [p for p in (ROOT / "drcc_torch").rglob("*.py") if engine not in p.parents]
+    assert len(outside) > 40
+    assert not [use for path in outside for use in _private_uses(path)]
+    inside = [use for path in engine.rglob("*.py") for use in _private_uses(path)]
+    assert any("torch._inductor" in use for use in inside) and any(
+        "torch.jit" in use for use in inside
+    )

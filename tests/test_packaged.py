@@ -270,10 +270,10 @@ def test_the_torch_compile_fallback_is_checked_against_the_eager_steps(honest, m
     (honest) or by one whose first-point residual is off by 1e-6: the first runs compiled, the second warns and goes on
     eagerly, and both give the eager run's numbers exactly."""
     import drcc_torch
-    from drcc_torch.sim import stepper as stepper_module
+    from drcc_torch.sim.engine import compiled
 
-    monkeypatch.setattr(stepper_module, "_FALLBACKS", {})
-    monkeypatch.setattr(stepper_module, "_CHECKED", {})
+    monkeypatch.setattr(compiled, "_FALLBACKS", {})
+    monkeypatch.setattr(compiled, "_CHECKED", {})
 
     def fake_compile(
         fn, **kwargs

@@ -14,6 +14,7 @@ import drcc_torch
 from drcc_torch.errors import ConfigError
 from drcc_torch.models.layout import per_agent, shape
 from drcc_torch.models.systems import SingleLinkArm
+from drcc_torch.sim.engine.traced import plain_shapes
 
 BASE = [
     "logger=none",
@@ -153,7 +154,7 @@ def test_the_autograd_regressor_and_sim_trace_false_step_from_python():
 
 def test_shape_reads_plain_numbers_while_tracing():
     """Inside a trace a tensor's shape entries are traced tensors (so a branch on them warns);
-    ``layout.shape`` gives numbers there, and is ``.shape`` outside."""
+    ``layout.shape`` gives numbers there while the engine traces (``plain_shapes``), and is ``.shape`` outside."""
     seen = []
 
     def f(x):
@@ -162,8 +163,10 @@ def test_shape_reads_plain_numbers_while_tracing():
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        torch.jit.trace(f, (torch.ones(3, 2),), check_trace=False)
-    assert seen == [(torch.Tensor, int)]
+        with plain_shapes():
+            torch.jit.trace(f, (torch.ones(3, 2),), check_trace=False)
+        torch.jit.trace(f, (torch.ones(3, 2),), check_trace=False)  # without: the tracer's tensors
+    assert seen == [(torch.Tensor, int), (torch.Tensor, torch.Tensor)]
     assert shape(torch.ones(4, 5)) == (4, 5)
 
 

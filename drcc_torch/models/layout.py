@@ -56,19 +56,17 @@ Entry = torch.Tensor | float
 Vec = Sequence[Entry]
 
 
+#: how :func:`shape` reads a shape while TorchScript's tracer records a step (``sim.trace``): set by
+#: :mod:`~drcc_torch.sim.engine.traced` for the trace's duration (``None``: not tracing)
+shape_while_tracing: Callable[[torch.Tensor], torch.Size] | None = None
+
+
 def shape(v: torch.Tensor) -> torch.Size:
     """``v.shape``, as plain numbers also while TorchScript's tracer records a step (``sim.trace``,
     :mod:`~drcc_torch.sim.engine.traced`), where a shape's entries would be traced tensors: a branch on them would
     be a branch on a tensor, which refuses the trace. A trace serves one set of shapes, so they are constants
     of it."""
-    state = torch._C._get_tracing_state()
-    if state is None:
-        return v.shape
-    torch._C._set_tracing_state(None)
-    try:
-        return v.shape
-    finally:
-        torch._C._set_tracing_state(state)
+    return v.shape if shape_while_tracing is None else shape_while_tracing(v)
 
 
 def per_agent(v: torch.Tensor | float) -> torch.Tensor | float:

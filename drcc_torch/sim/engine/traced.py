@@ -26,20 +26,22 @@ deprecation warning is not repeated to users.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import torch
 from torch.utils._pytree import tree_flatten, tree_unflatten
 
+from drcc_torch.models import layout
 from drcc_torch.sim.field import Signals
 from drcc_torch.sim.engine.packaged import disagreement
 from drcc_torch.sim.recorder import ROWS
 from drcc_torch.sim.state import RunState
 
-__all__ = ["Replay", "replay_of", "TRIAL_STEPS"]
+__all__ = ["Replay", "replay_of", "plain_shapes", "TRIAL_STEPS"]
 
 log = logging.getLogger("drcc_torch.sim")
 
@@ -98,6 +100,29 @@ def _scratch(rows: dict, sums: tuple) -> tuple[dict, tuple]:
     )
 
 
+def _untraced_shape(v: torch.Tensor) -> torch.Size:
+    """``v.shape`` read with the tracer paused: plain numbers, not traced tensors."""
+    state = torch._C._get_tracing_state()
+    if state is None:
+        return v.shape
+    torch._C._set_tracing_state(None)
+    try:
+        return v.shape
+    finally:
+        torch._C._set_tracing_state(state)
+
+
+@contextlib.contextmanager
+def plain_shapes() -> Iterator[None]:
+    """:func:`~drcc_torch.models.layout.shape` reads shapes with the tracer paused while a trace is made."""
+    previous = layout.shape_while_tracing
+    layout.shape_while_tracing = _untraced_shape
+    try:
+        yield
+    finally:
+        layout.shape_while_tracing = previous
+
+
 def _traced(
     fn: Callable[..., tuple[torch.Tensor, ...]], inputs: tuple[torch.Tensor, ...], what: str
 ):
@@ -108,7 +133,8 @@ def _traced(
             "ignore", message=r".*torch\.jit\.trace. is deprecated", category=DeprecationWarning
         )
         try:
-            traced = torch.jit.trace(fn, inputs, check_trace=False)
+            with plain_shapes():
+                traced = torch.jit.trace(fn, inputs, check_trace=False)
         except Exception as exc:  # an operation the tracer does not take
             log.info(
                 "sim.trace: the %s cannot be traced (%s: %s); this run steps from Python",
