@@ -79,6 +79,20 @@ LINEAR = {
 }
 
 
+def linear_chain(name: str, t_final: float) -> list[str]:
+    """The overrides of the linear system ``LINEAR[name]`` learned by extrapolation from x = 1 (``sim.dt=0.02``)."""
+    A, B = LINEAR[name]
+    return [
+        "system=linear",
+        f"system.A={A}",
+        f"system.B={B}",
+        f"init.state=[{[1.0] * len(A)}]",
+        "learning=extrapolation",
+        "sim.dt=0.02",
+        f"sim.t_final={t_final}",
+    ]
+
+
 @pytest.mark.parametrize("name", sorted(LINEAR))
 def test_extrapolation_finds_the_riccati_solution(name):
     A, B = LINEAR[name]
@@ -88,18 +102,7 @@ def test_extrapolation_finds_the_riccati_solution(name):
     if name.endswith("unstable"):
         assert np.linalg.eigvals(np.array(A)).real.max() > 0.4
     W = _riccati_weights(A, B)
-    rollout = _run(
-        VL
-        + [
-            "system=linear",
-            f"system.A={A}",
-            f"system.B={B}",
-            f"init.state=[{[1.0] * n}]",
-            "learning=extrapolation",
-            "sim.dt=0.02",
-            "sim.t_final=20",
-        ]
-    )
+    rollout = _run(VL + linear_chain(name, 20))
     w = rollout.final_params[0, 0].numpy()
     assert np.abs(w - W).max() < 0.01 * np.abs(W).max()
     assert (

@@ -15,7 +15,7 @@ import pytest
 
 from drcc_torch.workflow.config import build_experiment
 from tests.conftest import make_cfg
-from tests.test_laws import LINEAR, _riccati_weights
+from tests.test_laws import LINEAR, _riccati_weights, linear_chain
 
 pytestmark = pytest.mark.slow
 
@@ -77,21 +77,8 @@ def test_vl2010_polynomial_critic_by_extrapolation_lasts_300_s():
 @pytest.mark.parametrize("name", sorted(LINEAR))
 def test_linear_chains_stay_at_the_riccati_solution_600_s(name):
     A, B = LINEAR[name]
-    n = len(A)
     W = _riccati_weights(A, B)
-    rollout = _run(
-        VL
-        + [
-            "excitation=none",
-            "system=linear",
-            f"system.A={A}",
-            f"system.B={B}",
-            f"init.state=[{[1.0] * n}]",
-            "learning=extrapolation",
-            "sim.dt=0.02",
-            "sim.t_final=600",
-        ]
-    )
+    rollout = _run(VL + ["excitation=none", *linear_chain(name, 600)])
     relative = _error(rollout, W) / np.abs(W).max()
     assert _holds_from(rollout, relative, 0.01) <= 10.0  # measured: 8.0 s (n = 3), 6.8 s (n = 4)
     assert relative[-1] < 1e-9  # integrating Γ itself diverged at 56-59 s (n = 3)
