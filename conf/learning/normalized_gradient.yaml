@@ -6,3 +6,6 @@ include_gamma: true
 regressor: auto
 projection: null      # eps: keep a quadratic critic P(theta_i) >= eps I after every step
 weight_bound: null    # keep |theta_i| <= weight_bound after every step
+sigma: null          # sigma-modification: theta' -= sigma theta (docs/learning.md, "Robust to disturbances")
+e_sigma: null        # e-modification: theta' -= e_sigma |e_i| theta
+dead_zone: null      # no adaptation while every residual the law fits is below this

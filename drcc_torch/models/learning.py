@@ -25,6 +25,11 @@ __all__ = [
 REGRESSORS = ("auto", "analytic", "autograd")
 
 
+def _times(a: float, v: Vec) -> Vec:
+    """``a v`` for a number ``a``, in the form of ``v``."""
+    return a * v if torch.is_tensor(v) else tuple(a * c for c in v)
+
+
 class LearningLaw:
     """Base of the learning laws. Continuous laws (``discrete = False``) give ``θ̇`` to the integrator;
     discrete ones update ``θ`` between integrator steps from the gradient ``e_i Φ_i`` of ``½ e_i²``; a law
@@ -45,12 +50,23 @@ class LearningLaw:
     projection: float | None = None
     weight_bound: float | None = None
 
+    #: robust-adaptive modifications of a continuous law (Ioannou & Sun, *Robust Adaptive Control*, §8.5):
+    #: σ-modification ``θ̇_i −= sigma·θ_i``, e-modification ``θ̇_i −= e_sigma·|e_i|·θ_i`` (leakage that vanishes
+    #: with the residual), and a dead zone: no adaptation (``θ̇_i`` and the gain's rate 0) while every residual
+    #: the law fits (the trajectory's and each extrapolation point's) is below ``dead_zone``; ``None``: off
+    sigma: float | None = None
+    e_sigma: float | None = None
+    dead_zone: float | None = None
+
     def _common(
         self,
         include_gamma: bool,
         regressor: str,
         projection: float | None = None,
         weight_bound: float | None = None,
+        sigma: float | None = None,
+        e_sigma: float | None = None,
+        dead_zone: float | None = None,
     ) -> None:
         if not isinstance(include_gamma, bool):
             raise ConfigError("include_gamma", f"must be true or false, got {include_gamma!r}")
@@ -62,6 +78,48 @@ class LearningLaw:
         self.weight_bound = (
             None if weight_bound is None else _positive("weight_bound", weight_bound)
         )
+        self.sigma = None if sigma is None else _positive("sigma", sigma)
+        self.e_sigma = None if e_sigma is None else _positive("e_sigma", e_sigma)
+        self.dead_zone = None if dead_zone is None else _positive("dead_zone", dead_zone)
+
+    @property
+    def modified(self) -> bool:
+        """Whether a robust-adaptive modification (σ, e, dead zone) changes the law's rates."""
+        return self.learns and any(
+            v is not None for v in (self.sigma, self.e_sigma, self.dead_zone)
+        )
+
+    def robust(
+        self,
+        theta_rate: Vec,
+        gain_rate: tuple[torch.Tensor, ...],
+        params: Vec,
+        residual: torch.Tensor,
+        at_points: "Points | None",
+    ) -> tuple[Vec, tuple[torch.Tensor, ...]]:
+        """The rates of :meth:`rates` with the modifications of :attr:`sigma`, :attr:`e_sigma` and
+        :attr:`dead_zone` (state-first: ``θ`` as ``p`` components ``(N, B)`` or stacked, the trajectory's residual
+        ``e (N, B)``, the gain's rates ``(p, p, N, B)``)."""
+        if not self.modified:
+            return theta_rate, gain_rate
+        if self.dead_zone is not None:
+            e = residual.abs()
+            if at_points is not None:  # the trajectory's and every point's residual
+                N, B = shape(residual)
+                e = at_points.residual.view(N, at_points.count + 1, B).abs().amax(1)
+            on = (e > self.dead_zone).to(residual.dtype)
+            theta_rate, gain_rate = scale(on, theta_rate), tuple(on * g for g in gain_rate)
+        leak = self.sigma
+        if self.e_sigma is not None:
+            leak = self.e_sigma * residual.abs() + (0.0 if leak is None else leak)
+        if leak is not None:
+            pull = scale(leak, params) if torch.is_tensor(leak) else _times(leak, params)
+            theta_rate = (
+                (theta_rate - pull)
+                if torch.is_tensor(theta_rate)
+                else tuple(r - q for r, q in zip(theta_rate, pull))
+            )
+        return theta_rate, gain_rate
 
     @property
     def safeguarded(self) -> bool:
@@ -104,6 +162,8 @@ class NormalizedGradient(LearningLaw):
             (analytic where the critic has it, else autograd).
         projection: keep a quadratic critic's ``P(θ_i) ⪰ projection·I`` (eigenvalues clipped after each
             step); weight_bound: keep ``‖θ_i‖ ≤ weight_bound`` (scaled back after each step); ``None``: off.
+        sigma, e_sigma, dead_zone: the robust-adaptive modifications of :class:`LearningLaw` (σ- and
+            e-modification, a dead zone); ``None``: off.
     """
 
     #: constants that may hold one value per batch element (:mod:`drcc_torch.models.per_element`)
@@ -116,9 +176,12 @@ class NormalizedGradient(LearningLaw):
         regressor: str = "auto",
         projection: float | None = None,
         weight_bound: float | None = None,
+        sigma: float | None = None,
+        e_sigma: float | None = None,
+        dead_zone: float | None = None,
     ) -> None:
         self.alpha = _positive("alpha", alpha)
-        self._common(include_gamma, regressor, projection, weight_bound)
+        self._common(include_gamma, regressor, projection, weight_bound, sigma, e_sigma, dead_zone)
 
     def param_rate(self, residual: torch.Tensor, regressor: Vec) -> Vec:
         """(23)."""
@@ -228,7 +291,7 @@ class LeastSquares(LearningLaw):
 
     Args:
         eta: the gain ``η`` on the trajectory's own residual; nu: normalisation ``ν``; beta: forgetting
-        ``β``; gain_init: ``Γ0``; gain_bound: ``Γ̄``; include_gamma, regressor, projection, weight_bound: as for (23).
+        ``β``; gain_init: ``Γ0``; gain_bound: ``Γ̄``; include_gamma, regressor, projection, weight_bound, sigma, e_sigma, dead_zone: as for (23).
     """
 
     eta_points: float = 0.0  # the extrapolated residuals' gain (:class:`Extrapolation`)
@@ -247,8 +310,11 @@ class LeastSquares(LearningLaw):
         regressor: str = "auto",
         projection: float | None = None,
         weight_bound: float | None = None,
+        sigma: float | None = None,
+        e_sigma: float | None = None,
+        dead_zone: float | None = None,
     ) -> None:
-        self._common(include_gamma, regressor, projection, weight_bound)
+        self._common(include_gamma, regressor, projection, weight_bound, sigma, e_sigma, dead_zone)
         self.eta = _non_negative("eta", eta)
         self.nu = _non_negative("nu", nu)
         self.beta = _non_negative("beta", beta)
@@ -373,9 +439,23 @@ class Extrapolation(LeastSquares):
         regressor: str = "auto",
         projection: float | None = None,
         weight_bound: float | None = None,
+        sigma: float | None = None,
+        e_sigma: float | None = None,
+        dead_zone: float | None = None,
     ) -> None:
         super().__init__(
-            eta, nu, beta, gain_init, gain_bound, include_gamma, regressor, projection, weight_bound
+            eta,
+            nu,
+            beta,
+            gain_init,
+            gain_bound,
+            include_gamma,
+            regressor,
+            projection,
+            weight_bound,
+            sigma,
+            e_sigma,
+            dead_zone,
         )
         if isinstance(points, bool) or not isinstance(points, int) or points < 1:
             raise ConfigError("points", f"must be an integer >= 1, got {points!r}")

@@ -502,6 +502,7 @@ class ClosedLoop:
                 )
                 points = None
             params_rate, gain_rate = law.rates(residual, regressor, gain, points)
+            params_rate, gain_rate = law.robust(params_rate, gain_rate, params, residual, points)
             if self._mask is not None:  # the frozen elements of the ablation
                 params_rate, gain_rate = (
                     scale(self._mask, params_rate),
