@@ -141,3 +141,24 @@ def test_paper_arms_stay_bounded_for_20_leader_periods(experiment, law_state):
     else:  # (23) on the paper's cost, which has no finite value for a moving leader: the weights drift, slowly
         first = rollout.params[0, 0].numpy()
         assert np.abs(rollout.final_params[0].numpy() - first).max() < 0.5 * np.abs(first).max()
+
+
+def test_paper_cooperative_stays_bounded_with_5x_the_uncertainty_and_no_safeguard():
+    """docs/learning.md, "Robust to disturbances": 20 leader periods at 5x the paper's uncertainty, no projection,
+    no weight bound, no modification: bounded, every weight's period mean settled."""
+    periods = 20
+    t_final = math.ceil(periods * PERIOD * 10 + 5) / 10
+    rollout = _run(
+        [
+            "experiment=paper_cooperative",
+            "uncertainty.scale=5",
+            *QUIET,
+            f"sim.t_final={t_final:.1f}",
+        ]
+    )
+    assert not bool(rollout.diverged.any())
+    means, track = _periods(rollout, periods)
+    assert float(rollout.params.abs().max()) < 20.0  # measured: 15.2
+    last = means[-5:]
+    assert ((last.max(0) - last.min(0)) / np.abs(last).max(0)).max() < 0.01  # measured: 0.2 %
+    assert (track[-5:].max(0) <= 1.02 * track[-10:-5].max(0)).all(), track
