@@ -57,8 +57,15 @@ def _running_at(out: Path, after: float, alive=lambda: True) -> dict | None:
 def _interrupt(out: Path, signum: int, after: float) -> subprocess.CompletedProcess:
     """Starts the run, waits until a periodic checkpoint at simulated time ``after`` is written, sends
     ``signum``; returns the finished process."""
+    return _interrupt_with(out, signum, after, RUN)
+
+
+def _interrupt_with(
+    out: Path, signum: int, after: float, overrides: list[str]
+) -> subprocess.CompletedProcess:
+    """:func:`_interrupt` of the run with ``overrides`` (``after`` 0: as soon as its status says running)."""
     proc = subprocess.Popen(
-        _cmd(out, *RUN), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        _cmd(out, *overrides), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
     if _running_at(out, after, lambda: proc.poll() is None):
         proc.send_signal(signum)
@@ -234,6 +241,40 @@ def test_a_killed_run_continues_in_place_from_its_periodic_checkpoint(tmp_path, 
     fresh = tmp_path / "fresh"  # resume=auto on a new folder: an ordinary run
     run_training(make_cfg(["resume=auto", "logger=none", "sim.t_final=0.2"]), fresh)
     assert read_status(fresh)["status"] == "complete"
+
+
+def test_resume_auto_restarts_a_run_killed_before_its_first_checkpoint(tmp_path, uninterrupted):
+    """#36 D1: a requeued job whose run was killed before it wrote a checkpoint, or before it wrote its status at
+    all (status.json claimed, still empty), starts afresh in its folder; and one whose run is complete ends at
+    once with status 0 and leaves the folder as it was (D9)."""
+    no_checkpoint = [*RUN[:-1], "checkpoint.every=null"]
+    first = tmp_path / "first"
+    _interrupt_with(first, signal.SIGKILL, 0.0, no_checkpoint)
+    assert read_status(first)["status"] == "running" and not (first / "checkpoint.pt").exists()
+    proc = subprocess.run(
+        _cmd(first, "resume=auto", *no_checkpoint),
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr
+    _same_run(uninterrupted, first)
+    claimed = tmp_path / "claimed"  # killed between claiming status.json and writing it
+    claimed.mkdir()
+    (claimed / "status.json").write_text("")
+    run_training(make_cfg(["resume=auto", *RUN]), claimed)
+    _same_run(uninterrupted, claimed)
+    before = (first / "results.json").stat().st_mtime_ns
+    proc = subprocess.run(
+        _cmd(first, "resume=auto", *no_checkpoint),
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0 and "already holds a complete run" in proc.stdout, proc.stderr
+    assert (first / "results.json").stat().st_mtime_ns == before
 
 
 def test_a_failed_write_leaves_status_failed(tmp_path, monkeypatch):

@@ -242,6 +242,28 @@ def describe(experiment: Experiment, out_dir: Path, resume: str | None) -> str:
     )
 
 
+def _auto_state(out_dir: Path) -> str | None:
+    """What ``resume=auto`` does with ``out_dir``: ``continue`` its unfinished run from the checkpoint,
+    start ``afresh`` in place (a run stopped before its first checkpoint, or before it could write its status:
+    a requeued job), say it is ``complete``, or ``None``: an ordinary run into the folder (new, or refused as
+    any run is where the folder holds another, failed run)."""
+    if not out_dir.is_dir():
+        return None
+    try:
+        status = read_status(out_dir)
+    except (
+        RunFolderError
+    ):  # status.json claimed but not yet written (or damaged): killed at the start
+        status = {"status": "running"}
+    if status is None:
+        return None
+    if status["status"] == "complete" and (out_dir / "results.json").is_file():
+        return "complete"
+    if status["status"] in ("running", "interrupted"):
+        return "continue" if (out_dir / "checkpoint.pt").is_file() else "afresh"
+    return None
+
+
 def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = None) -> dict:
     """Builds the experiment of ``cfg``, runs it (or continues ``resume``) through the run's lifecycle
     (:mod:`~drcc_torch.workflow.lifecycle`), writes DESIGN §6's files to ``out_dir``, logs to TensorBoard and
@@ -254,13 +276,12 @@ def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = N
     if (
         resume == "auto"
     ):  # continue this folder's own unfinished run (a requeued job), else start afresh
-        status = read_status(out_dir) if out_dir.is_dir() else None
-        in_place = (
-            bool(status)
-            and status["status"] in ("running", "interrupted")
-            and (out_dir / "checkpoint.pt").is_file()
-        )
-        resume = str(out_dir) if in_place else None
+        state = _auto_state(out_dir)
+        if state == "complete":  # a requeue after the run finished: nothing to do
+            print(f"{out_dir} already holds a complete run; nothing to do (resume=auto)")
+            return {"rollout": None, "paths": {}, "experiment": None}
+        in_place = state in ("continue", "afresh")
+        resume = str(out_dir) if state == "continue" else None
     elif (
         resume is not None
     ):  # the config holds the resumed folder's overrides: its classes must be trusted
