@@ -301,3 +301,35 @@ def test_a_folder_made_by_a_resumed_run_still_resumes(tmp_path, run_folder):
     proc = train(tmp_path / "longer", f"resume={run_folder}", "logger=none", "sim.t_final=0.4")
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "longer" / "results.json").is_file()
+
+
+# ----------------------------------------------------------------------- damaged checkpoints (#36 D7, D15)
+
+
+@pytest.mark.parametrize(
+    "change, says",
+    [
+        (lambda c: c["run_state"].__setitem__("step", -5), "step must be a whole number >= 0"),
+        (lambda c: c.__setitem__("dt", float("nan")), "dt must be a positive finite number"),
+        (lambda c: c.__setitem__("dt", -0.005), "dt must be a positive finite number"),
+    ],
+)
+def test_a_checkpoint_whose_time_runs_backwards_is_refused(tmp_path, run_folder, change, says):
+    bad = copy_run(run_folder, tmp_path / "bad")
+    ckpt = torch.load(bad / "checkpoint.pt", weights_only=True)
+    change(ckpt)
+    torch.save(ckpt, bad / "checkpoint.pt")
+    with pytest.raises(ConfigError, match=rf"checkpoint.pt: {says}"):
+        resume_in_process(bad, tmp_path / "resumed", "logger=none", "sim.t_final=0.4")
+    assert not (tmp_path / "resumed" / "results.json").exists()
+
+
+def test_load_run_refuses_parameters_that_do_not_fit_the_critic(tmp_path, run_folder):
+    bad = copy_run(run_folder, tmp_path / "bad")
+    ckpt = torch.load(bad / "checkpoint.pt", weights_only=True)
+    ckpt["params"] = ckpt["params"][..., :2]
+    torch.save(ckpt, bad / "checkpoint.pt")
+    with pytest.raises(
+        ConfigError, match=r"checkpoint.pt: params \(1, 3, 2\) do not fit its critic"
+    ):
+        drcc_torch.load_run(bad)

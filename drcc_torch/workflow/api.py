@@ -24,7 +24,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from drcc_torch.workflow.config import apply_runtime, build_experiment
 from drcc_torch.sim.experiment import Experiment
-from drcc_torch.workflow.io import read_checkpoint, read_results, upgrade_config
+from drcc_torch.workflow.io import RunFolderError, read_checkpoint, read_results, upgrade_config
 from drcc_torch.workflow.trust import check_targets, folder_overrides
 from drcc_torch.models.layout import public_call
 
@@ -153,7 +153,14 @@ class LoadedRun:
         self.experiment = build_experiment(OmegaConf.create(config))
         self.experiment.field.critic.load_state_dict(ckpt["critic_state"], strict=False)
         field = self.experiment.field
-        self.params = ckpt["params"].to(dtype=field.dtype, device=field.device)
+        params = ckpt["params"]
+        if tuple(params.shape[1:]) != tuple(self.experiment.params_init.shape[1:]):
+            raise RunFolderError(
+                str(self.run_dir / "checkpoint.pt"),
+                f"params {tuple(params.shape)} do not fit its critic ((B, N, p) with N, p = "
+                f"{tuple(self.experiment.params_init.shape[1:])})",
+            )
+        self.params = params.to(dtype=field.dtype, device=field.device)
         self.results = (
             read_results(self.run_dir) if (self.run_dir / "results.json").is_file() else {}
         )

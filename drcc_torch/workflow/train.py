@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import math
 import sys
 from pathlib import Path
 
@@ -165,6 +166,20 @@ def _resume_point(
         experiment.settings.frozen_ablation and f.learning.learns
     ):
         start, history = take((start, history), slice(0, B))  # the run without its ablation
+    saved_dt = ckpt["dt"]
+    if (
+        isinstance(saved_dt, bool)
+        or not isinstance(saved_dt, (int, float))
+        or not math.isfinite(saved_dt)
+        or saved_dt <= 0
+    ):
+        raise RunFolderError(
+            f"{resume}/checkpoint.pt", f"dt must be a positive finite number, got {saved_dt!r}"
+        )
+    if isinstance(start.step, bool) or not isinstance(start.step, int) or start.step < 0:
+        raise RunFolderError(
+            f"{resume}/checkpoint.pt", f"step must be a whole number >= 0, got {start.step!r}"
+        )
     if start.step > experiment.settings.num_steps:
         raise ConfigError(
             "sim.t_final",
