@@ -408,6 +408,22 @@ def test_a_folder_that_holds_a_run_is_refused(tmp_path, run_folder):
     assert (taken / "results.json").read_text() != before
 
 
+def test_a_refused_run_leaves_the_folder_s_hydra_files_alone(tmp_path, run_folder):
+    """#36 D2: Hydra writes ``.hydra/`` before the run claims its folder; a run refused because the folder holds
+    another is refused before that, so the other run still resumes."""
+    taken = copy_run(run_folder, tmp_path / "taken")
+    saved = {p.name: p.read_text() for p in (taken / ".hydra").iterdir()}
+    proc = train(taken, "logger=none", "sim.t_final=0.2", "seed=3", "learning.alpha=7")
+    assert (
+        proc.returncode == 2
+        and "already holds a run" in proc.stderr
+        and proc.stderr.count("\n") == 1
+    )
+    assert {p.name: p.read_text() for p in (taken / ".hydra").iterdir()} == saved
+    proc = train(tmp_path / "longer", f"resume={taken}", "logger=none", "sim.t_final=0.4")
+    assert proc.returncode == 0, proc.stderr
+
+
 def test_resume_into_a_mixed_folder_is_refused_naming_the_keys(tmp_path, run_folder):
     mixed = copy_run(run_folder, tmp_path / "mixed")
     config = (mixed / ".hydra" / "config.yaml").read_text()

@@ -283,8 +283,38 @@ def train_main() -> None:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(2)
     _check_composes(sys.argv[1:])
+    _refuse_a_held_folder(sys.argv[1:])
     with _checked_mode(sys.argv[1:]):
         hydra.main(version_base="1.3", config_path=conf, config_name="config")(_train)()
+
+
+def _refuse_a_held_folder(args: list[str]) -> None:
+    """A single run into a folder named on the command line (``hydra.run.dir=DIR``) that holds another run is
+    refused here, before Hydra writes its ``.hydra/`` into it (which would leave that run unresumable): as
+    :func:`~drcc_torch.workflow.lifecycle.claim_folder` refuses it, unless ``overwrite=true`` or ``resume=auto``
+    (which continues or ends that run itself)."""
+    if "-m" in args or "--multirun" in args:
+        return
+    given = {
+        a.split("=", 1)[0].lstrip("+"): a.split("=", 1)[1]
+        for a in args
+        if "=" in a and not a.startswith("-")
+    }
+    run_dir = _unquoted(given.get("hydra.run.dir", ""))
+    if not run_dir or "${" in run_dir or given.get("resume") == "auto":
+        return
+    if given.get("overwrite", "false").lower() in ("true", "1", "yes", "on"):
+        return
+    held = [
+        f for f in ("status.json", "results.json", "checkpoint.pt") if (Path(run_dir) / f).exists()
+    ]
+    if held:
+        print(
+            f"error: invalid config: hydra.run.dir: {run_dir} already holds a run ({held[0]}); choose another "
+            "folder or pass overwrite=true",
+            file=sys.stderr,
+        )
+        sys.exit(2)
 
 
 # ------------------------------------------------------------------------------------------- evaluate
