@@ -25,11 +25,6 @@ __all__ = [
 REGRESSORS = ("auto", "analytic", "autograd")
 
 
-def _times(a: float, v: Vec) -> Vec:
-    """``a v`` for a number ``a``, in the form of ``v``."""
-    return a * v if torch.is_tensor(v) else tuple(a * c for c in v)
-
-
 class LearningLaw:
     """Base of the learning laws. Continuous laws (``discrete = False``) give ``θ̇`` to the integrator;
     discrete ones update ``θ`` between integrator steps from the gradient ``e_i Φ_i`` of ``½ e_i²``; a law
@@ -57,6 +52,7 @@ class LearningLaw:
     sigma: float | None = None
     e_sigma: float | None = None
     dead_zone: float | None = None
+    modified: bool = False
 
     def _common(
         self,
@@ -81,13 +77,8 @@ class LearningLaw:
         self.sigma = None if sigma is None else _positive("sigma", sigma)
         self.e_sigma = None if e_sigma is None else _positive("e_sigma", e_sigma)
         self.dead_zone = None if dead_zone is None else _positive("dead_zone", dead_zone)
-
-    @property
-    def modified(self) -> bool:
-        """Whether a robust-adaptive modification (σ, e, dead zone) changes the law's rates."""
-        return self.learns and any(
-            v is not None for v in (self.sigma, self.e_sigma, self.dead_zone)
-        )
+        #: whether a modification changes the rates (set once: :meth:`robust` runs at every evaluation)
+        self.modified = self.learns and any(v is not None for v in (sigma, e_sigma, dead_zone))
 
     def robust(
         self,
@@ -113,7 +104,7 @@ class LearningLaw:
         if self.e_sigma is not None:
             leak = self.e_sigma * residual.abs() + (0.0 if leak is None else leak)
         if leak is not None:
-            pull = scale(leak, params) if torch.is_tensor(leak) else _times(leak, params)
+            pull = scale(leak, params)
             theta_rate = (
                 (theta_rate - pull)
                 if torch.is_tensor(theta_rate)
@@ -137,6 +128,10 @@ class LearningLaw:
         """A continuous law's own integrated state at ``t = 0`` from the initial parameters ``(B, N, p)``,
         public (batch first): ``()`` for laws without one; the gain ``Γ_i`` ``(B, N, p, p)`` of least squares."""
         return ()
+
+    def gain_metrics(self, state: tuple[torch.Tensor, ...]) -> dict[str, torch.Tensor]:
+        """Diagnostics of the law's own state at the end of a run (public), each ``(B, N)``: none here."""
+        return {}
 
     def rates(
         self,

@@ -18,6 +18,7 @@ import torch
 
 from drcc_torch.errors import ConfigError
 from drcc_torch.models.layout import dot, flip
+from drcc_torch.models.learning import LearningLaw
 from drcc_torch.sim.engine.autocompile import choose, count_ops
 from drcc_torch.sim.diagnostics import Diagnostics
 from drcc_torch.sim.field import ClosedLoop, Signals, tracking_error
@@ -110,10 +111,11 @@ class SimSettings:
 GAIN_METRICS_MAX = 1 << 32
 
 
-def gain_metrics(law: object, state: tuple[torch.Tensor, ...]) -> dict[str, torch.Tensor]:
-    """The learning law's gain diagnostics at the end of a run (``gain_min_eig``, ``gain_asymmetry``, public
-    ``(B, N)``) from its state (public), for laws with a gain; empty for others and above :data:`GAIN_METRICS_MAX`."""
-    if not state or not hasattr(law, "gain_metrics"):
+def gain_metrics(law: LearningLaw, state: tuple[torch.Tensor, ...]) -> dict[str, torch.Tensor]:
+    """:meth:`LearningLaw.gain_metrics <drcc_torch.models.learning.LearningLaw.gain_metrics>` of the law's state at
+    the end of a run (public ``(B, N)``: ``gain_min_eig``, ``gain_asymmetry`` for a gain); none above
+    :data:`GAIN_METRICS_MAX`."""
+    if not state:
         return {}
     factor = state[0]
     B, N, p = factor.shape[:3]

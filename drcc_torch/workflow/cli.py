@@ -39,7 +39,7 @@ from drcc_torch.workflow.summary import (
     problems,
     write_csv,
 )
-from drcc_torch.workflow.lifecycle import Interrupted
+from drcc_torch.workflow.lifecycle import Interrupted, held_refusal
 from drcc_torch.workflow.train import fail, frozen_rollout, run_training
 from drcc_torch.workflow.trust import check_targets, command_trust, config_diff
 from hydra_plugins.drcc_torch_launcher.batched_launcher import BatchedLauncher
@@ -305,16 +305,9 @@ def _refuse_a_held_folder(args: list[str]) -> None:
         return
     if given.get("overwrite", "false").lower() in ("true", "1", "yes", "on"):
         return
-    held = [
-        f for f in ("status.json", "results.json", "checkpoint.pt") if (Path(run_dir) / f).exists()
-    ]
-    if held:
-        print(
-            f"error: invalid config: hydra.run.dir: {run_dir} already holds a run ({held[0]}); choose another "
-            "folder or pass overwrite=true",
-            file=sys.stderr,
-        )
-        sys.exit(2)
+    refusal = held_refusal(Path(run_dir))
+    if refusal is not None:
+        fail(refusal)
 
 
 # ------------------------------------------------------------------------------------------- evaluate

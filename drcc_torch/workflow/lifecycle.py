@@ -30,6 +30,7 @@ __all__ = [
     "Share",
     "run_shares",
     "claim_folder",
+    "held_refusal",
     "failures_marked",
     "mark_status",
     "Interrupted",
@@ -116,23 +117,30 @@ def checkpoint_control(
     return control
 
 
-def claim_folder(out_dir: Path, overwrite: bool) -> None:
-    """Refuses a folder that holds a run (``status.json``, ``results.json`` or ``checkpoint.pt``) unless
-    ``overwrite``; creates ``status.json`` exclusively, so two runs started into one folder cannot both own it."""
-    out_dir.mkdir(parents=True, exist_ok=True)
+def held_refusal(out_dir: Path) -> ConfigError | None:
+    """The refusal of a folder that holds a run (``status.json``, ``results.json`` or ``checkpoint.pt``), or
+    ``None`` for one that holds none."""
     held = [f for f in ("status.json", "results.json", "checkpoint.pt") if (out_dir / f).exists()]
-    refusal = ConfigError(
-        "hydra.run.dir",
-        f"{out_dir} already holds a run ({held[0] if held else 'status.json'}); "
-        "choose another folder or pass overwrite=true",
-    )
-    if held and not overwrite:
-        raise refusal
     if not held:
+        return None
+    return ConfigError(
+        "hydra.run.dir",
+        f"{out_dir} already holds a run ({held[0]}); choose another folder or pass overwrite=true",
+    )
+
+
+def claim_folder(out_dir: Path, overwrite: bool) -> None:
+    """Refuses a folder that holds a run (:func:`held_refusal`) unless ``overwrite``; creates ``status.json``
+    exclusively, so two runs started into one folder cannot both own it."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    refusal = held_refusal(out_dir)
+    if refusal is not None and not overwrite:
+        raise refusal
+    if refusal is None:
         try:
             os.close(os.open(out_dir / "status.json", os.O_CREAT | os.O_EXCL | os.O_WRONLY))
-        except FileExistsError:
-            raise refusal from None
+        except FileExistsError:  # another run claimed it just now
+            raise held_refusal(out_dir) from None
 
 
 def mark_status(out_dir: Path, status: str, reason: str, t_final: float) -> None:
