@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from drcc_torch.sim.engine import packaged
+from drcc_torch.sim.engine import check, packaged
 from drcc_torch.sim.engine.fingerprint import fingerprint
 
 
@@ -314,14 +314,14 @@ def test_disagreement_compares_tensors_numbers_and_absent_signals():
     absent (None) on both sides agrees, on one side does not; shapes and integer values must match exactly."""
     x = torch.tensor([[1.0, 2.0]], dtype=torch.float64)
     assert (
-        packaged.disagreement(
+        check.disagreement(
             [x, torch.tensor(0.5), None, torch.tensor(3)],
             [x * (1 + 1e-12), 0.5, None, torch.tensor(3)],
         )
         is None
     )
-    assert "output 0" in packaged.disagreement([x], [x + 1e-6])
-    assert "output 1" in packaged.disagreement([x, None], [x, x])
-    assert "shape" in packaged.disagreement([x], [x.T])
-    assert "differs" in packaged.disagreement([torch.tensor(2)], [torch.tensor(3)])
-    assert "outputs" in packaged.disagreement([x], [x, x])
+    assert "output 0" in check.disagreement([x], [x + 1e-6])
+    assert "output 1" in check.disagreement([x, None], [x, x])
+    assert "shape" in check.disagreement([x], [x.T])
+    assert "differs" in check.disagreement([torch.tensor(2)], [torch.tensor(3)])
+    assert "outputs" in check.disagreement([x], [x, x])

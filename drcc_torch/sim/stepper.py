@@ -15,37 +15,27 @@ from drcc_torch.models.layout import abs_max, as_vec, join, shape
 from drcc_torch.sim.diagnostics import note
 from drcc_torch.sim.field import ClosedLoop, Signals, tracking_error
 from drcc_torch.sim.integrators import Integrator, flatten, unflatten
+from drcc_torch.sim.engine.chain import chain_for
 from drcc_torch.sim.engine.compiled import CompiledSegments
 from drcc_torch.sim.recorder import put
 from drcc_torch.sim.state import RunState
-from drcc_torch.sim.engine.traced import Replay, replay_of
 
 __all__ = ["Stepper"]
 
 
 class Stepper:
-    """``chunk(state, n) -> (state, signals at its first step)``: ``n`` consecutive steps.
+    """What a step computes (:meth:`step`) and the eager reference of a segment of steps (:meth:`segment_eager`);
+    :meth:`segment` hands a segment to the run's engines (:mod:`~drcc_torch.sim.engine.chain`).
 
     Args:
         field: the closed-loop vector field; integrator: the fixed-step scheme; dt: the step;
         divergence_bound: the ∞-norm bound on states and weights; settle_time: start of the
         ``tracking_error_max_after_settle`` window.
-        compile: run each segment (:meth:`segment`: recorded points and the chunks of steps after each) as
-            one compiled graph: a ``while_loop`` over the points, each writing its row into the recorder's
-            buffers and the diagnostics' sums in place, with an inner ``while_loop`` over the chunk's steps;
-            the counts and the step index are 0-d tensors, so one compilation serves every segment, and the
-            loops run inside the generated C++ code (no Python per step or point). An unrolled chunk's
-            compilation grows with its steps, to minutes for ten RK4 steps
-            (docs/decisions/2026-12-22-compiled-loops.md). The graph is exported and compiled
-            into a package on disk (:mod:`~drcc_torch.sim.engine.packaged`) named by its content, so a later process
-            with the same field, settings and shapes loads it without tracing; runs that differ only in
-            their initial states and weights (seeds) or their length share it. Where the segment cannot be
-            exported, it is compiled in the process by ``torch.compile`` instead (a warning says so). A large
-            batch on the CPU runs each segment as cache-sized batch slices, one call each
-            (:mod:`~drcc_torch.sim.engine.slices`).
+        compile: the segments run compiled where they can (:mod:`~drcc_torch.sim.engine.compiled`), else as
+            ``trace`` says (:mod:`~drcc_torch.sim.engine.chain`).
         slice_bytes: those slices' share of the loop state at most (``"auto"``:
             :data:`~drcc_torch.sim.engine.slices.SLICE_BYTES`; ``None``: the whole batch in one call).
-        trace: an eager segment replays the step traced once from the run's first state
+        trace: an uncompiled segment replays the step traced once from the run's first state
             (:mod:`~drcc_torch.sim.engine.traced`) where the field's derivatives are analytic and the trace is
             exact; false: every step runs from Python (for a debugger inside a component).
     """
@@ -66,18 +56,18 @@ class Stepper:
         self.dt = float(dt)
         self.bound = float(divergence_bound)
         self.settle = float(settle_time)
-        self.compile = compile
         self.slice_bytes = slice_bytes
         # a recorded point's weight in the diagnostics' sums, and an unrecorded one's, as compiled and traced inputs
         self.weights = {
             flag: torch.tensor(float(flag), dtype=field.dtype, device=field.device)
             for flag in (False, True)
         }
-        self.engine = CompiledSegments(
+        self.compiled = CompiledSegments(
             self
         )  # made here: a compiled run's package is named before the run
         self.trace = bool(trace) and field.regressor == "analytic"
-        self._replay: Replay | None = None  # made at the first eager segment where `trace`
+        #: the engines this stepper's segments go to, best first (:mod:`~drcc_torch.sim.engine.chain`)
+        self.engines = chain_for(self, compile, self.trace)
 
     def time(self, step: int | torch.Tensor) -> float | torch.Tensor:
         """``t = k·dt``: a number for an eager step, a float64 0-d tensor inside a compiled graph (which the
@@ -163,9 +153,15 @@ class Stepper:
         )
 
     @property
+    def compile(self) -> bool:
+        """Whether this stepper's segments run compiled (false once a compiled segment was refused)."""
+        return self.engines.current.name == "compiled"
+
+    @property
     def traced(self) -> bool:
-        """Whether this stepper's eager segments replay a trace of the step."""
-        return self._replay is not None
+        """Whether this stepper's segments replay a trace of the step (made at the first one)."""
+        engine = self.engines.current
+        return engine.name == "traced" and engine.replay is not None
 
     def segment_eager(
         self,
@@ -176,19 +172,13 @@ class Stepper:
         weight: float,
         rows: dict,
         sums: tuple,
-        replay: bool = True,
     ) -> RunState:
-        """The segment from Python, its steps replayed from the trace where this stepper traces and ``replay``."""
-        given = self.weights[bool(weight)]  # the weight as the traces' input
-        if replay and self.trace and self._replay is None:
-            self._replay = replay_of(self.step, self.recording_step, s, rows, sums, given)
-            self.trace = self._replay is not None  # refused: not tried again
+        """The eager reference: the segment (:meth:`segment`) with every step from Python, which every engine
+        computes and is checked against (``weight``: 1.0 where recorded, else 0.0)."""
         for j in range(points):
             n = every if j < points - 1 else last
             if n == 0:  # a point without steps after it
                 self.note(s, rows, sums, j, weight)
-            elif replay and self._replay is not None:
-                s = self._replay.run(s, n, rows, sums, j, given)
             else:
                 s = self.recording_step(s, rows, sums, j, weight)
                 for _ in range(n - 1):
@@ -207,11 +197,9 @@ class Stepper:
     ) -> RunState:
         """``points`` chunks from ``s``: ``every`` steps each, the last ``last`` steps; before each, the point at
         its first step is written into row ``j`` of ``rows`` (:func:`~drcc_torch.sim.recorder.put`) and, where
-        ``recorded``, into the diagnostics' ``sums`` (:func:`~drcc_torch.sim.diagnostics.note`). With
-        ``compile``, the whole segment is one compiled call (:class:`~drcc_torch.sim.engine.compiled.CompiledSegments`)."""
-        if self.compile:
-            return self.engine.segment(s, points, every, last, recorded, rows, sums)
-        return self.segment_eager(s, points, every, last, 1.0 if recorded else 0.0, rows, sums)
+        ``recorded``, into the diagnostics' ``sums`` (:func:`~drcc_torch.sim.diagnostics.note`), by the first
+        engine of :attr:`engines` that can run it."""
+        return self.engines.segment(s, points, every, last, recorded, rows, sums)
 
     def package(
         self,
@@ -225,4 +213,4 @@ class Stepper:
     ):
         """The package a compiled run of this stepper runs its segments with (:meth:`CompiledSegments.package
         <drcc_torch.sim.engine.compiled.CompiledSegments.package>`)."""
-        return self.engine.package(s, points, every, last, recorded, rows, sums)
+        return self.compiled.package(s, points, every, last, recorded, rows, sums)

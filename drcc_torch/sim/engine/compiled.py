@@ -1,9 +1,20 @@
 """A segment compiled (``sim.compile``): the stepper's segment as one graph of ``while_loop`` s, exported and built
 into a package on disk (:mod:`~drcc_torch.sim.engine.packaged`), or compiled by ``torch.compile`` in the process
-where it cannot be exported; every first call checked against the stepper's eager reference.
+where it cannot be exported; every first call checked against the stepper's eager reference
+(:mod:`~drcc_torch.sim.engine.check`).
 
-:class:`~drcc_torch.sim.stepper.Stepper` computes a step; :class:`CompiledSegments` runs its segments compiled,
-and hands a segment back to the stepper's eager loop where the compiled one disagrees with it.
+:class:`~drcc_torch.sim.stepper.Stepper` computes a step; :class:`CompiledSegments`, the chain's ``compiled``
+engine (:mod:`~drcc_torch.sim.engine.chain`), runs its segments compiled, and is
+:class:`~drcc_torch.sim.engine.base.Unavailable` where the compiled segment disagrees with the eager one.
+The compiled segment is a ``while_loop`` over the points, each writing its row into the recorder's buffers and
+the diagnostics' sums in place, with an inner ``while_loop`` over the chunk's steps; the counts and the step
+index are 0-d tensors, so one compilation serves every segment, and the loops run inside the generated C++ code
+(no Python per step or point). An unrolled chunk's compilation grows with its steps, to minutes for ten RK4
+steps (docs/decisions/2026-12-22-compiled-loops.md). The graph is exported and compiled into a package on disk
+(:mod:`~drcc_torch.sim.engine.packaged`) named by its content, so a later process with the same field,
+settings and shapes loads it without tracing; runs that differ only in their initial states and weights
+(seeds) or their length share it. Within the engine, a segment that cannot be packaged is compiled by ``torch.compile`` in the process, and one
+too large for the CPU's caches runs in batch slices (:mod:`~drcc_torch.sim.engine.slices`).
 """
 
 from __future__ import annotations
@@ -15,14 +26,10 @@ from torch._higher_order_ops.while_loop import while_loop
 from torch.utils._pytree import tree_flatten, tree_unflatten
 
 from drcc_torch.sim.engine import slices
+from drcc_torch.sim.engine.base import Unavailable
+from drcc_torch.sim.engine.check import check, expected
 from drcc_torch.sim.engine.fingerprint import fingerprint
-from drcc_torch.sim.engine.packaged import (
-    Packaged,
-    check,
-    expected,
-    inductor_configs,
-    source_digest,
-)
+from drcc_torch.sim.engine.packaged import Packaged, inductor_configs, source_digest
 from drcc_torch.sim.state import RunState
 
 __all__ = ["CompiledSegments", "RECOMPILE_LIMIT", "WHILE_LOOP", "cacheable_loops"]
@@ -73,6 +80,8 @@ class CompiledSegments:
     again in every process; torch's on-disk caches then serve its code, :func:`cacheable_loops`).
     """
 
+    name, level = "compiled", logging.WARNING
+
     def __init__(self, stepper) -> None:
         self.stepper = stepper
         self.field = field = stepper.field
@@ -99,8 +108,8 @@ class CompiledSegments:
     ) -> RunState:
         """:meth:`Stepper.segment <drcc_torch.sim.stepper.Stepper.segment>` compiled: one call where the segment
         records inside the graph (per batch slice, :mod:`~drcc_torch.sim.engine.slices`), else one compiled chunk per
-        point, the point recorded from the chunk's first signals; eager (the stepper's reference) where the
-        compiled chunk disagreed with the eager steps at its first call."""
+        point, the point recorded from the chunk's first signals; :class:`~drcc_torch.sim.engine.base.Unavailable`
+        (nothing written) where the compiled chunk disagrees with the eager steps at its first call."""
         weight = 1.0 if recorded else 0.0
         if self.records_inside:
             out = self._inside(s, rows, sums, points, every, last, recorded)
@@ -108,12 +117,7 @@ class CompiledSegments:
                 return out._replace(step=s.step + every * (points - 1) + last)
         for j in range(points):  # one compiled chunk per point, the point recorded here
             n = every if j < points - 1 else last
-            got = self._call(self._graph_args(s, rows, sums, 1, every, n, recorded))
-            if (
-                got is None
-            ):  # (a first call only) the torch.compile'd chunk disagreed with the eager steps
-                return self.stepper.segment_eager(s, points, every, last, weight, rows, sums)
-            out, first = got
+            out, first = self._call(self._graph_args(s, rows, sums, 1, every, n, recorded))
             self.stepper.record(s, first, rows, sums, j, weight)
             s = self._canonical(out)._replace(step=s.step + n)
         return s
@@ -186,14 +190,7 @@ class CompiledSegments:
                 step=torch.tensor(out.step, dtype=torch.int64, device=s.step.device)
             ), self.field(self.stepper.time(k), s.y)[1]
         out = self.stepper.segment_eager(
-            s._replace(step=k),
-            int(points),
-            int(every),
-            int(last),
-            float(weight),
-            rows,
-            sums,
-            replay=False,
+            s._replace(step=k), int(points), int(every), int(last), float(weight), rows, sums
         )
         return out._replace(step=torch.tensor(out.step, dtype=torch.int64, device=s.step.device))
 
@@ -364,8 +361,9 @@ class CompiledSegments:
     def _call(self, args: tuple):
         """The compiled segment on ``args``; ``None`` where a segment that records inside the graph cannot be
         packaged or disagrees with the eager one, after which segments record outside it (``records_inside``
-        false: a plain loop of steps, the form compiled before segments recorded themselves), and where the
-        torch.compile fallback disagrees (:meth:`_checked`)."""
+        false: a plain loop of steps, the form compiled before segments recorded themselves);
+        :class:`~drcc_torch.sim.engine.base.Unavailable` where the torch.compile fallback disagrees
+        (:meth:`_checked`)."""
         if self._compiled is None:
             package = self._package_for(args)
             # torch.export does not take torch.func inside a while_loop (torch 2.13): such a field compiles in-process
@@ -402,10 +400,11 @@ class CompiledSegments:
 
     def _checked(self, args: tuple):
         """The torch.compile fallback on ``args``, its first call in the process checked as a package's is (two
-        steps from the state against the eager ones); ``None`` where it disagrees: this stepper then runs
-        eagerly, with a warning (once per process and segment)."""
+        steps from the state against the eager ones); :class:`~drcc_torch.sim.engine.base.Unavailable` where
+        it disagrees (``known`` after the first time in this process for this segment)."""
         name = self._compiled_name
-        if name not in _CHECKED:
+        known = name in _CHECKED
+        if not known:
             flat, spec = tree_flatten(self._trial(args))
             want, _, given = expected(self._reference, flat, spec)
             _CHECKED[name] = check(
@@ -414,13 +413,9 @@ class CompiledSegments:
                 want,
                 given,
             )
-            if _CHECKED[name] is not None:
-                log.warning(
-                    "sim.compile: the compiled chunk disagrees with the eager steps (%s); this run goes on "
-                    "eagerly",
-                    _CHECKED[name],
-                )
         if _CHECKED[name] is not None:
-            self.stepper.compile, self._compiled = False, None
-            return None
+            self._compiled = None
+            raise Unavailable(
+                f"the compiled chunk disagrees with the eager steps ({_CHECKED[name]})", known
+            )
         return self._compiled(*args)

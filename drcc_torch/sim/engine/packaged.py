@@ -10,7 +10,7 @@ A package is named by :func:`~drcc_torch.sim.engine.fingerprint.fingerprint` of 
 in (the field with its numbers and tensors, the integrator, the step's settings, the inputs' shapes, dtypes
 and strides) and the inductor settings it is built with (:func:`inductor_configs`: by the batch's size), with
 the sources of the package's ``sim`` and ``models`` (:data:`GRAPH_SOURCES`) and torch's version. The first call of a loaded package is
-also checked against the eager step (:data:`RTOL`), so that a package whose name missed a change is
+also checked against the eager step (:mod:`~drcc_torch.sim.engine.check`), so that a package whose name missed a change is
 rebuilt, not used. Packages live in ``<torch's inductor cache dir>/drcc_torch/packages`` (the cache dir is
 ``TORCHINDUCTOR_CACHE_DIR``, default ``/tmp/torchinductor_$USER``); a package is written to a temporary
 file and renamed into place, so parallel jobs never read a partial one.
@@ -37,6 +37,7 @@ import torch
 from torch.utils._pytree import tree_flatten, tree_unflatten
 
 from drcc_torch.sim.engine import unpacked
+from drcc_torch.sim.engine.check import check, expected
 
 __all__ = [
     "package_dir",
@@ -47,16 +48,11 @@ __all__ = [
     "Packaged",
     "Refused",
     "forget",
-    "expected",
-    "check",
-    "disagreement",
     "INDUCTOR_CONFIGS",
     "LARGE",
     "SCALAR",
     "INLINE_UNIT_GROWTH",
     "inductor_configs",
-    "RTOL",
-    "ATOL",
 ]
 
 log = logging.getLogger("drcc_torch.sim")
@@ -117,9 +113,6 @@ def inductor_configs(numel: int) -> dict:
         return {**INDUCTOR_CONFIGS, "cpp.simdlen": 1}
     return dict(INDUCTOR_CONFIGS)
 
-
-#: a loaded package's first step agrees with the eager step to within these (compiled code reorders sums)
-RTOL, ATOL = 1e-9, 1e-12
 
 # this process's loaded and checked packages by name: (loader, out spec). A loader unpacks its package into a
 # temporary folder (megabytes) that it removes when it is freed; it is kept here alone and dropped at
@@ -366,45 +359,3 @@ def _mark(path: Path, text: str) -> None:
         os.replace(tmp, path)
     except OSError:
         pass
-
-
-def expected(
-    reference: Callable, flat: list[torch.Tensor], in_spec
-) -> tuple[list, object, list[torch.Tensor]]:
-    """``reference`` run on copies of the inputs ``flat``: its flat results, their spec, and the copies after it
-    (what it updated in place)."""
-    given = [v.clone() for v in flat]
-    want, out_spec = tree_flatten(reference(*tree_unflatten(given, in_spec)))
-    return want, out_spec, given
-
-
-def check(
-    run: Callable[[list], list], flat: list[torch.Tensor], want: list, given: list[torch.Tensor]
-) -> str | None:
-    """Where ``run`` (flat inputs to flat results) on copies of ``flat`` differs from a reference's results
-    ``want`` and in-place updates ``given`` (:func:`expected`); ``None``: nowhere."""
-    trial = [v.clone() for v in flat]
-    return disagreement([*run(trial), *trial], [*want, *given])
-
-
-def disagreement(got: list[torch.Tensor], want: list[torch.Tensor]) -> str | None:
-    """Where ``got`` and ``want`` differ beyond :data:`RTOL` / :data:`ATOL` (``None``: nowhere)."""
-    if len(got) != len(want):
-        return f"{len(got)} outputs, {len(want)} expected"
-    for k, (a, b) in enumerate(
-        zip(got, want)
-    ):  # numbers where an eager reference keeps them (the leader at float t)
-        if a is None or b is None:  # a signal a law does not compute (a discrete law's regressor)
-            if a is not b:
-                return f"output {k}: {a!r}, {b!r} expected"
-            continue
-        a = torch.as_tensor(a)
-        b = torch.as_tensor(b, device=a.device)
-        if a.shape != b.shape:
-            return f"output {k}: shape {tuple(a.shape)}, {tuple(b.shape)} expected"
-        if a.dtype.is_floating_point:
-            if not torch.allclose(a, b.to(a.dtype), rtol=RTOL, atol=ATOL, equal_nan=True):
-                return f"output {k}: max difference {(a - b).abs().max().item():.3g}"
-        elif not torch.equal(a, b.to(a.dtype)):
-            return f"output {k}: differs"
-    return None

@@ -11,13 +11,14 @@ fraction of a second, and used only where it is exact:
 - a ``TracerWarning`` while tracing refuses it: a component that turns a tensor into a Python bool, number or
   sequence would have its branch frozen at the first state's value (the library reads shapes through
   :func:`~drcc_torch.models.layout.shape`, which the tracer leaves alone);
-- its first steps are compared with the eager steps (:func:`~drcc_torch.sim.engine.packaged.disagreement`, to 1e-9),
-  and one that disagrees is refused.
+- its first steps are compared with the eager steps (:mod:`~drcc_torch.sim.engine.check`), and one that
+  disagrees is refused.
 
 A recorded point is the first step of its chunk traced apart, the recording step
 (:meth:`~drcc_torch.sim.stepper.Stepper.recording_step`), which also writes the point into the recorder's rows
 and the diagnostics' sums in place, from the signals of the step's first evaluation; both traces are checked.
-A refused trace leaves the run eager, with an info message saying why. Only fields whose derivatives are all
+A refused trace leaves the run to the next engine of its chain, eager (:mod:`~drcc_torch.sim.engine.chain`), with
+an info message saying why. Only fields whose derivatives are all
 analytic are traced (the autograd regressor's backward pass is not the tracer's to record). ``torch.jit.trace``
 is deprecated in torch 2.13 in favour of ``torch.compile`` and ``torch.export``, which compile (seconds to
 minutes, :mod:`~drcc_torch.sim.engine.packaged`) rather than replay; the project pins torch 2.13, and its
@@ -37,11 +38,12 @@ from torch.utils._pytree import tree_flatten, tree_unflatten
 
 from drcc_torch.models import layout
 from drcc_torch.sim.field import Signals
-from drcc_torch.sim.engine.packaged import disagreement
+from drcc_torch.sim.engine.base import Unavailable
+from drcc_torch.sim.engine.check import disagreement
 from drcc_torch.sim.recorder import ROWS
 from drcc_torch.sim.state import RunState
 
-__all__ = ["Replay", "replay_of", "plain_shapes", "TRIAL_STEPS"]
+__all__ = ["Traced", "Replay", "replay_of", "plain_shapes", "TRIAL_STEPS"]
 
 log = logging.getLogger("drcc_torch.sim")
 
@@ -75,6 +77,10 @@ class Replay:
         for _ in range(n - 1):
             flat = self.step(*flat)
         return tree_unflatten(list(flat), self.spec)._replace(step=s.step + n)
+
+
+def _reason(exc: Exception) -> str:
+    return f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
 
 
 def _flat(s: RunState) -> tuple[tuple[torch.Tensor, ...], object]:
@@ -126,7 +132,8 @@ def plain_shapes() -> Iterator[None]:
 def _traced(
     fn: Callable[..., tuple[torch.Tensor, ...]], inputs: tuple[torch.Tensor, ...], what: str
 ):
-    """``fn`` traced on ``inputs``, or ``None`` where the tracer fails or warns (the reason is logged)."""
+    """``fn`` traced on ``inputs``; :class:`~drcc_torch.sim.engine.base.Unavailable` where the tracer fails or
+    warns."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", torch.jit.TracerWarning)
         warnings.filterwarnings(
@@ -136,26 +143,16 @@ def _traced(
             with plain_shapes():
                 traced = torch.jit.trace(fn, inputs, check_trace=False)
         except Exception as exc:  # an operation the tracer does not take
-            log.info(
-                "sim.trace: the %s cannot be traced (%s: %s); this run steps from Python",
-                what,
-                type(exc).__name__,
-                str(exc).splitlines()[0] if str(exc) else "",
-            )
-            return None
+            raise Unavailable(f"the {what} cannot be traced ({_reason(exc)})") from exc
     frozen = [w for w in caught if issubclass(w.category, torch.jit.TracerWarning)]
     for w in caught:  # the step's own warnings, said as they would be eagerly
         if not issubclass(w.category, torch.jit.TracerWarning):
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     if frozen:
         w = frozen[0]
-        log.info(
-            "sim.trace: the tracer warned at %s:%d (%s); this run steps from Python",
-            w.filename,
-            w.lineno,
-            str(w.message).split(".")[0],
+        raise Unavailable(
+            f"the tracer warned at {w.filename}:{w.lineno} ({str(w.message).split('.')[0]})"
         )
-        return None
     return traced
 
 
@@ -166,11 +163,11 @@ def replay_of(
     rows: dict,
     sums: tuple,
     weight: torch.Tensor,
-) -> Replay | None:
+) -> Replay:
     """The replay of ``step`` and of the recording step ``record(s, rows, sums, i, weight)`` (one step from ``s``
     that first writes the point at ``s``), traced from the state-first ``s`` (its ``step`` a number) and segment
-    buffers shaped as ``rows`` and ``sums`` (left as they are); ``None`` where a trace is refused (module
-    docstring), the reason logged."""
+    buffers shaped as ``rows`` and ``sums`` (left as they are); :class:`~drcc_torch.sim.engine.base.Unavailable`
+    where a trace is refused (module docstring)."""
     leaves, spec = _flat(s)
     kept = tuple(v is not None for v in sums)
     count = len(leaves)
@@ -194,16 +191,12 @@ def replay_of(
 
     began = time.perf_counter()
     traced_step = _traced(flat_step, leaves, "step")
-    if traced_step is None:
-        return None
     index = torch.zeros((), dtype=torch.int64, device=s.active.device)
     traced_record = _traced(
         flat_record,
         (*leaves, *_point_inputs(*_scratch(rows, sums), index, weight)),
         "recording step",
     )
-    if traced_record is None:
-        return None
     replay = Replay(traced_step, traced_record, spec)
     want_rows, want_sums = _scratch(rows, sums)
     want = record(s, want_rows, want_sums, 0, weight)
@@ -215,12 +208,7 @@ def replay_of(
     except (
         Exception
     ) as exc:  # e.g. the interpreter's passes on tensors without data (the meta device)
-        log.info(
-            "sim.trace: the traced step does not run (%s: %s); this run steps from Python",
-            type(exc).__name__,
-            str(exc).splitlines()[0] if str(exc) else "",
-        )
-        return None
+        raise Unavailable(f"the traced step does not run ({_reason(exc)})") from exc
 
     def written(state: RunState, rows_: dict, sums_: tuple) -> list[torch.Tensor]:
         return [
@@ -231,13 +219,42 @@ def replay_of(
 
     differs = disagreement(written(got, got_rows, got_sums), written(want, want_rows, want_sums))
     if differs is not None:
-        log.info(
-            "sim.trace: the traced step disagrees with the eager one (%s); this run steps from Python",
-            differs,
-        )
-        return None
+        raise Unavailable(f"the traced step disagrees with the eager one ({differs})")
     log.debug(
         "sim.trace: step and recording step traced and checked in %.3f s",
         time.perf_counter() - began,
     )
     return replay
+
+
+class Traced:
+    """The ``traced`` engine (:mod:`~drcc_torch.sim.engine.chain`): a segment's steps replayed from the traces
+    made at its first segment (:func:`replay_of`)."""
+
+    name, level = "traced", logging.INFO
+
+    def __init__(self, stepper) -> None:
+        self.stepper = stepper
+        self.replay: Replay | None = None
+
+    def segment(
+        self,
+        s: RunState,
+        points: int,
+        every: int,
+        last: int,
+        recorded: bool,
+        rows: dict,
+        sums: tuple,
+    ) -> RunState:
+        st, weight = self.stepper, 1.0 if recorded else 0.0
+        given = st.weights[recorded]  # the weight as the traces' input
+        if self.replay is None:
+            self.replay = replay_of(st.step, st.recording_step, s, rows, sums, given)
+        for j in range(points):
+            n = every if j < points - 1 else last
+            if n == 0:  # a point without steps after it
+                st.note(s, rows, sums, j, weight)
+            else:
+                s = self.replay.run(s, n, rows, sums, j, given)
+        return s
