@@ -13,6 +13,7 @@ defaults:
   - _self_
   - experiment: paper
   - override hydra/help: drcc   # --help: description, groups, examples (conf/hydra/help/drcc.yaml)
+  - override hydra/sweeper: batched   # the basic sweeper; under hydra/launcher=batched each job composed once
 
 seed: 0
 device: cpu

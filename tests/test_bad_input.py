@@ -384,18 +384,16 @@ def test_a_typo_in_a_multirun_exits_2_before_any_job(tmp_path: Path) -> None:
     assert "Traceback" not in proc.stderr and not (tmp_path / "sweep").exists()
 
 
-def test_a_single_run_is_checked_in_the_composition_hydra_makes_first(
-    tmp_path, monkeypatch, capsys
-) -> None:
-    """drcc-train composes a single run's config twice, as Hydra does (the mode a config sets, then the run),
-    and no more; a typo is found in the first composition: one line, status 2, no run folder."""
+def test_a_single_run_is_checked_before_hydra_composes_it(tmp_path, monkeypatch, capsys) -> None:
+    """drcc-train composes a single run's config once before Hydra's two compositions (the mode a config sets,
+    then the run), through Hydra's public API and without patching Hydra; a typo is found in that first
+    composition: one line, status 2, no run folder."""
     from hydra._internal.config_loader_impl import ConfigLoaderImpl
-    from hydra._internal.hydra import Hydra
 
     from drcc_torch.workflow import cli
 
     compositions, runs = [], []
-    load, get_mode = ConfigLoaderImpl.load_configuration, Hydra.get_mode
+    load = ConfigLoaderImpl.load_configuration
 
     def counted(self, *args, **kwargs):
         compositions.append(kwargs.get("run_mode"))
@@ -411,7 +409,7 @@ def test_a_single_run_is_checked_in_the_composition_hydra_makes_first(
         sys, "argv", ["drcc-train", f"hydra.run.dir={tmp_path / 'run'}", *logs, "sim.t_final=2"]
     )
     cli.train_main()
-    assert runs == [2.0] and len(compositions) == 2
+    assert runs == [2.0] and len(compositions) == 3
     compositions.clear()
     monkeypatch.setattr(
         sys, "argv", ["drcc-train", f"hydra.run.dir={tmp_path / 'typo'}", *logs, "sim.tfinal=2"]
@@ -424,9 +422,7 @@ def test_a_single_run_is_checked_in_the_composition_hydra_makes_first(
         err.startswith("error: invalid config: Could not override 'sim.tfinal'")
         and len(err.splitlines()) == 1
     )
-    assert (
-        not (tmp_path / "typo").exists() and Hydra.get_mode is get_mode
-    )  # Hydra's own again after the run
+    assert not (tmp_path / "typo").exists()
 
 
 def test_help_describes_the_program_its_groups_and_examples() -> None:

@@ -289,17 +289,64 @@ def test_the_slurm_preset_hands_groups_to_submitit():
     )
 
 
-def test_the_plugin_is_found_by_hydra_on_its_own():
-    """Hydra's own plugin scan (not drcc_torch's entry point) lists the launcher from the hydra_plugins package (the
-    source tree's here; tests/test_wheel.py checks an installed wheel's)."""
+@pytest.mark.parametrize(
+    "kind, module", [("launcher", "batched_launcher"), ("sweeper", "batched_sweeper")]
+)
+def test_the_plugin_is_found_by_hydra_on_its_own(kind, module):
+    """Hydra's own plugin scan (not the command line's registration) lists the launcher and the sweeper from the
+    hydra_plugins package (the source tree's here; tests/test_wheel.py checks an installed wheel's)."""
+    base = kind.capitalize()
     code = (
-        "from hydra.core.plugins import Plugins; from hydra.plugins.launcher import Launcher; "
-        "print([p.__module__ for p in Plugins.instance().discover(Launcher)])"
+        f"from hydra.core.plugins import Plugins; from hydra.plugins.{kind} import {base}; "
+        f"print([p.__module__ for p in Plugins.instance().discover({base})])"
     )
     out = subprocess.run(
         [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
     )
-    assert "hydra_plugins.drcc_torch_launcher.batched_launcher" in out.stdout, out.stderr
+    assert f"hydra_plugins.drcc_torch_launcher.{module}" in out.stdout, out.stderr
+
+
+@pytest.mark.parametrize("launcher, per_job", [("batched", 1), ("basic", 2)])
+def test_a_batched_sweep_composes_each_job_once(launcher, per_job, tmp_path, monkeypatch):
+    """Under the batched launcher the default sweeper leaves the check that every job composes to the launcher,
+    which composes every job before any runs: one composition per job, where Hydra's basic sweeper and launcher
+    make two (without patching Hydra's loader)."""
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+
+    from drcc_torch.workflow import cli
+
+    composed = []
+    load = ConfigLoaderImpl.load_sweep_config
+
+    def counted(self, master_config, sweep_overrides):
+        composed.append(tuple(sweep_overrides))
+        return load(self, master_config, sweep_overrides)
+
+    monkeypatch.setattr(ConfigLoaderImpl, "load_sweep_config", counted)
+    monkeypatch.setattr(sys, "path", list(sys.path))
+    if launcher == "basic":  # the basic launcher's jobs themselves are not what is counted
+        monkeypatch.setattr(cli, "_train", lambda cfg: None)
+    monkeypatch.setattr(
+        sys,
+        "argv",
+        [
+            "drcc-train",
+            "-m",
+            f"hydra/launcher={launcher}",
+            f"hydra.sweep.dir={tmp_path}",
+            "hydra/job_logging=none",
+            "hydra/hydra_logging=none",
+            "logger=none",
+            "progress=false",
+            "sim.t_final=0.1",
+            "seed=0,1,2",
+        ],
+    )
+    try:
+        cli.train_main()
+    except SystemExit:  # the basic launcher's jobs left out: the sweep's report lists them as incomplete
+        assert launcher == "basic"
+    assert len(composed) == 3 * per_job and len(set(composed)) == 3
 
 
 def test_figures_drawn_in_worker_processes_equal_those_drawn_here():

@@ -8,6 +8,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 TOPS = ("drcc_torch", "hydra_plugins", "benchmarks")
 
@@ -80,16 +82,21 @@ def test_the_circle_finder_finds_one():
     assert _circle({"a": {"b"}, "b": set()}) is None
 
 
-def test_the_package_does_not_import_the_benchmarks():
+@pytest.mark.parametrize("top", ["benchmarks", "hydra_plugins"])
+def test_the_package_does_not_import_what_builds_on_it(top):
+    """The benchmarks and the Hydra plugin import the package, never the other way round."""
     graph = _graph(_modules())
     bad = [
         f"{m} -> {d}"
         for m, deps in graph.items()
-        if not m.startswith("benchmarks")
+        if m.startswith("drcc_torch")
         for d in deps
-        if d.startswith("benchmarks")
+        if d.startswith(top)
     ]
     assert not bad
+    assert any(
+        d.startswith("drcc_torch") for m, deps in graph.items() if m.startswith(top) for d in deps
+    )
 
 
 #: each layer of the package and the layers it may import (besides itself and ``drcc_torch.errors``)

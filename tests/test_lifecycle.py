@@ -44,7 +44,8 @@ def test_only_the_lifecycle_handles_signals_and_periodic_checkpoints():
 
 
 def test_the_single_run_and_the_batched_group_call_the_lifecycle():
-    for rel in ("workflow/train.py", "workflow/batched.py"):
-        assert "run_shares" in {name for name, _ in _calls(PACKAGE / rel)}, rel
+    launcher = PACKAGE.parent / "hydra_plugins" / "drcc_torch_launcher" / "batched_launcher.py"
+    for path in (PACKAGE / "workflow" / "train.py", launcher):
+        assert "run_shares" in {name for name, _ in _calls(path)}, path.name
     api = {name for name, _ in _calls(PACKAGE / "workflow" / "api.py")}
     assert "run_training" in api  # drcc_torch.train: the single run's path

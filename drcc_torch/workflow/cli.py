@@ -12,10 +12,9 @@ from __future__ import annotations
 
 import argparse
 import os
+import importlib
 import shutil
 import sys
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import NoReturn
 
@@ -42,9 +41,15 @@ from drcc_torch.workflow.summary import (
 from drcc_torch.workflow.lifecycle import Interrupted, held_refusal
 from drcc_torch.workflow.train import fail, frozen_rollout, run_training
 from drcc_torch.workflow.trust import check_targets, command_trust, config_diff
-from hydra_plugins.drcc_torch_launcher.batched_launcher import BatchedLauncher
 
 __all__ = ["train_main", "evaluate_main", "summarize_main", "statistics"]
+
+
+#: the Hydra plugins behind ``hydra/launcher=batched`` and ``hydra/sweeper=batched``: (module, class)
+PLUGINS = (
+    ("hydra_plugins.drcc_torch_launcher.batched_launcher", "BatchedLauncher"),
+    ("hydra_plugins.drcc_torch_launcher.batched_sweeper", "BatchedSweeper"),
+)
 
 
 def _cwd_on_path() -> None:
@@ -182,50 +187,23 @@ def _invalid(exc: Exception) -> NoReturn:
 
 
 def _check_composes(args: list[str]) -> None:
-    """A multirun's first job must compose (a typo such as ``sim.tfinal=2`` or ``critic=mpl``): one line and
-    status 2, as for any other config error, instead of Hydra's exit 1 (a single run is checked by
-    :func:`_checked_mode`). Hydra's own flags (``--help``, ``--cfg`` ...) are left to Hydra."""
+    """A run's config, a multirun's first job's, must compose (a typo such as ``sim.tfinal=2`` or
+    ``critic=mpl``): one line and status 2, as for any other config error, instead of Hydra's traceback and
+    exit 1. Composed once more than Hydra composes it, through Hydra's public API
+    (docs/decisions/2026-12-22-checked-mode.md). Hydra's own flags (``--help``, ``--cfg`` ...) are left to
+    Hydra."""
     flags = [a for a in args if a.startswith("-")]
-    if not flags or any(f not in ("-m", "--multirun") for f in flags):
+    if any(f not in ("-m", "--multirun") for f in flags):
         return
-    overrides = _first_job([a for a in args if not a.startswith("-")])
-    if overrides is None:
-        return
+    overrides = [a for a in args if not a.startswith("-")]
+    if flags:
+        overrides = _first_job(overrides)
+        if overrides is None:
+            return
     try:
         compose_config(overrides)
     except Exception as exc:  # Hydra's composition and override-parsing errors
         _invalid(exc)
-
-
-@contextmanager
-def _checked_mode(args: list[str]) -> Iterator[None]:
-    """A single run's overrides checked in the composition Hydra makes first anyway (``Hydra.get_mode``, which
-    reads the mode a config sets and keeps quiet about errors, so that the run's own composition reports them
-    with exit 1): composed as the run is, an error there is one line and status 2. One composition less than
-    a check of our own, which would add its time to every run (docs/decisions/2026-12-22-checked-mode.md)."""
-    if "-m" in args or "--multirun" in args:
-        yield
-        return
-    from hydra._internal.hydra import Hydra
-
-    def get_mode(self, config_name: str | None, overrides: list[str]) -> RunMode | None:
-        try:
-            cfg = self.compose_config(
-                config_name=config_name,
-                overrides=overrides,
-                run_mode=RunMode.RUN,
-                with_log_configuration=False,
-            )
-        except Exception as exc:
-            _invalid(exc)
-        return cfg.hydra.mode
-
-    hydra_get_mode = Hydra.get_mode
-    Hydra.get_mode = get_mode
-    try:
-        yield
-    finally:
-        Hydra.get_mode = hydra_get_mode
 
 
 def _train(cfg: DictConfig) -> None:
@@ -274,8 +252,10 @@ def train_main() -> None:
     """
     _cwd_on_path()  # user classes named by _target_ may live beside where the run starts
     # hydra/launcher=batched also where Hydra's scan of the hydra_plugins namespace cannot list the plugin (an
-    # editable install's import hook); importing its module stored the config, a regular install is scanned too
-    Plugins.instance().register(BatchedLauncher)
+    # editable install's import hook); importing its module stores the config, a regular install is scanned too.
+    # By name: the plugin builds on the package, the package does not import it
+    for module, name in PLUGINS:
+        Plugins.instance().register(getattr(importlib.import_module(module), name))
     sys.argv = _with_resumed_overrides(sys.argv)
     try:
         conf = str(config_dir())
@@ -284,8 +264,7 @@ def train_main() -> None:
         sys.exit(2)
     _check_composes(sys.argv[1:])
     _refuse_a_held_folder(sys.argv[1:])
-    with _checked_mode(sys.argv[1:]):
-        hydra.main(version_base="1.3", config_path=conf, config_name="config")(_train)()
+    hydra.main(version_base="1.3", config_path=conf, config_name="config")(_train)()
 
 
 def _refuse_a_held_folder(args: list[str]) -> None:
