@@ -66,9 +66,7 @@ def _probe(overrides):
     exp = build_experiment(make_cfg(["logger=none", "ablation.frozen=false", *overrides]))
     y0 = exp.initial_state()
     law = exp.field.learning
-    s = RunState.initial(
-        y0, law.init_state(y0[1]) if law.discrete else (), law.safeguarded
-    ).internal()
+    s = RunState.initial(y0, law.safeguarded).internal()
     stepper = Stepper(exp.field, exp.integrator, exp.settings.dt, 1e6, 10.0)
     return ac.count_ops(stepper.step, s), stepper, s
 

@@ -26,15 +26,17 @@ REGRESSORS = ("auto", "analytic", "autograd")
 
 
 class LearningLaw:
-    """Base of the learning laws. Continuous laws (``discrete = False``) give ``θ̇`` to the integrator;
-    discrete ones update ``θ`` between integrator steps from the gradient ``e_i Φ_i`` of ``½ e_i²``; a law
-    with ``learns = False`` holds ``θ`` fixed (:class:`Frozen`). Everything is state-first
-    (:mod:`drcc_torch.models.layout`): the residual ``(N, B)``, ``θ`` and ``Φ`` as ``p`` components ``(N, B)``
-    (a discrete law's update sees them stacked, ``(p, N, B)``)."""
+    """Base of the learning laws, one protocol: a law's own state ``h`` (:meth:`init_state`: least squares'
+    gain, Adam's moments, ``()`` for (23)) lives in the joint state's last slot, ``y = (x, θ, z, q, h)``.
+    Continuous laws (``discrete = False``) give ``θ̇`` and ``ḣ`` to the integrator (:meth:`rates`); discrete
+    ones update ``θ`` and ``h`` between integrator steps from the gradient ``e_i Φ_i`` of ``½ e_i²``
+    (:meth:`update`; the integrator holds both over the step); a law with ``learns = False`` holds ``θ`` fixed
+    (:class:`Frozen`). Everything is state-first (:mod:`drcc_torch.models.layout`): the residual ``(N, B)``,
+    ``θ`` and ``Φ`` as ``p`` components ``(N, B)`` (a discrete law's update sees them stacked, ``(p, N, B)``)."""
 
     discrete: bool = False
     learns: bool = True
-    #: whether the law integrates a ``p × p`` gain matrix per follower and batch element (:meth:`init_gain`;
+    #: whether the law integrates a ``p × p`` gain matrix per follower and batch element (:meth:`init_state`;
     #: the memory preflight counts it)
     has_gain: bool = False
     include_gamma: bool = True
@@ -124,9 +126,10 @@ class LearningLaw:
         """A continuous law's ``θ̇`` (``p`` components) from the residual ``e (N, B)`` and the regressor ``Φ``."""
         raise NotImplementedError
 
-    def init_gain(self, params: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        """A continuous law's own integrated state at ``t = 0`` from the initial parameters ``(B, N, p)``,
-        public (batch first): ``()`` for laws without one; the gain ``Γ_i`` ``(B, N, p, p)`` of least squares."""
+    def init_state(self, params: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """The law's own state ``h`` at ``t = 0`` from the initial parameters ``(B, N, p)``, public (batch
+        first, each tensor's axes reversed inside the loop): ``()`` for laws without one; the gain's factor
+        ``(B, N, p, p)`` of least squares; Adam's moments."""
         return ()
 
     def gain_metrics(self, state: tuple[torch.Tensor, ...]) -> dict[str, torch.Tensor]:
@@ -205,12 +208,9 @@ class Adam(LearningLaw):
         eps: float = 1e-8,
         include_gamma: bool = True,
         regressor: str = "auto",
-        alpha: float | None = None,
         projection: float | None = None,
         weight_bound: float | None = None,
     ) -> None:
-        # ``alpha`` belongs to (23); accepted and unused so that experiments that set learning.alpha
-        # (experiment=vl2010) still compose with learning=adam
         lr = _positive("lr", lr)
         try:
             b1, b2 = (float(b) for b in betas)
@@ -223,8 +223,13 @@ class Adam(LearningLaw):
         self.lr, self.betas, self.eps = lr, (b1, b2), eps
 
     def init_state(self, params: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        """``(m, v, count)``: first and second moments and the number of updates so far."""
-        return (torch.zeros_like(params), torch.zeros_like(params), params.new_zeros(()))
+        """``(m, v, count)``: first and second moments ``(B, N, p)`` and the number of updates so far
+        ``(B, N, 1)`` (one per element and follower, so that the state stacks, slices and masks as any other)."""
+        return (
+            torch.zeros_like(params),
+            torch.zeros_like(params),
+            params.new_zeros(*params.shape[:-1], 1),
+        )
 
     def update(
         self, params: torch.Tensor, grad: torch.Tensor, state: tuple[torch.Tensor, ...]
@@ -316,7 +321,7 @@ class LeastSquares(LearningLaw):
         self.gain_init = _positive("gain_init", gain_init)
         self.gain_bound = _positive("gain_bound", gain_bound)
 
-    def init_gain(self, params: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    def init_state(self, params: torch.Tensor) -> tuple[torch.Tensor, ...]:
         """The factor ``√Γ0 I`` of ``Γ_i(0) = Γ0 I``, public ``(B, N, p, p)`` (:meth:`gain_of`)."""
         p = params.shape[-1]
         eye = torch.eye(p, dtype=params.dtype, device=params.device)

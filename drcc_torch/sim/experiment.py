@@ -114,15 +114,13 @@ class Experiment:
             params,
             f.leader_init(B),
             torch.zeros(B, N, 3, **kw),
-            law.init_gain(params) if law.learns and not law.discrete else (),
+            law.init_state(params) if law.learns else (),
         )
 
     def start_state(self) -> RunState:
-        """The public :class:`~drcc_torch.sim.state.RunState` at step 0: :meth:`initial_state` with a discrete
-        law's own state (Adam's moments) and the safeguard counts where the law has safeguards."""
-        law = self.field.learning
-        y0 = self.initial_state()
-        return RunState.initial(y0, law.init_state(y0[1]) if law.discrete else (), law.safeguarded)
+        """The public :class:`~drcc_torch.sim.state.RunState` at step 0: :meth:`initial_state` with the
+        safeguard counts where the law has safeguards."""
+        return RunState.initial(self.initial_state(), self.field.learning.safeguarded)
 
     def run(
         self,

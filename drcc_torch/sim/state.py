@@ -9,41 +9,21 @@ from typing import NamedTuple
 import torch
 
 from drcc_torch.models.layout import as_vec, flip, join, split
+from drcc_torch.sim.tree import tree_map
 
 __all__ = ["RunState", "joint_internal", "joint_public", "take", "concat"]
-
-
-def _map(fn: Callable[[torch.Tensor], torch.Tensor], v: object) -> object:
-    """``fn`` on every tensor of ``v``, a tensor, a tuple of them (nested) or anything else (kept)."""
-    if torch.is_tensor(v):
-        return fn(v)
-    return tuple(_map(fn, u) for u in v) if isinstance(v, tuple) else v
 
 
 def take(v: object, index: slice) -> object:
     """The batch elements ``index`` of every tensor in ``v`` (a tensor, tuples and named tuples of them,
     dicts, nested; 0-d tensors and anything else kept): the batch is the first axis (public layout)."""
-    if torch.is_tensor(v):
-        return v[index] if v.ndim else v
-    if isinstance(v, dict):
-        return {k: take(u, index) for k, u in v.items()}
-    if isinstance(v, tuple):
-        parts = [take(u, index) for u in v]
-        return type(v)(*parts) if hasattr(v, "_fields") else tuple(parts)
-    return v
+    return tree_map(lambda t: t[index] if t.ndim else t, v)
 
 
 def concat(a: object, b: object) -> object:
     """``a``'s batch followed by ``b``'s, tensor by tensor, for two values of the same structure (as
     :func:`take`; 0-d tensors and anything else taken from ``a``)."""
-    if torch.is_tensor(a):
-        return torch.cat((a, b)) if a.ndim else a
-    if isinstance(a, dict):
-        return {k: concat(u, b[k]) for k, u in a.items()}
-    if isinstance(a, tuple):
-        parts = [concat(u, w) for u, w in zip(a, b)]
-        return type(a)(*parts) if hasattr(a, "_fields") else tuple(parts)
-    return a
+    return tree_map(lambda u, w: torch.cat((u, w)) if u.ndim else u, a, b)
 
 
 def _has_canonical_strides(v: torch.Tensor) -> bool:
@@ -63,15 +43,14 @@ def joint_internal(y: tuple) -> tuple:
     ``x``, ``θ`` and ``q`` (``(N, B)`` views; ``θ`` as one ``(p, N, B)`` tensor for a long vector,
     :func:`~drcc_torch.models.layout.as_vec`), ``z`` as ``(k, B)`` and each tensor of the learning law's
     state ``h`` with its axes reversed (the gain's factor ``(B, N, p, p)`` -> ``(p, p, N, B)``, which transposes it:
-    :meth:`~drcc_torch.models.learning.LeastSquares.gain_of`). A state of
-    four parts (saved before laws had a state) gets an empty ``h``."""
-    x, params, z, q, *rest = y
+    :meth:`~drcc_torch.models.learning.LeastSquares.gain_of`)."""
+    x, params, z, q, law = y
     return (
         split(flip(x)),
         as_vec(flip(params)),
         flip(z),
         split(flip(q)),
-        tuple(flip(h) for h in (rest[0] if rest else ())),
+        tuple(flip(h) for h in law),
     )
 
 
@@ -86,12 +65,13 @@ def joint_public(y: tuple) -> tuple:
 
 class RunState(NamedTuple):
     """Everything a run needs to continue exactly: the integrator step it has reached, the joint state
-    ``y = (x, θ, z, q, h)`` (``h`` the learning law's own state, :func:`joint_internal`), the running metrics, the divergence flags and a discrete law's state.
+    ``y = (x, θ, z, q, h)`` (``h`` the learning law's own state, :func:`joint_internal`), the running metrics and
+    the divergence flags.
 
     In public layout (checkpoints, :class:`~drcc_torch.sim.rollout.Rollout`) ``x`` is ``(B, N, n)``, the
     metrics ``(B, N)``; inside the loop (:meth:`internal`) everything is state-first: ``x``, ``θ`` and ``q``
-    as their components ``(N, B)``, ``z`` as ``(k, B)``, the metrics ``(N, B)``, a discrete law's moments
-    ``(p, N, B)``.
+    as their components ``(N, B)``, ``z`` as ``(k, B)``, the metrics ``(N, B)``, each tensor of the law's
+    state with its axes reversed (Adam's moments ``(p, N, B)``).
     """
 
     step: int | torch.Tensor
@@ -104,17 +84,9 @@ class RunState(NamedTuple):
     clipped: (
         torch.Tensor
     )  # steps at which a safeguard (projection, weight bound) changed θ_i, (B, N); empty without
-    opt: tuple[
-        torch.Tensor, ...
-    ] = ()  # a discrete learning law's state (Adam's moments); () for (23)
 
     @classmethod
-    def initial(
-        cls,
-        y0: tuple[torch.Tensor, ...],
-        opt: tuple[torch.Tensor, ...] = (),
-        safeguarded: bool = False,
-    ) -> "RunState":
+    def initial(cls, y0: tuple[torch.Tensor, ...], safeguarded: bool = False) -> "RunState":
         """Step 0 at the public joint state ``y0``; ``safeguarded``: the law has safeguards to count (else
         ``clipped`` is empty, which the loop carries for free)."""
         x = y0[0]
@@ -122,14 +94,13 @@ class RunState(NamedTuple):
         zeros = x.new_zeros(B, N)
         return cls(
             0,
-            tuple(_map(torch.clone, v) for v in y0),
+            tree_map(torch.clone, tuple(y0)),
             zeros,
             zeros.clone(),
             zeros.clone(),
             torch.ones(B, dtype=torch.bool, device=x.device),
             torch.full((B,), math.nan, dtype=x.dtype, device=x.device),
             zeros.clone() if safeguarded else x.new_zeros(0),
-            tuple(opt),
         )
 
     def cat(self, other: "RunState") -> "RunState":
@@ -144,7 +115,7 @@ class RunState(NamedTuple):
 
     def map(self, fn: Callable[[torch.Tensor], torch.Tensor]) -> "RunState":
         """``fn`` applied to every tensor (the step number kept)."""
-        return RunState(*(_map(fn, part) for part in self))
+        return tree_map(fn, self)
 
     def internal(self) -> "RunState":
         """This public state in the state-first layout of the loop (contiguous copies)."""
@@ -176,21 +147,15 @@ class RunState(NamedTuple):
 
     def to_dict(self) -> dict:
         """Plain data for a checkpoint: tensors, lists of tensors, the step as an int."""
-        return {k: (list(v) if k in ("y", "opt") else v) for k, v in self._asdict().items()}
+        d = self._asdict()
+        return {**d, "y": [list(v) if isinstance(v, tuple) else v for v in d["y"]]}
 
     @classmethod
     def from_dict(
         cls, d: dict, device: torch.device | str = "cpu", dtype: torch.dtype | None = None
     ) -> "RunState":
-        """The inverse of :meth:`to_dict`, moved to ``device``."""
-        y = list(d["y"])
-        if (
-            y[3].shape[-1] == 2
-        ):  # saved before the running cost joined the integrals: it starts at 0 here
-            y[3] = torch.cat((y[3], torch.zeros_like(y[3][..., :1])), -1)
+        """The inverse of :meth:`to_dict` (the current checkpoint format:
+        :func:`~drcc_torch.workflow.io.migrate` brings older ones to it), moved to ``device``."""
+        y = tuple(tuple(v) if isinstance(v, list) else v for v in d["y"])
         parts = [d[k] for k in ("track_max", "violations", "excess_max", "active", "diverged_at")]
-        clipped = d.get(
-            "clipped", d["track_max"].new_zeros(0)
-        )  # absent from checkpoints older than the safeguards
-        state = cls(int(d["step"]), tuple(y), *parts, clipped, tuple(d.get("opt", ())))
-        return state.to(device, dtype)
+        return cls(int(d["step"]), y, *parts, d["clipped"]).to(device, dtype)

@@ -14,11 +14,12 @@ from drcc_torch.models.layout import abs_max, as_vec, join, shape
 
 from drcc_torch.sim.diagnostics import note
 from drcc_torch.sim.field import ClosedLoop, Signals, tracking_error
-from drcc_torch.sim.integrators import Integrator, flatten, unflatten
+from drcc_torch.sim.integrators import Integrator
 from drcc_torch.sim.engine.chain import chain_for
 from drcc_torch.sim.engine.compiled import CompiledSegments
 from drcc_torch.sim.recorder import put
 from drcc_torch.sim.state import RunState
+from drcc_torch.sim.tree import flatten, unflatten
 
 __all__ = ["Stepper"]
 
@@ -78,17 +79,18 @@ class Stepper:
         """One step from ``s`` (whose ``step`` is a number, or a 0-d tensor inside a compiled graph)."""
         t = self.time(s.step)
         y_new, sig = self.integrator.step(self.field, t, s.y, self.dt)
-        opt = s.opt
         law = self.field.learning
-        if law.learns and law.discrete:  # e.g. Adam: θ was held over the step; update it now
-            params, opt = law.update(
-                join(s.y[1]), join(self.field.residual_gradient(t, s.y)), s.opt
+        if (
+            law.learns and law.discrete
+        ):  # e.g. Adam: θ and h were held over the step; update them now
+            params, own = law.update(
+                join(s.y[1]), join(self.field.residual_gradient(t, s.y)), s.y[4]
             )
             if (
                 self.field._mask is not None
             ):  # the frozen elements of the ablation keep their parameters
                 params = torch.where(self.field._mask > 0, params, join(s.y[1]))
-            y_new = (y_new[0], as_vec(params, s.y[1]), *y_new[2:])
+            y_new = (y_new[0], as_vec(params, s.y[1]), *y_new[2:4], tuple(own))
         clipped = s.clipped
         if law.safeguarded:  # projection, weight bound: after the step, counted where they acted
             params = join(y_new[1])
@@ -122,7 +124,6 @@ class Stepper:
             active,
             diverged_at,
             clipped,
-            opt,
         ), sig
 
     # ------------------------------------------------------------------ segments: recorded points and their chunks

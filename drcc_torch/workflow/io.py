@@ -35,12 +35,13 @@ __all__ = [
     "write_atomic",
     "RunFolderError",
     "CHECKPOINT_VERSION",
+    "migrate",
     "STATUSES",
 ]
 
 #: 2: a learning law's gain is held as its factor ``L`` (``Γ = L Lᵀ``, :class:`~drcc_torch.models.learning.LeastSquares`);
-#: version 1 held ``Γ`` itself, converted on reading (:func:`run_state_from_checkpoint`)
-CHECKPOINT_VERSION = 2
+#: the checkpoint format; earlier versions are read through :func:`migrate`
+CHECKPOINT_VERSION = 3
 
 #: ``status.json``'s ``status``: a run folder is ``running`` from the run's start (periodic checkpoints
 #: included), then ``complete``, ``interrupted`` (SIGINT/SIGTERM: a checkpoint to resume from) or ``failed``
@@ -328,35 +329,62 @@ def run_state_from_checkpoint(
     ckpt: dict, device: torch.device | str, dtype: torch.dtype
 ) -> tuple[RunState, dict[str, torch.Tensor] | None]:
     """The state to continue from and the run's history (``Rollout.history``; ``None`` in checkpoints
-    older than it): the run's elements, followed by the frozen-critic ablation's where the checkpoint has them."""
-    version = ckpt.get("version", 1)
-    state = _gain_as_factor(
-        RunState.from_dict(ckpt["run_state"], device=device, dtype=dtype), version
-    )
+    older than it): the run's elements, followed by the frozen-critic ablation's where the checkpoint has them.
+    A checkpoint of an earlier version is read through :func:`migrate`."""
+    ckpt = migrate(ckpt)
+    state = RunState.from_dict(ckpt["run_state"], device=device, dtype=dtype)
     history = ckpt.get("history")
     if "frozen_run_state" in ckpt:
-        frozen = _gain_as_factor(
-            RunState.from_dict(ckpt["frozen_run_state"], device=device, dtype=dtype), version
-        )
+        frozen = RunState.from_dict(ckpt["frozen_run_state"], device=device, dtype=dtype)
         state = state.cat(frozen)
         history = concat(history, ckpt["frozen_history"])
     return state, history
 
 
-def _gain_as_factor(state: RunState, version: int) -> RunState:
-    """A version-1 checkpoint's gain ``Γ`` as the factor ``L`` (its Cholesky factor) that version 2 integrates;
-    refused where ``Γ`` is no longer positive definite (the run it comes from had lost its gain)."""
-    x, params, z, q, law = state.y
-    if version >= 2 or not law:
-        return state
-    gain = law[0]
-    factor, info = torch.linalg.cholesky_ex(
-        0.5 * (gain + gain.mT), upper=True
-    )  # Γ = UᵀU, the public factor
-    if bool((info != 0).any()):
-        raise RunFolderError(
-            "checkpoint.pt",
-            "its learning law's gain is not positive definite (saved by a version "
-            "that integrated the gain itself, which could lose it): start a new run",
-        )
-    return state._replace(y=(x, params, z, q, (factor, *law[1:])))
+def migrate(ckpt: dict) -> dict:
+    """A checkpoint of any earlier version as :data:`CHECKPOINT_VERSION` writes it (a shallow copy; the one
+    place that knows the old formats):
+
+    - before versions: a joint state of four parts (before laws had a state of their own: ``h = ()``), the
+      integrals ``q`` without the running cost (it starts at 0), no safeguard counts (none);
+    - version 1 held least squares' gain ``Γ`` itself: it becomes the factor ``U`` of ``Γ = UᵀU`` that
+      version 2 integrates, refused where ``Γ`` is no longer positive definite;
+    - version 2 held a discrete law's state (Adam's moments) beside the joint state, its update count one
+      number: it becomes ``h``, the count one per element and follower.
+    """
+    version = ckpt.get("version", 1)
+    if version == CHECKPOINT_VERSION:
+        return ckpt
+    out = dict(ckpt)
+    for key in ("run_state", "frozen_run_state"):
+        if key in out:
+            out[key] = _migrated_state(dict(out[key]), version)
+    out["version"] = CHECKPOINT_VERSION
+    return out
+
+
+def _migrated_state(d: dict, version: int) -> dict:
+    y = list(d["y"])
+    if len(y) == 4:
+        y.append([])
+    if y[3].shape[-1] == 2:
+        y[3] = torch.cat((y[3], torch.zeros_like(y[3][..., :1])), -1)
+    d.setdefault("clipped", d["track_max"].new_zeros(0))
+    law = list(y[4])
+    if version < 2 and law:
+        gain = law[0]
+        factor, info = torch.linalg.cholesky_ex(0.5 * (gain + gain.mT), upper=True)
+        if bool((info != 0).any()):
+            raise RunFolderError(
+                "checkpoint.pt",
+                "its learning law's gain is not positive definite (saved by a version "
+                "that integrated the gain itself, which could lose it): start a new run",
+            )
+        law[0] = factor
+    opt = list(d.pop("opt", ()))
+    if opt:  # Adam's (m, v, count): the count (0-d) one per element and follower, (B, N, 1)
+        m, v, count = opt
+        law = [m, v, count.expand(*m.shape[:-1], 1).clone()]
+    y[4] = law
+    d["y"] = y
+    return d
