@@ -344,7 +344,9 @@ def test_a_batched_sweep_composes_each_job_once(launcher, per_job, tmp_path, mon
     )
     try:
         cli.train_main()
-    except SystemExit:  # the basic launcher's jobs left out: the sweep's report lists them as incomplete
+    except (
+        SystemExit
+    ):  # the basic launcher's jobs left out: the sweep's report lists them as incomplete
         assert launcher == "basic"
     assert len(composed) == 3 * per_job and len(set(composed)) == 3
 

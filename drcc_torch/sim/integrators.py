@@ -10,35 +10,17 @@ no extra evaluation.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import Any
 
 import torch
+
+from drcc_torch.sim.tree import flatten, unflatten
 
 __all__ = ["Integrator", "Euler", "RK4"]
 
 State = tuple[torch.Tensor, ...]
 VectorField = Callable[[torch.Tensor, State], tuple[State, Any]]
-
-
-def flatten(y: State) -> tuple[list[torch.Tensor], tuple[int | None, ...]]:
-    """The tensors of ``y`` in order, and its structure (``None`` for a tensor, else a tuple's length)."""
-    flat: list[torch.Tensor] = []
-    spec = []
-    for part in y:
-        if torch.is_tensor(part):
-            flat.append(part)
-            spec.append(None)
-        else:
-            flat.extend(part)
-            spec.append(len(part))
-    return flat, tuple(spec)
-
-
-def unflatten(flat: Sequence[torch.Tensor], spec: tuple[int | None, ...]) -> State:
-    """The inverse of :func:`flatten`."""
-    it = iter(flat)
-    return tuple(next(it) if n is None else tuple(next(it) for _ in range(n)) for n in spec)
 
 
 def _axpy(y: State, a: float, k: State) -> State:

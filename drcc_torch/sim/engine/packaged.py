@@ -38,6 +38,7 @@ from torch.utils._pytree import tree_flatten, tree_unflatten
 
 from drcc_torch.sim.engine import unpacked
 from drcc_torch.sim.engine.check import check, expected
+from drcc_torch.sim.tree import leaves
 
 __all__ = [
     "package_dir",
@@ -194,20 +195,6 @@ class _Flat(torch.nn.Module):
         return tuple(tree_flatten(self.fn(*tree_unflatten(list(flat), self.in_spec)))[0])
 
 
-def _leaves(v: object, out: list) -> list:
-    """The tensors of nested tuples (named or not) and dicts, in ``tree_flatten``'s order: the per-call flattening,
-    without the pytree registry's cost on every call."""
-    if isinstance(v, tuple):
-        for item in v:
-            _leaves(item, out)
-    elif isinstance(v, dict):  # in insertion order, as tree_flatten
-        for item in v.values():
-            _leaves(item, out)
-    elif v is not None:
-        out.append(v)
-    return out
-
-
 class Packaged:
     """``fn(*args)`` (tensors in a pytree, a tuple of pytrees out) run by a package named ``name``.
 
@@ -297,7 +284,7 @@ class Packaged:
                 raise
             loaded = _LOADED[self.name]
         loader, out_spec = loaded
-        return tree_unflatten(loader.run(_leaves(args, [])), out_spec)
+        return tree_unflatten(loader.run(leaves(args)), out_spec)
 
     def _start(self, args: tuple) -> None:
         """Loads (or builds) the package and checks a call on ``args`` against ``reference`` — its results and

@@ -24,6 +24,7 @@ import torch
 
 from drcc_torch.models.per_element import stacked
 from drcc_torch.sim.field import TILED, ClosedLoop
+from drcc_torch.sim.tree import leaves, tree_map
 
 __all__ = ["SLICE_BYTES", "bounds", "cut", "paste", "join", "uniform"]
 
@@ -45,11 +46,7 @@ def _batched(v: object, batch: int) -> bool:
 
 def _element_bytes(tree: object, batch: int) -> int:
     """The bytes one batch element takes in the batch-last tensors of ``tree`` (nested tuples)."""
-    if _batched(tree, batch):
-        return tree.numel() // batch * tree.element_size()
-    if isinstance(tree, tuple):
-        return sum(_element_bytes(v, batch) for v in tree)
-    return 0
+    return sum(v.numel() // batch * v.element_size() for v in leaves(tree) if _batched(v, batch))
 
 
 def bounds(
@@ -71,10 +68,13 @@ def cut(tree: object, start: int, stop: int, size: int, batch: int, blank: bool 
     and dicts), as contiguous copies padded to ``size`` elements with copies of the last one (every slice then
     has one shape, so one package); anything else as it is. ``blank``: uninitialised tensors of the slice's shape
     instead of copies (buffers the segment only writes: the recorder's rows)."""
-    if _batched(tree, batch) and blank:
-        return tree.new_empty(*tree.shape[:-1], size)
-    if _batched(tree, batch):
-        part = tree[..., start:stop]
+
+    def one(v: torch.Tensor) -> torch.Tensor:
+        if not _batched(v, batch):
+            return v
+        if blank:
+            return v.new_empty(*v.shape[:-1], size)
+        part = v[..., start:stop]
         if stop - start < size:
             part = torch.cat(
                 (part, part[..., -1:].expand(*part.shape[:-1], size - (stop - start))), -1
@@ -82,24 +82,15 @@ def cut(tree: object, start: int, stop: int, size: int, batch: int, blank: bool 
         return part.clone(
             memory_format=torch.contiguous_format
         )  # canonical strides, also of an empty (0, B) part
-    if isinstance(tree, dict):
-        return {k: cut(v, start, stop, size, batch, blank) for k, v in tree.items()}
-    if isinstance(tree, tuple):
-        parts = [cut(v, start, stop, size, batch, blank) for v in tree]
-        return type(tree)(*parts) if hasattr(tree, "_fields") else tuple(parts)
-    return tree
+
+    return tree_map(one, tree)
 
 
 def paste(into: object, part: object, start: int, stop: int, batch: int) -> None:
     """Copies a slice's tensors (:func:`cut`, padding left out) into elements ``[start, stop)`` of ``into``'s, in place."""
-    if _batched(into, batch):
-        into[..., start:stop].copy_(part[..., : stop - start])
-    elif isinstance(into, dict):
-        for k, v in into.items():
-            paste(v, part[k], start, stop, batch)
-    elif isinstance(into, tuple):
-        for v, p in zip(into, part):
-            paste(v, p, start, stop, batch)
+    for v, p in zip(leaves(into), leaves(part)):
+        if _batched(v, batch):
+            v[..., start:stop].copy_(p[..., : stop - start])
 
 
 def join(
@@ -107,9 +98,10 @@ def join(
 ) -> object:
     """The slices' results ``parts`` (of the same structure as ``like``, a value of the whole batch) as one: each
     batch-last tensor concatenated over the slices, padding left out; anything else taken from the first."""
-    if _batched(like, batch):
-        return torch.cat([p[..., : b - a] for p, (a, b) in zip(parts, spans)], -1)
-    if isinstance(like, tuple):
-        joined = [join([p[k] for p in parts], spans, v, batch) for k, v in enumerate(like)]
-        return type(like)(*joined) if hasattr(like, "_fields") else tuple(joined)
-    return parts[0]
+
+    def one(v: torch.Tensor, *ps: torch.Tensor) -> torch.Tensor:
+        if not _batched(v, batch):
+            return ps[0]
+        return torch.cat([p[..., : b - a] for p, (a, b) in zip(ps, spans)], -1)
+
+    return tree_map(one, like, *parts)
