@@ -99,7 +99,8 @@ def test_the_package_does_not_import_what_builds_on_it(top):
     )
 
 
-#: each layer of the package and the layers it may import (besides itself and ``drcc_torch.errors``)
+#: each layer of the package and the layers it may import (besides itself and the kit every layer uses:
+#: ``drcc_torch.errors`` and ``drcc_torch.checks``)
 LAYERS = {
     "drcc_torch.models": (),
     "drcc_torch.sim": ("drcc_torch.models",),

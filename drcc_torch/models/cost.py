@@ -8,8 +8,8 @@ from typing import ClassVar
 
 import torch
 
-from drcc_torch.errors import ConfigError
-from drcc_torch.models.matrices import as_matrix, is_number, require_positive_definite
+from drcc_torch.checks import non_negative, one_of, positive
+from drcc_torch.models.matrices import as_matrix, require_positive_definite
 
 __all__ = ["Cost", "FEEDFORWARD"]
 
@@ -61,15 +61,10 @@ class Cost:
     observer_gain: float = 5.0
 
     def __post_init__(self) -> None:
-        if not is_number(self.discount) or not self.discount >= 0:
-            raise ConfigError("discount", f"must be a non-negative number, got {self.discount!r}")
-        self.discount = float(self.discount)
-        if self.feedforward not in FEEDFORWARD:
-            raise ConfigError(
-                "feedforward", f"must be one of {FEEDFORWARD}, got {self.feedforward!r}"
-            )
-        self.coupling_gain = _positive_finite("coupling_gain", self.coupling_gain)
-        self.observer_gain = _positive_finite("observer_gain", self.observer_gain)
+        self.discount = non_negative("discount", self.discount)
+        one_of("feedforward", self.feedforward, FEEDFORWARD)
+        self.coupling_gain = positive("coupling_gain", self.coupling_gain)
+        self.observer_gain = positive("observer_gain", self.observer_gain)
 
     @classmethod
     def from_spec(
@@ -96,10 +91,3 @@ class Cost:
             coupling_gain=coupling_gain,
             observer_gain=observer_gain,
         )
-
-
-def _positive_finite(key: str, value: object) -> float:
-    """``value`` as a float; a :class:`ConfigError` naming ``key`` unless it is a finite number ``> 0``."""
-    if not is_number(value) or not value > 0 or value == float("inf"):
-        raise ConfigError(key, f"must be a positive finite number, got {value!r}")
-    return float(value)

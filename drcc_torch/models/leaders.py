@@ -16,6 +16,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from drcc_torch.checks import array, one_of
 from drcc_torch.errors import ConfigError
 from drcc_torch.models.layout import join, lin, split
 
@@ -60,8 +61,7 @@ class PaperLeader(Leader):
 
     def __init__(self, variant: str = "consistent") -> None:
         super().__init__()
-        if variant not in ("consistent", "literal"):
-            raise ConfigError("variant", f"must be 'consistent' or 'literal', got {variant!r}")
+        one_of("variant", variant, ("consistent", "literal"))
         self.variant = variant
         self._s = 1.0 if variant == "consistent" else -1.0
         # for a tensor t: (31) and its derivative as one product of these with (sin 2t, sin 0.5t, cos 2t, cos 0.5t),
@@ -153,22 +153,16 @@ class LinearLeader(Leader):
         C: Sequence[Sequence[float]] | None = None,
     ) -> None:
         super().__init__()
-        s = np.asarray(S, dtype=np.float64) if _numeric(S) else None
-        if s is None or s.ndim != 2 or s.shape[0] != s.shape[1]:
+        s = array("S", S, "a square (k, k) matrix")
+        if s.ndim != 2 or s.shape[0] != s.shape[1]:
             raise ConfigError("S", f"must be a square (k, k) matrix, got {S!r}")
-        if not np.all(np.isfinite(s)):
-            raise ConfigError("S", f"entries must be finite numbers, got {S!r}")
         k = s.shape[0]
-        x0 = np.asarray(initial, dtype=np.float64) if _numeric(initial) else None
-        if x0 is None or x0.shape != (k,):
+        x0 = array("initial", initial, f"a list of {k} numbers")
+        if x0.shape != (k,):
             raise ConfigError("initial", f"must be a list of {k} numbers, got {initial!r}")
-        if not np.all(np.isfinite(x0)):
-            raise ConfigError("initial", f"entries must be finite numbers, got {initial!r}")
-        c = np.eye(k) if C is None else (np.asarray(C, dtype=np.float64) if _numeric(C) else None)
-        if c is None or c.ndim != 2 or c.shape[1] != k:
+        c = np.eye(k) if C is None else array("C", C, f"an (n, {k}) matrix")
+        if c.ndim != 2 or c.shape[1] != k:
             raise ConfigError("C", f"must be an (n, {k}) matrix, got {C!r}")
-        if not np.all(np.isfinite(c)):
-            raise ConfigError("C", f"entries must be finite numbers, got {C!r}")
         self.state_dim = int(c.shape[0])
         self.exo_dim = k
         self.register_buffer("S", torch.as_tensor(s))
@@ -207,11 +201,3 @@ class LinearLeader(Leader):
         v = split(z)
         x0, x0_rate = self.outputs(v)
         return x0, x0_rate, join(lin(self.S_rows, v), z[0])
-
-
-def _numeric(value: object) -> bool:
-    try:
-        np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        return False
-    return True

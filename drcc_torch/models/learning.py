@@ -9,7 +9,7 @@ import torch
 
 from drcc_torch.errors import ConfigError
 from drcc_torch.models.layout import COMPONENTS, Vec, dot, scale, shape
-from drcc_torch.models.matrices import is_number
+from drcc_torch.checks import boolean, non_negative, one_of, positive
 
 __all__ = [
     "LearningLaw",
@@ -66,19 +66,15 @@ class LearningLaw:
         e_sigma: float | None = None,
         dead_zone: float | None = None,
     ) -> None:
-        if not isinstance(include_gamma, bool):
-            raise ConfigError("include_gamma", f"must be true or false, got {include_gamma!r}")
-        if regressor not in REGRESSORS:
-            raise ConfigError("regressor", f"must be one of {REGRESSORS}, got {regressor!r}")
+        boolean("include_gamma", include_gamma)
+        one_of("regressor", regressor, REGRESSORS)
         self.include_gamma = include_gamma
         self.regressor = regressor
-        self.projection = None if projection is None else _non_negative("projection", projection)
-        self.weight_bound = (
-            None if weight_bound is None else _positive("weight_bound", weight_bound)
-        )
-        self.sigma = None if sigma is None else _positive("sigma", sigma)
-        self.e_sigma = None if e_sigma is None else _positive("e_sigma", e_sigma)
-        self.dead_zone = None if dead_zone is None else _positive("dead_zone", dead_zone)
+        self.projection = None if projection is None else non_negative("projection", projection)
+        self.weight_bound = None if weight_bound is None else positive("weight_bound", weight_bound)
+        self.sigma = None if sigma is None else positive("sigma", sigma)
+        self.e_sigma = None if e_sigma is None else positive("e_sigma", e_sigma)
+        self.dead_zone = None if dead_zone is None else positive("dead_zone", dead_zone)
         #: whether a modification changes the rates (set once: :meth:`robust` runs at every evaluation)
         self.modified = self.learns and any(v is not None for v in (sigma, e_sigma, dead_zone))
 
@@ -178,7 +174,7 @@ class NormalizedGradient(LearningLaw):
         e_sigma: float | None = None,
         dead_zone: float | None = None,
     ) -> None:
-        self.alpha = _positive("alpha", alpha)
+        self.alpha = positive("alpha", alpha)
         self._common(include_gamma, regressor, projection, weight_bound, sigma, e_sigma, dead_zone)
 
     def param_rate(self, residual: torch.Tensor, regressor: Vec) -> Vec:
@@ -211,14 +207,14 @@ class Adam(LearningLaw):
         projection: float | None = None,
         weight_bound: float | None = None,
     ) -> None:
-        lr = _positive("lr", lr)
+        lr = positive("lr", lr)
         try:
             b1, b2 = (float(b) for b in betas)
         except (TypeError, ValueError):
             raise ConfigError("betas", f"must be two numbers in [0, 1), got {betas!r}") from None
         if not (0 <= b1 < 1 and 0 <= b2 < 1):
             raise ConfigError("betas", f"must be two numbers in [0, 1), got {betas!r}")
-        eps = _positive("eps", eps)
+        eps = positive("eps", eps)
         self._common(include_gamma, regressor, projection, weight_bound)
         self.lr, self.betas, self.eps = lr, (b1, b2), eps
 
@@ -315,11 +311,11 @@ class LeastSquares(LearningLaw):
         dead_zone: float | None = None,
     ) -> None:
         self._common(include_gamma, regressor, projection, weight_bound, sigma, e_sigma, dead_zone)
-        self.eta = _non_negative("eta", eta)
-        self.nu = _non_negative("nu", nu)
-        self.beta = _non_negative("beta", beta)
-        self.gain_init = _positive("gain_init", gain_init)
-        self.gain_bound = _positive("gain_bound", gain_bound)
+        self.eta = non_negative("eta", eta)
+        self.nu = non_negative("nu", nu)
+        self.beta = non_negative("beta", beta)
+        self.gain_init = positive("gain_init", gain_init)
+        self.gain_bound = positive("gain_bound", gain_bound)
 
     def init_state(self, params: torch.Tensor) -> tuple[torch.Tensor, ...]:
         """The factor ``√Γ0 I`` of ``Γ_i(0) = Γ0 I``, public ``(B, N, p, p)`` (:meth:`gain_of`)."""
@@ -462,9 +458,9 @@ class Extrapolation(LeastSquares):
         if center not in ("leader", "state"):
             raise ConfigError("center", f"must be leader or state, got {center!r}")
         self.points = points
-        self.radius = _positive("radius", radius)
+        self.radius = positive("radius", radius)
         self.center = center
-        self.eta_points = _non_negative("eta_points", eta_points)
+        self.eta_points = non_negative("eta_points", eta_points)
 
     def offsets(
         self, num_agents: int, state_dim: int, dtype: torch.dtype, device: torch.device | str
@@ -480,17 +476,3 @@ class Extrapolation(LeastSquares):
             .to(dtype=dtype, device=device)
             .contiguous()
         )
-
-
-def _non_negative(key: str, value: object) -> float:
-    """``value`` as a float; a :class:`ConfigError` naming ``key`` unless it is a finite number ``≥ 0``."""
-    if not is_number(value) or not value >= 0:  # is_number: finite, so inf and nan are refused
-        raise ConfigError(key, f"must be a finite non-negative number, got {value!r}")
-    return float(value)
-
-
-def _positive(key: str, value: object) -> float:
-    """``value`` as a float; a :class:`ConfigError` naming ``key`` unless it is a finite number ``> 0``."""
-    if not is_number(value) or not value > 0:
-        raise ConfigError(key, f"must be a finite positive number, got {value!r}")
-    return float(value)

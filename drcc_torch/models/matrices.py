@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import math
-import numbers
 
 import numpy as np
 import torch
 
+from drcc_torch.checks import array
 from drcc_torch.errors import ConfigError
 
-__all__ = ["as_matrix", "require_positive_definite", "is_number", "SMALL"]
+__all__ = ["as_matrix", "require_positive_definite", "SMALL"]
 
 #: up to this many followers, a dense neighbour sum is a broadcast multiply and a sum: a compiled graph then
 #: fuses it with its neighbours instead of calling a library matmul per tiny product
@@ -27,16 +26,7 @@ def as_matrix(value: object, key: str, dim: int | None = None) -> torch.Tensor:
     Raises:
         ConfigError: for non-numbers, non-finite entries or a wrong shape.
     """
-    if isinstance(value, bool) or isinstance(value, str):
-        raise ConfigError(key, f"expected a number or a list of numbers, got {value!r}")
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ConfigError(
-            key, f"expected a number or a (nested) list of numbers, got {value!r}"
-        ) from None
-    if not np.all(np.isfinite(arr)):
-        raise ConfigError(key, "entries must be finite numbers")
+    arr = array(key, value)
     if arr.ndim == 0:
         if dim is None:
             raise ConfigError(key, "a scalar needs a known dimension; give a nested list")
@@ -60,9 +50,3 @@ def require_positive_definite(matrix: torch.Tensor, key: str, semi: bool = False
         kind = "semidefinite" if semi else "definite"
         raise ConfigError(key, f"must be positive {kind}; smallest eigenvalue is {eig.min():.4g}")
     return matrix
-
-
-def is_number(value: object) -> bool:
-    """A finite real number that is not a bool (``inf`` and ``nan`` are no setting's value: every caller
-    checks a config constant with it)."""
-    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)

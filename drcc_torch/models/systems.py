@@ -16,11 +16,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import numpy as np
 import torch
 from torch import nn
 
 from drcc_torch.errors import ConfigError
+from drcc_torch.checks import array
 from drcc_torch.models.layout import Adapted, Vec, lin, per_agent
 
 __all__ = ["System", "SingleLinkArm", "VL2010", "LinearSystem"]
@@ -56,13 +56,8 @@ class System(nn.Module):
 
 
 def _param(value: Scalar, key: str) -> torch.Tensor:
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(
-            key, f"expected a number or a list of numbers (one per agent), got {value!r}"
-        ) from exc
-    if arr.ndim > 1 or not np.all(np.isfinite(arr)):
+    arr = array(key, value, "a number or a list of numbers (one per agent)")
+    if arr.ndim > 1:
         raise ConfigError(
             key, f"expected a finite number or a flat list (one per agent), got {value!r}"
         )
@@ -187,10 +182,4 @@ class LinearSystem(System):
 
 
 def _matrix(value: object, key: str) -> torch.Tensor:
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(key, f"expected a nested list of numbers, got {value!r}") from exc
-    if not np.all(np.isfinite(arr)):
-        raise ConfigError(key, "entries must be finite numbers")
-    return torch.as_tensor(arr)
+    return torch.as_tensor(array(key, value, "a nested list of numbers"))

@@ -14,7 +14,7 @@ from drcc_torch.models.learning import Frozen
 from drcc_torch.sim.field import ClosedLoop, Signals
 from drcc_torch.errors import ConfigError
 from drcc_torch.sim.integrators import Integrator
-from drcc_torch.models.matrices import is_number
+from drcc_torch.checks import is_number
 from drcc_torch.sim.rollout import Control, Rollout, SimSettings, simulate
 from drcc_torch.sim.state import RunState, take
 

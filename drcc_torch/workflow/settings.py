@@ -26,7 +26,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from drcc_torch.errors import ConfigError
-from drcc_torch.models.matrices import is_number
+from drcc_torch.checks import boolean, integer, non_negative, positive
 
 __all__ = [
     "DTYPES",
@@ -79,39 +79,8 @@ Check = Callable[[str, Any], Any]
 # -- checks: (key, value) -> the value as the run uses it, or a ConfigError naming key ----------------
 
 
-def _finite(key: str, value: Any) -> float:
-    if not is_number(value) or not math.isfinite(value):
-        raise ConfigError(key, f"must be a finite number, got {value!r}")
-    return float(value)
-
-
-def _positive(key: str, value: Any) -> float:
-    number = _finite(key, value)
-    if number <= 0:
-        raise ConfigError(key, f"must be positive, got {number!r}")
-    return number
-
-
-def _non_negative(key: str, value: Any) -> float:
-    number = _finite(key, value)
-    if number < 0:
-        raise ConfigError(key, f"must be non-negative, got {number!r}")
-    return number
-
-
 def _integer(minimum: int) -> Check:
-    def check(key: str, value: Any) -> int:
-        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-            raise ConfigError(key, f"must be an integer >= {minimum}, got {value!r}")
-        return value
-
-    return check
-
-
-def _flag(key: str, value: Any) -> bool:
-    if not isinstance(value, bool):
-        raise ConfigError(key, f"must be true or false, got {value!r}")
-    return value
+    return lambda key, value: integer(key, value, minimum)
 
 
 def _auto_or_flag(key: str, value: Any) -> bool | str:
@@ -225,7 +194,7 @@ def _seconds_or_off(key: str, value: Any) -> float | None:
     """``null`` or 0: off; else a positive finite number of (simulated) seconds."""
     if value is None:
         return None
-    return _non_negative(key, value) or None
+    return non_negative(key, value) or None
 
 
 def _setting(check: Check, **kw: Any) -> Any:
@@ -295,15 +264,15 @@ class SimConfig(ConfigGroup):
     from configs saved before they existed, hence defaults."""
 
     group: ClassVar[str] = "sim"
-    t_final: float = _setting(_positive)
-    dt: float = _setting(_positive)
+    t_final: float = _setting(positive)
+    dt: float = _setting(positive)
     log_every: int = _setting(_integer(1))
-    divergence_bound: float = _setting(_positive)
+    divergence_bound: float = _setting(positive)
     compile: bool | str = _setting(_auto_or_flag)
     dtype: str = _setting(_dtype)
     sparse: bool | str = _setting(_auto_or_flag)
     slice_bytes: int | str | None = _setting(_slice_bytes, default="auto")
-    trace: bool = _setting(_flag, default=True)
+    trace: bool = _setting(boolean, default=True)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -339,7 +308,7 @@ class MetricsConfig(ConfigGroup):
     """
 
     group: ClassVar[str] = "metrics"
-    settle_time: float = _setting(_non_negative)
+    settle_time: float = _setting(non_negative)
 
 
 @dataclass
@@ -387,9 +356,9 @@ class TopLevelConfig(ConfigGroup):
     seed: int = _setting(_integer(0))
     device: torch.device = _setting(_device)
     torch_threads: int = _setting(_integer(1))
-    progress: bool = _setting(_flag, default=True)
+    progress: bool = _setting(boolean, default=True)
     resume: str | None = _setting(_run_folder, default=None)
-    overwrite: bool = _setting(_flag, default=False)
+    overwrite: bool = _setting(boolean, default=False)
     trust: tuple[str, ...] = _setting(module_names, default=())
 
 

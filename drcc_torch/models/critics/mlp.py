@@ -31,7 +31,7 @@ import torch
 
 from drcc_torch.models.critics.base import Critic
 from drcc_torch.errors import ConfigError
-from drcc_torch.models.matrices import is_number
+from drcc_torch.checks import integer, non_negative, one_of, positive
 
 __all__ = ["MLPCritic", "ACTIVATIONS", "STRUCTURES"]
 
@@ -67,22 +67,6 @@ ACTIVATIONS: dict[str, Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor
 }
 
 
-def _positive_int(value, key: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or int(value) < 1:
-        raise ConfigError(key, f"must be a positive integer, got {value!r}")
-    return int(value)
-
-
-def _finite(value, key: str, positive: bool) -> float:
-    if not is_number(value) or not math.isfinite(float(value)):
-        raise ConfigError(key, f"must be a finite number, got {value!r}")
-    if (float(value) <= 0.0) if positive else (float(value) < 0.0):
-        raise ConfigError(
-            key, f"must be {'positive' if positive else 'non-negative'}, got {value!r}"
-        )
-    return float(value)
-
-
 class MLPCritic(Critic):
     """Per-follower MLP critic (see the module docstring for the structures and the parameter layout).
 
@@ -116,27 +100,19 @@ class MLPCritic(Critic):
         seed: int = 0,
     ) -> None:
         super().__init__()
-        n = self.state_dim = _positive_int(state_dim, "state_dim")
+        n = self.state_dim = integer("state_dim", state_dim, 1)
         if isinstance(hidden, numbers.Integral) and not isinstance(hidden, bool):
             hidden = [hidden]
         if isinstance(hidden, (str, bytes)) or not isinstance(hidden, Sequence):
             raise ConfigError("hidden", f"must be a list of positive integers, got {hidden!r}")
-        self.hidden = tuple(_positive_int(h, "hidden") for h in hidden)
-        if activation not in ACTIVATIONS:
-            raise ConfigError(
-                "activation", f"must be one of {sorted(ACTIVATIONS)}, got {activation!r}"
-            )
-        self.activation = activation
+        self.hidden = tuple(integer("hidden", h, 1) for h in hidden)
+        self.activation = one_of("activation", activation, tuple(sorted(ACTIVATIONS)))
         self._act = ACTIVATIONS[activation]
-        if structure not in STRUCTURES:
-            raise ConfigError("structure", f"must be one of {list(STRUCTURES)}, got {structure!r}")
-        self.structure = structure
-        self.output_dim = 1 if structure == "mlp" else _positive_int(output_dim, "output_dim")
-        self.eps = _finite(eps, "eps", positive=False)
-        self.init_scale = _finite(init_scale, "init_scale", positive=True)
-        if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or int(seed) < 0:
-            raise ConfigError("seed", f"must be a non-negative integer, got {seed!r}")
-        self.seed = int(seed)
+        self.structure = one_of("structure", structure, tuple(STRUCTURES))
+        self.output_dim = 1 if structure == "mlp" else integer("output_dim", output_dim, 1)
+        self.eps = non_negative("eps", eps)
+        self.init_scale = positive("init_scale", init_scale)
+        self.seed = integer("seed", seed, 0)
 
         # (offset, out, in, has_bias) of each layer in the flat vector
         widths = (n, *self.hidden, self.output_dim)

@@ -26,7 +26,6 @@ import copy
 import functools
 import inspect
 import math
-import numbers
 from collections.abc import Callable
 
 import numpy as np
@@ -36,7 +35,7 @@ from torch.func import functional_call, grad, vmap
 
 from drcc_torch.errors import ConfigError
 from drcc_torch.models.critics.base import Critic
-from drcc_torch.models.matrices import is_number
+from drcc_torch.checks import integer, non_negative, one_of
 
 __all__ = ["ModuleCritic", "WRAPPERS"]
 
@@ -72,22 +71,10 @@ class ModuleCritic(Critic):
         seed: int = 0,
     ) -> None:
         super().__init__()
-        if (
-            isinstance(state_dim, bool)
-            or not isinstance(state_dim, numbers.Integral)
-            or int(state_dim) < 1
-        ):
-            raise ConfigError("state_dim", f"must be a positive integer, got {state_dim!r}")
-        self.state_dim = int(state_dim)
-        if structure not in WRAPPERS:
-            raise ConfigError("structure", f"must be one of {list(WRAPPERS)}, got {structure!r}")
-        self.structure = structure
-        if not is_number(eps) or not math.isfinite(float(eps)) or float(eps) < 0:
-            raise ConfigError("eps", f"must be a finite non-negative number, got {eps!r}")
-        self.eps = float(eps)
-        if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or int(seed) < 0:
-            raise ConfigError("seed", f"must be a non-negative integer, got {seed!r}")
-        self.seed = int(seed)
+        self.state_dim = integer("state_dim", state_dim, 1)
+        self.structure = one_of("structure", structure, tuple(WRAPPERS))
+        self.eps = non_negative("eps", eps)
+        self.seed = integer("seed", seed, 0)
         if not (isinstance(net, nn.Module) or callable(net)):
             raise ConfigError(
                 "net", f"must be an nn.Module or a factory of one (_partial_: true), got {net!r}"
