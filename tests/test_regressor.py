@@ -45,7 +45,7 @@ def _state(loop, B, gen):
     x = torch.randn(B, N, n, generator=gen, dtype=torch.float64)
     params = torch.randn(B, N, p, generator=gen, dtype=torch.float64) * 3
     z = loop.leader.init_state(B, torch.float64, "cpu")
-    return (x, params, z, torch.zeros(B, N, 3, dtype=torch.float64))
+    return (x, params, z, torch.zeros(B, N, 3, dtype=torch.float64), ())
 
 
 @pytest.mark.parametrize("n", [2, 3, 4])
@@ -86,7 +86,7 @@ def test_autograd_without_detaching_neighbours_would_differ():
     """The neighbours' controls must be detached: with them attached the gradient changes (a guard on the test)."""
     gen = torch.Generator().manual_seed(1)
     loop = _loop(SingleLinkArm(), Topology(PAPER_A, [1.0, 0.0, 0.0]), PaperLeader())
-    x, params, z, q = _state(loop, 3, gen)
+    x, params, z, q, _ = _state(loop, 3, gen)
     t = 0.2
     x0, x0_rate = loop.leader.state(t), loop.leader.rate(t)  # (n,)
     a = torch.tensor(PAPER_A, dtype=torch.float64)
@@ -108,8 +108,8 @@ def test_autograd_without_detaching_neighbours_would_differ():
         + (grad_v * edot).sum(-1)
     )
     attached = torch.autograd.grad(e.sum(), theta)[0]
-    detached = _regressor(loop, t, (x, params, z, q), "autograd")
-    e_check = loop.residual(*_field_terms(loop, t, (x, params, z, q))).residual
+    detached = _regressor(loop, t, (x, params, z, q, ()), "autograd")
+    e_check = loop.residual(*_field_terms(loop, t, (x, params, z, q, ()))).residual
     torch.testing.assert_close(
         flip(e_check), e.detach(), rtol=0, atol=1e-10
     )  # the hand residual is (22)
