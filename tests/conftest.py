@@ -97,8 +97,8 @@ def copy_run(src: Path, dst: Path) -> Path:
 
 def resume_in_process(run_dir: Path, out: Path, *extra: str) -> None:
     """What ``train.py resume=DIR`` does, in this process: DIR's overrides (checked), then the command's."""
-    from drcc_torch.workflow.cli import _with_resumed_overrides
+    from drcc_torch.workflow.cli import with_resumed_overrides
     from drcc_torch.workflow.train import run_training
 
-    argv = _with_resumed_overrides(["train.py", f"resume={run_dir}", *extra])
+    argv = with_resumed_overrides(["train.py", f"resume={run_dir}", *extra])
     run_training(make_cfg(argv[1:]), out)

@@ -23,7 +23,7 @@ from drcc_torch.sim.engine.packaged import (
     INLINE_UNIT_GROWTH,
     LARGE,
     SCALAR,
-    _inlining,
+    inlining_configs,
     inductor_configs,
     package_path,
 )
@@ -133,7 +133,7 @@ def test_a_large_batch_is_built_with_its_reused_intermediates_in_memory():
         _package([f"batch.size={b}"]) for b in (LARGE // 3 - 1, -(-LARGE // 3))
     )  # the paper's 3 followers
     assert below.configs == INDUCTOR_CONFIGS and "realize_opcount_threshold" not in below.configs
-    assert at.configs == {**INDUCTOR_CONFIGS, "realize_opcount_threshold": 4, **_inlining()}
+    assert at.configs == {**INDUCTOR_CONFIGS, "realize_opcount_threshold": 4, **inlining_configs()}
 
 
 @pytest.mark.skipif(
@@ -150,16 +150,16 @@ def test_a_large_package_raises_gxx_inlining_limit_only_for_gxx(monkeypatch):
             monkeypatch.delenv("CXX", raising=False)
         else:
             monkeypatch.setenv("CXX", cxx)
-        assert _inlining() == {
+        assert inlining_configs() == {
             "cpp.march": f"native --param=inline-unit-growth={INLINE_UNIT_GROWTH}"
         }
-        assert inductor_configs(LARGE)["cpp.march"] == _inlining()["cpp.march"]
+        assert inductor_configs(LARGE)["cpp.march"] == inlining_configs()["cpp.march"]
         assert "cpp.march" not in inductor_configs(
             LARGE - 1
         ) and "cpp.march" not in inductor_configs(1)
     for cxx in ("clang++", "/opt/bin/clang++-17", "icpx"):
         monkeypatch.setenv("CXX", cxx)
-        assert _inlining() == {} and "cpp.march" not in inductor_configs(LARGE)
+        assert inlining_configs() == {} and "cpp.march" not in inductor_configs(LARGE)
     monkeypatch.delenv("CXX")
     monkeypatch.setenv("TORCHINDUCTOR_CPP_MARCH", "haswell")
     assert "cpp.march" not in inductor_configs(LARGE)

@@ -55,7 +55,15 @@ def test_array_reads_nested_lists_and_refuses_non_finite_entries():
 
 
 #: the helper names a second kit would have
-KIT = {"is_number", "_positive", "_non_negative", "_finite", "_positive_int", "_positive_finite", "_flag"}
+KIT = {
+    "is_number",
+    "_positive",
+    "_non_negative",
+    "_finite",
+    "_positive_int",
+    "_positive_finite",
+    "_flag",
+}
 
 
 def test_the_package_has_one_validator_kit():

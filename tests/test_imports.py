@@ -179,3 +179,14 @@ def test_only_the_engine_reaches_torch_s_compilers_and_private_modules():
     assert any("torch._inductor" in use for use in inside) and any(
         "torch.jit" in use for use in inside
     )
+
+
+def test_the_tests_import_public_names_only():
+    """A test imports what a module offers (no ``_private`` name from the package, its plugin or the
+    benchmarks); monkeypatching a private hook by attribute stays allowed."""
+    private = []
+    for path in (ROOT / "tests").rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith(TOPS):
+                private += [f"{path.name}: {a.name}" for a in node.names if a.name.startswith("_")]
+    assert not private

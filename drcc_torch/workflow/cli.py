@@ -42,7 +42,7 @@ from drcc_torch.workflow.lifecycle import Interrupted, held_refusal
 from drcc_torch.workflow.train import fail, frozen_rollout, run_training
 from drcc_torch.workflow.trust import check_targets, command_trust, config_diff
 
-__all__ = ["train_main", "evaluate_main", "summarize_main", "statistics"]
+__all__ = ["train_main", "evaluate_main", "summarize_main", "statistics", "with_resumed_overrides"]
 
 
 #: the Hydra plugins behind ``hydra/launcher=batched`` and ``hydra/sweeper=batched``: (module, class)
@@ -59,7 +59,7 @@ def _cwd_on_path() -> None:
 # ---------------------------------------------------------------------------------------------- train
 
 
-def _with_resumed_overrides(argv: list[str]) -> list[str]:
+def with_resumed_overrides(argv: list[str]) -> list[str]:
     """``resume=DIR``: the continued run is composed from DIR's own overrides, then this command's. A
     folder's overrides may not reach Hydra itself (callbacks and launchers run code at Hydra's start, before
     any check): flags, ``hydra.*`` keys and packages are refused (:func:`~drcc_torch.workflow.trust.folder_overrides`),
@@ -256,7 +256,7 @@ def train_main() -> None:
     # By name: the plugin builds on the package, the package does not import it
     for module, name in PLUGINS:
         Plugins.instance().register(getattr(importlib.import_module(module), name))
-    sys.argv = _with_resumed_overrides(sys.argv)
+    sys.argv = with_resumed_overrides(sys.argv)
     try:
         conf = str(config_dir())
     except FileNotFoundError as exc:

@@ -54,6 +54,7 @@ __all__ = [
     "SCALAR",
     "INLINE_UNIT_GROWTH",
     "inductor_configs",
+    "inlining_configs",
 ]
 
 log = logging.getLogger("drcc_torch.sim")
@@ -89,7 +90,7 @@ SCALAR = 8
 INLINE_UNIT_GROWTH = 1000
 
 
-def _inlining() -> dict:
+def inlining_configs() -> dict:
     """The inductor setting that passes :data:`INLINE_UNIT_GROWTH` to g++ (through ``cpp.march``, which inductor
     2.13 places on the compiler's command line as ``-march=…``, its default being ``native`` on x86-64), or none:
     another compiler (``CXX``), another platform, or a ``TORCHINDUCTOR_CPP_MARCH`` of the user's, left as it is.
@@ -109,7 +110,7 @@ def _inlining() -> dict:
 def inductor_configs(numel: int) -> dict:
     """The inductor settings of a package whose state's component tensors hold ``numel`` numbers each."""
     if numel >= LARGE:
-        return {**INDUCTOR_CONFIGS, "realize_opcount_threshold": 4, **_inlining()}
+        return {**INDUCTOR_CONFIGS, "realize_opcount_threshold": 4, **inlining_configs()}
     if numel < SCALAR:
         return {**INDUCTOR_CONFIGS, "cpp.simdlen": 1}
     return dict(INDUCTOR_CONFIGS)
