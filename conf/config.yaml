@@ -45,6 +45,7 @@ metrics:
 
 ablation:
   frozen: auto          # also run each scenario with the critic frozen at its initial weights (metrics_frozen); auto: B <= 64
+  baselines: auto       # after the run, the same scenarios under zld, care and learned_mean (metrics_baseline); auto: B <= 64, []: none
 
 init:
   weights: 1.0          # scalar, list of length p, or (N, p) nested list

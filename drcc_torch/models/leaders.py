@@ -27,6 +27,9 @@ class Leader(nn.Module):
     """Base class: a closed-form leader with no state of its own."""
 
     state_dim: int
+    #: the leader's period in seconds where its trajectory is periodic (a baseline averages the learned weights
+    #: over the last one, :mod:`drcc_torch.sim.baselines`); ``None``: not periodic or not known
+    period: float | None = None
 
     def init_state(
         self, batch_size: int, dtype: torch.dtype, device: torch.device | str
@@ -58,6 +61,8 @@ class PaperLeader(Leader):
     """
 
     state_dim = 2
+    #: the common period of ``sin 2t`` and ``cos 0.5t``
+    period = 4 * math.pi
 
     def __init__(self, variant: str = "consistent") -> None:
         super().__init__()

@@ -18,10 +18,10 @@ from drcc_torch.checks import is_number
 from drcc_torch.sim.rollout import Control, Rollout, SimSettings, simulate
 from drcc_torch.sim.state import RunState, take
 
-__all__ = ["Experiment", "initial_states"]
+__all__ = ["Experiment", "initial_states", "evaluates"]
 
 
-def _evaluates(field_: ClosedLoop, start: RunState, dt: float) -> bool:
+def evaluates(field_: ClosedLoop, start: RunState, dt: float) -> bool:
     """Whether ``field_`` evaluates at ``start`` (a shape error: a component's constants do not fit its batch)."""
     try:
         with torch.no_grad():
@@ -161,7 +161,7 @@ class Experiment:
                 f"Experiment.run: a start of {start.batch_size} elements for a batch of {B}"
             )
         field_ = self.field.tiled(2).replace(learn_mask=torch.cat((torch.ones(B), torch.zeros(B))))
-        if _evaluates(field_, start, self.settings.dt):
+        if evaluates(field_, start, self.settings.dt):
             log = (
                 None
                 if on_log is None

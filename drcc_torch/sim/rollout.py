@@ -96,6 +96,8 @@ class SimSettings:
         False  # or "auto": :mod:`drcc_torch.sim.engine.autocompile` decides per run
     )
     frozen_ablation: bool = False  # also run every element with its critic frozen (Experiment.run)
+    #: after a run that learns, the same scenarios under these controllers (:mod:`drcc_torch.sim.baselines`)
+    baselines: tuple[str, ...] = ()
     #: a compiled CPU batch's slices (:mod:`drcc_torch.sim.engine.slices`): at most this many bytes of loop state each;
     #: "auto": :data:`~drcc_torch.sim.engine.slices.SLICE_BYTES`; None: the whole batch in one call
     slice_bytes: int | str | None = "auto"
@@ -150,6 +152,8 @@ class Rollout:
     history: dict[str, torch.Tensor] = field(
         default_factory=dict
     )  # what a continued run needs besides `final`
+    #: the same scenarios under controllers that need no learning, by name (:mod:`drcc_torch.sim.baselines`)
+    baselines: dict[str, "Rollout"] = field(default_factory=dict)
 
     @property
     def metrics_frozen(self) -> dict[str, torch.Tensor] | None:
@@ -166,6 +170,7 @@ class Rollout:
             stats=dict(self.stats),
             frozen=None if self.frozen is None else self.frozen.select(index),
             history=take(self.history, index),
+            baselines={k: v.select(index) for k, v in self.baselines.items()},
         )
 
     def split(self, batch: int) -> "Rollout":
@@ -299,6 +304,8 @@ def simulate(
     # ∫ r_i dt so far is read (a run continued past it has it in its history)
     settle_step = max(0, math.ceil(settings.settle_time / dt - 1e-9))
     cost_settle = None if history is None else history.get("cost_settle")
+    # the largest |u_i| (any component) at the recorded points so far, (B, N): the run being continued's first
+    peak_before = None if history is None else history.get("control_peak")
     wall0 = time.perf_counter()
 
     def finish(s, end: int, snapshot: bool) -> Rollout:
@@ -309,6 +316,12 @@ def simulate(
         record(end, end * dt, s.y, sig)
         record.on_log = hook
         trajectory = record.trajectory()
+        u = trajectory["u"]
+        peak = (
+            u.abs().amax((0, -1)) if u.shape[0] and u.shape[-1] else torch.zeros_like(s.track_max.T)
+        )
+        if peak_before is not None:
+            peak = torch.maximum(peak, peak_before.to(peak))
         if snapshot:
             record.count -= 1
         diagnose(
@@ -348,6 +361,8 @@ def simulate(
                 final.clipped if final.clipped.numel() else torch.zeros_like(final.track_max)
             )
             / max(end, 1),
+            # max over the recorded points of max_k |u_i,k|, (B, N): inputs compared at equal peaks
+            "control_peak": peak,
             "weight_travel": torch.linalg.vector_norm(
                 final.y[1] - origin, dim=-1
             ),  # ‖θ_i(T) − θ_i(0)‖
@@ -360,6 +375,7 @@ def simulate(
                 k: _ordinary(v)
                 for k, v in {
                     "origin": origin.clone(),
+                    "control_peak": peak.clone(),
                     "cost_settle": settled.clone(),
                     **diagnose.history(),
                 }.items()

@@ -222,6 +222,7 @@ def _sim_settings(s: Settings) -> SimSettings:
         settle_time=s.metrics.settle_time,
         compile=sim.compile,
         frozen_ablation=s.ablation.enabled(s.batch.size),
+        baselines=s.ablation.baselines_for(s.batch.size),
         slice_bytes=sim.slice_bytes,
         trace=sim.trace,
     )

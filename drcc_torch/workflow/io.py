@@ -137,6 +137,17 @@ def results_dict(rollout: Rollout) -> dict:
                 "metrics_frozen": {k: v.cpu().tolist() for k, v in rollout.frozen.metrics.items()}
             }
         ),
+        # the same scenarios under controllers that need no learning (drcc_torch.sim.baselines)
+        **(
+            {
+                "metrics_baseline": {
+                    name: {k: v.cpu().tolist() for k, v in part.metrics.items()}
+                    for name, part in rollout.baselines.items()
+                }
+            }
+            if rollout.baselines
+            else {}
+        ),
     }
 
 

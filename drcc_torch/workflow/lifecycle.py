@@ -10,16 +10,19 @@ holding its rows of the batch. What a run does once it reached its end (files, f
 
 from __future__ import annotations
 
+import logging
 import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 from drcc_torch.errors import ConfigError
+from drcc_torch.sim.baselines import run_baselines
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.sim.rollout import Rollout
 from drcc_torch.sim.state import RunState, take
@@ -37,6 +40,8 @@ __all__ = [
     "StopSignals",
     "checkpoint_control",
 ]
+
+log = logging.getLogger("drcc_torch.train")
 
 
 class Interrupted(Exception):
@@ -255,4 +260,12 @@ def run_shares(
     ):  # the folders say interrupted; :func:`failures_marked` hands the signal over
         signum, name, chained = stopped
         raise Interrupted(signum, f"interrupted by {name}", chained)
+    names = settings.baselines if experiment.field.learning.learns else ()
+    if names:
+        began = time.perf_counter()
+        rollout.baselines = run_baselines(experiment, rollout, names)
+        log.info(
+            f"baselines {', '.join(names)}: the same scenarios frozen, in "
+            f"{time.perf_counter() - began:.1f} s{where}"
+        )
     return rollout

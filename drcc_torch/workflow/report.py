@@ -64,4 +64,42 @@ def summary_table(
             f"frozen-critic ablation (the same scenarios, critic held at its initial parameters): worst max after "
             f"settle {frozen_worst:.4e} frozen vs {learned_worst:.4e} learned ({frozen_worst / max(learned_worst, 1e-300):.2f}x)"
         )
+    lines += comparison(rollout)
     return "\n".join(lines)
+
+
+#: what :func:`comparison` reports for each controller: (metric, heading), each the worst over the batch
+#: elements and followers
+COMPARED = (
+    ("tracking_error_max_after_settle", "max |x_i−x0| after settle"),
+    ("running_cost", "running cost"),
+    ("control_peak", "peak |u_i|"),
+)
+
+
+def comparison(rollout: Rollout) -> list[str]:
+    """The learned critic beside the frozen initial one and the baselines (``Rollout.baselines``), the
+    worst of each :data:`COMPARED` metric; no lines where the run has neither."""
+    rows = {"learned": rollout.metrics}
+    if rollout.frozen is not None:
+        rows["frozen initial"] = rollout.frozen.metrics
+    rows.update({name: part.metrics for name, part in rollout.baselines.items()})
+    if len(rows) == 1:
+        return []
+
+    def worst(metrics: dict, key: str) -> float:
+        v = metrics.get(key)
+        return (
+            float("nan")
+            if v is None or not v.numel()
+            else float(v.double().nan_to_num(nan=float("-inf")).max())
+        )
+
+    out = [
+        "the same scenarios, worst over elements and followers (baselines: docs/learning.md, "
+        '"Baselines"):',
+        f"  {'controller':<16}" + "".join(f"  {head:>26}" for _, head in COMPARED),
+    ]
+    for name, metrics in rows.items():
+        out.append(f"  {name:<16}" + "".join(f"  {worst(metrics, k):26.4e}" for k, _ in COMPARED))
+    return out

@@ -26,7 +26,8 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from drcc_torch.errors import ConfigError
-from drcc_torch.checks import boolean, integer, non_negative, positive
+from drcc_torch.checks import boolean, integer, non_negative, one_of, positive
+from drcc_torch.sim.baselines import NAMES as BASELINES
 
 __all__ = [
     "DTYPES",
@@ -190,6 +191,16 @@ def module_names(key: str, value: Any) -> tuple[str, ...]:
     return tuple(v.strip() for v in items)
 
 
+def _baselines(key: str, value: Any) -> tuple[str, ...] | str:
+    if value == "auto":
+        return value
+    if isinstance(value, str) or not isinstance(value, (list, tuple)):
+        raise ConfigError(key, f"must be auto or a list of {', '.join(BASELINES)}, got {value!r}")
+    for name in value:
+        one_of(key, name, BASELINES)
+    return tuple(value)
+
+
 def _seconds_or_off(key: str, value: Any) -> float | None:
     """``null`` or 0: off; else a positive finite number of (simulated) seconds."""
     if value is None:
@@ -337,14 +348,23 @@ class InitConfig(ConfigGroup):
 class AblationConfig(ConfigGroup):
     """``ablation``: ``frozen`` (``auto`` | true | false) runs every scenario a second time, in the same
     batch, with the critic frozen at its initial parameters, and reports its metrics as ``metrics_frozen``;
-    ``auto``: for batches of at most :data:`ABLATION_AUTO_MAX`. Missing from configs saved before it
-    existed, hence a default."""
+    ``baselines`` (``auto`` | a list of :data:`~drcc_torch.sim.baselines.NAMES`, ``[]`` for none) runs the
+    same scenarios after the run under controllers that need no learning, reported as
+    ``metrics_baseline.<name>``. ``auto``: every ablation and baseline for batches of at most
+    :data:`ABLATION_AUTO_MAX`. Missing from configs saved before they existed, hence defaults."""
 
     group: ClassVar[str] = "ablation"
     frozen: bool | str = _setting(_auto_or_flag, default="auto")
+    baselines: tuple[str, ...] | str = _setting(_baselines, default="auto")
 
     def enabled(self, batch_size: int) -> bool:
         return batch_size <= ABLATION_AUTO_MAX if self.frozen == "auto" else bool(self.frozen)
+
+    def baselines_for(self, batch_size: int) -> tuple[str, ...]:
+        """The baselines a run of ``batch_size`` elements runs after it (:mod:`drcc_torch.sim.baselines`)."""
+        if self.baselines == "auto":
+            return BASELINES if batch_size <= ABLATION_AUTO_MAX else ()
+        return self.baselines
 
 
 @dataclass

@@ -116,6 +116,9 @@ def final_metrics(rollout: Rollout) -> dict[str, float]:
     out["final/tracking_error_max_after_settle_worst"] = float(
         rollout.metrics["tracking_error_max_after_settle"].max()
     )
+    for name, part in rollout.baselines.items():  # the same scenarios without learning
+        for k in ("tracking_error_max_after_settle", "running_cost", "control_peak"):
+            out[f"final_baseline/{name}/{k}_worst"] = float(part.metrics[k].double().max())
     out["final/diverged_fraction"] = float(rollout.diverged.double().mean())
     if (
         "gain_min_eig" in rollout.metrics

@@ -1,0 +1,182 @@
+"""Baselines beside a learned result: the same scenarios run with controllers that need no learning, so that
+every run shows whether learning beat what the model already gives (:func:`run_baselines`).
+
+- ``zld``: the distributed Riccati protocol of Zhang, Lewis & Das (IEEE TAC 2011), ``u_i = −c K E_i`` with the
+  common gain ``K = R⁻¹BᵀP`` of the linearised follower's CARE ``AᵀP + PA + Q − PBR⁻¹BᵀP = 0`` and their
+  coupling gain ``c = 1 / (2 min Re λ(L + G))`` (their sufficient condition for identical linear followers);
+- ``care``: each follower's own CARE gain of its linearised error dynamics ``Ė_i = A E_i + (d_i + g_i) B u_i``
+  (the neighbours' inputs left out), the quadratic critic ``V_i = E_iᵀ P_i E_i`` frozen;
+- ``learned_mean``: the run's own critic frozen at the learned weights' mean over the last leader period
+  (:attr:`~drcc_torch.models.leaders.Leader.period`; the last tenth of the run for a leader without one);
+- the frozen initial critic is the run's ablation (``Rollout.frozen``, ``metrics_frozen``).
+
+The linearisation is the system's at ``x = 0`` (``A = ∂F/∂x``, ``B = G(0)``), with the cost's ``Q`` and
+``R_self``: a model-based design that uses no more than the extrapolation law does. Each baseline is a frozen
+quadratic critic (the gains above written as weights of (21): the plant then receives what the protocol
+prescribes, times the run's ``cost.coupling_gain``, plus the formulation's feedforward where it has one), run
+through the same field, integrator and settings as the learned run, from the same initial states.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import scipy.linalg
+import torch
+
+from drcc_torch.models.critics import QuadraticCritic
+from drcc_torch.sim.experiment import Experiment, evaluates
+from drcc_torch.sim.rollout import Rollout
+
+__all__ = [
+    "NAMES",
+    "linearisation",
+    "care_gains",
+    "zld_gain",
+    "learned_mean",
+    "run_baselines",
+    "frozen_side_by_side",
+    "peak_input",
+]
+
+#: the baselines :func:`run_baselines` knows, in the order they are reported
+NAMES = ("zld", "care", "learned_mean")
+
+
+def linearisation(experiment: Experiment) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B)`` of every follower at ``x = 0``: ``A = ∂F/∂x`` ``(N, n, n)``, ``B = G(0)`` ``(N, n, m)`` (batch
+    element 0's, where a component's constants differ per element)."""
+    system = experiment.field.system
+    N, n = experiment.x_init.shape[1:]
+    x = torch.zeros(1, N, n, dtype=torch.float64, requires_grad=True)
+    with torch.enable_grad():
+        F = system.drift(x)
+        rows = [
+            torch.autograd.grad(F[..., r].sum(), x, retain_graph=r < n - 1)[0] for r in range(n)
+        ]
+    A = torch.stack(rows, -2)[0].detach()
+    B = system.input_matrix(x.detach())[0]
+    return A.numpy(), B.detach().numpy()
+
+
+def _weights(P: np.ndarray, critic: QuadraticCritic) -> torch.Tensor:
+    """The quadratic critic's weights with ``V = Eᵀ P E`` (``P (..., n, n)`` symmetric)."""
+    P = torch.as_tensor(0.5 * (P + np.swapaxes(P, -1, -2)))
+    rows, cols = critic._rows, critic._cols
+    return torch.cat((torch.diagonal(P, dim1=-2, dim2=-1), 2.0 * P[..., rows, cols]), -1)
+
+
+def _lc(experiment: Experiment) -> np.ndarray:
+    topology = experiment.field.topology
+    return topology.degree_np + topology.pinning_np
+
+
+def care_gains(experiment: Experiment) -> np.ndarray:
+    """Each follower's ``P_i`` ``(N, n, n)`` of the CARE with ``A``, ``(d_i + g_i) B``, ``Q``, ``R_self``."""
+    A, B = linearisation(experiment)
+    Q, R = (np.asarray(getattr(experiment.field.cost, k), dtype=float) for k in ("Q", "R_self"))
+    return np.stack(
+        [
+            scipy.linalg.solve_continuous_are(A[i], lc * B[i], Q, R)
+            for i, lc in enumerate(_lc(experiment))
+        ]
+    )
+
+
+def zld_gain(experiment: Experiment) -> tuple[np.ndarray, float]:
+    """``(P, c)`` of the Zhang–Lewis–Das protocol: the common CARE solution with ``A``, ``B``, ``Q``, ``R_self``
+    (follower 1's linearisation) and the coupling gain ``c = 1 / (2 min Re λ(L + G))``."""
+    A, B = linearisation(experiment)
+    Q, R = (np.asarray(getattr(experiment.field.cost, k), dtype=float) for k in ("Q", "R_self"))
+    topology = experiment.field.topology
+    lam = np.linalg.eigvals(topology.laplacian_np + np.diag(topology.pinning_np))
+    return scipy.linalg.solve_continuous_are(A[0], B[0], Q, R), float(0.5 / lam.real.min())
+
+
+def learned_mean(experiment: Experiment, rollout: Rollout) -> tuple[torch.Tensor, float]:
+    """The learned weights' mean over the last leader period of ``rollout`` (its recorded points from
+    ``t_end − period`` on), ``(B, N, p)``, and the window's length."""
+    t = rollout.t
+    period = getattr(experiment.field.leader, "period", None)
+    span = float(t[-1] - t[0])
+    window = min(span, period if period else 0.1 * span)
+    recent = t >= t[-1] - window - 1e-9
+    return rollout.params[recent].mean(0), window
+
+
+def _c(experiment: Experiment) -> float:
+    c = experiment.field.cost.coupling_gain
+    return float(c) if not torch.is_tensor(c) else float(c.reshape(-1)[0])
+
+
+def _quadratic(experiment: Experiment) -> Experiment:
+    critic = experiment.field.critic
+    if isinstance(critic, QuadraticCritic):
+        return experiment
+    quadratic = QuadraticCritic(experiment.x_init.shape[-1])
+    B, N = experiment.x_init.shape[:2]
+    return experiment.replace(
+        critic=quadratic,
+        params_init=torch.zeros(B, N, quadratic.num_params, dtype=experiment.params_init.dtype),
+    )
+
+
+def frozen_side_by_side(experiment: Experiment, params: list[torch.Tensor]) -> list[Rollout]:
+    """``experiment`` run once with its critic frozen at each of ``params`` (``(B, N, p)`` each): the copies side
+    by side in one batch (the components' per-element constants repeated), split back into one rollout per
+    copy; one run per copy where a component's constants do not stretch to the longer batch."""
+    frozen = experiment.frozen()
+    k, B = len(params), experiment.batch_size
+    field_ = frozen.field.tiled(k)
+    together = frozen.replace(
+        x_init=frozen.x_init.repeat(k, 1, 1),
+        params_init=torch.cat([p.to(frozen.params_init) for p in params]),
+    )
+    together = dataclasses.replace(together, field=field_)
+    if k == 1 or not evaluates(field_, together.start_state(), together.settings.dt):
+        return [experiment.frozen(p).run() for p in params]
+    rollout = together.run()
+    return [rollout.select(slice(j * B, (j + 1) * B)) for j in range(k)]
+
+
+def run_baselines(
+    experiment: Experiment, rollout: Rollout, names: tuple[str, ...] = NAMES
+) -> dict[str, Rollout]:
+    """The baselines ``names`` (of :data:`NAMES`) on ``experiment``'s scenarios, each a frozen run from its
+    initial states to its end, by name (the quadratic ones in one batch, and ``learned_mean`` with them where
+    the run's critic is quadratic). ``rollout``: the learned run (its weights give ``learned_mean``)."""
+    unknown = [name for name in names if name not in NAMES]
+    if unknown:
+        raise ValueError(f"unknown baseline {unknown[0]!r}; known: {', '.join(NAMES)}")
+    N = experiment.x_init.shape[1]
+    quad = _quadratic(experiment)
+    critic = quad.field.critic
+    c, lc = _c(experiment), _lc(experiment)
+    weights: dict[str, torch.Tensor] = {}
+    if "zld" in names:
+        P, c_zld = zld_gain(experiment)
+        # u_i = −c_zld K E_i as (21)'s −c (d_i + g_i) R⁻¹ Bᵀ P_i E_i: P_i = c_zld P / (c (d_i + g_i))
+        weights["zld"] = _weights(np.stack([c_zld * P / (c * lc[i]) for i in range(N)]), critic)
+    if "care" in names:
+        weights["care"] = _weights(care_gains(experiment), critic)
+    weights = {k: w.expand_as(quad.params_init).clone() for k, w in weights.items()}
+    own = {}
+    if "learned_mean" in names:
+        own["learned_mean"] = learned_mean(experiment, rollout)[0]
+    if quad is experiment:  # one critic for all: one batch
+        weights, own = {**weights, **own}, {}
+    out = dict(zip(weights, frozen_side_by_side(quad, list(weights.values())))) if weights else {}
+    if own:
+        out.update(zip(own, frozen_side_by_side(experiment, list(own.values()))))
+    return {name: out[name] for name in names}
+
+
+def peak_input(rollout: Rollout) -> torch.Tensor:
+    """Each follower's largest ``|u_i|`` (any component) over the recorded points, ``(B, N)``."""
+    return (
+        rollout.u.abs().amax(dim=(0, -1))
+        if rollout.u.numel()
+        else torch.full(rollout.final.track_max.shape, math.nan)
+    )
