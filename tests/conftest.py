@@ -20,7 +20,9 @@ CONF = ROOT / "conf"
 def make_cfg(overrides: list[str]) -> DictConfig:
     """The config ``scripts/train.py`` would see with these overrides."""
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        return compose("config", overrides=["progress=false", *overrides])
+        # the baselines (tests/test_baselines.py) are left out unless a test asks for them: they cost about one
+        # more frozen run per training run
+        return compose("config", overrides=["progress=false", "ablation.baselines=[]", *overrides])
 
 
 @pytest.fixture(autouse=True)
@@ -45,6 +47,7 @@ def train(
         *(extra or []),
         where,
         "progress=false",
+        "ablation.baselines=[]",
         *overrides,
     ]
     return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=900)

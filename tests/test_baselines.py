@@ -114,7 +114,12 @@ def test_control_peak_is_the_largest_recorded_input_and_survives_a_resume(tmp_pa
 def test_a_run_folder_reports_every_baseline(tmp_path, capsys):
     from drcc_torch.workflow.train import run_training
 
-    run_training(make_cfg(["logger=none", "sim.t_final=1", "checkpoint.every=null"]), tmp_path)
+    run_training(
+        make_cfg(
+            ["logger=none", "sim.t_final=1", "checkpoint.every=null", "ablation.baselines=auto"]
+        ),
+        tmp_path,
+    )
     res = json.loads((tmp_path / "results.json").read_text())
     assert set(res["metrics_baseline"]) == set(baselines.NAMES)
     for part in res["metrics_baseline"].values():
@@ -135,3 +140,30 @@ def test_baselines_can_be_chosen_or_turned_off():
     )
     with pytest.raises(ConfigError, match="ablation.baselines"):
         drcc_torch.compose(["logger=none", "ablation.baselines=[lqr]"])
+
+
+def test_a_batched_groups_baselines_are_each_jobs_own():
+    """Two jobs that differ in the arm's gravity and the cost's Q, merged into one batch (a batched sweep's
+    group): each element's baselines use its own linearisation and cost, and equal the job's separate ones."""
+    from drcc_torch.workflow.batched import merge
+
+    common = ["logger=none", "sim.t_final=1", "ablation.frozen=false"]
+    jobs = [
+        drcc_torch.compose([*common, "system.gravity=4.905", "cost.Q=10"]),
+        drcc_torch.compose([*common, "system.gravity=9.81", "cost.Q=30"]),
+    ]
+    batch = merge(jobs)
+    group = baselines.run_baselines(batch, batch.run(), ("zld", "care"))
+    for j, job in enumerate(jobs):
+        alone = baselines.run_baselines(job, job.run(), ("zld", "care"))
+        for name in ("zld", "care"):
+            for key in ("tracking_error_max_after_settle", "running_cost", "control_peak"):
+                torch.testing.assert_close(
+                    group[name].metrics[key][j : j + 1],
+                    alone[name].metrics[key],
+                    rtol=1e-10,
+                    atol=1e-12,
+                    equal_nan=True,
+                )
+    peaks = group["care"].metrics["control_peak"]
+    assert (peaks[0] - peaks[1]).abs().min() > 1e-3  # the two jobs' gains differ

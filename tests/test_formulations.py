@@ -292,44 +292,39 @@ def test_coupling_gain_scales_the_applied_control_and_its_cost_only():
     assert float((one.cost - Q).abs().max()) > 1.0  # a real control cost to scale
 
 
-def test_min_coupling_gain_of_the_paper_graph():
-    """``D⁻¹H`` of Fig. 1 is ``I − M`` with ``M = [[0,a,a],[b,0,b],[b,b,0]]``, ``a = 1/12``, ``b = 1/2``:
-    ``det(λI − M) = λ³ − λ/3 − 1/24 = (λ + ½)(λ² − λ/2 − 1/12)``, largest root ``(½ + √(7/12))/2``."""
-    from drcc_torch.models.topology import Topology
+def test_the_network_threshold_is_the_linearised_networks_own():
+    """The arms linearised at ``cos x1 = −½`` (where gravity destabilises), each follower's own Riccati design
+    (input ``(d_i + g_i)B``, scipy): the network ``I⊗A − c·blkdiag((d_i + g_i) B K_i)(H⊗I)`` computed here by
+    hand grows at ``c = 1`` and decays from the threshold on; at the origin, and at the leader's most
+    destabilising point (``x1 = 2``, ``cos x1 = −0.42``), it is stable at the paper's ``c = 1``."""
+    import drcc_torch
+    from drcc_torch.sim.baselines import network_growth, network_threshold
 
-    topo = Topology([[0.0, 0.1, 0.1], [0.5, 0.0, 0.5], [0.4, 0.4, 0.0]], [1.0, 0.0, 0.0])
-    lam_min = 1.0 - (0.5 + np.sqrt(7.0 / 12.0)) / 2.0
-    assert topo.min_coupling_gain == pytest.approx(0.5 / lam_min, rel=1e-12)
-    assert topo.min_coupling_gain == pytest.approx(1.3583, abs=1e-4)
-    # every follower pinned, no edges: D⁻¹H = I, no extra gain needed (½ of the design's margin left)
-    assert Topology([[0.0, 0.0], [0.0, 0.0]], [1.0, 1.0]).min_coupling_gain == pytest.approx(0.5)
-
-
-def test_min_coupling_gain_restores_the_networks_stability():
-    """The arms linearised where gravity destabilises (``cos x1 = −½``), each follower's own Riccati design
-    (input ``(d_i + c_i)B``, scipy): the network ``I⊗A − c(H⊗B)·blkdiag(K_i)`` is unstable at ``c = 1`` and
-    stable from ``c = min_coupling_gain``."""
-    from drcc_torch.models.topology import Topology
-
-    topo = Topology([[0.0, 0.1, 0.1], [0.5, 0.0, 0.5], [0.4, 0.4, 0.0]], [1.0, 0.0, 0.0])
+    exp = drcc_torch.compose(["logger=none"])
+    topo = exp.field.topology
     H = topo.laplacian_np + np.diag(topo.pinning_np)
     lc = np.diag(H)
     A, B, R = np.array([[0.0, 1.0], [0.5 * 4.905, -0.2]]), np.array([[0.0], [0.1]]), 0.01
     K = [
         lc[i]
-        / R
-        * B.T
+        * B
+        @ (B.T / R)
         @ scipy.linalg.solve_continuous_are(A, lc[i] * B, 10 * np.eye(2), R * np.eye(1))
         for i in range(3)
     ]
 
     def growth(c: float) -> float:
-        M = np.kron(np.eye(3), A) - c * np.kron(H, B) @ scipy.linalg.block_diag(*K)
+        M = np.kron(np.eye(3), A) - c * scipy.linalg.block_diag(*K) @ np.kron(H, np.eye(2))
         return float(np.linalg.eigvals(M).real.max())
 
-    assert growth(1.0) > 0.05
-    assert growth(topo.min_coupling_gain) < -0.3
-    assert growth(2.0) < -0.8
+    at = np.array([np.arccos(-0.5), 0.0])
+    for c in (0.5, 1.0, 1.5, 2.0):
+        assert network_growth(exp, c, at) == pytest.approx(growth(c), rel=1e-9, abs=1e-12)
+    threshold = network_threshold(exp, at)
+    assert growth(1.0) > 0.05 and growth(threshold - 1e-3) > 0 and growth(threshold + 1e-3) < 0
+    assert threshold == pytest.approx(1.0546, abs=1e-3)
+    assert network_threshold(exp) == 0.0  # the origin: stable at any gain
+    assert network_threshold(exp, np.array([2.0, 0.0])) < 1.0
 
 
 def test_paper_cooperative_converges_with_no_safeguard_and_beats_its_frozen_critic():

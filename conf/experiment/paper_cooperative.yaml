@@ -3,8 +3,8 @@
 # (docs/learning.md, "A formulation that converges unguarded"): the feedforward of paper_feedforward, the
 # neighbours' control penalty dropped (a critic of E_i alone cannot represent it: with it every critic grows
 # without limit), Bellman-error extrapolation at the points only (the trajectory's own residual, far from
-# the points, pulls the weights to an indefinite solution), and a coupling gain 2 >= 1.36 =
-# Topology.min_coupling_gain (each critic learns its follower's own HJB; the network needs the margin).
+# the points, pulls the weights to an indefinite solution), and a coupling gain 2 (at 1 the arms slip a
+# revolution from these initial errors; the linearised network is stable at 1, docs/learning.md).
 defaults:
   - paper
   - override /learning: extrapolation

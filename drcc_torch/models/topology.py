@@ -96,17 +96,6 @@ class Topology:
         return np.diag(self.degree_np) - self.adjacency_np
 
     @property
-    def min_coupling_gain(self) -> float:
-        """``1 / (2 λ_min)``, ``λ_min`` the smallest real part of the eigenvalues of ``D⁻¹H`` (``H = L + C``,
-        ``D = diag(d_i + c_i)``): the network multiplies each follower's own-input design by these
-        eigenvalues, and a Riccati (HJB-greedy) gain keeps its stability for factors in ``[½, ∞)``, so a
-        coupling gain (``cost.coupling_gain``) at least this large restores that margin for identical
-        linear followers (Zhang, Lewis & Das 2011). ``1.36`` for the paper's graph (``λ_min = 0.368``)."""
-        lc = self.degree_np + self.pinning_np
-        eig = np.linalg.eigvals((self.laplacian_np + np.diag(self.pinning_np)) / lc[:, None])
-        return float(0.5 / eig.real.min())
-
-    @property
     def neighbors(self) -> list[list[int]]:
         """``N_i = {j : a_ij > 0}``."""
         return [np.flatnonzero(row > 0).tolist() for row in self.adjacency_np]

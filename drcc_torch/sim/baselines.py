@@ -33,9 +33,13 @@ from drcc_torch.sim.rollout import Rollout
 __all__ = [
     "NAMES",
     "linearisation",
+    "linearisations",
+    "zld_coupling",
     "care_gains",
     "zld_gain",
     "learned_mean",
+    "network_growth",
+    "network_threshold",
     "run_baselines",
     "frozen_side_by_side",
     "peak_input",
@@ -45,20 +49,45 @@ __all__ = [
 NAMES = ("zld", "care", "learned_mean")
 
 
-def linearisation(experiment: Experiment) -> tuple[np.ndarray, np.ndarray]:
-    """``(A, B)`` of every follower at ``x = 0``: ``A = ∂F/∂x`` ``(N, n, n)``, ``B = G(0)`` ``(N, n, m)`` (batch
-    element 0's, where a component's constants differ per element)."""
+def linearisations(
+    experiment: Experiment, at: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B)`` of every batch element's followers at the state ``at`` ``(n,)`` (default ``x = 0``):
+    ``A = ∂F/∂x`` ``(B, N, n, n)``, ``B = G(at)`` ``(B, N, n, m)`` (per element, where a batched sweep's system
+    constants differ between elements)."""
     system = experiment.field.system
-    N, n = experiment.x_init.shape[1:]
-    x = torch.zeros(1, N, n, dtype=torch.float64, requires_grad=True)
+    batch, N, n = experiment.x_init.shape
+    x = torch.zeros(batch, N, n, dtype=torch.float64)
+    if at is not None:
+        x = x + torch.as_tensor(at, dtype=torch.float64)
+    x.requires_grad_(True)
     with torch.enable_grad():
         F = system.drift(x)
         rows = [
             torch.autograd.grad(F[..., r].sum(), x, retain_graph=r < n - 1)[0] for r in range(n)
         ]
-    A = torch.stack(rows, -2)[0].detach()
-    B = system.input_matrix(x.detach())[0]
-    return A.numpy(), B.detach().numpy()
+    A = torch.stack(rows, -2).detach()
+    B = system.input_matrix(x.detach()).detach()
+    return A.numpy(), B.numpy()
+
+
+def linearisation(
+    experiment: Experiment, at: np.ndarray | None = None, element: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Batch element ``element``'s ``(A, B)`` of :func:`linearisations`: ``(N, n, n)``, ``(N, n, m)``."""
+    A, B = linearisations(experiment, at)
+    return A[element], B[element]
+
+
+def _cost(experiment: Experiment, element: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(Q, R_self, c)`` of batch element ``element`` (a batched sweep's per-element constants are ``(…, B)``)."""
+    cost = experiment.field.cost
+
+    def of(v: object, dims: int) -> np.ndarray:
+        arr = np.asarray(v.detach().cpu() if torch.is_tensor(v) else v, dtype=float)
+        return arr[..., element] if arr.ndim > dims else arr
+
+    return of(cost.Q, 2), of(cost.R_self, 2), float(of(cost.coupling_gain, 0))
 
 
 def _weights(P: np.ndarray, critic: QuadraticCritic) -> torch.Tensor:
@@ -73,26 +102,80 @@ def _lc(experiment: Experiment) -> np.ndarray:
     return topology.degree_np + topology.pinning_np
 
 
-def care_gains(experiment: Experiment) -> np.ndarray:
-    """Each follower's ``P_i`` ``(N, n, n)`` of the CARE with ``A``, ``(d_i + g_i) B``, ``Q``, ``R_self``."""
-    A, B = linearisation(experiment)
-    Q, R = (np.asarray(getattr(experiment.field.cost, k), dtype=float) for k in ("Q", "R_self"))
-    return np.stack(
-        [
-            scipy.linalg.solve_continuous_are(A[i], lc * B[i], Q, R)
-            for i, lc in enumerate(_lc(experiment))
-        ]
-    )
+def _care(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, known: dict) -> np.ndarray:
+    """scipy's CARE solution, each distinct problem solved once (``known``: the solutions so far)."""
+    key = (A.tobytes(), B.tobytes(), Q.tobytes(), R.tobytes())
+    if key not in known:
+        known[key] = scipy.linalg.solve_continuous_are(A, B, Q, R)
+    return known[key]
 
 
-def zld_gain(experiment: Experiment) -> tuple[np.ndarray, float]:
-    """``(P, c)`` of the Zhang–Lewis–Das protocol: the common CARE solution with ``A``, ``B``, ``Q``, ``R_self``
-    (follower 1's linearisation) and the coupling gain ``c = 1 / (2 min Re λ(L + G))``."""
-    A, B = linearisation(experiment)
-    Q, R = (np.asarray(getattr(experiment.field.cost, k), dtype=float) for k in ("Q", "R_self"))
+def care_gains(
+    experiment: Experiment, at: np.ndarray | None = None, element: int = 0
+) -> np.ndarray:
+    """Each follower's ``P_i`` ``(N, n, n)`` of the CARE with ``A``, ``(d_i + g_i) B``, ``Q``, ``R_self``
+    (linearised at ``at``, default ``x = 0``; batch element ``element``'s constants)."""
+    return _care_gains(experiment, linearisation(experiment, at, element), element, {})
+
+
+def _care_gains(experiment: Experiment, AB: tuple, element: int, known: dict) -> np.ndarray:
+    (A, B), (Q, R, _) = AB, _cost(experiment, element)
+    return np.stack([_care(A[i], lc * B[i], Q, R, known) for i, lc in enumerate(_lc(experiment))])
+
+
+def zld_coupling(experiment: Experiment) -> float:
+    """Zhang, Lewis & Das's coupling gain ``c = 1 / (2 min Re λ(L + G))``: sufficient for identical linear
+    followers with the common CARE gain."""
     topology = experiment.field.topology
     lam = np.linalg.eigvals(topology.laplacian_np + np.diag(topology.pinning_np))
-    return scipy.linalg.solve_continuous_are(A[0], B[0], Q, R), float(0.5 / lam.real.min())
+    return float(0.5 / lam.real.min())
+
+
+def zld_gain(experiment: Experiment, element: int = 0) -> tuple[np.ndarray, float]:
+    """``(P, c)`` of the Zhang–Lewis–Das protocol: the common CARE solution with ``A``, ``B``, ``Q``, ``R_self``
+    (follower 1's linearisation, batch element ``element``'s constants) and :func:`zld_coupling`."""
+    A, B = linearisation(experiment, None, element)
+    Q, R, _ = _cost(experiment, element)
+    return _care(A[0], B[0], Q, R, {}), zld_coupling(experiment)
+
+
+def network_growth(experiment: Experiment, c: float, at: np.ndarray | None = None) -> float:
+    """The largest real part of the eigenvalues of the followers' network linearised at ``at`` (every follower
+    and the leader there, frozen time), each follower with its own CARE gain (:func:`care_gains`), the plant
+    receiving ``c`` times it: ``δ̇ = (I⊗A − c·blkdiag((d_i + g_i) B K_i)·((L + G)⊗I)) δ``, ``K_i = R⁻¹BᵀP_i``.
+    Negative: the linearisation is stable at that gain. Batch element 0's constants."""
+    A, B = linearisation(experiment, at)
+    P = care_gains(experiment, at)
+    _, R, _ = _cost(experiment, 0)
+    topology = experiment.field.topology
+    H = topology.laplacian_np + np.diag(topology.pinning_np)
+    lc, N, n = _lc(experiment), *experiment.x_init.shape[1:]
+    gains = scipy.linalg.block_diag(
+        *[lc[i] * B[i] @ np.linalg.solve(R, B[i].T @ P[i]) for i in range(N)]
+    )
+    M = scipy.linalg.block_diag(*A) - c * gains @ np.kron(H, np.eye(n))
+    return float(np.linalg.eigvals(M).real.max())
+
+
+def network_threshold(
+    experiment: Experiment, at: np.ndarray | None = None, top: float = 10.0, tol: float = 1e-4
+) -> float:
+    """The smallest coupling gain ``c ≤ top`` from which :func:`network_growth` stays negative on a grid of
+    ``c`` (then refined by bisection to ``tol``); ``0`` where it is stable at every gain of the grid (from
+    ``1e-3``), ``inf`` where at none. A frozen-time bound of one linearisation: it says where the linearised
+    network is stable, not that the nonlinear one is."""
+    grid = np.geomspace(1e-3, top, 200)
+    stable = np.array([network_growth(experiment, c, at) < 0 for c in grid])
+    if not stable[-1]:
+        return math.inf
+    first = len(grid) - int(np.argmin(stable[::-1])) if not stable.all() else 0
+    if first == 0:
+        return 0.0
+    lo, hi = float(grid[first - 1]), float(grid[first])
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if network_growth(experiment, mid, at) < 0 else (mid, hi)
+    return hi
 
 
 def learned_mean(experiment: Experiment, rollout: Rollout) -> tuple[torch.Tensor, float]:
@@ -150,17 +233,22 @@ def run_baselines(
     unknown = [name for name in names if name not in NAMES]
     if unknown:
         raise ValueError(f"unknown baseline {unknown[0]!r}; known: {', '.join(NAMES)}")
-    N = experiment.x_init.shape[1]
+    batch, N = experiment.x_init.shape[:2]
     quad = _quadratic(experiment)
     critic = quad.field.critic
-    c, lc = _c(experiment), _lc(experiment)
-    weights: dict[str, torch.Tensor] = {}
-    if "zld" in names:
-        P, c_zld = zld_gain(experiment)
-        # u_i = −c_zld K E_i as (21)'s −c (d_i + g_i) R⁻¹ Bᵀ P_i E_i: P_i = c_zld P / (c (d_i + g_i))
-        weights["zld"] = _weights(np.stack([c_zld * P / (c * lc[i]) for i in range(N)]), critic)
-    if "care" in names:
-        weights["care"] = _weights(care_gains(experiment), critic)
+    lc, known = _lc(experiment), {}
+    AB = linearisations(experiment)
+    per_element: dict[str, list[np.ndarray]] = {k: [] for k in ("zld", "care") if k in names}
+    for b in range(batch):  # each element's own constants (a batched sweep's may differ)
+        A, B = AB[0][b], AB[1][b]
+        Q, R, c = _cost(experiment, b)
+        if "zld" in names:
+            # u_i = −c_zld K E_i as (21)'s −c (d_i + g_i) R⁻¹ Bᵀ P_i E_i: P_i = c_zld P / (c (d_i + g_i))
+            P, c_zld = _care(A[0], B[0], Q, R, known), zld_coupling(experiment)
+            per_element["zld"].append(np.stack([c_zld * P / (c * lc[i]) for i in range(N)]))
+        if "care" in names:
+            per_element["care"].append(_care_gains(experiment, (A, B), b, known))
+    weights = {k: _weights(np.stack(v), critic) for k, v in per_element.items()}
     weights = {k: w.expand_as(quad.params_init).clone() for k, w in weights.items()}
     own = {}
     if "learned_mean" in names:

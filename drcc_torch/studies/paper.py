@@ -704,8 +704,9 @@ def learning_section(runs: PaperRuns, plan: Plan, figures: Figures) -> list[str]
         "",
         "The paper's arms, graph, uncertainty and cost; each learned run beside the same scenario with the critic",
         "frozen at its initial weights (run in the same batch). The feedforward formulation "
-        "(`cost.feedforward=known`) penalises only the learned feedback, so its cost vanishes at consensus "
-        "(docs/learning.md). `value_min_eig`: the smallest eigenvalue of P(θ_i) over the run (negative: V̂_i "
+        "(`cost.feedforward=known`) penalises only the learned feedback, so its control cost vanishes at "
+        "consensus; the residual's robust term Γ_i (a bound in the absolute state) does not (docs/learning.md). "
+        "`value_min_eig`: the smallest eigenvalue of P(θ_i) over the run (negative: V̂_i "
         "indefinite); `safeguard_rate`: share of steps at which the projection or the weight bound acted.",
         "",
         "| variant | worst tracking error, learned | frozen | min value_min_eig | max safeguard_rate | running cost learned / frozen |",
@@ -715,10 +716,10 @@ def learning_section(runs: PaperRuns, plan: Plan, figures: Figures) -> list[str]
         "On the paper's cost learning improves on the frozen critic only with the safeguards acting at almost every "
         "step; without them every law diverges (the neighbours' control penalty makes each critic of E_i alone grow; "
         "docs/learning.md). `experiment=paper_cooperative` drops that penalty, fits the residual at the "
-        "extrapolation points only and applies the coupling gain the graph needs (2 ≥ 1.36): its critics converge "
-        "with no safeguard, track better than the frozen critic at a running cost no larger, and come within "
-        "about 25 % of frozen critics at the linearised arms' Riccati solutions (docs/learning.md). "
-        "Network critics on the arms were not run for this report.",
+        "extrapolation points only and applies a coupling gain of 2: its critics converge with no safeguard and "
+        "track better than the frozen initial critic at a running cost no larger, but critics frozen at each "
+        "follower's own Riccati gain of the linearised arm track better still (the baselines every run reports, "
+        "docs/learning.md). Network critics on the arms were not run for this report.",
     ]
 
 
