@@ -333,3 +333,90 @@ def test_load_run_refuses_parameters_that_do_not_fit_the_critic(tmp_path, run_fo
         ConfigError, match=r"checkpoint.pt: params \(1, 3, 2\) do not fit its critic"
     ):
         drcc_torch.load_run(bad)
+
+
+# -- S5-S7: what a run folder's files can make a write or a read do -------------------------------------
+
+
+def test_a_write_does_not_follow_a_link_planted_in_the_folder(tmp_path):
+    """A file to write that is a symbolic link, or a folder that is one, is refused and the file it points
+    at is left as it was; the temporary file beside a written one has a fresh random name."""
+    from drcc_torch.workflow.io import RunFolderError, write_json
+
+    outside = tmp_path / "outside.txt"
+    outside.write_text("keep")
+    folder = tmp_path / "run"
+    folder.mkdir()
+    (folder / "results.json").symlink_to(outside)
+    with pytest.raises(RunFolderError, match="symbolic link"):
+        write_json(folder / "results.json", {"a": 1})
+    linked = tmp_path / "linked"
+    linked.symlink_to(tmp_path / "elsewhere", target_is_directory=True)
+    (tmp_path / "elsewhere").mkdir()
+    with pytest.raises(RunFolderError, match="symbolic link"):
+        write_json(linked / "status.json", {"a": 1})
+    assert outside.read_text() == "keep" and not list((tmp_path / "elsewhere").iterdir())
+    write_json(folder / "fine.json", {"a": 1})
+    assert sorted(p.name for p in folder.iterdir()) == ["fine.json", "results.json"]
+
+
+@pytest.mark.parametrize("kind", ["device", "fifo", "link"])
+def test_a_small_file_that_is_not_a_regular_file_is_refused_without_reading(tmp_path, kind):
+    """``results.json`` as a link to ``/dev/zero`` would be read until memory runs out, as a FIFO it would
+    hang: each is refused in one line before it is opened."""
+    import os
+
+    from drcc_torch.workflow.io import RunFolderError, read_results, read_status
+
+    path = tmp_path / "results.json"
+    if kind == "device":
+        path.symlink_to("/dev/zero")
+    elif kind == "fifo":
+        os.mkfifo(path)
+    else:
+        (tmp_path / "real.json").write_text('{"metrics": {}}')
+        path.symlink_to(tmp_path / "real.json")
+    with pytest.raises(RunFolderError, match="not a regular file"):
+        read_results(tmp_path)
+    os.replace(path, tmp_path / "status.json")
+    with pytest.raises(RunFolderError, match="not a regular file"):
+        read_status(tmp_path)
+
+
+def test_a_trajectory_whose_arrays_declare_more_than_it_could_hold_is_refused(tmp_path):
+    """A few bytes that declare a 16 GiB array (a compression bomb): refused from the headers alone."""
+    import io
+    import zipfile
+
+    import numpy as np
+
+    from drcc_torch.workflow.io import RunFolderError, read_trajectory
+
+    header = io.BytesIO()
+    np.lib.format.write_array_header_1_0(
+        header, {"descr": "<f8", "fortran_order": False, "shape": (1 << 31,)}
+    )
+    with zipfile.ZipFile(tmp_path / "trajectory.npz", "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("x.npy", header.getvalue() + b"\0" * 64)  # the header holds the magic string
+    with pytest.raises(RunFolderError, match="declare 17179869184 bytes"):
+        read_trajectory(tmp_path)
+
+
+@pytest.mark.parametrize("planted", ["figures", "train.log", ".hydra/config.yaml"])
+def test_a_run_folder_holding_a_link_where_a_run_writes_is_refused(tmp_path, planted):
+    """A run into a folder whose ``figures/``, ``train.log`` or ``.hydra/`` file is a symbolic link is refused
+    before anything is written (Hydra included), even with ``overwrite=true``; the target is untouched."""
+    target = tmp_path / "target"
+    target.mkdir()
+    (target / "keep.txt").write_text("keep")
+    run = tmp_path / "run"
+    (run / ".hydra").mkdir(parents=True)
+    (run / planted).symlink_to(target if planted == "figures" else target / "keep.txt")
+    proc = train(run, "sim.t_final=0.05", "overwrite=true")
+    assert proc.returncode == 2 and "symbolic link" in proc.stderr, proc.stderr[-2000:]
+    assert (target / "keep.txt").read_text() == "keep" and sorted(
+        p.name for p in target.iterdir()
+    ) == ["keep.txt"]
+    assert sorted(p.name for p in (run / ".hydra").iterdir()) == (
+        ["config.yaml"] if planted == ".hydra/config.yaml" else []
+    )

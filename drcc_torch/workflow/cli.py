@@ -38,7 +38,7 @@ from drcc_torch.workflow.summary import (
     problems,
     write_csv,
 )
-from drcc_torch.workflow.lifecycle import Interrupted, held_refusal
+from drcc_torch.workflow.lifecycle import Interrupted, held_refusal, link_refusal
 from drcc_torch.workflow.train import fail, frozen_rollout, run_training
 from drcc_torch.workflow.trust import check_targets, command_trust, config_diff
 
@@ -280,7 +280,15 @@ def _refuse_a_held_folder(args: list[str]) -> None:
         if "=" in a and not a.startswith("-")
     }
     run_dir = _unquoted(given.get("hydra.run.dir", ""))
-    if not run_dir or "${" in run_dir or given.get("resume") == "auto":
+    if not run_dir or "${" in run_dir:
+        return
+    if os.path.lexists(
+        run_dir
+    ):  # before Hydra writes .hydra/ and train.log, which would follow a link
+        links = link_refusal(Path(run_dir))
+        if links is not None:
+            fail(links)
+    if given.get("resume") == "auto":
         return
     if given.get("overwrite", "false").lower() in ("true", "1", "yes", "on"):
         return

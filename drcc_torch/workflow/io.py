@@ -10,6 +10,8 @@ import json
 import math
 import os
 import pickle
+import stat
+import tempfile
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
@@ -64,8 +66,16 @@ def _strict(value: object) -> object:
 
 
 def _atomic(path: Path, write: Callable[[Path], None]) -> None:
-    """``write(tmp)`` to a temporary name beside ``path``, flushed to disk, then renamed onto ``path``."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    """``write(tmp)`` to a fresh temporary file beside ``path``, flushed to disk, then renamed onto ``path``.
+
+    The temporary file is made by ``tempfile.mkstemp`` (a random name, created exclusively), so a link planted
+    under a predictable name is never followed; ``path`` itself, or the folder it is written into, being a
+    symbolic link is refused (:func:`refuse_links`): a run folder someone hands you cannot redirect a write
+    elsewhere."""
+    refuse_links(path)
+    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    tmp = Path(name)
     try:
         write(tmp)
         with open(tmp, "rb+") as f:
@@ -74,6 +84,35 @@ def _atomic(path: Path, write: Callable[[Path], None]) -> None:
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+def refuse_links(path: Path) -> None:
+    """A :class:`RunFolderError` where ``path`` or its folder is a symbolic link (a write there would land
+    wherever the link points)."""
+    for p in (path, path.parent):
+        if p.is_symlink():
+            raise RunFolderError(str(p), "is a symbolic link: refused (a write would follow it)")
+
+
+#: the most bytes read from a run folder's small files (``results.json``, ``status.json``): a file
+#: larger, or one that is not a regular file (a link to ``/dev/zero``, a FIFO), is refused before reading
+SMALL_FILE_BYTES = 256 << 20
+
+
+def regular_file(path: Path, limit: int | None = None) -> Path:
+    """``path`` if it is a regular file (not a link, a device or a FIFO) of at most ``limit`` bytes; else a
+    :class:`RunFolderError` (``FileNotFoundError`` where it is missing)."""
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        raise
+    except OSError as exc:
+        raise RunFolderError(str(path), f"unreadable ({exc.strerror})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise RunFolderError(str(path), "not a regular file: refused")
+    if limit is not None and st.st_size > limit:
+        raise RunFolderError(str(path), f"{st.st_size} bytes, more than the {limit} read: refused")
+    return path
 
 
 def write_atomic(path: str | Path, write: Callable[[Path], None]) -> None:
@@ -107,8 +146,9 @@ def write_status(
 def read_status(run_dir: str | Path) -> dict | None:
     """``status.json`` of a run folder, ``None`` where there is none (folders of earlier versions)."""
     path = Path(run_dir) / "status.json"
-    if not path.is_file():
+    if not os.path.lexists(path):
         return None
+    regular_file(path, SMALL_FILE_BYTES)
     try:
         data = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
@@ -235,8 +275,9 @@ def read_checkpoint(run_dir: str | Path) -> dict:
     """Loads ``checkpoint.pt`` of a run folder (CPU tensors) with ``weights_only=True``: tensors and plain
     data only, so a crafted checkpoint cannot run code; anything else is refused naming the file."""
     path = Path(run_dir) / "checkpoint.pt"
-    if not path.is_file():
+    if not os.path.lexists(path):
         raise FileNotFoundError(f"{run_dir}: no checkpoint.pt (is this a drcc_torch run folder?)")
+    regular_file(path)
     try:
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as exc:
@@ -304,12 +345,39 @@ def upgrade_config(config: dict) -> dict:
     return config
 
 
+#: a trajectory's arrays may declare at most this many bytes in all, or this many times the file's size where
+#: that is more: deflate packs at most about 1000 bytes into one, so a small file can ask for gigabytes
+TRAJECTORY_FLOOR_BYTES, TRAJECTORY_EXPANSION = 1 << 30, 256
+
+
+def _check_declared_sizes(path: Path) -> None:
+    """Refuses a ``.npz`` whose arrays' headers declare more bytes than :data:`TRAJECTORY_EXPANSION` times its
+    size (at least :data:`TRAJECTORY_FLOOR_BYTES`), before any array is read."""
+    total = 0
+    with zipfile.ZipFile(path) as archive:
+        for info in archive.infolist():
+            with archive.open(info) as member:
+                fmt = np.lib.format
+                version = fmt.read_magic(member)
+                read = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+                shape, _, dtype = read(member)
+            total += int(np.prod(shape, dtype=np.float64)) * np.dtype(dtype).itemsize
+    limit = max(TRAJECTORY_FLOOR_BYTES, TRAJECTORY_EXPANSION * path.stat().st_size)
+    if total > limit:
+        raise RunFolderError(
+            str(path), f"its arrays declare {total} bytes, more than the {limit} read: refused"
+        )
+
+
 def read_trajectory(run_dir: str | Path) -> dict[str, np.ndarray]:
     """``trajectory.npz`` of a run folder, every key of :data:`TRAJECTORY_KEYS` present, or refused naming the file."""
     path = Path(run_dir) / "trajectory.npz"
     try:
+        _check_declared_sizes(regular_file(path))
         with np.load(path, allow_pickle=False) as f:
             traj = {k: f[k] for k in f.files}
+    except RunFolderError:
+        raise
     except FileNotFoundError:
         raise RunFolderError(str(path), "missing") from None
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
@@ -326,7 +394,10 @@ def read_results(run_dir: str | Path) -> dict:
     """``results.json`` of a run folder (``null`` where a number was not finite), or refused naming the file."""
     path = Path(run_dir) / "results.json"
     try:
+        regular_file(path, SMALL_FILE_BYTES)
         data = json.loads(path.read_text())
+    except RunFolderError:
+        raise
     except FileNotFoundError:
         raise RunFolderError(str(path), "missing") from None
     except (OSError, ValueError) as exc:

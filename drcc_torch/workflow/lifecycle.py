@@ -34,6 +34,7 @@ __all__ = [
     "run_shares",
     "claim_folder",
     "held_refusal",
+    "link_refusal",
     "failures_marked",
     "mark_status",
     "Interrupted",
@@ -134,9 +135,34 @@ def held_refusal(out_dir: Path) -> ConfigError | None:
     )
 
 
+#: the subfolders of a run folder a run writes into (beside the folder itself)
+WRITTEN_SUBFOLDERS = (".hydra", "figures")
+
+
+def link_refusal(out_dir: Path) -> ConfigError | None:
+    """The refusal of a run folder that is, or holds, a symbolic link where a run writes (the folder, its
+    files, ``.hydra/`` and ``figures/`` and theirs): a write there would land wherever the link points."""
+    places = [out_dir]
+    for sub in ("", *WRITTEN_SUBFOLDERS):
+        folder = out_dir / sub
+        if folder.is_dir() and not folder.is_symlink():
+            places += list(folder.iterdir())
+    linked = [p for p in places if p.is_symlink()]
+    if not linked:
+        return None
+    return ConfigError(
+        "hydra.run.dir",
+        f"{linked[0]} is a symbolic link: a run writes into this folder and would follow it; remove it",
+    )
+
+
 def claim_folder(out_dir: Path, overwrite: bool) -> None:
-    """Refuses a folder that holds a run (:func:`held_refusal`) unless ``overwrite``; creates ``status.json``
-    exclusively, so two runs started into one folder cannot both own it."""
+    """Refuses a folder that holds a symbolic link where a run writes (:func:`link_refusal`), and one that
+    holds a run (:func:`held_refusal`) unless ``overwrite``; creates ``status.json`` exclusively, so two runs
+    started into one folder cannot both own it."""
+    links = link_refusal(out_dir) if os.path.lexists(out_dir) else None
+    if links is not None:
+        raise links
     out_dir.mkdir(parents=True, exist_ok=True)
     refusal = held_refusal(out_dir)
     if refusal is not None and not overwrite:
