@@ -47,7 +47,9 @@ def train(
         *(extra or []),
         where,
         "progress=false",
-        "ablation.baselines=[]",
+        # a single run leaves the baselines out unless a test asks (a multirun keeps them: the override would
+        # name its jobs' folders)
+        *([] if multirun else ["ablation.baselines=[]"]),
         *overrides,
     ]
     return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=900)

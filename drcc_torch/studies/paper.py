@@ -637,6 +637,45 @@ def theorem1_section(runs: PaperRuns, plan: Plan, figures: Figures) -> list[str]
     return md
 
 
+def verdicts_section(runs: PaperRuns, plan: Plan) -> list[str]:
+    """One verdict per theorem, condition and assumption of the paper, each with the number it rests on (the
+    main run, batch element 0)."""
+    tr, m = runs.traj, runs.main.metrics
+    q_min = float(np.linalg.eigvalsh(cost_of(runs.experiment).Q.numpy()).min())
+    rho = theorem1_rho(tr["error"], tr["params"], q_min=q_min)
+    after = tr["t"] >= plan.settle
+    consensus = np.linalg.norm(tr["error"], axis=-1)[after]  # (T, N)
+    late = tr["t"] >= tr["t"][-1] - 0.25 * (tr["t"][-1] - plan.settle)
+    late_consensus = np.linalg.norm(tr["error"], axis=-1)[late].max(0)
+    pi = tr["uncertainty"][after]
+    violations = m["bound_violation_rate"][0].cpu().numpy()
+    excess = m["bound_excess_max"][0].cpu().numpy()
+    rho_max = np.nanmax(rho)
+    return [
+        "",
+        "## Verdicts per theorem",
+        "",
+        "| statement | what it needs or says | measured (main run) | verdict |",
+        "|---|---|---|---|",
+        f"| Assumption 1: ‖Π_i(x_i)‖ ≤ Π̄_i(x_i) | the uncertainty within its bound at every step | "
+        f"share of steps violated {join(violations)}, largest excess {join(excess)} | "
+        f"{'holds' if (violations == 0).all() else 'fails'} |",
+        f"| condition (11): ϱ² λ_min(Q) ‖E_i‖² ≥ ‖∇V̂_i‖² with ϱ < 1 | ‖2P‖ ≤ √λ_min(Q) ϱ | smallest ϱ that "
+        f"holds, over the run: {rho_max:.2f} | {'holds' if rho_max < 1 else 'fails'} |",
+        f"| Theorem 1: the consensus errors converge (asymptotically, under (11)) | ‖E_i‖ → 0 | max ‖E_i‖ over "
+        f"the last quarter after {plan.settle:g} s: {join(late_consensus)}; ‖Π_i‖ there: mean "
+        f"{float(np.mean(pi)):.2f}, max {float(np.max(pi)):.2f} | "
+        f"{'its conclusion does not hold here, nor does its condition (11): the theorem does not cover this run' if rho_max >= 1 else 'condition holds; compare the errors'} |",
+        f"| uniform ultimate boundedness (what holds instead) | ‖E_i‖ bounded after a finite time | "
+        f"max ‖E_i‖ after {plan.settle:g} s: {join(consensus.max(0))}, bounded through the end | "
+        f"{'holds on this run' if np.isfinite(consensus).all() and not bool(runs.main.diverged.any()) else 'fails'} |",
+        "",
+        "The persistent uncertainty at consensus (Π_i evaluated along the leader's path does not vanish) keeps the "
+        "errors from converging to zero; what the paper's simulation shows is an ultimate bound, not the "
+        "asymptotic conclusion of Theorem 1, whose condition (11) its own weights violate.",
+    ]
+
+
 #: the learning section's variants on the paper's arms: (label, figure label, overrides)
 LEARNING_VARIANTS = (
     ("paper, (23) (the main run)", "paper\n(23)", None),
@@ -756,6 +795,7 @@ def main(argv: list[str] | None = None) -> None:
         draw_paper_figures(runs, figures)
         md = header(plan, args.out)
         md += claims_section(runs, plan)
+        md += verdicts_section(runs, plan)
         md += errata_section(runs, plan)
         md += sensitivity_section(plan, args.out, figures)
         md += robustness_section(runs, plan, figures)
