@@ -9,7 +9,7 @@ hydra:
     groups_on: null
     _recursive_: false
   sweeper:
-    _target_: hydra._internal.core_plugins.basic_sweeper.BasicSweeper
+    _target_: hydra_plugins.drcc_torch_launcher.batched_sweeper.BatchedSweeper
     max_batch_size: null
     params: null
   help:
@@ -117,6 +117,9 @@ hydra:
       - console
       - file
     disable_existing_loggers: false
+    loggers:
+      fontTools:
+        level: WARNING
   env: {}
   mode: MULTIRUN
   searchpath: []
@@ -198,7 +201,7 @@ hydra:
       hydra/hydra_logging: default
       hydra/hydra_help: default
       hydra/help: drcc
-      hydra/sweeper: basic
+      hydra/sweeper: batched
       hydra/launcher: batched
       hydra/output: default
   verbose: false
@@ -252,6 +255,9 @@ learning:
   regressor: auto
   projection: null
   weight_bound: null
+  sigma: null
+  e_sigma: null
+  dead_zone: null
 excitation:
   _target_: drcc_torch.models.excitation.NoExcitation
 integrator:
@@ -278,10 +284,13 @@ sim:
   compile: auto
   dtype: float64
   sparse: auto
+  slice_bytes: auto
+  trace: true
 metrics:
   settle_time: 10.0
 ablation:
   frozen: auto
+  baselines: auto
 init:
   weights: 100.0
   state:
