@@ -465,3 +465,22 @@ def test_a_preempted_submitit_job_is_requeued_and_continues(tmp_path, uninterrup
     assert "interrupted by SIGUSR2" in logs and "preempted" in logs
     assert read_status(job)["status"] == "complete"
     _same_run(uninterrupted, job)
+
+
+def test_a_second_run_into_a_held_folder_is_refused_at_once(tmp_path):
+    """While a process holds a run folder (here: this test, as a first ``resume=auto`` of a requeued job
+    would), a second run into it, ``resume=auto`` included, stops at once in one line with status 2 and writes
+    nothing; once the holder is gone the folder is free again."""
+    from drcc_torch.workflow.lifecycle import held
+
+    run = tmp_path / "run"
+    with held(run):
+        began = time.perf_counter()
+        proc = train(run, "sim.t_final=0.05", "resume=auto", "ablation.baselines=[]")
+        assert proc.returncode == 2, proc.stderr[-2000:]
+        assert "in use by another run" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+        assert sorted(p.name for p in run.iterdir()) == [".lock"]
+    assert time.perf_counter() - began < 60
+    proc = train(run, "sim.t_final=0.05", "resume=auto")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert (run / "results.json").is_file()

@@ -54,3 +54,29 @@ def test_a_run_folder_of_the_flat_layout_loads(tmp_path):
         torch.testing.assert_close(
             old_run.control(E, x, agent=agent), new_run.control(E, x, agent=agent), rtol=0, atol=0
         )
+
+
+def test_a_trajectory_renamed_past_its_checkpoint_is_trimmed_on_resume(tmp_path):
+    """A kill between the trajectory's rename and the checkpoint's leaves a trajectory that runs past the
+    checkpoint; the resumed run drops those points (it records them again), so its trajectory is the
+    uninterrupted run's, with strictly increasing times."""
+    import shutil
+
+    import numpy as np
+
+    from conftest import make_cfg
+    from drcc_torch.workflow.io import read_trajectory
+    from drcc_torch.workflow.train import run_training
+
+    common = ["logger=none", "checkpoint.every=null", "ablation.frozen=false", "sim.dt=0.01"]
+    for name, t_final in (("full", 2), ("first", 1), ("longer", 1.5)):
+        run_training(make_cfg([*common, f"sim.t_final={t_final}"]), tmp_path / name)
+    shutil.copy(tmp_path / "longer" / "trajectory.npz", tmp_path / "first" / "trajectory.npz")
+    run_training(
+        make_cfg([*common, f"resume={tmp_path / 'first'}", "sim.t_final=2"]), tmp_path / "resumed"
+    )
+    full, resumed = (read_trajectory(tmp_path / name) for name in ("full", "resumed"))
+    assert (np.diff(resumed["t"]) > 0).all()
+    np.testing.assert_array_equal(resumed["t"], full["t"])
+    for key in ("x", "params", "u"):
+        np.testing.assert_allclose(resumed[key], full[key], rtol=0, atol=1e-12)

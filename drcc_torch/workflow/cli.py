@@ -38,7 +38,13 @@ from drcc_torch.workflow.summary import (
     problems,
     write_csv,
 )
-from drcc_torch.workflow.lifecycle import Interrupted, held_refusal, link_refusal
+from drcc_torch.workflow.lifecycle import (
+    LOCK,
+    Interrupted,
+    held_refusal,
+    in_use_refusal,
+    link_refusal,
+)
 from drcc_torch.workflow.train import fail, frozen_rollout, run_training
 from drcc_torch.workflow.trust import check_targets, command_trust, config_diff
 
@@ -234,10 +240,12 @@ def _remove_hydra_files(out_dir: Path) -> None:
         if not out_dir.is_dir() or not {p.name for p in out_dir.iterdir()} <= {
             ".hydra",
             "train.log",
+            LOCK,
         }:
             return
         shutil.rmtree(out_dir / ".hydra", ignore_errors=True)
         (out_dir / "train.log").unlink(missing_ok=True)
+        (out_dir / LOCK).unlink(missing_ok=True)
         out_dir.rmdir()
         out_dir.parent.rmdir()  # the date folder of the default outputs/DATE/TIME, where it is now empty
     except OSError:
@@ -271,7 +279,8 @@ def _refuse_a_held_folder(args: list[str]) -> None:
     """A single run into a folder named on the command line (``hydra.run.dir=DIR``) that holds another run is
     refused here, before Hydra writes its ``.hydra/`` into it (which would leave that run unresumable): as
     :func:`~drcc_torch.workflow.lifecycle.claim_folder` refuses it, unless ``overwrite=true`` or ``resume=auto``
-    (which continues or ends that run itself)."""
+    (which continues or ends that run itself). A folder holding a link where a run writes, or one another
+    process holds (:func:`~drcc_torch.workflow.lifecycle.held`), is refused whatever the options."""
     if "-m" in args or "--multirun" in args:
         return
     given = {
@@ -282,12 +291,10 @@ def _refuse_a_held_folder(args: list[str]) -> None:
     run_dir = _unquoted(given.get("hydra.run.dir", ""))
     if not run_dir or "${" in run_dir:
         return
-    if os.path.lexists(
-        run_dir
-    ):  # before Hydra writes .hydra/ and train.log, which would follow a link
-        links = link_refusal(Path(run_dir))
-        if links is not None:
-            fail(links)
+    if os.path.lexists(run_dir):  # before Hydra writes .hydra/ and train.log into it
+        for refusal in (link_refusal(Path(run_dir)), in_use_refusal(Path(run_dir))):
+            if refusal is not None:
+                fail(refusal)
     if given.get("resume") == "auto":
         return
     if given.get("overwrite", "false").lower() in ("true", "1", "yes", "on"):

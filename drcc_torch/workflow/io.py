@@ -221,8 +221,11 @@ def write_run(
     write_json(paths["stats"], rollout.stats)
     traj = {k: v.cpu().numpy() for k, v in rollout.trajectory().items()}
     if previous is not None:
-        # the previous run's last point is the resume time: off the log grid, or recorded again by this run
-        keep = previous["t"] < previous["t"][-1] - 1e-12
+        # the previous run's points before the resume time: its point there is off the log grid or recorded again
+        # by this run, and a trajectory renamed into place before a kill stopped the checkpoint's rename holds
+        # points beyond it, which this run records again
+        start = (int(rollout.final.step) - int(rollout.stats["steps"])) * experiment.settings.dt
+        keep = previous["t"] < start - 1e-9 * max(1.0, abs(start))
         traj = {
             k: np.concatenate((previous[k][keep], traj[k])) for k in TRAJECTORY_KEYS
         }  # (read_trajectory fills ADDED_KEYS)

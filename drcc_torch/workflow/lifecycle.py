@@ -10,6 +10,7 @@ holding its rows of the batch. What a run does once it reached its end (files, f
 
 from __future__ import annotations
 
+import fcntl
 import logging
 import os
 import signal
@@ -35,6 +36,9 @@ __all__ = [
     "claim_folder",
     "held_refusal",
     "link_refusal",
+    "held",
+    "in_use_refusal",
+    "LOCK",
     "failures_marked",
     "mark_status",
     "Interrupted",
@@ -172,6 +176,63 @@ def claim_folder(out_dir: Path, overwrite: bool) -> None:
             os.close(os.open(out_dir / "status.json", os.O_CREAT | os.O_EXCL | os.O_WRONLY))
         except FileExistsError:  # another run claimed it just now
             raise held_refusal(out_dir) from None
+
+
+#: the file in a run folder that a run holds locked while it writes into the folder (:func:`held`)
+LOCK = ".lock"
+
+
+def _in_use(out_dir: Path) -> ConfigError:
+    return ConfigError(
+        "hydra.run.dir",
+        f"{out_dir} is in use by another run (it holds {LOCK} locked); wait for it to end or choose "
+        "another folder",
+    )
+
+
+def in_use_refusal(out_dir: Path) -> ConfigError | None:
+    """The refusal of a folder another process holds (:func:`held`), found without taking it; ``None`` where it
+    is free (a check before Hydra writes into the folder; :func:`held` decides)."""
+    path = out_dir / LOCK
+    if not path.is_file() or path.is_symlink():
+        return None
+    fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return _in_use(out_dir)
+    finally:
+        os.close(fd)  # (closing releases a lock this probe took)
+    return None
+
+
+@contextmanager
+def held(out_dir: Path) -> Iterator[None]:
+    """Holds an exclusive lock (``flock``) on ``out_dir``'s :data:`LOCK` file while the body runs (the folder
+    is made where missing); a :class:`ConfigError` at once where another process holds it. The lock goes with
+    the process, so a killed run leaves none behind; a folder made here that holds nothing else when the body
+    ends (a run refused before it wrote) is removed again."""
+    links = link_refusal(out_dir) if os.path.lexists(out_dir) else None
+    if links is not None:
+        raise links
+    made = not out_dir.exists()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fd = os.open(out_dir / LOCK, os.O_CREAT | os.O_RDWR | os.O_NOFOLLOW, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise _in_use(out_dir) from None
+    try:
+        yield
+    finally:
+        if made and {p.name for p in out_dir.iterdir()} == {
+            LOCK
+        }:  # refused before it wrote: no folder left
+            (out_dir / LOCK).unlink(missing_ok=True)
+            out_dir.rmdir()
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        os.close(fd)
 
 
 def mark_status(out_dir: Path, status: str, reason: str, t_final: float) -> None:

@@ -26,7 +26,7 @@ from drcc_torch.workflow.io import (
     write_run,
     write_status,
 )
-from drcc_torch.workflow.lifecycle import Share, claim_folder, failures_marked, run_shares
+from drcc_torch.workflow.lifecycle import Share, claim_folder, failures_marked, held, run_shares
 from drcc_torch.workflow.trust import check_targets, config_diff
 from drcc_torch.workflow.progress import ProgressBar
 from drcc_torch.workflow.report import summary_table
@@ -285,7 +285,14 @@ def _auto_state(out_dir: Path) -> str | None:
 def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = None) -> dict:
     """Builds the experiment of ``cfg``, runs it (or continues ``resume``) through the run's lifecycle
     (:mod:`~drcc_torch.workflow.lifecycle`), writes DESIGN §6's files to ``out_dir``, logs to TensorBoard and
-    prints the table."""
+    prints the table. The folder is held (:func:`~drcc_torch.workflow.lifecycle.held`) for all of it: a
+    second run into it, a second ``resume=auto`` of a requeued job included, is refused at once."""
+    read_settings(cfg)  # a bad value is reported before anything touches the folder
+    with held(Path(out_dir)):
+        return _run_training(cfg, Path(out_dir), overrides)
+
+
+def _run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None) -> dict:
     settings_ = read_settings(cfg)
     top, every, overwrite = settings_.top, settings_.checkpoint.every, settings_.top.overwrite
     apply_runtime(cfg)

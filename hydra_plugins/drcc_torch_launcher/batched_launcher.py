@@ -11,6 +11,7 @@ through Hydra's own ``run_job`` by the same code that ends a separate run.
 where dataclasses cannot resolve string annotations.)
 """
 
+import contextlib
 import copy
 import dataclasses
 import functools
@@ -46,6 +47,7 @@ from drcc_torch.workflow.lifecycle import (
     Interrupted,
     Share,
     claim_folder,
+    held,
     failures_marked,
     mark_status,
     run_shares,
@@ -259,6 +261,14 @@ class BatchedLauncher(Launcher):
         return out
 
     def _run_group(self, jobs: list[_Job], batch: Experiment) -> dict[int, JobReturn]:
+        with (
+            contextlib.ExitStack() as folders
+        ):  # each job's folder held while the group runs and writes it
+            return self._run_held(jobs, batch, folders)
+
+    def _run_held(
+        self, jobs: list[_Job], batch: Experiment, folders: contextlib.ExitStack
+    ) -> dict[int, JobReturn]:
         settings = batch.settings
         t_final = settings.num_steps * settings.dt
         shares: list[Share] = []
@@ -267,15 +277,17 @@ class BatchedLauncher(Launcher):
         for job in jobs:
             rows = slice(start, start + job.experiment.batch_size)
             start = rows.stop
+            own = contextlib.ExitStack()
             try:
+                own.enter_context(held(job.out_dir))
                 claim_folder(job.out_dir, read_settings(job.task).top.overwrite)
-            except (
-                ConfigError
-            ):  # a folder that holds a run: refused as a separate run refuses it (its elements
-                returns[job.index] = self._run_alone(
-                    job
-                )  # still run with the group, and are not written)
+            except ConfigError:
+                # a folder that holds a run, or one another run holds: refused as a separate run refuses it
+                # (its elements still run with the group, and are not written)
+                own.close()
+                returns[job.index] = self._run_alone(job)
                 continue
+            folders.enter_context(own)
             write_status(job.out_dir, "running", t_final=t_final)
             _save_hydra_files(job)
             HydraConfig.instance().set_config(job.config)
