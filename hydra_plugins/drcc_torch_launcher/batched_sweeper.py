@@ -4,7 +4,8 @@ composes where the launcher is the batched one (:mod:`.batched_launcher`).
 The basic sweeper composes every job to find composition errors early, "as the launcher may be performing this
 in a different process" (Hydra's ``Sweeper.validate_batch_is_legal``). The batched launcher composes every job
 itself, in this process, before any job runs (it groups the jobs by their configs), so the check would compose
-each job a second time and find nothing new. Under any other launcher this sweeper is the basic one.
+each job a second time and find nothing new. Under any other launcher this sweeper is the basic one
+(docs/decisions/2026-12-22-batched-sweeper.md).
 """
 
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
