@@ -23,7 +23,6 @@ import dataclasses
 import math
 
 import numpy as np
-import scipy.linalg
 import torch
 
 from drcc_torch.models.critics import QuadraticCritic
@@ -104,6 +103,8 @@ def _lc(experiment: Experiment) -> np.ndarray:
 
 def _care(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, known: dict) -> np.ndarray:
     """scipy's CARE solution, each distinct problem solved once (``known``: the solutions so far)."""
+    import scipy.linalg  # here: a run that reports no baseline does not pay for importing scipy
+
     key = (A.tobytes(), B.tobytes(), Q.tobytes(), R.tobytes())
     if key not in known:
         known[key] = scipy.linalg.solve_continuous_are(A, B, Q, R)
@@ -144,6 +145,8 @@ def network_growth(experiment: Experiment, c: float, at: np.ndarray | None = Non
     and the leader there, frozen time), each follower with its own CARE gain (:func:`care_gains`), the plant
     receiving ``c`` times it: ``δ̇ = (I⊗A − c·blkdiag((d_i + g_i) B K_i)·((L + G)⊗I)) δ``, ``K_i = R⁻¹BᵀP_i``.
     Negative: the linearisation is stable at that gain. Batch element 0's constants."""
+    import scipy.linalg
+
     A, B = linearisation(experiment, at)
     P = care_gains(experiment, at)
     _, R, _ = _cost(experiment, 0)
