@@ -659,7 +659,7 @@ def verdicts_section(runs: PaperRuns, plan: Plan) -> list[str]:
         "|---|---|---|---|",
         f"| Assumption 1: ‖Π_i(x_i)‖ ≤ Π̄_i(x_i) | the uncertainty within its bound at every step | "
         f"share of steps violated {join(violations)}, largest excess {join(excess)} | "
-        f"{'holds' if (violations == 0).all() else 'fails'} |",
+        f"{'holds' if (violations == 0).all() else 'fails with the printed bound Π̄ = ‖x‖ (DESIGN §7.7; uncertainty.bound_scale=5 satisfies it)'} |",
         f"| condition (11): ϱ² λ_min(Q) ‖E_i‖² ≥ ‖∇V̂_i‖² with ϱ < 1 | ‖2P‖ ≤ √λ_min(Q) ϱ | smallest ϱ that "
         f"holds, over the run: {rho_max:.2f} | {'holds' if rho_max < 1 else 'fails'} |",
         f"| Theorem 1: the consensus errors converge (asymptotically, under (11)) | ‖E_i‖ → 0 | max ‖E_i‖ over "
