@@ -181,6 +181,16 @@ def test_a_rejected_config_leaves_no_folder(tmp_path: Path) -> None:
         not run.exists() and not run.parent.exists()
     )  # nor the date folder it would have been alone in
     assert (tmp_path / "outputs").is_dir()
+    # a parent folder of the user's that was empty before the run is left as it was
+    run.parent.mkdir()
+    proc = subprocess.run(
+        [sys.executable, "scripts/train.py", f"hydra.run.dir={run}", "learning.alpha=-1"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2 and not run.exists() and run.parent.is_dir()
 
 
 @pytest.mark.parametrize(("override", "key"), IN_PROCESS, ids=[c[0] for c in IN_PROCESS])
@@ -264,8 +274,17 @@ def test_the_memory_check_compares_with_the_available_memory(
 ) -> None:
     build_experiment(make_cfg(["batch.size=2"]))  # fits
     monkeypatch.setattr(preflight, "available_bytes", lambda device: 1000)
-    err = _error(["batch.size=2"])
-    assert err.key == "batch.size" and "1e-06 GB available" in err.message, err
+    err = _error(["batch.size=2"])  # not even one scenario fits: the recorded points are too many
+    assert err.key == "sim.log_every" and "1e-06 GB available" in err.message, err
+    assert "601 recorded points" in err.message and "even one scenario" in err.message, err
+    one = []
+    real = preflight.run_bytes
+    monkeypatch.setattr(preflight, "run_bytes", lambda size: one.append(real(size)) or one[-1])
+    monkeypatch.setattr(preflight, "available_bytes", lambda device: None)
+    build_experiment(make_cfg(["batch.size=1", "ablation.frozen=false"]))
+    monkeypatch.setattr(preflight, "available_bytes", lambda device: int(1.5 * one[0].total))
+    err = _error(["batch.size=2", "ablation.frozen=false"])  # one fits, two do not
+    assert err.key == "batch.size" and "now 2, at most 1 fit" in err.message, err
     monkeypatch.setattr(preflight, "available_bytes", lambda device: None)  # unknown: no check
     build_experiment(make_cfg(["batch.size=2"]))
 
@@ -290,10 +309,13 @@ def test_run_bytes_by_hand() -> None:
     )  # float32
     assert preflight.recorded_points(100, 10) == 11 and preflight.recorded_points(101, 10) == 12
     assert preflight.recorded_points(5, 10) == 2
-    with pytest.raises(ConfigError) as err:
+    with pytest.raises(ConfigError) as err:  # one scenario (5872 bytes) fits, two do not
         preflight.require_memory(size, torch.device("cpu"), available=11743)
-    assert err.value.key == "batch.size"
+    assert err.value.key == "batch.size" and "now 2, at most 1 fit" in str(err.value)
     assert preflight.require_memory(size, torch.device("cpu"), available=11744).total == 11744
+    with pytest.raises(ConfigError) as err:  # not even one: the recorded points are too many
+        preflight.require_memory(size, torch.device("cpu"), available=5871)
+    assert err.value.key == "sim.log_every" and "11 recorded points" in str(err.value)
 
 
 def test_available_bytes_reads_meminfo(tmp_path: Path) -> None:

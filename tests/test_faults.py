@@ -484,3 +484,19 @@ def test_a_second_run_into_a_held_folder_is_refused_at_once(tmp_path):
     proc = train(run, "sim.t_final=0.05", "resume=auto")
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert (run / "results.json").is_file()
+
+
+def test_a_held_folder_loses_the_temporary_files_a_killed_writer_left(tmp_path):
+    """A kill during an atomic write leaves ``.NAME.XXXXXXXX.tmp`` behind (hundreds of MB for a large
+    trajectory); the next run that holds the folder removes them, and nothing else."""
+    from drcc_torch.workflow.lifecycle import held
+
+    run = tmp_path / "run"
+    (run / "figures").mkdir(parents=True)
+    left = [run / ".trajectory.npz.k2j4x9q1.tmp", run / "figures" / ".fig2.png.a8sd7f6g.tmp"]
+    for path in left:
+        path.write_bytes(b"\0" * 1024)
+    (run / "notes.tmp").write_text("mine")
+    with held(run):
+        assert not any(p.exists() for p in left)
+    assert (run / "notes.tmp").read_text() == "mine"

@@ -225,7 +225,8 @@ def _train(cfg: DictConfig) -> None:
     except ConfigError as exc:
         if hc.mode != RunMode.MULTIRUN:
             if exc.key != "hydra.run.dir":  # not another run's folder: leave no empty one behind
-                _remove_hydra_files(out_dir)
+                # its parent only where this run made it (not a folder of the user's that was empty before)
+                _remove_hydra_files(out_dir, parent=out_dir.resolve().parent not in _EXISTING)
             fail(exc)
         if exc.key != "hydra.run.dir":  # not another run's folder: say why in this job's
             write_status(out_dir, "failed", reason=str(exc))
@@ -234,8 +235,9 @@ def _train(cfg: DictConfig) -> None:
         sys.exit(exc.exit_code)
 
 
-def _remove_hydra_files(out_dir: Path) -> None:
-    """A rejected single run's folder, if it holds only what Hydra put there (``.hydra/``, ``train.log``)."""
+def _remove_hydra_files(out_dir: Path, parent: bool = True) -> None:
+    """A rejected single run's folder, if it holds only what Hydra put there (``.hydra/``, ``train.log``), and
+    where ``parent``, its parent folder if that is now empty (the default ``outputs/DATE``)."""
     try:
         if not out_dir.is_dir() or not {p.name for p in out_dir.iterdir()} <= {
             ".hydra",
@@ -247,7 +249,8 @@ def _remove_hydra_files(out_dir: Path) -> None:
         (out_dir / "train.log").unlink(missing_ok=True)
         (out_dir / LOCK).unlink(missing_ok=True)
         out_dir.rmdir()
-        out_dir.parent.rmdir()  # the date folder of the default outputs/DATE/TIME, where it is now empty
+        if parent:
+            out_dir.parent.rmdir()  # the date folder of the default outputs/DATE/TIME, where it is now empty
     except OSError:
         pass
 
@@ -272,7 +275,22 @@ def train_main() -> None:
         sys.exit(2)
     _check_composes(sys.argv[1:])
     _refuse_a_held_folder(sys.argv[1:])
+    _EXISTING.update(_named_parent(sys.argv[1:]))
     hydra.main(version_base="1.3", config_path=conf, config_name="config")(_train)()
+
+
+#: folders that existed before this process's run (a rejected run's clean-up leaves them)
+_EXISTING: set[Path] = set()
+
+
+def _named_parent(args: list[str]) -> set[Path]:
+    """The parent of a run folder named on the command line (``hydra.run.dir=DIR``), where it exists now."""
+    for a in args:
+        key, _, value = a.partition("=")
+        if key.lstrip("+") == "hydra.run.dir" and value and "${" not in value:
+            parent = Path(_unquoted(value)).resolve().parent
+            return {parent} if parent.is_dir() else set()
+    return set()
 
 
 def _refuse_a_held_folder(args: list[str]) -> None:

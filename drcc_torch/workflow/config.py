@@ -229,8 +229,9 @@ def _sim_settings(s: Settings) -> SimSettings:
 
 
 def _preflight(s: Settings, n: int, m: int, N: int, critic: Critic, learning: LearningLaw) -> None:
-    """Refuses (naming ``batch.size``) a run whose states and trajectory cannot fit in the memory of its
-    device (:mod:`drcc_torch.workflow.preflight`), before anything of the batch's size is allocated."""
+    """Refuses (naming ``batch.size``, or ``sim.log_every`` where not even one scenario fits) a run whose
+    states and trajectory cannot fit in the memory of its device (:mod:`drcc_torch.workflow.preflight`),
+    before anything of the batch's size is allocated."""
     settings = _sim_settings(s)
     size = RunSize(
         batch=s.batch.size,

@@ -190,6 +190,19 @@ def _in_use(out_dir: Path) -> ConfigError:
     )
 
 
+def _remove_orphans(out_dir: Path) -> None:
+    """Removes the temporary files (``.NAME.XXXXXXXX.tmp``, :func:`~drcc_torch.workflow.io.write_atomic`) that a
+    killed writer left in ``out_dir`` and its subfolders: with the folder held, no other writer has one open."""
+    for folder in (out_dir, *(out_dir / sub for sub in WRITTEN_SUBFOLDERS)):
+        if not folder.is_dir() or folder.is_symlink():
+            continue
+        for path in folder.glob(".*.tmp"):
+            try:
+                path.unlink()
+            except OSError:
+                pass
+
+
 def in_use_refusal(out_dir: Path) -> ConfigError | None:
     """The refusal of a folder another process holds (:func:`held`), found without taking it; ``None`` where it
     is free (a check before Hydra writes into the folder; :func:`held` decides)."""
@@ -210,8 +223,9 @@ def in_use_refusal(out_dir: Path) -> ConfigError | None:
 def held(out_dir: Path) -> Iterator[None]:
     """Holds an exclusive lock (``flock``) on ``out_dir``'s :data:`LOCK` file while the body runs (the folder
     is made where missing); a :class:`ConfigError` at once where another process holds it. The lock goes with
-    the process, so a killed run leaves none behind; a folder made here that holds nothing else when the body
-    ends (a run refused before it wrote) is removed again."""
+    the process, so a killed run leaves none behind. Once held, the temporary files killed writers left are
+    removed; a folder made here that holds nothing else when the body ends (a run refused before it wrote) is
+    removed again."""
     links = link_refusal(out_dir) if os.path.lexists(out_dir) else None
     if links is not None:
         raise links
@@ -223,6 +237,7 @@ def held(out_dir: Path) -> Iterator[None]:
     except BlockingIOError:
         os.close(fd)
         raise _in_use(out_dir) from None
+    _remove_orphans(out_dir)
     try:
         yield
     finally:

@@ -2,7 +2,7 @@
 
 :func:`drcc_torch.workflow.config.build_experiment` compares :func:`run_bytes` with
 :func:`available_bytes` before it draws the initial states, so that a batch far too large for the machine
-ends in one line naming ``batch.size`` instead of a ``MemoryError`` (or the OOM killer) minutes later.
+ends in one line naming the key behind it (``batch.size`` or ``sim.log_every``) instead of a ``MemoryError`` (or the OOM killer) minutes later.
 
 The estimate counts what grows with the batch and the horizon and lives for the whole run; it leaves out
 what is fixed in size (the components, the compiled code) and short-lived temporaries, so it is a little
@@ -11,6 +11,7 @@ below the true peak: it refuses only runs that cannot fit.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from dataclasses import dataclass
@@ -144,16 +145,30 @@ def _gb(count: int) -> str:
 
 
 def require_memory(size: RunSize, device: torch.device, available: int | None = None) -> Footprint:
-    """The run's :class:`Footprint`; a :class:`ConfigError` naming ``batch.size`` where its total exceeds
-    ``available`` (default: :func:`available_bytes` of ``device``; no check where that is unknown)."""
+    """The run's :class:`Footprint`; a :class:`ConfigError` where its total exceeds ``available`` (default:
+    :func:`available_bytes` of ``device``; no check where that is unknown), naming the key to change:
+    ``batch.size`` (with the largest batch that fits) where one scenario fits, else ``sim.log_every``, since
+    then the horizon's recorded points (``sim.t_final / (sim.dt · sim.log_every)``) are too many for any batch."""
     need = run_bytes(size)
     have = available_bytes(device) if available is None else available
     if have is not None and need.total > have:
         where = "the machine" if device.type == "cpu" else f"device {device}"
+        parts = [
+            f"{_gb(need.states)} of states"
+            + (" with the ablation's copies" if size.ablation else ""),
+            f"{_gb(need.trajectory)} for the trajectory's {size.recorded} recorded points",
+            *([f"{_gb(need.gain)} of gain matrices"] if need.gain else []),
+            *([f"{_gb(need.points)} at the extrapolation points"] if need.points else []),
+        ]
+        one = run_bytes(dataclasses.replace(size, batch=1)).total
+        said = f"the run needs about {_gb(need.total)} ({', '.join(parts)}) and {where} has {_gb(have)} available"
+        if one > have:
+            raise ConfigError(
+                "sim.log_every",
+                f"{said}; even one scenario needs {_gb(one)}: raise sim.log_every (fewer recorded "
+                "points) or lower sim.t_final",
+            )
         raise ConfigError(
-            "batch.size",
-            f"{size.batch} is too large: the run needs about {_gb(need.total)} (states, trajectory buffers"
-            f"{', ablation copies' if size.ablation else ''}{', extrapolation points' if size.points else ''}) and "
-            f"{where} has {_gb(have)} available; lower batch.size, sim.t_final or raise sim.log_every",
+            "batch.size", f"{said}; lower batch.size (now {size.batch}, at most {have // one} fit)"
         )
     return need
