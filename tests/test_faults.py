@@ -500,3 +500,24 @@ def test_a_held_folder_loses_the_temporary_files_a_killed_writer_left(tmp_path):
     with held(run):
         assert not any(p.exists() for p in left)
     assert (run / "notes.tmp").read_text() == "mine"
+
+
+def test_figures_a_full_disk_refuses_leave_the_run_complete(tmp_path, monkeypatch, capsys):
+    """The figures are written last: a disk that refuses them (ENOSPC) leaves a warning and a run whose
+    status is ``complete`` with the reason, resumable as complete (D13), not ``failed``."""
+    import errno
+
+    from drcc_torch.workflow import train as train_module
+    from drcc_torch.workflow.io import read_status
+
+    def full(path, write):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(train_module, "write_atomic", full)
+    train_module.run_training(
+        make_cfg(["logger=none", "sim.t_final=0.1", "checkpoint.every=null"]), tmp_path
+    )
+    status = read_status(tmp_path)
+    assert status["status"] == "complete" and "figures not written" in status["reason"]
+    assert (tmp_path / "results.json").is_file() and (tmp_path / "checkpoint.pt").is_file()
+    assert "No space left on device" in capsys.readouterr().err

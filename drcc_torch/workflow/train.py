@@ -357,10 +357,14 @@ def finish_run(
     paths = write_run(
         out_dir, experiment, rollout, previous=previous, status="running", reason="writing figures"
     )
-    _report(cfg, out_dir, experiment, rollout, logger, overrides, images)
+    unwritten = _report(cfg, out_dir, experiment, rollout, logger, overrides, images)
     settings = experiment.settings
     write_status(
-        out_dir, "complete", t=float(rollout.t[-1]), t_final=settings.num_steps * settings.dt
+        out_dir,
+        "complete",
+        unwritten,  # complete all the same: results, trajectory and checkpoint are written
+        t=float(rollout.t[-1]),
+        t_final=settings.num_steps * settings.dt,
     )
     s = rollout.stats
     print(f"{s['steps']} steps in {s['wall_time_s']:.2f} s; results in {out_dir}")
@@ -375,9 +379,10 @@ def _report(
     logger,
     overrides: list[str] | None,
     images: dict | None = None,
-) -> None:
+) -> str | None:
     """Figures (files and TensorBoard; ``images``: already drawn by :func:`~drcc_torch.workflow.plots.draw_run`
-    from this run's trajectory), hparams, and the end-of-run table."""
+    from this run's trajectory), hparams, and the end-of-run table; what was not written (figure files a
+    full disk refused), else ``None``."""
     critic = experiment.field.critic
     basis = critic_basis(experiment)
     if images is None:
@@ -387,13 +392,20 @@ def _report(
 
         images = draw_run(read_trajectory(out_dir), basis, plot_units(experiment))
     fig_dir = out_dir / "figures"
-    fig_dir.mkdir(exist_ok=True)
-    for (
-        name,
-        drawn,
-    ) in images.items():  # the PNG for the folder and TensorBoard, the PDF for a paper
-        write_atomic(fig_dir / f"{name}.png", lambda tmp, data=drawn.png: tmp.write_bytes(data))
-        write_atomic(fig_dir / f"{name}.pdf", lambda tmp, data=drawn.pdf: tmp.write_bytes(data))
+    unwritten = None
+    try:
+        fig_dir.mkdir(exist_ok=True)
+        for (
+            name,
+            drawn,
+        ) in images.items():  # the PNG for the folder and TensorBoard, the PDF for a paper
+            write_atomic(fig_dir / f"{name}.png", lambda tmp, data=drawn.png: tmp.write_bytes(data))
+            write_atomic(fig_dir / f"{name}.pdf", lambda tmp, data=drawn.pdf: tmp.write_bytes(data))
+    except (
+        OSError
+    ) as exc:  # a full disk, say: the results, trajectory and checkpoint are written already
+        unwritten = f"figures not written ({exc.strerror or type(exc).__name__})"
+        print(f"warning: {unwritten}; the run's results are complete", file=sys.stderr)
     logger.figures(images, experiment.settings.num_steps * experiment.settings.dt)
     # HPARAMS: the overrides that change the numbers (not progress=false, logger=…: summary.HIDDEN)
     hparams = {
@@ -419,6 +431,7 @@ def _report(
     said = divergence_warning(experiment, rollout)
     if said is not None:
         print(said, file=sys.stderr)
+    return unwritten
 
 
 def divergence_warning(experiment: Experiment, rollout: Rollout) -> str | None:
