@@ -19,6 +19,7 @@ seed: 0
 device: cpu
 torch_threads: 1        # one thread: the tensors of one run are small; parallel jobs do not oversubscribe
 progress: true
+figures: auto          # the run's figures: auto = for at most 64 followers (drawing thousands takes minutes), true, false
 resume: null
 overwrite: false        # true: write into a folder that already holds a run (it is refused otherwise)
 trust: []               # modules whose classes a run folder's config may name (resume=, evaluate, load_run)

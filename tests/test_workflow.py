@@ -325,3 +325,26 @@ def test_custom_scalars_put_every_follower_of_a_quantity_in_one_chart(tmp_path):
         assert matched("HJB residual e_i (22)") == [f"hjb/agent{i}{tail}" for i in (1, 2, 3)]
         assert matched("critic weight E1^2") == [f"critic/agent{i}/E1^2{tail}" for i in (1, 2, 3)]
         assert len(charts) == 4 + 3  # four quantities and the three weights of the quadratic basis
+
+
+@pytest.mark.parametrize(
+    "figures, agents, drawn",
+    [("auto", 3, True), ("false", 3, False), ("auto", 65, False), ("true", 65, True)],
+)
+def test_figures_are_drawn_as_the_figures_setting_says(tmp_path, figures, agents, drawn, capsys):
+    """``figures=auto`` draws a run's figures up to 64 followers (thousands take minutes and gigabytes), and
+    says so where it does not; ``true`` and ``false`` as they say. The results are written either way."""
+    from conftest import make_cfg
+    from drcc_torch.workflow.train import run_training
+
+    topology = (
+        []
+        if agents == 3
+        else ["topology=ring", f"topology.num_agents={agents}", "init.state=[-1,1]"]
+    )
+    run_training(
+        make_cfg(["logger=none", "sim.t_final=0.05", f"figures={figures}", *topology]), tmp_path
+    )
+    assert (tmp_path / "results.json").is_file()
+    assert (tmp_path / "figures").is_dir() is drawn
+    assert ("figures not drawn" in capsys.readouterr().err) is (figures == "auto" and not drawn)

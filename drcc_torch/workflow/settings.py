@@ -71,6 +71,10 @@ COMPONENT_GROUPS = (
     "hydra",
 )
 
+#: ``figures=auto`` draws a run's figures up to this many followers: one line per follower and panel, so
+#: thousands of followers take minutes and gigabytes to draw
+FIGURES_AUTO_MAX_AGENTS = 64
+
 #: ``sim.t_final / sim.dt`` must be a whole number of steps to this relative tolerance
 STEP_TOLERANCE = 1e-9
 
@@ -370,13 +374,21 @@ class AblationConfig(ConfigGroup):
 @dataclass
 class TopLevelConfig(ConfigGroup):
     """The top-level keys: ``seed`` (≥ 0), ``device`` (one of :data:`DEVICE_TYPES` that this machine has),
-    ``torch_threads`` (≥ 1), ``progress`` (the progress bar) and ``resume`` (null, or a run folder to
+    ``torch_threads`` (≥ 1), ``progress`` (the progress bar), ``figures`` (``auto``: for at most
+    :data:`FIGURES_AUTO_MAX_AGENTS` followers; true; false) and ``resume`` (null, or a run folder to
     continue)."""
+
+    def draws_figures(self, num_agents: int) -> bool:
+        """Whether a run of ``num_agents`` followers draws its figures."""
+        return (
+            num_agents <= FIGURES_AUTO_MAX_AGENTS if self.figures == "auto" else bool(self.figures)
+        )
 
     seed: int = _setting(_integer(0))
     device: torch.device = _setting(_device)
     torch_threads: int = _setting(_integer(1))
     progress: bool = _setting(boolean, default=True)
+    figures: bool | str = _setting(_auto_or_flag, default="auto")
     resume: str | None = _setting(_run_folder, default=None)
     overwrite: bool = _setting(boolean, default=False)
     trust: tuple[str, ...] = _setting(module_names, default=())

@@ -385,16 +385,26 @@ def _report(
     full disk refused), else ``None``."""
     critic = experiment.field.critic
     basis = critic_basis(experiment)
-    if images is None:
+    N, top = experiment.x_init.shape[1], read_settings(cfg).top
+    draw = top.draws_figures(N)
+    if images is None and draw:
         from drcc_torch.workflow.plots import (
             draw_run,
         )  # matplotlib (about 0.7 s) once results.json is written
 
         images = draw_run(read_trajectory(out_dir), basis, plot_units(experiment))
+    if not draw:
+        images = {}
+    if not draw and top.figures == "auto":
+        print(
+            f"note: figures not drawn ({N} followers, figures=auto); figures=true draws them",
+            file=sys.stderr,
+        )
     fig_dir = out_dir / "figures"
     unwritten = None
     try:
-        fig_dir.mkdir(exist_ok=True)
+        if images:
+            fig_dir.mkdir(exist_ok=True)
         for (
             name,
             drawn,

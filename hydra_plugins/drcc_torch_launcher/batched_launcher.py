@@ -331,7 +331,12 @@ class BatchedLauncher(Launcher):
         basis, units = critic_basis(jobs[0].experiment), plot_units(jobs[0].experiment)
         from drcc_torch.workflow.plots import draw_runs  # matplotlib once the group has run
 
-        drawn = dict(zip(written, draw_runs(trajectories, basis, units)))
+        N = jobs[0].experiment.x_init.shape[1]
+        drawn = (
+            dict(zip(written, draw_runs(trajectories, basis, units)))
+            if first.top.draws_figures(N)
+            else {out: {} for out in written}
+        )
         for job in jobs:
             if job.index not in returns:
                 share, part = written[job.out_dir]
