@@ -365,6 +365,8 @@ def test_damaged_results_and_bad_evaluate_arguments_end_in_one_line(tmp_path, ru
     for argv, key in (
         ([f"run_dir={run_folder}", "element=abc"], "element"),
         ([f"run_dir={run_folder}", f"out={tmp_path}/missing/evaluation.json"], "out"),
+        ([f"run_dir={run_folder}", f"out={tmp_path}"], "out"),  # a folder, not a file
+        ([f"run_dir={run_folder}", "out=/proc/evaluation.json"], "out"),  # a folder that takes no file
     ):
         with pytest.raises(SystemExit) as done:
             evaluate_main(argv)

@@ -15,6 +15,7 @@ import os
 import importlib
 import shutil
 import sys
+import tempfile
 from pathlib import Path
 from typing import NoReturn
 
@@ -374,8 +375,7 @@ def evaluate_main(argv: list[str] | None = None) -> None:
         except ValueError:
             raise ConfigError("element", f"must be an integer, got {opts['element']!r}") from None
         out = Path(opts.get("out", run_dir / "evaluation.json"))
-        if not out.parent.is_dir():
-            raise ConfigError("out", f"folder {out.parent} does not exist")
+        _writable(out)  # before the evaluation, not after it
         apply_runtime(cfg)
         experiment = build_experiment(cfg)
         params = ckpt["params"]
@@ -403,6 +403,21 @@ def evaluate_main(argv: list[str] | None = None) -> None:
         {"run_dir": str(run_dir), "element": element, "overrides": overrides, "statistics": stats},
     )
     print(f"wrote {out}")
+
+
+def _writable(out: Path) -> None:
+    """A :class:`ConfigError` naming ``out`` unless a file can be written there: its folder exists and takes a
+    new file (tried, then removed), and ``out`` is not a link or anything but a regular file."""
+    if not out.parent.is_dir():
+        raise ConfigError("out", f"folder {out.parent} does not exist")
+    if os.path.lexists(out) and (out.is_symlink() or not out.is_file()):
+        raise ConfigError("out", f"{out} exists and is not a regular file")
+    try:
+        fd, name = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
+    except OSError as exc:
+        raise ConfigError("out", f"folder {out.parent} is not writable ({exc.strerror})") from None
+    os.close(fd)
+    os.unlink(name)
 
 
 # ------------------------------------------------------------------------------------------ summarize
