@@ -366,7 +366,10 @@ def test_damaged_results_and_bad_evaluate_arguments_end_in_one_line(tmp_path, ru
         ([f"run_dir={run_folder}", "element=abc"], "element"),
         ([f"run_dir={run_folder}", f"out={tmp_path}/missing/evaluation.json"], "out"),
         ([f"run_dir={run_folder}", f"out={tmp_path}"], "out"),  # a folder, not a file
-        ([f"run_dir={run_folder}", "out=/proc/evaluation.json"], "out"),  # a folder that takes no file
+        (
+            [f"run_dir={run_folder}", "out=/proc/evaluation.json"],
+            "out",
+        ),  # a folder that takes no file
     ):
         with pytest.raises(SystemExit) as done:
             evaluate_main(argv)
@@ -482,3 +485,29 @@ def test_help_describes_the_program_its_groups_and_examples() -> None:
     assert len(examples) == 5 and all(
         line.strip().startswith("python scripts/train.py") for line in examples
     )
+
+
+def test_an_integrator_without_a_scheme_is_refused_naming_the_key():
+    with pytest.raises(ConfigError) as err:
+        build_experiment(make_cfg(["integrator._target_=drcc_torch.sim.integrators.Integrator"]))
+    assert err.value.key == "integrator" and "implements no step" in err.value.message
+
+
+def test_a_state_that_overflows_diverges_instead_of_raising(tmp_path):
+    """A follower started at 1e300 overflows in its first step: the element is frozen as diverged and the
+    excitation diagnostic, whose Gram matrix is then not finite, has no value (NaN) instead of a LinAlgError."""
+    import math
+
+    out = run_training(
+        make_cfg(
+            [
+                "logger=none",
+                "sim.t_final=0.05",
+                "checkpoint.every=null",
+                "init.state=[[1e300,0],[0,0],[0,0]]",
+            ]
+        ),
+        tmp_path,
+    )["rollout"]
+    assert bool(out.diverged.all())
+    assert math.isnan(float(out.metrics["excitation_min"][0, 0]))

@@ -105,7 +105,22 @@ class Diagnostics:
         out = {}
         if self.gram is not None and self.count:
             gram = flip(self.gram / self.count)  # (B, N, p, p), symmetric
-            out["excitation_min"] = torch.linalg.eigvalsh(gram)[..., 0]
+            out["excitation_min"] = _min_eig(gram)
         if self.min_eig is not None:
             out["value_min_eig"] = flip(self.min_eig)
         return out
+
+
+def _min_eig(gram: torch.Tensor) -> torch.Tensor:
+    """The smallest eigenvalue of each symmetric ``gram`` ``(..., p, p)``; NaN where it has a non-finite entry
+    (an element whose states ran to overflow) or where the solver does not converge."""
+    finite = torch.isfinite(gram).all(-1).all(-1)
+    eye = torch.eye(gram.shape[-1], dtype=gram.dtype, device=gram.device)
+    safe = torch.where(finite[..., None, None], gram, eye)
+    try:
+        eig = torch.linalg.eigvalsh(safe)[..., 0]
+    except (
+        torch.linalg.LinAlgError
+    ):  # ill-conditioned beyond the solver: no value rather than a traceback
+        return torch.full(finite.shape, math.nan, dtype=gram.dtype, device=gram.device)
+    return torch.where(finite, eig, torch.full_like(eig, math.nan))

@@ -264,6 +264,14 @@ def build_experiment(cfg: DictConfig) -> Experiment:
     uncertainty = _instantiate(cfg, "uncertainty", known)
     excitation = _instantiate(cfg, "excitation", known)
     integrator = _instantiate(cfg, "integrator", expect=Integrator)
+    if (
+        type(integrator).step is Integrator.step
+    ):  # the base class itself, or a subclass without a scheme
+        raise ConfigError(
+            "integrator",
+            f"{type(integrator).__name__} implements no step: use integrator=rk4 or euler, or a subclass "
+            "of Integrator that defines step",
+        )
     _preflight(s, n, m, N, critic, learning)
 
     field = ClosedLoop(
