@@ -420,3 +420,33 @@ def test_a_run_folder_holding_a_link_where_a_run_writes_is_refused(tmp_path, pla
     assert sorted(p.name for p in (run / ".hydra").iterdir()) == (
         ["config.yaml"] if planted == ".hydra/config.yaml" else []
     )
+
+
+def test_a_python_tag_in_a_folder_s_yaml_is_refused_in_one_line(tmp_path, run_folder, capsys):
+    """``.hydra/overrides.yaml`` holding ``!!python/object/apply:os.system``: evaluate.py ends with one line
+    naming the file (the safe loader never builds the object)."""
+    bad = copy_run(run_folder, tmp_path / "bad")
+    (bad / ".hydra" / "overrides.yaml").write_text(
+        "- !!python/object/apply:os.system ['touch pwned']\n"
+    )
+    with pytest.raises(SystemExit) as done:
+        evaluate_main([f"run_dir={bad}"])
+    err = capsys.readouterr().err
+    assert (
+        done.value.code == 2 and "overrides.yaml: unreadable YAML" in err and err.count("\n") == 1
+    )
+    assert not (Path.cwd() / "pwned").exists()
+
+
+def test_a_results_file_nested_too_deeply_is_one_bad_job_of_the_summary(tmp_path, run_folder):
+    """One job's results.json nested 100 000 deep: the summary lists that job as corrupt and the others as
+    they are, instead of a RecursionError for all of them."""
+    from drcc_torch.workflow.summary import collect
+
+    sweep = tmp_path / "sweep"
+    copy_run(run_folder, sweep / "good")
+    bad = copy_run(run_folder, sweep / "bad")
+    (bad / "results.json").write_text("[" * 100_000 + "]" * 100_000)
+    rows = {r["job"]: r for r in collect(sweep)}
+    assert rows["bad"]["status"] == "corrupt" and "nested too deeply" in rows["bad"]["reason"]
+    assert rows["good"]["status"] == "complete"

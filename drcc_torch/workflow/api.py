@@ -24,7 +24,13 @@ from omegaconf import DictConfig, OmegaConf
 
 from drcc_torch.workflow.config import apply_runtime, build_experiment
 from drcc_torch.sim.experiment import Experiment
-from drcc_torch.workflow.io import RunFolderError, read_checkpoint, read_results, upgrade_config
+from drcc_torch.workflow.io import (
+    RunFolderError,
+    read_checkpoint,
+    read_results,
+    read_yaml,
+    upgrade_config,
+)
 from drcc_torch.workflow.trust import check_targets, folder_overrides
 from drcc_torch.models.layout import public_call
 
@@ -119,14 +125,10 @@ def run_overrides(run_dir: str | Path) -> tuple[list[str], list[str]]:
     and ``resume=`` (:func:`~drcc_torch.workflow.trust.folder_overrides`)."""
     hydra_dir = Path(run_dir) / ".hydra"
     file = hydra_dir / "overrides.yaml"
-    overrides = (
-        folder_overrides(OmegaConf.to_container(OmegaConf.load(file)), str(file))
-        if file.is_file()
-        else []
-    )
+    overrides = folder_overrides(read_yaml(file), str(file)) if os.path.lexists(file) else []
     dirs: list[str] = []
-    if (hydra_dir / "hydra.yaml").is_file():
-        h = OmegaConf.load(hydra_dir / "hydra.yaml")
+    if os.path.lexists(hydra_dir / "hydra.yaml"):
+        h = OmegaConf.create(read_yaml(hydra_dir / "hydra.yaml"))
         for src in OmegaConf.select(h, "hydra.runtime.config_sources", default=[]) or []:
             if src.get("provider") == "command-line" and str(src.get("path", "")).startswith(
                 "file://"

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from omegaconf import OmegaConf
 
 from drcc_torch.errors import ConfigError
 from drcc_torch.sim.experiment import Experiment
@@ -27,6 +28,9 @@ from drcc_torch.sim.state import RunState, concat
 
 __all__ = [
     "results_dict",
+    "regular_file",
+    "refuse_links",
+    "SMALL_FILE_BYTES",
     "write_run",
     "read_checkpoint",
     "read_trajectory",
@@ -38,6 +42,7 @@ __all__ = [
     "RunFolderError",
     "CHECKPOINT_VERSION",
     "migrate",
+    "read_yaml",
     "STATUSES",
 ]
 
@@ -151,7 +156,7 @@ def read_status(run_dir: str | Path) -> dict | None:
     regular_file(path, SMALL_FILE_BYTES)
     try:
         data = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, RecursionError) as exc:  # RecursionError: JSON nested too deep
         raise RunFolderError(str(path), f"unreadable ({exc})") from None
     if not isinstance(data, dict) or data.get("status") not in STATUSES:
         raise RunFolderError(
@@ -393,6 +398,19 @@ def read_trajectory(run_dir: str | Path) -> dict[str, np.ndarray]:
     return traj
 
 
+def read_yaml(path: str | Path) -> object:
+    """A run folder's YAML file (``.hydra/*.yaml``) as plain data, or a :class:`RunFolderError` naming it: a file
+    that is not a regular one of at most :data:`SMALL_FILE_BYTES`, or one that does not parse (a Python tag such
+    as ``!!python/object`` included: OmegaConf's safe loader refuses it)."""
+    path = Path(path)
+    regular_file(path, SMALL_FILE_BYTES)
+    try:
+        return OmegaConf.to_container(OmegaConf.load(path), resolve=False)
+    except Exception as exc:  # noqa: BLE001 -- yaml's and OmegaConf's errors, unreadable bytes
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise RunFolderError(str(path), f"unreadable YAML ({first[:160]})") from None
+
+
 def read_results(run_dir: str | Path) -> dict:
     """``results.json`` of a run folder (``null`` where a number was not finite), or refused naming the file."""
     path = Path(run_dir) / "results.json"
@@ -403,7 +421,7 @@ def read_results(run_dir: str | Path) -> dict:
         raise
     except FileNotFoundError:
         raise RunFolderError(str(path), "missing") from None
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, RecursionError) as exc:  # RecursionError: JSON nested too deep
         raise RunFolderError(str(path), f"damaged ({exc})") from None
     if not isinstance(data, dict) or "metrics" not in data:
         raise RunFolderError(str(path), "not a drcc_torch results file (no metrics)")

@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
-from drcc_torch.workflow.io import write_atomic
+from drcc_torch.workflow.io import SMALL_FILE_BYTES, RunFolderError, regular_file, write_atomic
 
 __all__ = [
     "collect",
@@ -73,6 +73,10 @@ def _read_json(path: Path):
     """The parsed content of ``path``; raises ``_Bad`` naming the file and the fault."""
     name = path.name
     try:
+        regular_file(path, SMALL_FILE_BYTES)
+    except RunFolderError as e:
+        raise _Bad(f"{name}: {e.message}") from None
+    try:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError:
         raise _Bad(f"{name}: not UTF-8 text") from None
@@ -84,6 +88,8 @@ def _read_json(path: Path):
         return json.loads(text)  # bare NaN / Infinity are accepted, as json.dumps writes them
     except json.JSONDecodeError as e:
         raise _Bad(f"{name}: invalid JSON at line {e.lineno} column {e.colno} ({e.msg})") from None
+    except RecursionError:
+        raise _Bad(f"{name}: nested too deeply to read") from None
 
 
 def _read_status(path: Path) -> dict:
@@ -262,7 +268,7 @@ def keys_without_effect(sweep_dir: str | Path, rows: list[dict]) -> list[str]:
             continue
         try:
             res = json.loads((root / r["job"] / "results.json").read_text())
-        except (OSError, ValueError):
+        except (OSError, ValueError, RecursionError):
             continue
         kv = override_values(r["overrides"])
         parsed.append(

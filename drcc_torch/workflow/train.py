@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -20,6 +21,7 @@ from drcc_torch.workflow.io import (
     read_checkpoint,
     read_status,
     read_trajectory,
+    read_yaml,
     run_state_from_checkpoint,
     upgrade_config,
     write_atomic,
@@ -207,12 +209,13 @@ def _same_run(run_dir: str, saved: dict) -> None:
     """Refuses a folder whose checkpoint was made with other settings than its ``.hydra/config.yaml``
     (two runs written into one folder), naming the differing keys; options added since are not compared."""
     path = Path(run_dir) / ".hydra" / "config.yaml"
-    if not path.is_file():
+    if not os.path.lexists(path):
         return
+    written = OmegaConf.create(read_yaml(path))  # refused in one line where it does not parse
     try:
-        folder = OmegaConf.to_container(OmegaConf.load(path), resolve=True)
+        folder = OmegaConf.to_container(written, resolve=True)
     except Exception:  # an interpolation that needs Hydra's runtime: compare what is written
-        folder = OmegaConf.to_container(OmegaConf.load(path), resolve=False)
+        folder = OmegaConf.to_container(written, resolve=False)
     differ = [
         k for k in config_diff(saved, folder, ignore=RESUMABLE_KEYS) if _in_both(saved, folder, k)
     ]
