@@ -312,6 +312,10 @@ def test_a_folder_made_by_a_resumed_run_still_resumes(tmp_path, run_folder):
         (lambda c: c["run_state"].__setitem__("step", -5), "step must be a whole number >= 0"),
         (lambda c: c.__setitem__("dt", float("nan")), "dt must be a positive finite number"),
         (lambda c: c.__setitem__("dt", -0.005), "dt must be a positive finite number"),
+        (
+            lambda c: c["run_state"]["y"].__setitem__(0, c["run_state"]["y"][0] * float("nan")),
+            "its states or weights hold non-finite numbers: damaged",
+        ),
     ],
 )
 def test_a_checkpoint_whose_time_runs_backwards_is_refused(tmp_path, run_folder, change, says):

@@ -192,6 +192,11 @@ def _resume_point(
             f"beyond {experiment.settings.num_steps * experiment.settings.dt:g}",
         )
     x, params = start.y[0][:B], start.y[1][:B]
+    if not (bool(torch.isfinite(start.y[0]).all()) and bool(torch.isfinite(start.y[1]).all())):
+        # a run's states and weights stay finite (a diverged element is frozen at its last finite state)
+        raise RunFolderError(
+            f"{resume}/checkpoint.pt", "its states or weights hold non-finite numbers: damaged"
+        )
     if x.shape != experiment.x_init.shape or params.shape != experiment.params_init.shape:
         raise ConfigError(
             "resume",
