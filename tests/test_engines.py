@@ -103,8 +103,7 @@ def test_a_new_engine_is_one_class(monkeypatch):
 
         def segment(self, s, points, every, last, recorded, rows, sums):
             seen.append(points)
-            weight = 1.0 if recorded else 0.0
-            return self.stepper.segment_eager(s, points, every, last, weight, rows, sums)
+            return self.stepper.segment_eager(s, points, every, last, recorded, rows, sums)
 
     monkeypatch.setattr(chain, "Traced", Counting)
     plain = _runs(trace=False)

@@ -41,7 +41,6 @@ __all__ = [
     "network_threshold",
     "run_baselines",
     "frozen_side_by_side",
-    "peak_input",
 ]
 
 #: the baselines :func:`run_baselines` knows, in the order they are reported
@@ -90,10 +89,8 @@ def _cost(experiment: Experiment, element: int) -> tuple[np.ndarray, np.ndarray,
 
 
 def _weights(P: np.ndarray, critic: QuadraticCritic) -> torch.Tensor:
-    """The quadratic critic's weights with ``V = Eᵀ P E`` (``P (..., n, n)`` symmetric)."""
-    P = torch.as_tensor(0.5 * (P + np.swapaxes(P, -1, -2)))
-    rows, cols = critic._rows, critic._cols
-    return torch.cat((torch.diagonal(P, dim1=-2, dim2=-1), 2.0 * P[..., rows, cols]), -1)
+    """The quadratic critic's weights with ``V = Eᵀ P E`` (``P (..., n, n)``, symmetrised first)."""
+    return critic.weights_of(torch.as_tensor(0.5 * (P + np.swapaxes(P, -1, -2))))
 
 
 def _lc(experiment: Experiment) -> np.ndarray:
@@ -192,11 +189,6 @@ def learned_mean(experiment: Experiment, rollout: Rollout) -> tuple[torch.Tensor
     return rollout.params[recent].mean(0), window
 
 
-def _c(experiment: Experiment) -> float:
-    c = experiment.field.cost.coupling_gain
-    return float(c) if not torch.is_tensor(c) else float(c.reshape(-1)[0])
-
-
 def _quadratic(experiment: Experiment) -> Experiment:
     critic = experiment.field.critic
     if isinstance(critic, QuadraticCritic):
@@ -262,12 +254,3 @@ def run_baselines(
     if own:
         out.update(zip(own, frozen_side_by_side(experiment, list(own.values()))))
     return {name: out[name] for name in names}
-
-
-def peak_input(rollout: Rollout) -> torch.Tensor:
-    """Each follower's largest ``|u_i|`` (any component) over the recorded points, ``(B, N)``."""
-    return (
-        rollout.u.abs().amax(dim=(0, -1))
-        if rollout.u.numel()
-        else torch.full(rollout.final.track_max.shape, math.nan)
-    )

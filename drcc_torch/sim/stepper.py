@@ -170,20 +170,41 @@ class Stepper:
         points: int,
         every: int,
         last: int,
-        weight: float,
+        recorded: bool,
         rows: dict,
         sums: tuple,
     ) -> RunState:
         """The eager reference: the segment (:meth:`segment`) with every step from Python, which every engine
-        computes and is checked against (``weight``: 1.0 where recorded, else 0.0)."""
+        computes and is checked against."""
+        weight = 1.0 if recorded else 0.0
+
+        def chunk(s: RunState, n: int, j: int) -> RunState:
+            s = self.recording_step(s, rows, sums, j, weight)
+            for _ in range(n - 1):
+                s, _ = self.step(s)
+            return s
+
+        return self.points(s, points, every, last, recorded, rows, sums, chunk)
+
+    def points(
+        self,
+        s: RunState,
+        points: int,
+        every: int,
+        last: int,
+        recorded: bool,
+        rows: dict,
+        sums: tuple,
+        chunk,
+    ) -> RunState:
+        """A segment's loop over its points, for the engines that run it from Python: point ``j``'s chunk of
+        ``n ≥ 1`` steps by ``chunk(s, n, j)`` (which writes the point), a point without steps only noted."""
         for j in range(points):
             n = every if j < points - 1 else last
-            if n == 0:  # a point without steps after it
-                self.note(s, rows, sums, j, weight)
+            if n == 0:
+                self.note(s, rows, sums, j, 1.0 if recorded else 0.0)
             else:
-                s = self.recording_step(s, rows, sums, j, weight)
-                for _ in range(n - 1):
-                    s, _ = self.step(s)
+                s = chunk(s, n, j)
         return s
 
     def segment(

@@ -161,12 +161,9 @@ def link_refusal(out_dir: Path) -> ConfigError | None:
 
 
 def claim_folder(out_dir: Path, overwrite: bool) -> None:
-    """Refuses a folder that holds a symbolic link where a run writes (:func:`link_refusal`), and one that
-    holds a run (:func:`held_refusal`) unless ``overwrite``; creates ``status.json`` exclusively, so two runs
-    started into one folder cannot both own it."""
-    links = link_refusal(out_dir) if os.path.lexists(out_dir) else None
-    if links is not None:
-        raise links
+    """Inside :func:`held` (which refuses a folder holding a link): refuses a folder that holds a run
+    (:func:`held_refusal`) unless ``overwrite``; creates ``status.json`` exclusively, so two runs started into
+    one folder cannot both own it."""
     out_dir.mkdir(parents=True, exist_ok=True)
     refusal = held_refusal(out_dir)
     if refusal is not None and not overwrite:

@@ -14,6 +14,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from drcc_torch.workflow.config import apply_runtime, build_experiment, build_logger, read_settings
+from drcc_torch.workflow.settings import Settings
 from drcc_torch.errors import ConfigError
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.workflow.io import (
@@ -295,13 +296,14 @@ def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = N
     (:mod:`~drcc_torch.workflow.lifecycle`), writes DESIGN §6's files to ``out_dir``, logs to TensorBoard and
     prints the table. The folder is held (:func:`~drcc_torch.workflow.lifecycle.held`) for all of it: a
     second run into it, a second ``resume=auto`` of a requeued job included, is refused at once."""
-    read_settings(cfg)  # a bad value is reported before anything touches the folder
+    settings_ = read_settings(cfg)  # a bad value is reported before anything touches the folder
     with held(Path(out_dir)):
-        return _run_training(cfg, Path(out_dir), overrides)
+        return _run_training(cfg, settings_, Path(out_dir), overrides)
 
 
-def _run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None) -> dict:
-    settings_ = read_settings(cfg)
+def _run_training(
+    cfg: DictConfig, settings_: Settings, out_dir: Path, overrides: list[str] | None
+) -> dict:
     top, every, overwrite = settings_.top, settings_.checkpoint.every, settings_.top.overwrite
     apply_runtime(cfg)
     out_dir = Path(out_dir)

@@ -73,19 +73,19 @@ class QuadraticCritic(Critic):
             P[..., self._cols, self._rows] = half
         return P
 
+    def weights_of(self, P: torch.Tensor) -> torch.Tensor:
+        """The inverse of :meth:`matrix`: the weights ``(..., p)`` of a symmetric ``P (..., n, n)``."""
+        return torch.cat(
+            (torch.diagonal(P, dim1=-2, dim2=-1), 2.0 * P[..., self._rows, self._cols]), -1
+        )
+
     def project(self, params: torch.Tensor, eps: float) -> torch.Tensor:
         """``θ`` with ``P(θ) ⪰ eps·I``: the eigenvalues of ``P`` clipped at ``eps`` (the nearest such matrix in the
         Frobenius norm); stacked state-first ``(p, ...)`` in and out."""
-        n = self.state_dim
         P = self.matrix(params.movedim(0, -1))
         lam, V = torch.linalg.eigh(P)
         P = (V * lam.clamp_min(eps).unsqueeze(-2)) @ V.transpose(-1, -2)
-        cross = 2.0 * P[..., self._rows, self._cols]
-        return (
-            torch.cat((torch.diagonal(P, dim1=-2, dim2=-1), cross), -1).movedim(-1, 0)
-            if n > 1
-            else P[..., 0].movedim(-1, 0)
-        )
+        return self.weights_of(P).movedim(-1, 0)
 
     def value_min_eig(self, params: Vec) -> torch.Tensor:
         """``λmin(P(θ))`` state-first, ``(N, B)``: in closed form for ``n ≤ 2``, else by ``eigvalsh``."""

@@ -47,9 +47,7 @@ class Eager:
         rows: dict,
         sums: tuple,
     ) -> RunState:
-        return self.stepper.segment_eager(
-            s, points, every, last, 1.0 if recorded else 0.0, rows, sums
-        )
+        return self.stepper.segment_eager(s, points, every, last, recorded, rows, sums)
 
 
 class Chain:
@@ -92,12 +90,12 @@ class Chain:
 
 def chain_for(stepper, compiled: bool, traced: bool) -> Chain:
     """The chain of a run: ``compiled`` first where asked for (``sim.compile``, or ``auto``'s choice,
-    :mod:`~drcc_torch.sim.engine.autocompile`), then ``traced`` where asked for (``sim.trace``) and the field's
-    derivatives are analytic (the autograd regressor's backward pass is not the tracer's to record), then
-    ``eager``."""
+    :mod:`~drcc_torch.sim.engine.autocompile`), then ``traced`` where the stepper traces
+    (:attr:`~drcc_torch.sim.stepper.Stepper.trace`: ``sim.trace`` and a field whose derivatives are all
+    analytic, the autograd regressor's backward pass not being the tracer's to record), then ``eager``."""
     engines: list[Engine] = []
     if compiled:
         engines.append(stepper.compiled)
-    if traced and stepper.field.regressor == "analytic":
+    if traced:
         engines.append(Traced(stepper))
     return Chain([*engines, Eager(stepper)])

@@ -190,7 +190,7 @@ class CompiledSegments:
                 step=torch.tensor(out.step, dtype=torch.int64, device=s.step.device)
             ), self.field(self.stepper.time(k), s.y)[1]
         out = self.stepper.segment_eager(
-            s._replace(step=k), int(points), int(every), int(last), float(weight), rows, sums
+            s._replace(step=k), int(points), int(every), int(last), float(weight) > 0, rows, sums
         )
         return out._replace(step=torch.tensor(out.step, dtype=torch.int64, device=s.step.device))
 

@@ -247,14 +247,18 @@ class Traced:
         rows: dict,
         sums: tuple,
     ) -> RunState:
-        st, weight = self.stepper, 1.0 if recorded else 0.0
+        st = self.stepper
         given = st.weights[recorded]  # the weight as the traces' input
         if self.replay is None:
             self.replay = replay_of(st.step, st.recording_step, s, rows, sums, given)
-        for j in range(points):
-            n = every if j < points - 1 else last
-            if n == 0:  # a point without steps after it
-                st.note(s, rows, sums, j, weight)
-            else:
-                s = self.replay.run(s, n, rows, sums, j, given)
-        return s
+        replay = self.replay
+        return st.points(
+            s,
+            points,
+            every,
+            last,
+            recorded,
+            rows,
+            sums,
+            lambda s, n, j: replay.run(s, n, rows, sums, j, given),
+        )
