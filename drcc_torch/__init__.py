@@ -18,11 +18,13 @@ from drcc_torch.sim.field import ClosedLoop
 from drcc_torch.sim.rollout import Rollout, SimSettings, simulate
 from drcc_torch.sim.state import RunState
 from drcc_torch.workflow.api import LoadedRun, compose, load_run, train
+from drcc_torch.workflow.io import read_trajectory
 
 __all__ = [
     "compose",
     "train",
     "load_run",
+    "read_trajectory",
     "LoadedRun",
     "Experiment",
     "Rollout",

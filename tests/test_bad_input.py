@@ -340,8 +340,10 @@ def test_logger_errors_name_the_config_key(tmp_path: Path) -> None:
     [
         (lambda d: (d / "checkpoint.pt").write_bytes(b"\x00garbage" * 10), "checkpoint.pt"),
         (
-            lambda d: (d / "trajectory.npz").write_bytes((d / "trajectory.npz").read_bytes()[:300]),
-            "trajectory.npz",
+            lambda d: (d / "trajectory" / "000000.npz").write_bytes(
+                (d / "trajectory" / "000000.npz").read_bytes()[:300]
+            ),
+            "000000.npz",
         ),
     ],
 )

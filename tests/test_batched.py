@@ -20,6 +20,7 @@ from conftest import ROOT, make_cfg, train
 from drcc_torch.workflow.batched import NotMergeable, group_key, merge
 from drcc_torch.workflow.config import build_experiment
 from drcc_torch.workflow.summary import collect
+from drcc_torch.workflow.io import read_trajectory
 
 #: 16 jobs over the four per-element kinds of key; init.weights=-100 diverges within 0.1 s
 SWEEP = [
@@ -111,9 +112,9 @@ def _same_folders(sweeps: dict, count: int) -> None:
         a, b = (json.loads((d / "results.json").read_text()) for d in (job, other))
         _close(a, b, job.name)
         diverged += any(a["diverged"])
-        ta, tb = np.load(job / "trajectory.npz"), np.load(other / "trajectory.npz")
-        assert ta.files == tb.files
-        for k in ta.files:
+        ta, tb = read_trajectory(job), read_trajectory(other)
+        assert ta.keys() == tb.keys()
+        for k in ta:
             np.testing.assert_allclose(tb[k], ta[k], rtol=0, atol=1e-12, err_msg=f"{job.name}: {k}")
         for f in ("overrides.yaml", "config.yaml"):
             assert OmegaConf.load(other / ".hydra" / f) == OmegaConf.load(job / ".hydra" / f)

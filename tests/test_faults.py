@@ -21,7 +21,7 @@ import drcc_torch
 from conftest import ROOT, copy_run, make_cfg, resume_in_process, train
 from drcc_torch.errors import ConfigError
 from drcc_torch.workflow import io as run_io
-from drcc_torch.workflow.io import RunFolderError, read_checkpoint, read_status
+from drcc_torch.workflow.io import RunFolderError, read_checkpoint, read_status, read_trajectory
 from drcc_torch.workflow.cli import evaluate_main
 from drcc_torch.workflow.lifecycle import Interrupted
 from drcc_torch.workflow.train import run_training
@@ -95,8 +95,9 @@ def _same_run(a: Path, b: Path, tol: float = 1e-9) -> None:
                 err_msg=f"{group}.{key}",
             )
     np.testing.assert_allclose(rb["critic_params"], ra["critic_params"], rtol=tol, atol=tol)
-    ta, tb = np.load(a / "trajectory.npz"), np.load(b / "trajectory.npz")
-    for key in ta.files:
+    ta, tb = read_trajectory(a), read_trajectory(b)
+    assert (np.diff(tb["t"]) > 0).all()
+    for key in ta:
         np.testing.assert_allclose(tb[key], ta[key], rtol=tol, atol=tol, err_msg=key)
 
 
@@ -281,14 +282,14 @@ def test_a_failed_write_leaves_status_failed(tmp_path, monkeypatch):
     def full_disk(*args, **kwargs):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(run_io.np, "savez_compressed", full_disk)
+    monkeypatch.setattr(run_io.np, "savez", full_disk)
     out = tmp_path / "run"
     with pytest.raises(OSError):
         run_training(make_cfg(["logger=none", "sim.t_final=0.2", "checkpoint.every=null"]), out)
     status = read_status(out)
     assert status["status"] == "failed" and "No space left" in status["reason"]
-    assert not (out / "trajectory.npz").exists()  # nothing half-written under the real name
-    assert not list(out.glob(".*.tmp"))
+    assert not list(out.glob("trajectory/*.npz"))  # nothing half-written under a real name
+    assert not list(out.glob(".*.tmp")) and not list(out.glob("trajectory/.*.tmp"))
     from drcc_torch.workflow.summary import collect
 
     (out / ".hydra").mkdir()
@@ -493,7 +494,12 @@ def test_a_held_folder_loses_the_temporary_files_a_killed_writer_left(tmp_path):
 
     run = tmp_path / "run"
     (run / "figures").mkdir(parents=True)
-    left = [run / ".trajectory.npz.k2j4x9q1.tmp", run / "figures" / ".fig2.png.a8sd7f6g.tmp"]
+    (run / "trajectory").mkdir()
+    left = [
+        run / ".results.json.k2j4x9q1.tmp",
+        run / "figures" / ".fig2.png.a8sd7f6g.tmp",
+        run / "trajectory" / ".000003.npz.p0q9r8s7.tmp",
+    ]
     for path in left:
         path.write_bytes(b"\0" * 1024)
     (run / "notes.tmp").write_text("mine")

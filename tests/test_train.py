@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from conftest import make_cfg, train
+from drcc_torch.workflow.io import read_trajectory
 
 METRICS = (
     "tracking_error_final",
@@ -30,7 +31,7 @@ def test_paper_default_tracks_within_bound(paper_run):
     settle = np.array(res["metrics"]["tracking_error_max_after_settle"])
     assert settle.shape == (1, 3)
     assert settle.max() < 0.3
-    traj = np.load(out / "trajectory.npz")
+    traj = read_trajectory(out)
     t = traj["t"]
     track = np.linalg.norm(traj["x"] - traj["x0"][:, :, None, :], axis=-1)
     assert track[t >= 10].max() < 0.3
@@ -45,9 +46,9 @@ def test_run_folder_contents(paper_run):
     assert np.array(res["critic_params"]).shape == (1, 3, 3)
     for key in METRICS:
         assert np.array(res["metrics"][key]).shape == (1, 3)
-    traj = np.load(out / "trajectory.npz")
+    traj = read_trajectory(out)
     T = traj["t"].shape[0]
-    assert {"t", "x", "x0", "error", "u", "params", "residual"} <= set(traj.files)
+    assert {"t", "x", "x0", "error", "u", "params", "residual"} <= set(traj)
     assert (
         traj["x"].shape == (T, 1, 3, 2)
         and traj["params"].shape == (T, 1, 3, 3)

@@ -400,7 +400,8 @@ def test_a_trajectory_whose_arrays_declare_more_than_it_could_hold_is_refused(tm
     np.lib.format.write_array_header_1_0(
         header, {"descr": "<f8", "fortran_order": False, "shape": (1 << 31,)}
     )
-    with zipfile.ZipFile(tmp_path / "trajectory.npz", "w", zipfile.ZIP_DEFLATED) as z:
+    (tmp_path / "trajectory").mkdir()
+    with zipfile.ZipFile(tmp_path / "trajectory" / "000000.npz", "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("x.npy", header.getvalue() + b"\0" * 64)  # the header holds the magic string
     with pytest.raises(RunFolderError, match="declare 17179869184 bytes"):
         read_trajectory(tmp_path)

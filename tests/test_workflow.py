@@ -15,6 +15,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 import drcc_torch
 from conftest import ROOT, train
+from drcc_torch.workflow.io import read_trajectory
 
 SHORT = ["sim.t_final=1", "init.state=[-1,1]"]
 
@@ -135,7 +136,7 @@ def test_the_sweep_reports_overlay_is_each_jobs_worst_tracking_error(joblib_swee
     lines = tracking_overlay(curves).axes[0].get_lines()
     assert [line.get_label() for line in lines] == list(curves)
     for job, line in zip(_jobs(joblib_sweep), lines):
-        traj = np.load(job / "trajectory.npz")  # by hand: max over followers of ‖x_i − x0‖, B = 1
+        traj = read_trajectory(job)  # by hand: max over followers of ‖x_i − x0‖, B = 1
         expected = np.sqrt(((traj["x"][:, 0] - traj["x0"][:, 0, None, :]) ** 2).sum(-1)).max(-1)
         np.testing.assert_allclose(line.get_ydata(), expected, rtol=1e-12)
         np.testing.assert_array_equal(line.get_xdata(), traj["t"])
@@ -201,7 +202,7 @@ def test_resume_equals_uninterrupted_run(tmp_path):
     )  # the frozen-critic ablation continued too
     for key, value in a["metrics_frozen"].items():
         np.testing.assert_allclose(b["metrics_frozen"][key], value, rtol=0, atol=1e-9, err_msg=key)
-    ta, tb = np.load(full / "trajectory.npz"), np.load(resumed / "trajectory.npz")
+    ta, tb = read_trajectory(full), read_trajectory(resumed)
     np.testing.assert_allclose(tb["t"], ta["t"], atol=1e-12)
     np.testing.assert_allclose(tb["x"], ta["x"], atol=1e-9)
 
@@ -231,7 +232,7 @@ def test_huge_alpha_diverges_flagged_and_run_completes(tmp_path):
     assert res["diverged"] == [True, True]
     assert all(t is not None and 0 < t <= 2 for t in res["diverged_at"])
     assert "WARNING: batch elements [0, 1] diverged" in proc.stderr
-    for name in ("trajectory.npz", "checkpoint.pt", "figures/tracking.png"):
+    for name in ("trajectory/000000.npz", "checkpoint.pt", "figures/tracking.png"):
         assert (tmp_path / name).exists(), name
     assert list(tmp_path.glob("events.out.tfevents.*"))
 

@@ -1,6 +1,7 @@
-"""What a run leaves in its output folder (DESIGN §6): ``results.json``, ``trajectory.npz``, ``checkpoint.pt``,
-``stats.json`` and ``status.json`` — each written to a temporary name and renamed (a reader sees the old
-file or the new one, never half of one), ``status.json`` last. Readers refuse damaged files in one line
+"""What a run leaves in its output folder (DESIGN §6): ``results.json``, the trajectory (``trajectory/``, one
+``.npz`` chunk per write: :class:`TrajectoryChunks`), ``checkpoint.pt``, ``stats.json`` and ``status.json`` —
+each written to a temporary name and renamed (a reader sees the old file or the new one, never half of one),
+``status.json`` last. Readers refuse damaged files in one line
 naming the file (:class:`RunFolderError`); checkpoints load with ``weights_only=True`` (tensors and plain
 data only: a checkpoint cannot run code)."""
 
@@ -10,6 +11,7 @@ import json
 import math
 import os
 import pickle
+import re
 import stat
 import tempfile
 import zipfile
@@ -34,6 +36,8 @@ __all__ = [
     "write_run",
     "read_checkpoint",
     "read_trajectory",
+    "TrajectoryChunks",
+    "TRAJECTORY_DIR",
     "read_results",
     "read_status",
     "write_status",
@@ -125,9 +129,22 @@ def write_atomic(path: str | Path, write: Callable[[Path], None]) -> None:
     _atomic(Path(path), write)
 
 
+#: JSON files up to this size are written indented (for a person); larger ones (the results of large batches)
+#: compact, which the standard library's C encoder writes many times faster
+INDENTED_JSON_BYTES = 1 << 20
+
+
 def write_json(path: str | Path, data: object) -> None:
     """Strict JSON (non-finite numbers as ``null``), written atomically."""
-    text = json.dumps(_strict(data), indent=1, allow_nan=False)
+    try:
+        text = json.dumps(data, allow_nan=False, separators=(",", ":"))
+    except (
+        ValueError
+    ):  # a non-finite number: walk the data for it (small files; results use _plain)
+        data = _strict(data)
+        text = json.dumps(data, allow_nan=False, separators=(",", ":"))
+    if len(text) <= INDENTED_JSON_BYTES:
+        text = json.dumps(data, indent=1, allow_nan=False)
     _atomic(Path(path), lambda tmp: tmp.write_text(text))
 
 
@@ -165,28 +182,37 @@ def read_status(run_dir: str | Path) -> dict | None:
     return data
 
 
+def _plain(t: torch.Tensor) -> list:
+    """A tensor as nested lists for JSON, non-finite entries as ``None`` (without a walk in Python: the results
+    of a large batch hold millions of numbers)."""
+    a = t.detach().cpu().numpy()
+    if a.dtype.kind == "f" and not np.isfinite(a).all():
+        obj = a.astype(object)
+        obj[~np.isfinite(a)] = None
+        return obj.tolist()
+    return a.tolist()
+
+
 def results_dict(rollout: Rollout) -> dict:
     """The content of ``results.json``: deterministic for a fixed config and seed (no timings)."""
     return {
         "batch_size": rollout.batch_size,
         "num_agents": rollout.num_agents,
         "t_final": float(rollout.t[-1]),
-        "critic_params": rollout.final_params.cpu().tolist(),
-        "diverged": rollout.diverged.cpu().tolist(),
-        "diverged_at": [None if math.isnan(v) else v for v in rollout.diverged_at.cpu().tolist()],
-        "metrics": {k: v.cpu().tolist() for k, v in rollout.metrics.items()},
+        "critic_params": _plain(rollout.final_params),
+        "diverged": _plain(rollout.diverged),
+        "diverged_at": _plain(rollout.diverged_at),
+        "metrics": {k: _plain(v) for k, v in rollout.metrics.items()},
         **(
             {}
             if rollout.frozen is None
-            else {
-                "metrics_frozen": {k: v.cpu().tolist() for k, v in rollout.frozen.metrics.items()}
-            }
+            else {"metrics_frozen": {k: _plain(v) for k, v in rollout.frozen.metrics.items()}}
         ),
         # the same scenarios under controllers that need no learning (drcc_torch.sim.baselines)
         **(
             {
                 "metrics_baseline": {
-                    name: {k: v.cpu().tolist() for k, v in part.metrics.items()}
+                    name: {k: _plain(v) for k, v in part.metrics.items()}
                     for name, part in rollout.baselines.items()
                 }
             }
@@ -200,7 +226,7 @@ def write_run(
     out_dir: str | Path,
     experiment: Experiment,
     rollout: Rollout,
-    previous: dict | None = None,
+    chunks: "TrajectoryChunks | None" = None,
     status: str = "complete",
     reason: str | None = None,
 ) -> dict[str, Path]:
@@ -208,7 +234,9 @@ def write_run(
     ``status.json`` (``status``, ``reason``, the time reached); returns their paths.
 
     Args:
-        previous: the trajectory of the run this one continues (``resume``); it is prepended.
+        chunks: the folder's trajectory writer, which adds the points recorded since its last write (a run's
+            periodic checkpoints and its end share one); ``None``: a new one, the folder's trajectory this
+            rollout's.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -216,7 +244,7 @@ def write_run(
         name: out / f
         for name, f in (
             ("results", "results.json"),
-            ("trajectory", "trajectory.npz"),
+            ("trajectory", TRAJECTORY_DIR),
             ("checkpoint", "checkpoint.pt"),
             ("stats", "stats.json"),
             ("status", "status.json"),
@@ -224,22 +252,8 @@ def write_run(
     }
     write_json(paths["results"], results_dict(rollout))
     write_json(paths["stats"], rollout.stats)
-    traj = {k: v.cpu().numpy() for k, v in rollout.trajectory().items()}
-    if previous is not None:
-        # the previous run's points before the resume time: its point there is off the log grid or recorded again
-        # by this run, and a trajectory renamed into place before a kill stopped the checkpoint's rename holds
-        # points beyond it, which this run records again
-        start = (int(rollout.final.step) - int(rollout.stats["steps"])) * experiment.settings.dt
-        keep = previous["t"] < start - 1e-9 * max(1.0, abs(start))
-        traj = {
-            k: np.concatenate((previous[k][keep], traj[k])) for k in TRAJECTORY_KEYS
-        }  # (read_trajectory fills ADDED_KEYS)
-
-    def save_npz(tmp: Path) -> None:
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, **traj)
-
-    _atomic(paths["trajectory"], save_npz)
+    start = (int(rollout.final.step) - int(rollout.stats["steps"])) * experiment.settings.dt
+    (TrajectoryChunks(out) if chunks is None else chunks).write(rollout.trajectory(), start)
     critic = experiment.field.critic
     checkpoint = {
         "version": CHECKPOINT_VERSION,
@@ -353,14 +367,18 @@ def upgrade_config(config: dict) -> dict:
     return config
 
 
-#: a trajectory's arrays may declare at most this many bytes in all, or this many times the file's size where
+#: a trajectory's arrays may declare at most this many bytes in all, or this many times the files' size where
 #: that is more: deflate packs at most about 1000 bytes into one, so a small file can ask for gigabytes
 TRAJECTORY_FLOOR_BYTES, TRAJECTORY_EXPANSION = 1 << 30, 256
 
+#: the folder of a run's trajectory chunks (``000000.npz``, ``000001.npz``, … in time order); a folder written
+#: before chunks holds one ``trajectory.npz``, read as the first chunk
+TRAJECTORY_DIR = "trajectory"
+_CHUNK = re.compile(r"[0-9]{6,}\.npz")
 
-def _check_declared_sizes(path: Path) -> None:
-    """Refuses a ``.npz`` whose arrays' headers declare more bytes than :data:`TRAJECTORY_EXPANSION` times its
-    size (at least :data:`TRAJECTORY_FLOOR_BYTES`), before any array is read."""
+
+def _declared_bytes(path: Path) -> int:
+    """The bytes the arrays of the ``.npz`` at ``path`` declare in their headers (nothing else is read)."""
     total = 0
     with zipfile.ZipFile(path) as archive:
         for info in archive.infolist():
@@ -370,32 +388,154 @@ def _check_declared_sizes(path: Path) -> None:
                 read = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
                 shape, _, dtype = read(member)
             total += int(np.prod(shape, dtype=np.float64)) * np.dtype(dtype).itemsize
-    limit = max(TRAJECTORY_FLOOR_BYTES, TRAJECTORY_EXPANSION * path.stat().st_size)
-    if total > limit:
-        raise RunFolderError(
-            str(path), f"its arrays declare {total} bytes, more than the {limit} read: refused"
-        )
+    return total
+
+
+def _chunk_folder(out: Path) -> Path | None:
+    """``out/trajectory`` if it exists (refused where it is a link or not a folder), else ``None``."""
+    folder = out / TRAJECTORY_DIR
+    if not os.path.lexists(folder):
+        return None
+    if folder.is_symlink() or not folder.is_dir():
+        raise RunFolderError(str(folder), "not a folder (a link?): refused")
+    return folder
+
+
+def _chunks(out: Path) -> list[Path]:
+    """The trajectory's chunk files of the folder ``out`` in time order (a folder of an earlier version: its
+    ``trajectory.npz``, first)."""
+    legacy = out / "trajectory.npz"
+    found = [legacy] if os.path.lexists(legacy) else []
+    folder = _chunk_folder(out)
+    if folder is not None:
+        names = [n for n in os.listdir(folder) if _CHUNK.fullmatch(n)]
+        found += [folder / n for n in sorted(names, key=lambda n: int(n[:-4]))]
+    return found
+
+
+def _first_time(path: Path) -> float | None:
+    """The first recorded time of a chunk (its ``t`` only is read), ``None`` where it holds no point."""
+    with np.load(path, allow_pickle=False) as f:
+        t = f["t"]
+    return float(t[0]) if t.size else None
 
 
 def read_trajectory(run_dir: str | Path) -> dict[str, np.ndarray]:
-    """``trajectory.npz`` of a run folder, every key of :data:`TRAJECTORY_KEYS` present, or refused naming the file."""
-    path = Path(run_dir) / "trajectory.npz"
+    """The trajectory of a run folder, its chunks joined in time order, every key of :data:`TRAJECTORY_KEYS`
+    present, or refused naming the file.
+
+    Where chunks overlap in time (a run continued from a checkpoint records its point again; a kill between a
+    chunk's rename and the checkpoint's leaves points past the checkpoint, which the continued run records
+    again), the later chunk's points are kept: ``t`` increases strictly."""
+    out = Path(run_dir)
+    paths = _chunks(out)
+    if not paths:
+        raise RunFolderError(str(out / TRAJECTORY_DIR), "missing")
+    pieces, declared, size = [], 0, 0
+    for path in paths:
+        try:
+            regular_file(path)
+            declared += _declared_bytes(path)
+            size += path.stat().st_size
+            limit = max(TRAJECTORY_FLOOR_BYTES, TRAJECTORY_EXPANSION * size)
+            if declared > limit:
+                raise RunFolderError(
+                    str(path),
+                    f"its arrays declare {declared} bytes, more than the {limit} read: refused",
+                )
+            with np.load(path, allow_pickle=False) as f:
+                piece = {k: f[k] for k in f.files}
+        except RunFolderError:
+            raise
+        except FileNotFoundError:
+            raise RunFolderError(str(path), "missing") from None
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+            raise RunFolderError(str(path), f"damaged ({type(exc).__name__})") from None
+        missing = [k for k in TRAJECTORY_KEYS if k not in piece and k not in ADDED_KEYS]
+        if missing:
+            raise RunFolderError(str(path), f"incomplete: no {', '.join(missing)}")
+        for k in ADDED_KEYS:  # a run written before the key existed: not recorded
+            piece.setdefault(k, np.full_like(piece["residual"], np.nan))
+        if piece["t"].ndim != 1 or any(len(piece[k]) != len(piece["t"]) for k in TRAJECTORY_KEYS):
+            raise RunFolderError(str(path), "damaged (its arrays' lengths differ)")
+        pieces.append(piece)
+    kept, later = [], math.inf
+    for piece in reversed(pieces):  # each chunk's points before the next chunk's first
+        t = piece["t"]
+        keep = t < later - 1e-9 * max(1.0, abs(later)) if math.isfinite(later) else slice(None)
+        kept.append({k: piece[k][keep] for k in TRAJECTORY_KEYS})
+        if t.size:
+            later = min(later, float(t[0]))
+    kept.reverse()
     try:
-        _check_declared_sizes(regular_file(path))
-        with np.load(path, allow_pickle=False) as f:
-            traj = {k: f[k] for k in f.files}
-    except RunFolderError:
-        raise
-    except FileNotFoundError:
-        raise RunFolderError(str(path), "missing") from None
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
-        raise RunFolderError(str(path), f"damaged ({type(exc).__name__})") from None
-    missing = [k for k in TRAJECTORY_KEYS if k not in traj and k not in ADDED_KEYS]
-    if missing:
-        raise RunFolderError(str(path), f"incomplete: no {', '.join(missing)}")
-    for k in ADDED_KEYS:  # a run written before the key existed: not recorded
-        traj.setdefault(k, np.full_like(traj["residual"], np.nan))
-    return traj
+        return {k: np.concatenate([p[k] for p in kept]) for k in TRAJECTORY_KEYS}
+    except ValueError:
+        raise RunFolderError(
+            str(out / TRAJECTORY_DIR), "damaged (its chunks' shapes differ)"
+        ) from None
+
+
+class TrajectoryChunks:
+    """Writes one run's trajectory into its folder as chunks, each recorded point once: a write adds the points
+    recorded since the last one as the next ``trajectory/NNNNNN.npz`` (atomically), so a periodic checkpoint
+    costs what it adds, not the whole trajectory again (DESIGN §6).
+
+    Args:
+        out_dir: the run folder. previous: the trajectory of the run this one continues (``resume=``), written
+            first into a folder that does not hold it. in_place: the folder is the one continued
+            (``resume=auto``): its chunks before the resume time stay, later ones (a kill between a chunk's
+            rename and the checkpoint's) go.
+    """
+
+    def __init__(self, out_dir: str | Path, previous: dict | None = None, in_place: bool = False):
+        self.out, self.previous, self.in_place = Path(out_dir), previous, in_place
+        self.rows: int | None = None  # this run's rows on disk; None: nothing written yet
+        self.index = 0
+
+    def write(self, trajectory: dict[str, torch.Tensor], start: float) -> None:
+        """Adds the rows of ``trajectory`` (this run's recorded arrays, time first, from the resume time
+        ``start``) that are not written yet."""
+        if self.rows is None:
+            self._begin(start)
+            self.rows = 0
+        n = int(trajectory["t"].shape[0])
+        if n > self.rows:
+            self._save({k: v[self.rows :].cpu().numpy() for k, v in trajectory.items()})
+        self.rows = max(self.rows, n)
+
+    def _begin(self, start: float) -> None:
+        """The folder's trajectory before this run's first point: the continued folder's chunks before
+        ``start``, else none but ``previous``'s points before ``start``."""
+        legacy = self.out / "trajectory.npz"
+        existing = [p for p in _chunks(self.out) if p != legacy]
+        if self.in_place:
+            for path in existing:
+                first = _first_time(path)
+                if first is not None and first >= start - 1e-9 * max(1.0, abs(start)):
+                    path.unlink()
+                else:
+                    self.index = int(path.name[:-4]) + 1
+            return
+        for path in existing + ([legacy] if os.path.lexists(legacy) else []):
+            refuse_links(path)
+            path.unlink()
+        if self.previous is not None:
+            keep = self.previous["t"] < start - 1e-9 * max(1.0, abs(start))
+            self._save({k: self.previous[k][keep] for k in TRAJECTORY_KEYS})
+
+    def _save(self, arrays: dict[str, np.ndarray]) -> None:
+        folder = _chunk_folder(self.out)
+        if folder is None:
+            folder = self.out / TRAJECTORY_DIR
+            folder.mkdir()
+        path = folder / f"{self.index:06d}.npz"
+
+        def save(tmp: Path) -> None:
+            with open(tmp, "wb") as f:
+                np.savez(f, **arrays)
+
+        _atomic(path, save)
+        self.index += 1
 
 
 def read_yaml(path: str | Path) -> object:

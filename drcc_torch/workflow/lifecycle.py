@@ -19,7 +19,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from drcc_torch.errors import ConfigError
@@ -27,7 +27,7 @@ from drcc_torch.sim.baselines import run_baselines
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.sim.rollout import Rollout
 from drcc_torch.sim.state import RunState, take
-from drcc_torch.workflow.io import write_run, write_status
+from drcc_torch.workflow.io import TrajectoryChunks, write_run, write_status
 from drcc_torch.workflow.progress import ProgressBar
 
 __all__ = [
@@ -140,12 +140,12 @@ def held_refusal(out_dir: Path) -> ConfigError | None:
 
 
 #: the subfolders of a run folder a run writes into (beside the folder itself)
-WRITTEN_SUBFOLDERS = (".hydra", "figures")
+WRITTEN_SUBFOLDERS = (".hydra", "figures", "trajectory")
 
 
 def link_refusal(out_dir: Path) -> ConfigError | None:
     """The refusal of a run folder that is, or holds, a symbolic link where a run writes (the folder, its
-    files, ``.hydra/`` and ``figures/`` and theirs): a write there would land wherever the link points."""
+    files, ``.hydra/``, ``figures/`` and ``trajectory/`` and theirs): a write there would land wherever the link points."""
     places = [out_dir]
     for sub in ("", *WRITTEN_SUBFOLDERS):
         folder = out_dir / sub
@@ -279,13 +279,20 @@ def failures_marked(out_dirs: Sequence[Path], t_final: float, where: str = "") -
 @dataclass
 class Share:
     """One folder's part of a run: its rows of the batch, the experiment it is written as, its logger
-    (:class:`~drcc_torch.workflow.loggers.Logger`) and the trajectory it continues (``resume=``; ``None``: none)."""
+    (:class:`~drcc_torch.workflow.loggers.Logger`), the trajectory it continues (``resume=``; ``None``: none) and
+    whether the folder is the one continued (``resume=auto``); its trajectory writer, which each write of the
+    folder adds to (:class:`~drcc_torch.workflow.io.TrajectoryChunks`)."""
 
     out_dir: Path
     experiment: Experiment
     rows: slice
     logger: object
     previous: dict | None = None
+    in_place: bool = False
+    chunks: TrajectoryChunks = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.chunks = TrajectoryChunks(self.out_dir, self.previous, self.in_place)
 
 
 def run_shares(
@@ -318,13 +325,15 @@ def run_shares(
         for share in shares:
             part = rollout if whole else rollout.select(share.rows)
             write_run(
-                share.out_dir,
-                share.experiment,
-                part,
-                previous=share.previous,
-                status=status,
-                reason=reason,
+                share.out_dir, share.experiment, part, share.chunks, status=status, reason=reason
             )
+
+    spent = [0, 0.0]  # periodic checkpoints written, seconds spent writing them
+
+    def snapshot(partial: Rollout) -> None:
+        began = time.perf_counter()
+        write_all(partial, "running", f"periodic checkpoint{where}")
+        spent[0], spent[1] = spent[0] + 1, spent[1] + time.perf_counter() - began
 
     stopped = None
     try:
@@ -334,10 +343,10 @@ def run_shares(
                 start=start,
                 history=history,
                 control=checkpoint_control(signals, every),
-                on_snapshot=lambda partial: write_all(
-                    partial, "running", f"periodic checkpoint{where}"
-                ),
+                on_snapshot=snapshot,
             )
+            # what the periodic checkpoints cost (part of wall_time_s)
+            rollout.stats.update(checkpoints=spent[0], checkpoints_s=spent[1])
             progress.close()
             if rollout.stats["stopped"]:
                 name, t = signal.Signals(signals.received).name, float(rollout.t[-1])

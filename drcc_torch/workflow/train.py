@@ -21,6 +21,7 @@ from drcc_torch.workflow.io import (
     RunFolderError,
     read_checkpoint,
     read_status,
+    TrajectoryChunks,
     read_trajectory,
     read_yaml,
     run_state_from_checkpoint,
@@ -307,7 +308,7 @@ def _run_training(
     top, every, overwrite = settings_.top, settings_.checkpoint.every, settings_.top.overwrite
     apply_runtime(cfg)
     out_dir = Path(out_dir)
-    resume, in_place = top.resume, False
+    resume, in_place, continued = top.resume, False, False
     if (
         resume == "auto"
     ):  # continue this folder's own unfinished run (a requeued job), else start afresh
@@ -315,7 +316,7 @@ def _run_training(
         if state == "complete":  # a requeue after the run finished: nothing to do
             print(f"{out_dir} already holds a complete run; nothing to do (resume=auto)")
             return {"rollout": None, "paths": {}, "experiment": None}
-        in_place = state in ("continue", "afresh")
+        in_place, continued = state in ("continue", "afresh"), state == "continue"
         resume = str(out_dir) if state == "continue" else None
     elif (
         resume is not None
@@ -338,6 +339,7 @@ def _run_training(
             slice(0, experiment.batch_size),
             run_logger(cfg, out_dir, experiment),
             previous,
+            in_place=continued,
         )
         lines, label = (
             None,
@@ -347,7 +349,7 @@ def _run_training(
             lines, label = True, " ".join(overrides or [])
         bar = ProgressBar(t_final, enabled=top.progress, lines=lines, label=label, start=t_start)
         rollout = run_shares(experiment, [share], every, bar, start=start, history=history)
-        paths = finish_run(cfg, out_dir, experiment, rollout, share.logger, overrides, previous)
+        paths = finish_run(cfg, out_dir, experiment, rollout, share.logger, overrides, share.chunks)
     return {"rollout": rollout, "paths": paths, "experiment": experiment}
 
 
@@ -358,14 +360,15 @@ def finish_run(
     rollout: Rollout,
     logger,
     overrides: list[str] | None,
-    previous: dict | None = None,
+    chunks: TrajectoryChunks | None = None,
     images: dict | None = None,
 ) -> dict[str, Path]:
     """The end of a run that reached its end: DESIGN §6's files, figures, hparams and the table, then
     ``status.json`` ``complete`` (also for each job of a batched sweep, :mod:`drcc_torch.workflow.batched`,
-    which hands in the figures it drew in parallel as ``images``)."""
+    which hands in the figures it drew in parallel as ``images``); ``chunks``: the folder's trajectory writer
+    during the run (:class:`~drcc_torch.workflow.lifecycle.Share`), ``None``: a new one."""
     paths = write_run(
-        out_dir, experiment, rollout, previous=previous, status="running", reason="writing figures"
+        out_dir, experiment, rollout, chunks, status="running", reason="writing figures"
     )
     unwritten = _report(cfg, out_dir, experiment, rollout, logger, overrides, images)
     settings = experiment.settings

@@ -73,7 +73,7 @@ class _Job:
 
 def _write(payload: tuple, cfg: DictConfig) -> None:
     """``run_job``'s task function for a job of a batched group: the end of a separate run, from its share."""
-    experiment, rollout, logger, images = payload
+    experiment, rollout, logger, images, chunks = payload
     hc = HydraConfig.get()
     out_dir = Path(hc.runtime.output_dir)
     log.info(
@@ -81,7 +81,14 @@ def _write(payload: tuple, cfg: DictConfig) -> None:
     )  # the job's train.log, as a separate run's
     try:
         finish_run(
-            cfg, out_dir, experiment, rollout, logger, list(hc.overrides.task), images=images
+            cfg,
+            out_dir,
+            experiment,
+            rollout,
+            logger,
+            list(hc.overrides.task),
+            chunks,
+            images=images,
         )
     except BaseException as exc:
         settings = experiment.settings
@@ -340,7 +347,7 @@ class BatchedLauncher(Launcher):
         for job in jobs:
             if job.index not in returns:
                 share, part = written[job.out_dir]
-                payload = (job.experiment, part, share.logger, drawn[job.out_dir])
+                payload = (job.experiment, part, share.logger, drawn[job.out_dir], share.chunks)
                 returns[job.index] = self._run_job(job, functools.partial(_write, payload))
         return returns
 
