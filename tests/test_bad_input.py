@@ -77,6 +77,7 @@ BUILT = [
     (["experiment=vl2010", "excitation.amplitude=abc"], "excitation.amplitude"),
     (["leader=linear", "leader.S=[1,2]"], "leader.S"),
     (["uncertainty.bound_scale=abc"], "uncertainty.bound_scale"),
+    (["uncertainty.bound=foo"], "uncertainty.bound"),
     (["topology.pinning=[0,0,0]"], "topology"),
     (["sim.sparse=maybe"], "sim.sparse"),
     (["sim.compile=maybe"], "sim.compile"),

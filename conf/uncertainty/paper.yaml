@@ -3,3 +3,7 @@
 _target_: drcc_torch.models.uncertainty.PaperUncertainty
 scale: 1.0
 bound_scale: 1.0
+# absolute: the bound above, in the state (as printed). relative: bound_scale * 5|scale| * ||x_i - x0||,
+# a Lipschitz bound of d(x_i) - d(x0) that vanishes at consensus, so that Gamma_i of (22) does too and the
+# feedforward formulation (cost.feedforward=known) has a finite value (docs/learning.md, Formulations)
+bound: absolute

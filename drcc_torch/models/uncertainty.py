@@ -4,6 +4,11 @@ An uncertainty is an ``nn.Module`` called as ``uncertainty(x) -> (..., m)`` with
 (public convention), or implements ``perturbation_sf(x)`` (``m`` components) and ``bound_sf(x) -> (N, B)``
 on the state-first components of ``x`` (what the simulation calls; :mod:`drcc_torch.models.layout`); the base
 class derives the other. It enters the real plant (1) only; the learner sees it through ``Γ_i`` alone.
+
+A bound is *absolute* (Assumption 1 as printed: ``‖Π_i(x_i)‖ ≤ Π̄_i(x_i)``) or, where ``relative`` is true,
+a bound of the deviation from the leader's path: ``‖Π_i(x_i) − Π_i(x0)‖ ≤ Π̄_i(δ_i)`` with ``δ_i = x_i − x0``,
+which vanishes at consensus. The closed loop reads both through :meth:`Uncertainty.bound_at` and
+:meth:`Uncertainty.bounded_norm`, which pass ``bound_sf`` the state or ``δ``.
 """
 
 from __future__ import annotations
@@ -13,8 +18,9 @@ import math
 import torch
 from torch import nn
 
+from drcc_torch.checks import one_of
 from drcc_torch.errors import ConfigError
-from drcc_torch.models.layout import Adapted, Vec, dot, muladd, times
+from drcc_torch.models.layout import Adapted, Vec, dot, full, muladd, times
 from drcc_torch.models.topology import GraphOps
 
 __all__ = [
@@ -23,7 +29,12 @@ __all__ = [
     "NoUncertainty",
     "RandomSinusoidalUncertainty",
     "gamma",
+    "BOUNDS",
 ]
+
+#: ``uncertainty.bound``: a bound of ``Π_i`` in the state (``absolute``) or of ``Π_i(x_i) − Π_i(x0)`` in
+#: ``δ_i = x_i − x0`` (``relative``)
+BOUNDS = ("absolute", "relative")
 
 
 class Uncertainty(nn.Module):
@@ -38,19 +49,47 @@ class Uncertainty(nn.Module):
     )
     bound_sf = Adapted("bound", 0, public=False, doc="``Π̄(x)`` state-first: ``(N, B)``.")
 
+    #: whether ``bound_sf`` bounds ``‖Π_i(x_i) − Π_i(x0)‖`` as a function of ``δ_i = x_i − x0`` (its argument
+    #: is then ``δ``) rather than ``‖Π_i(x_i)‖`` as a function of ``x_i``
+    relative: bool = False
+
+    def bound_at(self, x: Vec, x0: Vec) -> torch.Tensor:
+        """``Π̄_i`` (Assumption 1) for the followers' states ``x`` and the leader's ``x0``, state-first
+        ``(N, B)``: ``bound_sf(x)``, or ``bound_sf(x − x0)`` where the bound is ``relative``."""
+        arg = tuple(a - b for a, b in zip(x, x0)) if self.relative else x
+        return full(self.bound_sf(arg), x[0])
+
+    def bounded_norm(self, x: Vec, x0: Vec, pi: Vec) -> torch.Tensor:
+        """What ``Π̄_i`` bounds, ``(N, B)``, from ``pi = Π(x)``: ``‖Π_i(x_i)‖``, or ``‖Π_i(x_i) − Π_i(x0)‖``
+        where the bound is ``relative`` (the quantity Assumption 1's monitoring compares with ``Π̄_i``)."""
+        like = x[0]
+        if self.relative:
+            at_leader = self.perturbation_sf(tuple(full(c, like) for c in x0))
+            pi = tuple(p - q for p, q in zip(pi, at_leader))
+        return torch.sqrt(full(dot(pi, pi), like))
+
 
 class PaperUncertainty(Uncertainty):
-    """``d = scale · 5 sin(x1) cos(x2)`` with the paper's bound ``Π̄ = bound_scale · ‖x‖``.
+    """``d = scale · 5 sin(x1) cos(x2)`` with the paper's bound ``Π̄ = bound_scale · ‖x‖`` (``bound="absolute"``)
+    or the relative ``Π̄ = bound_scale · L · ‖x − x0‖`` (``bound="relative"``).
 
     With ``bound_scale = 1`` (as printed) Assumption 1 fails wherever ``|5 sin x1 cos x2| > ‖x‖``
     (DESIGN §7.7); ``bound_scale = 5`` satisfies it. ``scale`` multiplies the uncertainty only.
+
+    ``relative``: ``|∇d| = 5|scale| (cos²x1 cos²x2 + sin²x1 sin²x2)^½ ≤ 5|scale| = L`` (equality at 0), so
+    ``|d(x_i) − d(x0)| ≤ L ‖x_i − x0‖`` and ``bound_scale = 1`` satisfies the relative Assumption 1 with the
+    smallest such constant. It bounds the deviation only: ``d(x0)``, the uncertainty on the leader's path, stays
+    a disturbance no bound that vanishes at consensus covers. ``Γ_i`` of (22) then vanishes at consensus.
     """
 
     #: constants that may hold one value per batch element (:mod:`drcc_torch.models.per_element`)
     per_element = ("scale", "bound_scale")
 
-    def __init__(self, scale: float | list[float] = 1.0, bound_scale: float = 1.0) -> None:
+    def __init__(
+        self, scale: float | list[float] = 1.0, bound_scale: float = 1.0, bound: str = "absolute"
+    ) -> None:
         super().__init__()
+        self.relative = one_of("bound", bound, BOUNDS) == "relative"
         if isinstance(scale, (int, float)) and not isinstance(scale, bool):
             if not math.isfinite(scale):
                 raise ConfigError("scale", f"must be a finite number, got {scale!r}")
@@ -75,6 +114,10 @@ class PaperUncertainty(Uncertainty):
         return (self.scale * 5.0 * torch.sin(x[0]) * torch.cos(x[1]),)
 
     def bound_sf(self, x: Vec) -> torch.Tensor:
+        if (
+            self.relative
+        ):  # x is δ = x_i − x0; L = 5|scale| per batch element where scale is per element
+            return times(self.bound_scale * 5.0 * abs(self.scale), torch.sqrt(dot(x, x)))
         return times(self.bound_scale, torch.sqrt(dot(x, x)))
 
 
@@ -112,7 +155,8 @@ class RandomSinusoidalUncertainty(Uncertainty):
 
     ``ρ ∈ [0, 1]``, ``ω ∈ [−3, 3]ⁿ`` and ``φ ∈ [0, 2π)`` are drawn per batch element and follower from
     ``seed``, so ``|Π_i| ≤ Π̄_i = bound_scale·‖x‖`` holds whenever ``bound_scale ≥ 1`` (Assumption 1 with
-    the paper's bound). Needs state-first ``x`` of shape ``(n, N, B)`` (public: ``(B, N, n)``) with the sizes
+    the paper's bound). Its bound is absolute only: ``∇Π_i`` grows like ``ρ‖ω‖‖x‖``, so no Lipschitz
+    constant bounds ``Π_i(x_i) − Π_i(x0)`` globally. Needs state-first ``x`` of shape ``(n, N, B)`` (public: ``(B, N, n)``) with the sizes
     given here.
     """
 

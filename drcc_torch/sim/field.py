@@ -97,8 +97,9 @@ class Signals(NamedTuple):
     error: Vec  # n components (N, B)
     u: Vec  # m components (N, B)
     residual: torch.Tensor  # (N, B)
-    uncertainty: torch.Tensor  # ‖Π_i(x_i)‖, (N, B)
-    bound: torch.Tensor  # Π̄_i(x_i), (N, B)
+    # what Π̄_i bounds (Assumption 1), (N, B): ‖Π_i(x_i)‖, or ‖Π_i(x_i) − Π_i(x0)‖ with a relative bound
+    uncertainty: torch.Tensor
+    bound: torch.Tensor  # Π̄_i, (N, B): of x_i, or of x_i − x0 with a relative bound
     regressor: Vec | None = (
         None  # Φ_i of (23) where the evaluation computed it (a continuous law), else None
     )
@@ -423,7 +424,7 @@ class ClosedLoop:
             else tuple(tile(c, M + 1, B) for c in params)
         )
         system, uncertainty = self._point_components
-        gam = self.gamma(full(uncertainty.bound_sf(xs), xs[0]))
+        gam = self.gamma(uncertainty.bound_at(xs, x0s))
         error = self.graph.error(xs, x0s)
         u_ffs = None if u_ff is None else tuple(tile(c, M + 1, B) for c in u_ff)
         residual, u, regressor, cost = self.learning_terms(
@@ -457,7 +458,8 @@ class ClosedLoop:
         return params
 
     def gamma(self, bound: torch.Tensor) -> torch.Tensor | None:
-        """``Γ_i`` from the bounds ``Π̄_i(x_i)`` when the residual carries it (``include_gamma``), else ``None``."""
+        """``Γ_i`` (DESIGN §7.5) from the bounds ``Π̄_i`` (``Uncertainty.bound_at``) when the residual carries
+        it (``include_gamma``), else ``None``."""
         return (
             gamma(bound**2, self.input_bound_sq, self.graph)
             if self.learning.include_gamma
@@ -487,7 +489,7 @@ class ClosedLoop:
         x, params, x0, x0_rate, z_rate, error, F, G, u_ff, hat = self._at(t, y)
         like = x[0]
         pi = self.uncertainty.perturbation_sf(x)
-        bound = full(self.uncertainty.bound_sf(x), like)
+        bound = self.uncertainty.bound_at(x, x0)
         law, gain = self.learning, y[4]
         if law.learns and not law.discrete:
             if (
@@ -528,7 +530,7 @@ class ClosedLoop:
             full(cost, like),
         )  # the metrics' integrals
         signals = Signals(
-            x0, error, u, residual, torch.sqrt(full(dot(pi, pi), like)), bound, regressor
+            x0, error, u, residual, self.uncertainty.bounded_norm(x, x0, pi), bound, regressor
         )
         return (x_rate, params_rate, z_rate, q_rate, gain_rate), signals
 
@@ -541,7 +543,7 @@ class ClosedLoop:
             F,
             G,
             x0_rate,
-            self.gamma(full(self.uncertainty.bound_sf(x), x[0])),
+            self.gamma(self.uncertainty.bound_at(x, x0)),
             self.regressor,
             u_ff,
         )
