@@ -12,6 +12,7 @@ import torch
 
 import drcc_torch
 from drcc_torch.models.layout import dot, full, times
+from drcc_torch.models.per_element import NotStackable, side_by_side
 from drcc_torch.models.uncertainty import PaperUncertainty, RandomSinusoidalUncertainty
 from drcc_torch.sim.state import joint_internal
 from tests.conftest import make_cfg
@@ -19,10 +20,6 @@ from drcc_torch.workflow.config import build_experiment
 
 FF = ["experiment=paper_feedforward", "logger=none", "ablation.frozen=false"]
 F64 = torch.float64
-
-
-def _d(x1: float, x2: float, scale: float = 1.0) -> float:
-    return scale * 5.0 * math.sin(x1) * math.cos(x2)
 
 
 def _states(points: list[tuple[float, float]]) -> tuple[torch.Tensor, torch.Tensor]:
@@ -104,18 +101,15 @@ def test_relative_assumption_holds_with_L_and_fails_with_half_of_it():
 
 def test_gamma_and_the_residual_vanish_at_consensus_with_the_relative_bound():
     """With every follower on the leader (``x_i = x0``, so ``E_i = 0`` and ``μ_i = 0``) the feedforward
-    formulation's residual (22) is ``Γ_i``: 0 with the relative bound, ``> 0`` with the absolute one, at the
-    trajectory's evaluation (through the extrapolation points' tile), in ``residual_gradient`` and in
-    :meth:`residual`."""
+    formulation's residual (22) is ``Γ_i``: 0 with the relative bound, ``> 0`` with the absolute one, in
+    :meth:`residual` and at the trajectory's evaluation (the state's tile of the extrapolation points)."""
     residuals = {}
     for b in ("absolute", "relative"):
         exp = build_experiment(
             make_cfg([*FF, f"uncertainty.bound={b}", "uncertainty.bound_scale=5"])
         )
         t = torch.tensor(0.0, dtype=F64)
-        x0 = exp.field._at(t, joint_internal(exp.initial_state()))[
-            2
-        ]  # the leader's state as the loop has it
+        x0 = exp.field._at(t, joint_internal(exp.initial_state()))[2]  # as the loop has it
         lead = torch.stack([full(c, torch.zeros(1, dtype=F64)) for c in x0], -1)  # (B, n) = (1, n)
         exp = exp.with_initial_states(lead.unsqueeze(1).expand(1, exp.field.num_agents, -1).clone())
         f, y = exp.field, joint_internal(exp.initial_state())
@@ -250,3 +244,20 @@ def test_the_bound_is_offered_where_a_lipschitz_constant_exists():
     with pytest.raises(drcc_torch.ConfigError) as err:  # from the config: one line naming the key
         build_experiment(make_cfg(["uncertainty.bound=foo"]))
     assert err.value.key == "uncertainty.bound" and "\n" not in str(err.value)
+
+
+def test_jobs_side_by_side_keep_their_own_bound():
+    """A batched sweep holds ``scale`` per element under one relative bound (each element's ``5|scale|``) and
+    keeps an absolute and a relative job apart."""
+    jobs = [PaperUncertainty(scale=s, bound="relative") for s in (1.0, -3.0)]
+    both = side_by_side(jobs, [1, 1], F64, "cpu")
+    assert both.relative and "scale" in both._stacked
+    x = (torch.tensor([[0.5, 0.5]], dtype=F64), torch.tensor([[0.0, 0.0]], dtype=F64))
+    torch.testing.assert_close(
+        both.bound_at(x, (0.2, 0.4)),
+        torch.tensor([[5.0, 15.0]], dtype=F64) * 0.5,
+        rtol=1e-15,
+        atol=0,
+    )
+    with pytest.raises(NotStackable):
+        side_by_side([PaperUncertainty(), PaperUncertainty(bound="relative")], [1, 1], F64, "cpu")
