@@ -34,8 +34,8 @@ CASES = [
     ("+sim.tfinal=2", "sim.tfinal"),
     (
         "sim.tfinal=2",
-        "Could not override 'sim.tfinal'",
-    ),  # a typo without +: Hydra's own error, exit 2 too
+        "sim.tfinal",
+    ),  # a typo without +: Hydra's error in the same words (tests/test_typos.py)
     ("device=meta", "device"),
     ("batch.size=1000000000", "batch.size"),
 ]
@@ -404,10 +404,7 @@ def test_a_typo_in_a_multirun_exits_2_before_any_job(tmp_path: Path) -> None:
         "sim.tfinal=1,2",
     ]
     proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=120)
-    assert (
-        proc.returncode == 2
-        and "error: invalid config: Could not override 'sim.tfinal'" in proc.stderr
-    )
+    assert proc.returncode == 2 and "error: invalid config: sim.tfinal: " in proc.stderr
     assert "Traceback" not in proc.stderr and not (tmp_path / "sweep").exists()
 
 
@@ -446,7 +443,8 @@ def test_a_single_run_is_checked_before_hydra_composes_it(tmp_path, monkeypatch,
     err = capsys.readouterr().err
     assert exit_.value.code == 2 and len(compositions) == 1 and runs == [2.0]
     assert (
-        err.startswith("error: invalid config: Could not override 'sim.tfinal'")
+        err.startswith("error: invalid config: sim.tfinal: ")
+        and err.rstrip().endswith("did you mean sim.t_final?")
         and len(err.splitlines()) == 1
     )
     assert not (tmp_path / "typo").exists()

@@ -20,9 +20,12 @@ import torch
 from hydra import compose as hydra_compose
 from hydra import initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
+from hydra.errors import HydraException
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 from drcc_torch.workflow.config import apply_runtime, build_experiment
+from drcc_torch.workflow.hydra_errors import config_error
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.workflow.io import (
     RunFolderError,
@@ -72,9 +75,14 @@ def config_dir() -> Path:
 
 
 def compose_config(
-    overrides: list[str] | None = None, extra_config_dirs: list[str] | None = None
+    overrides: list[str] | None = None,
+    extra_config_dirs: list[str] | None = None,
+    return_hydra_config: bool = False,
 ) -> DictConfig:
-    """The config ``scripts/train.py`` would see with ``overrides`` (Hydra's compose API)."""
+    """The config ``scripts/train.py`` would see with ``overrides`` (Hydra's compose API), with Hydra's own
+    ``hydra`` node where ``return_hydra_config``. A typo (``critic=quadratc``, ``sim.tfinal=3``) or an override
+    that does not parse is a :class:`~drcc_torch.errors.ConfigError` in the command line's words
+    (:func:`~drcc_torch.workflow.hydra_errors.config_error`), not Hydra's traceback."""
     ov = list(overrides or [])
     if extra_config_dirs:
         ov.append(
@@ -82,10 +90,17 @@ def compose_config(
             + ",".join(f"file://{Path(d).resolve()}" for d in extra_config_dirs)
             + "]"
         )
-    if GlobalHydra.instance().is_initialized():
-        return hydra_compose("config", overrides=ov)
-    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-        return hydra_compose("config", overrides=ov)
+    try:
+        if GlobalHydra.instance().is_initialized():
+            return hydra_compose("config", overrides=ov, return_hydra_config=return_hydra_config)
+        with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
+            return hydra_compose("config", overrides=ov, return_hydra_config=return_hydra_config)
+    except (
+        HydraException,
+        OmegaConfBaseException,
+        ValueError,
+    ) as exc:  # ValueError: ``critic=null``
+        raise config_error(exc) from None
 
 
 def compose(

@@ -30,6 +30,7 @@ from drcc_torch.errors import ConfigError
 from drcc_torch.workflow.api import compose_config, config_dir, run_overrides
 from drcc_torch.workflow.config import apply_runtime, build_experiment
 from drcc_torch.workflow.groups import format_groups, group_rows, write_groups_csv
+from drcc_torch.workflow.hydra_errors import config_error
 from drcc_torch.workflow.io import read_checkpoint, write_json, write_status
 from drcc_torch.workflow.summary import (
     collect,
@@ -124,15 +125,7 @@ def _hydra_changes(folder: list[str], command: list[str]) -> list[str]:
     overrides and config folders as Hydra will (less what follows from any override, :data:`_HYDRA_DERIVED`)."""
     from hydra import compose as hydra_compose, initialize_config_dir
 
-    own, dirs, args = [], [], iter(command)
-    for a in args:
-        flag = a.split("=", 1)[0]
-        if flag in _VALUED_FLAGS:
-            value = a.split("=", 1)[1] if "=" in a else next(args, "")
-            if flag in ("--config-dir", "-cd"):
-                dirs.append(value)
-        elif not a.startswith("-"):
-            own.append(a)
+    _, dirs, own = _parsed(command)
     if (
         "-m" in command or "--multirun" in command
     ):  # a sweep's first job stands for all (the hydra node is theirs)
@@ -154,6 +147,24 @@ def _hydra_changes(folder: list[str], command: list[str]) -> list[str]:
         _invalid(exc)
     base, theirs = (OmegaConf.to_container(n, resolve=False) for n in nodes)
     return config_diff(base, theirs, ignore=_HYDRA_DERIVED)
+
+
+def _parsed(args: list[str]) -> tuple[list[str], list[str], list[str]]:
+    """A command line's Hydra flags (by name: ``--config-dir``, ``-m`` ...), its config folders (``--config-dir
+    DIR`` or ``--config-dir=DIR``) and its overrides."""
+    flags, dirs, overrides, rest = [], [], [], iter(args)
+    for a in rest:
+        flag = a.split("=", 1)[0]
+        if flag in _VALUED_FLAGS:
+            flags.append(flag)
+            value = a.split("=", 1)[1] if "=" in a else next(rest, "")
+            if flag in ("--config-dir", "-cd"):
+                dirs.append(value)
+        elif a.startswith("-"):
+            flags.append(a)
+        else:
+            overrides.append(a)
+    return flags, dirs, overrides
 
 
 def _unquoted(value: str) -> str:
@@ -185,31 +196,33 @@ def _first_job(args: list[str]) -> list[str] | None:
 
 
 def _invalid(exc: Exception) -> NoReturn:
-    """A composition or override-parsing error of Hydra's as one line, and status 2."""
-    lines = [line.strip() for line in str(exc).splitlines() if line.strip()][:2] or [
-        type(exc).__name__
-    ]
-    print(f"error: invalid config: {' '.join(lines)}", file=sys.stderr)
-    sys.exit(2)
+    """A composition or override-parsing error of Hydra's as one line
+    (:func:`~drcc_torch.workflow.hydra_errors.config_error`), and status 2."""
+    fail(exc if isinstance(exc, ConfigError) else config_error(exc))
 
 
-def _check_composes(args: list[str]) -> None:
+def _check_composes(args: list[str]) -> DictConfig | None:
     """A run's config, a multirun's first job's, must compose (a typo such as ``sim.tfinal=2`` or
     ``critic=mpl``): one line and status 2, as for any other config error, instead of Hydra's traceback and
     exit 1. Composed once more than Hydra composes it, through Hydra's public API
-    (docs/decisions/2026-12-22-checked-mode.md). Hydra's own flags (``--help``, ``--cfg`` ...) are left to
-    Hydra."""
-    flags = [a for a in args if a.startswith("-")]
-    if any(f not in ("-m", "--multirun") for f in flags):
-        return
-    overrides = [a for a in args if not a.startswith("-")]
-    if flags:
+    (docs/decisions/2026-12-22-checked-mode.md), with the command's ``--config-dir`` folders. Hydra's other
+    flags (``--help``, ``--cfg`` ...) are left to Hydra (``None``); else the composed config, Hydra's node
+    included."""
+    flags, dirs, overrides = _parsed(args)
+    if any(f not in ("-m", "--multirun", "--config-dir", "-cd") for f in flags):
+        return None
+    dirs = dirs[-1:]  # Hydra's: the last --config-dir
+    if dirs and any(o.split("=", 1)[0].lstrip("+~") == "hydra.searchpath" for o in overrides):
+        return None  # both add to the search path: left to Hydra
+    if dirs and not Path(dirs[0]).is_dir():
+        fail(ConfigError("--config-dir", f"{dirs[0]}: no such folder"))
+    if "-m" in flags or "--multirun" in flags:
         overrides = _first_job(overrides)
         if overrides is None:
-            return
+            return None
     try:
-        compose_config(overrides)
-    except Exception as exc:  # Hydra's composition and override-parsing errors
+        return compose_config(overrides, dirs, return_hydra_config=True)
+    except Exception as exc:  # Hydra's composition and override-parsing errors, translated or not
         _invalid(exc)
 
 

@@ -51,7 +51,14 @@ from drcc_torch.workflow.settings import (
     TopLevelConfig,
 )
 
-__all__ = ["build_experiment", "build_logger", "read_settings", "apply_runtime", "DTYPES"]
+__all__ = [
+    "build_experiment",
+    "build_logger",
+    "read_settings",
+    "apply_runtime",
+    "unknown_key_error",
+    "DTYPES",
+]
 
 G = TypeVar("G", bound=ConfigGroup)
 _INTERPOLATION = re.compile(r"\$\{([\w.]+)\}")
@@ -92,11 +99,32 @@ def _group(cfg: DictConfig, cls: type[G]) -> G:
     settings = cls(**values)
     node = OmegaConf.select(cfg, cls.group) if cls.group else cfg
     if isinstance(node, DictConfig):
-        groups = [g for g in _GROUPS if g.group]
-        others = () if cls.group else (*(g.group for g in groups), *COMPONENT_GROUPS)
-        nested = () if cls.group else [g.key(name) for g in groups for name in g.known_names()]
-        cls.refuse_unknown([str(k) for k in node.keys()], others, nested)
+        _refuse_unknown(cls, [str(k) for k in node.keys()])
     return settings
+
+
+def _refuse_unknown(cls: type[ConfigGroup], names: list[str]) -> None:
+    """:meth:`ConfigGroup.refuse_unknown` of ``names`` in ``cls``'s group; at the top level the other groups
+    and the component groups are known keys, and the closest is looked for in the groups' keys too."""
+    groups = [g for g in _GROUPS if g.group]
+    others = () if cls.group else (*(g.group for g in groups), *COMPONENT_GROUPS)
+    nested = () if cls.group else [g.key(name) for g in groups for name in g.known_names()]
+    cls.refuse_unknown(names, others, nested)
+
+
+def unknown_key_error(key: str) -> ConfigError | None:
+    """The error the settings check gives ``key`` where it lies in a settings group (``sim.tfinal``, or a
+    top-level ``tfinal``) that does not know it: the same words, and closest key, whether the key was added
+    with ``+`` or mistyped without (Hydra's error then). ``None`` where no settings group holds ``key`` or
+    its group knows it."""
+    group, _, name = key.rpartition(".")
+    for cls in _GROUPS:
+        if cls.group == group:
+            try:
+                _refuse_unknown(cls, [name])
+            except ConfigError as exc:
+                return exc
+    return None
 
 
 def read_settings(cfg: DictConfig) -> Settings:
