@@ -76,6 +76,9 @@ def with_resumed_overrides(argv: list[str]) -> list[str]:
     if not resume or resume[-1] in ("resume=null", "resume=", "resume=auto"):
         return argv
     run_dir = _unquoted(resume[-1].split("=", 1)[1])
+    if not os.path.lexists(run_dir):
+        print(f"error: invalid config: resume={run_dir}: does not exist", file=sys.stderr)
+        sys.exit(2)
     if not (Path(run_dir) / ".hydra" / "overrides.yaml").is_file():
         print(
             f"error: invalid config: resume: {run_dir} is not a run folder of scripts/train.py",
