@@ -177,12 +177,11 @@ def test_a_rejected_config_leaves_no_folder(tmp_path: Path) -> None:
         timeout=120,
     )
     assert proc.returncode == 2 and "learning.alpha" in proc.stderr
-    assert (
-        not run.exists() and not run.parent.exists()
-    )  # nor the date folder it would have been alone in
-    assert (tmp_path / "outputs").is_dir()
+    # nor the folders above it that the run made (outputs/ too), only those
+    assert not run.exists() and not run.parent.exists() and not (tmp_path / "outputs").exists()
+    assert tmp_path.is_dir()
     # a parent folder of the user's that was empty before the run is left as it was
-    run.parent.mkdir()
+    run.parent.mkdir(parents=True)
     proc = subprocess.run(
         [sys.executable, "scripts/train.py", f"hydra.run.dir={run}", "learning.alpha=-1"],
         cwd=REPO,

@@ -242,8 +242,7 @@ def _train(cfg: DictConfig) -> None:
     except ConfigError as exc:
         if hc.mode != RunMode.MULTIRUN:
             if exc.key != "hydra.run.dir":  # not another run's folder: leave no empty one behind
-                # its parent only where this run made it (not a folder of the user's that was empty before)
-                _remove_hydra_files(out_dir, parent=out_dir.resolve().parent not in _EXISTING)
+                _remove_hydra_files(out_dir)
             fail(exc)
         if exc.key != "hydra.run.dir":  # not another run's folder: say why in this job's
             write_status(out_dir, "failed", reason=str(exc))
@@ -252,9 +251,12 @@ def _train(cfg: DictConfig) -> None:
         sys.exit(exc.exit_code)
 
 
-def _remove_hydra_files(out_dir: Path, parent: bool = True) -> None:
+def _remove_hydra_files(out_dir: Path) -> None:
     """A rejected single run's folder, if it holds only what Hydra put there (``.hydra/``, ``train.log``), and
-    where ``parent``, its parent folder if that is now empty (the default ``outputs/DATE``)."""
+    the folders above it that this command made (``outputs/DATE`` and ``outputs/`` itself, where they are now
+    empty): only what :func:`_note_existing` saw missing before the run. A folder that existed before, the
+    run's own included, is left (less Hydra's files)."""
+    out_dir = Path(os.path.abspath(out_dir))
     try:
         if not out_dir.is_dir() or not {p.name for p in out_dir.iterdir()} <= {
             ".hydra",
@@ -265,9 +267,13 @@ def _remove_hydra_files(out_dir: Path, parent: bool = True) -> None:
         shutil.rmtree(out_dir / ".hydra", ignore_errors=True)
         (out_dir / "train.log").unlink(missing_ok=True)
         (out_dir / LOCK).unlink(missing_ok=True)
+        if out_dir in _EXISTING:
+            return
         out_dir.rmdir()
-        if parent:
-            out_dir.parent.rmdir()  # the date folder of the default outputs/DATE/TIME, where it is now empty
+        for folder in out_dir.parents:
+            if folder in _EXISTING or not (folder in _SEEN or folder.parent in _LISTED):
+                return  # there before, or not known to be new
+            folder.rmdir()  # only where empty
     except OSError:
         pass
 
@@ -290,24 +296,47 @@ def train_main() -> None:
     except FileNotFoundError as exc:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(2)
-    _check_composes(sys.argv[1:])
+    cfg = _check_composes(sys.argv[1:])
     _refuse_a_held_folder(sys.argv[1:])
-    _EXISTING.update(_named_parent(sys.argv[1:]))
+    if "-m" not in sys.argv[1:] and "--multirun" not in sys.argv[1:]:
+        _note_existing(cfg)
     hydra.main(version_base="1.3", config_path=conf, config_name="config")(_train)()
 
 
-#: folders that existed before this process's run (a rejected run's clean-up leaves them)
+#: where this process's run folder goes, before the run: the folders seen (the fixed part of its path,
+#: ``outputs/`` of ``outputs/${now:...}``, and those above it), those whose entries were listed, and those that
+#: existed. A rejected run's clean-up removes only folders seen or listed that did not exist.
+_SEEN: set[Path] = set()
+_LISTED: set[Path] = set()
 _EXISTING: set[Path] = set()
 
 
-def _named_parent(args: list[str]) -> set[Path]:
-    """The parent of a run folder named on the command line (``hydra.run.dir=DIR``), where it exists now."""
-    for a in args:
-        key, _, value = a.partition("=")
-        if key.lstrip("+") == "hydra.run.dir" and value and "${" not in value:
-            parent = Path(_unquoted(value)).resolve().parent
-            return {parent} if parent.is_dir() else set()
-    return set()
+def _note_existing(cfg: DictConfig | None) -> None:
+    """Notes which folders exist where the run folder of ``cfg`` (composed with Hydra's node) goes: the part of
+    ``hydra.run.dir`` before its first interpolation, the folders above it and, where it ends in an
+    interpolation, the folders in it (``outputs/DATE``). Nothing where ``cfg`` is ``None``."""
+    template = OmegaConf.select(cfg, "hydra.run", default=None) if cfg is not None else None
+    if not isinstance(template, DictConfig):
+        return
+    template = OmegaConf.to_container(template, resolve=False).get("dir")
+    if not isinstance(template, str) or not template:
+        return
+    fixed, interpolated = template.split("${", 1)[0], "${" in template
+    base = Path(
+        os.path.abspath(fixed if not interpolated or fixed.endswith("/") else Path(fixed).parent)
+    )
+    for folder in (base, *base.parents):
+        _SEEN.add(folder)
+        if folder.is_dir():
+            _EXISTING.add(folder)
+    if interpolated:
+        try:
+            _EXISTING.update(base / e.name for e in os.scandir(base) if e.is_dir())
+        except FileNotFoundError:  # none there: any folder in it is the run's
+            pass
+        except OSError:  # unreadable: its entries are not known to be new
+            return
+        _LISTED.add(base)
 
 
 def _refuse_a_held_folder(args: list[str]) -> None:
