@@ -30,6 +30,7 @@ from drcc_torch.errors import ConfigError
 from drcc_torch.workflow.api import compose_config, config_dir, run_overrides
 from drcc_torch.workflow.config import apply_runtime, build_experiment
 from drcc_torch.workflow.groups import format_groups, group_rows, write_groups_csv
+from drcc_torch.workflow.hydra_errors import config_error
 from drcc_torch.workflow.io import read_checkpoint, write_json, write_status
 from drcc_torch.workflow.summary import (
     collect,
@@ -75,6 +76,9 @@ def with_resumed_overrides(argv: list[str]) -> list[str]:
     if not resume or resume[-1] in ("resume=null", "resume=", "resume=auto"):
         return argv
     run_dir = _unquoted(resume[-1].split("=", 1)[1])
+    if not os.path.lexists(run_dir):
+        print(f"error: invalid config: resume={run_dir}: does not exist", file=sys.stderr)
+        sys.exit(2)
     if not (Path(run_dir) / ".hydra" / "overrides.yaml").is_file():
         print(
             f"error: invalid config: resume: {run_dir} is not a run folder of scripts/train.py",
@@ -124,15 +128,7 @@ def _hydra_changes(folder: list[str], command: list[str]) -> list[str]:
     overrides and config folders as Hydra will (less what follows from any override, :data:`_HYDRA_DERIVED`)."""
     from hydra import compose as hydra_compose, initialize_config_dir
 
-    own, dirs, args = [], [], iter(command)
-    for a in args:
-        flag = a.split("=", 1)[0]
-        if flag in _VALUED_FLAGS:
-            value = a.split("=", 1)[1] if "=" in a else next(args, "")
-            if flag in ("--config-dir", "-cd"):
-                dirs.append(value)
-        elif not a.startswith("-"):
-            own.append(a)
+    _, dirs, own = _parsed(command)
     if (
         "-m" in command or "--multirun" in command
     ):  # a sweep's first job stands for all (the hydra node is theirs)
@@ -154,6 +150,24 @@ def _hydra_changes(folder: list[str], command: list[str]) -> list[str]:
         _invalid(exc)
     base, theirs = (OmegaConf.to_container(n, resolve=False) for n in nodes)
     return config_diff(base, theirs, ignore=_HYDRA_DERIVED)
+
+
+def _parsed(args: list[str]) -> tuple[list[str], list[str], list[str]]:
+    """A command line's Hydra flags (by name: ``--config-dir``, ``-m`` ...), its config folders (``--config-dir
+    DIR`` or ``--config-dir=DIR``) and its overrides."""
+    flags, dirs, overrides, rest = [], [], [], iter(args)
+    for a in rest:
+        flag = a.split("=", 1)[0]
+        if flag in _VALUED_FLAGS:
+            flags.append(flag)
+            value = a.split("=", 1)[1] if "=" in a else next(rest, "")
+            if flag in ("--config-dir", "-cd"):
+                dirs.append(value)
+        elif a.startswith("-"):
+            flags.append(a)
+        else:
+            overrides.append(a)
+    return flags, dirs, overrides
 
 
 def _unquoted(value: str) -> str:
@@ -185,31 +199,33 @@ def _first_job(args: list[str]) -> list[str] | None:
 
 
 def _invalid(exc: Exception) -> NoReturn:
-    """A composition or override-parsing error of Hydra's as one line, and status 2."""
-    lines = [line.strip() for line in str(exc).splitlines() if line.strip()][:2] or [
-        type(exc).__name__
-    ]
-    print(f"error: invalid config: {' '.join(lines)}", file=sys.stderr)
-    sys.exit(2)
+    """A composition or override-parsing error of Hydra's as one line
+    (:func:`~drcc_torch.workflow.hydra_errors.config_error`), and status 2."""
+    fail(exc if isinstance(exc, ConfigError) else config_error(exc))
 
 
-def _check_composes(args: list[str]) -> None:
+def _check_composes(args: list[str]) -> DictConfig | None:
     """A run's config, a multirun's first job's, must compose (a typo such as ``sim.tfinal=2`` or
     ``critic=mpl``): one line and status 2, as for any other config error, instead of Hydra's traceback and
     exit 1. Composed once more than Hydra composes it, through Hydra's public API
-    (docs/decisions/2026-12-22-checked-mode.md). Hydra's own flags (``--help``, ``--cfg`` ...) are left to
-    Hydra."""
-    flags = [a for a in args if a.startswith("-")]
-    if any(f not in ("-m", "--multirun") for f in flags):
-        return
-    overrides = [a for a in args if not a.startswith("-")]
-    if flags:
+    (docs/decisions/2026-12-22-checked-mode.md), with the command's ``--config-dir`` folders. Hydra's other
+    flags (``--help``, ``--cfg`` ...) are left to Hydra (``None``); else the composed config, Hydra's node
+    included."""
+    flags, dirs, overrides = _parsed(args)
+    if any(f not in ("-m", "--multirun", "--config-dir", "-cd") for f in flags):
+        return None
+    dirs = dirs[-1:]  # Hydra's: the last --config-dir
+    if dirs and any(o.split("=", 1)[0].lstrip("+~") == "hydra.searchpath" for o in overrides):
+        return None  # both add to the search path: left to Hydra
+    if dirs and not Path(dirs[0]).is_dir():
+        fail(ConfigError("--config-dir", f"{dirs[0]}: no such folder"))
+    if "-m" in flags or "--multirun" in flags:
         overrides = _first_job(overrides)
         if overrides is None:
-            return
+            return None
     try:
-        compose_config(overrides)
-    except Exception as exc:  # Hydra's composition and override-parsing errors
+        return compose_config(overrides, dirs, return_hydra_config=True)
+    except Exception as exc:  # Hydra's composition and override-parsing errors, translated or not
         _invalid(exc)
 
 
@@ -226,8 +242,7 @@ def _train(cfg: DictConfig) -> None:
     except ConfigError as exc:
         if hc.mode != RunMode.MULTIRUN:
             if exc.key != "hydra.run.dir":  # not another run's folder: leave no empty one behind
-                # its parent only where this run made it (not a folder of the user's that was empty before)
-                _remove_hydra_files(out_dir, parent=out_dir.resolve().parent not in _EXISTING)
+                _remove_hydra_files(out_dir)
             fail(exc)
         if exc.key != "hydra.run.dir":  # not another run's folder: say why in this job's
             write_status(out_dir, "failed", reason=str(exc))
@@ -236,9 +251,12 @@ def _train(cfg: DictConfig) -> None:
         sys.exit(exc.exit_code)
 
 
-def _remove_hydra_files(out_dir: Path, parent: bool = True) -> None:
+def _remove_hydra_files(out_dir: Path) -> None:
     """A rejected single run's folder, if it holds only what Hydra put there (``.hydra/``, ``train.log``), and
-    where ``parent``, its parent folder if that is now empty (the default ``outputs/DATE``)."""
+    the folders above it that this command made (``outputs/DATE`` and ``outputs/`` itself, where they are now
+    empty): only what :func:`_note_existing` saw missing before the run. A folder that existed before, the
+    run's own included, is left (less Hydra's files)."""
+    out_dir = Path(os.path.abspath(out_dir))
     try:
         if not out_dir.is_dir() or not {p.name for p in out_dir.iterdir()} <= {
             ".hydra",
@@ -249,9 +267,13 @@ def _remove_hydra_files(out_dir: Path, parent: bool = True) -> None:
         shutil.rmtree(out_dir / ".hydra", ignore_errors=True)
         (out_dir / "train.log").unlink(missing_ok=True)
         (out_dir / LOCK).unlink(missing_ok=True)
+        if out_dir in _EXISTING:
+            return
         out_dir.rmdir()
-        if parent:
-            out_dir.parent.rmdir()  # the date folder of the default outputs/DATE/TIME, where it is now empty
+        for folder in out_dir.parents:
+            if folder in _EXISTING or not (folder in _SEEN or folder.parent in _LISTED):
+                return  # there before, or not known to be new
+            folder.rmdir()  # only where empty
     except OSError:
         pass
 
@@ -274,24 +296,47 @@ def train_main() -> None:
     except FileNotFoundError as exc:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(2)
-    _check_composes(sys.argv[1:])
+    cfg = _check_composes(sys.argv[1:])
     _refuse_a_held_folder(sys.argv[1:])
-    _EXISTING.update(_named_parent(sys.argv[1:]))
+    if "-m" not in sys.argv[1:] and "--multirun" not in sys.argv[1:]:
+        _note_existing(cfg)
     hydra.main(version_base="1.3", config_path=conf, config_name="config")(_train)()
 
 
-#: folders that existed before this process's run (a rejected run's clean-up leaves them)
+#: where this process's run folder goes, before the run: the folders seen (the fixed part of its path,
+#: ``outputs/`` of ``outputs/${now:...}``, and those above it), those whose entries were listed, and those that
+#: existed. A rejected run's clean-up removes only folders seen or listed that did not exist.
+_SEEN: set[Path] = set()
+_LISTED: set[Path] = set()
 _EXISTING: set[Path] = set()
 
 
-def _named_parent(args: list[str]) -> set[Path]:
-    """The parent of a run folder named on the command line (``hydra.run.dir=DIR``), where it exists now."""
-    for a in args:
-        key, _, value = a.partition("=")
-        if key.lstrip("+") == "hydra.run.dir" and value and "${" not in value:
-            parent = Path(_unquoted(value)).resolve().parent
-            return {parent} if parent.is_dir() else set()
-    return set()
+def _note_existing(cfg: DictConfig | None) -> None:
+    """Notes which folders exist where the run folder of ``cfg`` (composed with Hydra's node) goes: the part of
+    ``hydra.run.dir`` before its first interpolation, the folders above it and, where it ends in an
+    interpolation, the folders in it (``outputs/DATE``). Nothing where ``cfg`` is ``None``."""
+    template = OmegaConf.select(cfg, "hydra.run", default=None) if cfg is not None else None
+    if not isinstance(template, DictConfig):
+        return
+    template = OmegaConf.to_container(template, resolve=False).get("dir")
+    if not isinstance(template, str) or not template:
+        return
+    fixed, interpolated = template.split("${", 1)[0], "${" in template
+    base = Path(
+        os.path.abspath(fixed if not interpolated or fixed.endswith("/") else Path(fixed).parent)
+    )
+    for folder in (base, *base.parents):
+        _SEEN.add(folder)
+        if folder.is_dir():
+            _EXISTING.add(folder)
+    if interpolated:
+        try:
+            _EXISTING.update(base / e.name for e in os.scandir(base) if e.is_dir())
+        except FileNotFoundError:  # none there: any folder in it is the run's
+            pass
+        except OSError:  # unreadable: its entries are not known to be new
+            return
+        _LISTED.add(base)
 
 
 def _refuse_a_held_folder(args: list[str]) -> None:
