@@ -141,9 +141,8 @@ class Rollout:
     u: torch.Tensor
     params: torch.Tensor
     residual: torch.Tensor
-    uncertainty: (
-        torch.Tensor
-    )  # ‖Π_i(x_i)‖, with a relative bound ‖Π_i(x_i) − Π_i(x0)‖: what `bound` bounds
+    #: ‖Π_i(x_i)‖ (with a relative bound ‖Π_i(x_i) − Π_i(x0)‖): what ``bound`` bounds
+    uncertainty: torch.Tensor
     bound: torch.Tensor  # Π̄_i, the uncertainty's bound (Assumption 1; Uncertainty.bound_at)
     final: RunState
     metrics: dict[str, torch.Tensor]
