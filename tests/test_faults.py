@@ -527,3 +527,39 @@ def test_figures_a_full_disk_refuses_leave_the_run_complete(tmp_path, monkeypatc
     assert status["status"] == "complete" and "figures not written" in status["reason"]
     assert (tmp_path / "results.json").is_file() and (tmp_path / "checkpoint.pt").is_file()
     assert "No space left on device" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_sigterm_during_a_cold_compile_exits_within_seconds_and_resumes(tmp_path):
+    """SLURM's grace between SIGTERM and SIGKILL is 30 s by default; a cold compile takes longer. A SIGTERM
+    while the first segment compiles ends the run within seconds, ``interrupted`` at t = 0, and ``resume=auto``
+    then finishes it as the uninterrupted run."""
+    env = {**os.environ, "TORCHINDUCTOR_CACHE_DIR": str(tmp_path / "cold")}
+    run = ["logger=none", "sim.t_final=1", "sim.compile=true", "batch.size=4", "init.state=[-1,1]"]
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        _cmd(out, *run),
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert _running_at(out, 0.0, lambda: proc.poll() is None) is not None
+    time.sleep(3.0)  # well inside the compilation (tens of seconds cold)
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    _, stderr = proc.communicate(timeout=300)
+    took = time.monotonic() - sent
+    status = read_status(out)
+    assert proc.returncode == 128 + signal.SIGTERM, stderr[-2000:]
+    assert took < 5.0, f"{took:.1f} s from SIGTERM to exit"
+    assert status["status"] == "interrupted" and status["t"] == 0.0, status
+    done = subprocess.run(
+        _cmd(out, *run, "resume=auto"), cwd=ROOT, env=env, capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    full = tmp_path / "full"
+    ran = subprocess.run(_cmd(full, *run), cwd=ROOT, env=env, capture_output=True, text=True)
+    assert ran.returncode == 0, ran.stderr[-2000:]
+    _same_run(full, out)

@@ -9,6 +9,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+import pytest
+
 import drcc_torch
 
 PACKAGE = Path(drcc_torch.__file__).resolve().parent
@@ -49,3 +51,53 @@ def test_the_single_run_and_the_batched_group_call_the_lifecycle():
         assert "run_shares" in {name for name, _ in _calls(path)}, path.name
     api = {name for name, _ in _calls(PACKAGE / "workflow" / "api.py")}
     assert "run_training" in api  # drcc_torch.train: the single run's path
+
+
+def test_a_stop_while_a_segment_compiles_ends_the_run_before_that_segment(monkeypatch):
+    """SIGTERM during a compilation (minutes when cold) must not wait for it: a stop requested inside
+    :func:`~drcc_torch.sim.engine.base.compiling` raises there, the run ends stopped at the segment's start,
+    and continuing from that state gives the uninterrupted run's numbers."""
+    import torch
+
+    from drcc_torch.sim.engine.base import compiling, request_stop
+    from drcc_torch.sim.stepper import Stepper
+
+    args = ["sim.t_final=1", "sim.dt=0.01", "logger=none", "ablation.frozen=false"]
+    exp = drcc_torch.compose(args)
+    whole = exp.run()
+    segment, calls = Stepper.segment, []
+
+    def stopped_while_compiling(self, s, *rest):
+        calls.append(s.step)
+        if len(calls) == 3:  # the third segment "compiles", and a SIGTERM comes meanwhile
+            with compiling():
+                request_stop()
+                raise AssertionError("request_stop returned inside a compiling section")
+        return segment(self, s, *rest)
+
+    monkeypatch.setattr(Stepper, "segment", stopped_while_compiling)
+    try:
+        part = exp.run()
+    finally:
+        request_stop(False)
+    monkeypatch.setattr(Stepper, "segment", segment)
+    assert part.stats["stopped"] and part.final.step == calls[2] > 0
+    rest = exp.run(start=part.final, history=part.history)
+    torch.testing.assert_close(rest.final_params, whole.final_params, rtol=0, atol=1e-12)
+    for key, value in whole.metrics.items():
+        torch.testing.assert_close(rest.metrics[key], value, rtol=0, atol=1e-12, equal_nan=True)
+
+
+def test_a_stop_requested_outside_a_compilation_waits_for_the_next_point():
+    """Outside a compiling section a stop request only says so: the run stops at its next recorded point."""
+    from drcc_torch.sim.engine.base import Stopped, compiling, request_stop
+
+    try:
+        request_stop()  # no section open: returns
+        with pytest.raises(Stopped):  # a section opened after the request ends at once
+            with compiling():
+                pass
+    finally:
+        request_stop(False)
+    with compiling():  # the run that asked is over: sections open again
+        pass

@@ -20,6 +20,7 @@ from drcc_torch.errors import ConfigError
 from drcc_torch.models.layout import dot, flip
 from drcc_torch.models.learning import LearningLaw
 from drcc_torch.sim.engine.autocompile import choose, count_ops
+from drcc_torch.sim.engine.base import Stopped
 from drcc_torch.sim.diagnostics import Diagnostics
 from drcc_torch.sim.field import ClosedLoop, Signals, tracking_error
 from drcc_torch.sim.integrators import Integrator
@@ -428,7 +429,12 @@ def simulate(
             else:
                 points, last = 1, min(every - k % every, end - k)
             began = time.perf_counter()
-            s = stepper.segment(s, points, every, last, recorded, record.window(rows), sums)
+            try:
+                s = stepper.segment(s, points, every, last, recorded, record.window(rows), sums)
+            except (
+                Stopped
+            ):  # a stop while the segment compiled: the run ends before it, as stopped there
+                return finish(s, k, snapshot=False)
             if recorded:
                 for j in range(points):
                     record.wrote(k + j * every, (k + j * every) * dt)

@@ -24,6 +24,7 @@ from pathlib import Path
 
 from drcc_torch.errors import ConfigError
 from drcc_torch.sim.baselines import run_baselines
+from drcc_torch.sim.engine.base import request_stop
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.sim.rollout import Rollout
 from drcc_torch.sim.state import RunState, take
@@ -97,6 +98,7 @@ class StopSignals:
         if self.received is not None and signum == signal.SIGINT:
             raise KeyboardInterrupt  # a second Ctrl-C: stop now
         self.received = signum
+        request_stop()  # a segment compiling (minutes) stops at once, not at the next recorded point
 
     def chained(self) -> object | None:
         """The handler the received signal had before the run (submitit's requeue), if it is a function."""
@@ -106,6 +108,7 @@ class StopSignals:
     def __exit__(self, *exc: object) -> None:
         for sig, prev in self.previous.items():
             signal.signal(sig, prev)
+        request_stop(False)
 
 
 def checkpoint_control(

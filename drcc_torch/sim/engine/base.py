@@ -2,11 +2,44 @@
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from typing import Protocol
 
 from drcc_torch.sim.state import RunState
 
-__all__ = ["Engine", "Unavailable"]
+__all__ = ["Engine", "Unavailable", "Stopped", "compiling", "request_stop"]
+
+
+class Stopped(BaseException):
+    """A stop (SIGINT, SIGTERM) requested while an engine compiles: raised out of the compilation, which is
+    abandoned before the segment writes anything (:func:`compiling`). A ``BaseException``: no engine's fallback
+    takes it for a failure."""
+
+
+#: how many :func:`compiling` sections are open; whether a stop was requested
+_open, _stop = [0], [False]
+
+
+@contextlib.contextmanager
+def compiling() -> Iterator[None]:
+    """A section that compiles a segment (seconds to minutes, nothing of the run's written): a stop requested in
+    it (:func:`request_stop`) raises :class:`Stopped` at once instead of waiting for the next recorded point."""
+    if _stop[0]:
+        raise Stopped
+    _open[0] += 1
+    try:
+        yield
+    finally:
+        _open[0] -= 1
+
+
+def request_stop(requested: bool = True) -> None:
+    """Says a stop was requested (``requested=False``: the run that asked is over); called by a signal handler,
+    it raises :class:`Stopped` where a :func:`compiling` section is open."""
+    _stop[0] = requested
+    if requested and _open[0]:
+        raise Stopped
 
 
 class Unavailable(Exception):

@@ -26,7 +26,7 @@ from torch._higher_order_ops.while_loop import while_loop
 from torch.utils._pytree import tree_flatten, tree_unflatten
 
 from drcc_torch.sim.engine import slices
-from drcc_torch.sim.engine.base import Unavailable
+from drcc_torch.sim.engine.base import Unavailable, compiling
 from drcc_torch.sim.engine.check import check, expected
 from drcc_torch.sim.engine.fingerprint import fingerprint
 from drcc_torch.sim.engine.packaged import Packaged, inductor_configs, source_digest
@@ -407,12 +407,15 @@ class CompiledSegments:
         if not known:
             flat, spec = tree_flatten(self._trial(args))
             want, _, given = expected(self._reference, flat, spec)
-            _CHECKED[name] = check(
-                lambda xs: tree_flatten(self._compiled(*tree_unflatten(xs, spec)))[0],
-                flat,
-                want,
-                given,
-            )
+            with (
+                compiling()
+            ):  # the first call compiles, on copies of the inputs: a stop ends it at once
+                _CHECKED[name] = check(
+                    lambda xs: tree_flatten(self._compiled(*tree_unflatten(xs, spec)))[0],
+                    flat,
+                    want,
+                    given,
+                )
         if _CHECKED[name] is not None:
             self._compiled = None
             raise Unavailable(

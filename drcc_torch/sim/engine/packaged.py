@@ -37,6 +37,7 @@ import torch
 from torch.utils._pytree import tree_flatten, tree_unflatten
 
 from drcc_torch.sim.engine import unpacked
+from drcc_torch.sim.engine.base import compiling
 from drcc_torch.sim.engine.check import check, expected
 from drcc_torch.sim.tree import leaves
 
@@ -279,7 +280,10 @@ class Packaged:
                     "a build of this package failed or disagreed with the eager run before"
                 )
             try:
-                self._start(self.trial(args))
+                with (
+                    compiling()
+                ):  # a stop ends the build at once (a run's own inputs are not touched)
+                    self._start(self.trial(args))
             except Exception:
                 _FAILED.add(self.name)
                 raise
