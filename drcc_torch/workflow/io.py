@@ -19,6 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import orjson
 import torch
 from omegaconf import OmegaConf
 
@@ -61,17 +62,6 @@ STATUSES = ("running", "complete", "interrupted", "failed")
 
 class RunFolderError(ConfigError):
     """A run folder's file is missing, damaged or refused; the message names the file."""
-
-
-def _strict(value: object) -> object:
-    """``value`` with non-finite floats as ``None`` (strict JSON has no NaN or Infinity)."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _strict(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_strict(v) for v in value]
-    return value
 
 
 def _atomic(path: Path, write: Callable[[Path], None]) -> None:
@@ -129,23 +119,19 @@ def write_atomic(path: str | Path, write: Callable[[Path], None]) -> None:
     _atomic(Path(path), write)
 
 
-#: JSON files up to this size are written indented (for a person); larger ones (the results of large batches)
-#: compact, which the standard library's C encoder writes many times faster
+#: JSON files up to this size are written indented (for a person), larger ones (the results of large batches)
+#: compact
 INDENTED_JSON_BYTES = 1 << 20
 
 
 def write_json(path: str | Path, data: object) -> None:
-    """Strict JSON (non-finite numbers as ``null``), written atomically."""
-    try:
-        text = json.dumps(data, allow_nan=False, separators=(",", ":"))
-    except (
-        ValueError
-    ):  # a non-finite number: walk the data for it (small files; results use _plain)
-        data = _strict(data)
-        text = json.dumps(data, allow_nan=False, separators=(",", ":"))
+    """Strict JSON, written atomically: non-finite numbers as ``null``, numpy arrays as nested lists. By orjson,
+    which writes a large batch's results (millions of numbers, at every periodic checkpoint) an order of
+    magnitude faster than the standard library."""
+    text = orjson.dumps(data, option=orjson.OPT_SERIALIZE_NUMPY)
     if len(text) <= INDENTED_JSON_BYTES:
-        text = json.dumps(data, indent=1, allow_nan=False)
-    _atomic(Path(path), lambda tmp: tmp.write_text(text))
+        text = orjson.dumps(data, option=orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_INDENT_2)
+    _atomic(Path(path), lambda tmp: tmp.write_bytes(text))
 
 
 def write_status(
@@ -182,15 +168,9 @@ def read_status(run_dir: str | Path) -> dict | None:
     return data
 
 
-def _plain(t: torch.Tensor) -> list:
-    """A tensor as nested lists for JSON, non-finite entries as ``None`` (without a walk in Python: the results
-    of a large batch hold millions of numbers)."""
-    a = t.detach().cpu().numpy()
-    if a.dtype.kind == "f" and not np.isfinite(a).all():
-        obj = a.astype(object)
-        obj[~np.isfinite(a)] = None
-        return obj.tolist()
-    return a.tolist()
+def _plain(t: torch.Tensor) -> np.ndarray:
+    """A tensor as :func:`write_json` takes it: a C-contiguous numpy array."""
+    return np.ascontiguousarray(t.detach().cpu().numpy())
 
 
 def results_dict(rollout: Rollout) -> dict:
