@@ -563,3 +563,37 @@ def test_sigterm_during_a_cold_compile_exits_within_seconds_and_resumes(tmp_path
     ran = subprocess.run(_cmd(full, *run), cwd=ROOT, env=env, capture_output=True, text=True)
     assert ran.returncode == 0, ran.stderr[-2000:]
     _same_run(full, out)
+
+
+def test_a_sweep_into_folders_that_hold_runs_is_refused_before_hydra_writes(tmp_path):
+    """Under Hydra's own launchers Hydra writes each job's ``.hydra/`` before the job runs: a sweep repeated into
+    the same ``hydra.sweep.dir`` would overwrite the first sweep's job configs and leave those runs unresumable.
+    The sweeper refuses it first, in one line (exit 2), and leaves the folders as they were; ``overwrite=true``
+    runs it."""
+    sweep = [
+        sys.executable,
+        str(ROOT / "scripts" / "train.py"),
+        "-m",
+        f"hydra.sweep.dir={tmp_path}",
+        "hydra/launcher=basic",
+        "seed=0,1",
+        "sim.t_final=0.2",
+        "logger=none",
+        "progress=false",
+        "figures=false",
+    ]
+    first = subprocess.run(sweep, cwd=ROOT, capture_output=True, text=True)
+    assert first.returncode == 0, first.stderr[-2000:]
+    jobs = sorted(p for p in tmp_path.iterdir() if p.is_dir())
+    assert len(jobs) == 2
+    before = {p: p.read_bytes() for job in jobs for p in (job / ".hydra").iterdir()}
+    again = subprocess.run(sweep, cwd=ROOT, capture_output=True, text=True)
+    assert again.returncode == 2 and "Traceback" not in again.stderr
+    assert (
+        again.stderr.strip()
+        .splitlines()[-1]
+        .startswith("error: invalid config: hydra.sweep.dir: job 0: ")
+    ), again.stderr
+    assert {p: p.read_bytes() for p in before} == before
+    forced = subprocess.run([*sweep, "overwrite=true"], cwd=ROOT, capture_output=True, text=True)
+    assert forced.returncode == 0, forced.stderr[-2000:]

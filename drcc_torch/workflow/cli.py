@@ -40,13 +40,7 @@ from drcc_torch.workflow.summary import (
     problems,
     write_csv,
 )
-from drcc_torch.workflow.lifecycle import (
-    LOCK,
-    Interrupted,
-    held_refusal,
-    in_use_refusal,
-    link_refusal,
-)
+from drcc_torch.workflow.lifecycle import LOCK, Interrupted, folder_refusal
 from drcc_torch.workflow.train import fail, frozen_rollout, run_training
 from drcc_torch.workflow.trust import check_targets, command_trust, config_diff
 
@@ -355,16 +349,9 @@ def _refuse_a_held_folder(args: list[str]) -> None:
     run_dir = _unquoted(given.get("hydra.run.dir", ""))
     if not run_dir or "${" in run_dir:
         return
-    if os.path.lexists(run_dir):  # before Hydra writes .hydra/ and train.log into it
-        for refusal in (link_refusal(Path(run_dir)), in_use_refusal(Path(run_dir))):
-            if refusal is not None:
-                fail(refusal)
-    if given.get("resume") == "auto":
-        return
-    if given.get("overwrite", "false").lower() in ("true", "1", "yes", "on"):
-        return
-    refusal = held_refusal(Path(run_dir))
-    if refusal is not None:
+    overwrite = given.get("overwrite", "false").lower() in ("true", "1", "yes", "on")
+    refusal = folder_refusal(Path(run_dir), overwrite, given.get("resume") == "auto")
+    if refusal is not None:  # before Hydra writes .hydra/ and train.log into it
         fail(refusal)
 
 

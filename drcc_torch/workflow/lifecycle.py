@@ -163,6 +163,17 @@ def link_refusal(out_dir: Path) -> ConfigError | None:
     )
 
 
+def folder_refusal(out_dir: Path, overwrite: bool, resume_auto: bool) -> ConfigError | None:
+    """Why a run may not write into ``out_dir``, decided before anything (Hydra's ``.hydra/``) is written there,
+    else ``None``: a link where a run writes, another process holding it (whatever the options), or another run
+    in it unless ``overwrite`` or ``resume_auto`` (which continues or ends that run itself)."""
+    if os.path.lexists(out_dir):
+        for refusal in (link_refusal(out_dir), in_use_refusal(out_dir)):
+            if refusal is not None:
+                return refusal
+    return None if overwrite or resume_auto else held_refusal(out_dir)
+
+
 def claim_folder(out_dir: Path, overwrite: bool) -> None:
     """Inside :func:`held` (which refuses a folder holding a link): refuses a folder that holds a run
     (:func:`held_refusal`) unless ``overwrite``; creates ``status.json`` exclusively, so two runs started into
