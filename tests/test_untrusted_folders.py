@@ -5,6 +5,7 @@ neighbour; add new ones here."""
 
 from __future__ import annotations
 
+import re
 import textwrap
 from pathlib import Path
 
@@ -16,6 +17,8 @@ import drcc_torch
 from conftest import copy_run, make_cfg, resume_in_process, train
 from drcc_torch.errors import ConfigError
 from drcc_torch.workflow.cli import evaluate_main
+from drcc_torch.workflow.io import write_status
+from drcc_torch.workflow.train import run_training
 from drcc_torch.workflow.trust import (
     check_targets,
     command_trust,
@@ -309,12 +312,15 @@ def test_a_folder_made_by_a_resumed_run_still_resumes(tmp_path, run_folder):
 @pytest.mark.parametrize(
     "change, says",
     [
-        (lambda c: c["run_state"].__setitem__("step", -5), "step must be a whole number >= 0"),
-        (lambda c: c.__setitem__("dt", float("nan")), "dt must be a positive finite number"),
-        (lambda c: c.__setitem__("dt", -0.005), "dt must be a positive finite number"),
+        (
+            lambda c: c["run_state"].__setitem__("step", -5),
+            "run_state.step: must be a whole number >= 0",
+        ),
+        (lambda c: c.__setitem__("dt", float("nan")), "dt: must be a positive finite number"),
+        (lambda c: c.__setitem__("dt", -0.005), "dt: must be a positive finite number"),
         (
             lambda c: c["run_state"]["y"].__setitem__(0, c["run_state"]["y"][0] * float("nan")),
-            "its states or weights hold non-finite numbers: damaged",
+            r"run_state.y\[0\]: holds non-finite numbers",
         ),
     ],
 )
@@ -334,7 +340,7 @@ def test_load_run_refuses_parameters_that_do_not_fit_the_critic(tmp_path, run_fo
     ckpt["params"] = ckpt["params"][..., :2]
     torch.save(ckpt, bad / "checkpoint.pt")
     with pytest.raises(
-        ConfigError, match=r"checkpoint.pt: params \(1, 3, 2\) do not fit its critic"
+        ConfigError, match=r"checkpoint.pt: params: \(1, 3, 2\) do not fit its critic"
     ):
         drcc_torch.load_run(bad)
 
@@ -455,3 +461,174 @@ def test_a_results_file_nested_too_deeply_is_one_bad_job_of_the_summary(tmp_path
     rows = {r["job"]: r for r in collect(sweep)}
     assert rows["bad"]["status"] == "corrupt" and "nested too deeply" in rows["bad"]["reason"]
     assert rows["good"]["status"] == "complete"
+
+
+# -------------------------------------------- a checkpoint whose structure is damaged (#36 D6): one line each
+
+
+def _y(c: dict, i: int, value: object) -> None:
+    c["run_state"]["y"][i] = value
+
+
+def _frozen_batch_of_two(c: dict) -> None:
+    frozen = c["frozen_run_state"]
+    frozen["y"] = [
+        [torch.cat((h, h)) for h in v] if isinstance(v, list) else torch.cat((v, v))
+        for v in frozen["y"]
+    ]
+    for k, v in frozen.items():
+        if torch.is_tensor(v) and v.ndim:
+            frozen[k] = torch.cat((v, v))
+
+
+#: (what is changed, the entry the refusal names, what it says)
+DAMAGED = [
+    (lambda c: c.pop("run_state"), "no run_state"),
+    (lambda c: c.__setitem__("run_state", [1, 2]), "run_state: must be a dict, got list"),
+    (lambda c: c["run_state"].pop("track_max"), "run_state: no track_max"),
+    (lambda c: c["run_state"].pop("diverged_at"), "run_state: no diverged_at"),
+    (lambda c: c["run_state"].pop("clipped"), "run_state: no clipped"),
+    (
+        lambda c: c["run_state"].__setitem__("y", c["run_state"]["y"][:3]),
+        r"run_state.y: must hold 5",
+    ),
+    (lambda c: c["run_state"].__setitem__("y", "y"), r"run_state.y: must be a list, got str"),
+    (lambda c: _y(c, 1, [1.0, 2.0]), r"run_state.y\[1\]: must be a tensor, got list"),
+    (
+        lambda c: _y(c, 0, c["run_state"]["y"][0].long()),
+        r"run_state.y\[0\]: must be a float tensor",
+    ),
+    (lambda c: _y(c, 0, c["run_state"]["y"][0][..., :1]), r"run_state.y\[0\]: shape \(1, 3, 1\)"),
+    (lambda c: _y(c, 3, c["run_state"]["y"][3][0]), r"run_state.y\[3\]: must have 3 axes"),
+    (
+        lambda c: _y(c, 4, [torch.zeros(1, 3, 3)]),
+        r"run_state.y\[4\]: holds 1 tensors, the state of",
+    ),
+    (lambda c: _y(c, 4, "h"), r"run_state.y\[4\]: must be a list, got str"),
+    (
+        lambda c: c["run_state"].__setitem__("active", c["run_state"]["active"].double()),
+        "run_state.active: must be a bool tensor",
+    ),
+    (
+        lambda c: c["run_state"].__setitem__("track_max", torch.zeros(1, 4)),
+        r"run_state.track_max: shape \(1, 4\) does not fit",
+    ),
+    (
+        lambda c: c["run_state"].__setitem__("active", torch.ones(2, dtype=torch.bool)),
+        r"run_state.active: shape \(2,\) does not fit",
+    ),
+    (lambda c: c["run_state"].__setitem__("step", "40"), "run_state.step: must be a whole number"),
+    (lambda c: c["run_state"].__setitem__("step", 40.0), "run_state.step: must be a whole number"),
+    (lambda c: c["run_state"].__setitem__("step", -5), "run_state.step: must be a whole number"),
+    (lambda c: c.__setitem__("dt", float("inf")), "dt: must be a positive finite number"),
+    (lambda c: c.__setitem__("dt", "0.005"), "dt: must be a positive finite number"),
+    (lambda c: c.__setitem__("params", c["params"][0]), "params: must have 3 axes"),
+    (lambda c: c.__setitem__("params", c["params"][..., :2]), r"params: \(1, 3, 2\) do not fit"),
+    (lambda c: c.__setitem__("history", [1]), "history: must be a dict, got list"),
+    (lambda c: c["history"].__setitem__("gram", 1.0), r"history\['gram'\]: must be a tensor"),
+    (
+        lambda c: c["history"].__setitem__("gram", c["history"]["gram"][..., 0]),
+        r"history\['gram'\]: shape \(1, 3, 3\) does not fit",
+    ),
+    (lambda c: c["history"].pop("gram_count"), "history: holds gram but no gram_count"),
+    (
+        lambda c: c["frozen_history"].pop("origin"),
+        "frozen_history: must hold the entries of history",
+    ),
+    (lambda c: c.__setitem__("version", "3"), "version: must be a whole number"),
+    (lambda c: c.__setitem__("version", 99), "version: 99 is newer than this drcc_torch reads"),
+    (lambda c: c.__setitem__("config", ["seed=0"]), "config: must be a dict, got list"),
+    (
+        lambda c: c.__setitem__("critic_state", {"bogus": torch.zeros(2)}),
+        "critic_state: holds 'bogus', which QuadraticCritic has not",
+    ),
+    (lambda c: c.__setitem__("critic_state", [1]), "critic_state: must be a dict, got list"),
+    (_frozen_batch_of_two, "frozen_run_state: holds 2 batch elements, params 1"),
+]
+
+
+def _damaged(run_folder: Path, at: Path, change) -> Path:
+    bad = copy_run(run_folder, at)
+    ckpt = torch.load(bad / "checkpoint.pt", weights_only=True)
+    change(ckpt)
+    torch.save(ckpt, bad / "checkpoint.pt")
+    return bad
+
+
+#: one damage of each kind (a missing entry, a list for a tensor, a wrong shape, a wrong dtype, a foreign
+#: critic entry), for every reader; every damage of :data:`DAMAGED` goes through ``load_run``
+EACH_KIND = [DAMAGED[i] for i in (2, 7, 9, 13, 31)]
+
+
+def _each_reader() -> list:
+    every = [pytest.param(c, s, "load_run", id=f"load_run-{i}") for i, (c, s) in enumerate(DAMAGED)]
+    return every + [
+        pytest.param(c, s, reader, id=f"{reader}-{i}")
+        for reader in ("resume", "auto", "evaluate")
+        for i, (c, s) in enumerate(EACH_KIND)
+    ]
+
+
+@pytest.mark.parametrize("change, says, reader", _each_reader())
+def test_a_checkpoint_of_damaged_structure_is_refused_in_one_line(
+    tmp_path, run_folder, capsys, change, says, reader
+):
+    """Each reader of a checkpoint (``resume=DIR``, ``resume=auto`` in place, ``evaluate.py``, ``load_run``)
+    refuses it naming the file and the entry, instead of a traceback from deep inside torch (the readers
+    share :func:`~drcc_torch.workflow.io.read_checkpoint` and :func:`~drcc_torch.workflow.io.check_fits`)."""
+    bad = _damaged(run_folder, tmp_path / "bad", change)
+    said = rf"checkpoint.pt: (not a drcc_torch checkpoint \()?{says}"
+    if reader == "evaluate":
+        code, err = _evaluate(bad, capsys)
+        assert code == 2 and err.count("\n") == 1 and re.search(said, err), err
+        return
+    with pytest.raises(ConfigError, match=said):
+        if reader == "resume":
+            resume_in_process(bad, tmp_path / "resumed", "logger=none", "sim.t_final=0.4")
+        elif reader == "auto":
+            write_status(bad, "interrupted", t=0.2, t_final=0.2)
+            run_training(make_cfg(["logger=none", "sim.t_final=0.4", "resume=auto"]), bad)
+        else:
+            drcc_torch.load_run(bad)
+    assert not (tmp_path / "resumed" / "results.json").exists()
+
+
+def test_a_damaged_checkpoint_ends_the_command_line_in_one_line(tmp_path, run_folder):
+    """The same through ``scripts/train.py`` itself: status 2, one line, no traceback."""
+    bad = _damaged(run_folder, tmp_path / "bad", lambda c: _y(c, 1, "weights"))
+    proc = train(tmp_path / "resumed", f"resume={bad}", "logger=none", "sim.t_final=0.4")
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr[-2000:]
+    assert "checkpoint.pt: run_state.y[1]: must be a tensor, got str" in proc.stderr
+
+
+def test_a_checkpoint_that_inflates_to_more_than_its_cap_is_refused(
+    tmp_path, run_folder, monkeypatch
+):
+    """A tensor that is a stride-0 view of one number (4 TiB for one number's bytes), and a zip member
+    deflated to a few hundred kilobytes that torch.load would inflate to 256 MiB (here: above a cap of 1 MiB):
+    refused before anything touches the view, and before torch.load."""
+    import zipfile
+
+    from drcc_torch.workflow import io as run_io
+
+    views = _damaged(
+        run_folder,
+        tmp_path / "views",
+        lambda c: c.__setitem__("wide", torch.zeros(1).expand(1 << 40)),
+    )
+    with pytest.raises(
+        ConfigError, match=r"checkpoint.pt: its tensors hold \d{13} bytes, more than"
+    ):
+        drcc_torch.load_run(views)
+    monkeypatch.setattr(run_io, "CHECKPOINT_FLOOR_BYTES", 1 << 20)
+    bad = copy_run(run_folder, tmp_path / "bad")
+    path = bad / "checkpoint.pt"
+    with zipfile.ZipFile(path, "a", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("extra/0", b"\0" * (256 << 20))
+    assert path.stat().st_size < 2 << 20
+    with pytest.raises(
+        ConfigError, match=r"checkpoint.pt: its members declare \d+ bytes, more than"
+    ):
+        drcc_torch.load_run(bad)
+    with pytest.raises(ConfigError, match=r"checkpoint.pt: its members declare"):
+        resume_in_process(bad, tmp_path / "resumed", "logger=none", "sim.t_final=0.4")

@@ -28,7 +28,7 @@ from drcc_torch.workflow.config import apply_runtime, build_experiment
 from drcc_torch.workflow.hydra_errors import config_error
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.workflow.io import (
-    RunFolderError,
+    check_fits,
     read_checkpoint,
     read_results,
     read_yaml,
@@ -168,16 +168,10 @@ class LoadedRun:
         config = upgrade_config(ckpt["config"])
         check_targets(config, tuple(trust), f"run folder {self.run_dir}")
         self.experiment = build_experiment(OmegaConf.create(config))
-        self.experiment.field.critic.load_state_dict(ckpt["critic_state"], strict=False)
+        check_fits(ckpt, self.experiment, self.run_dir / "checkpoint.pt")
+        self.experiment.field.critic.load_state_dict(ckpt.get("critic_state", {}), strict=False)
         field = self.experiment.field
-        params = ckpt["params"]
-        if tuple(params.shape[1:]) != tuple(self.experiment.params_init.shape[1:]):
-            raise RunFolderError(
-                str(self.run_dir / "checkpoint.pt"),
-                f"params {tuple(params.shape)} do not fit its critic ((B, N, p) with N, p = "
-                f"{tuple(self.experiment.params_init.shape[1:])})",
-            )
-        self.params = params.to(dtype=field.dtype, device=field.device)
+        self.params = ckpt["params"].to(dtype=field.dtype, device=field.device)
         self.results = (
             read_results(self.run_dir) if (self.run_dir / "results.json").is_file() else {}
         )

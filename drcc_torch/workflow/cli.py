@@ -31,7 +31,7 @@ from drcc_torch.workflow.api import compose_config, config_dir, run_overrides
 from drcc_torch.workflow.config import apply_runtime, build_experiment
 from drcc_torch.workflow.groups import format_groups, group_rows, write_groups_csv
 from drcc_torch.workflow.hydra_errors import config_error
-from drcc_torch.workflow.io import read_checkpoint, write_json, write_status
+from drcc_torch.workflow.io import check_fits, read_checkpoint, write_json, write_status
 from drcc_torch.workflow.summary import (
     collect,
     format_table,
@@ -410,13 +410,12 @@ def evaluate_main(argv: list[str] | None = None) -> None:
         _writable(out)  # before the evaluation, not after it
         apply_runtime(cfg)
         experiment = build_experiment(cfg)
+        check_fits(
+            ckpt, experiment, run_dir / "checkpoint.pt"
+        )  # the learned parameters of this critic
         params = ckpt["params"]
         if not 0 <= element < params.shape[0]:
             raise ConfigError("element", f"the run has {params.shape[0]} elements, got {element}")
-        if params.shape[1:] != experiment.params_init.shape[1:]:
-            raise ConfigError(
-                "run_dir", f"learned parameters {tuple(params.shape[1:])} do not fit this config"
-            )
     except ConfigError as exc:
         fail(exc)
     rollout = frozen_rollout(experiment, params[element])

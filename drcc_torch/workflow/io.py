@@ -36,6 +36,8 @@ __all__ = [
     "SMALL_FILE_BYTES",
     "write_run",
     "read_checkpoint",
+    "check_checkpoint",
+    "check_fits",
     "read_trajectory",
     "TrajectoryChunks",
     "TRAJECTORY_DIR",
@@ -273,32 +275,327 @@ def write_run(
     return paths
 
 
+#: a checkpoint's zip members may declare at most this many bytes in all, or this many times the file's size
+#: where that is more, and its tensors hold at most as many: ``torch.load`` inflates deflated members and
+#: builds views of any size on one storage, so a small file could ask for gigabytes
+CHECKPOINT_FLOOR_BYTES, CHECKPOINT_EXPANSION = 1 << 30, 64
+
+
+def _refuse_inflated(
+    path: Path, what: str, declared: int, size: int, floor: int, expansion: int
+) -> None:
+    """A :class:`RunFolderError` where ``declared`` bytes (``what``: its arrays declare, …) exceed
+    ``max(floor, expansion × size)``, ``size`` the bytes on disk."""
+    limit = max(floor, expansion * size)
+    if declared > limit:
+        raise RunFolderError(
+            str(path), f"{what} {declared} bytes, more than the {limit} read: refused"
+        )
+
+
 def read_checkpoint(run_dir: str | Path) -> dict:
     """Loads ``checkpoint.pt`` of a run folder (CPU tensors) with ``weights_only=True``: tensors and plain
-    data only, so a crafted checkpoint cannot run code; anything else is refused naming the file."""
+    data only, so a crafted checkpoint cannot run code; refused naming the file where its zip members declare
+    far more bytes than it holds (:data:`CHECKPOINT_EXPANSION`), or where its entries are not of the types a
+    checkpoint's are (:func:`check_checkpoint`, the first half of the checkpoint's schema; the second,
+    :func:`check_fits`, compares its shapes with the experiment it continues)."""
     path = Path(run_dir) / "checkpoint.pt"
     if not os.path.lexists(path):
         raise FileNotFoundError(f"{run_dir}: no checkpoint.pt (is this a drcc_torch run folder?)")
     regular_file(path)
     try:
+        size = path.stat().st_size
+        declared = 0  # not a zip: torch.load's legacy format, whose storages the file itself holds
+        if zipfile.is_zipfile(path):
+            with zipfile.ZipFile(path) as archive:
+                declared = sum(info.file_size for info in archive.infolist())
+        _refuse_inflated(
+            path,
+            "its members declare",
+            declared,
+            size,
+            CHECKPOINT_FLOOR_BYTES,
+            CHECKPOINT_EXPANSION,
+        )
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except RunFolderError:
+        raise
     except pickle.UnpicklingError as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise RunFolderError(
             str(path), f"refused: holds more than tensors and plain data ({first[:160]})"
         ) from None
-    except (RuntimeError, EOFError, OSError, ValueError, zipfile.BadZipFile) as exc:
+    except OSError as exc:
+        raise RunFolderError(
+            str(path), f"unreadable ({exc.strerror or type(exc).__name__})"
+        ) from None
+    except (RuntimeError, EOFError, ValueError, zipfile.BadZipFile) as exc:
         raise RunFolderError(
             str(path), f"damaged or not a checkpoint ({type(exc).__name__})"
         ) from None
-    missing = [
-        k
-        for k in ("config", "params", "run_state", "dt")
-        if not isinstance(ckpt, dict) or k not in ckpt
-    ]
+    _refuse_inflated(
+        path,
+        "its tensors hold",
+        _tensor_bytes(ckpt),
+        size,
+        CHECKPOINT_FLOOR_BYTES,
+        CHECKPOINT_EXPANSION,
+    )
+    check_checkpoint(ckpt, path)
+    return ckpt
+
+
+def _tensor_bytes(value: object) -> int:
+    """The bytes of every tensor in ``value`` (nested dicts, lists, tuples; each container once, so a
+    container that holds itself ends the walk), views counted at their own size."""
+    total, stack, seen = 0, [value], set()
+    while stack:
+        v = stack.pop()
+        if torch.is_tensor(v):
+            total += v.numel() * v.element_size()
+        elif isinstance(v, (dict, list, tuple, set, frozenset)) and id(v) not in seen:
+            seen.add(id(v))
+            stack.extend(v.values() if isinstance(v, dict) else v)
+    return total
+
+
+# ------------------------------------------------------------------------------------- checkpoint schema
+# What a checkpoint holds (write_run), checked in two halves used by every reader: check_checkpoint, the types
+# (in read_checkpoint, before anything reads an entry), then check_fits, the shapes against the built
+# experiment. Each refusal is a RunFolderError naming the file and the entry (``run_state.y[1]``).
+
+#: a run state's joint state ``y`` (``x, θ, z, q``, then the law's state ``h``): each part's axes, batch first
+_JOINT_AXES = (3, 3, 2, 3)
+#: a run state's other tensors: (kind, axes), batch first (``clipped`` is empty, one axis, without safeguards)
+_STATE_TENSORS = {
+    "track_max": ("float", (2,)),
+    "violations": ("float", (2,)),
+    "excess_max": ("float", (2,)),
+    "active": ("bool", (1,)),
+    "diverged_at": ("float", (1,)),
+    "clipped": ("float", (1, 2)),
+}
+#: a run's history (``Rollout.history``): each tensor's shape after the batch, in the critic's ``N`` and ``p``
+#: (``gram_count``: one integer); entries of other names are not read
+_HISTORY_SHAPES = {
+    "origin": ("N", "p"),
+    "control_peak": ("N",),
+    "cost_settle": ("N",),
+    "gram": ("N", "p", "p"),
+    "min_eig": ("N",),
+    "gram_count": None,
+}
+#: a checkpoint's config may nest at most this deep (reading it walks it recursively)
+CONFIG_DEPTH = 64
+
+
+def _kind(t: torch.Tensor) -> str:
+    return (
+        "bool"
+        if t.dtype == torch.bool
+        else "float"
+        if t.is_floating_point()
+        else "integer"
+        if not t.is_complex()
+        else "complex"
+    )
+
+
+class _Schema:
+    """The checks of one checkpoint file's entries, each refusal naming the file and the entry."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = str(path)
+
+    def refuse(self, key: str, why: str) -> RunFolderError:
+        return RunFolderError(self.path, f"{key}: {why}")
+
+    def dict_(self, key: str, value: object) -> dict:
+        if not isinstance(value, dict):
+            raise self.refuse(key, f"must be a dict, got {type(value).__name__}")
+        return value
+
+    def tensor(
+        self, key: str, value: object, kind: str | None = None, axes: tuple[int, ...] | None = None
+    ) -> torch.Tensor:
+        """``value``: a dense tensor of ``kind`` (``float``, ``bool``, ``integer``; ``None``: any real one)
+        with one of ``axes`` axes."""
+        if not torch.is_tensor(value):
+            raise self.refuse(key, f"must be a tensor, got {type(value).__name__}")
+        if value.layout != torch.strided:
+            raise self.refuse(key, f"must be a dense tensor, got {value.layout}")
+        if _kind(value) != (kind or _kind(value)) or _kind(value) == "complex":
+            raise self.refuse(key, f"must be a {kind or 'real'} tensor, got {value.dtype}")
+        if axes is not None and value.ndim not in axes:
+            want = " or ".join(map(str, axes))
+            raise self.refuse(key, f"must have {want} axes, got shape {tuple(value.shape)}")
+        return value
+
+    def tensors(self, key: str, value: object) -> dict:
+        """``value``: a dict of tensors by name."""
+        for k, v in self.dict_(key, value).items():
+            self.tensor(f"{key}[{k!r}]", v)
+        return value
+
+    def sequence(self, key: str, value: object, lengths: tuple[int, ...] | None = None) -> list:
+        if not isinstance(value, (list, tuple)):
+            raise self.refuse(key, f"must be a list, got {type(value).__name__}")
+        if lengths is not None and len(value) not in lengths:
+            want = " or ".join(map(str, lengths))
+            raise self.refuse(key, f"must hold {want} entries, got {len(value)}")
+        return list(value)
+
+    def state(self, key: str, value: object, version: int) -> None:
+        """A run state as :meth:`~drcc_torch.sim.state.RunState.to_dict` writes it, or as an earlier
+        ``version`` did (:func:`migrate`: ``y`` without the law's state, no ``clipped``, Adam's ``opt``)."""
+        d = self.dict_(key, value)
+        current = version == CHECKPOINT_VERSION
+        for k in ("step", "y", *(k for k in _STATE_TENSORS if current or k != "clipped")):
+            if k not in d:
+                raise self.refuse(key, f"no {k}")
+        step = d["step"]
+        if isinstance(step, bool) or not isinstance(step, int) or step < 0:
+            raise self.refuse(f"{key}.step", f"must be a whole number >= 0, got {step!r}")
+        y = self.sequence(f"{key}.y", d["y"], (5,) if current else (4, 5))
+        for i, axes in enumerate(_JOINT_AXES):
+            self.tensor(f"{key}.y[{i}]", y[i], "float", (axes,))
+        if len(y) == 5:
+            for i, h in enumerate(self.sequence(f"{key}.y[4]", y[4])):
+                self.tensor(f"{key}.y[4][{i}]", h, None, tuple(range(1, 9)))
+        for k, (kind, axes) in _STATE_TENSORS.items():
+            if k in d:
+                self.tensor(f"{key}.{k}", d[k], kind, axes)
+        if "opt" in d and not current:  # version 2: Adam's (m, v, count), the count one number
+            opt = self.sequence(f"{key}.opt", d["opt"], (0, 3))
+            for i, v in enumerate(opt):
+                self.tensor(f"{key}.opt[{i}]", v, "float", (0,) if i == 2 else tuple(range(1, 9)))
+        for i in (
+            0,
+            1,
+        ):  # a run's states and weights stay finite (a diverged element is frozen at its last finite state)
+            if not bool(torch.isfinite(y[i]).all()):
+                raise self.refuse(
+                    f"{key}.y[{i}]",
+                    "holds non-finite numbers (a run's states and weights stay finite): damaged",
+                )
+
+    def fits(self, key: str, value: torch.Tensor, shape: tuple[int, ...], what: str) -> None:
+        """``value`` of ``shape`` (``what``: where the shape comes from)."""
+        if tuple(value.shape) != tuple(shape):
+            raise self.refuse(key, f"shape {tuple(value.shape)} does not fit {what} {tuple(shape)}")
+
+
+def check_checkpoint(ckpt: object, path: str | Path = "checkpoint.pt") -> None:
+    """The types of a checkpoint's entries (the first half of its schema, before anything reads one): a
+    :class:`RunFolderError` naming ``path`` and the entry. ``version`` at most :data:`CHECKPOINT_VERSION`,
+    ``config`` a dict nested at most :data:`CONFIG_DEPTH` deep, ``params`` a floating ``(B, N, p)`` tensor,
+    ``dt`` a positive finite number, ``run_state`` (and ``frozen_run_state``) a run state of finite states
+    and weights, the histories and ``critic_state`` dicts of tensors."""
+    s = _Schema(path)
+    if not isinstance(ckpt, dict):
+        raise s.refuse("checkpoint", f"must be a dict, got {type(ckpt).__name__}")
+    missing = [k for k in ("config", "params", "run_state", "dt") if k not in ckpt]
     if missing:
         raise RunFolderError(str(path), f"not a drcc_torch checkpoint (no {', '.join(missing)})")
-    return ckpt
+    version = ckpt.get("version", 1)
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        raise s.refuse("version", f"must be a whole number >= 1, got {version!r}")
+    if version > CHECKPOINT_VERSION:
+        raise s.refuse(
+            "version",
+            f"{version} is newer than this drcc_torch reads ({CHECKPOINT_VERSION}): update drcc_torch",
+        )
+    s.dict_("config", ckpt["config"])
+    stack = [(ckpt["config"], 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > CONFIG_DEPTH:
+            raise s.refuse("config", f"nested more than {CONFIG_DEPTH} deep")
+        children = (
+            node.values() if isinstance(node, dict) else node if isinstance(node, list) else ()
+        )
+        stack.extend((c, depth + 1) for c in children if isinstance(c, (dict, list)))
+    s.tensor("params", ckpt["params"], "float", (3,))
+    dt = ckpt["dt"]
+    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
+        raise s.refuse("dt", f"must be a positive finite number, got {dt!r}")
+    s.state("run_state", ckpt["run_state"], version)
+    if "frozen_run_state" in ckpt:
+        s.state("frozen_run_state", ckpt["frozen_run_state"], version)
+    for key in ("history", "frozen_history"):
+        if ckpt.get(key) is not None:
+            s.tensors(key, ckpt[key])
+    if "critic_state" in ckpt:
+        s.tensors("critic_state", ckpt["critic_state"])
+
+
+def check_fits(ckpt: dict, experiment: Experiment, path: str | Path = "checkpoint.pt") -> None:
+    """The shapes of a checkpoint's entries (read by :func:`read_checkpoint`) against the experiment it is
+    read with (the second half of its schema): ``params`` of the critic's ``(N, p)``, every tensor of the run
+    states ``(B, …)`` as the experiment's start (the law's state included), the histories' tensors, the
+    ablation's ``frozen_run_state`` of the same ``B``, ``critic_state`` the critic's entries; a
+    :class:`RunFolderError` naming ``path`` and the entry. ``B`` is the checkpoint's own: a run of another
+    batch size (``resume=``) is the caller's to refuse."""
+    s = _Schema(path)
+    params = ckpt["params"]
+    N, p = experiment.params_init.shape[1:]
+    if tuple(params.shape[1:]) != (N, p):
+        raise s.refuse(
+            "params",
+            f"{tuple(params.shape)} do not fit its critic ((B, N, p) with N, p = {(N, p)})",
+        )
+    B = int(params.shape[0])
+    ckpt = migrate(ckpt, path)
+    start = experiment.start_state()
+    law = type(experiment.field.learning).__name__
+    for key in ("run_state", "frozen_run_state"):
+        if key not in ckpt:
+            continue
+        d = ckpt[key]
+        y, y0 = d["y"], start.y
+        if int(y[0].shape[0]) != B:
+            raise s.refuse(key, f"holds {int(y[0].shape[0])} batch elements, params {B}")
+        for i in range(4):
+            s.fits(f"{key}.y[{i}]", y[i], (B, *y0[i].shape[1:]), "the experiment's")
+        if len(y[4]) != len(y0[4]):
+            raise s.refuse(
+                f"{key}.y[4]", f"holds {len(y[4])} tensors, the state of {law} {len(y0[4])}"
+            )
+        for i, (h, h0) in enumerate(zip(y[4], y0[4])):
+            s.fits(f"{key}.y[4][{i}]", h, (B, *h0.shape[1:]), f"the state of {law}")
+            if _kind(h) != _kind(h0):
+                raise s.refuse(f"{key}.y[4][{i}]", f"must be a {_kind(h0)} tensor, got {h.dtype}")
+        for k in _STATE_TENSORS:
+            if k == "clipped" and d[k].shape == (0,):  # no safeguard counts
+                continue
+            s.fits(f"{key}.{k}", d[k], (B, *getattr(start, k).shape[1:]), "the experiment's")
+    sizes = {"N": N, "p": p}
+    histories = [k for k in ("history", "frozen_history") if ckpt.get(k) is not None]
+    for key in histories:
+        for k, v in ckpt[key].items():
+            if k not in _HISTORY_SHAPES:
+                continue
+            shape = _HISTORY_SHAPES[k]
+            if shape is None:
+                s.tensor(f"{key}[{k!r}]", v, "integer", (0,))
+            else:
+                s.tensor(f"{key}[{k!r}]", v, "float")
+                s.fits(f"{key}[{k!r}]", v, (B, *(sizes[a] for a in shape)), "the experiment's")
+        if "gram" in ckpt[key] and "gram_count" not in ckpt[key]:
+            raise s.refuse(key, "holds gram but no gram_count")
+    if "frozen_run_state" in ckpt and ckpt.get("history") is not None:
+        if ckpt.get("frozen_history") is None or set(ckpt["frozen_history"]) != set(
+            ckpt["history"]
+        ):
+            raise s.refuse("frozen_history", "must hold the entries of history")
+    own = experiment.field.critic.state_dict()
+    for k, v in ckpt.get("critic_state", {}).items():
+        if k not in own:
+            raise s.refuse(
+                "critic_state",
+                f"holds {k!r}, which {type(experiment.field.critic).__name__} has not",
+            )
+        s.fits(f"critic_state[{k!r}]", v, tuple(own[k].shape), "the critic's")
 
 
 #: module paths of drcc_torch 0.1's flat layout, for the ``_target_`` of configs saved in older run folders
@@ -553,18 +850,19 @@ def run_state_from_checkpoint(
 ) -> tuple[RunState, dict[str, torch.Tensor] | None]:
     """The state to continue from and the run's history (``Rollout.history``; ``None`` in checkpoints
     older than it): the run's elements, followed by the frozen-critic ablation's where the checkpoint has them.
-    A checkpoint of an earlier version is read through :func:`migrate`."""
+    A checkpoint of an earlier version is read through :func:`migrate`; ``ckpt`` is one that
+    :func:`read_checkpoint` read and :func:`check_fits` found to fit the experiment."""
     ckpt = migrate(ckpt)
     state = RunState.from_dict(ckpt["run_state"], device=device, dtype=dtype)
     history = ckpt.get("history")
     if "frozen_run_state" in ckpt:
         frozen = RunState.from_dict(ckpt["frozen_run_state"], device=device, dtype=dtype)
         state = state.cat(frozen)
-        history = concat(history, ckpt["frozen_history"])
+        history = concat(history, ckpt.get("frozen_history"))
     return state, history
 
 
-def migrate(ckpt: dict) -> dict:
+def migrate(ckpt: dict, path: str | Path = "checkpoint.pt") -> dict:
     """A checkpoint of any earlier version as :data:`CHECKPOINT_VERSION` writes it (a shallow copy; the one
     place that knows the old formats):
 
@@ -574,19 +872,20 @@ def migrate(ckpt: dict) -> dict:
       version 2 integrates, refused where ``Γ`` is no longer positive definite;
     - version 2 held a discrete law's state (Adam's moments) beside the joint state, its update count one
       number: it becomes ``h``, the count one per element and follower.
-    """
+
+    ``path``: the file its refusals name."""
     version = ckpt.get("version", 1)
     if version == CHECKPOINT_VERSION:
         return ckpt
     out = dict(ckpt)
     for key in ("run_state", "frozen_run_state"):
         if key in out:
-            out[key] = _migrated_state(dict(out[key]), version)
+            out[key] = _migrated_state(dict(out[key]), version, f"{path}: {key}")
     out["version"] = CHECKPOINT_VERSION
     return out
 
 
-def _migrated_state(d: dict, version: int) -> dict:
+def _migrated_state(d: dict, version: int, where: str) -> dict:
     y = list(d["y"])
     if len(y) == 4:
         y.append([])
@@ -596,10 +895,14 @@ def _migrated_state(d: dict, version: int) -> dict:
     law = list(y[4])
     if version < 2 and law:
         gain = law[0]
+        if gain.ndim < 2 or gain.shape[-1] != gain.shape[-2]:
+            raise RunFolderError(
+                where, f"its learning law's gain {tuple(gain.shape)} is not square: damaged"
+            )
         factor, info = torch.linalg.cholesky_ex(0.5 * (gain + gain.mT), upper=True)
         if bool((info != 0).any()):
             raise RunFolderError(
-                "checkpoint.pt",
+                where,
                 "its learning law's gain is not positive definite (saved by a version "
                 "that integrated the gain itself, which could lose it): start a new run",
             )

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-import math
 import os
 import sys
 from pathlib import Path
@@ -19,6 +18,7 @@ from drcc_torch.errors import ConfigError
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.workflow.io import (
     RunFolderError,
+    check_fits,
     read_checkpoint,
     read_status,
     TrajectoryChunks,
@@ -162,47 +162,27 @@ def _resume_point(
     if resume is None:
         return None, None, None
     try:
-        ckpt = read_checkpoint(resume)
+        ckpt = read_checkpoint(resume)  # its entries' types
     except FileNotFoundError as exc:
         raise ConfigError("resume", str(exc)) from None
     _same_run(resume, upgrade_config(ckpt["config"]))
-    f = experiment.field
+    check_fits(ckpt, experiment, Path(resume) / "checkpoint.pt")  # their shapes
+    f, B = experiment.field, experiment.batch_size
+    if int(ckpt["params"].shape[0]) != B:  # each element's shapes: check_fits
+        raise ConfigError(
+            "resume",
+            f"the run to continue has {int(ckpt['params'].shape[0])} batch elements, this config {B}",
+        )
     start, history = run_state_from_checkpoint(ckpt, f.device, f.dtype)
-    B = experiment.batch_size
     if start.batch_size == 2 * B and not (
         experiment.settings.frozen_ablation and f.learning.learns
     ):
         start, history = take((start, history), slice(0, B))  # the run without its ablation
-    saved_dt = ckpt["dt"]
-    if (
-        isinstance(saved_dt, bool)
-        or not isinstance(saved_dt, (int, float))
-        or not math.isfinite(saved_dt)
-        or saved_dt <= 0
-    ):
-        raise RunFolderError(
-            f"{resume}/checkpoint.pt", f"dt must be a positive finite number, got {saved_dt!r}"
-        )
-    if isinstance(start.step, bool) or not isinstance(start.step, int) or start.step < 0:
-        raise RunFolderError(
-            f"{resume}/checkpoint.pt", f"step must be a whole number >= 0, got {start.step!r}"
-        )
     if start.step > experiment.settings.num_steps:
         raise ConfigError(
             "sim.t_final",
             f"the run to continue is already at t = {start.step * experiment.settings.dt:g} s, "
             f"beyond {experiment.settings.num_steps * experiment.settings.dt:g}",
-        )
-    x, params = start.y[0][:B], start.y[1][:B]
-    if not (bool(torch.isfinite(start.y[0]).all()) and bool(torch.isfinite(start.y[1]).all())):
-        # a run's states and weights stay finite (a diverged element is frozen at its last finite state)
-        raise RunFolderError(
-            f"{resume}/checkpoint.pt", "its states or weights hold non-finite numbers: damaged"
-        )
-    if x.shape != experiment.x_init.shape or params.shape != experiment.params_init.shape:
-        raise ConfigError(
-            "resume",
-            f"checkpoint shapes {tuple(x.shape)}, {tuple(params.shape)} do not match this config",
         )
     if abs(float(ckpt["dt"]) - experiment.settings.dt) > 1e-15:
         raise ConfigError(
