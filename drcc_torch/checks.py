@@ -53,10 +53,12 @@ def non_negative(key: str, value: object) -> float:
     return float(value)
 
 
-def integer(key: str, value: object, minimum: int = 0) -> int:
-    """``value`` as an int: an integer (not a bool) ``≥ minimum``."""
+def integer(key: str, value: object, minimum: int = 0, maximum: int | None = None) -> int:
+    """``value`` as an int: an integer (not a bool) ``≥ minimum`` and, where given, ``≤ maximum``."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
         raise ConfigError(key, f"must be an integer >= {minimum}, got {value!r}")
+    if maximum is not None and value > maximum:
+        raise ConfigError(key, f"must be an integer <= {maximum}, got {value!r}")
     return int(value)
 
 

@@ -60,6 +60,7 @@ IN_PROCESS = [
     ("learning.regressor=foo", "learning.regressor"),
     ("logger.every=0", "logger.every"),
     ("seed=-1", "seed"),
+    ("seed=18446744073709551616", "seed"),  # 2**64: more than torch's 64-bit seed
     ("sim.dtype=float16", "sim.dtype"),
     ("sim.dt=0.03", "sim.dt"),  # 0.05 / 0.03: not a whole number of steps
     ("overwrite=maybe", "overwrite"),

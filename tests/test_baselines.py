@@ -126,8 +126,10 @@ def test_a_run_folder_reports_every_baseline(tmp_path, capsys):
         assert {"tracking_error_final", "running_cost", "control_peak"} <= set(part)
     out = capsys.readouterr().out
     for name in ("learned", "frozen initial", *baselines.NAMES):
-        assert f"  {name} " in out
-    assert "peak |u_i|" in out
+        (row,) = [r for r in out.splitlines() if r.startswith(f"  {name} ")]
+        # the run ends before metrics.settle_time: no tracking after settling (nan), the peak a number
+        assert row.split()[-3] == "nan" and float(row.split()[-1]) > 0, row
+    assert "peak |u_i|" in out and "-inf" not in out
 
 
 def test_baselines_can_be_chosen_or_turned_off():

@@ -89,11 +89,11 @@ def comparison(rollout: Rollout) -> list[str]:
 
     def worst(metrics: dict, key: str) -> float:
         v = metrics.get(key)
-        return (
-            float("nan")
-            if v is None or not v.numel()
-            else float(v.double().nan_to_num(nan=float("-inf")).max())
-        )
+        if v is None or not bool(
+            (~v.isnan()).any()
+        ):  # none, or none with a value (nan: before settling)
+            return float("nan")
+        return float(v.double().nan_to_num(nan=float("-inf")).max())
 
     out = [
         "the same scenarios, worst over elements and followers (baselines: docs/learning.md, "

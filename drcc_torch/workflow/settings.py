@@ -55,6 +55,8 @@ DTYPES = {"float64": torch.float64, "float32": torch.float32}
 
 #: the device types a run may use (``device``): ``meta`` and the like hold no numbers
 DEVICE_TYPES = ("cpu", "cuda", "mps")
+#: the largest ``seed``: torch seeds its generators with 64 bits
+SEED_MAX = 2**64 - 1
 
 #: the top-level keys that are component groups, built by :mod:`drcc_torch.workflow.config` (and Hydra's own)
 COMPONENT_GROUPS = (
@@ -84,8 +86,8 @@ Check = Callable[[str, Any], Any]
 # -- checks: (key, value) -> the value as the run uses it, or a ConfigError naming key ----------------
 
 
-def _integer(minimum: int) -> Check:
-    return lambda key, value: integer(key, value, minimum)
+def _integer(minimum: int, maximum: int | None = None) -> Check:
+    return lambda key, value: integer(key, value, minimum, maximum)
 
 
 def _auto_or_flag(key: str, value: Any) -> bool | str:
@@ -373,7 +375,7 @@ class AblationConfig(ConfigGroup):
 
 @dataclass
 class TopLevelConfig(ConfigGroup):
-    """The top-level keys: ``seed`` (≥ 0), ``device`` (one of :data:`DEVICE_TYPES` that this machine has),
+    """The top-level keys: ``seed`` (0 to :data:`SEED_MAX`), ``device`` (one of :data:`DEVICE_TYPES` that this machine has),
     ``torch_threads`` (≥ 1), ``progress`` (the progress bar), ``figures`` (``auto``: for at most
     :data:`FIGURES_AUTO_MAX_AGENTS` followers; true; false) and ``resume`` (null, or a run folder to
     continue)."""
@@ -384,7 +386,7 @@ class TopLevelConfig(ConfigGroup):
             num_agents <= FIGURES_AUTO_MAX_AGENTS if self.figures == "auto" else bool(self.figures)
         )
 
-    seed: int = _setting(_integer(0))
+    seed: int = _setting(_integer(0, SEED_MAX))
     device: torch.device = _setting(_device)
     torch_threads: int = _setting(_integer(1))
     progress: bool = _setting(boolean, default=True)
