@@ -4,10 +4,11 @@
 
 The run's own overrides are applied first, then these; the critic parameters are the run's final ones
 (of batch element `element=K`, default 0) for every new element. Writes `evaluation.json` to the run folder
-(or to `out=FILE`). The same as `drcc-evaluate ...` (drcc_torch.workflow.cli.evaluate_main).
+(or to `out=FILE`). The same as `drcc-evaluate ...` (drcc_torch.commands.evaluate, which answers --help before importing
+torch, then drcc_torch.workflow.cli.evaluate_main).
 """
 
-from drcc_torch.workflow.cli import evaluate_main
+from drcc_torch.commands import evaluate
 
 if __name__ == "__main__":
-    evaluate_main()
+    evaluate()

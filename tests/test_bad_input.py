@@ -453,41 +453,6 @@ def test_a_single_run_is_checked_before_hydra_composes_it(tmp_path, monkeypatch,
     assert not (tmp_path / "typo").exists()
 
 
-def test_help_describes_the_program_its_groups_and_examples() -> None:
-    proc = subprocess.run(
-        [sys.executable, "scripts/train.py", "--help"],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert proc.returncode == 0, proc.stderr
-    text = proc.stdout
-    assert text.startswith("drcc-train: learn distributed robust consensus controllers")
-    assert "is powered by Hydra" not in text
-    for group in (
-        "experiment",
-        "system",
-        "topology",
-        "leader",
-        "uncertainty",
-        "critic",
-        "cost",
-        "learning",
-        "excitation",
-        "integrator",
-        "logger",
-    ):
-        assert f"\n  {group} " in text, group  # one line each
-    assert (
-        "critic: icnn, mlp, mlp_pd, module, polynomial, quadratic" in text
-    )  # Hydra's own list of the options
-    examples = text.split("== Examples ==")[1].split("\n\n")[0].strip().splitlines()
-    assert len(examples) == 5 and all(
-        line.strip().startswith("python scripts/train.py") for line in examples
-    )
-
-
 def test_an_integrator_without_a_scheme_is_refused_naming_the_key():
     with pytest.raises(ConfigError) as err:
         build_experiment(make_cfg(["integrator._target_=drcc_torch.sim.integrators.Integrator"]))

@@ -8,7 +8,6 @@ sweep is a Hydra multirun of ``python -m drcc_torch`` (= ``scripts/train.py``).
 
 from __future__ import annotations
 
-import argparse
 import json
 import subprocess
 import sys
@@ -47,6 +46,7 @@ from drcc_torch.workflow.plots import (  # noqa: E402
 from drcc_torch.workflow.style import save_figure, styled  # noqa: E402
 from drcc_torch.workflow.summary import collect, write_csv  # noqa: E402
 from drcc_torch.workflow.train import frozen_rollout, plot_units  # noqa: E402
+from drcc_torch.workflow.usage import reproduce_parser  # noqa: E402
 
 __all__ = [
     "Plan",
@@ -779,12 +779,7 @@ def figures_section(figures: Figures, took: float) -> list[str]:
 
 def main(argv: list[str] | None = None) -> None:
     """Runs the study and writes ``--out``/REPORT.md with its figures (``--quick``: short horizons)."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument(
-        "--quick", action="store_true", help="short horizons and small batches (for tests)"
-    )
-    args = ap.parse_args(argv)
+    args = reproduce_parser().parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)
     start = time.perf_counter()

@@ -4,13 +4,15 @@
     drcc-evaluate ...     = python scripts/evaluate.py ...                             (evaluate_main)
     drcc-summarize DIR    = python scripts/summarize.py DIR                            (summarize_main)
 
+(drcc-evaluate and drcc-summarize reach these through :mod:`drcc_torch.commands`, which reads the command
+line, and answers ``--help``, before this module and torch are imported.)
+
 Each puts the working directory on the import path first, so that user classes named by ``_target_``
 may live beside where the run starts.
 """
 
 from __future__ import annotations
 
-import argparse
 import os
 import importlib
 import shutil
@@ -43,8 +45,16 @@ from drcc_torch.workflow.summary import (
 from drcc_torch.workflow.lifecycle import LOCK, Interrupted, folder_refusal
 from drcc_torch.workflow.train import fail, frozen_rollout, run_training
 from drcc_torch.workflow.trust import check_targets, command_trust, config_diff
+from drcc_torch.workflow.usage import evaluate_parser, summarize_parser
 
-__all__ = ["train_main", "evaluate_main", "summarize_main", "statistics", "with_resumed_overrides"]
+__all__ = [
+    "train_main",
+    "evaluate_main",
+    "summarize_main",
+    "statistics",
+    "with_resumed_overrides",
+    "invoked_as",
+]
 
 
 #: the Hydra plugins behind ``hydra/launcher=batched`` and ``hydra/sweeper=batched``: (module, class)
@@ -285,6 +295,8 @@ def train_main() -> None:
     for module, name in PLUGINS:
         Plugins.instance().register(getattr(importlib.import_module(module), name))
     sys.argv = with_resumed_overrides(sys.argv)
+    if "--help" in sys.argv[1:] or "-h" in sys.argv[1:]:  # the help names the program as invoked
+        sys.argv.insert(1, f"hydra.help.app_name={_quoted(invoked_as(sys.argv[0]))}")
     try:
         conf = str(config_dir())
     except FileNotFoundError as exc:
@@ -295,6 +307,24 @@ def train_main() -> None:
     if "-m" not in sys.argv[1:] and "--multirun" not in sys.argv[1:]:
         _note_existing(cfg)
     hydra.main(version_base="1.3", config_path=conf, config_name="config")(_train)()
+
+
+def invoked_as(argv0: str) -> str:
+    """The program as its help names it, from ``sys.argv[0]``: a console script by its name (``drcc-train``),
+    ``python -m drcc_torch``, a script as ``python PATH`` with PATH as given, or relative to the working
+    folder where it lies below it, else by its name alone (a long absolute path would not fit the help's
+    80 columns)."""
+    path = Path(argv0)
+    if path.name == "__main__.py":
+        return "python -m drcc_torch"
+    if path.suffix != ".py":
+        return path.name
+    if path.is_absolute():
+        try:
+            path = path.relative_to(Path.cwd())
+        except ValueError:
+            path = Path(path.name)
+    return f"python {path}"
 
 
 #: where this process's run folder goes, before the run: the folders seen (the fixed part of its path,
@@ -380,7 +410,7 @@ def evaluate_main(argv: list[str] | None = None) -> None:
     element. Writes to the run folder (or to ``out=FILE``).
     """
     _cwd_on_path()
-    argv = sys.argv[1:] if argv is None else list(argv)
+    argv = evaluate_parser().parse_args(argv).overrides  # --help, and no flags
     opts = {
         a.split("=", 1)[0]: a.split("=", 1)[1]
         for a in argv
@@ -388,8 +418,7 @@ def evaluate_main(argv: list[str] | None = None) -> None:
     }
     overrides = [a for a in argv if a.split("=", 1)[0] not in opts]
     if "run_dir" not in opts:
-        prog = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else "evaluate.py"
-        print(f"usage: {prog} run_dir=DIR [element=K] [out=FILE] [overrides...]", file=sys.stderr)
+        evaluate_parser().print_usage(sys.stderr)
         sys.exit(2)
     run_dir = Path(opts["run_dir"])
     try:
@@ -457,17 +486,7 @@ def _writable(out: Path) -> None:
 def summarize_main(argv: list[str] | None = None) -> None:
     """Summarise a Hydra multirun: one row per job (overrides, final metrics, diverged); writes summary.csv.
     Jobs that did not complete (failed, interrupted, running, damaged) are listed by folder; then exit 1."""
-    ap = argparse.ArgumentParser(description=summarize_main.__doc__)
-    ap.add_argument("sweep_dir", type=Path, help="the sweep folder (hydra.sweep.dir)")
-    ap.add_argument(
-        "--group-by",
-        nargs="+",
-        metavar="KEY",
-        default=None,
-        help="also one row per value of these swept keys: mean ± std (sample, ddof=1) and n of each "
-        "metric over the other keys (e.g. over seeds); writes summary_grouped.csv",
-    )
-    args = ap.parse_args(argv)
+    args = summarize_parser().parse_args(argv)
     if not args.sweep_dir.is_dir():
         print(f"error: {args.sweep_dir} is not a folder", file=sys.stderr)
         sys.exit(2)
