@@ -155,9 +155,11 @@ class NormalizedGradient(LearningLaw):
             (``∂e_i/∂θ_i`` by one backward pass with the neighbours' controls detached) or ``auto``
             (analytic where the critic has it, else autograd).
         projection: keep a quadratic critic's ``P(θ_i) ⪰ projection·I`` (eigenvalues clipped after each
-            step); weight_bound: keep ``‖θ_i‖ ≤ weight_bound`` (scaled back after each step); ``None``: off.
-        sigma, e_sigma, dead_zone: the robust-adaptive modifications of :class:`LearningLaw` (σ- and
-            e-modification, a dead zone); ``None``: off.
+            step); ``None``: off.
+        weight_bound: keep ``‖θ_i‖ ≤ weight_bound`` (scaled back after each step); ``None``: off.
+        sigma: σ-modification ``θ̇_i −= σ θ_i`` (:class:`LearningLaw`); ``None``: off.
+        e_sigma: e-modification ``θ̇_i −= σ_e |e_i| θ_i``; ``None``: off.
+        dead_zone: no adaptation while every residual the law fits is below it; ``None``: off.
     """
 
     #: constants that may hold one value per batch element (:mod:`drcc_torch.models.per_element`)
@@ -286,8 +288,14 @@ class LeastSquares(LearningLaw):
     :meth:`gain_of`).
 
     Args:
-        eta: the gain ``η`` on the trajectory's own residual; nu: normalisation ``ν``; beta: forgetting
-        ``β``; gain_init: ``Γ0``; gain_bound: ``Γ̄``; include_gamma, regressor, projection, weight_bound, sigma, e_sigma, dead_zone: as for (23).
+        eta: the gain ``η`` on the trajectory's own residual.
+        nu: the normalisation ``ν`` of ``ρ_i``.
+        beta: the forgetting rate ``β``.
+        gain_init: ``Γ0``, the initial gain ``Γ0 I``.
+        gain_bound: ``Γ̄``, the trace above which forgetting is off.
+
+    The other arguments (``include_gamma``, ``regressor``, ``projection``, ``weight_bound``, ``sigma``,
+    ``e_sigma``, ``dead_zone``) are those of :class:`NormalizedGradient` (23).
     """
 
     eta_points: float = 0.0  # the extrapolated residuals' gain (:class:`Extrapolation`)
