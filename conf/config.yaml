@@ -1,4 +1,4 @@
-# drcc_torch: the paper's experiment by default (experiment=paper). See README "Configuration".
+# drcc_torch: the paper's experiment by default (experiment=paper). Every key: docs/reference/configuration.md.
 defaults:
   - system: single_link_arm
   - topology: paper

@@ -146,7 +146,7 @@ def test_public_call_and_state_first_call_are_inverse():
 
 
 def _readme_system() -> type:
-    """README's DoubleIntegrator, public convention (the module test_train runs as a user's file)."""
+    """The DoubleIntegrator of docs/guide/extending.md, public convention (test_train runs it as a user's file)."""
     namespace: dict = {}
     exec(USER_MODULE, namespace)
     return namespace["DoubleIntegrator"]
@@ -156,7 +156,7 @@ DoubleIntegrator = _readme_system()
 
 
 class DoubleIntegratorSF(DoubleIntegrator):
-    """README's example, state-first."""
+    """The same example in the state-first convention (docs/guide/extending.md)."""
 
     drift = System.drift
     input_matrix = System.input_matrix

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from conftest import make_cfg, train
+from conftest import ROOT, make_cfg, train
 from drcc_torch.workflow.io import read_trajectory
 
 METRICS = (
@@ -77,25 +77,14 @@ def test_command_line_group_override_beats_experiment():
     assert cfg.learning.alpha == 10.0  # what the experiment sets survives
 
 
-USER_MODULE = """
-import torch
-from drcc_torch.models.systems import System
+def _guide_example() -> str:
+    """The system of docs/guide/extending.md, as the page shows it (its first Python block): the tests run
+    exactly the code a user copies."""
+    text = (ROOT / "docs" / "guide" / "extending.md").read_text()
+    return text.split("```python\n", 1)[1].split("```", 1)[0]
 
-class DoubleIntegrator(System):
-    state_dim = 2
-    input_dim = 1
-    def __init__(self, drag: float = 0.0):
-        super().__init__()
-        self.drag = drag
-    @property
-    def input_bound(self):
-        return torch.tensor(1.0, dtype=torch.float64)
-    def drift(self, x):
-        return torch.stack((x[..., 1], -self.drag * x[..., 1]), -1)
-    def input_matrix(self, x):
-        g = torch.ones_like(x[..., 0])
-        return torch.stack((torch.zeros_like(g), g), -1)[..., None]
-"""
+
+USER_MODULE = _guide_example()
 
 
 def test_user_system_by_target_from_outside_the_package(tmp_path):
