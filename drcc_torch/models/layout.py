@@ -255,7 +255,11 @@ def state_first_call(fn: Callable[..., torch.Tensor], *args: Vec, out_axes: int)
     out = fn(*(flip(join(a)).contiguous() for a in args))  # (B, N, c)
     out = out.movedim((1, 0), (out_axes, out_axes + 1))
     return (
-        split(out) if out_axes == 1 else tuple(split(row) for row in out) if out_axes == 2 else out
+        split(out)
+        if out_axes == 1
+        else tuple(split(row) for row in out.unbind(0))
+        if out_axes == 2
+        else out
     )
 
 
