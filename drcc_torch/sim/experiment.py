@@ -204,12 +204,19 @@ class Experiment:
 
     def replace(self, **changes: Any) -> "Experiment":
         """A copy with some attributes replaced: ``x_init``, ``params_init``, ``integrator``, ``settings``,
-        ``config``, or a component or setting of the field (``system``, ``topology``, ``leader``, ``critic``,
-        ``cost``, ``learning``, ``uncertainty``, ``excitation``, ``regressor``, ``sparse``), which builds a new
-        field; the original is unchanged."""
+        ``config``; a run setting of :class:`~drcc_torch.sim.rollout.SimSettings` (``t_final``, ``dt``,
+        ``log_every``, ``settle_time``, …: ``exp.replace(t_final=60)``); or a component or setting of the
+        field (``system``, ``topology``, ``leader``, ``critic``, ``cost``, ``learning``, ``uncertainty``,
+        ``excitation``, ``regressor``, ``sparse``), which builds a new field. The original is unchanged; a
+        horizon and step that are not positive, or whose ratio is not a whole number of steps, are refused
+        (:class:`~drcc_torch.errors.ConfigError`)."""
         own = {f.name for f in dataclasses.fields(self)}
+        run = {f.name for f in dataclasses.fields(SimSettings)}
+        timing = {k: changes.pop(k) for k in list(changes) if k in run and k not in own}
         parts = {k: changes.pop(k) for k in list(changes) if k not in own}
         field_ = self.field.replace(**parts) if parts else self.field
+        if timing:
+            changes["settings"] = _timed(changes.get("settings", self.settings), timing)
         return dataclasses.replace(self, **{"field": field_, **changes})
 
     def with_initial_states(self, x_init: torch.Tensor | Sequence) -> "Experiment":
@@ -231,3 +238,18 @@ class Experiment:
             else params.to(self.params_init).expand_as(self.params_init).clone()
         )
         return self.replace(learning=Frozen.like(self.field.learning), params_init=init)
+
+
+def _timed(settings: SimSettings, changes: dict[str, Any]) -> SimSettings:
+    """``settings`` with run settings replaced, the horizon and step checked as the ``sim`` config is."""
+    out = dataclasses.replace(settings, **changes)
+    for key in ("t_final", "dt"):
+        value = getattr(out, key)
+        if not is_number(value) or not 0 < value < float("inf"):
+            raise ConfigError(key, f"must be a positive finite number, got {value!r}")
+    steps = out.t_final / out.dt
+    if out.dt > out.t_final or abs(steps - round(steps)) > 1e-9 * steps:
+        raise ConfigError(
+            "dt", f"must divide t_final ({out.t_final:g}) into a whole number of steps, got {out.dt:g}"
+        )
+    return out

@@ -206,7 +206,7 @@ class Rollout:
         return int(self.final_state.shape[1])
 
     def trajectory(self) -> dict[str, torch.Tensor]:
-        """The recorded arrays of ``trajectory.npz``."""
+        """The recorded arrays, as a run folder's ``trajectory/`` holds them."""
         return {k: getattr(self, k) for k in TRAJECTORY_KEYS}
 
 

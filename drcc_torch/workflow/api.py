@@ -4,9 +4,10 @@
     import drcc_torch
     exp = drcc_torch.compose(["experiment=vl2010", "sim.t_final=40"])
     rollout = exp.run()                       # the same run as `python scripts/train.py ...`, in memory
-    drcc_torch.train(["experiment=vl2010"], "runs/vl")   # and with its folder: results, checkpoint, figures
+    run = drcc_torch.train(["experiment=vl2010"], "runs/vl")   # and with its folder: a LoadedRun
     run = drcc_torch.load_run("outputs/DATE/TIME")
     run.value(E, agent=0)                     # the learned V̂_1 at errors E (..., n)
+    run.trajectory["x"]                       # the recorded states, time axis first
 """
 
 from __future__ import annotations
@@ -24,13 +25,14 @@ from hydra.errors import HydraException
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from drcc_torch.workflow.config import apply_runtime, build_experiment
+from drcc_torch.workflow.config import apply_runtime, build_seeded
 from drcc_torch.workflow.hydra_errors import config_error
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.workflow.io import (
     check_fits,
     read_checkpoint,
     read_results,
+    read_trajectory,
     read_yaml,
     upgrade_config,
 )
@@ -104,21 +106,31 @@ def compose_config(
 
 
 def compose(
-    overrides: list[str] | None = None, extra_config_dirs: list[str] | None = None
+    overrides: list[str] | None = None,
+    extra_config_dirs: list[str] | None = None,
+    *,
+    runtime: bool = False,
 ) -> Experiment:
-    """Builds the experiment of ``overrides`` on the package's configs; sets torch's threads and seed as
-    ``train.py`` does. ``Experiment.run()`` then gives the same numbers as the command line."""
+    """Builds the experiment of ``overrides`` on the package's configs, as ``train.py`` builds it:
+    ``Experiment.run()`` gives the command line's numbers. What is drawn while building (random initial
+    states, the networks' initial weights) is drawn from ``seed``, and torch's global generator and thread
+    count are left as they were; ``runtime=True`` also sets them as the command line does (``torch_threads``
+    and the global seed ``seed``)."""
     cfg = compose_config(overrides, extra_config_dirs)
-    apply_runtime(cfg)
-    return build_experiment(cfg)
+    if runtime:
+        apply_runtime(cfg)
+    return build_seeded(cfg)
 
 
 def train(
     overrides: list[str] | None, out_dir: str | Path, extra_config_dirs: list[str] | None = None
-) -> dict:
+) -> "LoadedRun":
     """``scripts/train.py`` with ``overrides`` into the folder ``out_dir``, in this process: the same run, files,
     figures, TensorBoard events and table, through the same lifecycle (:mod:`~drcc_torch.workflow.lifecycle`:
-    periodic checkpoints, SIGINT/SIGTERM, ``resume=``). Returns ``{"rollout", "paths", "experiment"}``."""
+    periodic checkpoints, SIGINT/SIGTERM, ``resume=``), and like the command line it sets torch's thread
+    count and global seed. Returns the finished folder as :func:`load_run` reads it, with the run's
+    :class:`~drcc_torch.sim.rollout.Rollout` as ``.rollout`` (``None`` where ``resume=auto`` found the run
+    complete)."""
     from drcc_torch.workflow.train import (
         run_training,
     )  # the run's files and figures: only where a folder is written
@@ -131,7 +143,10 @@ def train(
         "auto",
     ):  # as the command line: the folder's overrides, then these
         overrides = run_overrides(resume[-1])[0] + overrides
-    return run_training(compose_config(overrides, extra_config_dirs), Path(out_dir), overrides)
+    cfg = compose_config(overrides, extra_config_dirs)
+    done = run_training(cfg, Path(out_dir), overrides)
+    experiment = done["experiment"] or build_seeded(cfg)  # this caller's own config: trusted
+    return LoadedRun(out_dir, experiment=experiment, rollout=done["rollout"], paths=done["paths"])
 
 
 def run_overrides(run_dir: str | Path) -> tuple[list[str], list[str]]:
@@ -156,18 +171,32 @@ class LoadedRun:
     """A finished run: its rebuilt experiment, learned parameters and results.
 
     Attributes:
-        experiment: built from the resolved config saved in ``checkpoint.pt``.
+        experiment: built from the resolved config saved in ``checkpoint.pt`` (or the one that ran, from
+            :func:`train`).
         params: final critic parameters ``(B, N, p)``.
         results: ``results.json`` as a dict.
+        rollout: the run's :class:`~drcc_torch.sim.rollout.Rollout` where :func:`train` made it, else ``None``.
+        paths: the files :func:`train` wrote, by name (empty for a loaded folder).
     """
 
-    def __init__(self, run_dir: str | Path, trust: Sequence[str] = ()) -> None:
+    def __init__(
+        self,
+        run_dir: str | Path,
+        trust: Sequence[str] = (),
+        *,
+        experiment: Experiment | None = None,
+        rollout: object | None = None,
+        paths: dict | None = None,
+    ) -> None:
         self.run_dir = Path(run_dir)
         ckpt = read_checkpoint(self.run_dir)
         self.checkpoint = ckpt
-        config = upgrade_config(ckpt["config"])
-        check_targets(config, tuple(trust), f"run folder {self.run_dir}")
-        self.experiment = build_experiment(OmegaConf.create(config))
+        if experiment is None:  # built from the folder's config: only classes it may name
+            config = upgrade_config(ckpt["config"])
+            check_targets(config, tuple(trust), f"run folder {self.run_dir}")
+            experiment = build_seeded(OmegaConf.create(config))
+        self.experiment, self.rollout, self.paths = experiment, rollout, dict(paths or {})
+        self._trajectory: dict | None = None
         check_fits(ckpt, self.experiment, self.run_dir / "checkpoint.pt")
         self.experiment.field.critic.load_state_dict(ckpt.get("critic_state", {}), strict=False)
         field = self.experiment.field
@@ -179,6 +208,30 @@ class LoadedRun:
     @property
     def critic(self):
         return self.experiment.field.critic
+
+    @property
+    def trajectory(self) -> dict:
+        """The recorded trajectory (:func:`~drcc_torch.workflow.io.read_trajectory`): ``t``, ``x``, ``x0``,
+        ``error``, ``u``, ``params``, … every ``sim.log_every`` steps, time axis first; read once."""
+        if self._trajectory is None:
+            self._trajectory = read_trajectory(self.run_dir)
+        return self._trajectory
+
+    def figures(self, batch: int = 0) -> dict:
+        """The run's figures for batch element ``batch`` as matplotlib figures, in the run's style, by name
+        (``tracking``, ``consensus_errors``, ``critic_weights``, ``control_inputs``,
+        ``tracking_error_uncertainty``: what ``figures/`` holds for element 0); the caller closes them."""
+        from drcc_torch.workflow.plots import run_figures  # matplotlib: only where figures are drawn
+        from drcc_torch.workflow.style import styled
+        from drcc_torch.workflow.train import critic_basis, plot_units
+
+        B = int(self.params.shape[0])
+        if not -B <= batch < B:
+            raise IndexError(f"batch must be in [0, {B}), got {batch}")
+        with styled():
+            return run_figures(
+                self.trajectory, batch, critic_basis(self.experiment), plot_units(self.experiment)
+            )
 
     def _theta(self, agent: int, batch: int, like: torch.Tensor) -> torch.Tensor:
         B, N = self.params.shape[:2]

@@ -56,6 +56,7 @@ __all__ = [
     "build_logger",
     "read_settings",
     "apply_runtime",
+    "build_seeded",
     "unknown_key_error",
     "DTYPES",
 ]
@@ -237,6 +238,16 @@ def apply_runtime(cfg: DictConfig) -> None:
     if torch.get_num_threads() != top.torch_threads:
         torch.set_num_threads(top.torch_threads)
     torch.manual_seed(top.seed)
+
+
+def build_seeded(cfg: DictConfig) -> Experiment:
+    """:func:`build_experiment` with torch's global generator seeded by ``seed`` while it builds (the networks'
+    initial weights draw from it) and restored afterwards: the experiment a run builds after
+    :func:`apply_runtime`, leaving the caller's generator and thread count as they were."""
+    top = _group(cfg, TopLevelConfig)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(top.seed)
+        return build_experiment(cfg)
 
 
 def _sim_settings(s: Settings) -> SimSettings:
