@@ -1,26 +1,27 @@
 # drcc_torch: the paper's experiment by default (experiment=paper). See README "Configuration".
 defaults:
-  - system: single_link_arm
-  - topology: paper
-  - leader: paper
-  - uncertainty: paper
-  - critic: quadratic
-  - cost: paper
-  - learning: normalized_gradient
-  - excitation: none
-  - integrator: rk4
-  - logger: tensorboard
+  - system: single_link_arm          # the followers' dynamics x' = F(x) + G(x)(u + Pi(x)) (1)
+  - topology: paper                  # the communication graph: weights a_ij and pinning gains c_i (Sec. II-A)
+  - leader: paper                    # the leader's trajectory x0(t) that every follower tracks (2)
+  - uncertainty: paper               # the matched uncertainty Pi_i of the plant and its bound (Assumption 1)
+  - critic: quadratic                # the value-function approximator V_i(E_i), one per follower (18)
+  - cost: paper                      # the utility (7) and its formulation: discount, feedforward, coupling gain
+  - learning: normalized_gradient    # the critics' learning law: (23) or an alternative to it
+  - excitation: none                 # a probing signal added to every input (persistence of excitation)
+  - integrator: rk4                  # the fixed-step scheme that integrates plants, leader and weights together
+  - logger: tensorboard              # what the run logs while it runs (scalars, then figures and hparams)
   - _self_
-  - experiment: paper
+  - experiment: paper                # a preset of groups and keys applied over those above (paper: Sec. IV)
   - override hydra/help: drcc   # --help: description, groups, examples (conf/hydra/help/drcc.yaml)
   - override hydra/sweeper: batched   # the basic sweeper; under hydra/launcher=batched each job composed once
 
-seed: 0
-device: cpu
-torch_threads: 1        # one thread: the tensors of one run are small; parallel jobs do not oversubscribe
-progress: true
-figures: auto          # the run's figures: auto = for at most 64 followers (drawing thousands takes minutes), true, false
-resume: null
+seed: 0                 # 0 to 2**64 - 1: torch's global seed, init.state's draws, each network's (seed, i)
+device: cpu             # where the run's tensors live: cpu, cuda, cuda:INDEX or mps
+torch_threads: 1        # torch's CPU threads; one: the tensors of one run are small, parallel jobs do not oversubscribe
+progress: true          # a progress bar while the run steps (log lines where stderr is no terminal)
+figures: auto           # the run's figures: auto = for at most 64 followers (drawing thousands takes minutes),
+                        # true, false
+resume: null            # a run folder to continue from its checkpoint; auto: this folder's own unfinished run, if any
 overwrite: false        # true: write into a folder that already holds a run (it is refused otherwise)
 trust: []               # modules whose classes a run folder's config may name (resume=, evaluate, load_run)
 
@@ -28,29 +29,36 @@ checkpoint:
   every: 10.0           # simulated seconds between checkpoints written during the run (null: only at the end)
 
 batch:
-  size: 1
+  size: 1               # B, the scenarios run at once as one batch (an init.state range draws one per element)
 
 sim:
-  t_final: 20.0
-  dt: 0.005
-  log_every: 10
-  divergence_bound: 1.0e6
-  compile: auto         # auto: compiled where predicted to pay (drcc_torch/sim/engine/autocompile.py), true, or false (eager)
-  dtype: float64        # or float32
+  t_final: 20.0         # the simulated horizon, in seconds
+  dt: 0.005             # the integrator's step, in simulated seconds; t_final / dt must be a whole number
+  log_every: 10         # a recorded point (trajectory, logger) every log_every integrator steps, and the last
+  divergence_bound: 1.0e6   # a batch element whose states or weights exceed this (inf-norm) or turn non-finite
+                            # stops there, flagged as diverged
+  compile: auto         # torch.compile the hot path: auto: where predicted to pay
+                        # (drcc_torch/sim/engine/autocompile.py), true, or false (eager)
+  dtype: float64        # the floating-point type of the run's states and weights: float64 or float32
   sparse: auto          # neighbour sums by edge lists (true) or dense matmul (false); auto: sparse from 64 followers
-  slice_bytes: auto     # a compiled CPU batch whose loop state exceeds this runs in batch slices; auto: 1.25 MiB (docs/design.md §9), null: whole
-  trace: true           # an eager run replays its step traced once (2-3x faster at small batches); false: every step from Python (debuggers)
+  slice_bytes: auto     # a compiled CPU batch whose loop state exceeds this many bytes runs in batch slices;
+                        # auto: 1.25 MiB (docs/design.md §9), null: the whole batch in one call
+  trace: true           # an eager run replays its step traced once (2-3x faster at small batches);
+                        # false: every step from Python (debuggers)
 
 metrics:
-  settle_time: 10.0
+  settle_time: 10.0     # seconds: the window of tracking_error_max_after_settle and running_cost starts here
 
 ablation:
-  frozen: auto          # also run each scenario with the critic frozen at its initial weights (metrics_frozen); auto: B <= 64
-  baselines: auto       # after the run, the same scenarios under zld, care and learned_mean (metrics_baseline); auto: B <= 64, []: none
+  frozen: auto          # also run each scenario with the critic frozen at its initial weights (metrics_frozen);
+                        # auto: B <= 64
+  baselines: auto       # after the run, the same scenarios under zld, care and learned_mean (metrics_baseline);
+                        # auto: B <= 64, []: none
 
 init:
-  weights: 1.0          # scalar, list of length p, or (N, p) nested list
-  state: null           # an (N, n) or (B, N, n) list, or a range [low, high] drawn per element
+  weights: 1.0          # the critics' initial weights: a scalar, a list of length p, or an (N, p) nested list
+  state: null           # the followers' initial states: an (N, n) or (B, N, n) list, or a range [low, high] drawn
+                        # per element and follower
 
 hydra:
   run:
