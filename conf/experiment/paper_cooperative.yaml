@@ -10,10 +10,10 @@ defaults:
   - override /learning: extrapolation
 
 cost:
-  feedforward: known
-  R_neighbor: 0.0
-  coupling_gain: 2.0
+  feedforward: known  # u_i = G(x0)^+ (dx0 - F(x0)) + mu_i, the leader's state known to every follower
+  R_neighbor: 0.0     # the neighbours' control penalty dropped: a critic of E_i alone cannot represent it
+  coupling_gain: 2.0  # at 1 the arms slip a revolution from these initial errors
 learning:
   eta: 0.0            # the residual at the points only
 init:
-  weights: 1.0
+  weights: 1.0        # the critics learn from weights 1, not the paper preset's 100

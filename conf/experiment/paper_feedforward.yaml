@@ -8,9 +8,9 @@ defaults:
   - override /learning: extrapolation
 
 cost:
-  feedforward: known
+  feedforward: known  # u_i = G(x0)^+ (dx0 - F(x0)) + mu_i, the leader's state known to every follower
 learning:
-  projection: 0.01
-  weight_bound: 20.0
+  projection: 0.01    # a safeguard: keep P(theta_i) >= 0.01 I after every step
+  weight_bound: 20.0  # a safeguard: keep |theta_i| <= 20 after every step
 init:
-  weights: 1.0
+  weights: 1.0        # the critics learn from weights 1, not the paper preset's 100

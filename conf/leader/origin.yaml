@@ -1,3 +1,3 @@
 # Regulation to the origin.
 _target_: drcc_torch.models.leaders.OriginLeader
-state_dim: ???
+state_dim: ???    # n, filled in from the system

@@ -2,6 +2,7 @@
 # v0 = (sin 2t, cos 2t, sin 0.5t, cos 0.5t), two harmonic oscillators at 2 and 0.5 rad/s. The same x0(t) as
 # leader=paper; what the distributed leader observer (cost.feedforward=observer) estimates.
 _target_: drcc_torch.models.leaders.LinearLeader
+# the exosystem matrix, (4, 4): oscillators at 2 and 0.5 rad/s
 S: [[0.0, 2.0, 0.0, 0.0], [-2.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.5], [0.0, 0.0, -0.5, 0.0]]
-C: [[1.0, 0.0, 0.0, -1.0], [0.0, 2.0, 0.5, 0.0]]
-initial: [0.0, 1.0, 0.0, 1.0]
+C: [[1.0, 0.0, 0.0, -1.0], [0.0, 2.0, 0.5, 0.0]]   # x0 = C v0 = (sin 2t - cos 0.5t, 2 cos 2t + 0.5 sin 0.5t)
+initial: [0.0, 1.0, 0.0, 1.0]                      # v0(0) = (sin 0, cos 0, sin 0, cos 0)

@@ -1,4 +1,4 @@
 # One follower pinned to the leader (c = 1, d = 0).
 _target_: drcc_torch.models.topology.Topology
-adjacency: [[0.0]]
-pinning: [1.0]
+adjacency: [[0.0]]   # no neighbours
+pinning: [1.0]       # c = 1: the follower hears the leader
