@@ -43,8 +43,8 @@ sim:
   sparse: auto          # neighbour sums by edge lists (true) or dense matmul (false); auto: sparse from 64
                         # followers on a graph of at most 0.1 N^2 edges
   slice_bytes: auto     # a compiled CPU batch whose loop state exceeds this many bytes runs in batch slices;
-                        # auto: 1.25 MiB (docs/design.md §9), null: the whole batch in one call
-  trace: true           # an eager run replays its step traced once (2-3x faster at small batches);
+                        # auto: 1.25 MiB (docs/decisions/2026-12-22-batch-slices.md), null: the whole batch in one call
+  trace: true           # an eager run replays its step from a trace made once (faster at small batches);
                         # false: every step from Python (debuggers)
 
 metrics:

@@ -5,7 +5,7 @@
 _target_: drcc_torch.models.learning.LeastSquares
 eta: 1.0              # eta, the gain on the trajectory's own residual
 nu: 0.005             # nu, the normalisation rho = 1 + nu Phi' Gamma Phi
-beta: 1.0             # forgetting: VL2010 with the probe exact to 1e-4 in 60 s (0.005 off with beta = 0.1)
+beta: 1.0             # forgetting: keeps the gain from decaying, so that learning does not slow (docs/learning.md)
 gain_init: 1.0        # Gamma0: the gain starts at Gamma0 I
 gain_bound: 10.0      # forgetting is off while trace Gamma exceeds this, so every eigenvalue stays below it
 include_gamma: true   # add Gamma_i to the residual (22): the robust problem; false: (22) as printed (DESIGN §7.4)
