@@ -1,4 +1,4 @@
-"""The recorded trajectory of a run (DESIGN §6's ``trajectory.npz``), written in place as the run goes.
+"""The recorded trajectory of a run (a run folder's ``trajectory/``, DESIGN §6), written in place as the run goes.
 
 Buffers are state-first (``(T, n, N, B)``, ``(T, N, B)``, …) so that each recorded point is a handful of
 copies into preallocated memory, the same layout the loop computes in; :meth:`Recorder.trajectory` turns

@@ -9,7 +9,7 @@ amplitudes), and runs each group as one batched run: the jobs' batch elements si
 constants held as tensors (:mod:`drcc_torch.models.per_element`). Each job's folder
 is then written through Hydra's own ``run_job`` — ``.hydra/``, ``train.log``, the job's return value — by the
 same code that ends a separate run (:func:`~drcc_torch.workflow.train.finish_run`): results.json,
-trajectory.npz, checkpoint.pt, figures and TensorBoard events (logged live, per job, while the group runs).
+trajectory/, checkpoint.pt, figures and TensorBoard events (logged live, per job, while the group runs).
 The numbers are a separate run's: every operation of the vector field is elementwise over the batch.
 
 A job that fails validation runs alone through the ordinary task function and fails as it would under the basic
