@@ -57,12 +57,16 @@ hydra:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}   # microseconds: runs started together get their own folders
   sweep:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
-    subdir: ${hydra.job.override_dirname}
+    # a job's folder: its number and the swept keys, shell-safe, at most 80 characters (0_learning.alpha=0.3_seed=1;
+    # drcc_torch/workflow/sweep_names.py); ${hydra.job.override_dirname} names it by every override instead
+    subdir: ${drcc.job_dir:${hydra.job.num},${hydra.overrides.task},${hydra.job.config.override_dirname.exclude_keys}}
   job_logging:
     loggers:
       fontTools:      # matplotlib's PDF writer subsets fonts through fontTools, which logs each step at INFO
         level: WARNING
   callbacks:
+    sweep_names:      # the keys a multirun holds constant are left out of its jobs' folder names
+      _target_: drcc_torch.workflow.sweep_names.SweepNames
     sweep_report:     # a multirun lists its failed jobs and exits 1
       _target_: drcc_torch.workflow.sweep.SweepReport
   job:

@@ -105,6 +105,7 @@ def _same_folders(sweeps: dict, count: int) -> None:
     )  # one group
     jobs = _jobs(basic)
     assert [p.name for p in _jobs(batched)] == [p.name for p in jobs] and len(jobs) == count
+    assert {p.name.split("_", 1)[0] for p in jobs} == {str(k) for k in range(count)}
     diverged = 0
     for job in jobs:
         other = batched / job.name
@@ -139,7 +140,7 @@ def test_batched_sweep_folders_read_back_unchanged(sweeps):
         for k, v in row.items():
             if isinstance(v, float):
                 assert (math.isnan(v) and math.isnan(ref[k])) or abs(v - ref[k]) <= 1e-12, k
-    job = next(p.name for p in _jobs(basic) if "init.weights=1," in p.name and "seed=1" in p.name)
+    job = "0_init.weights=1"  # the one swept key of SMALL
     events = {}
     for name, sweep in (("basic", basic), ("batched", batched)):
         acc = EventAccumulator(str(sweep / job))
@@ -177,12 +178,10 @@ def test_an_invalid_job_fails_alone(tmp_path):
     )
     assert proc.returncode == 1  # the sweep report lists the failed job
     status = {p.name: json.loads((p / "status.json").read_text()) for p in _jobs(tmp_path)}
-    (bad,) = [s for k, s in status.items() if "alpha=-1," in k]
+    bad = status.pop("0_learning.alpha=-1")
     assert bad["status"] == "failed" and "learning.alpha" in bad["reason"]
-    assert [s["status"] for k, s in status.items() if "alpha=-1" not in k] == [
-        "complete",
-        "complete",
-    ]
+    assert status.keys() == {"1_learning.alpha=1", "2_learning.alpha=2"}
+    assert [s["status"] for s in status.values()] == ["complete", "complete"]
 
 
 def test_grouping_and_merging():

@@ -196,7 +196,7 @@ def test_a_batched_group_is_checkpointed_interrupted_and_each_job_resumes(tmp_pa
     proc = subprocess.Popen(
         cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
-    job = sweep / "init.weights=100,sim.t_final=4"
+    job = sweep / "0_init.weights=100"
     if _running_at(job, 1.0, lambda: proc.poll() is None):
         proc.send_signal(signal.SIGTERM)
     _, stderr = proc.communicate(timeout=300)
@@ -370,7 +370,7 @@ def test_a_sweep_with_an_invalid_job_runs_the_valid_one(tmp_path):
     proc = train(tmp_path, "learning.alpha=-1,1", "logger=none", "sim.t_final=0.2", multirun=True)
     assert proc.returncode == 1, proc.stderr
     jobs = {p.name: p for p in tmp_path.iterdir() if p.is_dir()}
-    good, bad = jobs["learning.alpha=1,sim.t_final=0.2"], jobs["learning.alpha=-1,sim.t_final=0.2"]
+    good, bad = jobs["1_learning.alpha=1"], jobs["0_learning.alpha=-1"]
     assert read_status(good)["status"] == "complete" and (good / "results.json").is_file()
     status = read_status(bad)
     assert status["status"] == "failed" and "learning.alpha" in status["reason"]
@@ -455,7 +455,7 @@ def test_a_preempted_submitit_job_is_requeued_and_continues(tmp_path, uninterrup
     proc = subprocess.Popen(
         cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
-    job = sweep / "sim.t_final=4"
+    job = sweep / "0"  # no key swept: the job number alone
     status = _running_at(job, 1.0, lambda: proc.poll() is None)
     sent = status is not None
     if sent:

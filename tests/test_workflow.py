@@ -36,10 +36,7 @@ def _jobs(sweep):
 
 def test_joblib_multirun_writes_runs_with_tensorboard_and_hparams(joblib_sweep):
     jobs = _jobs(joblib_sweep)
-    assert [j.name for j in jobs] == [
-        "init.state=[-1,1],seed=0,sim.t_final=1",
-        "init.state=[-1,1],seed=1,sim.t_final=1",
-    ]
+    assert [j.name for j in jobs] == ["0_seed=0", "1_seed=1"]  # the number and the swept key
     finals = []
     for job in jobs:
         res = json.loads((job / "results.json").read_text())

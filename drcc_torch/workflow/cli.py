@@ -43,6 +43,7 @@ from drcc_torch.workflow.summary import (
     write_csv,
 )
 from drcc_torch.workflow.lifecycle import LOCK, Interrupted, folder_refusal
+from drcc_torch.workflow.sweep_names import register_resolvers
 from drcc_torch.workflow.train import fail, frozen_rollout, run_training
 from drcc_torch.workflow.trust import check_targets, command_trust, config_diff
 from drcc_torch.workflow.usage import evaluate_parser, summarize_parser
@@ -100,7 +101,8 @@ def with_resumed_overrides(argv: list[str]) -> list[str]:
             file=sys.stderr,
         )
         sys.exit(2)
-    # a sweep job's folder is named by its overrides (``init.weights=100,seed=0``): quoted, Hydra reads it as a path
+    # a folder's name may hold what Hydra's override parser reads as syntax (``=``, a sweep's ``,``; a job folder
+    # is ``3_init.weights=100_seed=0``): quoted, Hydra reads it as a path
     rest = [f"resume={_quoted(run_dir)}" if a.startswith("resume=") else a for a in argv[1:]]
     changed = _hydra_changes(previous, rest)
     if changed:
@@ -294,6 +296,7 @@ def train_main() -> None:
     # By name: the plugin builds on the package, the package does not import it
     for module, name in PLUGINS:
         Plugins.instance().register(getattr(importlib.import_module(module), name))
+    register_resolvers()  # hydra.sweep.subdir's ${drcc.job_dir:...} (conf/config.yaml)
     sys.argv = with_resumed_overrides(sys.argv)
     if "--help" in sys.argv[1:] or "-h" in sys.argv[1:]:  # the help names the program as invoked
         sys.argv.insert(1, f"hydra.help.app_name={_quoted(invoked_as(sys.argv[0]))}")

@@ -30,6 +30,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -180,7 +181,12 @@ def _job_folders(root: Path) -> list[Path]:
         dirs[:] = [
             d for d in dirs if d not in (".hydra", GROUPS)
         ]  # Hydra's own folder, the batched groups' folders
-    return sorted(jobs, key=lambda p: p.relative_to(root).parts)
+    return sorted(jobs, key=lambda p: [_natural(part) for part in p.relative_to(root).parts])
+
+
+def _natural(name: str) -> list:
+    """A folder name's sort key with its digit runs as numbers: job ``10_…`` after ``9_…``."""
+    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", name)]
 
 
 def _progress(status: dict) -> str | None:
@@ -244,7 +250,8 @@ def _row(root: Path, job: Path) -> dict:
 
 
 def collect(sweep_dir: str | Path) -> list[dict]:
-    """One row per job folder below ``sweep_dir`` (see the module docstring), sorted by folder.
+    """One row per job folder below ``sweep_dir`` (see the module docstring), sorted by folder, the digits
+    in names as numbers (a sweep's jobs ``0_…``, ``1_…``, …, ``10_…`` in order).
 
     Every row has ``job`` (the folder relative to ``sweep_dir``, ``"."`` for ``sweep_dir`` itself),
     ``overrides`` (the job's Hydra overrides, space-separated, without those in ``HIDDEN``), ``status``

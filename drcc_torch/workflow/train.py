@@ -150,7 +150,7 @@ def run_logger(cfg: DictConfig, out_dir: Path, experiment: Experiment):
     s = experiment.settings
     make = build_logger(cfg)
     # the events in the run folder itself: TensorBoard names a run by the folder its events are in, so a sweep's
-    # runs are its jobs' folders (``seed=1,learning.alpha=3``), not ``…/tensorboard``
+    # runs are its jobs' folders (``3_seed=1_learning.alpha=3``), not ``…/tensorboard``
     return make(log_dir=out_dir, basis=critic_basis(experiment), t_final=s.num_steps * s.dt)
 
 

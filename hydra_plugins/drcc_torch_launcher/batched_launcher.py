@@ -54,6 +54,7 @@ from drcc_torch.workflow.lifecycle import (
 )
 from drcc_torch.workflow.progress import ProgressBar
 from drcc_torch.workflow.summary import GROUPS
+from drcc_torch.workflow.sweep_names import register_resolvers
 from drcc_torch.workflow.train import critic_basis, describe, finish_run, plot_units, run_logger
 
 __all__ = ["BatchedLauncher", "BatchedLauncherConf"]
@@ -145,6 +146,7 @@ class BatchedLauncher(Launcher):
         self, *, hydra_context: HydraContext, task_function: TaskFunction, config: DictConfig
     ) -> None:
         self.config, self.hydra_context, self.task_function = config, hydra_context, task_function
+        register_resolvers()  # the jobs' folders, ${drcc.job_dir:...}, also where a group job runs
 
     def _job(self, index: int, overrides: Sequence[str]) -> _Job:
         """Job ``index`` composed (``hydra.job.id`` and ``num`` its index, as the basic launcher sets them)."""
