@@ -1,6 +1,6 @@
 """A multirun's job folders: ``NUM_`` and the swept keys only, shell-safe, at most 80 characters
 (drcc_torch/workflow/sweep_names.py); ``summarize`` finds the jobs in order and reads their overrides from
-``.hydra/overrides.yaml``."""
+``.hydra/overrides.yaml``; HPARAMS shows integer settings as integers."""
 
 from __future__ import annotations
 
@@ -8,10 +8,13 @@ import shlex
 
 import pytest
 from omegaconf import OmegaConf
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+from tensorboard.plugins.hparams.plugin_data_pb2 import HParamsPluginData
 
 from conftest import train
 from drcc_torch.workflow.summary import collect
 from drcc_torch.workflow.sweep_names import MAX_NAME, constant_keys, job_dir_name
+from drcc_torch.workflow.train import hparams_of
 
 
 def test_a_name_is_the_number_and_the_kept_overrides():
@@ -78,6 +81,12 @@ def test_the_constant_keys_of_a_command_line_and_a_sweepers_params():
     assert constant_keys(arguments, params) == ["sim.t_final", "init.state", "batch.size", "note"]
 
 
+def test_integer_settings_are_text_in_hparams_other_numbers_numbers():
+    assert hparams_of(
+        ["seed=0", "+batch.size=4", "learning.alpha=1", "sim.t_final=2.5", "progress=false"]
+    ) == {"seed": "0", "batch.size": "4", "learning.alpha": 1, "sim.t_final": 2.5}
+
+
 @pytest.fixture(scope="module")
 def sweep(tmp_path_factory):
     """12 jobs over a list-valued key and seeds, with other keys held constant."""
@@ -116,3 +125,26 @@ def test_a_sweeps_folders_are_named_by_number_and_swept_keys(sweep):
     )
     saved = OmegaConf.load(sweep / expected[10] / ".hydra" / "overrides.yaml")
     assert "init.state=[-2,2]" in saved and "seed=4" in saved and "sim.t_final=0.1" in saved
+
+
+def test_hparams_show_a_seed_as_an_integer(tmp_path):
+    proc = train(
+        tmp_path,
+        "seed=0,1",
+        "learning.alpha=0.5",
+        "init.state=[-1,1]",
+        "sim.t_final=0.1",
+        "figures=false",
+        "ablation.baselines=[]",
+        multirun=True,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    for seed in (0, 1):
+        acc = EventAccumulator(str(tmp_path / f"{seed}_seed={seed}"))
+        acc.Reload()
+        data = HParamsPluginData.FromString(
+            acc.PluginTagToContent("hparams")["_hparams_/session_start_info"]
+        )
+        hp = data.session_start_info.hparams
+        assert hp["seed"].string_value == str(seed)  # "0", not 0.0000
+        assert hp["learning.alpha"].number_value == 0.5 and hp["sim.t_final"].number_value == 0.1

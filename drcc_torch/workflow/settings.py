@@ -45,6 +45,7 @@ __all__ = [
     "COMPONENT_GROUPS",
     "STEP_TOLERANCE",
     "shipped_keys",
+    "integer_keys",
 ]
 
 #: ``ablation.frozen=auto`` runs the frozen-critic ablation up to this batch size (it doubles the batch, which
@@ -403,6 +404,14 @@ class CheckpointConfig(ConfigGroup):
 
     group: ClassVar[str] = "checkpoint"
     every: float | None = _setting(_seconds_or_off, default=10.0)
+
+
+def integer_keys() -> tuple[str, ...]:
+    """The settings that hold whole numbers: ``seed``, ``torch_threads``, ``batch.size``, ``sim.log_every``."""
+    groups = (SimConfig, MetricsConfig, BatchConfig, InitConfig, AblationConfig, CheckpointConfig)
+    return tuple(
+        cls.key(f.name) for cls in (*groups, TopLevelConfig) for f in fields(cls) if f.type == "int"
+    )
 
 
 @dataclass(frozen=True)

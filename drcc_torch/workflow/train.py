@@ -13,7 +13,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from drcc_torch.workflow.config import apply_runtime, build_experiment, build_logger, read_settings
-from drcc_torch.workflow.settings import Settings
+from drcc_torch.workflow.settings import Settings, integer_keys
 from drcc_torch.errors import ConfigError
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.workflow.io import (
@@ -50,6 +50,7 @@ __all__ = [
     "parse_overrides",
     "RESUMABLE_KEYS",
     "divergence_warning",
+    "hparams_of",
 ]
 
 log = logging.getLogger("drcc_torch.train")
@@ -90,6 +91,20 @@ def parse_overrides(overrides: list[str]) -> dict[str, object]:
         else:
             out[key] = value
     return out
+
+
+def hparams_of(overrides: list[str]) -> dict[str, object]:
+    """A run's HPARAMS: its overrides that change the numbers (not ``progress=false``, ``logger=…``:
+    :data:`~drcc_torch.workflow.summary.HIDDEN`), numbers where they parse. The settings that hold whole numbers
+    (:func:`~drcc_torch.workflow.settings.integer_keys`: ``seed``, ``batch.size`` …) are text: TensorBoard's
+    table shows every number to five significant digits, ``seed=0`` as ``0.0000``; other numbers stay
+    numbers whatever they were typed as, so that a sweep ``learning.alpha=0.3,1`` has one column of numbers."""
+    whole = integer_keys()
+    return {
+        k: str(v) if k in whole else v
+        for k, v in parse_overrides(overrides).items()
+        if k not in HIDDEN
+    }
 
 
 def plot_units(experiment: Experiment) -> tuple[tuple[str, ...] | None, tuple[str, ...] | None]:
@@ -410,11 +425,7 @@ def _report(
         unwritten = f"figures not written ({exc.strerror or type(exc).__name__})"
         print(f"warning: {unwritten}; the run's results are complete", file=sys.stderr)
     logger.figures(images, experiment.settings.num_steps * experiment.settings.dt)
-    # HPARAMS: the overrides that change the numbers (not progress=false, logger=…: summary.HIDDEN)
-    hparams = {
-        k: v for k, v in parse_overrides(overrides or []).items() if k.lstrip("+~") not in HIDDEN
-    }
-    logger.hparams(hparams, final_metrics(rollout))
+    logger.hparams(hparams_of(overrides or []), final_metrics(rollout))
     logger.close()
 
     system = experiment.field.system
