@@ -23,6 +23,10 @@ figures: auto          # the run's figures: auto = for at most 64 followers (dra
 resume: null
 overwrite: false        # true: write into a folder that already holds a run (it is refused otherwise)
 trust: []               # modules whose classes a run folder's config may name (resume=, evaluate, load_run)
+# what the run returns to Hydra, for an optimising sweeper (hydra/sweeper=optuna): one of the final
+# scalars of HPARAMS (drcc_torch/workflow/settings.py OPTIMIZABLE); this one is the worst follower's largest
+# tracking error after metrics.settle_time, over every batch element (nan where the run ends before it); null: nothing
+optimized_metric: final/tracking_error_max_after_settle_worst
 
 checkpoint:
   every: 10.0           # simulated seconds between checkpoints written during the run (null: only at the end)
@@ -74,7 +78,7 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [progress, logger, torch_threads, hydra.sweep.dir, hydra.run.dir, overwrite, trust, checkpoint.every, resume]
+        exclude_keys: [progress, logger, torch_threads, hydra.sweep.dir, hydra.run.dir, overwrite, trust, checkpoint.every, resume, optimized_metric]
     env_set:          # each job, also under joblib and submitit, uses one BLAS/OpenMP thread
       OMP_NUM_THREADS: "1"
       MKL_NUM_THREADS: "1"

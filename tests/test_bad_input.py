@@ -66,6 +66,7 @@ IN_PROCESS = [
     ("overwrite=maybe", "overwrite"),
     ("trust=[1]", "trust"),
     ("checkpoint.every=-1", "checkpoint.every"),
+    ("optimized_metric=final/tracking", "optimized_metric"),
 ]
 
 # (overrides, key): built in-process; a component names its argument, the builder its config key

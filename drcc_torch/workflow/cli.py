@@ -44,7 +44,7 @@ from drcc_torch.workflow.summary import (
 )
 from drcc_torch.workflow.lifecycle import LOCK, Interrupted, folder_refusal
 from drcc_torch.workflow.sweep_names import register_resolvers
-from drcc_torch.workflow.train import fail, frozen_rollout, run_training
+from drcc_torch.workflow.train import fail, frozen_rollout, optimized_value, run_training
 from drcc_torch.workflow.trust import check_targets, command_trust, config_diff
 from drcc_torch.workflow.usage import evaluate_parser, summarize_parser
 
@@ -235,16 +235,18 @@ def _check_composes(args: list[str]) -> DictConfig | None:
         _invalid(exc)
 
 
-def _train(cfg: DictConfig) -> None:
-    """Hydra's task function: one run into Hydra's output folder (module level, so launchers can pickle it).
+def _train(cfg: DictConfig) -> float | None:
+    """Hydra's task function: one run into Hydra's output folder (module level, so launchers can pickle it);
+    returns the final scalar ``optimized_metric`` names (:func:`~drcc_torch.workflow.train.optimized_value`),
+    which an optimising sweeper (``hydra/sweeper=optuna``) minimises or maximises.
 
     A config error ends a single run with one line and status 2; in a multirun it fails that job alone
-    (its folder's status.json says why) and the sweep goes on (:class:`~drcc_torch.workflow.sweep.SweepReport`
-    lists the failed jobs and exits 1 at the end)."""
+    (its folder's status.json says why; it returns nothing) and the sweep goes on
+    (:class:`~drcc_torch.workflow.sweep.SweepReport` lists the failed jobs and exits 1 at the end)."""
     hc = HydraConfig.get()
     out_dir = Path(hc.runtime.output_dir)
     try:
-        run_training(cfg, out_dir, list(hc.overrides.task))
+        return optimized_value(cfg, run_training(cfg, out_dir, list(hc.overrides.task))["rollout"])
     except ConfigError as exc:
         if hc.mode != RunMode.MULTIRUN:
             if exc.key != "hydra.run.dir":  # not another run's folder: leave no empty one behind

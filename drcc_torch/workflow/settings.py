@@ -45,6 +45,7 @@ __all__ = [
     "COMPONENT_GROUPS",
     "STEP_TOLERANCE",
     "shipped_keys",
+    "OPTIMIZABLE",
     "integer_keys",
 ]
 
@@ -77,6 +78,32 @@ COMPONENT_GROUPS = (
 #: ``figures=auto`` draws a run's figures up to this many followers: one line per follower and panel, so
 #: thousands of followers take minutes and gigabytes to draw
 FIGURES_AUTO_MAX_AGENTS = 64
+
+#: what ``optimized_metric`` may name: the final scalars (HPARAMS, ``final_metrics`` in
+#: :mod:`drcc_torch.workflow.train`) that every run has, whatever its components and ablations: the worst
+#: tracking error after ``metrics.settle_time`` (the max over batch elements and followers), each metric's
+#: mean over batch elements and followers, and the share of batch elements that diverged
+OPTIMIZABLE = (
+    "final/tracking_error_max_after_settle_worst",
+    *(
+        f"final/{name}"
+        for name in (
+            "tracking_error_max_after_settle",
+            "tracking_error_final",
+            "consensus_error_final",
+            "iae",
+            "control_energy",
+            "running_cost",
+            "hjb_residual_final",
+            "bound_violation_rate",
+            "bound_excess_max",
+            "safeguard_rate",
+            "control_peak",
+            "weight_travel",
+        )
+    ),
+    "final/diverged_fraction",
+)
 
 #: ``sim.t_final / sim.dt`` must be a whole number of steps to this relative tolerance
 STEP_TOLERANCE = 1e-9
@@ -213,6 +240,18 @@ def _seconds_or_off(key: str, value: Any) -> float | None:
     if value is None:
         return None
     return non_negative(key, value) or None
+
+
+def _optimized_metric(key: str, value: Any) -> str | None:
+    """``null``, or one of :data:`OPTIMIZABLE` (the closest suggested)."""
+    if value is None or (isinstance(value, str) and value in OPTIMIZABLE):
+        return value
+    close = difflib.get_close_matches(str(value), OPTIMIZABLE, n=1)
+    hint = f"; did you mean {close[0]}?" if close else ""
+    raise ConfigError(
+        key,
+        f"must be null or a final scalar every run logs ({', '.join(OPTIMIZABLE)}), got {value!r}{hint}",
+    )
 
 
 def _setting(check: Check, **kw: Any) -> Any:
@@ -378,8 +417,9 @@ class AblationConfig(ConfigGroup):
 class TopLevelConfig(ConfigGroup):
     """The top-level keys: ``seed`` (0 to :data:`SEED_MAX`), ``device`` (one of :data:`DEVICE_TYPES` that this machine has),
     ``torch_threads`` (≥ 1), ``progress`` (the progress bar), ``figures`` (``auto``: for at most
-    :data:`FIGURES_AUTO_MAX_AGENTS` followers; true; false) and ``resume`` (null, or a run folder to
-    continue)."""
+    :data:`FIGURES_AUTO_MAX_AGENTS` followers; true; false), ``resume`` (null, or a run folder to
+    continue) and ``optimized_metric`` (one of :data:`OPTIMIZABLE`, the value Hydra's task returns to an
+    optimising sweeper, or null: nothing; missing from configs saved before it existed, hence null)."""
 
     def draws_figures(self, num_agents: int) -> bool:
         """Whether a run of ``num_agents`` followers draws its figures."""
@@ -395,6 +435,7 @@ class TopLevelConfig(ConfigGroup):
     resume: str | None = _setting(_run_folder, default=None)
     overwrite: bool = _setting(boolean, default=False)
     trust: tuple[str, ...] = _setting(module_names, default=())
+    optimized_metric: str | None = _setting(_optimized_metric, default=None)
 
 
 @dataclass

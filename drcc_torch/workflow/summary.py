@@ -49,7 +49,8 @@ __all__ = [
     "GROUPS",
 ]
 
-HIDDEN = {"progress", "logger", "torch_threads"}  # overrides that do not change the numbers
+#: overrides that do not change the numbers
+HIDDEN = {"progress", "logger", "torch_threads", "optimized_metric"}
 COLUMNS = (
     "tracking_error_final",
     "tracking_error_max_after_settle",

@@ -50,6 +50,7 @@ __all__ = [
     "parse_overrides",
     "RESUMABLE_KEYS",
     "divergence_warning",
+    "optimized_value",
     "hparams_of",
 ]
 
@@ -66,6 +67,7 @@ RESUMABLE_KEYS = (
     "overwrite",
     "trust",
     "checkpoint",
+    "optimized_metric",
     "hydra",
 )
 
@@ -152,6 +154,18 @@ def final_metrics(rollout: Rollout) -> dict[str, float]:
                 out[f"final/gain_min_eig/agent{i + 1}"] = float(eig[:, i].min())
                 out[f"final/gain_asymmetry/agent{i + 1}"] = float(asym[:, i].max())
     return out
+
+
+def optimized_value(cfg: DictConfig, rollout: Rollout | None) -> float | None:
+    """What Hydra's task returns for ``cfg``'s run (an optimising sweeper minimises or maximises it): the final
+    scalar ``optimized_metric`` names (:func:`final_metrics`; nan where it has no value), ``None`` where that is
+    null or the run did not run (``resume=auto`` of a complete folder)."""
+    name = read_settings(cfg).top.optimized_metric
+    if name is None or rollout is None:
+        return None
+    value = final_metrics(rollout)[name]
+    log.info(f"optimized_metric {name} = {value:.6g}")
+    return value
 
 
 def critic_basis(experiment: Experiment) -> list[str] | None:

@@ -55,7 +55,14 @@ from drcc_torch.workflow.lifecycle import (
 from drcc_torch.workflow.progress import ProgressBar
 from drcc_torch.workflow.summary import GROUPS
 from drcc_torch.workflow.sweep_names import register_resolvers
-from drcc_torch.workflow.train import critic_basis, describe, finish_run, plot_units, run_logger
+from drcc_torch.workflow.train import (
+    critic_basis,
+    describe,
+    finish_run,
+    optimized_value,
+    plot_units,
+    run_logger,
+)
 
 __all__ = ["BatchedLauncher", "BatchedLauncherConf"]
 
@@ -72,8 +79,9 @@ class _Job:
     experiment: Experiment | None = None
 
 
-def _write(payload: tuple, cfg: DictConfig) -> None:
-    """``run_job``'s task function for a job of a batched group: the end of a separate run, from its share."""
+def _write(payload: tuple, cfg: DictConfig) -> float | None:
+    """``run_job``'s task function for a job of a batched group: the end of a separate run, from its share;
+    returns what a separate run's task returns (``optimized_metric``'s value), the job's ``JobReturn``'s."""
     experiment, rollout, logger, images, chunks = payload
     hc = HydraConfig.get()
     out_dir = Path(hc.runtime.output_dir)
@@ -97,6 +105,7 @@ def _write(payload: tuple, cfg: DictConfig) -> None:
             out_dir, "failed", f"{type(exc).__name__}: {exc}", settings.num_steps * settings.dt
         )
         raise
+    return optimized_value(cfg, rollout)
 
 
 @dataclasses.dataclass
