@@ -12,8 +12,8 @@ defaults:
   - logger: tensorboard
   - _self_
   - experiment: paper
+  - hparams_search: none        # none: the package's sweeper, hydra/sweeper=batched; optuna: an optimising search
   - override hydra/help: drcc   # --help: description, groups, examples (conf/hydra/help/drcc.yaml)
-  - override hydra/sweeper: batched   # the basic sweeper; under hydra/launcher=batched each job composed once
 
 seed: 0
 device: cpu
@@ -23,7 +23,7 @@ figures: auto          # the run's figures: auto = for at most 64 followers (dra
 resume: null
 overwrite: false        # true: write into a folder that already holds a run (it is refused otherwise)
 trust: []               # modules whose classes a run folder's config may name (resume=, evaluate, load_run)
-# what the run returns to Hydra, for an optimising sweeper (hydra/sweeper=optuna): one of the final
+# what the run returns to Hydra, for an optimising sweeper (conf/hparams_search/optuna.yaml): one of the final
 # scalars of HPARAMS (drcc_torch/workflow/settings.py OPTIMIZABLE); this one is the worst follower's largest
 # tracking error after metrics.settle_time, over every batch element (nan where the run ends before it); null: nothing
 optimized_metric: final/tracking_error_max_after_settle_worst

@@ -129,7 +129,7 @@ def test_the_train_help_lists_every_group_with_its_options(train_help):
     groups = sorted(
         p.name for p in (ROOT / "conf").iterdir() if p.is_dir() and p.name not in ("hydra",)
     )
-    assert len(groups) == 11
+    assert len(groups) == 12
     for group in groups:
         assert re.search(rf"^  {group} +\S", train_help, re.M), group  # a line on what it is
         options = sorted(p.stem for p in (ROOT / "conf" / group).glob("*.yaml"))

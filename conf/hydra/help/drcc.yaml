@@ -42,6 +42,7 @@ template: |
     excitation   a probing signal added to the control
     integrator   the fixed-step scheme
     logger       TensorBoard or none
+    hparams_search  a search that optimises optimized_metric (-m; optuna extra)
   Options:
   $APP_CONFIG_GROUPS
   == Launchers == (-m hydra/launcher=NAME; the default runs one job at a time)
