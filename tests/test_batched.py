@@ -247,8 +247,9 @@ def test_groups_handed_to_joblib_write_what_the_basic_launcher_writes(tmp_path):
     for job in jobs:
         other = tmp_path / "inner" / job.name
         _close(*(json.loads((d / "results.json").read_text()) for d in (job, other)), job.name)
-        ta, tb = np.load(job / "trajectory.npz"), np.load(other / "trajectory.npz")
-        for k in ta.files:
+        ta, tb = read_trajectory(job), read_trajectory(other)
+        assert ta.keys() == tb.keys()
+        for k in ta:
             np.testing.assert_allclose(tb[k], ta[k], rtol=0, atol=1e-12, err_msg=f"{job.name}: {k}")
         assert "run in a batched group" in (other / "train.log").read_text()
     rows = collect(tmp_path / "inner")
