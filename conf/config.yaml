@@ -12,8 +12,8 @@ defaults:
   - logger: tensorboard              # what the run logs while it runs (scalars, then figures and hparams)
   - _self_
   - experiment: paper                # a preset of groups and keys applied over those above (paper: Sec. IV)
+  - hparams_search: none             # none: the package's sweeper, hydra/sweeper=batched; optuna: an optimising search
   - override hydra/help: drcc   # --help: description, groups, examples (conf/hydra/help/drcc.yaml)
-  - override hydra/sweeper: batched   # the basic sweeper; under hydra/launcher=batched each job composed once
 
 seed: 0                 # 0 to 2**64 - 1: torch's global seed, init.state's draws, each network's (seed, i)
 device: cpu             # where the run's tensors live: cpu, cuda, cuda:INDEX or mps
@@ -24,6 +24,10 @@ figures: auto           # the run's figures: auto = for at most 64 followers (dr
 resume: null            # a run folder to continue from its checkpoint; auto: this folder's own unfinished run, if any
 overwrite: false        # true: write into a folder that already holds a run (it is refused otherwise)
 trust: []               # modules whose classes a run folder's config may name (resume=, evaluate, load_run)
+# what the run returns to Hydra, for an optimising sweeper (conf/hparams_search/optuna.yaml): one of the final
+# scalars of HPARAMS (drcc_torch/workflow/settings.py OPTIMIZABLE); this one is the worst follower's largest
+# tracking error after metrics.settle_time, over every batch element (nan where the run ends before it); null: nothing
+optimized_metric: final/tracking_error_max_after_settle_worst
 
 checkpoint:
   every: 10.0           # simulated seconds between checkpoints written during the run (null: only at the end)
@@ -66,12 +70,16 @@ hydra:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}   # microseconds: runs started together get their own folders
   sweep:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
-    subdir: ${hydra.job.override_dirname}
+    # a job's folder: its number and the swept keys, shell-safe, at most 80 characters (0_learning.alpha=0.3_seed=1;
+    # drcc_torch/workflow/sweep_names.py); ${hydra.job.override_dirname} names it by every override instead
+    subdir: ${drcc.job_dir:${hydra.job.num},${hydra.overrides.task},${hydra.job.config.override_dirname.exclude_keys}}
   job_logging:
     loggers:
       fontTools:      # matplotlib's PDF writer subsets fonts through fontTools, which logs each step at INFO
         level: WARNING
   callbacks:
+    sweep_names:      # the keys a multirun holds constant are left out of its jobs' folder names
+      _target_: drcc_torch.workflow.sweep_names.SweepNames
     sweep_report:     # a multirun lists its failed jobs and exits 1
       _target_: drcc_torch.workflow.sweep.SweepReport
   job:
@@ -79,7 +87,7 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [progress, logger, torch_threads, hydra.sweep.dir, hydra.run.dir, overwrite, trust, checkpoint.every, resume]
+        exclude_keys: [progress, logger, torch_threads, hydra.sweep.dir, hydra.run.dir, overwrite, trust, checkpoint.every, resume, optimized_metric]
     env_set:          # each job, also under joblib and submitit, uses one BLAS/OpenMP thread
       OMP_NUM_THREADS: "1"
       MKL_NUM_THREADS: "1"

@@ -43,7 +43,8 @@ from drcc_torch.workflow.summary import (
     write_csv,
 )
 from drcc_torch.workflow.lifecycle import LOCK, Interrupted, folder_refusal
-from drcc_torch.workflow.train import fail, frozen_rollout, run_training
+from drcc_torch.workflow.sweep_names import register_resolvers
+from drcc_torch.workflow.train import fail, frozen_rollout, optimized_value, run_training
 from drcc_torch.workflow.trust import check_targets, command_trust, config_diff
 from drcc_torch.workflow.usage import evaluate_parser, summarize_parser
 
@@ -100,7 +101,8 @@ def with_resumed_overrides(argv: list[str]) -> list[str]:
             file=sys.stderr,
         )
         sys.exit(2)
-    # a sweep job's folder is named by its overrides (``init.weights=100,seed=0``): quoted, Hydra reads it as a path
+    # a folder's name may hold what Hydra's override parser reads as syntax (``=``, a sweep's ``,``; a job folder
+    # is ``3_init.weights=100_seed=0``): quoted, Hydra reads it as a path
     rest = [f"resume={_quoted(run_dir)}" if a.startswith("resume=") else a for a in argv[1:]]
     changed = _hydra_changes(previous, rest)
     if changed:
@@ -233,16 +235,18 @@ def _check_composes(args: list[str]) -> DictConfig | None:
         _invalid(exc)
 
 
-def _train(cfg: DictConfig) -> None:
-    """Hydra's task function: one run into Hydra's output folder (module level, so launchers can pickle it).
+def _train(cfg: DictConfig) -> float | None:
+    """Hydra's task function: one run into Hydra's output folder (module level, so launchers can pickle it);
+    returns the final scalar ``optimized_metric`` names (:func:`~drcc_torch.workflow.train.optimized_value`),
+    which an optimising sweeper (``hydra/sweeper=optuna``) minimises or maximises.
 
     A config error ends a single run with one line and status 2; in a multirun it fails that job alone
-    (its folder's status.json says why) and the sweep goes on (:class:`~drcc_torch.workflow.sweep.SweepReport`
-    lists the failed jobs and exits 1 at the end)."""
+    (its folder's status.json says why; it returns nothing) and the sweep goes on
+    (:class:`~drcc_torch.workflow.sweep.SweepReport` lists the failed jobs and exits 1 at the end)."""
     hc = HydraConfig.get()
     out_dir = Path(hc.runtime.output_dir)
     try:
-        run_training(cfg, out_dir, list(hc.overrides.task))
+        return optimized_value(cfg, run_training(cfg, out_dir, list(hc.overrides.task))["rollout"])
     except ConfigError as exc:
         if hc.mode != RunMode.MULTIRUN:
             if exc.key != "hydra.run.dir":  # not another run's folder: leave no empty one behind
@@ -294,6 +298,7 @@ def train_main() -> None:
     # By name: the plugin builds on the package, the package does not import it
     for module, name in PLUGINS:
         Plugins.instance().register(getattr(importlib.import_module(module), name))
+    register_resolvers()  # hydra.sweep.subdir's ${drcc.job_dir:...} (conf/config.yaml)
     sys.argv = with_resumed_overrides(sys.argv)
     if "--help" in sys.argv[1:] or "-h" in sys.argv[1:]:  # the help names the program as invoked
         sys.argv.insert(1, f"hydra.help.app_name={_quoted(invoked_as(sys.argv[0]))}")

@@ -54,7 +54,15 @@ from drcc_torch.workflow.lifecycle import (
 )
 from drcc_torch.workflow.progress import ProgressBar
 from drcc_torch.workflow.summary import GROUPS
-from drcc_torch.workflow.train import critic_basis, describe, finish_run, plot_units, run_logger
+from drcc_torch.workflow.sweep_names import register_resolvers
+from drcc_torch.workflow.train import (
+    critic_basis,
+    describe,
+    finish_run,
+    optimized_value,
+    plot_units,
+    run_logger,
+)
 
 __all__ = ["BatchedLauncher", "BatchedLauncherConf"]
 
@@ -71,8 +79,9 @@ class _Job:
     experiment: Experiment | None = None
 
 
-def _write(payload: tuple, cfg: DictConfig) -> None:
-    """``run_job``'s task function for a job of a batched group: the end of a separate run, from its share."""
+def _write(payload: tuple, cfg: DictConfig) -> float | None:
+    """``run_job``'s task function for a job of a batched group: the end of a separate run, from its share;
+    returns what a separate run's task returns (``optimized_metric``'s value), the job's ``JobReturn``'s."""
     experiment, rollout, logger, images, chunks = payload
     hc = HydraConfig.get()
     out_dir = Path(hc.runtime.output_dir)
@@ -96,6 +105,7 @@ def _write(payload: tuple, cfg: DictConfig) -> None:
             out_dir, "failed", f"{type(exc).__name__}: {exc}", settings.num_steps * settings.dt
         )
         raise
+    return optimized_value(cfg, rollout)
 
 
 @dataclasses.dataclass
@@ -145,6 +155,7 @@ class BatchedLauncher(Launcher):
         self, *, hydra_context: HydraContext, task_function: TaskFunction, config: DictConfig
     ) -> None:
         self.config, self.hydra_context, self.task_function = config, hydra_context, task_function
+        register_resolvers()  # the jobs' folders, ${drcc.job_dir:...}, also where a group job runs
 
     def _job(self, index: int, overrides: Sequence[str]) -> _Job:
         """Job ``index`` composed (``hydra.job.id`` and ``num`` its index, as the basic launcher sets them)."""
