@@ -47,8 +47,8 @@ def train(
         *(extra or []),
         where,
         "progress=false",
-        # a single run leaves the baselines out unless a test asks (a multirun keeps them: the override would
-        # name its jobs' folders)
+        # a single run leaves the baselines out unless a test asks (a multirun keeps them: the sweep tests
+        # check job folders as a user's sweep writes them, baselines included)
         *([] if multirun else ["ablation.baselines=[]"]),
         *overrides,
     ]
