@@ -221,7 +221,9 @@ class LoadedRun:
         """The run's figures for batch element ``batch`` as matplotlib figures, in the run's style, by name
         (``tracking``, ``consensus_errors``, ``critic_weights``, ``control_inputs``,
         ``tracking_error_uncertainty``: what ``figures/`` holds for element 0); the caller closes them."""
-        from drcc_torch.workflow.plots import run_figures  # matplotlib: only where figures are drawn
+        from drcc_torch.workflow.plots import (
+            run_figures,
+        )  # matplotlib: only where figures are drawn
         from drcc_torch.workflow.style import styled
         from drcc_torch.workflow.train import critic_basis, plot_units
 

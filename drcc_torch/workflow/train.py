@@ -8,10 +8,9 @@ import sys
 from pathlib import Path
 
 import torch
-from hydra.core.hydra_config import HydraConfig
-from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
+from drcc_torch.workflow.console import in_multirun, quiet_console, report
 from drcc_torch.workflow.config import apply_runtime, build_experiment, build_logger, read_settings
 from drcc_torch.workflow.settings import Settings, integer_keys
 from drcc_torch.errors import ConfigError
@@ -164,7 +163,8 @@ def optimized_value(cfg: DictConfig, rollout: Rollout | None) -> float | None:
     if name is None or rollout is None:
         return None
     value = final_metrics(rollout)[name]
-    log.info(f"optimized_metric {name} = {value:.6g}")
+    with quiet_console():  # a multirun: the job's train.log; the sweep ends with its summary
+        log.info(f"optimized_metric {name} = {value:.6g}")
     return value
 
 
@@ -307,7 +307,7 @@ def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = N
     prints the table. The folder is held (:func:`~drcc_torch.workflow.lifecycle.held`) for all of it: a
     second run into it, a second ``resume=auto`` of a requeued job included, is refused at once."""
     settings_ = read_settings(cfg)  # a bad value is reported before anything touches the folder
-    with held(Path(out_dir)):
+    with held(Path(out_dir)), quiet_console():  # a multirun's job: its lines to its train.log
         return _run_training(cfg, settings_, Path(out_dir), overrides)
 
 
@@ -334,9 +334,7 @@ def _run_training(
     experiment = build_experiment(cfg)
     start, history, previous = _resume_point(resume, experiment)
     claim_folder(out_dir, overwrite or in_place)
-    log.info(
-        describe(experiment, out_dir, resume)
-    )  # Hydra's job logging: the console and train.log
+    log.info(describe(experiment, out_dir, resume))  # the console and train.log
     settings = experiment.settings
     t_final = settings.num_steps * settings.dt
     t_start = 0.0 if start is None else start.step * settings.dt
@@ -354,7 +352,9 @@ def _run_training(
             None,
             "",
         )  # a multirun's jobs log lines, labelled (joblib runs them side by side)
-        if HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN:
+        if (
+            in_multirun()
+        ):  # labelled lines, to its train.log (quiet_console): the console holds the sweep's
             lines, label = True, " ".join(overrides or [])
         bar = ProgressBar(t_final, enabled=top.progress, lines=lines, label=label, start=t_start)
         rollout = run_shares(experiment, [share], every, bar, start=start, history=history)
@@ -389,7 +389,7 @@ def finish_run(
         t_final=settings.num_steps * settings.dt,
     )
     s = rollout.stats
-    print(f"{s['steps']} steps in {s['wall_time_s']:.2f} s; results in {out_dir}")
+    report(f"{s['steps']} steps in {s['wall_time_s']:.2f} s; results in {out_dir}")
     return paths
 
 
@@ -418,9 +418,9 @@ def _report(
     if not draw:
         images = {}
     if not draw and top.figures == "auto":
-        print(
+        report(
             f"note: figures not drawn ({N} followers, figures=auto); figures=true draws them",
-            file=sys.stderr,
+            err=True,
         )
     fig_dir = out_dir / "figures"
     unwritten = None
@@ -437,7 +437,7 @@ def _report(
         OSError
     ) as exc:  # a full disk, say: the results, trajectory and checkpoint are written already
         unwritten = f"figures not written ({exc.strerror or type(exc).__name__})"
-        print(f"warning: {unwritten}; the run's results are complete", file=sys.stderr)
+        report(f"warning: {unwritten}; the run's results are complete", err=True)
     logger.figures(images, experiment.settings.num_steps * experiment.settings.dt)
     logger.hparams(hparams_of(overrides or []), final_metrics(rollout))
     logger.close()
@@ -448,17 +448,17 @@ def _report(
         w = list(system.optimal_weights())
         # a polynomial critic extends the quadratic basis: V*'s higher-degree weights are 0
         optimum = w + [0.0] * (critic.num_params - len(w)) if critic.num_params >= len(w) else None
-    print(summary_table(rollout, basis=basis, optimum=optimum))
+    report(summary_table(rollout, basis=basis, optimum=optimum))
     settle = experiment.settings.settle_time
     if float(rollout.t[-1]) < settle - 1e-12:
-        print(
+        report(
             f"note: the run ends at t = {float(rollout.t[-1]):g} s, before metrics.settle_time = {settle:g} s: "
             "tracking_error_max_after_settle has no value (null) and running_cost is 0",
-            file=sys.stderr,
+            err=True,
         )
     said = divergence_warning(experiment, rollout)
     if said is not None:
-        print(said, file=sys.stderr)
+        report(said, err=True)
     return unwritten
 
 

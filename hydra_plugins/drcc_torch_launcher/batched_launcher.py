@@ -42,6 +42,7 @@ from drcc_torch.errors import ConfigError
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.workflow.batched import NotMergeable, group_key, merge
 from drcc_torch.workflow.config import apply_runtime, build_experiment, read_settings
+from drcc_torch.workflow.console import quiet_console
 from drcc_torch.workflow.io import write_status
 from drcc_torch.workflow.lifecycle import (
     Interrupted,
@@ -68,6 +69,14 @@ __all__ = ["BatchedLauncher", "BatchedLauncherConf"]
 
 log = logging.getLogger("drcc_torch.batched")
 
+#: a group of at most this many jobs lists each job's overrides at its start; a larger one says one line
+JOBS_LISTED = 8
+
+
+def _quarters(n: int) -> set[int]:
+    """The counts at which writing ``n`` job folders is reported: each quarter, and the last."""
+    return {n} | ({round(n * q / 4) for q in (1, 2, 3)} if n >= 8 else set())
+
 
 @dataclasses.dataclass
 class _Job:
@@ -82,12 +91,15 @@ class _Job:
 def _write(payload: tuple, cfg: DictConfig) -> float | None:
     """``run_job``'s task function for a job of a batched group: the end of a separate run, from its share;
     returns what a separate run's task returns (``optimized_metric``'s value), the job's ``JobReturn``'s."""
+    with quiet_console():  # the job's lines to its train.log, as a separate job's in a multirun
+        return _write_job(payload, cfg)
+
+
+def _write_job(payload: tuple, cfg: DictConfig) -> float | None:
     experiment, rollout, logger, images, chunks = payload
     hc = HydraConfig.get()
     out_dir = Path(hc.runtime.output_dir)
-    log.info(
-        describe(experiment, out_dir, None) + " (run in a batched group)"
-    )  # the job's train.log, as a separate run's
+    log.info(describe(experiment, out_dir, None) + " (run in a batched group)")
     try:
         finish_run(
             cfg,
@@ -244,10 +256,16 @@ class BatchedLauncher(Launcher):
     def _launch_group(self, members: list[_Job]) -> dict[int, JobReturn]:
         out: dict[int, JobReturn] = {}
         ready: list[_Job] = []
+        if len(members) > JOBS_LISTED:  # one line for the group; each job's overrides: its .hydra/
+            first, last = members[0].index, members[-1].index
+            log.info(
+                f"\t#{first} … #{last} : {len(members)} jobs (their overrides: each job's .hydra/)"
+            )
         for (
             job
         ) in members:  # each job's own experiment, in its own Hydra context (its interpolations)
-            log.info(f"\t#{job.index} : {' '.join(filter_overrides(job.overrides))}")
+            if len(members) <= JOBS_LISTED:
+                log.info(f"\t#{job.index} : {' '.join(filter_overrides(job.overrides))}")
             HydraConfig.instance().set_config(job.config)
             try:
                 if (
@@ -355,11 +373,13 @@ class BatchedLauncher(Launcher):
             if first.top.draws_figures(N)
             else {out: {} for out in written}
         )
-        for job in jobs:
-            if job.index not in returns:
-                share, part = written[job.out_dir]
-                payload = (job.experiment, part, share.logger, drawn[job.out_dir], share.chunks)
-                returns[job.index] = self._run_job(job, functools.partial(_write, payload))
+        writing = [job for job in jobs if job.index not in returns]
+        for count, job in enumerate(writing, 1):
+            share, part = written[job.out_dir]
+            payload = (job.experiment, part, share.logger, drawn[job.out_dir], share.chunks)
+            returns[job.index] = self._run_job(job, functools.partial(_write, payload))
+            if count in _quarters(len(writing)):  # a count while the folders are written
+                log.info(f"\tjob folders written: {count}/{len(writing)}")
         return returns
 
 
