@@ -94,6 +94,15 @@ def _same_run(a: Path, b: Path, tol: float = 1e-9) -> None:
                 atol=tol,
                 err_msg=f"{group}.{key}",
             )
+    for name in ra.get("metrics_baseline", {}).keys() & rb.get("metrics_baseline", {}).keys():
+        for key, value in ra["metrics_baseline"][name].items():  # where both ran the baselines
+            np.testing.assert_allclose(
+                np.asarray(rb["metrics_baseline"][name][key], float),
+                np.asarray(value, float),
+                rtol=tol,
+                atol=tol,
+                err_msg=f"metrics_baseline.{name}.{key}",
+            )
     np.testing.assert_allclose(rb["critic_params"], ra["critic_params"], rtol=tol, atol=tol)
     ta, tb = read_trajectory(a), read_trajectory(b)
     assert (np.diff(tb["t"]) > 0).all()
@@ -154,6 +163,26 @@ def test_sigterm_then_resume_equals_the_uninterrupted_run(tmp_path, uninterrupte
     )
     run_training(make_cfg([*RUN, f"resume={first}"]), resumed)
     _same_run(uninterrupted, resumed)
+
+
+def test_a_continued_run_s_baselines_equal_the_uninterrupted_run_s(tmp_path):
+    """``learned_mean`` averages the learned weights over the last leader period: a run continued from a
+    checkpoint (``resume=auto`` after a kill, ``resume=DIR``) takes the points recorded before it in, so its
+    baselines equal the uninterrupted run's, not a mean over the continued part only."""
+    run = [*RUN, "ablation.baselines=[zld,care,learned_mean]"]
+    full, first = tmp_path / "full", tmp_path / "first"
+    run_training(make_cfg(run), full)
+    watcher = _signal_when(first, signal.SIGTERM, 2.0)
+    with pytest.raises(Interrupted):
+        run_training(make_cfg(run), first)
+    watcher.join()
+    run_training(make_cfg([*run, "resume=auto"]), first)
+    assert set(json.loads((first / "results.json").read_text())["metrics_baseline"]) == {
+        "zld",
+        "care",
+        "learned_mean",
+    }
+    _same_run(full, first)
 
 
 def test_the_python_api_runs_the_same_lifecycle(tmp_path, uninterrupted):

@@ -178,15 +178,26 @@ def network_threshold(
     return hi
 
 
-def learned_mean(experiment: Experiment, rollout: Rollout) -> tuple[torch.Tensor, float]:
+def learned_mean(
+    experiment: Experiment, rollout: Rollout, earlier: dict | None = None
+) -> tuple[torch.Tensor, float]:
     """The learned weights' mean over the last leader period of ``rollout`` (its recorded points from
-    ``t_end − period`` on), ``(B, N, p)``, and the window's length."""
-    t = rollout.t
+    ``t_end − period`` on), ``(B, N, p)``, and the window's length. ``earlier``: the recorded points (``t``,
+    ``params``) of the run that ``rollout`` continues (``resume=``), those before its first point taken with
+    it, so that a continued run's mean is the uninterrupted run's."""
+    t, params = rollout.t, rollout.params
+    if earlier is not None:
+        t0 = float(t[0])
+        keep = np.asarray(earlier["t"]) < t0 - 1e-9 * max(1.0, abs(t0))
+        t = torch.cat([torch.as_tensor(np.asarray(earlier["t"])[keep]).to(t), t])
+        params = torch.cat(
+            [torch.as_tensor(np.asarray(earlier["params"])[keep]).to(params), params]
+        )
     period = getattr(experiment.field.leader, "period", None)
     span = float(t[-1] - t[0])
     window = min(span, period if period else 0.1 * span)
     recent = t >= t[-1] - window - 1e-9
-    return rollout.params[recent].mean(0), window
+    return params[recent].mean(0), window
 
 
 def _quadratic(experiment: Experiment) -> Experiment:
@@ -220,11 +231,15 @@ def frozen_side_by_side(experiment: Experiment, params: list[torch.Tensor]) -> l
 
 
 def run_baselines(
-    experiment: Experiment, rollout: Rollout, names: tuple[str, ...] = NAMES
+    experiment: Experiment,
+    rollout: Rollout,
+    names: tuple[str, ...] = NAMES,
+    earlier: dict | None = None,
 ) -> dict[str, Rollout]:
     """The baselines ``names`` (of :data:`NAMES`) on ``experiment``'s scenarios, each a frozen run from its
     initial states to its end, by name (the quadratic ones in one batch, and ``learned_mean`` with them where
-    the run's critic is quadratic). ``rollout``: the learned run (its weights give ``learned_mean``)."""
+    the run's critic is quadratic). ``rollout``: the learned run (its weights give ``learned_mean``);
+    ``earlier``: the trajectory of the run it continues (:func:`learned_mean`)."""
     unknown = [name for name in names if name not in NAMES]
     if unknown:
         raise ValueError(f"unknown baseline {unknown[0]!r}; known: {', '.join(NAMES)}")
@@ -247,7 +262,7 @@ def run_baselines(
     weights = {k: w.expand_as(quad.params_init).clone() for k, w in weights.items()}
     own = {}
     if "learned_mean" in names:
-        own["learned_mean"] = learned_mean(experiment, rollout)[0]
+        own["learned_mean"] = learned_mean(experiment, rollout, earlier)[0]
     if quad is experiment:  # one critic for all: one batch
         weights, own = {**weights, **own}, {}
     out = dict(zip(weights, frozen_side_by_side(quad, list(weights.values())))) if weights else {}

@@ -385,7 +385,9 @@ def run_shares(
     names = settings.baselines if experiment.field.learning.learns else ()
     if names:
         began = time.perf_counter()
-        rollout.baselines = run_baselines(experiment, rollout, names)
+        # a continued run's points so far: learned_mean averages over them too
+        earlier = shares[0].previous if len(shares) == 1 else None
+        rollout.baselines = run_baselines(experiment, rollout, names, earlier)
         log.info(
             f"baselines {', '.join(names)}: the same scenarios frozen, in "
             f"{time.perf_counter() - began:.1f} s{where}"
