@@ -322,7 +322,20 @@ def test_custom_scalars_put_every_follower_of_a_quantity_in_one_chart(tmp_path):
         ]
         assert matched("HJB residual e_i (22)") == [f"hjb/agent{i}{tail}" for i in (1, 2, 3)]
         assert matched("critic weight E1^2") == [f"critic/agent{i}/E1^2{tail}" for i in (1, 2, 3)]
-        assert len(charts) == 4 + 3  # four quantities and the three weights of the quadratic basis
+        # four quantities, the three weights of the quadratic basis, and the comparison with the frozen critic
+        assert len(charts) == 4 + 3 + 1
+        compare = charts["worst tracking error max_i ‖x_i − x_0‖ (batch mean)"]
+        assert matched("worst tracking error max_i ‖x_i − x_0‖ (batch mean)") == [
+            "compare/tracking/frozen_initial",
+            "compare/tracking/learned",
+        ], compare
+        res = json.loads((out / "results.json").read_text())
+        for name, key in (("learned", "metrics"), ("frozen_initial", "metrics_frozen")):
+            final = np.array(res[key]["tracking_error_final"]).max(1).mean()
+            last = ea.Scalars(f"compare/tracking/{name}")[-1]
+            assert last.step == 200 and last.value == pytest.approx(final, rel=1e-6)
+        described = ea.SummaryMetadata("tracking/agent1" + tail).summary_description
+        assert "‖x_i − x_0‖" in described and "step = simulated time in milliseconds" in described
 
 
 @pytest.mark.parametrize(

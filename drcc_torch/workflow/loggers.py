@@ -14,14 +14,19 @@ import re
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import torch
 from tensorboard.compat.proto.summary_pb2 import Summary
+from tensorboard.plugins.scalar import metadata as scalar_metadata
 from torch.utils.tensorboard import SummaryWriter
 from torch.utils.tensorboard.summary import hparams as hparams_summary
 
 from drcc_torch.sim.field import Signals
 from drcc_torch.errors import ConfigError
+
+if TYPE_CHECKING:
+    from drcc_torch.sim.rollout import Rollout
 
 __all__ = ["Logger", "TensorBoardLogger", "NullLogger", "MAX_WEIGHTS", "followers_layout"]
 
@@ -41,6 +46,9 @@ class Logger:
         return None
 
     def hparams(self, hparams: dict, metrics: dict) -> None:
+        return None
+
+    def compared(self, rollout: "Rollout") -> None:
         return None
 
     def close(self) -> None:
@@ -92,7 +100,39 @@ def followers_layout(basis: Sequence[str] | None = None) -> dict[str, dict[str, 
             ]
     else:  # a network's parameter norm per follower (or its weights w1, w2, …, where it has few)
         charts["critic parameters"] = ["Multiline", ["^critic/agent[0-9]+/(norm|w[0-9]+)(/mean)?$"]]
-    return {"followers side by side": charts}
+    return {
+        "followers side by side": charts,
+        "learned vs frozen vs baselines": {
+            "worst tracking error max_i ‖x_i − x_0‖ (batch mean)": [
+                "Multiline",
+                ["^compare/tracking/"],
+            ]
+        },
+    }
+
+
+#: what each group of tags shows, as TensorBoard's tag descriptions (the step axis is simulated time in ms)
+DESCRIPTIONS = {
+    "consensus": "‖E_i‖, follower i's local neighbourhood consensus error (3), in the system's state units",
+    "tracking": "‖x_i − x_0‖, follower i's distance to the leader, in the system's state units",
+    "critic": "a weight of follower i's critic V̂_i (18), named by its basis function (a network: its norm)",
+    "control": "u_i (21), follower i's control as the plant receives it, in the system's input units",
+    "hjb": "e_i (22), follower i's Hamiltonian residual",
+    "compare": "the worst follower's ‖x_i − x_0‖, mean over the batch: the learned critic, the frozen initial "
+    "critic and each baseline on the same scenarios",
+}
+#: appended to every description
+STEP_NOTE = " — step = simulated time in milliseconds."
+
+
+def _value(tag: str, value: float, described: bool) -> Summary.Value:
+    """A scalar ``Summary.Value``; ``described``: with its group's description (the tag's first event)."""
+    if not described:
+        return Summary.Value(tag=tag, simple_value=value)
+    meta = scalar_metadata.create_summary_metadata(
+        display_name=tag, description=DESCRIPTIONS[tag.split("/", 1)[0]] + STEP_NOTE
+    )
+    return Summary.Value(tag=tag, simple_value=value, metadata=meta)
 
 
 class TensorBoardLogger(Logger):
@@ -126,6 +166,7 @@ class TensorBoardLogger(Logger):
         self.every = every
         self.t_final = t_final
         self._calls = 0
+        self._described = False
         self.writer.add_custom_scalars(followers_layout(self.basis))
 
     def _columns(self, B: int) -> list[str]:
@@ -141,6 +182,7 @@ class TensorBoardLogger(Logger):
             return
         x, params = y[0], y[1]
         B, N = x.shape[:2]
+        first, self._described = not self._described, True
         at = time_step(t)
         groups = {
             "consensus": torch.linalg.vector_norm(signals.error, dim=-1)[..., None],
@@ -162,7 +204,7 @@ class TensorBoardLogger(Logger):
                 for i in range(N):
                     for j in range(c):
                         tag = f"{group}/agent{i + 1}{self._suffix(group, j, c)}{col}"
-                        values.append(Summary.Value(tag=tag, simple_value=per_col[i][j]))
+                        values.append(_value(tag, per_col[i][j], first))
         self.writer._get_file_writer().add_summary(Summary(value=values), at)
 
     def _suffix(self, group: str, j: int, c: int) -> str:
@@ -198,6 +240,21 @@ class TensorBoardLogger(Logger):
         last = time_step(self.t_final) if self.t_final < float("inf") else 0
         for k, v in metrics.items():  # at the run's last step, beside its time series
             self.writer.add_scalar(k, v, last)
+
+    def compared(self, rollout: "Rollout") -> None:
+        """The worst follower's tracking error over time (mean over the batch) of the learned run, its frozen
+        initial critic and each baseline (``compare/tracking/<name>``): one chart in CUSTOM SCALARS."""
+        parts = {"learned": rollout, "frozen initial": rollout.frozen, **rollout.baselines}
+        parts = {name: part for name, part in parts.items() if part is not None}
+        if len(parts) < 2:
+            return
+        fw = self.writer._get_file_writer()
+        for name, part in parts.items():
+            worst = torch.linalg.vector_norm(part.x - part.x0[:, :, None, :], dim=-1).amax(-1)
+            curve = worst.double().nan_to_num(nan=float("inf")).mean(-1).tolist()
+            tag = f"compare/tracking/{name.replace(' ', '_')}"
+            for k, (t, v) in enumerate(zip(part.t.tolist(), curve)):
+                fw.add_summary(Summary(value=[_value(tag, v, k == 0)]), time_step(t))
 
     def close(self) -> None:
         self.writer.flush()

@@ -440,6 +440,7 @@ def _report(
         report(f"warning: {unwritten}; the run's results are complete", err=True)
     logger.figures(images, experiment.settings.num_steps * experiment.settings.dt)
     logger.hparams(hparams_of(overrides or []), final_metrics(rollout))
+    logger.compared(rollout)  # learned vs frozen vs baselines over time
     logger.close()
 
     system = experiment.field.system
