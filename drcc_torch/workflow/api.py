@@ -217,20 +217,28 @@ class LoadedRun:
             self._trajectory = read_trajectory(self.run_dir)
         return self._trajectory
 
-    def figures(self, batch: int = 0) -> dict:
+    def figures(self, batch: int = 0, *, width: float | None = None, titles: bool = True) -> dict:
         """The run's figures for batch element ``batch`` as matplotlib figures, in the run's style, by name
         (``tracking``, ``consensus_errors``, ``critic_weights``, ``control_inputs``,
-        ``tracking_error_uncertainty``: what ``figures/`` holds for element 0); the caller closes them."""
-        from drcc_torch.workflow.plots import run_figures  # matplotlib: only where figures are drawn
-        from drcc_torch.workflow.style import styled
+        ``tracking_error_uncertainty``: what ``figures/`` holds for element 0); ``width``: the printed width in
+        inches (``None``: the default, :data:`~drcc_torch.workflow.style.WIDTH`), ``titles``: a title above each
+        (as ``plots.width`` and ``plots.titles``); the caller closes them."""
+        from drcc_torch.workflow.plots import run_figures  # matplotlib: where figures are drawn
+        from drcc_torch.workflow.style import WIDTH, styled
         from drcc_torch.workflow.train import critic_basis, plot_units
 
         B = int(self.params.shape[0])
         if not -B <= batch < B:
             raise IndexError(f"batch must be in [0, {B}), got {batch}")
-        with styled():
+        width = WIDTH if width is None else float(width)
+        with styled(width):
             return run_figures(
-                self.trajectory, batch, critic_basis(self.experiment), plot_units(self.experiment)
+                self.trajectory,
+                batch,
+                critic_basis(self.experiment),
+                plot_units(self.experiment),
+                width=width,
+                titles=titles,
             )
 
     def _theta(self, agent: int, batch: int, like: torch.Tensor) -> torch.Tensor:

@@ -1,4 +1,7 @@
-"""Figures equivalent to the paper's Figs. 2–6, drawn from a recorded trajectory (one batch element)."""
+"""A run's figures, the quantities of the paper's Figs. 2–6, drawn from a recorded trajectory (one batch element)
+in the project's style (:mod:`~drcc_torch.workflow.style`): a line style and marker per follower, one legend
+above the panels, titles that name what is shown (or none, for a paper's own captions), at a chosen printed
+width."""
 
 from __future__ import annotations
 
@@ -15,8 +18,18 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
-from drcc_torch.workflow.style import FIG_DPI, styled  # noqa: E402
+from drcc_torch.workflow.style import (  # noqa: E402
+    FIG_DPI,
+    WIDTH,
+    font_sizes,
+    layout,
+    panel_height,
+    scale_axis,
+    series_style,
+    styled,
+)
 
 __all__ = [
     "run_figures",
@@ -27,6 +40,12 @@ __all__ = [
     "Drawn",
     "FIG_DPI",
     "PARALLEL_FROM",
+    "TITLES",
+    "fig_tracking",
+    "fig_consensus",
+    "fig_control",
+    "fig_weights",
+    "fig_uncertainty_tracking",
 ]
 
 #: :func:`draw_runs` draws in worker processes from this many runs on: a worker takes seconds to start, which
@@ -34,14 +53,17 @@ __all__ = [
 PARALLEL_FROM = 4
 
 
-def _layout(fig: Figure) -> None:
-    """Fixed margins in inches (room for the title, the y tick labels and the x label), panels stacked:
-    the same layout ``tight_layout`` finds for these figures, without its extra draw (a noticeable share of a run's
-    figures' time: docs/decisions/2026-12-22-figure-layout.md)."""
-    w, h = fig.get_size_inches()
-    fig.subplots_adjust(
-        left=0.95 / w, right=1 - 0.2 / w, bottom=0.55 / h, top=1 - 0.5 / h, hspace=0.22
-    )
+#: a figure's legend names each follower up to this many followers (more: one line each, named in a note)
+LEGEND_UP_TO = 10
+
+#: the figures' titles: what each shows, without equation numbers (``plots.titles=false``: none)
+TITLES = {
+    "tracking": "Follower and leader states",
+    "consensus_errors": "Local neighbourhood consensus errors",
+    "critic_weights": "Critic weights",
+    "control_inputs": "Control inputs",
+    "tracking_error_uncertainty": "Tracking error and uncertainty-to-bound ratio",
+}
 
 
 def _np(traj: dict, key: str, b: int) -> np.ndarray:
@@ -50,9 +72,11 @@ def _np(traj: dict, key: str, b: int) -> np.ndarray:
     return v if key == "t" else v[:, b]
 
 
-def _agents(ax, t, values, label, style="-"):
-    for i in range(values.shape[1]):
-        ax.plot(t, values[:, i], style, lw=1.2, label=f"{label} {i + 1}")
+def _agents(ax, t, values, label):
+    """One line per follower (``values (T, N)``), each in its :func:`~drcc_torch.workflow.style.series_style`."""
+    n = values.shape[1]
+    for i in range(n):
+        ax.plot(t, values[:, i], label=f"{label} {i + 1}", **series_style(i, n, len(t)))
 
 
 def _unit(label: str, units: Sequence[str] | None, j: int) -> str:
@@ -60,34 +84,95 @@ def _unit(label: str, units: Sequence[str] | None, j: int) -> str:
     return f"{label} [{units[j]}]" if units and j < len(units) and units[j] else label
 
 
-def _per_component(t, values, ylabel, title, reference=None) -> Figure:
-    """One panel per component of ``values (T, N, k)``, one line per follower (plus ``reference (T, k)``)."""
-    k = values.shape[-1]
-    fig, axes = plt.subplots(k, 1, figsize=(7, 2.2 * k + 0.6), sharex=True, squeeze=False)
-    for j, ax in enumerate(axes[:, 0]):
-        _agents(ax, t, values[..., j], "follower")
-        if reference is not None:
-            ax.plot(t, reference[:, j], "k--", lw=1.5, label="leader")
-        ax.set_ylabel(ylabel(j, k))
-    axes[0, 0].legend(loc="upper right", fontsize=8, ncol=4)
-    axes[-1, 0].set_xlabel("t [s]")
-    fig.suptitle(title)
-    _layout(fig)
-    return fig
-
-
-def fig_tracking(
-    t, x, x0, title="Followers tracking the leader", units: Sequence[str] | None = None
-) -> Figure:
-    return _per_component(
-        t, x, lambda j, k: _unit(f"$x_{{i,{j + 1}}}$", units, j), title, reference=x0
+def _note(ax, text: str) -> None:
+    """A remark on a panel, above its frame on the left (never over its data)."""
+    ax.set_title(
+        text, loc="left", fontsize=font_sizes(ax.figure.get_figwidth())["small"], color="0.3"
     )
 
 
-def fig_consensus(
-    t, error, title="Local neighbourhood consensus errors (3)", units: Sequence[str] | None = None
+def _stacked(rows: int, width: float) -> tuple[Figure, np.ndarray]:
+    # at the resolution it is drawn at: text measured for the layout is measured once
+    fig, axes = plt.subplots(
+        rows, 1, figsize=(width, 2.0 * rows), dpi=FIG_DPI, sharex=True, squeeze=False
+    )
+    return fig, axes[:, 0]
+
+
+def _finish(fig: Figure, axes, title: str | None, panel_h: float, extra=()) -> Figure:
+    """The x label under the last panel, one legend above the panels (the first panel's lines, followed by
+    ``extra`` ``(handle, label)`` pairs; a note instead of the followers' names where there are more than
+    :data:`LEGEND_UP_TO`), the title, and the layout (:func:`~drcc_torch.workflow.style.layout`)."""
+    axes[-1].set_xlabel("t [s]")
+    axes[-1].xaxis.set_major_locator(MaxNLocator(nbins="auto", steps=[1, 2, 5, 10]))
+    handles, labels = axes[0].get_legend_handles_labels()
+    if "leader" in labels:  # drawn first (behind the followers), named last
+        k = labels.index("leader")
+        handles.append(handles.pop(k))
+        labels.append(labels.pop(k))
+    followers = [k for k, lab in enumerate(labels) if lab.startswith("follower ")]
+    if len(followers) > LEGEND_UP_TO:
+        keep = [k for k in range(len(labels)) if k not in followers]
+        handles, labels = [handles[k] for k in keep], [labels[k] for k in keep]
+        _note(axes[0], f"{len(followers)} followers, one line each")
+    for handle, label in extra:
+        handles.append(handle)
+        labels.append(label)
+    layout(fig, panel_h, title, handles, labels)
+    return fig
+
+
+def _per_component(
+    t, values, ylabel, reference=None, width: float = WIDTH
+) -> tuple[Figure, np.ndarray]:
+    """One panel per component of ``values (T, N, k)``, one line per follower (behind them, the leader's
+    ``reference (T, k)``); laid out by :func:`_finish`."""
+    k = values.shape[-1]
+    fig, axes = _stacked(k, width)
+    for j, ax in enumerate(axes):
+        if reference is not None:
+            ax.plot(
+                t,
+                reference[:, j],
+                color="0.7",
+                lw=2.6 * plt.rcParams["lines.linewidth"],
+                solid_capstyle="butt",
+                label="leader",
+                zorder=1.5,
+            )
+        _agents(ax, t, values[..., j], "follower")
+        ax.set_ylabel(ylabel(j, k))
+    return fig, axes
+
+
+def fig_tracking(
+    t,
+    x,
+    x0,
+    title: str | None = TITLES["tracking"],
+    units: Sequence[str] | None = None,
+    width: float = WIDTH,
 ) -> Figure:
-    return _per_component(t, error, lambda j, k: _unit(f"$E_{{i,{j + 1}}}$", units, j), title)
+    """Each state component of every follower, over the leader's (a wide grey line behind them)."""
+    with styled(width):
+        fig, axes = _per_component(
+            t, x, lambda j, k: _unit(f"$x_{{i,{j + 1}}}$", units, j), x0, width
+        )
+        return _finish(fig, axes, title, panel_height(width))
+
+
+def fig_consensus(
+    t,
+    error,
+    title: str | None = TITLES["consensus_errors"],
+    units: Sequence[str] | None = None,
+    width: float = WIDTH,
+) -> Figure:
+    with styled(width):
+        fig, axes = _per_component(
+            t, error, lambda j, k: _unit(f"$E_{{i,{j + 1}}}$", units, j), width=width
+        )
+        return _finish(fig, axes, title, panel_height(width))
 
 
 #: Fig. 5's vertical range is the controls' after this time: the start-up peak (a hundred times larger in the
@@ -95,34 +180,34 @@ def fig_consensus(
 CONTROL_SETTLE = 0.5
 
 
-def fig_control(t, u, title="Control inputs (21)", units: Sequence[str] | None = None) -> Figure:
-    fig = _per_component(
-        t, u, lambda j, k: _unit(f"$u_{{i,{j + 1}}}$" if k > 1 else "$u_i$", units, j), title
-    )
-    later = t >= CONTROL_SETTLE
-    if later.sum() < 2 or t[-1] < 4 * CONTROL_SETTLE:
-        return fig
-    for j, ax in enumerate(fig.axes):
-        rest, peak = u[later, :, j], np.abs(u[:, :, j]).max()
-        low, high = float(np.nanmin(rest)), float(np.nanmax(rest))
-        if not (np.isfinite(low) and np.isfinite(high)) or peak <= 2 * max(
-            abs(low), abs(high), 1e-12
-        ):
-            continue  # nothing to clip
-        pad = 0.08 * (high - low or 1.0)
-        ax.set_ylim(low - pad, high + pad)
-        shown = f"{peak:.0f}" if peak >= 100 else f"{peak:.3g}"
-        ax.text(
-            0.01,
-            0.96,
-            f"t < {CONTROL_SETTLE:g} s: |u| up to {shown} (off the scale)",
-            transform=ax.transAxes,
-            fontsize=7,
-            va="top",
-            ha="left",
-            color="0.3",
+def fig_control(
+    t,
+    u,
+    title: str | None = TITLES["control_inputs"],
+    units: Sequence[str] | None = None,
+    width: float = WIDTH,
+) -> Figure:
+    with styled(width):
+        fig, axes = _per_component(
+            t,
+            u,
+            lambda j, k: _unit(f"$u_{{i,{j + 1}}}$" if k > 1 else "$u_i$", units, j),
+            width=width,
         )
-    return fig
+        later = t >= CONTROL_SETTLE
+        if later.sum() >= 2 and t[-1] >= 4 * CONTROL_SETTLE:
+            for j, ax in enumerate(axes):
+                rest, peak = u[later, :, j], np.abs(u[:, :, j]).max()
+                low, high = float(np.nanmin(rest)), float(np.nanmax(rest))
+                if not (np.isfinite(low) and np.isfinite(high)) or peak <= 2 * max(
+                    abs(low), abs(high), 1e-12
+                ):
+                    continue  # nothing to clip
+                pad = 0.08 * (high - low or 1.0)
+                ax.set_ylim(low - pad, high + pad)
+                shown = f"{peak:.0f}" if peak >= 100 else f"{peak:.3g}"
+                _note(ax, f"t < {CONTROL_SETTLE:g} s: |u| up to {shown} (off the scale)")
+        return _finish(fig, axes, title, panel_height(width))
 
 
 def math_name(name: str) -> str:
@@ -134,54 +219,83 @@ def math_name(name: str) -> str:
     )
 
 
-def fig_weights(t, params, basis: Sequence[str] | None = None, title="Critic weights") -> Figure:
+#: a critic's weights drawn per panel, at most (a network's thousands would be a blur)
+WEIGHTS_UP_TO = 12
+
+
+def fig_weights(
+    t,
+    params,
+    basis: Sequence[str] | None = None,
+    title: str | None = TITLES["critic_weights"],
+    width: float = WIDTH,
+) -> Figure:
+    """Each follower's critic weights in its own panel; one legend names the weights (the same in every panel)."""
     N, p = params.shape[1], params.shape[2]
-    fig, axes = plt.subplots(N, 1, figsize=(7, 2.0 * N + 0.6), sharex=True, squeeze=False)
     names = (
         [math_name(b) for b in basis]
         if basis and len(basis) == p
         else [f"$w_{{{k + 1}}}$" for k in range(p)]
     )
-    for i, ax in enumerate(axes[:, 0]):
-        for k in range(min(p, 12)):
-            ax.plot(t, params[:, i, k], lw=1.2, label=names[k])
-        ax.set_ylabel(f"$\\hat W_{{{i + 1}c}}$")
-    axes[0, 0].legend(
-        loc="upper right", fontsize=7, ncol=min(p, 6)
-    )  # the same weights in every panel: one legend
-    axes[-1, 0].set_xlabel("t [s]")
-    fig.suptitle(title)
-    _layout(fig)
-    return fig
+    shown = min(p, WEIGHTS_UP_TO)
+    with styled(width):
+        fig, axes = _stacked(N, width)
+        for i, ax in enumerate(axes):
+            for k in range(shown):
+                ax.plot(t, params[:, i, k], label=names[k], **series_style(k, shown, len(t)))
+            ax.set_ylabel(f"$\\hat W_{{{i + 1}c}}$")
+        if shown < p:
+            _note(axes[0], f"the first {shown} of {p} weights")
+        return _finish(fig, axes, title, panel_height(width, 1.6))
+
+
+#: the ratio panel's vertical range ends here where a few peaks rise far above the rest (Π̄_i near 0 makes
+#: the ratio spike): this quantile of the ratio, with a margin; the panel says how high the peaks went
+RATIO_QUANTILE = 0.99
 
 
 def fig_uncertainty_tracking(
-    t, x, x0, uncertainty, bound=None, title="Tracking error and the matched uncertainty"
+    t,
+    x,
+    x0,
+    uncertainty,
+    bound=None,
+    title: str | None = TITLES["tracking_error_uncertainty"],
+    width: float = WIDTH,
 ) -> Figure:
-    """The tracking errors (log scale) and ``‖Π_i(x_i)‖`` with its bound ``Π̄_i(x_i)`` of Assumption 1 (dashed, in
-    each follower's colour, where recorded): where a solid line rises above its dashed one the assumption fails."""
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5.0), sharex=True)
-    err = np.linalg.norm(x - x0[:, None, :], axis=-1)
-    _agents(ax1, t, err, "follower")
-    ax1.set_yscale("log")
-    ax1.set_ylabel("$\\|x_i - x_0\\|$")
-    ax1.grid(True, which="both")
-    _agents(ax2, t, uncertainty, "follower")
-    handles, labels = ax1.get_legend_handles_labels()
-    if bound is not None and np.isfinite(bound).any():
-        colors = [line.get_color() for line in ax2.get_lines()]
-        for i in range(bound.shape[1]):
-            ax2.plot(t, bound[:, i], "--", lw=1.0, color=colors[i % len(colors)])
-        handles.append(plt.Line2D([], [], color="0.3", ls="--", lw=1.0))
-        labels.append("bound $\\bar\\Pi_i(x_i)$ (below)")
-    ax1.legend(
-        handles, labels, loc="upper right", fontsize=8, ncol=4
-    )  # one legend: the followers' colours
-    ax2.set_ylabel("$\\|\\Pi_i(x_i)\\|$ and $\\bar\\Pi_i(x_i)$")
-    ax2.set_xlabel("t [s]")
-    fig.suptitle(title)
-    _layout(fig)
-    return fig
+    """The followers' tracking errors ``‖x_i − x_0‖`` (a log axis where they span more than a decade), and the
+    ratio ``‖Π_i(x_i)‖ / Π̄_i(x_i)`` of the matched uncertainty to its bound of Assumption 1, with the line at
+    1: the assumption holds where a follower's ratio stays below it. A run recorded without the bound shows
+    ``‖Π_i(x_i)‖`` alone."""
+    with styled(width):
+        fig, (ax1, ax2) = _stacked(2, width)
+        err = np.linalg.norm(x - x0[:, None, :], axis=-1)
+        _agents(ax1, t, err, "follower")
+        scale_axis(ax1, err)
+        ax1.set_ylabel("$\\|x_i - x_0\\|$")
+        extra = []
+        if bound is not None and np.isfinite(bound).any():
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = np.where(bound > 0, uncertainty / bound, np.nan)
+            ratio[~np.isfinite(ratio)] = np.nan
+            _agents(ax2, t, ratio, "follower")
+            reference = ax2.axhline(1.0, color="k", lw=0.9, zorder=1.8)
+            extra.append((reference, "ratio 1: Assumption 1 holds below"))
+            finite = ratio[np.isfinite(ratio)]
+            if finite.size:
+                peak = float(finite.max())
+                cap = max(1.25, 1.1 * float(np.quantile(finite, RATIO_QUANTILE)))
+                if peak > 1.5 * cap:
+                    _note(ax2, f"ratio up to {peak:.3g} (off the scale)")
+                else:
+                    cap = max(1.25, 1.08 * peak)
+                ax2.set_ylim(-0.03 * cap, cap)
+            ax2.set_ylabel("$\\|\\Pi_i\\| \\,/\\, \\bar\\Pi_i$")
+        else:
+            _agents(ax2, t, uncertainty, "follower")
+            ax2.set_ylabel("$\\|\\Pi_i(x_i)\\|$")
+            _note(ax2, "bound $\\bar\\Pi_i$ not recorded: the uncertainty alone")
+        return _finish(fig, [ax1, ax2], title, panel_height(width), extra)
 
 
 #: a run folder's figures (``figures/{name}.png`` and ``.pdf``, TensorBoard's ``figures/{name}``), named by what they
@@ -200,22 +314,37 @@ def run_figures(
     batch: int = 0,
     basis: Sequence[str] | None = None,
     units: tuple[Sequence[str] | None, Sequence[str] | None] = (None, None),
+    width: float = WIDTH,
+    titles: bool = True,
 ) -> dict[str, Figure]:
     """:data:`RUN_FIGURES` for batch element ``batch`` of a trajectory dict (tensors or arrays, time first);
-    ``units``: the system's state and input units (:func:`~drcc_torch.workflow.train.plot_units`)."""
+    ``units``: the system's state and input units (:func:`~drcc_torch.workflow.train.plot_units`); ``width``:
+    the printed width in inches (``plots.width``); ``titles``: each figure's :data:`TITLES` entry above it, or
+    none (``plots.titles``)."""
     t = _np(traj, "t", batch)
     x, x0 = _np(traj, "x", batch), _np(traj, "x0", batch)
     state_units, input_units = units
     bound = _np(traj, "bound", batch) if "bound" in traj else None
+    title = {name: TITLES[name] if titles else None for name in RUN_FIGURES}
     return dict(
         zip(
             RUN_FIGURES,
             (
-                fig_tracking(t, x, x0, units=state_units),
-                fig_consensus(t, _np(traj, "error", batch), units=state_units),
-                fig_weights(t, _np(traj, "params", batch), basis),
-                fig_control(t, _np(traj, "u", batch), units=input_units),
-                fig_uncertainty_tracking(t, x, x0, _np(traj, "uncertainty", batch), bound),
+                fig_tracking(t, x, x0, title["tracking"], state_units, width),
+                fig_consensus(
+                    t, _np(traj, "error", batch), title["consensus_errors"], state_units, width
+                ),
+                fig_weights(t, _np(traj, "params", batch), basis, title["critic_weights"], width),
+                fig_control(t, _np(traj, "u", batch), title["control_inputs"], input_units, width),
+                fig_uncertainty_tracking(
+                    t,
+                    x,
+                    x0,
+                    _np(traj, "uncertainty", batch),
+                    bound,
+                    title["tracking_error_uncertainty"],
+                    width,
+                ),
             ),
         )
     )
@@ -225,7 +354,8 @@ def render(fig: Figure, dpi: float = FIG_DPI) -> np.ndarray:
     """The figure drawn once at ``dpi``: an RGBA array ``(H, W, 4)`` ``uint8``, what both the PNG file and the
     TensorBoard image are made of (drawing dominates the cost of a run's figures; each is drawn once)."""
     fig.set_dpi(dpi)
-    canvas = FigureCanvasAgg(fig)
+    # the figure's own canvas where it has one: its renderer, at this size, holds the text layout measured
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
     canvas.draw()
     return np.asarray(canvas.buffer_rgba()).copy()
 
@@ -253,13 +383,18 @@ def _pdf(fig: Figure) -> bytes:
 
 
 def draw_run(
-    traj: dict, basis: Sequence[str] | None = None, units: tuple = (None, None)
+    traj: dict,
+    basis: Sequence[str] | None = None,
+    units: tuple = (None, None),
+    width: float = WIDTH,
+    titles: bool = True,
 ) -> dict[str, Drawn]:
-    """A run's five figures (its batch element 0), each drawn once as pixels and once as a PDF; the figures
-    are closed. A plain function of arrays, so sweeps can draw jobs in parallel (:func:`draw_runs`)."""
+    """A run's five figures (its batch element 0; ``width`` and ``titles`` as :func:`run_figures`), each drawn
+    once as pixels and once as a PDF; the figures are closed. A plain function of arrays, so sweeps can draw
+    jobs in parallel (:func:`draw_runs`)."""
     drawn = {}
-    with styled():
-        figures = run_figures(traj, batch=0, basis=basis, units=units)
+    with styled(width):
+        figures = run_figures(traj, batch=0, basis=basis, units=units, width=width, titles=titles)
         for name, fig in figures.items():
             rgba = render(fig)
             drawn[name] = Drawn(_png(rgba), rgba.shape[:2], _pdf(fig))
@@ -276,7 +411,11 @@ def _cores() -> int:
 
 
 def draw_runs(
-    trajectories: Sequence[dict], basis: Sequence[str] | None = None, units: tuple = (None, None)
+    trajectories: Sequence[dict],
+    basis: Sequence[str] | None = None,
+    units: tuple = (None, None),
+    width: float = WIDTH,
+    titles: bool = True,
 ) -> Iterator[dict[str, Drawn]]:
     """:func:`draw_run` for each trajectory, in order, as they are ready: from :data:`PARALLEL_FROM` runs on, in one
     worker process per core (drawing is most of a sweep job's writing, and the caller writes one job's files
@@ -284,12 +423,13 @@ def draw_runs(
     writer threads."""
     workers = min(_cores(), len(trajectories))
     if workers < 2 or len(trajectories) < PARALLEL_FROM:
-        yield from (draw_run(t, basis, units) for t in trajectories)
+        yield from (draw_run(t, basis, units, width, titles) for t in trajectories)
         return
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        n = len(trajectories)
         yield from pool.map(
-            draw_run, trajectories, [basis] * len(trajectories), [units] * len(trajectories)
+            draw_run, trajectories, [basis] * n, [units] * n, [width] * n, [titles] * n
         )
