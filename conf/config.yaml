@@ -83,3 +83,8 @@ hydra:
     env_set:          # each job, also under joblib and submitit, uses one BLAS/OpenMP thread
       OMP_NUM_THREADS: "1"
       MKL_NUM_THREADS: "1"
+
+plots:                  # how a run's figures are drawn (figures/*.png, *.pdf and TensorBoard's images)
+  width: 7.0            # printed width in inches, 2 to 20: 7 for a page, 3.5 for a journal's single column;
+                        # fonts scale with it (at least 7 pt at that width), so the figure is not shrunk later
+  titles: true          # a title above each figure naming what it shows; false: none (a paper's captions)

@@ -295,3 +295,33 @@ def test_many_followers_are_named_in_a_note_not_a_legend_of_dozens():
     assert f"{plots.LEGEND_UP_TO + 2} followers" in fig.axes[0].get_title(loc="left")
     plt.close("all")
 
+
+def test_plots_settings_are_checked_with_one_line_errors():
+    import pytest
+
+    from drcc_torch.errors import ConfigError
+    from drcc_torch.workflow.config import read_settings
+    from drcc_torch.workflow.settings import PlotsConfig
+
+    assert read_settings(make_cfg([])).plots == PlotsConfig(width=7.0, titles=True)
+    assert read_settings(make_cfg(["plots.width=3.5", "plots.titles=false"])).plots == PlotsConfig(
+        3.5, False
+    )
+    for bad, said in (
+        ({"width": 0}, "plots.width: must be a finite positive number"),
+        ({"width": 1.0}, "plots.width: must be between 2 and 20 inches"),
+        ({"width": 40}, "plots.width: must be between 2 and 20 inches"),
+        ({"width": "wide"}, "plots.width: must be a finite positive number"),
+        ({"titles": "maybe"}, "plots.titles: must be true or false"),
+    ):
+        with pytest.raises(ConfigError, match=said) as info:
+            PlotsConfig(**bad)
+        assert "\n" not in str(info.value)
+    with pytest.raises(ConfigError, match="did you mean plots.width"):
+        read_settings(make_cfg(["+plots.widht=3"]))
+    from omegaconf import open_dict
+
+    cfg = make_cfg([])  # a run folder's config from before the group existed: the defaults
+    with open_dict(cfg):
+        del cfg["plots"]
+    assert read_settings(cfg).plots == PlotsConfig()

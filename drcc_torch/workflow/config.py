@@ -46,6 +46,7 @@ from drcc_torch.workflow.settings import (
     ConfigGroup,
     InitConfig,
     MetricsConfig,
+    PlotsConfig,
     Settings,
     SimConfig,
     TopLevelConfig,
@@ -88,6 +89,7 @@ _GROUPS: tuple[type[ConfigGroup], ...] = (
     InitConfig,
     AblationConfig,
     CheckpointConfig,
+    PlotsConfig,
     TopLevelConfig,
 )
 
@@ -138,6 +140,7 @@ def read_settings(cfg: DictConfig) -> Settings:
         ablation=_group(cfg, AblationConfig),
         checkpoint=_group(cfg, CheckpointConfig),
         top=_group(cfg, TopLevelConfig),
+        plots=_group(cfg, PlotsConfig),
     )
 
 

@@ -39,6 +39,9 @@ __all__ = [
     "AblationConfig",
     "TopLevelConfig",
     "CheckpointConfig",
+    "PlotsConfig",
+    "PLOT_WIDTH_RANGE",
+    "plot_width",
     "Settings",
     "ABLATION_AUTO_MAX",
     "DEVICE_TYPES",
@@ -212,6 +215,20 @@ def _seconds_or_off(key: str, value: Any) -> float | None:
     if value is None:
         return None
     return non_negative(key, value) or None
+
+
+#: the figures' widths ``plots.width`` accepts, in inches: narrower leaves the panels no room beside their
+#: labels, wider only makes large images
+PLOT_WIDTH_RANGE = (2.0, 20.0)
+
+
+def plot_width(key: str, value: Any) -> float:
+    """A width in inches within :data:`PLOT_WIDTH_RANGE`."""
+    low, high = PLOT_WIDTH_RANGE
+    width = positive(key, value)
+    if not low <= width <= high:
+        raise ConfigError(key, f"must be between {low:g} and {high:g} inches, got {value!r}")
+    return width
 
 
 def _setting(check: Check, **kw: Any) -> Any:
@@ -405,6 +422,18 @@ class CheckpointConfig(ConfigGroup):
     every: float | None = _setting(_seconds_or_off, default=10.0)
 
 
+@dataclass
+class PlotsConfig(ConfigGroup):
+    """``plots``: how a run's figures are drawn (:mod:`drcc_torch.workflow.plots`): ``width``, the printed width
+    in inches (within :data:`PLOT_WIDTH_RANGE`; fonts scale with it, :func:`~drcc_torch.workflow.style.font_sizes`),
+    and ``titles`` (true: each figure names what it shows above it; false: none, for a paper's captions).
+    Missing from configs saved before they existed, hence defaults."""
+
+    group: ClassVar[str] = "plots"
+    width: float = _setting(plot_width, default=7.0)
+    titles: bool = _setting(boolean, default=True)
+
+
 @dataclass(frozen=True)
 class Settings:
     """Every plain setting of a config, checked."""
@@ -416,3 +445,4 @@ class Settings:
     ablation: AblationConfig
     checkpoint: CheckpointConfig
     top: TopLevelConfig
+    plots: PlotsConfig = field(default_factory=lambda: PlotsConfig())

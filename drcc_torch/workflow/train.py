@@ -378,14 +378,16 @@ def _report(
     full disk refused), else ``None``."""
     critic = experiment.field.critic
     basis = critic_basis(experiment)
-    N, top = experiment.x_init.shape[1], read_settings(cfg).top
+    settings = read_settings(cfg)
+    N, top, look = experiment.x_init.shape[1], settings.top, settings.plots
     draw = top.draws_figures(N)
     if images is None and draw:
-        from drcc_torch.workflow.plots import (
-            draw_run,
-        )  # matplotlib (about 0.7 s) once results.json is written
+        # matplotlib (about 0.7 s) once results.json is written
+        from drcc_torch.workflow.plots import draw_run
 
-        images = draw_run(read_trajectory(out_dir), basis, plot_units(experiment))
+        images = draw_run(
+            read_trajectory(out_dir), basis, plot_units(experiment), look.width, look.titles
+        )
     if not draw:
         images = {}
     if not draw and top.figures == "auto":

@@ -340,7 +340,12 @@ class BatchedLauncher(Launcher):
 
         N = jobs[0].experiment.x_init.shape[1]
         drawn = (
-            dict(zip(written, draw_runs(trajectories, basis, units)))
+            dict(
+                zip(
+                    written,
+                    draw_runs(trajectories, basis, units, first.plots.width, first.plots.titles),
+                )
+            )
             if first.top.draws_figures(N)
             else {out: {} for out in written}
         )
