@@ -427,3 +427,97 @@ def test_group_by_gives_mean_std_and_n_over_the_other_keys(tmp_path):
         by["3"]["iae_std"]
     ) == pytest.approx(math.sqrt(8))
     assert float(by["3"]["control_energy_std"]) == 0.0  # every job 1.0
+
+
+# -- the report's figures (drcc_torch.workflow.sweep_report) ----------------------------------------------
+
+
+def _rows(values: dict[str, list[float]], lost: int | None = None) -> list[dict]:
+    """Complete jobs ``seed=0, 1, …`` with each given column's values (the others 1.0); job ``lost``: every
+    batch element diverged, so no value."""
+    n = len(next(iter(values.values())))
+    rows = []
+    for k in range(n):
+        row = {"job": f"j{k}", "overrides": f"seed={k}", "status": "complete", "reason": None}
+        row.update({c: float(values[c][k]) if c in values else 1.0 for c in COLUMNS})
+        row.update(diverged=0, batch_size=1)
+        if k == lost:
+            row.update({c: math.nan for c in COLUMNS}, diverged=1)
+        rows.append(row)
+    return rows
+
+
+def test_metrics_figure_linear_over_narrow_ranges_and_an_x_for_diverged_jobs():
+    """A metric over < 10 % is on a linear axis with plain tick labels (not ``2.625×10^-2``), one over decades on
+    a log axis; a job whose every element diverged is an × on each panel's top edge (not a bar); the legend
+    lies outside the panels and says what × means; at 3.5 in the fonts stay at 7 pt or more."""
+    import matplotlib.pyplot as plt
+
+    from drcc_torch.workflow import style
+    from drcc_torch.workflow.sweep_report import metrics_against
+    from test_plots import _assert_looks_right
+
+    rows = _rows(
+        {"tracking_error_final": [0.02625, 0.0264, 0.0266, 0.0], "control_energy": [1, 30, 1e3, 0]},
+        lost=3,
+    )
+    for width in (style.WIDTH, style.COLUMN_WIDTH):
+        fig = metrics_against(rows, "seed", width=width)
+        assert fig.get_figwidth() == width
+        _assert_looks_right(fig, style.MIN_FONT)
+        panels = dict(zip(COLUMNS, fig.axes))
+        narrow, wide = panels["tracking_error_final"], panels["control_energy"]
+        assert narrow.get_yscale() == "linear" and wide.get_yscale() == "log"
+        labels = [t.get_text() for t in narrow.get_yticklabels() if t.get_text()]
+        assert labels and not any("10^" in lab or "e-" in lab or "times" in lab for lab in labels)
+        assert not narrow.yaxis.get_offset_text().get_text()  # no offset at the axis' end either
+        for ax in fig.axes:
+            if not ax.get_visible():
+                continue
+            marks = [ln for ln in ax.get_lines() if ln.get_marker() == "x"]
+            assert len(marks) == 1 and not marks[0].get_clip_on()
+            assert list(marks[0].get_xdata()) == [3.0] and list(marks[0].get_ydata()) == [1.0]
+            assert marks[0].get_transform() == ax.get_xaxis_transform()  # on the top edge
+            assert not ax.patches  # no bars
+        legend = [t.get_text() for t in fig.legends[0].get_texts()]
+        assert any("diverged" in text for text in legend)
+        plt.close(fig)
+    clean = metrics_against(_rows({"iae": [1.0, 2.0]}), "seed", titles=False)
+    assert not any(ln.get_marker() == "x" for ax in clean.axes for ln in ax.get_lines())
+    assert clean._suptitle is None or not clean._suptitle.get_text()
+    plt.close("all")
+
+
+def test_tracking_overlay_ends_a_diverged_jobs_curve_in_an_x_with_the_legend_outside():
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from drcc_torch.workflow import style
+    from drcc_torch.workflow.sweep_report import tracking_overlay
+    from test_plots import _assert_looks_right
+
+    t = np.linspace(0.0, 1.0, 11)
+    curves = {"seed=0": (t, 1.0 + 0.04 * t), "seed=1": (t[:3], 1.02 + 0 * t[:3])}  # within 5 %
+    fig = tracking_overlay(curves, diverged=["seed=1"], width=style.COLUMN_WIDTH)
+    _assert_looks_right(fig, style.MIN_FONT)
+    ax = fig.axes[0]
+    assert ax.get_yscale() == "linear"
+    marks = [ln for ln in ax.get_lines() if ln.get_marker() == "x"]
+    assert len(marks) == 1 and list(marks[0].get_xdata()) == [t[2]]
+    legend = [tx.get_text() for tx in fig.legends[0].get_texts()]
+    assert "seed=1 (diverged)" in legend and "seed=0" in legend
+    plt.close(fig)
+
+
+def test_the_report_draws_at_the_width_asked(sweep):
+    from PIL import Image
+
+    from drcc_torch.workflow.sweep_report import write_report
+
+    rows = collect(sweep)
+    write_report(sweep, rows, width=3.5, titles=False)
+    pngs = sorted(sweep.glob("summary_vs_*.png"))
+    assert pngs
+    for png in pngs:
+        with Image.open(png) as im:
+            assert im.size[0] == 700 and round(im.info["dpi"][0]) == 200  # 3.5 in at 200 dpi

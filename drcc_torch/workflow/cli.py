@@ -43,6 +43,7 @@ from drcc_torch.workflow.summary import (
     write_csv,
 )
 from drcc_torch.workflow.lifecycle import LOCK, Interrupted, folder_refusal
+from drcc_torch.workflow.settings import plot_width
 from drcc_torch.workflow.train import fail, frozen_rollout, run_training
 from drcc_torch.workflow.trust import check_targets, command_trust, config_diff
 from drcc_torch.workflow.usage import evaluate_parser, summarize_parser
@@ -486,7 +487,12 @@ def _writable(out: Path) -> None:
 def summarize_main(argv: list[str] | None = None) -> None:
     """Summarise a Hydra multirun: one row per job (overrides, final metrics, diverged); writes summary.csv.
     Jobs that did not complete (failed, interrupted, running, damaged) are listed by folder; then exit 1."""
-    args = summarize_parser().parse_args(argv)
+    parser = summarize_parser()
+    args = parser.parse_args(argv)
+    try:
+        plot_width("--width", args.width)
+    except ConfigError as exc:
+        parser.error(str(exc))
     if not args.sweep_dir.is_dir():
         print(f"error: {args.sweep_dir} is not a folder", file=sys.stderr)
         sys.exit(2)
@@ -506,7 +512,8 @@ def summarize_main(argv: list[str] | None = None) -> None:
     from drcc_torch.workflow.sweep_report import write_report  # matplotlib: only this command draws
 
     print(
-        f"wrote {write_report(args.sweep_dir, rows, args.group_by)} (the tables, every job's tracking error, "
+        f"wrote {write_report(args.sweep_dir, rows, args.group_by, args.width, not args.no_titles)} "
+        "(the tables, every job's tracking error, "
         "the metrics against each swept key)"
     )
     for key in keys_without_effect(args.sweep_dir, rows):

@@ -67,6 +67,18 @@ exit status is then 1.""",
         help="also one row per value of these swept keys: mean ± std (sample, ddof=1) and n of each "
         "metric over the other keys (e.g. over seeds); writes summary_grouped.csv",
     )
+    ap.add_argument(
+        "--width",
+        type=float,
+        default=7.0,
+        metavar="INCHES",
+        help="the figures' printed width, 2 to 20 (3.5: a journal's single column; as plots.width)",
+    )
+    ap.add_argument(
+        "--no-titles",
+        action="store_true",
+        help="no title above the figures (as plots.titles=false)",
+    )
     return ap
 
 
