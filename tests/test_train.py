@@ -107,7 +107,9 @@ def test_user_system_by_target_from_outside_the_package(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     log = (out / "train.log").read_text()
-    assert "traced" in log and "goes on eagerly" not in log, log  # the guide's class keeps the fast path
+    assert "traced" in log and "goes on eagerly" not in log, (
+        log
+    )  # the guide's class keeps the fast path
     res = json.loads((out / "results.json").read_text())
     # the LQR of the double integrator with drag 0.5 (Q = I, R = 1) from scipy
     import scipy.linalg

@@ -250,6 +250,7 @@ def _timed(settings: SimSettings, changes: dict[str, Any]) -> SimSettings:
     steps = out.t_final / out.dt
     if out.dt > out.t_final or abs(steps - round(steps)) > 1e-9 * steps:
         raise ConfigError(
-            "dt", f"must divide t_final ({out.t_final:g}) into a whole number of steps, got {out.dt:g}"
+            "dt",
+            f"must divide t_final ({out.t_final:g}) into a whole number of steps, got {out.dt:g}",
         )
     return out
