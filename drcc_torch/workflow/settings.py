@@ -39,6 +39,9 @@ __all__ = [
     "AblationConfig",
     "TopLevelConfig",
     "CheckpointConfig",
+    "PlotsConfig",
+    "PLOT_WIDTH_RANGE",
+    "plot_width",
     "Settings",
     "ABLATION_AUTO_MAX",
     "DEVICE_TYPES",
@@ -254,6 +257,20 @@ def _optimized_metric(key: str, value: Any) -> str | None:
     )
 
 
+#: the figures' widths ``plots.width`` accepts, in inches: narrower leaves the panels no room beside their
+#: labels, wider only makes large images
+PLOT_WIDTH_RANGE = (2.0, 20.0)
+
+
+def plot_width(key: str, value: Any) -> float:
+    """A width in inches within :data:`PLOT_WIDTH_RANGE`."""
+    low, high = PLOT_WIDTH_RANGE
+    width = positive(key, value)
+    if not low <= width <= high:
+        raise ConfigError(key, f"must be between {low:g} and {high:g} inches, got {value!r}")
+    return width
+
+
 def _setting(check: Check, **kw: Any) -> Any:
     """A dataclass field checked by ``check`` on construction."""
     return field(metadata={"check": check}, **kw)
@@ -455,6 +472,18 @@ def integer_keys() -> tuple[str, ...]:
     )
 
 
+@dataclass
+class PlotsConfig(ConfigGroup):
+    """``plots``: how a run's figures are drawn (:mod:`drcc_torch.workflow.plots`): ``width``, the printed width
+    in inches (within :data:`PLOT_WIDTH_RANGE`; fonts scale with it, :func:`~drcc_torch.workflow.style.font_sizes`),
+    and ``titles`` (true: each figure names what it shows above it; false: none, for a paper's captions).
+    Missing from configs saved before they existed, hence defaults."""
+
+    group: ClassVar[str] = "plots"
+    width: float = _setting(plot_width, default=7.0)
+    titles: bool = _setting(boolean, default=True)
+
+
 @dataclass(frozen=True)
 class Settings:
     """Every plain setting of a config, checked."""
@@ -466,3 +495,4 @@ class Settings:
     ablation: AblationConfig
     checkpoint: CheckpointConfig
     top: TopLevelConfig
+    plots: PlotsConfig = field(default_factory=lambda: PlotsConfig())
