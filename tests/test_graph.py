@@ -231,3 +231,27 @@ def test_rejects_chain_reaching_only_part_of_the_graph() -> None:
     with pytest.raises(ConfigError, match=r"followers \[2, 3\] have no directed path") as err:
         Topology(adjacency, [1.0, 0.0, 0.0, 0.0])
     assert err.value.key == "topology"
+
+
+@pytest.mark.parametrize("option, num_agents", [("ring", 12), ("random", 40)])
+def test_the_large_network_options_build_their_graphs(option: str, num_agents: int) -> None:
+    """``topology=ring`` and ``topology=random`` (#36 D14) as config options: the graph each builds is its
+    constructor's, every follower hears someone, at least one hears the leader, and the random graph keeps its
+    in-degree bound."""
+    from conftest import make_cfg
+    from drcc_torch.workflow.config import build_experiment
+
+    exp = build_experiment(
+        make_cfg([f"topology={option}", f"topology.num_agents={num_agents}", "init.state=[-1,1]"])
+    )
+    topology = exp.field.topology
+    expected = (
+        Topology.ring(num_agents) if option == "ring" else Topology.random_bounded(num_agents)
+    )
+    np.testing.assert_array_equal(topology.adjacency_np, expected.adjacency_np)
+    np.testing.assert_array_equal(topology.pinning_np, expected.pinning_np)
+    a = topology.adjacency_np
+    assert (a > 0).sum(1).min() >= 1 and topology.pinning_np.sum() >= 1
+    assert np.all(np.diag(a) == 0) and exp.x_init.shape[1] == num_agents
+    if option == "random":
+        assert (a > 0).sum(1).max() <= 3 and float(a[a > 0].min()) >= 0.2
