@@ -92,7 +92,7 @@ def _note(ax, text: str) -> None:
 
 
 def _stacked(rows: int, width: float) -> tuple[Figure, np.ndarray]:
-    # at the resolution it is drawn at: text measured for the layout is measured once
+    # at the resolution it is drawn at, so that the text the layout sizes is sized once
     fig, axes = plt.subplots(
         rows, 1, figsize=(width, 2.0 * rows), dpi=FIG_DPI, sharex=True, squeeze=False
     )
