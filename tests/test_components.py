@@ -12,7 +12,7 @@ from drcc_torch.models.critics import QuadraticCritic
 from drcc_torch.errors import ConfigError
 from drcc_torch.models.excitation import SumOfSinusoids
 from drcc_torch.models.topology import Topology
-from drcc_torch.models.leaders import LinearLeader, PaperLeader
+from drcc_torch.models.leaders import LinearLeader, PaperLeader, exosystem_period
 from drcc_torch.models.matrices import as_matrix
 from drcc_torch.models.systems import VL2010, LinearSystem, SingleLinkArm
 from drcc_torch.models.uncertainty import PaperUncertainty, gamma
@@ -100,6 +100,21 @@ def test_paper_leader_at_a_tensor_time_is_its_closed_form(variant, dtype):
 def test_linear_leader_closed_form():
     leader = LinearLeader([[0.0, 1.0], [-1.0, 0.0]], [1.0, 0.0])
     np.testing.assert_allclose(leader.state(math.pi / 2).numpy(), [0.0, -1.0], atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("S", "want"),
+    [
+        ([[0, 2, 0, 0], [-2, 0, 0, 0], [0, 0, 0, 0.5], [0, 0, -0.5, 0]], 4 * math.pi),
+        ([[0, 1], [-1, 0]], 2 * math.pi),
+        ([[0, 1], [0, 0]], None),  # a double integrator: not periodic
+        ([[-1, 0], [0, -2]], None),
+        ([[0, math.sqrt(2), 0, 0], [-math.sqrt(2), 0, 0, 0], [0, 0, 0, 1], [0, 0, -1, 0]], None),
+    ],
+)
+def test_exosystem_period(S: list, want: float | None):
+    got = exosystem_period(np.asarray(S, dtype=float))
+    assert (got is None) if want is None else got == pytest.approx(want, rel=1e-12)
 
 
 def test_paper_uncertainty_and_bound():
