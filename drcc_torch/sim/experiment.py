@@ -207,8 +207,9 @@ class Experiment:
         ``config``; a run setting of :class:`~drcc_torch.sim.rollout.SimSettings` (``t_final``, ``dt``,
         ``log_every``, ``settle_time``, …: ``exp.replace(t_final=60)``); or a component or setting of the
         field (``system``, ``topology``, ``leader``, ``critic``, ``cost``, ``learning``, ``uncertainty``,
-        ``excitation``, ``regressor``, ``sparse``), which builds a new field. The original is unchanged; a
-        horizon and step that are not positive, or whose ratio is not a whole number of steps, are refused
+        ``excitation``, ``regressor``, ``sparse``, ``plant``: a real plant that differs from the model
+        ``system``), which builds a new field. The original is unchanged; a horizon and step that are not
+        positive, or whose ratio is not a whole number of steps, are refused
         (:class:`~drcc_torch.errors.ConfigError`)."""
         own = {f.name for f in dataclasses.fields(self)}
         run = {f.name for f in dataclasses.fields(SimSettings)}
