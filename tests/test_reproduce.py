@@ -46,7 +46,8 @@ def test_reproduce_quick(tmp_path):
     for section in (
         "## Errata",
         "## Sensitivity",
-        "## Robustness",
+        "## Statistics over many scenarios",
+        "### Sensitivity to the uncertainty",  # the failure-point study (the frozen controllers' robustness)
         "## Theorem 1 monitor",
         "## Learning laws and formulations on the paper's arms",
     ):
@@ -56,6 +57,9 @@ def test_reproduce_quick(tmp_path):
     )
     assert len(verdicts) == 6  # one per claim row: three behaviours, three weight vectors
     assert "learning_variants.png" in pngs
+    for name in ("statistics_monte_carlo", "statistics_roa", "statistics_uncertainty"):
+        assert f"{name}.png" in pngs and f"]({name}.png)" in report
+    assert "robustness.png" not in pngs  # replaced by the failure-point study
     assert sorted(p.stem for p in tmp_path.glob("*.pdf")) == sorted(
         p[:-4] for p in pngs
     )  # each also as a PDF

@@ -1,9 +1,11 @@
 """Reproduce the paper's simulation (Sec. IV) and study where its method breaks; writes DIR/REPORT.md and figures.
 
-One function per section of the report: :func:`claims_section`, :func:`errata_section`,
-:func:`sensitivity_section`, :func:`robustness_section`, :func:`theorem1_section` and
-:func:`figures_section`, after :func:`header`; :func:`main` runs them in that order. The sensitivity
-sweep is a Hydra multirun of ``python -m drcc_torch`` (= ``scripts/train.py``).
+One function per section of the report: :func:`claims_section`, :func:`verdicts_section`,
+:func:`errata_section`, :func:`sensitivity_section`, the statistics study
+(:func:`~drcc_torch.studies.statistics.statistics_section`: Monte Carlo against the baselines, region of
+attraction, uncertainty up to the failure point, model error, time step), :func:`theorem1_section`,
+:func:`learning_section` and :func:`figures_section`, after :func:`header`; :func:`main` runs them in that
+order. The sensitivity sweep is a Hydra multirun of ``python -m drcc_torch`` (= ``scripts/train.py``).
 """
 
 from __future__ import annotations
@@ -26,11 +28,9 @@ from matplotlib.figure import Figure  # noqa: E402
 
 import drcc_torch  # noqa: E402
 from drcc_torch.models.cost import Cost  # noqa: E402
-from drcc_torch.models.uncertainty import PaperUncertainty, RandomSinusoidalUncertainty  # noqa: E402
 from drcc_torch.sim.experiment import Experiment  # noqa: E402
 from drcc_torch.sim.rollout import Rollout  # noqa: E402
 from drcc_torch.studies.analysis import (  # noqa: E402
-    lqr_gain,
     min_eigenvalue,
     settling_time,
     theorem1_rho,
@@ -45,7 +45,8 @@ from drcc_torch.workflow.plots import (  # noqa: E402
 )
 from drcc_torch.workflow.style import save_figure, styled  # noqa: E402
 from drcc_torch.workflow.summary import collect, write_csv  # noqa: E402
-from drcc_torch.workflow.train import frozen_rollout, plot_units  # noqa: E402
+from drcc_torch.studies.statistics import statistics_section  # noqa: E402
+from drcc_torch.workflow.train import plot_units  # noqa: E402
 from drcc_torch.workflow.usage import reproduce_parser  # noqa: E402
 
 __all__ = [
@@ -59,7 +60,6 @@ __all__ = [
     "claims_section",
     "errata_section",
     "sensitivity_section",
-    "robustness_section",
     "theorem1_section",
     "learning_section",
     "figures_section",
@@ -70,13 +70,6 @@ __all__ = [
 # Sec. IV's converged weights as printed, i.e. in the order [E1², E1E2, E2²] that makes them PD (DESIGN §7.1)
 REPORTED = np.array([[27.32, 5.73, 67.09], [48.94, 48.54, 55.55], [16.40, 47.03, 64.21]])
 REPORTED_OURS = REPORTED[:, [0, 2, 1]]  # in our basis order [E1², E2², E1E2]
-UNCERTAINTY_SCALES = (
-    0.0,
-    0.5,
-    1.0,
-    1.5,
-    2.0,
-)  # the robustness section's multiples of the paper's d
 TRACKED = 0.3  # "tracks the leader": ‖x_i − x0‖ below this
 STRAYED = 10.0  # the sweep's "unstable": further than this from the leader after the settle time
 
@@ -88,8 +81,6 @@ class Plan:
     quick: bool = False
     t_final: float = 30.0
     settle: float = 10.0
-    robust_t_final: float = 20.0
-    robust_batch: int = 256
     sweep_weights: tuple[str, ...] = ("1", "5", "10", "30", "50", "100")
     sweep_alphas: tuple[str, ...] = ("0.1", "1", "10")
     sweep_seeds: tuple[str, ...] = ("0", "1")
@@ -101,17 +92,11 @@ class Plan:
         """The horizon and settle time of the paper runs."""
         return [f"sim.t_final={self.t_final}", f"metrics.settle_time={self.settle}"]
 
-    @property
-    def robust_settle(self) -> float:
-        return min(self.settle, self.robust_t_final / 2)
-
 
 QUICK = Plan(
     quick=True,
     t_final=4.0,
     settle=2.0,
-    robust_t_final=3.0,
-    robust_batch=16,
     sweep_weights=("10", "100"),
     sweep_alphas=("1",),
     sweep_seeds=("0",),
@@ -479,125 +464,6 @@ def sensitivity_section(plan: Plan, out: Path, figures: Figures) -> list[str]:
     return md
 
 
-def controllers(runs: PaperRuns) -> dict[str, torch.Tensor]:
-    """The frozen controllers compared: both learned ones and the static LQR gain as a quadratic critic."""
-    A = np.array([[0.0, 1.0], [-4.905, -0.2]])  # the arm (30) linearised at the origin
-    B = np.array([[0.0], [0.1]])
-    cost = cost_of(runs.experiment)
-    K, P = lqr_gain(A, B, cost.Q.numpy(), cost.R_self.numpy())
-    topology = runs.experiment.field.topology
-    lc = topology.degree_np + topology.pinning_np  # (21) scales the gradient by d_i + c_i
-    lqr_params = torch.tensor(
-        np.stack([[P[0, 0], P[1, 1], 2 * P[0, 1]]] * topology.num_agents) / lc[:, None]
-    )
-    return {
-        "learned (Γ in (22))": runs.main.final_params[0],
-        "learned nominal (include_gamma=false)": runs.no_gamma.final_params[0],
-        f"static u_i = −K E_i, LQR K = [{K[0, 0]:.1f}, {K[0, 1]:.1f}]": lqr_params,
-    }
-
-
-def worst_settled_error(rollout: Rollout) -> np.ndarray:
-    """The worst follower's max tracking error after the settle time, per batch element."""
-    return rollout.metrics["tracking_error_max_after_settle"].cpu().numpy().max(-1)
-
-
-def frozen_errors(
-    params: torch.Tensor, plan: Plan, num_agents: int
-) -> list[tuple[np.ndarray, np.ndarray]]:
-    """``params`` held fixed under each uncertainty (the paper's scaled by :data:`UNCERTAINTY_SCALES`, then a
-    random sinusoidal one): per batch element the worst settled error and whether the run diverged."""
-    over = [
-        f"sim.t_final={plan.robust_t_final}",
-        f"metrics.settle_time={plan.robust_settle}",
-        "init.state=[-1,1]",
-        "seed=1",
-    ]
-    B, k = plan.robust_batch, len(UNCERTAINTY_SCALES)
-    scaled = compose([*over, f"batch.size={B * k}"])
-    scaled = scaled.replace(
-        uncertainty=PaperUncertainty(scale=np.repeat(UNCERTAINTY_SCALES, B).tolist())
-    )
-    random = compose([*over, f"batch.size={B}"])
-    random = random.replace(uncertainty=RandomSinusoidalUncertainty(B, num_agents, seed=2))
-    r1, r2 = frozen_rollout(scaled, params), frozen_rollout(random, params)
-    errors, diverged = (
-        worst_settled_error(r1).reshape(k, B),
-        r1.diverged.cpu().numpy().reshape(k, B),
-    )
-    return [*zip(errors, diverged), (worst_settled_error(r2), r2.diverged.cpu().numpy())]
-
-
-def robust_cell(errors: np.ndarray, diverged: np.ndarray) -> str:
-    """``mean / p95 / max`` of the runs that did not diverge, and how many did."""
-    ok = errors[~diverged]
-    if not ok.size:
-        return "all diverged"
-    spread = f"{ok.mean():.3f} / {np.percentile(ok, 95):.3f} / {ok.max():.3f}"
-    return spread + (f" ({diverged.sum()} div.)" if diverged.any() else "")
-
-
-def draw_robustness(
-    rob: dict[str, list[tuple[np.ndarray, np.ndarray]]], conditions: list[str], figures: Figures
-) -> None:
-    """The settled errors of the runs that did not diverge, per condition (categories) and controller: box plots
-    side by side (the box the middle half, the whiskers 5–95 %), so that no controller hides another."""
-    fig, ax = plt.subplots(figsize=(8, 3.8))
-    xs = np.arange(len(conditions))
-    width = 0.8 / len(rob)
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for k, (name, cells) in enumerate(rob.items()):
-        data = [m[~d] if (~d).any() else np.array([np.nan]) for m, d in cells]
-        at = xs + (k - (len(rob) - 1) / 2) * width
-        color = colors[k % len(colors)]
-        ax.boxplot(
-            data,
-            positions=at,
-            widths=width * 0.85,
-            whis=(5, 95),
-            showfliers=False,
-            patch_artist=True,
-            boxprops={"facecolor": color, "alpha": 0.5, "edgecolor": color},
-            medianprops={"color": color},
-            whiskerprops={"color": color},
-            capprops={"color": color},
-        )
-        ax.plot([], [], "s", color=color, alpha=0.6, label=name)  # the legend's entry
-    ax.set_xticks(xs, conditions, rotation=20)
-    ax.set_yscale("log")
-    ax.set_ylabel("max tracking error after settle")
-    ax.grid(alpha=0.3, axis="y")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    figures.save(fig, "robustness")
-
-
-def robustness_section(runs: PaperRuns, plan: Plan, figures: Figures) -> list[str]:
-    """The learned and the LQR controllers, frozen, under scaled and random uncertainties."""
-    num_agents = runs.experiment.field.topology.num_agents
-    rob = {
-        name: frozen_errors(params, plan, num_agents) for name, params in controllers(runs).items()
-    }
-    conditions = [f"{s:g}× paper" for s in UNCERTAINTY_SCALES] + ["random sinusoidal ≤ ‖x‖"]
-    md = [
-        "",
-        "## Robustness of the frozen controllers",
-        "",
-        f"Each controller held fixed (learning off), {plan.robust_batch} random initial states in [-1, 1]² per condition, "
-        f"{plan.robust_t_final:g} s; the worst follower's max ‖x_i − x0‖ after {plan.robust_settle:g} s: mean / p95 / max "
-        "(diverged runs counted apart).",
-        "",
-        "| uncertainty | " + " | ".join(rob) + " |",
-        "|---|" + "---|" * len(rob),
-    ]
-    for k, cond in enumerate(conditions):
-        md.append(
-            f"| {cond} | " + " | ".join(robust_cell(*cells[k]) for cells in rob.values()) + " |"
-        )
-    draw_robustness(rob, conditions, figures)
-    return md
-
-
 def theorem1_section(runs: PaperRuns, plan: Plan, figures: Figures) -> list[str]:
     """The smallest ϱ of condition (11) along the run, against Theorem 1's ϱ < 1."""
     tr = runs.traj
@@ -793,7 +659,7 @@ def main(argv: list[str] | None = None) -> None:
         md += verdicts_section(runs, plan)
         md += errata_section(runs, plan)
         md += sensitivity_section(plan, args.out, figures)
-        md += robustness_section(runs, plan, figures)
+        md += statistics_section(plan, figures)
         md += theorem1_section(runs, plan, figures)
         md += learning_section(runs, plan, figures)
     md += figures_section(figures, time.perf_counter() - start)
