@@ -12,7 +12,8 @@ frozen initial critic):
   (:func:`graph_draw`), one batch per graph: :class:`~drcc_torch.models.topology.Topology` holds one graph
   for a batch (it declares no per-element constants);
 - :func:`region_of_attraction`: the share of scenarios that converge (:func:`share_converged`) against the
-  radius of the initial errors around the leader's start;
+  radius of the initial errors around the leader's start, over a horizon long enough for slow recoveries,
+  and the median time they take;
 - :func:`uncertainty_sensitivity`: the paper's uncertainty ``d = scale · 5 sin x1 cos x2`` from ``scale = 0``
   up to where most scenarios fail (:func:`failure_point`);
 - :func:`model_error`: the plant's ``F`` and ``G`` (1) off the model that the policy (21), the extrapolation
@@ -114,8 +115,10 @@ class StatsPlan:
         0.5,
         2.0,
     )  # factors on the paper's edge weights and pinning gain
-    radii: tuple[float, ...] = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0)
-    per_radius: int = 32
+    radii: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0)
+    per_radius: int = 16
+    roa_t_final: float = 90.0  # long enough for a slow recovery to count: attraction, not speed
+    roa_window: float = 30.0  # converged: within CONVERGED over the last roa_window seconds
     scales: tuple[float, ...] = (0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 12.0, 16.0, 32.0)
     per_scale: int = 16
     model_factors: tuple[float, ...] = (0.8, 1.0, 1.2)
@@ -146,6 +149,8 @@ QUICK = StatsPlan(
     per_graph=4,
     radii=(0.5, 4.0),
     per_radius=4,
+    roa_t_final=4.0,
+    roa_window=2.0,
     scales=(0.0, 8.0),
     per_scale=4,
     model_factors=(0.8, 1.2),
@@ -199,12 +204,21 @@ def failure_point(levels: Sequence[float], failed_share: Sequence[float]) -> flo
 
 # ---------------------------------------------------------------------------------------------- the runs
 def scenario_metrics(rollout: Rollout) -> dict[str, np.ndarray]:
-    """Per scenario (batch element): each of :data:`METRICS` reduced over the followers, and ``diverged``."""
+    """Per scenario (batch element): each of :data:`METRICS` reduced over the followers, ``diverged``, and
+    ``settle``: the worst follower's time after which ``‖x_i − x0‖`` stays below :data:`CONVERGED` at the
+    recorded points (``inf`` where it is above at the last one)."""
     out = {
         key: reduce(rollout.metrics[metric].cpu().numpy(), axis=-1)
         for key, _, metric, reduce in METRICS
     }
     out["diverged"] = rollout.diverged.cpu().numpy().astype(bool)
+    t = rollout.t.cpu().numpy()
+    err = np.linalg.norm((rollout.x - rollout.x0[:, :, None, :]).cpu().numpy(), axis=-1)
+    above = ~(err < CONVERGED)  # (T, B, N); a non-finite error counts as above
+    last = len(t) - 1 - np.argmax(above[::-1], axis=0)  # the last point above, where any
+    settle = np.where(above.any(0), t[np.minimum(last + 1, len(t) - 1)], t[0])
+    settle = np.where(above[-1], np.inf, settle)
+    out["settle"] = settle.max(-1)
     return out
 
 
@@ -299,10 +313,12 @@ def graph_draw(topology: Topology, low: float, high: float, generator: torch.Gen
     return Topology((a * fa).tolist(), (c * fc).tolist())
 
 
-def graph_weights(plan: StatsPlan) -> tuple[dict[str, dict[str, np.ndarray]], list[Topology]]:
+def graph_weights(
+    plan: StatsPlan,
+) -> tuple[dict[str, dict[str, np.ndarray]], list[Topology], np.ndarray]:
     """The Monte Carlo with the graph weights drawn too: ``plan.graphs`` draws of :func:`graph_draw` (one batch
     of ``plan.per_graph`` scenarios of :func:`_random_scenarios` each: the topology holds one graph per batch),
-    pooled per controller; and the graphs drawn."""
+    pooled per controller; the graphs drawn, and the graph's index per scenario."""
     gen = _generator(plan, 5)
     paper = _compose(plan.overrides).field.topology
     graphs = [graph_draw(paper, *plan.graph_range, gen) for _ in range(plan.graphs)]
@@ -311,17 +327,25 @@ def graph_weights(plan: StatsPlan) -> tuple[dict[str, dict[str, np.ndarray]], li
         name: {key: np.concatenate([p[name][key] for p in parts]) for key in parts[0][name]}
         for name in parts[0]
     }
-    return pooled, graphs
+    return pooled, graphs, np.repeat(np.arange(len(graphs)), plan.per_graph)
 
 
 def region_of_attraction(plan: StatsPlan) -> tuple[dict[str, dict[str, np.ndarray]], np.ndarray]:
     """Initial errors of radius ``r`` around the leader's start (every follower its own random direction in the
-    state plane), ``plan.per_radius`` scenarios per radius of ``plan.radii``, one batch: every controller's
+    state plane), ``plan.per_radius`` scenarios per radius of ``plan.radii``, one batch of ``plan.roa_t_final``
+    seconds whose metrics cover the last ``plan.roa_window`` seconds: every controller's
     :func:`scenario_metrics` (the share converged per radius: :func:`share_converged`), and the radius per
     scenario."""
     k = plan.per_radius
     radii = np.repeat(plan.radii, k)
-    exp = _compose([*plan.overrides, f"batch.size={radii.size}"])
+    exp = _compose(
+        [
+            *plan.overrides,
+            f"batch.size={radii.size}",
+            f"sim.t_final={plan.roa_t_final}",
+            f"metrics.settle_time={plan.roa_t_final - plan.roa_window}",
+        ]
+    )
     N, n = exp.x_init.shape[1:]
     angle = torch.rand(radii.size, N, generator=_generator(plan, 2), dtype=torch.float64)
     angle = 2 * math.pi * angle
@@ -416,10 +440,17 @@ def _median(v: np.ndarray) -> str:
     return _num(float(np.median(v))) if v.size else "–"
 
 
+def _worst_first(m: dict[str, np.ndarray]) -> np.ndarray:
+    """The worst tracking error per scenario, ``inf`` where the run diverged (it tracks worst)."""
+    return np.where(_kept(m), m["tracking"], math.inf)
+
+
 def monte_carlo_lines(results: dict[str, dict[str, np.ndarray]]) -> list[str]:
-    """The Monte Carlo tables: per controller mean ± CI and median of each metric and the failed and diverged
-    counts, then the paired differences learned − each controller (mean ± CI, relative to the controller's
-    mean, median) and the share of scenarios in which the learned critics track better."""
+    """The Monte Carlo tables. Per controller: the mean ± CI of each metric over the scenarios it did not fail
+    (:func:`_failed`: a run that lost the leader is counted, not averaged), the median over those it did not
+    diverge in, the failed and diverged counts. Then the paired differences learned − each controller over the
+    scenarios neither failed (mean ± CI, relative to the controller's mean, median), and the share of all
+    scenarios in which the learned critics track better (a diverged run tracks worst)."""
     labels = [label for _, label, _, _ in METRICS]
     md = [
         "| controller | "
@@ -428,38 +459,36 @@ def monte_carlo_lines(results: dict[str, dict[str, np.ndarray]]) -> list[str]:
         "|---|" + "---|---|" * len(METRICS) + "---|---|",
     ]
     for name, m in results.items():
-        keep = _kept(m)
-        cells = [f"{_pm(*mean_ci(m[key][keep]))} | {_median(m[key][keep])}" for key, *_ in METRICS]
+        ok, kept = ~_failed(m), _kept(m)
+        cells = [f"{_pm(*mean_ci(m[key][ok]))} | {_median(m[key][kept])}" for key, *_ in METRICS]
         md.append(
-            f"| {name} | {' | '.join(cells)} | {int(_failed(m).sum())} | {int((~keep).sum())} of "
-            f"{keep.size} |"
+            f"| {name} | {' | '.join(cells)} | {int((~ok).sum())} | {int((~kept).sum())} of "
+            f"{kept.size} |"
         )
     learned = results["learned"]
     md += [
         "",
-        "Paired differences, learned − controller, over the scenarios in which neither diverged (negative: "
-        "the learned critics lower; in brackets relative to the controller's mean), their median, and the "
-        "share of scenarios in which the learned critics track better:",
+        "Paired differences, learned − controller, over the scenarios in which neither failed (negative: the "
+        "learned critics lower; in brackets relative to the controller's mean), their median, and the share "
+        "of all scenarios in which the learned critics track better (a diverged run tracks worst):",
         "",
         "| controller | "
         + " | ".join(f"Δ {label} | median Δ" for label in labels)
-        + " | learned tracks better |",
-        "|---|" + "---|---|" * len(METRICS) + "---|",
+        + " | neither failed | learned tracks better |",
+        "|---|" + "---|---|" * len(METRICS) + "---|---|",
     ]
     for name, m in results.items():
         if name == "learned":
             continue
-        keep = _kept(m) & _kept(learned)
+        both = ~_failed(m) & ~_failed(learned)
         cells = []
         for key, *_ in METRICS:
-            mean, half = paired_ci(learned[key], m[key], keep)
-            base = float(np.mean(m[key][keep])) if keep.any() else math.nan
+            mean, half = paired_ci(learned[key], m[key], both)
+            base = float(np.mean(m[key][both])) if both.any() else math.nan
             rel = f" ({100 * mean / base:+.1f} %)" if np.isfinite(base) and base else ""
-            cells.append(f"{_pm(mean, half)}{rel} | {_median(learned[key][keep] - m[key][keep])}")
-        better = (
-            float((learned["tracking"][keep] < m["tracking"][keep]).mean()) if keep.any() else 0
-        )
-        md.append(f"| {name} | {' | '.join(cells)} | {better:.0%} |")
+            cells.append(f"{_pm(mean, half)}{rel} | {_median(learned[key][both] - m[key][both])}")
+        better = float((_worst_first(learned) < _worst_first(m)).mean())
+        md.append(f"| {name} | {' | '.join(cells)} | {int(both.sum())} | {better:.0%} |")
     return md
 
 
@@ -480,27 +509,26 @@ def _draw_monte_carlo(results: dict[str, dict[str, np.ndarray]], figures: Saves)
     figures.save(fig, "statistics_monte_carlo")
 
 
-def _draw_lines(
+def _draw_roa(
     levels: Sequence[float],
-    curves: dict[str, Sequence[float]],
-    xlabel: str,
-    ylabel: str,
-    name: str,
+    shares: dict[str, Sequence[float]],
+    settle: dict[str, Sequence[float]],
     figures: Saves,
-    categorical: bool = False,
 ) -> None:
-    fig, ax = plt.subplots(figsize=(6.5, 3.4))
-    xs = np.arange(len(levels)) if categorical else np.asarray(levels)
-    for label, ys in curves.items():
-        ax.plot(xs, ys, "o-", ms=3, lw=1.2, label=label)
-    if categorical:
-        ax.set_xticks(xs, [f"{v:g}" for v in levels])
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.6))
+    for name in shares:
+        left.plot(levels, shares[name], "o-", ms=3, lw=1.2, label=name)
+        right.plot(levels, settle[name], "o-", ms=3, lw=1.2, label=name)
+    left.set_ylabel(f"share converged (< {CONVERGED:g} at the end)")
+    right.set_ylabel(f"median time to stay < {CONVERGED:g} [s]")
+    for ax in (left, right):
+        ax.set_xscale("log", base=2)
+        ax.set_xticks(levels, [f"{v:g}" for v in levels])
+        ax.set_xlabel("initial error radius r")
+        ax.grid(alpha=0.3)
+    left.legend(fontsize=8)
     fig.tight_layout()
-    figures.save(fig, name)
+    figures.save(fig, "statistics_roa")
 
 
 def _intro(plan: StatsPlan) -> list[str]:
@@ -515,8 +543,9 @@ def _intro(plan: StatsPlan) -> list[str]:
         "baseline (`zld`, `care`, `learned_mean`, docs/learning.md). Per scenario: the worst follower's max "
         "‖x_i − x0‖ after settling, the followers' total running cost (7) after settling (of the feedback μ_i: "
         "the feedforward is not penalised), the largest \\|u_i\\| over the run. Means with 95 % confidence "
-        "intervals from Student's t over the scenarios that did not diverge (diverged scenarios are counted "
-        "apart), and medians: a few failed scenarios can dominate a mean.",
+        "intervals (Student's t) over the scenarios a controller did not fail (failed: diverged, or the worst "
+        f"error after settling above {FAILED:g}; counted apart, as a run that lost the leader would dominate a "
+        "mean), medians over those it did not diverge in.",
     ]
 
 
@@ -541,7 +570,7 @@ def _monte_carlo_section(plan: StatsPlan, figures: Saves) -> list[str]:
 
 
 def _graph_section(plan: StatsPlan) -> list[str]:
-    results, graphs = graph_weights(plan)
+    results, graphs, which = graph_weights(plan)
     low, high = plan.graph_range
     degrees = np.array([g.degree_np + g.pinning_np for g in graphs])
     paper = _compose(plan.overrides).field.topology
@@ -558,8 +587,25 @@ def _graph_section(plan: StatsPlan) -> list[str]:
         "d_i + c_i) recomputed per graph. Pooled over the graphs:",
         "",
         *monte_carlo_lines(results),
+        "",
+        f"Failed scenarios per graph, of {plan.per_graph} each: "
+        + "; ".join(
+            f"{name} "
+            + ", ".join(str(int(_failed(m)[which == k].sum())) for k in range(len(graphs)))
+            for name, m in results.items()
+        )
+        + " (the graphs' d_i + c_i: "
+        + "; ".join(", ".join(f"{v:.2f}" for v in d) for d in degrees)
+        + ").",
     ]
     return md
+
+
+def _reach(reach: float, levels: Sequence[float]) -> str:
+    """The largest radius up to which every scenario converged: ``≥`` the largest tried where all did."""
+    if not np.isfinite(reach):
+        return "none"
+    return f"≥ {_num(reach)}" if reach == levels[-1] else _num(reach)
 
 
 def _roa_section(plan: StatsPlan, figures: Saves) -> list[str]:
@@ -568,17 +614,26 @@ def _roa_section(plan: StatsPlan, figures: Saves) -> list[str]:
         name: share_converged(m["tracking"], m["diverged"], radii) for name, m in results.items()
     }
     levels = sorted(set(radii.tolist()))
+    start = plan.roa_t_final - plan.roa_window
+    settle = {  # a time later than the window's start: not settled for the window, as not converged
+        name: [
+            float(np.median(np.where(m["settle"] <= start, m["settle"], np.inf)[radii == r]))
+            for r in levels
+        ]
+        for name, m in results.items()
+    }
     md = [
         "",
         "### Region of attraction",
         "",
         f"Every follower starts at distance r from the leader's start (phase 0) in a random direction of the "
-        f"state plane, {plan.per_radius} scenarios per radius, one batch of {radii.size}. Converged: not "
-        f"diverged and the worst follower's max ‖x_i − x0‖ after {plan.settle:g} s below {CONVERGED:g} (a "
-        f"share of {plan.per_radius} scenarios has a standard error of up to "
-        f"{50 / math.sqrt(plan.per_radius):.0f} points). The last column: the median of that error at the "
-        "smallest radius (a controller whose steady error exceeds the threshold converges nowhere, whatever "
-        "its region of attraction).",
+        f"state plane, {plan.per_radius} scenarios per radius, one batch of {radii.size}, "
+        f"{plan.roa_t_final:g} s. Converged: not diverged and the worst follower's max ‖x_i − x0‖ from "
+        f"{start:g} s on below {CONVERGED:g} (a share of {plan.per_radius} scenarios has a standard error of up "
+        f"to {50 / math.sqrt(plan.per_radius):.0f} points). The horizon is long so that a slow recovery "
+        "counts as attraction; how slow, the second table says. The last column: the median of that error at "
+        "the smallest radius (a controller whose steady error exceeds the threshold converges nowhere, "
+        "whatever its region of attraction).",
         "",
         "| controller | "
         + " | ".join(f"r = {r:g}" for r in levels)
@@ -593,16 +648,24 @@ def _roa_section(plan: StatsPlan, figures: Saves) -> list[str]:
         md.append(
             f"| {name} | "
             + " | ".join(f"{share[r]:.0%}" for r in levels)
-            + f" | {_num(reach) if np.isfinite(reach) else 'none'} | {_median(near)} |"
+            + f" | {_reach(reach, levels)} | {_median(near)} |"
         )
-    curves = {name: [share[r] for r in levels] for name, share in shares.items()}
-    _draw_lines(
-        levels,
-        curves,
-        "initial error radius r",
-        f"share converged (< {CONVERGED:g})",
-        "statistics_roa",
-        figures,
+    md += [
+        "",
+        f"The median time after which the worst follower stays within {CONVERGED:g} of the leader (∞: not by "
+        f"{start:g} s, or diverged), per radius:",
+        "",
+        "| controller | " + " | ".join(f"r = {r:g}" for r in levels) + " |",
+        "|---|" + "---|" * len(levels),
+        *[
+            f"| {name} | "
+            + " | ".join(f"{v:.3g} s" if np.isfinite(v) else "∞" for v in times)
+            + " |"
+            for name, times in settle.items()
+        ],
+    ]
+    _draw_roa(
+        levels, {name: [sh[r] for r in levels] for name, sh in shares.items()}, settle, figures
     )
     return md
 
@@ -643,7 +706,8 @@ def _sensitivity_section(plan: StatsPlan, figures: Saves) -> list[str]:
         f"one batch of {scales.size}. Failed: diverged or the worst follower's max ‖x_i − x0‖ after "
         f"{plan.settle:g} s above {FAILED:g}. The failure point: the first scale at which more than half "
         "the scenarios failed. Cells: median worst error of the scenarios that did not diverge (failed share; "
-        "diverged count where any).",
+        "diverged count where any). Read the cells with the point: where the error grows in proportion to the "
+        "scale, the point marks only where it crosses the threshold; a jump marks a loss of tracking.",
         "",
         "| controller | " + " | ".join(f"{s:g}×" for s in levels) + " | failure point |",
         "|---|" + "---|" * (len(levels) + 1),
@@ -682,7 +746,8 @@ def _model_error_section(plan: StatsPlan) -> list[str]:
         "points, the feedforward and the baselines' linearisation use (`ClosedLoop.plant`): the plant's "
         "gravity and damping (F) and its input gain (G) scaled by the factors below, the model the paper's. "
         f"{plan.per_model} scenarios per pair (initial offsets as in the Monte Carlo, phase 0), one batch of "
-        f"{len(pairs)}. Cells: mean worst error after settling (diverged scenarios apart).",
+        f"{len(pairs)}. Cells: the median worst error after settling of the scenarios that did not diverge "
+        f"(failed: diverged or above {FAILED:g}, where any).",
         "",
         "| plant F ×, G × | " + " | ".join(results) + " |",
         "|---|" + "---|" * len(results),
@@ -692,9 +757,11 @@ def _model_error_section(plan: StatsPlan) -> list[str]:
         cells = []
         for m in results.values():
             ok = sel & _kept(m)
-            div = int((sel & ~_kept(m)).sum())
-            cell = _num(float(m["tracking"][ok].mean())) if ok.any() else "all diverged"
-            cells.append(cell + (f" ({div} div.)" if div and ok.any() else ""))
+            bad = int((sel & _failed(m)).sum())
+            cell = _median(m["tracking"][ok]) if ok.any() else "all diverged"
+            cells.append(
+                cell + (f" ({bad} of {int(sel.sum())} failed)" if bad and ok.any() else "")
+            )
         md.append(f"| {f:g}, {g:g} | {' | '.join(cells)} |")
     return md
 
