@@ -112,3 +112,29 @@ def test_graph_draw_keeps_the_edges_and_scales_the_weights():
     assert np.array_equal(g.adjacency_np > 0, a > 0) and np.array_equal(g.pinning_np > 0, c > 0)
     ratio = g.adjacency_np[a > 0] / a[a > 0]
     assert ratio.min() >= 0.5 and ratio.max() <= 2.0 and np.ptp(ratio) > 0
+
+
+def test_settle_is_the_time_the_worst_follower_stays_within_for_good():
+    """``settle``: after the last recorded point at or above the threshold; ``inf`` where the last one is above,
+    and where the error is not finite."""
+    from types import SimpleNamespace
+
+    t = torch.arange(6, dtype=torch.float64)
+    err = torch.tensor(  # (T, B = 3, N = 2): the first component of x − x0
+        [
+            [[1.0, 0.1], [0.1, 0.1], [1.0, 1.0]],
+            [[0.5, 0.1], [0.1, 0.1], [1.0, 1.0]],
+            [[0.1, 0.4], [0.1, 0.1], [0.1, 0.1]],
+            [[0.1, 0.1], [0.1, 0.1], [0.1, float("nan")]],
+            [[0.1, 0.1], [0.1, 0.1], [0.1, 0.1]],
+            [[0.1, 0.1], [0.1, 0.1], [0.1, 0.5]],
+        ],
+        dtype=torch.float64,
+    )
+    x0 = torch.zeros(6, 3, 2, dtype=torch.float64)
+    x = torch.stack((err, torch.zeros_like(err)), -1)
+    zero = torch.zeros(3, 2, dtype=torch.float64)
+    metrics = {metric: zero for _, _, metric, _ in st.METRICS}
+    rollout = SimpleNamespace(t=t, x=x, x0=x0, metrics=metrics, diverged=torch.zeros(3, dtype=bool))
+    settle = st.scenario_metrics(rollout)["settle"]
+    assert settle.tolist() == [3.0, 0.0, math.inf]
