@@ -2,8 +2,8 @@ hydra:
   run:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
   sweep:
-    dir: /work/main/reports/paper/sweep
-    subdir: ${hydra.job.override_dirname}
+    dir: /work/wt_stats/reports/paper/sweep
+    subdir: ${drcc.job_dir:${hydra.job.num},${hydra.overrides.task},${hydra.job.config.override_dirname.exclude_keys}}
   launcher:
     _target_: hydra_plugins.drcc_torch_launcher.batched_launcher.BatchedLauncher
     groups_on: null
@@ -14,47 +14,69 @@ hydra:
     params: null
   help:
     app_name: drcc-train
-    header: 'drcc-train: learn distributed robust consensus controllers for nonlinear
-      multi-agent systems by online
+    header: 'usage: ${hydra.help.app_name} [-m] [GROUP=OPTION ...] [KEY=VALUE ...]
 
-      adaptive dynamic programming (the critics learn while the plant runs), and write
-      results.json,
 
-      trajectory.npz, checkpoint.pt, figures and TensorBoard events to the run''s
-      folder. The default is the
+      Learn distributed robust consensus controllers for nonlinear multi-agent
 
-      paper''s experiment: three single-link arms on the paper''s graph following
-      the leader (31), 20 s.
+      systems by online adaptive dynamic programming: the critics learn while the
 
-      '
-    footer: 'Docs: README.md (configuration, sweeps, resume), docs/learning.md (which
-      law and formulation when),
+      plant runs. Writes results.json, the trajectory (trajectory/), checkpoint.pt,
 
-      docs/custom_critic.md (your own nn.Module as the critic). Hydra''s own flags:
-      --hydra-help.
+      figures and TensorBoard events to the run''s folder (outputs/DATE/TIME by
+
+      default).
+
+      Without overrides it runs the paper''s experiment (Sec. IV): three single-link
+
+      arms on the paper''s graph following the leader (31).
 
       '
-    template: "${hydra.help.header}\n== Config groups ==\n  experiment   presets:\
-      \ the paper's experiment (default), its feedforward formulations, a known optimum\n\
+    footer: 'Docs: the README on the project page (configuration, sweeps, resume,
+      your own
+
+      critic). Hydra''s own flags (--cfg, --config-dir, -sc ...): --hydra-help.
+
+      '
+    template: "${hydra.help.header}\n== Common keys == (KEY=VALUE, with this command's\
+      \ values)\n  experiment=${hydra.runtime.choices.experiment}        the preset\
+      \ of groups and keys (a group: below)\n  sim.t_final=${sim.t_final}        simulated\
+      \ seconds of the run\n  sim.dt=${sim.dt}            the integrator's step, in\
+      \ simulated seconds\n  batch.size=${batch.size}            independent scenarios,\
+      \ run as one batch\n  seed=${seed}                  seeds torch: random initial\
+      \ states, networks\n  checkpoint.every=${checkpoint.every}   seconds between\
+      \ checkpoints (null: only at the end)\n  resume=DIR              continue the\
+      \ run in DIR (auto: the run folder's own)\n  figures=${figures}            auto:\
+      \ for at most 64 followers; true; false\n  device=${device}              where\
+      \ the tensors live: cpu, cuda, cuda:1 ...\nAny key can be overridden; `--cfg\
+      \ job` prints the whole resolved config.\n\n== Config groups == (GROUP=OPTION)\n\
+      \  experiment   presets: the paper's, its feedforward ones, a known optimum\n\
       \  system       the followers' dynamics\n  topology     the communication graph\
       \ and pinning gains\n  leader       the leader's trajectory (31), or an exosystem\
-      \ the followers may estimate\n  uncertainty  the matched uncertainty Pi_i and\
-      \ its bound\n  critic       the value-function approximator; module: any nn.Module\
-      \ (critic.net._target_)\n  cost         the utility (7) and the formulation\
-      \ (discount, feedforward, coupling gain)\n  learning     the critic's learning\
-      \ law: (23), least squares, Bellman-error extrapolation, Adam\n  excitation\
+      \ to estimate\n  uncertainty  the matched uncertainty Pi_i and its bound\n \
+      \ critic       the value-function approximator (module: any nn.Module)\n  cost\
+      \         the utility (7): discount, feedforward, coupling gain\n  learning\
+      \     the critic's law: (23), least squares, extrapolation, Adam\n  excitation\
       \   a probing signal added to the control\n  integrator   the fixed-step scheme\n\
-      \  logger       TensorBoard or none\n\nOptions (group=option):\n$APP_CONFIG_GROUPS\n\
-      \n== Examples ==\n  python scripts/train.py                                \
-      \        # the paper's experiment, with plots\n  python scripts/train.py experiment=vl2010\
-      \ learning=extrapolation excitation=none   # a known optimum\n  python scripts/train.py\
-      \ critic=module critic.net._target_=my_nets.Net            # your own nn.Module\n\
-      \  python scripts/train.py -m hydra/launcher=batched init.state=[-1,1] seed=0,1,2\
-      \ learning.alpha=0.3,1\n  python scripts/train.py resume=outputs/DATE/TIME sim.t_final=60\
-      \               # continue a run\n\nAny key can be overridden (sim.t_final=30,\
-      \ batch.size=64, device=cuda); `--cfg job` prints the whole\nresolved config.\
-      \ Tab completion: eval \"$$(python scripts/train.py -sc install=bash)\".\n\n\
-      ${hydra.help.footer}\n"
+      \  logger       TensorBoard or none\n  hparams_search  a search that optimises\
+      \ optimized_metric (-m; optuna extra)\nOptions:\n$APP_CONFIG_GROUPS\n== Launchers\
+      \ == (-m hydra/launcher=NAME; the default runs one job at a time)\n  batched\
+      \          jobs that differ only in values (seeds, initial states,\n       \
+      \            gains) as one batched run each: the fastest on one machine\n  joblib\
+      \           one process per job, in parallel on this machine's cores\n  batched_joblib\
+      \   the batched groups (e.g. one per critic) in parallel\n  slurm          \
+      \  each job as a SLURM job (submitit_slurm with this project's\n           \
+      \        limits; submitit_local runs them locally through submitit)\n  batched_slurm\
+      \    each batched group as a SLURM job\n\n== Examples ==\n  # the paper's experiment,\
+      \ with figures\n  ${hydra.help.app_name}\n  # a known optimum (V* = [0.5, 1,\
+      \ 0]), learned without a probing signal\n  ${hydra.help.app_name} experiment=vl2010\
+      \ \\\n      learning=extrapolation excitation=none\n  # your own nn.Module as\
+      \ the critic (my_nets.py where you run)\n  ${hydra.help.app_name} critic=module\
+      \ critic.net._target_=my_nets.Net\n  # a sweep of 6 jobs as one batched run,\
+      \ into multirun/DATE/TIME\n  ${hydra.help.app_name} -m hydra/launcher=batched\
+      \ seed=0,1,2 \\\n      'init.state=[-1,1]' learning.alpha=0.3,1\n  # continue\
+      \ a run to 60 s\n  ${hydra.help.app_name} resume=outputs/DATE/TIME sim.t_final=60\n\
+      Tab completion: eval \"$$(${hydra.help.app_name} -sc install=bash)\"\n\n${hydra.help.footer}\n"
   hydra_help:
     template: 'Hydra (${hydra.runtime.version})
 
@@ -124,14 +146,17 @@ hydra:
   mode: MULTIRUN
   searchpath: []
   callbacks:
+    sweep_names:
+      _target_: drcc_torch.workflow.sweep_names.SweepNames
     sweep_report:
       _target_: drcc_torch.workflow.sweep.SweepReport
   output_subdir: .hydra
   overrides:
     hydra:
     - hydra/launcher=batched
-    - hydra.sweep.dir=/work/main/reports/paper/sweep
+    - hydra.sweep.dir=/work/wt_stats/reports/paper/sweep
     - hydra.mode=MULTIRUN
+    - hydra.job.config.override_dirname.exclude_keys=['progress','logger','torch_threads','hydra.sweep.dir','hydra.run.dir','overwrite','trust','checkpoint.every','resume','optimized_metric','batch.size','init.state','sim.t_final','metrics.settle_time']
     task:
     - init.weights=1,5,10,30,50,100,[[27.32,67.09,5.73],[48.94,55.55,48.54],[16.4,64.21,47.03]]
     - learning.alpha=0.1,1,10
@@ -168,15 +193,20 @@ hydra:
         - trust
         - checkpoint.every
         - resume
+        - optimized_metric
+        - batch.size
+        - init.state
+        - sim.t_final
+        - metrics.settle_time
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/main
+    cwd: /work/wt_stats
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/main/conf
+    - path: /work/wt_stats/conf
       schema: file
       provider: main
     - path: ''
@@ -184,6 +214,7 @@ hydra:
       provider: schema
     output_dir: ???
     choices:
+      hparams_search: none
       experiment: paper
       logger: none
       integrator: rk4
@@ -233,6 +264,7 @@ uncertainty:
   _target_: drcc_torch.models.uncertainty.PaperUncertainty
   scale: 1.0
   bound_scale: 1.0
+  bound: absolute
 critic:
   _target_: drcc_torch.models.critics.QuadraticCritic
   state_dim: ???
@@ -269,9 +301,11 @@ seed: 0
 device: cpu
 torch_threads: 1
 progress: false
+figures: auto
 resume: null
 overwrite: true
 trust: []
+optimized_metric: final/tracking_error_max_after_settle_worst
 checkpoint:
   every: 10.0
 batch:
@@ -296,3 +330,6 @@ init:
   state:
   - -1
   - 1
+plots:
+  width: 7.0
+  titles: true
