@@ -2,7 +2,7 @@ hydra:
   run:
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
   sweep:
-    dir: /work/wt_stats/reports/paper/sweep
+    dir: /work/main/reports/paper/sweep
     subdir: ${drcc.job_dir:${hydra.job.num},${hydra.overrides.task},${hydra.job.config.override_dirname.exclude_keys}}
   launcher:
     _target_: hydra_plugins.drcc_torch_launcher.batched_launcher.BatchedLauncher
@@ -154,7 +154,7 @@ hydra:
   overrides:
     hydra:
     - hydra/launcher=batched
-    - hydra.sweep.dir=/work/wt_stats/reports/paper/sweep
+    - hydra.sweep.dir=/work/main/reports/paper/sweep
     - hydra.mode=MULTIRUN
     - hydra.job.config.override_dirname.exclude_keys=['progress','logger','torch_threads','hydra.sweep.dir','hydra.run.dir','overwrite','trust','checkpoint.every','resume','optimized_metric','batch.size','init.state','sim.t_final','metrics.settle_time']
     task:
@@ -201,12 +201,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/wt_stats
+    cwd: /work/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/wt_stats/conf
+    - path: /work/main/conf
       schema: file
       provider: main
     - path: ''
