@@ -50,3 +50,17 @@ def test_the_basic_launcher_s_jobs_keep_their_reports_in_their_logs(tmp_path):
     for job in ("0_seed=0", "1_seed=1"):
         log = (tmp_path / "s" / job / "train.log").read_text()
         assert "agent  learned weights" in log and "sim.compile=auto" in log and "100%" in log
+
+
+def test_only_a_multirun_job_keeps_its_report_off_the_console(capsys):
+    """The job's context is set by the task function (``multirun_job``), not read from Hydra's global
+    config, which outlives a multirun in a process that goes on: outside a job, a report is printed."""
+    from drcc_torch.workflow.console import in_multirun, multirun_job, report
+
+    assert not in_multirun()
+    report("a single run's table")
+    with multirun_job(True):
+        assert in_multirun()
+        report("a job's table")  # to the job's log files: none here
+    assert not in_multirun()
+    assert capsys.readouterr().out == "a single run's table\n"

@@ -42,6 +42,7 @@ from drcc_torch.workflow.summary import (
     problems,
     write_csv,
 )
+from drcc_torch.workflow.console import multirun_job
 from drcc_torch.workflow.lifecycle import LOCK, Interrupted, folder_refusal
 from drcc_torch.workflow.settings import plot_width
 from drcc_torch.workflow.sweep_names import register_resolvers
@@ -247,7 +248,11 @@ def _train(cfg: DictConfig) -> float | None:
     hc = HydraConfig.get()
     out_dir = Path(hc.runtime.output_dir)
     try:
-        return optimized_value(cfg, run_training(cfg, out_dir, list(hc.overrides.task))["rollout"])
+        with (
+            multirun_job()
+        ):  # a multirun's job reports to its train.log (drcc_torch.workflow.console)
+            done = run_training(cfg, out_dir, list(hc.overrides.task))
+            return optimized_value(cfg, done["rollout"])
     except ConfigError as exc:
         if hc.mode != RunMode.MULTIRUN:
             if exc.key != "hydra.run.dir":  # not another run's folder: leave no empty one behind

@@ -10,19 +10,38 @@ import contextlib
 import logging
 import sys
 from collections.abc import Iterator
+from contextvars import ContextVar
 
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 
-__all__ = ["in_multirun", "report", "quiet_console"]
+__all__ = ["in_multirun", "multirun_job", "report", "quiet_console"]
 
 #: the logger name a job's report carries in its train.log
 REPORT_LOGGER = "drcc_torch.report"
 
 
+#: whether the code running now is a job of a Hydra multirun: set by the task function and the batched
+#: launcher for the job's run (:func:`multirun_job`), not read from Hydra's global config, which outlives its
+#: multirun in a process that goes on (tests, a notebook)
+_JOB_OF_MULTIRUN: ContextVar[bool] = ContextVar("drcc_job_of_multirun", default=False)
+
+
+@contextlib.contextmanager
+def multirun_job(active: bool | None = None) -> Iterator[None]:
+    """The block runs a multirun's job where ``active`` (``None``: as Hydra's current mode says)."""
+    if active is None:
+        active = HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
+    token = _JOB_OF_MULTIRUN.set(bool(active))
+    try:
+        yield
+    finally:
+        _JOB_OF_MULTIRUN.reset(token)
+
+
 def in_multirun() -> bool:
-    """Whether this process runs a job of a Hydra multirun."""
-    return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
+    """Whether a job of a Hydra multirun runs now (inside :func:`multirun_job`)."""
+    return _JOB_OF_MULTIRUN.get()
 
 
 class _JobFilesOnly(logging.Filter):

@@ -42,7 +42,7 @@ from drcc_torch.errors import ConfigError
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.workflow.batched import NotMergeable, group_key, merge
 from drcc_torch.workflow.config import apply_runtime, build_experiment, read_settings
-from drcc_torch.workflow.console import quiet_console
+from drcc_torch.workflow.console import multirun_job, quiet_console
 from drcc_torch.workflow.io import write_status
 from drcc_torch.workflow.lifecycle import (
     Interrupted,
@@ -91,7 +91,10 @@ class _Job:
 def _write(payload: tuple, cfg: DictConfig) -> float | None:
     """``run_job``'s task function for a job of a batched group: the end of a separate run, from its share;
     returns what a separate run's task returns (``optimized_metric``'s value), the job's ``JobReturn``'s."""
-    with quiet_console():  # the job's lines to its train.log, as a separate job's in a multirun
+    with (
+        multirun_job(True),
+        quiet_console(),
+    ):  # the job's lines to its train.log, as a multirun job's
         return _write_job(payload, cfg)
 
 
