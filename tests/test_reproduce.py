@@ -27,7 +27,16 @@ def test_reproduce_quick(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     report = (tmp_path / "REPORT.md").read_text()
+    stages = [line for line in proc.stderr.splitlines() if line.startswith("[")]
+    assert [s.split("]")[0] for s in stages] == [
+        f"[{k}/10" for k in range(1, 11)
+    ]  # a line per stage
+    assert stages[6].startswith("[7/10] statistics study: ") and "3 figures" in stages[6]
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
+    lines = len(report.splitlines())
+    assert proc.stdout.strip().startswith(
+        f"wrote {tmp_path / 'REPORT.md'} ({lines} lines) and {len(pngs)}"
+    )
     assert len(pngs) >= 5
     for name in (
         "fig2_tracking",

@@ -643,25 +643,64 @@ def figures_section(figures: Figures, took: float) -> list[str]:
     ]
 
 
+class Stages:
+    """The reproduction's progress: one line per stage on stderr, as it ends — its name, what it made (the
+    report's lines, figures) and how long it took — so a run of minutes is never silent."""
+
+    def __init__(self, total: int, figures: Figures) -> None:
+        self.total, self.figures, self.done = total, figures, 0
+        self.start = time.perf_counter()
+
+    def run(self, name: str, make: Callable[[], list[str] | None]) -> list[str]:
+        """``make()``'s report lines (none: ``[]``), with the stage's line printed when it ends."""
+        began, drawn = time.perf_counter(), len(self.figures.names)
+        lines = make() or []
+        self.done += 1
+        made = [f"{len(lines)} report lines"] if lines else []
+        if (n := len(self.figures.names) - drawn) > 0:
+            made.append(f"{n} figure{'s' if n > 1 else ''}")
+        print(
+            f"[{self.done}/{self.total}] {name}: {', '.join(made) or 'done'} in "
+            f"{time.perf_counter() - began:.1f} s ({time.perf_counter() - self.start:.0f} s so far)",
+            file=sys.stderr,
+            flush=True,
+        )
+        return lines
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Runs the study and writes ``--out``/REPORT.md with its figures (``--quick``: short horizons)."""
+    """Runs the study and writes ``--out``/REPORT.md with its figures (``--quick``: short horizons), a line per
+    stage on stderr and, at the end, what it wrote."""
     args = reproduce_parser().parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)
     start = time.perf_counter()
     plan = QUICK if args.quick else Plan()
     figures = Figures(args.out)
-    runs = run_paper(plan)
+    stages = Stages(10, figures)
+    runs: list[PaperRuns] = []
+    stages.run(
+        "the paper's runs (nominal, uncertain, frozen)", lambda: runs.append(run_paper(plan))
+    )
     with styled():  # every figure of the report in the project's style (workflow/style.py)
-        draw_paper_figures(runs, figures)
+        stages.run("Figs. 2-6", lambda: draw_paper_figures(runs[0], figures))
         md = header(plan, args.out)
-        md += claims_section(runs, plan)
-        md += verdicts_section(runs, plan)
-        md += errata_section(runs, plan)
-        md += sensitivity_section(plan, args.out, figures)
-        md += statistics_section(plan, figures)
-        md += theorem1_section(runs, plan, figures)
-        md += learning_section(runs, plan, figures)
-    md += figures_section(figures, time.perf_counter() - start)
-    (args.out / "REPORT.md").write_text("\n".join(md))
-    print("\n".join(md))
+        md += stages.run("claims of Sec. IV", lambda: claims_section(runs[0], plan))
+        md += stages.run("verdicts per theorem", lambda: verdicts_section(runs[0], plan))
+        md += stages.run("errata", lambda: errata_section(runs[0], plan))
+        md += stages.run(
+            "sensitivity sweep (a Hydra multirun)",
+            lambda: sensitivity_section(plan, args.out, figures),
+        )
+        md += stages.run("statistics study", lambda: statistics_section(plan, figures))
+        md += stages.run(
+            "Theorem 1's condition (11)", lambda: theorem1_section(runs[0], plan, figures)
+        )
+        md += stages.run("laws × formulations", lambda: learning_section(runs[0], plan, figures))
+    md += stages.run("figure list", lambda: figures_section(figures, time.perf_counter() - start))
+    text = "\n".join(md)
+    (args.out / "REPORT.md").write_text(text)
+    print(
+        f"wrote {args.out / 'REPORT.md'} ({len(text.splitlines())} lines) and {len(figures.names)} figures "
+        f"(PNG and PDF) to {args.out} in {time.perf_counter() - start:.0f} s"
+    )
