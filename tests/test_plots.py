@@ -325,3 +325,26 @@ def test_plots_settings_are_checked_with_one_line_errors():
     with open_dict(cfg):
         del cfg["plots"]
     assert read_settings(cfg).plots == PlotsConfig()
+
+
+def test_a_weights_figure_draws_its_reference_values_as_one_legend_entry():
+    """Fig. 4 of the reproduction: the paper's reported weights as dotted lines, one per weight and follower,
+    each at its value and in its weight's colour, named once in the legend (after the weights)."""
+    import matplotlib.pyplot as plt
+
+    from drcc_torch.workflow.plots import fig_weights
+
+    t = np.linspace(0.0, 1.0, 11)
+    params = np.ones((11, 2, 3))
+    reference = np.array([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]])
+    fig = fig_weights(
+        t, params, ["E1^2", "E2^2", "E1E2"], reference=reference, reference_label="reported"
+    )
+    for i, ax in enumerate(fig.axes[:2]):
+        dotted = [line for line in ax.get_lines() if line.get_linestyle() == ":"]
+        assert [line.get_ydata()[0] for line in dotted] == list(reference[i])
+        solid = [line for line in ax.get_lines() if line.get_linestyle() != ":"]
+        assert [d.get_color() for d in dotted] == [s.get_color() for s in solid]
+    labels = [text.get_text() for legend in fig.legends for text in legend.get_texts()]
+    assert labels.count("reported") == 1 and labels[-1] == "reported"
+    plt.close(fig)

@@ -194,17 +194,23 @@ def draw_paper_figures(runs: PaperRuns, figures: Figures) -> None:
     state_units, input_units = plot_units(runs.experiment)
     figures.save(
         fig_consensus(
-            tr["t"], tr["error"], "Local neighbourhood consensus errors (3) (Fig. 3)", state_units
+            tr["t"], tr["error"], "Local neighbourhood consensus errors (Fig. 3)", state_units
         ),
         "fig3_consensus_errors",
     )
     figures.save(
-        fig_weights(tr["t"], tr["params"], basis, "Critic weights, law (23) (Fig. 4)"),
+        fig_weights(
+            tr["t"],
+            tr["params"],
+            basis,
+            "Critic weights, the paper's learning law (Fig. 4)",
+            reference=REPORTED_OURS,
+            reference_label="converged weights reported in Sec. IV",
+        ),
         "fig4_critic_weights",
     )
     figures.save(
-        fig_control(tr["t"], tr["u"], "Control inputs (21) (Fig. 5)", input_units),
-        "fig5_control_inputs",
+        fig_control(tr["t"], tr["u"], "Control inputs (Fig. 5)", input_units), "fig5_control_inputs"
     )
     title = "Trajectories tracking with matched uncertainties (Fig. 6)"
     figures.save(
@@ -217,7 +223,7 @@ def draw_paper_figures(runs: PaperRuns, figures: Figures) -> None:
             tr["x0"],
             tr["uncertainty"],
             tr.get("bound"),
-            "Tracking error and the matched uncertainty with its bound (Fig. 6)",
+            "Tracking error, and the matched uncertainty over its bound (Fig. 6)",
         ),
         "fig6b_tracking_error_uncertainty",
     )

@@ -229,8 +229,12 @@ def fig_weights(
     basis: Sequence[str] | None = None,
     title: str | None = TITLES["critic_weights"],
     width: float = WIDTH,
+    reference: np.ndarray | None = None,
+    reference_label: str = "reference",
 ) -> Figure:
-    """Each follower's critic weights in its own panel; one legend names the weights (the same in every panel)."""
+    """Each follower's critic weights in its own panel; one legend names the weights (the same in every panel).
+    ``reference``: ``(N, p)`` values drawn as dotted lines in each weight's colour (e.g. weights a paper
+    reports), named ``reference_label`` in the legend."""
     N, p = params.shape[1], params.shape[2]
     names = (
         [math_name(b) for b in basis]
@@ -243,6 +247,12 @@ def fig_weights(
         for i, ax in enumerate(axes):
             for k in range(shown):
                 ax.plot(t, params[:, i, k], label=names[k], **series_style(k, shown, len(t)))
+            for k in range(
+                shown if reference is not None else 0
+            ):  # after the weights: last in the legend
+                color = series_style(k, shown)["color"]
+                label = reference_label if i == 0 and k == 0 else None
+                ax.axhline(reference[i][k], color=color, linestyle=":", linewidth=1.2, label=label)
             ax.set_ylabel(f"$\\hat W_{{{i + 1}c}}$")
         if shown < p:
             _note(axes[0], f"the first {shown} of {p} weights")
