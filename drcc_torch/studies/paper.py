@@ -21,7 +21,6 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
@@ -43,7 +42,17 @@ from drcc_torch.workflow.plots import (  # noqa: E402
     fig_uncertainty_tracking,
     fig_weights,
 )
-from drcc_torch.workflow.style import save_figure, styled  # noqa: E402
+from drcc_torch.workflow.style import (  # noqa: E402
+    DIVERGED,
+    bar_style,
+    layout,
+    panel_height,
+    panels,
+    save_figure,
+    scale_axis,
+    series_style,
+    styled,
+)
 from drcc_torch.workflow.summary import collect, write_csv  # noqa: E402
 from drcc_torch.studies.statistics import statistics_section  # noqa: E402
 from drcc_torch.workflow.train import plot_units  # noqa: E402
@@ -415,14 +424,14 @@ def draw_sensitivity(
     figures: Figures,
 ) -> None:
     """Share of stable runs and their median error per initial weights (categories: grouped bars, one per α)."""
-    fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
+    fig, ax = panels(2)
     xs = np.arange(len(labels))
     width = 0.8 / len(alphas)
     for k, a in enumerate(alphas):
         at = xs + (k - (len(alphas) - 1) / 2) * width
-        ax[0].bar(at, [table[(w, a)][0] for w in labels], width, label=f"α = {a}")
-        ax[1].bar(at, [table[(w, a)][1] for w in labels], width, label=f"α = {a}")
-    ax[1].set_yscale("log")
+        ax[0].bar(at, [table[(w, a)][0] for w in labels], width, label=f"α = {a}", **bar_style(k))
+        ax[1].bar(at, [table[(w, a)][1] for w in labels], width, label=f"α = {a}", **bar_style(k))
+    scale_axis(ax[1], np.array([table[(w, a)][1] for w in labels for a in alphas]))
     for axis, title in zip(
         ax, ("share of stable runs", "median max tracking error after settle (stable runs)")
     ):
@@ -430,10 +439,10 @@ def draw_sensitivity(
         axis.set_xlabel("initial weights")
         axis.set_title(title)
         axis.grid(alpha=0.3, axis="y")
-    fig.tight_layout(rect=(0, 0, 1, 0.9))
-    fig.legend(
-        *ax[0].get_legend_handles_labels(), loc="upper center", ncol=len(alphas), frameon=False
-    )  # above the bars
+    handles, names = ax[0].get_legend_handles_labels()
+    layout(
+        fig, panel_height(fig.get_figwidth(), 2.2), None, handles if len(alphas) > 1 else (), names
+    )
     figures.save(fig, "sensitivity")
 
 
@@ -496,15 +505,20 @@ def theorem1_section(runs: PaperRuns, plan: Plan, figures: Figures) -> list[str]
         "needed to track the leader (and those the paper reports) are of order 10–100, so the condition of",
         "Theorem 1 does not hold for them: the theorem does not cover the paper's own simulation.",
     ]
-    fig, ax = plt.subplots(figsize=(7, 3.2))
+    fig, (ax,) = panels(1)
     for i in range(rho.shape[1]):
-        ax.semilogy(tr["t"], rho[:, i], lw=1, label=f"follower {i + 1}")
+        ax.semilogy(
+            tr["t"],
+            rho[:, i],
+            lw=1,
+            label=f"follower {i + 1}",
+            **series_style(i, rho.shape[1], len(tr["t"])),
+        )
     ax.axhline(1.0, color="k", ls="--", lw=1, label="ϱ = 1")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("smallest ϱ in (11)")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
+    layout(fig, panel_height(fig.get_figwidth(), 2.2), None, *ax.get_legend_handles_labels())
     figures.save(fig, "theorem1_rho")
     return md
 
@@ -594,20 +608,21 @@ def learning_section(runs: PaperRuns, plan: Plan, figures: Figures) -> list[str]
             f"{fmt(float(m['value_min_eig'].min()))} | {fmt(float(m['safeguard_rate'].max()), 2)} | "
             f"{cost} / {fmt(float(f['running_cost'].mean()))} |"
         )
-    fig, ax = plt.subplots(figsize=(8, 3.6))
+    fig, (ax,) = panels(1)
     x = np.arange(len(bars))
     cap = 10.0 * max(b[2] for b in bars)  # diverged runs drawn at the top, marked
     for k, (name, idx) in enumerate((("learned", 1), ("frozen initial critic", 2))):
         values = [min(b[idx], cap) for b in bars]
-        ax.bar(x + (k - 0.5) * 0.38, values, 0.38, label=name)
+        ax.bar(x + (k - 0.5) * 0.38, values, 0.38, label=name, **bar_style(k))
     for i, b in enumerate(bars):
         if not np.isfinite(b[1]):
-            ax.text(i - 0.19, cap, "diverged", ha="center", va="bottom", fontsize=8)
+            ax.plot(i - 0.19, cap, ls="none", **{**DIVERGED, "color": "k"})
+    if any(not np.isfinite(b[1]) for b in bars):
+        ax.plot([], [], ls="none", label="diverged", **{**DIVERGED, "color": "k"})
     ax.set_yscale("log")
-    ax.set_xticks(x, [b[0] for b in bars], fontsize=8)
+    ax.set_xticks(x, [b[0] for b in bars], rotation=30, ha="right")
     ax.set_ylabel(f"worst max ‖x_i − x0‖ after {plan.settle:g} s")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
+    layout(fig, panel_height(fig.get_figwidth(), 2.2), None, *ax.get_legend_handles_labels())
     figures.save(fig, "learning_variants")
     return [
         "",

@@ -34,7 +34,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
-import matplotlib.pyplot as plt
 import numpy as np
 import torch
 from matplotlib.figure import Figure
@@ -47,6 +46,7 @@ from drcc_torch.models.topology import Topology
 from drcc_torch.sim.baselines import NAMES, run_baselines
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.sim.rollout import Rollout
+from drcc_torch.workflow.style import COLORS, layout, panel_height, panels, scale_axis, series_style
 
 __all__ = [
     "EXPERIMENT",
@@ -493,20 +493,32 @@ def monte_carlo_lines(results: dict[str, dict[str, np.ndarray]]) -> list[str]:
 
 
 def _draw_monte_carlo(results: dict[str, dict[str, np.ndarray]], figures: Saves) -> None:
-    fig, axes = plt.subplots(1, len(METRICS), figsize=(10, 3.4))
+    fig, axes = panels(len(METRICS))
     names = list(results)
     for ax, (key, label, _, _) in zip(axes, METRICS):
         data = [m[key][_kept(m)] for m in results.values()]
         ax.boxplot(
-            [d if d.size else np.array([np.nan]) for d in data], whis=(5, 95), showfliers=False
+            [d if d.size else np.array([np.nan]) for d in data],
+            whis=(5, 95),
+            showfliers=False,
+            medianprops={"color": COLORS[1]},
         )
-        ax.set_xticks(range(1, len(names) + 1), names, rotation=30, fontsize=8)
-        ax.set_title(label.replace("\\", ""), fontsize=9)
-        if key != "peak":  # the frozen initial critic's spread is orders of magnitude wider
-            ax.set_yscale("log")
+        ax.set_xticks(range(1, len(names) + 1), names, rotation=40, ha="right")
+        ax.set_title(label.replace("\\", ""))
+        scale_axis(ax, np.concatenate([d for d in data if d.size] or [np.array([])]))
         ax.grid(alpha=0.3, axis="y", which="both")
-    fig.tight_layout()
+    layout(fig, panel_height(fig.get_figwidth(), 2.2))
     figures.save(fig, "statistics_monte_carlo")
+
+
+def _lines(
+    ax, xs: Sequence[float], series: dict[str, Sequence[float]], semilog: bool = False
+) -> None:
+    """One line per controller in the project's series styles (every point marked)."""
+    for k, (name, values) in enumerate(series.items()):
+        (ax.semilogy if semilog else ax.plot)(
+            xs, values, label=name, **series_style(k, len(series), len(xs))
+        )
 
 
 def _draw_roa(
@@ -515,10 +527,9 @@ def _draw_roa(
     settle: dict[str, Sequence[float]],
     figures: Saves,
 ) -> None:
-    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.6))
-    for name in shares:
-        left.plot(levels, shares[name], "o-", ms=3, lw=1.2, label=name)
-        right.plot(levels, settle[name], "o-", ms=3, lw=1.2, label=name)
+    fig, (left, right) = panels(2)
+    _lines(left, levels, shares)
+    _lines(right, levels, settle)
     left.set_ylabel(f"share converged (< {CONVERGED:g} at the end)")
     right.set_ylabel(f"median time to stay < {CONVERGED:g} [s]")
     for ax in (left, right):
@@ -526,8 +537,7 @@ def _draw_roa(
         ax.set_xticks(levels, [f"{v:g}" for v in levels])
         ax.set_xlabel("initial error radius r")
         ax.grid(alpha=0.3)
-    left.legend(fontsize=8)
-    fig.tight_layout()
+    layout(fig, panel_height(fig.get_figwidth(), 2.2), None, *left.get_legend_handles_labels())
     figures.save(fig, "statistics_roa")
 
 
@@ -676,12 +686,11 @@ def _draw_sensitivity(
     failed: dict[str, Sequence[float]],
     figures: Saves,
 ) -> None:
-    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.6))
+    fig, (left, right) = panels(2)
     xs = np.arange(len(levels))
-    for name in medians:
-        left.semilogy(xs, medians[name], "o-", ms=3, lw=1.2, label=name)
-        right.plot(xs, failed[name], "o-", ms=3, lw=1.2, label=name)
-    left.axhline(FAILED, color="k", ls="--", lw=0.8)
+    _lines(left, xs, medians, semilog=True)
+    _lines(right, xs, failed)
+    left.axhline(FAILED, color="k", ls="--", lw=0.8, label=f"failed above {FAILED:g}")
     for ax, ylabel in (
         (left, "median worst error after settling"),
         (right, f"share failed (diverged or > {FAILED:g})"),
@@ -690,8 +699,7 @@ def _draw_sensitivity(
         ax.set_xlabel("uncertainty scale (× the paper's d)")
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3, which="both")
-    right.legend(fontsize=8)
-    fig.tight_layout()
+    layout(fig, panel_height(fig.get_figwidth(), 2.2), None, *left.get_legend_handles_labels())
     figures.save(fig, "statistics_uncertainty")
 
 

@@ -42,6 +42,10 @@ __all__ = [
     "rc",
     "styled",
     "series_style",
+    "DIVERGED",
+    "HATCHES",
+    "bar_style",
+    "panels",
     "panel_height",
     "use_log",
     "scale_axis",
@@ -145,6 +149,29 @@ def series_style(i: int, n: int = 1, points: int = 0) -> dict[str, object]:
     else:
         style["marker"] = "None"
     return style
+
+
+#: the mark of a diverged run or job: at the end of its curve, or at the top edge of a panel
+DIVERGED = {"marker": "x", "color": "#D55E00", "markersize": 6.5, "markeredgewidth": 1.6}
+
+#: bar hatches by series, beside the colours: bars of a group stay apart in grayscale
+HATCHES = ("", "///", "...", "xxx", "\\\\\\", "+++")
+
+
+def bar_style(k: int) -> dict[str, object]:
+    """The ``ax.bar`` keywords of series ``k``: its colour (:data:`COLORS`) and hatch (:data:`HATCHES`)."""
+    return {
+        "color": COLORS[k % len(COLORS)],
+        "hatch": HATCHES[k % len(HATCHES)],
+        "edgecolor": "white",
+    }
+
+
+def panels(count: int, width: float = WIDTH) -> tuple[Figure, list]:
+    """A report's figure of ``count`` panels side by side, ``width`` inches wide, at the run figures'
+    resolution; its height and margins are set by :func:`layout`."""
+    fig, axes = plt.subplots(1, count, figsize=(width, 3.0), dpi=FIG_DPI, squeeze=False)
+    return fig, list(axes[0])
 
 
 def panel_height(width: float, at_default: float = 1.75) -> float:

@@ -25,6 +25,7 @@ from drcc_torch.workflow.io import (  # noqa: E402
 )
 from drcc_torch.workflow.style import (  # noqa: E402
     COLORS,
+    DIVERGED,
     REPORT_DPI,
     WIDTH,
     two_lines,
@@ -52,9 +53,6 @@ METRIC_NAMES = {
     "control_energy": "control energy",
     "hjb_residual_final": "final HJB residual",
 }
-
-#: the mark of a diverged job: at the end of its curve (overlay), at the top edge of a panel (metrics)
-DIVERGED = {"marker": "x", "color": "#D55E00", "markersize": 6.5, "markeredgewidth": 1.6}
 
 
 def worst_tracking_error(
