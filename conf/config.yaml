@@ -73,7 +73,20 @@ hydra:
     # a job's folder: its number and the swept keys, shell-safe, at most 80 characters (0_learning.alpha=0.3_seed=1;
     # drcc_torch/workflow/sweep_names.py); ${hydra.job.override_dirname} names it by every override instead
     subdir: ${drcc.job_dir:${hydra.job.num},${hydra.overrides.task},${hydra.job.config.override_dirname.exclude_keys}}
+  hydra_logging:
+    filters:          # the basic and joblib launchers' "#N : overrides" line per job stays off the console
+      no_job_lines:
+        (): drcc_torch.workflow.console.NoJobLines
+    handlers:
+      console:
+        filters: [no_job_lines]
   job_logging:
+    filters:
+      no_job_lines:
+        (): drcc_torch.workflow.console.NoJobLines
+    handlers:
+      console:
+        filters: [no_job_lines]
     loggers:
       fontTools:      # matplotlib's PDF writer subsets fonts through fontTools, which logs each step at INFO
         level: WARNING

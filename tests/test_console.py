@@ -50,6 +50,27 @@ def test_the_basic_launcher_s_jobs_keep_their_reports_in_their_logs(tmp_path):
     for job in ("0_seed=0", "1_seed=1"):
         log = (tmp_path / "s" / job / "train.log").read_text()
         assert "agent  learned weights" in log and "sim.compile=auto" in log and "100%" in log
+    # Hydra's "#N : overrides" line per job stays off the console (conf/config.yaml's console filter); its
+    # "Launching 2 jobs locally" stays
+    assert "Launching 2 jobs locally" in console
+    assert not [line for line in console.splitlines() if "] - \t#" in line or " : seed=" in line], (
+        console
+    )
+
+
+def test_the_console_filter_drops_the_launchers_job_lines_only():
+    import logging
+
+    from drcc_torch.workflow.console import NoJobLines
+
+    def record(name: str, msg: str) -> logging.LogRecord:
+        return logging.LogRecord(name, logging.INFO, __file__, 0, msg, None, None)
+
+    keep = NoJobLines().filter
+    assert not keep(record("hydra._internal.core_plugins.basic_launcher", "\t#3 : seed=3"))
+    assert not keep(record("hydra_plugins.hydra_joblib_launcher._core", "\t#0 : seed=0 x=1"))
+    assert keep(record("hydra._internal.core_plugins.basic_launcher", "Launching 4 jobs locally"))
+    assert keep(record("drcc_torch.train", "\t#1 : not a launcher's"))
 
 
 def test_only_a_multirun_job_keeps_its_report_off_the_console(capsys):

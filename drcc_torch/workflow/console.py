@@ -15,7 +15,7 @@ from contextvars import ContextVar
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 
-__all__ = ["in_multirun", "multirun_job", "report", "quiet_console"]
+__all__ = ["in_multirun", "multirun_job", "report", "quiet_console", "NoJobLines"]
 
 #: the logger name a job's report carries in its train.log
 REPORT_LOGGER = "drcc_torch.report"
@@ -68,6 +68,17 @@ def quiet_console() -> Iterator[None]:
     finally:
         for handler in handlers:
             handler.removeFilter(quiet)
+
+
+class NoJobLines(logging.Filter):
+    """Keeps the line Hydra's basic and joblib launchers log for every job they launch (``#N : overrides``)
+    off the console of a multirun (a hundred jobs, a hundred lines); each job's folder name says the same, and
+    the sweep's summary lists them. Installed on the console handlers of ``hydra.hydra_logging`` and
+    ``hydra.job_logging`` by ``conf/config.yaml``."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        launcher = record.name.startswith(("hydra._internal.core_plugins", "hydra_plugins."))
+        return not (launcher and str(record.msg).lstrip().startswith("#"))
 
 
 def report(text: str, err: bool = False) -> None:
