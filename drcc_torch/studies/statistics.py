@@ -505,7 +505,10 @@ def _draw_monte_carlo(results: dict[str, dict[str, np.ndarray]], figures: Saves)
         )
         ax.set_xticks(range(1, len(names) + 1), names, rotation=40, ha="right")
         ax.set_title(label.replace("\\", ""))
-        scale_axis(ax, np.concatenate([d for d in data if d.size] or [np.array([])]))
+        drawn = [
+            np.percentile(d, (5, 95)) for d in data if d.size
+        ]  # the whiskers' ends: what is shown
+        scale_axis(ax, np.concatenate(drawn) if drawn else np.array([]))
         ax.grid(alpha=0.3, axis="y", which="both")
     layout(fig, panel_height(fig.get_figwidth(), 2.2))
     figures.save(fig, "statistics_monte_carlo")
