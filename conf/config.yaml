@@ -19,8 +19,8 @@ seed: 0                 # 0 to 2**64 - 1: torch's global seed, init.state's draw
 device: cpu             # where the run's tensors live: cpu, cuda, cuda:INDEX or mps
 torch_threads: 1        # torch's CPU threads; one: the tensors of one run are small, parallel jobs do not oversubscribe
 progress: true          # a progress bar while the run steps (log lines where stderr is no terminal)
-figures: auto           # the run's figures: auto = for at most 64 followers (drawing thousands takes minutes),
-                        # true, false
+figures: auto           # the run's figures: auto = for a single run of at most 64 followers (drawing thousands
+                        # takes minutes), not a multirun's jobs (drcc-plot FOLDER draws them later); true; false
 resume: null            # a run folder to continue from its checkpoint; auto: this folder's own unfinished run, if any
 overwrite: false        # true: write into a folder that already holds a run (it is refused otherwise)
 trust: []               # modules whose classes a run folder's config may name (resume=, evaluate, load_run)
@@ -100,7 +100,7 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [progress, logger, torch_threads, hydra.sweep.dir, hydra.run.dir, overwrite, trust, checkpoint.every, resume, optimized_metric]
+        exclude_keys: [progress, logger, torch_threads, hydra.sweep.dir, hydra.run.dir, overwrite, trust, checkpoint.every, resume, optimized_metric, plots.width, plots.titles, plots.background]
     env_set:          # each job, also under joblib and submitit, uses one BLAS/OpenMP thread
       OMP_NUM_THREADS: "1"
       MKL_NUM_THREADS: "1"
@@ -109,3 +109,6 @@ plots:                  # how a run's figures are drawn (figures/*.png, *.pdf an
   width: 7.0            # printed width in inches, 2 to 20: 7 for a page, 3.5 for a journal's single column;
                         # fonts scale with it (at least 7 pt at that width), so the figure is not shrunk later
   titles: true          # a title above each figure naming what it shows; false: none (a paper's captions)
+  background: auto      # a single run draws its figures in a process of its own once its results are written, so
+                        # the command returns at once (figures/ follows a few seconds later); auto: when it prints
+                        # to a terminal (a script or a cluster job waits for them); true; false

@@ -1,19 +1,27 @@
-"""The console scripts ``drcc-evaluate``, ``drcc-summarize`` and ``drcc-reproduce`` (``[project.scripts]``):
+"""The console scripts ``drcc-evaluate``, ``drcc-summarize``, ``drcc-plot`` and ``drcc-reproduce`` (``[project.scripts]``):
 each reads its command line first (:mod:`drcc_torch.workflow.usage`), so that ``--help`` and a usage error are
 answered at once, without importing torch, and then runs the command, which reads the same line again.
 
     drcc-evaluate ...   = python scripts/evaluate.py ...          (drcc_torch.workflow.cli.evaluate_main)
     drcc-summarize DIR  = python scripts/summarize.py DIR         (drcc_torch.workflow.cli.summarize_main)
     drcc-reproduce ...  = python scripts/reproduce_paper.py ...   (drcc_torch.studies.paper.main)
+    drcc-plot RUN ...   = python -m drcc_torch.workflow.plot_command RUN
 
 ``drcc-train`` is :func:`drcc_torch.workflow.cli.train_main`: its help is Hydra's, which composes the config.
 """
 
 from __future__ import annotations
 
-from drcc_torch.workflow.usage import evaluate_parser, reproduce_parser, summarize_parser
+import sys
 
-__all__ = ["evaluate", "summarize", "reproduce"]
+from drcc_torch.workflow.usage import (
+    evaluate_parser,
+    plot_parser,
+    reproduce_parser,
+    summarize_parser,
+)
+
+__all__ = ["evaluate", "summarize", "plot", "reproduce"]
 
 
 def evaluate(argv: list[str] | None = None) -> None:
@@ -30,6 +38,14 @@ def summarize(argv: list[str] | None = None) -> None:
     from drcc_torch.workflow.cli import summarize_main
 
     summarize_main(argv)
+
+
+def plot(argv: list[str] | None = None) -> None:
+    """``drcc-plot RUN ... [--width INCHES]``."""
+    plot_parser().parse_args(argv)
+    from drcc_torch.workflow.plot_command import main
+
+    sys.exit(main(argv))
 
 
 def reproduce(argv: list[str] | None = None) -> None:

@@ -542,13 +542,14 @@ def test_figures_a_full_disk_refuses_leave_the_run_complete(tmp_path, monkeypatc
     status is ``complete`` with the reason, resumable as complete (D13), not ``failed``."""
     import errno
 
+    from drcc_torch.workflow import draw
     from drcc_torch.workflow import train as train_module
     from drcc_torch.workflow.io import read_status
 
     def full(path, write):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(train_module, "write_atomic", full)
+    monkeypatch.setattr(draw, "write_atomic", full)
     train_module.run_training(
         make_cfg(["logger=none", "sim.t_final=0.1", "checkpoint.every=null"]), tmp_path
     )

@@ -165,7 +165,7 @@ def test_the_program_as_invoked(argv0, prog, monkeypatch):
     assert invoked_as(argv0) == prog
 
 
-# ------------------------------------------------------------ drcc-evaluate, drcc-summarize, drcc-reproduce
+# ------------------------------------------------- drcc-evaluate, drcc-summarize, drcc-plot, drcc-reproduce
 
 #: runs a console script's function with ``--help`` and reports on its last line which heavy modules it imported
 _PROBE = """
@@ -182,7 +182,9 @@ print(json.dumps({{"code": code, "heavy": heavy}}))
 """
 
 
-@pytest.mark.parametrize("script", ["drcc-evaluate", "drcc-summarize", "drcc-reproduce"])
+@pytest.mark.parametrize(
+    "script", ["drcc-evaluate", "drcc-summarize", "drcc-plot", "drcc-reproduce"]
+)
 def test_a_console_script_s_help_is_short_and_imports_no_torch(script):
     module, function = _scripts()[script].split(":")
     probe = _PROBE.format(argv0=f"/venv/bin/{script}", module=module, function=function)

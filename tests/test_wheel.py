@@ -18,7 +18,7 @@ import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SCRIPTS = ("drcc-train", "drcc-evaluate", "drcc-summarize", "drcc-reproduce")
+SCRIPTS = ("drcc-train", "drcc-evaluate", "drcc-summarize", "drcc-plot", "drcc-reproduce")
 
 
 def _run(cmd: list, cwd: Path, timeout: float = 600) -> subprocess.CompletedProcess:

@@ -67,16 +67,49 @@ def test_joblib_multirun_writes_runs_with_tensorboard_and_hparams(joblib_sweep):
             np.mean(res["metrics"]["tracking_error_final"]), rel=1e-6
         )
         assert final.step == 1000  # at the run's last step, not at 0
-        assert len(list((job / "figures").glob("*.png"))) == 5
-        image = ea.Images("figures/tracking")[-1]  # the folder's PNG, encoded once
-        assert (
-            image.step == 1000
-            and image.encoded_image_string == (job / "figures" / "tracking.png").read_bytes()
-        )
-        assert sorted(f.stem for f in (job / "figures").glob("*.pdf")) == sorted(
-            f.stem for f in (job / "figures").glob("*.png")
-        )
+        # figures=auto leaves a multirun's job figures to the sweep's summary and drcc-plot
+        assert not (job / "figures").exists() and "figures/tracking" not in ea.Tags()["images"]
+        assert f"drcc-plot {job} draws them" in (job / "train.log").read_text()
     assert finals[0] != finals[1]  # the seeds drew different initial states
+
+
+def test_drcc_plot_draws_a_job_folder_and_its_tensorboard_images(joblib_sweep, tmp_path):
+    import shutil
+
+    job = tmp_path / "job"
+    shutil.copytree(_jobs(joblib_sweep)[0], job)
+    proc = subprocess.run(
+        [sys.executable, "-m", "drcc_torch.workflow.plot_command", str(job), "--width", "3.5"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert f"{job}/figures: 5 figures" in proc.stdout
+    pngs = sorted(f.stem for f in (job / "figures").glob("*.png"))
+    assert pngs == sorted(f.stem for f in (job / "figures").glob("*.pdf"))
+    assert pngs == [
+        "consensus_errors",
+        "control_inputs",
+        "critic_weights",
+        "tracking",
+        "tracking_error_uncertainty",
+    ]
+    from PIL import Image
+
+    assert Image.open(job / "figures" / "tracking.png").size[0] == 700  # 3.5 in at 200 dpi
+    ea = EventAccumulator(str(job))
+    ea.Reload()
+    image = ea.Images("figures/tracking")[-1]  # the folder's PNG, encoded once, at the run's end
+    assert image.step == 1000
+    assert image.encoded_image_string == (job / "figures" / "tracking.png").read_bytes()
+    assert ea.Scalars("tracking/agent1")  # the run's own events are still read beside them
+    missing = subprocess.run(
+        [sys.executable, "-m", "drcc_torch.workflow.plot_command", str(tmp_path / "nothing")],
+        capture_output=True,
+        text=True,
+    )
+    assert missing.returncode == 1 and missing.stderr.count("\n") == 1, missing.stderr
 
 
 def test_runs_with_different_dt_share_the_tensorboard_time_axis(tmp_path):
@@ -359,3 +392,52 @@ def test_figures_are_drawn_as_the_figures_setting_says(tmp_path, figures, agents
     assert (tmp_path / "results.json").is_file()
     assert (tmp_path / "figures").is_dir() is drawn
     assert ("figures not drawn" in capsys.readouterr().err) is (figures == "auto" and not drawn)
+
+
+def test_a_single_run_can_draw_its_figures_after_it_returned(tmp_path):
+    """plots.background=true: the command returns once results.json is written; the figures follow, drawn by a
+    process of their own, the same files and TensorBoard images the run would have drawn itself."""
+    from drcc_torch.workflow.draw import DRAWING, wait_for_figures
+
+    later, now = tmp_path / "later", tmp_path / "now"
+    short = [
+        "sim.t_final=1",
+        "checkpoint.every=null",
+        "init.state=[[1.0,0.5],[0.2,-0.3],[-0.4,0.1]]",
+    ]
+    proc = train(later, "plots.background=true", *short)
+    assert proc.returncode == 0, proc.stderr
+    assert (later / "results.json").is_file()
+    assert wait_for_figures(later, timeout=120)
+    assert not (later / "figures" / DRAWING).exists()
+    assert not (later / "figures" / "drawing.log").exists()  # it had nothing to say
+    proc = train(now, "plots.background=false", *short)
+    assert proc.returncode == 0, proc.stderr
+    names = sorted(f.name for f in (now / "figures").iterdir())
+    assert sorted(f.name for f in (later / "figures").iterdir()) == names and len(names) == 10
+    for name in names:  # the same figures, byte for byte (PDFs carry no creation date)
+        assert (later / "figures" / name).read_bytes() == (now / "figures" / name).read_bytes(), (
+            name
+        )
+    ea = EventAccumulator(str(later))
+    ea.Reload()
+    image = ea.Images("figures/tracking")[-1]
+    assert image.step == 1000
+    assert image.encoded_image_string == (later / "figures" / "tracking.png").read_bytes()
+    assert ea.Scalars("final/tracking_error_final")  # the run's own last events beside them
+
+
+def test_waiting_for_figures_ends_where_their_process_died(tmp_path):
+    import os
+
+    from drcc_torch.workflow.draw import DRAWING, wait_for_figures
+
+    (tmp_path / "figures").mkdir()
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait()
+    (tmp_path / "figures" / DRAWING).write_text(str(child.pid))  # a pid that ended
+    assert wait_for_figures(tmp_path, timeout=30) is False
+    (tmp_path / "figures" / DRAWING).write_text(str(os.getpid()))  # alive: waits for the timeout
+    assert wait_for_figures(tmp_path, timeout=0.2) is False
+    (tmp_path / "figures" / DRAWING).unlink()
+    assert wait_for_figures(tmp_path, timeout=0.2) is True

@@ -251,7 +251,7 @@ def _train(cfg: DictConfig) -> float | None:
         with (
             multirun_job()
         ):  # a multirun's job reports to its train.log (drcc_torch.workflow.console)
-            done = run_training(cfg, out_dir, list(hc.overrides.task))
+            done = run_training(cfg, out_dir, list(hc.overrides.task), background_figures=True)
             return optimized_value(cfg, done["rollout"])
     except ConfigError as exc:
         if hc.mode != RunMode.MULTIRUN:

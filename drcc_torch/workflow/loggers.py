@@ -28,7 +28,14 @@ from drcc_torch.errors import ConfigError
 if TYPE_CHECKING:
     from drcc_torch.sim.rollout import Rollout
 
-__all__ = ["Logger", "TensorBoardLogger", "NullLogger", "MAX_WEIGHTS", "followers_layout"]
+__all__ = [
+    "Logger",
+    "TensorBoardLogger",
+    "NullLogger",
+    "FigureWriter",
+    "MAX_WEIGHTS",
+    "followers_layout",
+]
 
 MAX_WEIGHTS = (
     32  # critics with more parameters log ``critic/agent{i}/norm`` instead of every weight
@@ -66,6 +73,33 @@ class NullLogger(Logger):
         t_final: float = float("inf"),
     ) -> None:
         return None
+
+
+def _add_images(writer: SummaryWriter, images: dict, t: float) -> None:
+    """``images`` (``name ->`` :class:`~drcc_torch.workflow.plots.Drawn`) as ``figures/NAME`` at time ``t``."""
+    for name, drawn in images.items():
+        (height, width), png = drawn.size, drawn.png
+        image = Summary.Image(height=height, width=width, colorspace=4, encoded_image_string=png)
+        writer._get_file_writer().add_summary(
+            Summary(value=[Summary.Value(tag=f"figures/{name}", image=image)]), time_step(t)
+        )
+
+
+class FigureWriter:
+    """A run's figures added to the TensorBoard events of its folder after the run (an event file of their own
+    beside the run's, which TensorBoard reads as one run): :mod:`~drcc_torch.workflow.draw`."""
+
+    def __init__(self, log_dir: str | Path) -> None:
+        self.writer = SummaryWriter(log_dir=str(log_dir))
+
+    def figures(self, images: dict, t: float) -> None:
+        _add_images(self.writer, images, t)
+
+    def __enter__(self) -> "FigureWriter":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.writer.close()
 
 
 def time_step(t: float) -> int:
@@ -219,14 +253,7 @@ class TensorBoardLogger(Logger):
     def figures(self, images: dict, t: float) -> None:
         """The run's figures (``name ->`` :class:`~drcc_torch.workflow.plots.Drawn`: its PNG, as the run folder's)
         at simulated time ``t`` (its end)."""
-        for name, drawn in images.items():
-            (height, width), png = drawn.size, drawn.png
-            image = Summary.Image(
-                height=height, width=width, colorspace=4, encoded_image_string=png
-            )
-            self.writer._get_file_writer().add_summary(
-                Summary(value=[Summary.Value(tag=f"figures/{name}", image=image)]), time_step(t)
-            )
+        _add_images(self.writer, images, t)
 
     def hparams(self, hparams: dict, metrics: dict) -> None:
         """Writes the HPARAMS entry into this run's own event file (not a sub-run, unlike ``add_hparams``)."""

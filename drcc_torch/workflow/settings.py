@@ -433,16 +433,17 @@ class AblationConfig(ConfigGroup):
 @dataclass
 class TopLevelConfig(ConfigGroup):
     """The top-level keys: ``seed`` (0 to :data:`SEED_MAX`), ``device`` (one of :data:`DEVICE_TYPES` that this machine has),
-    ``torch_threads`` (≥ 1), ``progress`` (the progress bar), ``figures`` (``auto``: for at most
-    :data:`FIGURES_AUTO_MAX_AGENTS` followers; true; false), ``resume`` (null, or a run folder to
+    ``torch_threads`` (≥ 1), ``progress`` (the progress bar), ``figures`` (``auto``: for a single run of at most
+    :data:`FIGURES_AUTO_MAX_AGENTS` followers, not for a multirun's jobs; true; false), ``resume`` (null, or a run folder to
     continue) and ``optimized_metric`` (one of :data:`OPTIMIZABLE`, the value Hydra's task returns to an
     optimising sweeper, or null: nothing; missing from configs saved before it existed, hence null)."""
 
-    def draws_figures(self, num_agents: int) -> bool:
-        """Whether a run of ``num_agents`` followers draws its figures."""
-        return (
-            num_agents <= FIGURES_AUTO_MAX_AGENTS if self.figures == "auto" else bool(self.figures)
-        )
+    def draws_figures(self, num_agents: int, multirun: bool = False) -> bool:
+        """Whether a run of ``num_agents`` followers draws its figures; ``multirun``: the run is a job of a
+        multirun, which ``figures=auto`` leaves to the sweep's summary and ``drcc-plot``."""
+        if self.figures == "auto":
+            return not multirun and num_agents <= FIGURES_AUTO_MAX_AGENTS
+        return bool(self.figures)
 
     seed: int = _setting(_integer(0, SEED_MAX))
     device: torch.device = _setting(_device)
@@ -476,12 +477,16 @@ def integer_keys() -> tuple[str, ...]:
 class PlotsConfig(ConfigGroup):
     """``plots``: how a run's figures are drawn (:mod:`drcc_torch.workflow.plots`): ``width``, the printed width
     in inches (within :data:`PLOT_WIDTH_RANGE`; fonts scale with it, :func:`~drcc_torch.workflow.style.font_sizes`),
-    and ``titles`` (true: each figure names what it shows above it; false: none, for a paper's captions).
-    Missing from configs saved before they existed, hence defaults."""
+    ``titles`` (true: each figure names what it shows above it; false: none, for a paper's captions), and
+    ``background`` (whether a single run of ``drcc-train`` draws its figures in a process of its own after its
+    results are written, so that the command returns at once: true; false; ``auto``: when it prints to a
+    terminal; :mod:`~drcc_torch.workflow.draw`). Missing from configs saved before they existed, hence
+    defaults."""
 
     group: ClassVar[str] = "plots"
     width: float = _setting(plot_width, default=7.0)
     titles: bool = _setting(boolean, default=True)
+    background: bool | str = _setting(_auto_or_flag, default="auto")
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,8 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from drcc_torch.workflow.console import in_multirun, quiet_console, report
+from drcc_torch.workflow.draw import Look, in_background, write_figures
+from drcc_torch.workflow.loggers import TensorBoardLogger
 from drcc_torch.workflow.config import apply_runtime, build_experiment, build_logger, read_settings
 from drcc_torch.workflow.settings import Settings, integer_keys
 from drcc_torch.errors import ConfigError
@@ -25,7 +27,6 @@ from drcc_torch.workflow.io import (
     read_yaml,
     run_state_from_checkpoint,
     upgrade_config,
-    write_atomic,
     write_run,
     write_status,
 )
@@ -301,18 +302,28 @@ def _auto_state(out_dir: Path) -> str | None:
     return None
 
 
-def run_training(cfg: DictConfig, out_dir: Path, overrides: list[str] | None = None) -> dict:
+def run_training(
+    cfg: DictConfig,
+    out_dir: Path,
+    overrides: list[str] | None = None,
+    background_figures: bool = False,
+) -> dict:
     """Builds the experiment of ``cfg``, runs it (or continues ``resume``) through the run's lifecycle
     (:mod:`~drcc_torch.workflow.lifecycle`), writes DESIGN §6's files to ``out_dir``, logs to TensorBoard and
-    prints the table. The folder is held (:func:`~drcc_torch.workflow.lifecycle.held`) for all of it: a
+    prints the table; ``background_figures``: the figures may be drawn in a process of their own, as
+    ``plots.background`` says (the command line's single runs). The folder is held (:func:`~drcc_torch.workflow.lifecycle.held`) for all of it: a
     second run into it, a second ``resume=auto`` of a requeued job included, is refused at once."""
     settings_ = read_settings(cfg)  # a bad value is reported before anything touches the folder
     with held(Path(out_dir)), quiet_console():  # a multirun's job: its lines to its train.log
-        return _run_training(cfg, settings_, Path(out_dir), overrides)
+        return _run_training(cfg, settings_, Path(out_dir), overrides, background_figures)
 
 
 def _run_training(
-    cfg: DictConfig, settings_: Settings, out_dir: Path, overrides: list[str] | None
+    cfg: DictConfig,
+    settings_: Settings,
+    out_dir: Path,
+    overrides: list[str] | None,
+    background_figures: bool,
 ) -> dict:
     top, every, overwrite = settings_.top, settings_.checkpoint.every, settings_.top.overwrite
     apply_runtime(cfg)
@@ -358,7 +369,16 @@ def _run_training(
             lines, label = True, " ".join(overrides or [])
         bar = ProgressBar(t_final, enabled=top.progress, lines=lines, label=label, start=t_start)
         rollout = run_shares(experiment, [share], every, bar, start=start, history=history)
-        paths = finish_run(cfg, out_dir, experiment, rollout, share.logger, overrides, share.chunks)
+        paths = finish_run(
+            cfg,
+            out_dir,
+            experiment,
+            rollout,
+            share.logger,
+            overrides,
+            share.chunks,
+            background=background_figures,
+        )
     return {"rollout": rollout, "paths": paths, "experiment": experiment}
 
 
@@ -371,15 +391,17 @@ def finish_run(
     overrides: list[str] | None,
     chunks: TrajectoryChunks | None = None,
     images: dict | None = None,
+    background: bool = False,
 ) -> dict[str, Path]:
     """The end of a run that reached its end: DESIGN §6's files, figures, hparams and the table, then
     ``status.json`` ``complete`` (also for each job of a batched sweep, :mod:`drcc_torch.workflow.batched`,
     which hands in the figures it drew in parallel as ``images``); ``chunks``: the folder's trajectory writer
-    during the run (:class:`~drcc_torch.workflow.lifecycle.Share`), ``None``: a new one."""
+    during the run (:class:`~drcc_torch.workflow.lifecycle.Share`), ``None``: a new one; ``background``: the
+    figures may be drawn in a process of their own (:func:`in_background`, as ``plots.background`` says)."""
     paths = write_run(
         out_dir, experiment, rollout, chunks, status="running", reason="writing figures"
     )
-    unwritten = _report(cfg, out_dir, experiment, rollout, logger, overrides, images)
+    unwritten = _report(cfg, out_dir, experiment, rollout, logger, overrides, images, background)
     settings = experiment.settings
     write_status(
         out_dir,
@@ -401,46 +423,58 @@ def _report(
     logger,
     overrides: list[str] | None,
     images: dict | None = None,
+    background: bool = False,
 ) -> str | None:
     """Figures (files and TensorBoard; ``images``: already drawn by :func:`~drcc_torch.workflow.plots.draw_run`
-    from this run's trajectory), hparams, and the end-of-run table; what was not written (figure files a
+    from this run's trajectory; with ``background``, drawn by a process of their own where
+    ``plots.background`` says so), hparams, and the end-of-run table; what was not written (figure files a
     full disk refused), else ``None``."""
     critic = experiment.field.critic
     basis = critic_basis(experiment)
     settings = read_settings(cfg)
     N, top, look = experiment.x_init.shape[1], settings.top, settings.plots
-    draw = top.draws_figures(N)
-    if images is None and draw:
-        # matplotlib (about 0.7 s) once results.json is written
-        from drcc_torch.workflow.plots import draw_run
-
-        images = draw_run(
-            read_trajectory(out_dir), basis, plot_units(experiment), look.width, look.titles
+    draw = top.draws_figures(N, in_multirun())
+    t_final = experiment.settings.num_steps * experiment.settings.dt
+    later = (
+        draw
+        and images is None
+        and background
+        and not in_multirun()
+        and (look.background is True or (look.background == "auto" and sys.stdout.isatty()))
+    )
+    unwritten = None
+    if later:  # drawn while this process writes TensorBoard's last events and prints the table
+        in_background(
+            out_dir,
+            Look(
+                basis=basis,
+                units=plot_units(experiment),
+                width=look.width,
+                titles=look.titles,
+                t_final=t_final,
+                tensorboard=isinstance(logger, TensorBoardLogger),
+            ),
         )
-    if not draw:
-        images = {}
-    if not draw and top.figures == "auto":
+    elif draw:
+        if images is None:  # matplotlib (about 0.7 s) once results.json is written
+            from drcc_torch.workflow.plots import draw_run
+
+            images = draw_run(
+                read_trajectory(out_dir), basis, plot_units(experiment), look.width, look.titles
+            )
+        unwritten = write_figures(out_dir, images)
+        if unwritten:
+            report(f"warning: {unwritten}; the run's results are complete", err=True)
+        logger.figures(images, t_final)
+    elif top.figures == "auto" and in_multirun():  # to the job's train.log
+        report(
+            f"note: figures not drawn (a multirun's job, figures=auto); drcc-plot {out_dir} draws them"
+        )
+    elif top.figures == "auto":
         report(
             f"note: figures not drawn ({N} followers, figures=auto); figures=true draws them",
             err=True,
         )
-    fig_dir = out_dir / "figures"
-    unwritten = None
-    try:
-        if images:
-            fig_dir.mkdir(exist_ok=True)
-        for (
-            name,
-            drawn,
-        ) in images.items():  # the PNG for the folder and TensorBoard, the PDF for a paper
-            write_atomic(fig_dir / f"{name}.png", lambda tmp, data=drawn.png: tmp.write_bytes(data))
-            write_atomic(fig_dir / f"{name}.pdf", lambda tmp, data=drawn.pdf: tmp.write_bytes(data))
-    except (
-        OSError
-    ) as exc:  # a full disk, say: the results, trajectory and checkpoint are written already
-        unwritten = f"figures not written ({exc.strerror or type(exc).__name__})"
-        report(f"warning: {unwritten}; the run's results are complete", err=True)
-    logger.figures(images, experiment.settings.num_steps * experiment.settings.dt)
     logger.hparams(hparams_of(overrides or []), final_metrics(rollout))
     logger.compared(rollout)  # learned vs frozen vs baselines over time
     logger.close()

@@ -9,7 +9,7 @@ import argparse
 import shutil
 from pathlib import Path
 
-__all__ = ["evaluate_parser", "summarize_parser", "reproduce_parser", "WIDTH"]
+__all__ = ["evaluate_parser", "summarize_parser", "reproduce_parser", "plot_parser", "WIDTH"]
 
 #: the widest line of a help text
 WIDTH = 80
@@ -42,6 +42,38 @@ the mean, p95 and max of each metric, and write them to evaluation.json.
         formatter_class=_formatter,
     )
     ap.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help=argparse.SUPPRESS)
+    return ap
+
+
+def plot_parser() -> argparse.ArgumentParser:
+    """``drcc-plot RUN ... [--width INCHES] [--trust MODULE ...]``."""
+    ap = argparse.ArgumentParser(
+        description="""\
+Draw a run folder's figures from its trajectory: figures/*.png and *.pdf and
+TensorBoard's images, batch element 0, as the run itself draws them. For the
+jobs of a multirun (which write no figures unless figures=true), runs with
+figures=false, or again at another width.""",
+        epilog="example: %(prog)s multirun/DATE/TIME/*/ --width 3.5",
+        formatter_class=_formatter,
+    )
+    ap.add_argument("runs", nargs="+", metavar="RUN", help="run folders (outputs/DATE/TIME)")
+    ap.add_argument(
+        "--width",
+        type=float,
+        default=None,
+        metavar="INCHES",
+        help="the figures' printed width, 2 to 20 (default: the run's plots.width)",
+    )
+    ap.add_argument(
+        "--trust",
+        nargs="+",
+        default=[],
+        metavar="MODULE",
+        help="modules of your own whose classes the runs' configs may name (as trust=)",
+    )
+    ap.add_argument(
+        "--look", default=None, help=argparse.SUPPRESS
+    )  # a run's own background drawing
     return ap
 
 

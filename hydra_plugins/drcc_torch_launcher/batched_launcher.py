@@ -363,24 +363,22 @@ class BatchedLauncher(Launcher):
         ) as stop:  # as a separate run stops: every folder checkpointed, then the exit code
             sys.exit(stop.exit_code)
         written = {share.out_dir: (share, rollout.select(share.rows)) for share in shares}
-        trajectories = [
-            {k: v.cpu().numpy() for k, v in part.trajectory().items()}
-            for _, part in written.values()
-        ]
-        basis, units = critic_basis(jobs[0].experiment), plot_units(jobs[0].experiment)
-        from drcc_torch.workflow.plots import draw_runs  # matplotlib once the group has run
-
         N = jobs[0].experiment.x_init.shape[1]
-        drawn = (
-            dict(
-                zip(
-                    written,
-                    draw_runs(trajectories, basis, units, first.plots.width, first.plots.titles),
-                )
+        drawn: dict = {out: {} for out in written}
+        if first.top.draws_figures(
+            N, multirun=True
+        ):  # figures=true: every job's, drawn in parallel
+            from drcc_torch.workflow.plots import draw_runs  # matplotlib once the group has run
+
+            trajectories = [
+                {k: v.cpu().numpy() for k, v in part.trajectory().items()}
+                for _, part in written.values()
+            ]
+            basis, units = critic_basis(jobs[0].experiment), plot_units(jobs[0].experiment)
+            look = first.plots
+            drawn = dict(
+                zip(written, draw_runs(trajectories, basis, units, look.width, look.titles))
             )
-            if first.top.draws_figures(N)
-            else {out: {} for out in written}
-        )
         writing = [job for job in jobs if job.index not in returns]
         for count, job in enumerate(writing, 1):
             share, part = written[job.out_dir]

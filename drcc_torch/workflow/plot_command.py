@@ -1,0 +1,84 @@
+"""``drcc-plot RUN ... [--width INCHES] [--trust MODULE ...]``: each run folder's figures drawn anew from its
+trajectory (:mod:`~drcc_torch.workflow.draw`), and, with ``--look``, the process in which a run draws its own
+figures after it returned (:func:`~drcc_torch.workflow.draw.in_background`)."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from drcc_torch.workflow.draw import DRAWING, Look, draw_folder
+
+__all__ = ["main"]
+
+
+def _look_of(run_dir: Path, trust: Sequence[str], width: float | None) -> Look:
+    """The :class:`Look` of a run folder, from its rebuilt experiment and saved config."""
+    from drcc_torch.workflow.api import load_run
+    from drcc_torch.workflow.config import read_settings
+    from drcc_torch.workflow.train import critic_basis, plot_units
+
+    run = load_run(run_dir, trust)
+    from omegaconf import OmegaConf
+
+    settings = read_settings(OmegaConf.create(run.checkpoint["config"]))
+    s = run.experiment.settings
+    return Look(
+        basis=critic_basis(run.experiment),
+        units=plot_units(run.experiment),
+        width=settings.plots.width if width is None else width,
+        titles=settings.plots.titles,
+        t_final=s.num_steps * s.dt,
+        tensorboard=any(run_dir.glob("events.out.tfevents.*")),
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``drcc-plot RUN ... [--width INCHES] [--trust MODULE ...]``: each run folder's figures drawn anew."""
+    from drcc_torch.workflow.usage import plot_parser
+
+    args = plot_parser().parse_args(argv)
+    if args.look is not None:  # a run's background process: one folder, its look given
+        out_dir = Path(args.runs[0])
+        try:
+            unwritten = draw_folder(out_dir, Look(json.loads(args.look)))
+        finally:
+            (out_dir / "figures" / DRAWING).unlink(missing_ok=True)
+            said = out_dir / "figures" / "drawing.log"
+            if said.is_file() and said.stat().st_size == 0:  # nothing to say: no file left behind
+                said.unlink()
+        if unwritten:
+            print(f"warning: {unwritten}", file=sys.stderr)
+        return 1 if unwritten else 0
+    from drcc_torch.errors import ConfigError
+    from drcc_torch.workflow.settings import plot_width
+
+    if args.width is not None:
+        try:
+            plot_width("--width", args.width)
+        except ConfigError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+    failed = 0
+    for run in args.runs:
+        run_dir = Path(run)
+        began = time.perf_counter()
+        try:
+            unwritten = draw_folder(run_dir, _look_of(run_dir, args.trust, args.width))
+        except (ConfigError, OSError, ValueError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            failed += 1
+            continue
+        if unwritten:
+            print(f"warning: {run_dir}: {unwritten}", file=sys.stderr)
+            failed += 1
+        else:
+            print(f"{run_dir}/figures: 5 figures in {time.perf_counter() - began:.1f} s")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":  # python -m drcc_torch.workflow.plot_command
+    sys.exit(main())
