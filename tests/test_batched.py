@@ -16,7 +16,7 @@ from omegaconf import OmegaConf
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 import drcc_torch
-from conftest import ROOT, make_cfg, train
+from conftest import CONF, ROOT, make_cfg, train
 from drcc_torch.workflow.batched import NotMergeable, group_key, merge
 from drcc_torch.workflow.config import build_experiment
 from drcc_torch.workflow.summary import collect
@@ -307,11 +307,12 @@ def test_the_plugin_is_found_by_hydra_on_its_own(kind, module):
     assert f"hydra_plugins.drcc_torch_launcher.{module}" in out.stdout, out.stderr
 
 
-@pytest.mark.parametrize("launcher, per_job", [("batched", 1), ("basic", 2)])
-def test_a_batched_sweep_composes_each_job_once(launcher, per_job, tmp_path, monkeypatch):
+@pytest.mark.parametrize("launcher, compositions", [("batched", 2), ("basic", 6)])
+def test_a_batched_sweep_composes_each_job_once(launcher, compositions, tmp_path, monkeypatch):
     """Under the batched launcher the default sweeper leaves the check that every job composes to the launcher,
-    which composes every job before any runs: one composition per job, where Hydra's basic sweeper and launcher
-    make two (without patching Hydra's loader)."""
+    which composes the jobs before any runs, and a job that differs from an earlier one in values only is that
+    one's config with its values (checked against Hydra's once): two compositions for three seeds, where
+    Hydra's basic sweeper and launcher make two per job (without patching Hydra's loader)."""
     from hydra._internal.config_loader_impl import ConfigLoaderImpl
 
     from drcc_torch.workflow import cli
@@ -349,7 +350,62 @@ def test_a_batched_sweep_composes_each_job_once(launcher, per_job, tmp_path, mon
         SystemExit
     ):  # the basic launcher's jobs left out: the sweep's report lists them as incomplete
         assert launcher == "basic"
-    assert len(composed) == 3 * per_job and len(set(composed)) == 3
+    assert len(composed) == compositions and len(set(composed)) == compositions // 2 + (
+        launcher == "batched"
+    )
+
+
+@pytest.mark.parametrize(
+    "jobs, full",
+    [
+        ([["seed=0"], ["seed=1"], ["seed=2"], ["seed=3"]], 2),
+        (  # values of several types, a group chosen by every job, a list
+            [
+                ["critic=polynomial", "learning.alpha=1", "init.state=[-1,1]", "seed=0"],
+                ["critic=polynomial", "learning.alpha=0.3", "init.state=[-2,2]", "seed=1"],
+                ["critic=polynomial", "learning.alpha=3", "init.state=[[0.1,0.2]]", "seed=7"],
+            ],
+            2,
+        ),
+        (  # jobs that differ in a group: each group's first two composed in full
+            [
+                ["learning=least_squares", "learning.eta=1"],
+                ["learning=extrapolation", "learning.eta=1"],
+                ["learning=least_squares", "learning.eta=2"],
+                ["learning=extrapolation", "learning.eta=2"],
+            ],
+            4,
+        ),
+        ([["+extra=1", "seed=0"], ["+extra=1", "seed=1"], ["seed=2", "+extra=1"]], 3),  # added keys
+        ([["experiment=vl2010", "seed=0"], ["experiment=vl2010", "seed=null"]], 2),
+    ],
+)
+def test_a_sweep_s_copied_job_configs_are_what_hydra_composes(jobs, full):
+    """The batched launcher copies a job's config from an earlier job of the same shape
+    (``hydra_plugins/drcc_torch_launcher/compose_once.py``): each is Hydra's own composition of it, every key
+    and ``hydra.*`` field (the overrides, ``override_dirname``) alike."""
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+    from hydra._internal.utils import create_config_search_path
+    from hydra.types import RunMode
+    from omegaconf import OmegaConf, open_dict
+
+    from hydra_plugins.drcc_torch_launcher.compose_once import Composer
+
+    loader = ConfigLoaderImpl(config_search_path=create_config_search_path(str(CONF)))
+    master = loader.load_configuration(
+        "config",
+        overrides=["hydra/launcher=batched", "hydra.sweep.dir=/x"],
+        run_mode=RunMode.MULTIRUN,
+    )
+    composer = Composer(loader, master)
+    for k, overrides in enumerate(jobs):
+        config = composer(overrides)
+        assert OmegaConf.to_yaml(config) == OmegaConf.to_yaml(
+            loader.load_sweep_config(master, overrides)
+        ), overrides
+        with open_dict(config):  # as the launcher numbers its jobs: no later job sees it
+            config.hydra.job.num = k
+    assert composer.enabled and composer.composed == full  # the rest copied
 
 
 def test_figures_drawn_in_worker_processes_equal_those_drawn_here():

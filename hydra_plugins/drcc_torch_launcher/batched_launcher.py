@@ -56,6 +56,7 @@ from drcc_torch.workflow.lifecycle import (
 from drcc_torch.workflow.progress import ProgressBar
 from drcc_torch.workflow.summary import GROUPS
 from drcc_torch.workflow.sweep_names import register_resolvers
+from hydra_plugins.drcc_torch_launcher.compose_once import Composer
 from drcc_torch.workflow.train import (
     critic_basis,
     describe,
@@ -165,16 +166,20 @@ class BatchedLauncher(Launcher):
         self.config: DictConfig | None = None
         self.task_function: TaskFunction | None = None
         self.hydra_context: HydraContext | None = None
+        self.composer: Composer | None = None
 
     def setup(
         self, *, hydra_context: HydraContext, task_function: TaskFunction, config: DictConfig
     ) -> None:
         self.config, self.hydra_context, self.task_function = config, hydra_context, task_function
+        self.composer = Composer(
+            hydra_context.config_loader, config
+        )  # values-only jobs copied, not recomposed
         register_resolvers()  # the jobs' folders, ${drcc.job_dir:...}, also where a group job runs
 
     def _job(self, index: int, overrides: Sequence[str]) -> _Job:
         """Job ``index`` composed (``hydra.job.id`` and ``num`` its index, as the basic launcher sets them)."""
-        cfg = self.hydra_context.config_loader.load_sweep_config(self.config, list(overrides))
+        cfg = self.composer(overrides)
         with open_dict(cfg):
             cfg.hydra.job.id = index
             cfg.hydra.job.num = index
