@@ -402,7 +402,8 @@ def sweep_line(bench: Bench) -> str:
     ratio = took["joblib"] / took["batched"]
     return (
         f"Sweep of {jobs} jobs (`-m seed=0..{jobs - 1} init.state=[-1,1]`, the paper experiment, {t_final:g} s each, "
-        f"every job's folder with figures and TensorBoard), process start to the last folder: "
+        f"every job's folder with results, trajectory, checkpoint and TensorBoard; no figures, as `figures=auto` "
+        f"leaves a multirun's to `drcc-plot`), process start to the last folder: "
         f"`hydra/launcher=batched` {took['batched']:.0f} s, `joblib` ({os.cpu_count()} workers) {took['joblib']:.0f} s: "
         f"**{ratio:.1f}×**; results equal to {gap:.0e}."
     )

@@ -71,6 +71,9 @@ def test_the_console_filter_drops_the_launchers_job_lines_only():
     assert not keep(record("hydra_plugins.hydra_joblib_launcher._core", "\t#0 : seed=0 x=1"))
     assert keep(record("hydra._internal.core_plugins.basic_launcher", "Launching 4 jobs locally"))
     assert keep(record("drcc_torch.train", "\t#1 : not a launcher's"))
+    assert keep(
+        record("hydra_plugins.drcc_torch_launcher.batched_launcher", "\t#0 … #63 : 64 jobs")
+    )
 
 
 def test_only_a_multirun_job_keeps_its_report_off_the_console(capsys):

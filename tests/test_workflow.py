@@ -365,8 +365,13 @@ def test_custom_scalars_put_every_follower_of_a_quantity_in_one_chart(tmp_path):
         res = json.loads((out / "results.json").read_text())
         for name, key in (("learned", "metrics"), ("frozen_initial", "metrics_frozen")):
             final = np.array(res[key]["tracking_error_final"]).max(1).mean()
-            last = ea.Scalars(f"compare/tracking/{name}")[-1]
+            events = ea.Scalars(f"compare/tracking/{name}")
+            last = events[-1]
             assert last.step == 200 and last.value == pytest.approx(final, rel=1e-6)
+            # at the points the run's own scalars are at (every logger.every-th and the last)
+            assert [e.step for e in events] == [
+                e.step for e in ea.Scalars("tracking/agent1" + tail)
+            ]
         described = ea.SummaryMetadata("tracking/agent1" + tail).summary_description
         assert "‖x_i − x_0‖" in described and "step = simulated time in milliseconds" in described
 

@@ -77,7 +77,8 @@ class NoJobLines(logging.Filter):
     ``hydra.job_logging`` by ``conf/config.yaml``."""
 
     def filter(self, record: logging.LogRecord) -> bool:
-        launcher = record.name.startswith(("hydra._internal.core_plugins", "hydra_plugins."))
+        # Hydra's own launchers (the package's batched launcher lists its groups itself)
+        launcher = record.name.startswith(("hydra._internal.core_plugins", "hydra_plugins.hydra_"))
         return not (launcher and str(record.msg).lstrip().startswith("#"))
 
 

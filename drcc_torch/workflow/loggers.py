@@ -270,18 +270,26 @@ class TensorBoardLogger(Logger):
 
     def compared(self, rollout: "Rollout") -> None:
         """The worst follower's tracking error over time (mean over the batch) of the learned run, its frozen
-        initial critic and each baseline (``compare/tracking/<name>``): one chart in CUSTOM SCALARS."""
+        initial critic and each baseline (``compare/tracking/<name>``): one chart in CUSTOM SCALARS, at the
+        points the run's own scalars are logged at (every ``every``-th and the last), one event per point."""
         parts = {"learned": rollout, "frozen initial": rollout.frozen, **rollout.baselines}
         parts = {name: part for name, part in parts.items() if part is not None}
         if len(parts) < 2:
             return
-        fw = self.writer._get_file_writer()
-        for name, part in parts.items():
-            worst = torch.linalg.vector_norm(part.x - part.x0[:, :, None, :], dim=-1).amax(-1)
+        events: dict[int, list] = {}  # time step -> the controllers' values there
+        for n, (name, part) in enumerate(parts.items()):
+            count = part.t.shape[0]
+            kept = [k for k in range(count) if k % self.every == 0 or k == count - 1]
+            index = torch.tensor(kept, dtype=torch.long, device=part.x.device)
+            x, x0 = part.x.index_select(0, index), part.x0.index_select(0, index)
+            worst = torch.linalg.vector_norm(x - x0[:, :, None, :], dim=-1).amax(-1)
             curve = worst.double().nan_to_num(nan=float("inf")).mean(-1).tolist()
             tag = f"compare/tracking/{name.replace(' ', '_')}"
-            for k, (t, v) in enumerate(zip(part.t.tolist(), curve)):
-                fw.add_summary(Summary(value=[_value(tag, v, k == 0)]), time_step(t))
+            for j, (t, v) in enumerate(zip(part.t[index.cpu()].tolist(), curve)):
+                events.setdefault(time_step(t), []).append(_value(tag, v, j == 0))
+        fw = self.writer._get_file_writer()
+        for step, values in events.items():
+            fw.add_summary(Summary(value=values), step)
 
     def close(self) -> None:
         self.writer.flush()
