@@ -32,34 +32,60 @@ from drcc_torch.workflow.config import build_experiment
 
 
 def test_the_cost_model_by_hand():
-    """The paper run's numbers written out: 538 operations, 6000 steps, B = 2."""
-    eager = 6000 * 538 * (4.5e-6 + 2 * 3e-9)
-    cold = 16.0 + 538 * 0.05 + 6000 * (2.5e-5 + 538 * 2 * 5e-10)
-    warm = 0.3 + 6000 * (2.5e-5 + 538 * 2 * 5e-10)
-    c = ac.choose(538, 6000, 2, warm=False)
+    """The paper run's numbers written out: 389 operations writing 2.9k elements, no matrix product, 6000
+    steps; then a network critic's step, whose elements and products dominate."""
+    paper = ac.Cost(ops=389, elements=2900, flops=0)
+    eager = 6000 * (389 * 4.5e-6 + 2900 * 6e-10)
+    cold = 16.0 + 389 * 0.05 + 6000 * (2.5e-5 + 2900 * 1.35e-10)
+    warm = 0.3 + 6000 * (2.5e-5 + 2900 * 1.35e-10)
+    c = ac.choose(paper, 6000, warm=False)
     assert c.eager_s == pytest.approx(eager, rel=1e-12) and c.compiled_s == pytest.approx(
         cold, rel=1e-12
     )
-    assert not c.compile  # 43.1 s compiled against 14.6 s eager
-    w = ac.choose(538, 6000, 2, warm=True)
-    assert w.compiled_s == pytest.approx(warm, rel=1e-12) and w.compile  # 0.46 s against 14.6 s
+    assert not c.compile  # 35.6 s compiled against 10.5 s eager
+    w = ac.choose(paper, 6000, warm=True)
+    assert w.compiled_s == pytest.approx(warm, rel=1e-12) and w.compile  # 0.45 s against 10.5 s
     # a short run never pays, a long large batch does from a cold cache
-    assert not ac.choose(538, 20, 2, warm=True).compile
-    assert ac.choose(538, 20000, 1024, warm=False).compile
+    assert not ac.choose(paper, 20, warm=True).compile
+    big = ac.Cost(ops=377, elements=1_424_388, flops=0)  # B = 1024
+    assert ac.choose(big, 40000, warm=False).compile  # 43.5 s against 102 s
     assert "eager" in c.describe() and "cold cache" in c.describe() and "compiled" in w.describe()
+    assert "389 operations, 2.9k elements and 0 multiply-adds per step" in c.describe()
     # replayed from its trace (sim.trace), the eager run costs a third: still eager against a cold build; a
     # large batch pays for a cold build later than at Python's price
-    t = ac.choose(538, 6000, 2, warm=False, traced=True)
+    t = ac.choose(paper, 6000, warm=False, traced=True)
     assert (
-        t.eager_s == pytest.approx(0.1 + 6000 * 538 * (1.6e-6 + 2 * 3e-9), rel=1e-12)
+        t.eager_s == pytest.approx(0.1 + 6000 * (389 * 1.6e-6 + 2900 * 6e-10), rel=1e-12)
         and not t.compile
     )
     assert (
         "auto: eager, traced" in t.describe()
-        and ac.choose(538, 6000, 2, warm=True, traced=True).compile
+        and ac.choose(paper, 6000, warm=True, traced=True).compile
     )
-    assert not ac.choose(538, 20000, 1024, warm=False, traced=True).compile  # 48.9 s against 50.3 s
-    assert ac.choose(538, 100000, 1024, warm=False, traced=True).compile  # 73 s against 251 s
+    assert not ac.choose(big, 20000, warm=False, traced=True).compile  # 39.2 s against 29.2 s
+    assert ac.choose(big, 100000, warm=False, traced=True).compile  # 56.5 s against 146 s
+    # the extrapolating network critic: its products are the same arithmetic compiled or not
+    net = ac.Cost(ops=1665, elements=16_528_105, flops=62_995_712)
+    n = ac.choose(net, 3000, warm=False)
+    step = 1665 * 4.5e-6 + 16_528_105 * 6e-10 + 62_995_712 * 1e-10  # 23.8 ms, as measured
+    assert n.eager_s == pytest.approx(3000 * step, rel=1e-12) and not n.compile
+    assert ac.choose(net, 3000, warm=True).compile
+
+
+def test_the_counter_sees_elements_and_matrix_products():
+    a, b = torch.ones(3, 4, dtype=torch.float64), torch.ones(4, 5, dtype=torch.float64)
+    assert ac.count_cost(lambda _: a @ b, None) == ac.Cost(1, 0, 3 * 5 * 4)
+    batch = torch.ones(7, 3, 4, dtype=torch.float64), torch.ones(7, 4, 2, dtype=torch.float64)
+    assert ac.count_cost(lambda _: torch.bmm(*batch), None).flops == 7 * 3 * 2 * 4
+    bias = torch.ones(3, 5, dtype=torch.float64)
+    assert ac.count_cost(lambda _: torch.addmm(bias, a, b), None).flops == 3 * 5 * 4
+    assert ac.count_cost(lambda _: (a + 1.0).sin(), None) == ac.Cost(2, 24, 0)
+    # an einsum of a gain and a regressor reaches the dispatcher as a batched product
+    gain, phi = torch.ones(2, 6, 6, dtype=torch.float64), torch.ones(2, 6, 3, dtype=torch.float64)
+    assert (
+        ac.count_cost(lambda _: torch.einsum("bij,bjk->bik", gain, phi), None).flops
+        == 2 * 6 * 3 * 6
+    )
 
 
 def _probe(overrides):

@@ -19,7 +19,7 @@ import torch
 from drcc_torch.errors import ConfigError
 from drcc_torch.models.layout import dot, flip
 from drcc_torch.models.learning import LearningLaw
-from drcc_torch.sim.engine.autocompile import choose, count_ops
+from drcc_torch.sim.engine.autocompile import Cost, choose, count_cost
 from drcc_torch.sim.engine.base import Stopped
 from drcc_torch.sim.diagnostics import Diagnostics
 from drcc_torch.sim.field import ClosedLoop, Signals, tracking_error
@@ -286,8 +286,17 @@ def simulate(
             trace=settings.trace,
         )
         package = segment_package(field_, start, integrator, settings)
-        ops = package.remembered("ops", lambda: count_ops(probe.step, start.internal()))
-        choice = choose(ops, steps - k0, x.shape[0], package.on_disk, traced=probe.trace)
+        counted: list[
+            Cost
+        ] = []  # one probe step for the three numbers, where the package has none kept
+
+        def counts(key: str) -> int:
+            if not counted:
+                counted.append(count_cost(probe.step, start.internal()))
+            return getattr(counted[0], key)
+
+        cost = Cost(*(package.remembered(k, lambda k=k: counts(k)) for k in Cost.KEYS))
+        choice = choose(cost, steps - k0, package.on_disk, traced=probe.trace)
         log.info(choice.describe())
         compile_ = choice.compile
     stepper = Stepper(
