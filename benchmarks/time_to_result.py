@@ -22,6 +22,7 @@ from pathlib import Path
 from types import ModuleType
 
 from drcc_torch.sim.engine.packaged import forget as forget_packages
+from drcc_torch.workflow.draw import wait_for_figures
 from benchmarks import jax_port
 from benchmarks.timing import median_and_first, time_ours, with_steps
 
@@ -60,7 +61,14 @@ def _to_results(overrides: list[str], cache: Path, out: Path) -> tuple[float, fl
     total = time.time() - start
     if proc.returncode != 0:
         raise SystemExit(f"drcc-train {' '.join(overrides)} failed:\n{proc.stderr[-2000:]}")
+    if "plots.background=true" in overrides:  # the next run is not timed beside its drawing
+        wait_for_figures(out)
     return (out / "results.json").stat().st_mtime - start, total
+
+
+def _after(times: tuple[float, float]) -> float:
+    """Seconds from results.json to the process's exit."""
+    return times[1] - times[0]
 
 
 def process_times(quick: bool = False) -> dict[str, tuple[float, float]]:
@@ -79,6 +87,8 @@ def process_times(quick: bool = False) -> dict[str, tuple[float, float]]:
             ("compiled, warm cache", ["sim.compile=true"], built),
             ("auto, cold cache", [], None),
             ("auto, warm cache", [], built),
+            # what a terminal gets (plots.background=auto): the figures drawn after the process returned
+            ("auto, warm cache, figures in the background", ["plots.background=true"], built),
         ]
         for k, (name, overrides, cache) in enumerate(cases):
             runs = [
@@ -157,8 +167,9 @@ def section(bench, reference: ModuleType, gap: float | None) -> list[str]:
         HEADING,
         "",
         f"`drcc-train` at its defaults{' (sim.t_final=3: --quick)' if quick else ''}, a fresh process each, "
-        "process start to `results.json` (to the process's exit, figures and TensorBoard written; the median of "
-        "three runs, a cold one with its own empty cache each, except the one compiled cold run):",
+        "process start to `results.json` (to the process's exit, figures and TensorBoard written, except where "
+        "the figures are drawn in the background, as at a terminal; the median of three runs, a cold one with "
+        "its own empty cache each, except the one compiled cold run):",
         "",
         "| case | to results.json (s) | to exit (s) |",
         "|---|---|---|",
@@ -205,6 +216,12 @@ def section(bench, reference: ModuleType, gap: float | None) -> list[str]:
             "`drcc-train` defaults to results.json on a warm cache ≤ 4 s",
             min(warm, proc["auto, warm cache"][0]),
             4.0,
+            "{:.1f} s",
+        ),
+        _verdict(
+            "`drcc-train` defaults, warm, at a terminal: process exit ≤ 1 s after results.json",
+            _after(proc["auto, warm cache, figures in the background"]),
+            1.0,
             "{:.1f} s",
         ),
         _verdict(
