@@ -21,9 +21,9 @@ def _look_of(run_dir: Path, trust: Sequence[str], width: float | None) -> Look:
     from drcc_torch.workflow.config import read_settings
     from drcc_torch.workflow.train import critic_basis, plot_units
 
-    run = load_run(run_dir, trust)
     from omegaconf import OmegaConf
 
+    run = load_run(run_dir, trust)
     settings = read_settings(OmegaConf.create(run.checkpoint["config"]))
     s = run.experiment.settings
     return Look(
@@ -45,13 +45,15 @@ def main(argv: list[str] | None = None) -> int:
         out_dir = Path(args.runs[0])
         try:
             unwritten = draw_folder(out_dir, Look(json.loads(args.look)))
+            if unwritten:
+                print(f"warning: {unwritten}", file=sys.stderr)
         finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
             (out_dir / "figures" / DRAWING).unlink(missing_ok=True)
             said = out_dir / "figures" / "drawing.log"
             if said.is_file() and said.stat().st_size == 0:  # nothing to say: no file left behind
                 said.unlink()
-        if unwritten:
-            print(f"warning: {unwritten}", file=sys.stderr)
         return 1 if unwritten else 0
     from drcc_torch.errors import ConfigError
     from drcc_torch.workflow.settings import plot_width
