@@ -44,8 +44,8 @@ sim:
   compile: auto         # torch.compile the hot path: auto: where predicted to pay
                         # (drcc_torch/sim/engine/autocompile.py), true, or false (eager)
   dtype: float64        # the floating-point type of the run's states and weights: float64 or float32
-  sparse: auto          # neighbour sums by edge lists (true) or dense matmul (false); auto: sparse from 64
-                        # followers on a graph of at most 0.1 N^2 edges
+  sparse: auto          # neighbour sums by edge lists (true) or dense matmul (false); auto: sparse from 400
+                        # followers on a graph of at most 0.1 N^2 edges (fewer: the dense product is faster)
   slice_bytes: auto     # a compiled CPU batch whose loop state exceeds this many bytes runs in batch slices;
                         # auto: 1.25 MiB (docs/decisions/2026-12-22-batch-slices.md), null: the whole batch in one call
   trace: true           # an eager run replays its step from a trace made once (faster at small batches);

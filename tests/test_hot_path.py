@@ -89,7 +89,9 @@ def test_sparse_equals_dense_on_a_random_graph():
 
 def test_auto_sparsity_choice():
     assert build_experiment(make_cfg([])).field.sparse is False  # 3 followers: dense
-    assert auto_sparse(Topology.ring(200)) is True
+    # dense below 400 followers, where its matrix product is faster than edge lists
+    assert auto_sparse(Topology.ring(200)) is False and auto_sparse(Topology.ring(400)) is True
+    assert auto_sparse(Topology.random_bounded(1000, 3, seed=1)) is True
     assert build_experiment(make_cfg(["sim.t_final=0.1", "sim.sparse=true"])).field.sparse is True
 
 

@@ -52,9 +52,9 @@ __all__ = [
     "tracking_error",
 ]
 
-SPARSE_FROM = (
-    64  # sim.sparse=auto: edge lists from this many followers on (and at most 10 % density)
-)
+#: sim.sparse=auto: edge lists from this many followers on (and at most 10 % density); below it the dense
+#: matrix product is faster (docs/decisions/2026-12-22-sparse-from.md)
+SPARSE_FROM = 400
 
 State = tuple  # (x, θ, z, q, h): components of x, of θ, the tensor z (k, B), components of q, a law's own state
 
