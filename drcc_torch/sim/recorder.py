@@ -85,10 +85,6 @@ class Recorder:
         put(self.buffers, self.count, y, sig)
         self.wrote(k, t)
 
-    def row_bytes(self) -> int:
-        """The memory one recorded point takes."""
-        return sum(b[0].numel() * b.element_size() for b in self.buffers.values())
-
     def window(self, length: int) -> dict[str, torch.Tensor]:
         """The next ``length`` rows of every buffer (views, the same shapes and strides at every call): where
         a compiled segment writes its points, :meth:`wrote` then counting each."""

@@ -234,10 +234,6 @@ def scale_axis(ax, values: np.ndarray, axis: str = "y", decades: float = 1.0) ->
 PAD = 0.06
 
 
-def _inches(bbox: Bbox, dpi: float) -> tuple[float, float, float, float]:
-    return bbox.x0 / dpi, bbox.y0 / dpi, bbox.x1 / dpi, bbox.y1 / dpi
-
-
 def _overhang(ax, renderer) -> tuple[float, float, float, float]:
     """How far the panel's labels reach past its frame (left, bottom, right, top), in inches: tick labels,
     axis labels, the offset text, its titles and texts drawn outside the frame."""
