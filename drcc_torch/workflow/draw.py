@@ -101,6 +101,8 @@ def in_background(out_dir: Path, look: Look) -> subprocess.Popen:
 
 
 def _alive(pid: int) -> bool:
+    if os.name == "nt":  # os.kill(pid, 0) would end the process there: not checked
+        return True
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
