@@ -104,6 +104,20 @@ def test_drcc_plot_draws_a_job_folder_and_its_tensorboard_images(joblib_sweep, t
     assert image.step == 1000
     assert image.encoded_image_string == (job / "figures" / "tracking.png").read_bytes()
     assert ea.Scalars("tracking/agent1")  # the run's own events are still read beside them
+    # a sweep's folder (a copy: the fixture's jobs stay without figures): every job's, in the jobs' order
+    sweep = tmp_path / "sweep"
+    shutil.copytree(joblib_sweep, sweep)
+    proc = subprocess.run(
+        [sys.executable, "-m", "drcc_torch.workflow.plot_command", str(sweep)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert [line.split("/figures:")[0] for line in proc.stdout.splitlines()] == [
+        str(j) for j in _jobs(sweep)
+    ]
+    assert all(len(list((j / "figures").glob("*.png"))) == 5 for j in _jobs(sweep))
     missing = subprocess.run(
         [sys.executable, "-m", "drcc_torch.workflow.plot_command", str(tmp_path / "nothing")],
         capture_output=True,

@@ -1,4 +1,5 @@
-"""``drcc-plot RUN ... [--width INCHES] [--trust MODULE ...]``: each run folder's figures drawn anew from its
+"""``drcc-plot RUN ... [--width INCHES] [--trust MODULE ...]``: each run folder's figures (or every job's of a
+sweep folder) drawn anew from its
 trajectory (:mod:`~drcc_torch.workflow.draw`), and, with ``--look``, the process in which a run draws its own
 figures after it returned (:func:`~drcc_torch.workflow.draw.in_background`)."""
 
@@ -36,6 +37,25 @@ def _look_of(run_dir: Path, trust: Sequence[str], width: float | None) -> Look:
     )
 
 
+def _folders(runs: Sequence[str]) -> list[Path]:
+    """The run folders named: each one itself, or a sweep's folder (``hydra.sweep.dir``) as its jobs' folders
+    (those holding a checkpoint), in their order."""
+    out = []
+    for run in map(Path, runs):
+        jobs = sorted(p.parent for p in run.glob("*/checkpoint.pt"))
+        if not (run / "checkpoint.pt").exists() and jobs:
+            out += sorted(jobs, key=lambda p: (_number(p.name), p.name))
+        else:
+            out.append(run)
+    return out
+
+
+def _number(name: str) -> int:
+    """A job folder's number (``3_seed=1`` -> 3; a name without one sorts last)."""
+    head = name.split("_", 1)[0]
+    return int(head) if head.isdigit() else 1 << 62
+
+
 def main(argv: list[str] | None = None) -> int:
     """``drcc-plot RUN ... [--width INCHES] [--trust MODULE ...]``: each run folder's figures drawn anew."""
     from drcc_torch.workflow.usage import plot_parser
@@ -65,8 +85,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: {exc}", file=sys.stderr)
             return 2
     failed = 0
-    for run in args.runs:
-        run_dir = Path(run)
+    for run_dir in _folders(args.runs):
         began = time.perf_counter()
         try:
             unwritten = draw_folder(run_dir, _look_of(run_dir, args.trust, args.width))

@@ -53,10 +53,15 @@ Draw a run folder's figures from its trajectory: figures/*.png and *.pdf and
 TensorBoard's images, batch element 0, as the run itself draws them. For the
 jobs of a multirun (which write no figures unless figures=true), runs with
 figures=false, or again at another width.""",
-        epilog="example: %(prog)s multirun/DATE/TIME/*/ --width 3.5",
+        epilog="example: %(prog)s multirun/DATE/TIME --width 3.5",
         formatter_class=_formatter,
     )
-    ap.add_argument("runs", nargs="+", metavar="RUN", help="run folders (outputs/DATE/TIME)")
+    ap.add_argument(
+        "runs",
+        nargs="+",
+        metavar="RUN",
+        help="run folders (outputs/DATE/TIME), or a sweep's folder: every job in it",
+    )
     ap.add_argument(
         "--width",
         type=float,
