@@ -8,6 +8,7 @@ stopping the batch.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import time
@@ -286,16 +287,9 @@ def simulate(
             trace=settings.trace,
         )
         package = segment_package(field_, start, integrator, settings)
-        counted: list[
-            Cost
-        ] = []  # one probe step for the three numbers, where the package has none kept
-
-        def counts(key: str) -> int:
-            if not counted:
-                counted.append(count_cost(probe.step, start.internal()))
-            return getattr(counted[0], key)
-
-        cost = Cost(*(package.remembered(k, lambda k=k: counts(k)) for k in Cost.KEYS))
+        # one probe step for the three numbers, and only where the package has not kept them
+        probed = functools.cache(lambda: count_cost(probe.step, start.internal()))
+        cost = Cost(*(package.remembered(k, lambda k=k: getattr(probed(), k)) for k in Cost.KEYS))
         choice = choose(cost, steps - k0, package.on_disk, traced=probe.trace)
         log.info(choice.describe())
         compile_ = choice.compile

@@ -21,7 +21,15 @@ from typing import TypedDict
 
 from drcc_torch.workflow.io import read_trajectory, write_atomic
 
-__all__ = ["DRAWING", "Look", "write_figures", "draw_folder", "in_background", "wait_for_figures"]
+__all__ = [
+    "DRAWING",
+    "Look",
+    "draw_images",
+    "write_figures",
+    "draw_folder",
+    "in_background",
+    "wait_for_figures",
+]
 
 #: present in a run folder's ``figures/`` while a background process draws them
 DRAWING = ".drawing"
@@ -59,15 +67,22 @@ def write_figures(out_dir: Path, images: dict) -> str | None:
     return None
 
 
-def draw_folder(out_dir: Path, look: Look) -> str | None:
-    """Draws the figures of the run in ``out_dir`` from its trajectory, writes them (:func:`write_figures`) and,
-    where ``look["tensorboard"]``, adds them to the folder's TensorBoard events; returns what was not written."""
+def draw_images(out_dir: Path, look: Look) -> dict:
+    """The figures of the run in ``out_dir``, drawn from its trajectory (``name ->``
+    :class:`~drcc_torch.workflow.plots.Drawn`)."""
     from drcc_torch.workflow.plots import draw_run  # matplotlib: where figures are drawn
 
     units = tuple(tuple(u) if u is not None else None for u in look["units"])
-    images = draw_run(
+    return draw_run(
         read_trajectory(out_dir), look["basis"], units, float(look["width"]), bool(look["titles"])
     )
+
+
+def draw_folder(out_dir: Path, look: Look) -> str | None:
+    """Draws the figures of the run in ``out_dir`` (:func:`draw_images`), writes them (:func:`write_figures`)
+    and, where ``look["tensorboard"]``, adds them to the folder's TensorBoard events; returns what was not
+    written."""
+    images = draw_images(out_dir, look)
     unwritten = write_figures(out_dir, images)
     if look.get("tensorboard"):
         from drcc_torch.workflow.loggers import FigureWriter

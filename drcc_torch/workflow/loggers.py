@@ -277,7 +277,7 @@ class TensorBoardLogger(Logger):
         if len(parts) < 2:
             return
         events: dict[int, list] = {}  # time step -> the controllers' values there
-        for n, (name, part) in enumerate(parts.items()):
+        for name, part in parts.items():
             count = part.t.shape[0]
             kept = [k for k in range(count) if k % self.every == 0 or k == count - 1]
             index = torch.tensor(kept, dtype=torch.long, device=part.x.device)

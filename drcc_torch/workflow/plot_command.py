@@ -18,23 +18,16 @@ __all__ = ["main"]
 
 def _look_of(run_dir: Path, trust: Sequence[str], width: float | None) -> Look:
     """The :class:`Look` of a run folder, from its rebuilt experiment and saved config."""
-    from drcc_torch.workflow.api import load_run
-    from drcc_torch.workflow.config import read_settings
-    from drcc_torch.workflow.train import critic_basis, plot_units
-
     from omegaconf import OmegaConf
 
+    from drcc_torch.workflow.api import load_run
+    from drcc_torch.workflow.config import read_settings
+    from drcc_torch.workflow.train import figure_look
+
     run = load_run(run_dir, trust)
-    settings = read_settings(OmegaConf.create(run.checkpoint["config"]))
-    s = run.experiment.settings
-    return Look(
-        basis=critic_basis(run.experiment),
-        units=plot_units(run.experiment),
-        width=settings.plots.width if width is None else width,
-        titles=settings.plots.titles,
-        t_final=s.num_steps * s.dt,
-        tensorboard=any(run_dir.glob("events.out.tfevents.*")),
-    )
+    plots = read_settings(OmegaConf.create(run.checkpoint["config"])).plots
+    look = figure_look(run.experiment, plots, any(run_dir.glob("events.out.tfevents.*")))
+    return look if width is None else Look(**{**look, "width": width})
 
 
 def _folders(runs: Sequence[str]) -> list[Path]:

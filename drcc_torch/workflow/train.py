@@ -11,10 +11,10 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from drcc_torch.workflow.console import in_multirun, quiet_console, report
-from drcc_torch.workflow.draw import Look, in_background, write_figures
+from drcc_torch.workflow.draw import Look, draw_images, in_background, write_figures
 from drcc_torch.workflow.loggers import TensorBoardLogger
 from drcc_torch.workflow.config import apply_runtime, build_experiment, build_logger, read_settings
-from drcc_torch.workflow.settings import Settings, integer_keys
+from drcc_torch.workflow.settings import PlotsConfig, Settings, integer_keys
 from drcc_torch.errors import ConfigError
 from drcc_torch.sim.experiment import Experiment
 from drcc_torch.workflow.io import (
@@ -42,6 +42,7 @@ __all__ = [
     "run_training",
     "finish_run",
     "critic_basis",
+    "figure_look",
     "plot_units",
     "run_logger",
     "describe",
@@ -173,6 +174,20 @@ def critic_basis(experiment: Experiment) -> list[str] | None:
     """The names of the critic's parameters, where it has them."""
     critic = experiment.field.critic
     return critic.basis_names() if hasattr(critic, "basis_names") else None
+
+
+def figure_look(experiment: Experiment, plots: PlotsConfig, tensorboard: bool) -> Look:
+    """What the run's figures need besides its trajectory (:class:`~drcc_torch.workflow.draw.Look`): its basis
+    and units, ``plots.width`` and ``plots.titles``, its end time; ``tensorboard``: its folder has events."""
+    s = experiment.settings
+    return Look(
+        basis=critic_basis(experiment),
+        units=plot_units(experiment),
+        width=plots.width,
+        titles=plots.titles,
+        t_final=s.num_steps * s.dt,
+        tensorboard=tensorboard,
+    )
 
 
 def run_logger(cfg: DictConfig, out_dir: Path, experiment: Experiment):
@@ -432,40 +447,26 @@ def _report(
     critic = experiment.field.critic
     basis = critic_basis(experiment)
     settings = read_settings(cfg)
-    N, top, look = experiment.x_init.shape[1], settings.top, settings.plots
+    N, top, plots = experiment.x_init.shape[1], settings.top, settings.plots
     draw = top.draws_figures(N, in_multirun())
-    t_final = experiment.settings.num_steps * experiment.settings.dt
+    look = figure_look(experiment, plots, isinstance(logger, TensorBoardLogger))
     later = (
         draw
         and images is None
         and background
         and not in_multirun()
-        and (look.background is True or (look.background == "auto" and sys.stdout.isatty()))
+        and (plots.background is True or (plots.background == "auto" and sys.stdout.isatty()))
     )
     unwritten = None
     if later:  # drawn while this process writes TensorBoard's last events and prints the table
-        in_background(
-            out_dir,
-            Look(
-                basis=basis,
-                units=plot_units(experiment),
-                width=look.width,
-                titles=look.titles,
-                t_final=t_final,
-                tensorboard=isinstance(logger, TensorBoardLogger),
-            ),
-        )
+        in_background(out_dir, look)
     elif draw:
-        if images is None:  # matplotlib (about 0.7 s) once results.json is written
-            from drcc_torch.workflow.plots import draw_run
-
-            images = draw_run(
-                read_trajectory(out_dir), basis, plot_units(experiment), look.width, look.titles
-            )
+        if images is None:  # matplotlib once results.json is written
+            images = draw_images(out_dir, look)
         unwritten = write_figures(out_dir, images)
         if unwritten:
             report(f"warning: {unwritten}; the run's results are complete", err=True)
-        logger.figures(images, t_final)
+        logger.figures(images, look["t_final"])
     elif top.figures == "auto" and in_multirun():  # to the job's train.log
         report(
             f"note: figures not drawn (a multirun's job, figures=auto); drcc-plot {out_dir} draws them"

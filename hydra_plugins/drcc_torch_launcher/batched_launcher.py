@@ -172,9 +172,8 @@ class BatchedLauncher(Launcher):
         self, *, hydra_context: HydraContext, task_function: TaskFunction, config: DictConfig
     ) -> None:
         self.config, self.hydra_context, self.task_function = config, hydra_context, task_function
-        self.composer = Composer(
-            hydra_context.config_loader, config
-        )  # values-only jobs copied, not recomposed
+        # a job that differs from an earlier one in values only is its config copied, not composed again
+        self.composer = Composer(hydra_context.config_loader, config)
         register_resolvers()  # the jobs' folders, ${drcc.job_dir:...}, also where a group job runs
 
     def _job(self, index: int, overrides: Sequence[str]) -> _Job:
@@ -370,9 +369,7 @@ class BatchedLauncher(Launcher):
         written = {share.out_dir: (share, rollout.select(share.rows)) for share in shares}
         N = jobs[0].experiment.x_init.shape[1]
         drawn: dict = {out: {} for out in written}
-        if first.top.draws_figures(
-            N, multirun=True
-        ):  # figures=true: every job's, drawn in parallel
+        if first.top.draws_figures(N, multirun=True):  # figures=true: every job's, in parallel
             from drcc_torch.workflow.plots import draw_runs  # matplotlib once the group has run
 
             trajectories = [

@@ -25,8 +25,7 @@ __all__ = ["Composer"]
 
 log = logging.getLogger(__name__)
 
-
-_MISSING = object()
+_MISSING = object()  # what OmegaConf.select gives for a key the config does not have
 
 
 def _value_override(override: Override, groups: object) -> bool:
@@ -103,12 +102,9 @@ class Composer:
         for o, v in zip(parsed, values):
             if v:  # the rest are the template's own, the same by its shape
                 OmegaConf.update(config, o.key_or_group, o.value(), merge=True)
+        task = [o for o in parsed if not o.is_hydra_override()]
         with open_dict(config.hydra):
-            config.hydra.overrides.task = [
-                o.input_line for o in parsed if not o.is_hydra_override()
-            ]
-            config.hydra.job.override_dirname = _dirname(
-                [o for o in parsed if not o.is_hydra_override()], config
-            )
+            config.hydra.overrides.task = [o.input_line for o in task]
+            config.hydra.job.override_dirname = _dirname(task, config)
         OmegaConf.copy_cache(from_config=self.master, to_config=config)
         return config
